@@ -1,0 +1,19 @@
+"""Physics core: the five-DOF truck-crane model of Mijailovic & Selmic (AD-16)."""
+
+from .model import CraneModel, SimulationDiverged, SimulationResult
+from .params import CraneParams
+from .profiles import Hold, OperatingProfile, SmoothRamp
+from .stability import STABILITY_NAMES, stability_class, summarize_stability
+
+__all__ = [
+    "CraneModel",
+    "CraneParams",
+    "Hold",
+    "OperatingProfile",
+    "STABILITY_NAMES",
+    "SimulationDiverged",
+    "SimulationResult",
+    "SmoothRamp",
+    "stability_class",
+    "summarize_stability",
+]

@@ -1,0 +1,622 @@
+"""Equations of motion of the five-DOF truck-crane model (compiled with numba).
+
+Derivation (see ``docs/model.md``): the paper applies Lagrange's equations of the second kind,
+
+    d/dt dEk/dxi' - dEk/dxi + dPhi/dxi' + dEp/dxi = 0,      i = 0..4,
+
+to Ek = Ek1 + ... + Ek6, Ep = Ep1 + ... + Ep8, Phi = Phi1 + Phi2. For a holonomic system the left
+side equals Kane's generalized inertia and active forces, so we assemble it numerically from the
+bodies' partial velocities: for every rigid body B with mass m, inertia I, velocity v = sum V_j y_j'
++ (prescribed part) and angular velocity w = sum W_j y_j' + (prescribed part),
+
+    M_jk += m V_j.V_k + W_j.(I W_k)                          (= d2 Ek_B / dy_j' dy_k')
+    f_j  += V_j.(m g - m a_bias) - W_j.(I alpha_bias + w x I w)
+
+where a_bias, alpha_bias are the accelerations with the free accelerations set to zero (they carry
+the prescribed accelerations theta'', eta'' and all velocity-product terms). This is exact, needs no
+symbolic expression swell and costs about a microsecond per evaluation. The tests check it against
+Lagrange's equations evaluated by finite differences of the named energy functions below, and
+against energy conservation.
+
+State. The four support coordinates are carried as ``d_i`` [m], the downward displacement of the
+chassis at support point S_i from its unloaded contact position (compression of the series pair
+ground + outrigger). The paper's ground deflection follows from it (massless pad, equal
+stiffness-proportional damping in both springs, so the split is exact at all times):
+
+    xi_i = c_S / (c_T + c_S) * d_i      in contact (d_i > 0, or always in bilateral mode)
+    xi_i = d_i                          lifted (unilateral mode): the pad hangs d_i above the ground
+
+``xi4`` [rad] is the tilt of the slewing bearing, positive towards the boom. Chassis kinematics are
+linear in d (bilinear deflection surface: heave, pitch, roll and frame twist); the upper assembly's
+rotations theta1, xi4, theta2 are kept exact.
+
+Upper-assembly frames: 1 chassis at the bearing (small roll alpha_B about x, then pitch beta_B about
+y, both linear in d), 2 slewed by theta1 about the bearing axis, 3 tilted by xi4 about the axis
+perpendicular to the boom plane through the bearing centre, 4 the boom, raised by theta2 at pivot A.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+# ------------------------------------------------------------------------------------------------
+# Layout of the flat parameter vector P (built by crane_env.physics.model.build_parameter_vector)
+# ------------------------------------------------------------------------------------------------
+P_G = 0  # gravity [m/s^2]
+P_XB = 1  # x of bearing axis [m]
+P_HB = 2  # bearing plane height [m]
+P_CL = 3  # bearing rigidity c_L [N m/rad]
+P_BL = 4  # bearing damping [N m s/rad] (Phi2)
+P_MU = 5  # upper mass (operator's cab + working drive)
+P_UX = 6
+P_UZ = 7
+P_UI = 8  # upper inertia m r^2 (isotropic)
+P_MCW = 9
+P_CWX = 10
+P_CWZ = 11
+P_CWI = 12
+P_AX = 13  # boom pivot A in frame 3
+P_AZ = 14
+P_MB0 = 15  # boom base mass
+P_LB0 = 16  # base length
+P_MB1 = 17  # telescopic mass
+P_LB1 = 18  # telescopic length
+P_MQ = 19  # load mass
+P_KT = 20  # chassis torsional stiffness
+P_TAU = 21  # support damping time constant beta [s] (c = beta k)
+P_BILAT = 22  # 1.0 bilateral, 0.0 unilateral
+P_BS = 23  # half width of the support rectangle [m]
+P_K = 24  # 4 support stiffnesses (series ground + outrigger/tyre) [N/m]
+P_FRAC = 28  # 4 ground fractions c_sup/(c_T + c_sup)
+P_G3 = 32  # G (3x4): (w_B, alpha_B, beta_B) = G d
+P_MC = 44  # chassis mass matrix (4x4): beams (Ek1) + driver's cab (Ek2)
+P_GC = 60  # chassis gravity generalized force (4)
+P_TC = 64  # chassis travel coupling (4x2): f -= TC @ (eta3'', eta4'')
+P_MCH = 72  # chassis total mass
+P_NCP = 73  # number of chassis mass points
+P_CP = 74  # chassis mass points: (m, group, z, J 3x4) per point = 15 values each
+CP_STRIDE = 15
+MAX_CP = 16
+P_SIZE = P_CP + CP_STRIDE * MAX_CP
+
+N_Q = 5  # free coordinates d0..d3, xi4
+N_U = 6  # prescribed theta1, theta2, eta1, eta2, eta3, eta4
+N_Y = 10  # upper-assembly columns: w_B, alpha_B, beta_B, xi4, theta1, theta2, eta1, eta2, eta3, eta4
+N_BODY = 5  # operator's cab+drive, counterweight, boom base, boom telescope, load
+R_O2 = 5  # scratch row: bearing centre O2
+R_A = 6  # scratch row: boom pivot A
+N_ROW = 7
+U_TH1, U_TH2, U_ETA1, U_ETA2, U_ETA3, U_ETA4 = range(6)
+
+
+@njit(cache=True, inline="always")
+def _cross(ax, ay, az, bx, by, bz):
+    return ay * bz - az * by, az * bx - ax * bz, ax * by - ay * bx
+
+
+@njit(cache=True)
+def upper_kinematics(q, qd, u, ud, udd, P, ncol, pos, vel, omg, abias, albias, V, W, eb):
+    """Positions, velocities, partial velocities and bias accelerations of the upper bodies.
+
+    Fills, for body b in (operator's cab + drive, counterweight, boom base, boom telescope, load):
+    ``pos[b]`` [m], ``vel[b]`` [m/s], ``omg[b]`` [rad/s], ``abias[b]`` [m/s^2], ``albias[b]``
+    [rad/s^2] and the first ``ncol`` partial velocity columns ``V[b, j]``, ``W[b, j]`` with respect
+    to y = (w_B, alpha_B, beta_B, xi4, theta1, theta2, eta1, eta2, eta3, eta4). ``eb`` gets the boom
+    axis unit vector.
+    """
+    # chassis quantities at the bearing, linear in d
+    wB = 0.0
+    aB = 0.0
+    bB = 0.0
+    wBd = 0.0
+    aBd = 0.0
+    bBd = 0.0
+    for i in range(4):
+        wB += P[P_G3 + i] * q[i]
+        aB += P[P_G3 + 4 + i] * q[i]
+        bB += P[P_G3 + 8 + i] * q[i]
+        wBd += P[P_G3 + i] * qd[i]
+        aBd += P[P_G3 + 4 + i] * qd[i]
+        bBd += P[P_G3 + 8 + i] * qd[i]
+    xi4 = q[4]
+    xi4d = qd[4]
+    th1, th2, e1, e2, e3, e4 = u[0], u[1], u[2], u[3], u[4], u[5]
+    th1d, th2d, e1d, e2d, e3d, e4d = ud[0], ud[1], ud[2], ud[3], ud[4], ud[5]
+    th2dd, e1dd, e2dd, e3dd, e4dd = udd[1], udd[2], udd[3], udd[4], udd[5]
+    th1dd = udd[0]
+    hB = P[P_HB]
+
+    ca, sa = np.cos(aB), np.sin(aB)
+    cb, sb = np.cos(bB), np.sin(bB)
+    # R1 = Rx(alpha) Ry(beta): columns
+    c1x = (cb, sa * sb, -ca * sb)
+    c1y = (0.0, ca, sa)
+    c1z = (sb, -sa * cb, ca * cb)
+    c1, s1 = np.cos(th1), np.sin(th1)
+    c2x = (c1x[0] * c1 + c1y[0] * s1, c1x[1] * c1 + c1y[1] * s1, c1x[2] * c1 + c1y[2] * s1)
+    c2y = (-c1x[0] * s1 + c1y[0] * c1, -c1x[1] * s1 + c1y[1] * c1, -c1x[2] * s1 + c1y[2] * c1)
+    c2z = c1z
+    c4_, s4_ = np.cos(xi4), np.sin(xi4)
+    c3x = (c2x[0] * c4_ - c2z[0] * s4_, c2x[1] * c4_ - c2z[1] * s4_, c2x[2] * c4_ - c2z[2] * s4_)
+    c3y = c2y
+    c3z = (c2x[0] * s4_ + c2z[0] * c4_, c2x[1] * s4_ + c2z[1] * c4_, c2x[2] * s4_ + c2z[2] * c4_)
+    c2_, s2_ = np.cos(th2), np.sin(th2)
+    e_b = (c3x[0] * c2_ + c3z[0] * s2_, c3x[1] * c2_ + c3z[1] * s2_, c3x[2] * c2_ + c3z[2] * s2_)
+    eb[0], eb[1], eb[2] = e_b
+
+    # ---- angular velocities, bias angular accelerations, partial angular velocities ----------
+    # frame 1: omega1 = alpha' ex + beta' c1y
+    w1 = (aBd, bBd * c1y[1], bBd * c1y[2])
+    t = _cross(1.0, 0.0, 0.0, c1y[0], c1y[1], c1y[2])
+    al1 = (aBd * bBd * t[0], aBd * bBd * t[1], aBd * bBd * t[2])
+    # frame 2: + theta1' c1z
+    w2 = (w1[0] + th1d * c1z[0], w1[1] + th1d * c1z[1], w1[2] + th1d * c1z[2])
+    t = _cross(w1[0], w1[1], w1[2], c1z[0], c1z[1], c1z[2])
+    al2 = (
+        al1[0] + th1dd * c1z[0] + th1d * t[0],
+        al1[1] + th1dd * c1z[1] + th1d * t[1],
+        al1[2] + th1dd * c1z[2] + th1d * t[2],
+    )
+    # frame 3: + xi4' c2y
+    w3 = (w2[0] + xi4d * c2y[0], w2[1] + xi4d * c2y[1], w2[2] + xi4d * c2y[2])
+    t = _cross(w2[0], w2[1], w2[2], c2y[0], c2y[1], c2y[2])
+    al3 = (al2[0] + xi4d * t[0], al2[1] + xi4d * t[1], al2[2] + xi4d * t[2])
+    # frame 4 (boom): - theta2' c3y
+    w4 = (w3[0] - th2d * c3y[0], w3[1] - th2d * c3y[1], w3[2] - th2d * c3y[2])
+    t = _cross(w3[0], w3[1], w3[2], c3y[0], c3y[1], c3y[2])
+    al4 = (
+        al3[0] - th2dd * c3y[0] - th2d * t[0],
+        al3[1] - th2dd * c3y[1] - th2d * t[1],
+        al3[2] - th2dd * c3y[2] - th2d * t[2],
+    )
+
+    # ---- origin O1 (chassis at bearing, on the support plane) and O2 = O3 (bearing centre) ----
+    o1 = (P[P_XB] + e3, e4, wB)
+    v1 = (e3d, e4d, wBd)
+    a1 = (e3dd, e4dd, 0.0)
+    s12 = (hB * c1z[0], hB * c1z[1], hB * c1z[2])
+    o2 = (o1[0] + s12[0], o1[1] + s12[1], o1[2] + s12[2])
+    t = _cross(w1[0], w1[1], w1[2], s12[0], s12[1], s12[2])
+    v2 = (v1[0] + t[0], v1[1] + t[1], v1[2] + t[2])
+    t2 = _cross(w1[0], w1[1], w1[2], t[0], t[1], t[2])
+    t3 = _cross(al1[0], al1[1], al1[2], s12[0], s12[1], s12[2])
+    a2 = (a1[0] + t3[0] + t2[0], a1[1] + t3[1] + t2[1], a1[2] + t3[2] + t2[2])
+
+    # partial velocities of O2 (row R_O2 of V) and partial angular velocities of frame 3 (W[1])
+    # and frame 4 (W[2]); frame 1/2 columns are folded in
+    for j in range(ncol):
+        wx = 0.0
+        wy = 0.0
+        wz = 0.0
+        if j == 1:
+            wx = 1.0
+        elif j == 2:
+            wx, wy, wz = c1y
+        vx = 0.0
+        vy = 0.0
+        vz = 0.0
+        if j == 0:
+            vz = 1.0
+        elif j == 8:
+            vx = 1.0
+        elif j == 9:
+            vy = 1.0
+        t = _cross(wx, wy, wz, s12[0], s12[1], s12[2])
+        V[R_O2, j, 0] = vx + t[0]
+        V[R_O2, j, 1] = vy + t[1]
+        V[R_O2, j, 2] = vz + t[2]
+        if j == 4:
+            wx, wy, wz = c1z
+        elif j == 3:
+            wx, wy, wz = c2y
+        W[1, j, 0] = wx
+        W[1, j, 1] = wy
+        W[1, j, 2] = wz
+        if j == 5:
+            wx, wy, wz = -c3y[0], -c3y[1], -c3y[2]
+        W[2, j, 0] = wx
+        W[2, j, 1] = wy
+        W[2, j, 2] = wz
+
+    # ---- points fixed in frame 3: operator's cab + drive (0), counterweight (1), pivot A ------
+    for k in (0, 1, R_A):
+        if k == 0:
+            rx, rz = P[P_UX], P[P_UZ]
+        elif k == 1:
+            rx, rz = P[P_CWX], P[P_CWZ]
+        else:
+            rx, rz = P[P_AX], P[P_AZ]
+        s = (rx * c3x[0] + rz * c3z[0], rx * c3x[1] + rz * c3z[1], rx * c3x[2] + rz * c3z[2])
+        t = _cross(w3[0], w3[1], w3[2], s[0], s[1], s[2])
+        t2 = _cross(w3[0], w3[1], w3[2], t[0], t[1], t[2])
+        t3 = _cross(al3[0], al3[1], al3[2], s[0], s[1], s[2])
+        for i in range(3):
+            pos[k, i] = o2[i] + s[i]
+            vel[k, i] = v2[i] + t[i]
+            abias[k, i] = a2[i] + t3[i] + t2[i]
+            omg[k, i] = w3[i]
+            albias[k, i] = al3[i]
+        for j in range(ncol):
+            t = _cross(W[1, j, 0], W[1, j, 1], W[1, j, 2], s[0], s[1], s[2])
+            for i in range(3):
+                V[k, j, i] = V[R_O2, j, i] + t[i]
+
+    # ---- boom points: base CoM (2), telescope CoM (3), tip -> load (4) ----------------------
+    wxe = _cross(w4[0], w4[1], w4[2], e_b[0], e_b[1], e_b[2])  # w4 x eb
+    t2 = _cross(w4[0], w4[1], w4[2], wxe[0], wxe[1], wxe[2])  # w4 x (w4 x eb)
+    t3 = _cross(al4[0], al4[1], al4[2], e_b[0], e_b[1], e_b[2])  # al4 x eb
+    for k in (2, 3, 4):
+        if k == 2:
+            c, cd, cdd = 0.5 * P[P_LB0], 0.0, 0.0
+        elif k == 3:
+            c, cd, cdd = e1 - 0.5 * P[P_LB1], e1d, e1dd
+        else:
+            c, cd, cdd = e1, e1d, e1dd
+        for j in range(ncol):
+            t = _cross(W[2, j, 0], W[2, j, 1], W[2, j, 2], e_b[0], e_b[1], e_b[2])
+            for i in range(3):
+                V[k, j, i] = V[R_A, j, i] + c * t[i]
+            if j == 6 and k != 2:
+                for i in range(3):
+                    V[k, j, i] += e_b[i]
+        for i in range(3):
+            pos[k, i] = pos[R_A, i] + c * e_b[i]
+            vel[k, i] = vel[R_A, i] + c * wxe[i] + cd * e_b[i]
+            abias[k, i] = abias[R_A, i] + c * (t3[i] + t2[i]) + 2.0 * cd * wxe[i] + cdd * e_b[i]
+            omg[k, i] = w4[i]
+            albias[k, i] = al4[i]
+    # the load hangs eta2 below the tip along the world vertical
+    pos[4, 2] -= e2
+    vel[4, 2] -= e2d
+    abias[4, 2] -= e2dd
+    if ncol > 7:
+        V[4, 7, 2] -= 1.0
+
+
+@njit(cache=True, inline="always")
+def _inertia_times(b, P, eb, x, y, z):
+    """I_b (world) times vector (x, y, z) for upper body b."""
+    if b == 0:
+        k = P[P_UI]
+        return k * x, k * y, k * z
+    if b == 1:
+        k = P[P_CWI]
+        return k * x, k * y, k * z
+    if b == 4:
+        return 0.0, 0.0, 0.0
+    if b == 2:
+        k = P[P_MB0] * P[P_LB0] ** 2 / 12.0
+    else:
+        k = P[P_MB1] * P[P_LB1] ** 2 / 12.0
+    # slender rod: I = k (1 - eb eb^T)
+    d = eb[0] * x + eb[1] * y + eb[2] * z
+    return k * (x - d * eb[0]), k * (y - d * eb[1]), k * (z - d * eb[2])
+
+
+@njit(cache=True, inline="always")
+def _body_mass(b, P):
+    if b == 0:
+        return P[P_MU]
+    if b == 1:
+        return P[P_MCW]
+    if b == 2:
+        return P[P_MB0]
+    if b == 3:
+        return P[P_MB1]
+    return P[P_MQ]
+
+
+@njit(cache=True, inline="always")
+def _wcol(b, j, i, W):
+    """Partial angular velocity column j of upper body b: bodies 0, 1 ride frame 3, 2..4 frame 4."""
+    return W[1, j, i] if b < 2 else W[2, j, i]
+
+
+@njit(cache=True)
+def upper_generalized(P, ncol, vel, omg, abias, albias, V, W, eb, My, fy):
+    """Kane assembly over the upper bodies: My (ncol x ncol) and fy (ncol) in y coordinates."""
+    g = P[P_G]
+    for j in range(ncol):
+        fy[j] = 0.0
+        for k in range(ncol):
+            My[j, k] = 0.0
+    for b in range(N_BODY):
+        m = _body_mass(b, P)
+        if m == 0.0:
+            continue
+        wx, wy, wz = omg[b, 0], omg[b, 1], omg[b, 2]
+        Iw = _inertia_times(b, P, eb, wx, wy, wz)
+        gyro = _cross(wx, wy, wz, Iw[0], Iw[1], Iw[2])
+        Ia = _inertia_times(b, P, eb, albias[b, 0], albias[b, 1], albias[b, 2])
+        Fx = -m * abias[b, 0]
+        Fy = -m * abias[b, 1]
+        Fz = -m * (g + abias[b, 2])
+        Tx = -Ia[0] - gyro[0]
+        Ty = -Ia[1] - gyro[1]
+        Tz = -Ia[2] - gyro[2]
+        for j in range(ncol):
+            fy[j] += (
+                V[b, j, 0] * Fx + V[b, j, 1] * Fy + V[b, j, 2] * Fz
+                + _wcol(b, j, 0, W) * Tx + _wcol(b, j, 1, W) * Ty + _wcol(b, j, 2, W) * Tz
+            )
+            IWj = _inertia_times(b, P, eb, _wcol(b, j, 0, W), _wcol(b, j, 1, W), _wcol(b, j, 2, W))
+            for k in range(j + 1):
+                val = m * (V[b, j, 0] * V[b, k, 0] + V[b, j, 1] * V[b, k, 1] + V[b, j, 2] * V[b, k, 2])
+                val += IWj[0] * _wcol(b, k, 0, W) + IWj[1] * _wcol(b, k, 1, W) + IWj[2] * _wcol(b, k, 2, W)
+                My[j, k] += val
+    for j in range(ncol):
+        for k in range(j):
+            My[k, j] = My[j, k]
+
+
+@njit(cache=True)
+def support_forces(q, qd, P, out):
+    """Vertical force of the ground on each support [N] (positive = pushes the chassis up)."""
+    bil = P[P_BILAT] > 0.5
+    beta = P[P_TAU]
+    for i in range(4):
+        d = q[i]
+        if bil or d > 0.0:
+            F = P[P_K + i] * (d + beta * qd[i])
+            if not bil and F < 0.0:
+                F = 0.0
+        else:
+            F = 0.0
+        out[i] = F
+
+
+@njit(cache=True)
+def ground_deflection(q, P, out):
+    """The paper's xi0..xi3 [m] from the support compressions d (positive = contact)."""
+    bil = P[P_BILAT] > 0.5
+    for i in range(4):
+        d = q[i]
+        if bil or d > 0.0:
+            out[i] = P[P_FRAC + i] * d
+        else:
+            out[i] = d
+
+
+@njit(cache=True)
+def twist_angle(q, P):
+    """Frame twist [rad]: roll of the front support line minus roll of the rear one."""
+    return (q[0] - q[1] + q[2] - q[3]) / (2.0 * P[P_BS])
+
+
+@njit(cache=True)
+def make_scratch():
+    pos = np.zeros((N_ROW, 3))
+    vel = np.zeros((N_ROW, 3))
+    omg = np.zeros((N_ROW, 3))
+    ab = np.zeros((N_ROW, 3))
+    alb = np.zeros((N_ROW, 3))
+    V = np.zeros((N_ROW, N_Y, 3))
+    W = np.zeros((3, N_Y, 3))
+    eb = np.zeros(3)
+    My = np.zeros((N_Y, N_Y))
+    fy = np.zeros(N_Y)
+    F = np.zeros(4)
+    return pos, vel, omg, ab, alb, V, W, eb, My, fy, F
+
+
+@njit(cache=True)
+def mass_matrix_and_forces(q, qd, u, ud, udd, P, M, f, scratch, ncol=4):
+    """Fill M (5x5) and f (5) so that M q'' = f: Lagrange's equations for d0..d3, xi4.
+
+    ``f`` holds every force not proportional to q'': gravity, support springs and dampers (Ep1,
+    Phi1), frame twist (Ep2), bearing spring and damper (Ep4, Phi2), and the inertia forces of the
+    prescribed motions and velocity products (Ek3..Ek6 through the bias accelerations, Ek1/Ek2
+    through travel). Returns nothing; ``scratch`` comes from :func:`make_scratch`.
+    """
+    pos, vel, omg, ab, alb, V, W, eb, My, fy, F = scratch
+    upper_kinematics(q, qd, u, ud, udd, P, ncol, pos, vel, omg, ab, alb, V, W, eb)
+    upper_generalized(P, ncol, vel, omg, ab, alb, V, W, eb, My, fy)
+    # map y = (w_B, alpha_B, beta_B, xi4) to q = (d0..d3, xi4): y[0:3] = G d
+    for i in range(4):
+        for k in range(4):
+            acc = P[P_MC + 4 * i + k]
+            for a in range(3):
+                Ga_i = P[P_G3 + 4 * a + i]
+                for c in range(3):
+                    acc += Ga_i * My[a, c] * P[P_G3 + 4 * c + k]
+            M[i, k] = acc
+        acc = 0.0
+        for a in range(3):
+            acc += P[P_G3 + 4 * a + i] * My[a, 3]
+        M[i, 4] = acc
+        M[4, i] = acc
+        acc = P[P_GC + i] - P[P_TC + 2 * i] * udd[4] - P[P_TC + 2 * i + 1] * udd[5]
+        for a in range(3):
+            acc += P[P_G3 + 4 * a + i] * fy[a]
+        f[i] = acc
+    M[4, 4] = My[3, 3]
+    f[4] = fy[3] - P[P_CL] * q[4] - P[P_BL] * qd[4]
+    # supports (Ep1, Phi1) and frame twist (Ep2)
+    support_forces(q, qd, P, F)
+    tw = P[P_KT] * twist_angle(q, P) / (2.0 * P[P_BS])
+    f[0] += -F[0] - tw
+    f[1] += -F[1] + tw
+    f[2] += -F[2] - tw
+    f[3] += -F[3] + tw
+
+
+@njit(cache=True)
+def solve_spd5(M, f, out):
+    """Solve M x = f for a symmetric positive definite 5x5 M by Cholesky (no allocation).
+
+    Returns False when M is not positive definite.
+    """
+    L = np.empty((5, 5))
+    for i in range(5):
+        for j in range(i + 1):
+            s = M[i, j]
+            for k in range(j):
+                s -= L[i, k] * L[j, k]
+            if i == j:
+                if s <= 0.0:
+                    return False
+                L[i, i] = np.sqrt(s)
+            else:
+                L[i, j] = s / L[j, j]
+    for i in range(5):
+        s = f[i]
+        for k in range(i):
+            s -= L[i, k] * out[k]
+        out[i] = s / L[i, i]
+    for i in range(4, -1, -1):
+        s = out[i]
+        for k in range(i + 1, 5):
+            s -= L[k, i] * out[k]
+        out[i] = s / L[i, i]
+    return True
+
+
+@njit(cache=True)
+def accelerations(q, qd, u, ud, udd, P, scratch, M, f, qdd):
+    """q'' from the equations of motion. Returns False if the mass matrix is not SPD."""
+    mass_matrix_and_forces(q, qd, u, ud, udd, P, M, f, scratch)
+    return solve_spd5(M, f, qdd)
+
+
+# ------------------------------------------------------------------------------------------------
+# Energies, each named as in the paper (J). Reference level of potential energy: z = 0 on the
+# support plane; spring energies zero when unstrained.
+# ------------------------------------------------------------------------------------------------
+@njit(cache=True)
+def _chassis_energies(q, qd, ud, P):
+    """(Ek1, Ek2, Ep2 gravity part, Ep3) of the chassis beams and the driver's cab."""
+    g = P[P_G]
+    ek1 = 0.0
+    ek2 = 0.0
+    ep2 = 0.0
+    ep3 = 0.0
+    n = int(P[P_NCP])
+    for p in range(n):
+        base = P_CP + CP_STRIDE * p
+        m = P[base]
+        grp = P[base + 1]
+        z0 = P[base + 2]
+        vx = ud[4]
+        vy = ud[5]
+        vz = 0.0
+        dz = 0.0
+        for i in range(4):
+            vx += P[base + 3 + i] * qd[i]
+            vy += P[base + 7 + i] * qd[i]
+            vz += P[base + 11 + i] * qd[i]
+            dz += P[base + 11 + i] * q[i]
+        ek = 0.5 * m * (vx * vx + vy * vy + vz * vz)
+        ep = m * g * (z0 + dz)
+        if grp < 0.5:
+            ek1 += ek
+            ep2 += ep
+        else:
+            ek2 += ek
+            ep3 += ep
+    return ek1, ek2, ep2, ep3
+
+
+@njit(cache=True)
+def energy_terms(q, qd, u, ud, P):
+    """The paper's energy terms at one state, as an array (J):
+
+    [Ek1 chassis, Ek2 driver's cab + travel drive, Ek3 operator's cab + working drive,
+     Ek4 counterweight, Ek5 telescopic boom, Ek6 load,
+     Ep1 outriggers + ground, Ep2 chassis (gravity + frame twist), Ep3 driver's cab,
+     Ep4 slewing bearing, Ep5 operator's cab, Ep6 counterweight, Ep7 boom, Ep8 load,
+     Phi1 outriggers + ground (dissipation function, W), Phi2 boom-elevation cylinder (W)]
+    """
+    scratch = make_scratch()
+    pos, vel, omg, ab, alb, V, W, eb, My, fy, F = scratch
+    udd = np.zeros(6)
+    upper_kinematics(q, qd, u, ud, udd, P, 0, pos, vel, omg, ab, alb, V, W, eb)
+    out = np.zeros(16)
+    ek1, ek2, ep2g, ep3 = _chassis_energies(q, qd, ud, P)
+    out[0] = ek1
+    out[1] = ek2
+    g = P[P_G]
+    ekb = np.zeros(N_BODY)
+    for b in range(N_BODY):
+        m = _body_mass(b, P)
+        Iw = _inertia_times(b, P, eb, omg[b, 0], omg[b, 1], omg[b, 2])
+        ekb[b] = 0.5 * m * (vel[b, 0] ** 2 + vel[b, 1] ** 2 + vel[b, 2] ** 2) + 0.5 * (
+            Iw[0] * omg[b, 0] + Iw[1] * omg[b, 1] + Iw[2] * omg[b, 2]
+        )
+    out[2] = ekb[0]
+    out[3] = ekb[1]
+    out[4] = ekb[2] + ekb[3]
+    out[5] = ekb[4]
+    # Ep1: springs of the supports (both springs of each series pair)
+    bil = P[P_BILAT] > 0.5
+    ep1 = 0.0
+    phi1 = 0.0
+    for i in range(4):
+        d = q[i]
+        if bil or d > 0.0:
+            ep1 += 0.5 * P[P_K + i] * d * d
+            # Phi1 = 1/2 beta k d'^2 while in contact (the damper force cannot pull in unilateral mode)
+            Fd = P[P_K + i] * (d + P[P_TAU] * qd[i])
+            if bil or Fd > 0.0:
+                phi1 += 0.5 * P[P_TAU] * P[P_K + i] * qd[i] ** 2
+    out[6] = ep1
+    tw = twist_angle(q, P)
+    out[7] = ep2g + 0.5 * P[P_KT] * tw * tw
+    out[8] = ep3
+    out[9] = 0.5 * P[P_CL] * q[4] ** 2
+    out[10] = P[P_MU] * g * pos[0, 2]
+    out[11] = P[P_MCW] * g * pos[1, 2]
+    out[12] = (P[P_MB0] * pos[2, 2] + P[P_MB1] * pos[3, 2]) * g
+    out[13] = P[P_MQ] * g * pos[4, 2]
+    out[14] = phi1
+    out[15] = 0.5 * P[P_BL] * qd[4] ** 2
+    return out
+
+
+@njit(cache=True)
+def dissipated_power(q, qd, P):
+    """Power lost in the support and bearing dampers [W] (= 2 Phi for linear dampers)."""
+    bil = P[P_BILAT] > 0.5
+    p = P[P_BL] * qd[4] ** 2
+    for i in range(4):
+        d = q[i]
+        if bil or d > 0.0:
+            Fel = P[P_K + i] * d
+            Fd = P[P_K + i] * P[P_TAU] * qd[i]
+            if bil or Fel + Fd > 0.0:
+                p += Fd * qd[i]
+            else:
+                # force clipped to zero: the damper gives back the elastic part only
+                p += -Fel * qd[i]
+    return p
+
+
+@njit(cache=True)
+def drive_forces(q, qd, qdd, u, ud, udd, P):
+    """Generalized forces the drives must exert along theta1, theta2, eta1..eta4 (N m or N).
+
+    From Kane's equations for the prescribed coordinates: Q_u = sum_k M_uk y_k'' - f_u, plus the
+    chassis' share for travel. Their power sum Q_u u' closes the energy balance with the drives.
+    """
+    scratch = make_scratch()
+    pos, vel, omg, ab, alb, V, W, eb, My, fy, F = scratch
+    upper_kinematics(q, qd, u, ud, udd, P, N_Y, pos, vel, omg, ab, alb, V, W, eb)
+    upper_generalized(P, N_Y, vel, omg, ab, alb, V, W, eb, My, fy)
+    ydd = np.zeros(4)
+    for i in range(4):
+        for a in range(3):
+            ydd[a] += P[P_G3 + 4 * a + i] * qdd[i]
+    ydd[3] = qdd[4]
+    Q = np.zeros(6)
+    for j in range(6):
+        acc = -fy[4 + j]
+        for k in range(4):
+            acc += My[4 + j, k] * ydd[k]
+        Q[j] = acc
+    # chassis bodies under travel: their x/y momentum is carried by the travel drive
+    for a in range(2):
+        acc = P[P_MCH] * udd[4 + a]
+        for i in range(4):
+            acc += P[P_TC + 2 * i + a] * qdd[i]
+        Q[4 + a] += acc
+    return Q

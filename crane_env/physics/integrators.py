@@ -1,0 +1,150 @@
+"""Fixed-step integration of the ten first-order equations (the paper's eq. 7), compiled with numba.
+
+State ``x = (d0, d1, d2, d3, xi4, d0', d1', d2', d3', xi4')``. The scheme is the classical
+fourth-order Runge-Kutta method at a fixed substep ``h`` (default 0.01 s, i.e. 10 substeps per 0.1 s
+control period). With the default data the highest natural frequency (frame twist) is near 20 Hz,
+so ``omega_max h`` is about 1.3, inside RK4's stability limit (2.8) and accurate to well under 1 %
+on the support and bearing modes that carry the response (see ``benchmarks/bench_model.py``).
+
+The operating values enter through a table of (u, u', u'') at the RK4 stage times t, t + h/2,
+t + h of every substep: rows ``2k, 2k+1, 2k+2`` belong to substep ``k``.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+from .equations import accelerations, ground_deflection, make_scratch, support_forces
+
+OK = 0
+NOT_SPD = 1
+DIVERGED = 2
+#: |d_i| above this [m] or |xi4| above MAX_TILT [rad] counts as divergence (the model's
+#: linearised chassis kinematics are meaningless there; a real crane has long tipped over).
+MAX_DEFLECTION = 0.5
+MAX_TILT = 0.5
+
+
+@njit(cache=True)
+def _deriv(x, U, row, P, scratch, M, f, qdd, dx):
+    q = x[:5]
+    qd = x[5:]
+    ok = accelerations(q, qd, U[row, 0:6], U[row, 6:12], U[row, 12:18], P, scratch, M, f, qdd)
+    for i in range(5):
+        dx[i] = qd[i]
+        dx[5 + i] = qdd[i]
+    return ok
+
+
+@njit(cache=True)
+def _rk4_substep(x, U, k, h, P, scratch, M, f, qdd, k1, k2, k3, k4, xt):
+    """Advance x in place by one RK4 substep using table rows 2k, 2k+1, 2k+2. Returns status."""
+    if not _deriv(x, U, 2 * k, P, scratch, M, f, qdd, k1):
+        return NOT_SPD
+    for i in range(10):
+        xt[i] = x[i] + 0.5 * h * k1[i]
+    if not _deriv(xt, U, 2 * k + 1, P, scratch, M, f, qdd, k2):
+        return NOT_SPD
+    for i in range(10):
+        xt[i] = x[i] + 0.5 * h * k2[i]
+    if not _deriv(xt, U, 2 * k + 1, P, scratch, M, f, qdd, k3):
+        return NOT_SPD
+    for i in range(10):
+        xt[i] = x[i] + h * k3[i]
+    if not _deriv(xt, U, 2 * k + 2, P, scratch, M, f, qdd, k4):
+        return NOT_SPD
+    for i in range(10):
+        x[i] += h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
+    for i in range(10):
+        if not np.isfinite(x[i]):
+            return DIVERGED
+    for i in range(4):
+        if abs(x[i]) > MAX_DEFLECTION:
+            return DIVERGED
+    if abs(x[4]) > MAX_TILT:
+        return DIVERGED
+    return OK
+
+
+@njit(cache=True)
+def integrate_table(x0, U, P, h, n_steps, X):
+    """Integrate n_steps RK4 substeps from x0 with the stage table U (2 n_steps + 1 rows, 18 cols).
+
+    Writes the state after every substep into X (n_steps + 1 rows, row 0 = x0). Returns
+    (status, index of the failing substep or -1).
+    """
+    scratch = make_scratch()
+    M = np.empty((5, 5))
+    f = np.empty(5)
+    qdd = np.empty(5)
+    k1 = np.empty(10)
+    k2 = np.empty(10)
+    k3 = np.empty(10)
+    k4 = np.empty(10)
+    xt = np.empty(10)
+    x = x0.copy()
+    X[0, :] = x
+    for k in range(n_steps):
+        st = _rk4_substep(x, U, k, h, P, scratch, M, f, qdd, k1, k2, k3, k4, xt)
+        if st != OK:
+            return st, k
+        X[k + 1, :] = x
+    return OK, -1
+
+
+@njit(cache=True)
+def constant_acceleration_table(u0, ud0, udd, h, n_sub, U):
+    """Stage table for operating values moving with constant acceleration ``udd`` over the period."""
+    for r in range(2 * n_sub + 1):
+        t = 0.5 * h * r
+        for j in range(6):
+            U[r, j] = u0[j] + ud0[j] * t + 0.5 * udd[j] * t * t
+            U[r, 6 + j] = ud0[j] + udd[j] * t
+            U[r, 12 + j] = udd[j]
+
+
+@njit(cache=True)
+def step_period(x, u0, ud0, udd, P, h, n_sub, U, scratch, diag):
+    """Advance x in place over one control period of n_sub substeps, operating values moving with
+    constant acceleration. The environment's hot path.
+
+    ``diag`` receives (min xi0, min xi1, min xi2, min xi3, max |xi4|, F0, F1, F2, F3) over the
+    substep ends, the forces at the end of the period. Returns (status, failing substep or -1).
+    """
+    constant_acceleration_table(u0, ud0, udd, h, n_sub, U)
+    M = np.empty((5, 5))
+    f = np.empty(5)
+    qdd = np.empty(5)
+    k1 = np.empty(10)
+    k2 = np.empty(10)
+    k3 = np.empty(10)
+    k4 = np.empty(10)
+    xt = np.empty(10)
+    xi = np.empty(4)
+    for i in range(4):
+        diag[i] = np.inf
+    diag[4] = 0.0
+    for k in range(n_sub):
+        st = _rk4_substep(x, U, k, h, P, scratch, M, f, qdd, k1, k2, k3, k4, xt)
+        if st != OK:
+            return st, k
+        ground_deflection(x[:5], P, xi)
+        for i in range(4):
+            if xi[i] < diag[i]:
+                diag[i] = xi[i]
+        if abs(x[4]) > diag[4]:
+            diag[4] = abs(x[4])
+    F = np.empty(4)
+    support_forces(x[:5], x[5:], P, F)
+    for i in range(4):
+        diag[5 + i] = F[i]
+    return OK, -1
+
+
+@njit(cache=True)
+def observe_many(X, P, XI, F):
+    """Ground deflections xi0..xi3 and support forces for every row of a state history X."""
+    for r in range(X.shape[0]):
+        ground_deflection(X[r, :5], P, XI[r])
+        support_forces(X[r, :5], X[r, 5:], P, F[r])

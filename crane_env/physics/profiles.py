@@ -1,0 +1,178 @@
+"""Prescribed operating values theta1, theta2, eta1, eta2, eta3, eta4 as functions of time.
+
+The paper prescribes its operations as "known functions ... which correspond to real exploitation
+conditions" without printing them. Here every operation is a *smooth ramp*: the rate rises from zero
+to its peak along a half cosine (acceleration zero at both ends of the ramp, so the drive never
+jumps), holds, and falls back the same way so that the value stops exactly at its end value. These
+are *the paper's fixed profiles* (``paper_profile``), documented in ``docs/model.md``.
+
+Units: theta [rad], eta [m], rates per second, accelerations per second squared. Sign conventions
+follow :mod:`crane_env.physics.params`: theta1 anticlockwise seen from above from the rear, theta2
+the boom angle to the upper assembly (up positive), eta1 boom length, eta2 boom tip to load centre,
+eta3/eta4 travel along x/y.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+OPERATING_NAMES = ("theta1", "theta2", "eta1", "eta2", "eta3", "eta4")
+
+
+@dataclass(frozen=True)
+class SmoothRamp:
+    """Move one operating value from ``start`` to ``end`` beginning at ``t_start`` [s].
+
+    The rate follows ``v(t) = v_peak (1 - cos(pi t / t_ramp)) / 2`` up to ``v_peak`` (at most
+    ``max_rate``), holds, and mirrors down. If the distance is too short for two full ramps at
+    ``max_rate``, the peak rate is lowered so that the ramps meet.
+    """
+
+    start: float
+    end: float
+    max_rate: float
+    t_ramp: float = 2.0
+    t_start: float = 0.0
+
+    def __post_init__(self) -> None:
+        for name in ("start", "end", "max_rate", "t_ramp", "t_start"):
+            v = getattr(self, name)
+            if not math.isfinite(v):
+                raise ValueError(f"SmoothRamp.{name} = {v} is not finite")
+        if self.max_rate <= 0.0:
+            raise ValueError(f"SmoothRamp.max_rate = {self.max_rate} must be > 0")
+        if self.t_ramp <= 0.0:
+            raise ValueError(f"SmoothRamp.t_ramp = {self.t_ramp} s must be > 0")
+        if self.t_start < 0.0:
+            raise ValueError(f"SmoothRamp.t_start = {self.t_start} s must be >= 0")
+
+    @property
+    def distance(self) -> float:
+        return abs(self.end - self.start)
+
+    @property
+    def peak_rate(self) -> float:
+        """Peak rate reached [unit/s] (>= 0)."""
+        return min(self.max_rate, self.distance / self.t_ramp)
+
+    @property
+    def t_cruise(self) -> float:
+        v = self.peak_rate
+        return 0.0 if v == 0.0 else max(self.distance / v - self.t_ramp, 0.0)
+
+    @property
+    def t_end(self) -> float:
+        """Time at which the value has stopped at ``end`` [s]."""
+        if self.distance == 0.0:
+            return self.t_start
+        return self.t_start + 2.0 * self.t_ramp + self.t_cruise
+
+    def __call__(self, t):
+        """(value, rate, acceleration) at time(s) ``t``."""
+        t = np.asarray(t, dtype=float)
+        sgn = 1.0 if self.end >= self.start else -1.0
+        V, T, tc = self.peak_rate, self.t_ramp, self.t_cruise
+        tau = t - self.t_start
+        w = math.pi / T
+        x = np.zeros_like(tau)
+        v = np.zeros_like(tau)
+        a = np.zeros_like(tau)
+        if V > 0.0:
+            up = (tau > 0) & (tau <= T)
+            x[up] = 0.5 * V * (tau[up] - np.sin(w * tau[up]) / w)
+            v[up] = 0.5 * V * (1.0 - np.cos(w * tau[up]))
+            a[up] = 0.5 * V * w * np.sin(w * tau[up])
+            cr = (tau > T) & (tau <= T + tc)
+            x[cr] = 0.5 * V * T + V * (tau[cr] - T)
+            v[cr] = V
+            down = (tau > T + tc) & (tau < 2 * T + tc)
+            s = tau[down] - T - tc
+            x[down] = 0.5 * V * T + V * tc + V * s - 0.5 * V * (s - np.sin(w * s) / w)
+            v[down] = V - 0.5 * V * (1.0 - np.cos(w * s))
+            a[down] = -0.5 * V * w * np.sin(w * s)
+            after = tau >= 2 * T + tc
+            x[after] = self.distance
+        return self.start + sgn * x, sgn * v, sgn * a
+
+
+@dataclass(frozen=True)
+class Hold:
+    """An operating value held constant."""
+
+    value: float
+
+    def __post_init__(self) -> None:
+        if not math.isfinite(self.value):
+            raise ValueError(f"Hold.value = {self.value} is not finite")
+
+    t_end = 0.0
+
+    def __call__(self, t):
+        t = np.asarray(t, dtype=float)
+        return np.full_like(t, self.value), np.zeros_like(t), np.zeros_like(t)
+
+
+@dataclass(frozen=True)
+class OperatingProfile:
+    """The six prescribed operating values as functions of time.
+
+    ``evaluate(t)`` returns ``(u, u', u'')``, each of shape ``t.shape + (6,)`` in the order
+    theta1, theta2, eta1, eta2, eta3, eta4.
+    """
+
+    theta1: SmoothRamp | Hold = field(default_factory=lambda: Hold(0.0))
+    theta2: SmoothRamp | Hold = field(default_factory=lambda: Hold(math.radians(45.0)))
+    eta1: SmoothRamp | Hold = field(default_factory=lambda: Hold(12.342))
+    eta2: SmoothRamp | Hold = field(default_factory=lambda: Hold(3.0))
+    eta3: SmoothRamp | Hold = field(default_factory=lambda: Hold(0.0))
+    eta4: SmoothRamp | Hold = field(default_factory=lambda: Hold(0.0))
+
+    def components(self):
+        return [getattr(self, n) for n in OPERATING_NAMES]
+
+    @property
+    def t_end(self) -> float:
+        """Time at which every operation has stopped [s]."""
+        return max(float(c.t_end) for c in self.components())
+
+    def evaluate(self, t):
+        t = np.asarray(t, dtype=float)
+        parts = [c(t) for c in self.components()]
+        u = np.stack([p[0] for p in parts], axis=-1)
+        ud = np.stack([p[1] for p in parts], axis=-1)
+        udd = np.stack([p[2] for p in parts], axis=-1)
+        return u, ud, udd
+
+    def extremes(self) -> dict[str, tuple[float, float]]:
+        """(min, max) of each operating value over the whole profile."""
+        out = {}
+        for name, c in zip(OPERATING_NAMES, self.components(), strict=True):
+            if isinstance(c, Hold):
+                out[name] = (c.value, c.value)
+            else:
+                out[name] = (min(c.start, c.end), max(c.start, c.end))
+        return out
+
+
+def validate_operating_values(params, u, where: str = "operating value") -> None:
+    """Raise ValueError when theta2, eta1 or eta2 leave the crane's limits (names the field)."""
+    u = np.atleast_2d(np.asarray(u, dtype=float))
+    if not np.all(np.isfinite(u)):
+        bad = int(np.argwhere(~np.isfinite(u))[0][-1])
+        raise ValueError(f"{where} {OPERATING_NAMES[bad]} is not finite (NaN or inf)")
+    checks = (
+        (1, "theta2 (boom angle)", params.boom_angle_min, params.boom_angle_max, "rad"),
+        (2, "eta1 (boom length)", params.boom_base_length, params.boom_length_max, "m"),
+        (3, "eta2 (rope length)", params.rope_length_min, params.rope_length_max, "m"),
+    )
+    tol = 1e-9
+    for idx, name, lo, hi, unit in checks:
+        vmin, vmax = float(u[:, idx].min()), float(u[:, idx].max())
+        if vmin < lo - tol or vmax > hi + tol:
+            bad = vmin if vmin < lo - tol else vmax
+            raise ValueError(
+                f"{where} {name} = {bad:.6g} {unit} is outside the crane's range [{lo:.6g}, {hi:.6g}] {unit}"
+            )
