@@ -380,8 +380,12 @@ def ground_deflection(q, P, out):
 
 @njit(cache=True)
 def twist_angle(q, P):
-    """Frame twist [rad]: roll of the front support line minus roll of the rear one."""
-    return (q[0] - q[1] + q[2] - q[3]) / (2.0 * P[P_BS])
+    """Frame twist [rad]: roll (about +x) of the front support line minus that of the rear one.
+
+    Roll of a line = (d_right - d_left) / (2 b) with d positive down; S0/S3 rear right/left,
+    S1/S2 front right/left.
+    """
+    return (q[1] - q[2] - q[0] + q[3]) / (2.0 * P[P_BS])
 
 
 @njit(cache=True)
@@ -434,11 +438,11 @@ def mass_matrix_and_forces(q, qd, u, ud, udd, P, M, f, scratch, ncol=4):
     f[4] = fy[3] - P[P_CL] * q[4] - P[P_BL] * qd[4]
     # supports (Ep1, Phi1) and frame twist (Ep2)
     support_forces(q, qd, P, F)
-    tw = P[P_KT] * twist_angle(q, P) / (2.0 * P[P_BS])
-    f[0] += -F[0] - tw
-    f[1] += -F[1] + tw
-    f[2] += -F[2] - tw
-    f[3] += -F[3] + tw
+    tw = P[P_KT] * twist_angle(q, P) / (2.0 * P[P_BS])  # k_t tau dtau/dd_i = +-tw
+    f[0] += -F[0] + tw
+    f[1] += -F[1] - tw
+    f[2] += -F[2] + tw
+    f[3] += -F[3] - tw
 
 
 @njit(cache=True)

@@ -20,9 +20,9 @@ from .params import CraneParams
 from .profiles import OPERATING_NAMES, OperatingProfile, validate_operating_values
 from .stability import StabilitySummary, stability_class, summarize_stability
 
-#: Support numbering signs (xi_i, eta_i) on the support rectangle: S0 front right, S1 front left,
-#: S2 rear left, S3 rear right (front = -x, left = +y).
-_SIGNS = ((-1.0, -1.0), (-1.0, 1.0), (1.0, 1.0), (1.0, -1.0))
+#: Support numbering signs (xi_i, eta_i) on the support rectangle: S0 rear right, S1 front right,
+#: S2 front left, S3 rear left (rear = +x, left = +y).
+_SIGNS = ((1.0, -1.0), (-1.0, -1.0), (-1.0, 1.0), (1.0, 1.0))
 
 #: Reference pose for the damping coefficients (the paper's slewing case).
 REFERENCE_U = np.array([0.0, math.radians(45.0), 12.342, 3.0, 0.0, 0.0])

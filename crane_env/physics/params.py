@@ -5,13 +5,13 @@ its origin at the centre of the support rectangle on the plane of the support po
 chassis reference plane), ``x`` pointing to the **rear** of the truck (where the boom rests at
 ``theta1 = 0``), ``y`` to the **left**, ``z`` **up**. The supports are numbered
 
-* S0 front right (x = x_front, y = -b)
-* S1 front left  (x = x_front, y = +b)
-* S2 rear left   (x = x_rear,  y = +b)
-* S3 rear right  (x = x_rear,  y = -b)
+* S0 rear right  (x = x_rear,  y = -b)
+* S1 front right (x = x_front, y = -b)
+* S2 front left  (x = x_front, y = +b)
+* S3 rear left   (x = x_rear,  y = +b)
 
 so that slewing from the rear (``theta1 = 0``) in the positive sense (anticlockwise seen from above,
-towards the left side) unloads S0 first, as in the paper's Fig. 7.
+towards the left side) unloads S0 and S1, the supports the paper plots in its Fig. 7.
 
 Every field is SI (m, kg, N/m, N m/rad, rad, dimensionless ratios). Each field's metadata holds its
 unit, its validity range (wide, physical; a value outside raises ``ValueError`` naming the field) and
@@ -56,7 +56,7 @@ class CraneParams:
     tyres_front_per_side: int = _f(1, "-", 1, 8, "tyres at each front contact point")
     tyres_rear_per_side: int = _f(2, "-", 1, 8, "tyres at each rear contact point (twin tyres)")
     # --- chassis (lower assembly) ---------------------------------------------------------------
-    chassis_torsional_stiffness: float = _f(6.0e7, "N m/rad", 1.0e5, 1.0e12, "k_t, frame twist front/rear")
+    chassis_torsional_stiffness: float = _f(3.5e7, "N m/rad", 1.0e5, 1.0e12, "k_t, frame twist front/rear")
     beam_rear_mass: float = _f(900.0, "kg", 10.0, 1.0e4, "transverse beam I (rear outrigger box)")
     beam_front_mass: float = _f(900.0, "kg", 10.0, 1.0e4, "transverse beam II (front outrigger box)")
     beam_long_mass: float = _f(8200.0, "kg", 100.0, 1.0e5, "longitudinal beam III (frame, axles, engine)")
