@@ -104,15 +104,29 @@ def constant_acceleration_table(u0, ud0, udd, h, n_sub, U):
             U[r, 12 + j] = udd[j]
 
 
-@njit(cache=True)
-def step_period(x, u0, ud0, udd, P, h, n_sub, U, scratch, diag):
-    """Advance x in place over one control period of n_sub substeps, operating values moving with
-    constant acceleration. The environment's hot path.
+#: Size of the flat work array :func:`step_period` needs (see :func:`make_work`).
+MAX_SUB = 64
+WORK_SIZE = (2 * MAX_SUB + 1) * 18
 
-    ``diag`` receives (min xi0, min xi1, min xi2, min xi3, max |xi4|, F0, F1, F2, F3) over the
-    substep ends, the forces at the end of the period. Returns (status, failing substep or -1).
+
+def make_work() -> np.ndarray:
+    """Work array for :func:`step_period` (one per crane; reuse it across calls)."""
+    return np.zeros(WORK_SIZE)
+
+
+@njit(cache=True)
+def step_period(x, u0, ud0, udd, P, h, n_sub, work, diag):
+    """Advance x in place over one control period of ``n_sub`` RK4 substeps of ``h`` [s], the
+    operating values moving with constant acceleration ``udd`` from (u0, ud0). The environments'
+    hot path; callable from other numba functions (e.g. a batched loop over cranes).
+
+    ``work``: from :func:`make_work`. ``diag`` (length 9) receives (min xi0..xi3 [m] over the
+    substep ends, max |xi4| [rad], support forces F0..F3 [N] at the end of the period).
+    Returns (status, failing substep or -1); status 0 ok, 1 mass matrix not SPD, 2 diverged.
     """
+    U = work[: (2 * n_sub + 1) * 18].reshape((2 * n_sub + 1, 18))
     constant_acceleration_table(u0, ud0, udd, h, n_sub, U)
+    scratch = make_scratch()
     M = np.empty((5, 5))
     f = np.empty(5)
     qdd = np.empty(5)
