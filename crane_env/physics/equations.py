@@ -84,9 +84,6 @@ N_Q = 5  # free coordinates d0..d3, xi4
 N_U = 6  # prescribed theta1, theta2, eta1, eta2, eta3, eta4
 N_Y = 10  # upper-assembly columns: w_B, alpha_B, beta_B, xi4, theta1, theta2, eta1, eta2, eta3, eta4
 N_BODY = 5  # operator's cab+drive, counterweight, boom base, boom telescope, load
-R_O2 = 5  # scratch row: bearing centre O2
-R_A = 6  # scratch row: boom pivot A
-N_ROW = 7
 U_TH1, U_TH2, U_ETA1, U_ETA2, U_ETA3, U_ETA4 = range(6)
 
 
@@ -95,17 +92,17 @@ def _cross(ax, ay, az, bx, by, bz):
     return ay * bz - az * by, az * bx - ax * bz, ax * by - ay * bx
 
 
-@njit(cache=True)
-def upper_kinematics(q, qd, u, ud, udd, P, ncol, pos, vel, omg, abias, albias, V, W, eb):
-    """Positions, velocities, partial velocities and bias accelerations of the upper bodies.
+@njit(cache=True, inline="always")
+def upper_kinematics(q, qd, u, ud, udd, P, pos, vel, omg, abias, albias, ax):
+    """Positions, velocities and bias accelerations of the upper bodies and their joint axes.
 
-    Fills, for body b in (operator's cab + drive, counterweight, boom base, boom telescope, load):
-    ``pos[b]`` [m], ``vel[b]`` [m/s], ``omg[b]`` [rad/s], ``abias[b]`` [m/s^2], ``albias[b]``
-    [rad/s^2] and the first ``ncol`` partial velocity columns ``V[b, j]``, ``W[b, j]`` with respect
-    to y = (w_B, alpha_B, beta_B, xi4, theta1, theta2, eta1, eta2, eta3, eta4). ``eb`` gets the boom
-    axis unit vector.
+    Fills, for body b in (0 operator's cab + drive, 1 counterweight, 2 boom base, 3 boom telescope,
+    4 load): ``pos[b]`` [m], ``vel[b]`` [m/s], ``omg[b]`` [rad/s], ``abias[b]`` [m/s^2] and
+    ``albias[b]`` [rad/s^2] (accelerations with xi'' = 0; prescribed accelerations included).
+    ``ax`` rows: 0 O1 (chassis at the bearing, support plane), 1 O2 (bearing centre), 2 boom pivot
+    A, 3 boom tip, 4 beta_B axis, 5 xi4 axis, 6 slewing axis, 7 boom-plane normal (frame 3 y),
+    8 boom axis e_b. :func:`_partial` turns them into partial velocities.
     """
-    # chassis quantities at the bearing, linear in d
     wB = 0.0
     aB = 0.0
     bB = 0.0
@@ -123,104 +120,60 @@ def upper_kinematics(q, qd, u, ud, udd, P, ncol, pos, vel, omg, abias, albias, V
     xi4d = qd[4]
     th1, th2, e1, e2, e3, e4 = u[0], u[1], u[2], u[3], u[4], u[5]
     th1d, th2d, e1d, e2d, e3d, e4d = ud[0], ud[1], ud[2], ud[3], ud[4], ud[5]
-    th2dd, e1dd, e2dd, e3dd, e4dd = udd[1], udd[2], udd[3], udd[4], udd[5]
-    th1dd = udd[0]
+    th1dd, th2dd, e1dd, e2dd, e3dd, e4dd = udd[0], udd[1], udd[2], udd[3], udd[4], udd[5]
     hB = P[P_HB]
 
     ca, sa = np.cos(aB), np.sin(aB)
     cb, sb = np.cos(bB), np.sin(bB)
-    # R1 = Rx(alpha) Ry(beta): columns
+    # R1 = Rx(alpha_B) Ry(beta_B): its columns
     c1x = (cb, sa * sb, -ca * sb)
     c1y = (0.0, ca, sa)
     c1z = (sb, -sa * cb, ca * cb)
+    # R2 = R1 Rz(theta1)
     c1, s1 = np.cos(th1), np.sin(th1)
     c2x = (c1x[0] * c1 + c1y[0] * s1, c1x[1] * c1 + c1y[1] * s1, c1x[2] * c1 + c1y[2] * s1)
     c2y = (-c1x[0] * s1 + c1y[0] * c1, -c1x[1] * s1 + c1y[1] * c1, -c1x[2] * s1 + c1y[2] * c1)
     c2z = c1z
+    # R3 = R2 Ry(xi4): positive xi4 lowers the boom side
     c4_, s4_ = np.cos(xi4), np.sin(xi4)
     c3x = (c2x[0] * c4_ - c2z[0] * s4_, c2x[1] * c4_ - c2z[1] * s4_, c2x[2] * c4_ - c2z[2] * s4_)
     c3y = c2y
     c3z = (c2x[0] * s4_ + c2z[0] * c4_, c2x[1] * s4_ + c2z[1] * c4_, c2x[2] * s4_ + c2z[2] * c4_)
+    # boom axis: R4 = R3 Ry(-theta2)
     c2_, s2_ = np.cos(th2), np.sin(th2)
     e_b = (c3x[0] * c2_ + c3z[0] * s2_, c3x[1] * c2_ + c3z[1] * s2_, c3x[2] * c2_ + c3z[2] * s2_)
-    eb[0], eb[1], eb[2] = e_b
 
-    # ---- angular velocities, bias angular accelerations, partial angular velocities ----------
-    # frame 1: omega1 = alpha' ex + beta' c1y
+    # angular velocities and bias angular accelerations (axis k fixed in the parent: k' = w_p x k)
     w1 = (aBd, bBd * c1y[1], bBd * c1y[2])
     t = _cross(1.0, 0.0, 0.0, c1y[0], c1y[1], c1y[2])
     al1 = (aBd * bBd * t[0], aBd * bBd * t[1], aBd * bBd * t[2])
-    # frame 2: + theta1' c1z
     w2 = (w1[0] + th1d * c1z[0], w1[1] + th1d * c1z[1], w1[2] + th1d * c1z[2])
     t = _cross(w1[0], w1[1], w1[2], c1z[0], c1z[1], c1z[2])
-    al2 = (
-        al1[0] + th1dd * c1z[0] + th1d * t[0],
-        al1[1] + th1dd * c1z[1] + th1d * t[1],
-        al1[2] + th1dd * c1z[2] + th1d * t[2],
-    )
-    # frame 3: + xi4' c2y
+    al2 = (al1[0] + th1dd * c1z[0] + th1d * t[0], al1[1] + th1dd * c1z[1] + th1d * t[1],
+           al1[2] + th1dd * c1z[2] + th1d * t[2])
     w3 = (w2[0] + xi4d * c2y[0], w2[1] + xi4d * c2y[1], w2[2] + xi4d * c2y[2])
     t = _cross(w2[0], w2[1], w2[2], c2y[0], c2y[1], c2y[2])
     al3 = (al2[0] + xi4d * t[0], al2[1] + xi4d * t[1], al2[2] + xi4d * t[2])
-    # frame 4 (boom): - theta2' c3y
     w4 = (w3[0] - th2d * c3y[0], w3[1] - th2d * c3y[1], w3[2] - th2d * c3y[2])
     t = _cross(w3[0], w3[1], w3[2], c3y[0], c3y[1], c3y[2])
-    al4 = (
-        al3[0] - th2dd * c3y[0] - th2d * t[0],
-        al3[1] - th2dd * c3y[1] - th2d * t[1],
-        al3[2] - th2dd * c3y[2] - th2d * t[2],
-    )
+    al4 = (al3[0] - th2dd * c3y[0] - th2d * t[0], al3[1] - th2dd * c3y[1] - th2d * t[1],
+           al3[2] - th2dd * c3y[2] - th2d * t[2])
 
-    # ---- origin O1 (chassis at bearing, on the support plane) and O2 = O3 (bearing centre) ----
+    # O1 (chassis at the bearing, on the support plane) and O2 (bearing centre)
     o1 = (P[P_XB] + e3, e4, wB)
-    v1 = (e3d, e4d, wBd)
-    a1 = (e3dd, e4dd, 0.0)
     s12 = (hB * c1z[0], hB * c1z[1], hB * c1z[2])
     o2 = (o1[0] + s12[0], o1[1] + s12[1], o1[2] + s12[2])
     t = _cross(w1[0], w1[1], w1[2], s12[0], s12[1], s12[2])
-    v2 = (v1[0] + t[0], v1[1] + t[1], v1[2] + t[2])
+    v2 = (e3d + t[0], e4d + t[1], wBd + t[2])
     t2 = _cross(w1[0], w1[1], w1[2], t[0], t[1], t[2])
     t3 = _cross(al1[0], al1[1], al1[2], s12[0], s12[1], s12[2])
-    a2 = (a1[0] + t3[0] + t2[0], a1[1] + t3[1] + t2[1], a1[2] + t3[2] + t2[2])
+    a2 = (e3dd + t3[0] + t2[0], e4dd + t3[1] + t2[1], t3[2] + t2[2])
 
-    # partial velocities of O2 (row R_O2 of V) and partial angular velocities of frame 3 (W[1])
-    # and frame 4 (W[2]); frame 1/2 columns are folded in
-    for j in range(ncol):
-        wx = 0.0
-        wy = 0.0
-        wz = 0.0
-        if j == 1:
-            wx = 1.0
-        elif j == 2:
-            wx, wy, wz = c1y
-        vx = 0.0
-        vy = 0.0
-        vz = 0.0
-        if j == 0:
-            vz = 1.0
-        elif j == 8:
-            vx = 1.0
-        elif j == 9:
-            vy = 1.0
-        t = _cross(wx, wy, wz, s12[0], s12[1], s12[2])
-        V[R_O2, j, 0] = vx + t[0]
-        V[R_O2, j, 1] = vy + t[1]
-        V[R_O2, j, 2] = vz + t[2]
-        if j == 4:
-            wx, wy, wz = c1z
-        elif j == 3:
-            wx, wy, wz = c2y
-        W[1, j, 0] = wx
-        W[1, j, 1] = wy
-        W[1, j, 2] = wz
-        if j == 5:
-            wx, wy, wz = -c3y[0], -c3y[1], -c3y[2]
-        W[2, j, 0] = wx
-        W[2, j, 1] = wy
-        W[2, j, 2] = wz
-
-    # ---- points fixed in frame 3: operator's cab + drive (0), counterweight (1), pivot A ------
-    for k in (0, 1, R_A):
+    # points fixed in frame 3: operator's cab + drive (0), counterweight (1), pivot A (row 2 of ax)
+    pA = (0.0, 0.0, 0.0)
+    vA = (0.0, 0.0, 0.0)
+    aA = (0.0, 0.0, 0.0)
+    for k in range(3):
         if k == 0:
             rx, rz = P[P_UX], P[P_UZ]
         elif k == 1:
@@ -231,52 +184,103 @@ def upper_kinematics(q, qd, u, ud, udd, P, ncol, pos, vel, omg, abias, albias, V
         t = _cross(w3[0], w3[1], w3[2], s[0], s[1], s[2])
         t2 = _cross(w3[0], w3[1], w3[2], t[0], t[1], t[2])
         t3 = _cross(al3[0], al3[1], al3[2], s[0], s[1], s[2])
-        for i in range(3):
-            pos[k, i] = o2[i] + s[i]
-            vel[k, i] = v2[i] + t[i]
-            abias[k, i] = a2[i] + t3[i] + t2[i]
-            omg[k, i] = w3[i]
-            albias[k, i] = al3[i]
-        for j in range(ncol):
-            t = _cross(W[1, j, 0], W[1, j, 1], W[1, j, 2], s[0], s[1], s[2])
+        pk = (o2[0] + s[0], o2[1] + s[1], o2[2] + s[2])
+        vk = (v2[0] + t[0], v2[1] + t[1], v2[2] + t[2])
+        ak = (a2[0] + t3[0] + t2[0], a2[1] + t3[1] + t2[1], a2[2] + t3[2] + t2[2])
+        if k < 2:
             for i in range(3):
-                V[k, j, i] = V[R_O2, j, i] + t[i]
+                pos[k, i] = pk[i]
+                vel[k, i] = vk[i]
+                abias[k, i] = ak[i]
+                omg[k, i] = w3[i]
+                albias[k, i] = al3[i]
+        else:
+            pA, vA, aA = pk, vk, ak
 
-    # ---- boom points: base CoM (2), telescope CoM (3), tip -> load (4) ----------------------
-    wxe = _cross(w4[0], w4[1], w4[2], e_b[0], e_b[1], e_b[2])  # w4 x eb
-    t2 = _cross(w4[0], w4[1], w4[2], wxe[0], wxe[1], wxe[2])  # w4 x (w4 x eb)
-    t3 = _cross(al4[0], al4[1], al4[2], e_b[0], e_b[1], e_b[2])  # al4 x eb
-    for k in (2, 3, 4):
+    # boom points: base CoM (2), telescope CoM (3), tip (4, the load's slot, then shifted)
+    wxe = _cross(w4[0], w4[1], w4[2], e_b[0], e_b[1], e_b[2])
+    t2 = _cross(w4[0], w4[1], w4[2], wxe[0], wxe[1], wxe[2])
+    t3 = _cross(al4[0], al4[1], al4[2], e_b[0], e_b[1], e_b[2])
+    for k in range(2, 5):
         if k == 2:
             c, cd, cdd = 0.5 * P[P_LB0], 0.0, 0.0
         elif k == 3:
             c, cd, cdd = e1 - 0.5 * P[P_LB1], e1d, e1dd
         else:
             c, cd, cdd = e1, e1d, e1dd
-        for j in range(ncol):
-            t = _cross(W[2, j, 0], W[2, j, 1], W[2, j, 2], e_b[0], e_b[1], e_b[2])
-            for i in range(3):
-                V[k, j, i] = V[R_A, j, i] + c * t[i]
-            if j == 6 and k != 2:
-                for i in range(3):
-                    V[k, j, i] += e_b[i]
         for i in range(3):
-            pos[k, i] = pos[R_A, i] + c * e_b[i]
-            vel[k, i] = vel[R_A, i] + c * wxe[i] + cd * e_b[i]
-            abias[k, i] = abias[R_A, i] + c * (t3[i] + t2[i]) + 2.0 * cd * wxe[i] + cdd * e_b[i]
+            pos[k, i] = pA[i] + c * e_b[i]
+            vel[k, i] = vA[i] + c * wxe[i] + cd * e_b[i]
+            abias[k, i] = aA[i] + c * (t3[i] + t2[i]) + 2.0 * cd * wxe[i] + cdd * e_b[i]
             omg[k, i] = w4[i]
             albias[k, i] = al4[i]
+    for i in range(3):
+        ax[0, i] = o1[i]
+        ax[1, i] = o2[i]
+        ax[2, i] = pA[i]
+        ax[3, i] = pos[4, i]
+        ax[4, i] = c1y[i]
+        ax[5, i] = c2y[i]
+        ax[6, i] = c1z[i]
+        ax[7, i] = c3y[i]
+        ax[8, i] = e_b[i]
     # the load hangs eta2 below the tip along the world vertical
     pos[4, 2] -= e2
     vel[4, 2] -= e2d
     abias[4, 2] -= e2dd
-    if ncol > 7:
-        V[4, 7, 2] -= 1.0
 
 
 @njit(cache=True, inline="always")
-def _inertia_times(b, P, eb, x, y, z):
-    """I_b (world) times vector (x, y, z) for upper body b."""
+def _partial_at(b, j, px, py, pz, ax):
+    kx = ky = kz = 0.0  # axis
+    ox = oy = oz = 0.0  # point on the axis
+    rev = True
+    if j == 0:
+        return 0.0, 0.0, 1.0, 0.0, 0.0, 0.0
+    elif j == 1:
+        kx = 1.0
+        ox, oy, oz = ax[0, 0], ax[0, 1], ax[0, 2]
+    elif j == 2:
+        kx, ky, kz = ax[4, 0], ax[4, 1], ax[4, 2]
+        ox, oy, oz = ax[0, 0], ax[0, 1], ax[0, 2]
+    elif j == 3:
+        kx, ky, kz = ax[5, 0], ax[5, 1], ax[5, 2]
+        ox, oy, oz = ax[1, 0], ax[1, 1], ax[1, 2]
+    elif j == 4:
+        kx, ky, kz = ax[6, 0], ax[6, 1], ax[6, 2]
+        ox, oy, oz = ax[1, 0], ax[1, 1], ax[1, 2]
+    elif j == 5:
+        if b < 2:
+            return 0.0, 0.0, 0.0, 0.0, 0.0, 0.0
+        kx, ky, kz = -ax[7, 0], -ax[7, 1], -ax[7, 2]
+        ox, oy, oz = ax[2, 0], ax[2, 1], ax[2, 2]
+    else:
+        rev = False
+    if rev:
+        if b == 4:  # the load is carried with the tip
+            px, py, pz = ax[3, 0], ax[3, 1], ax[3, 2]
+        v = _cross(kx, ky, kz, px - ox, py - oy, pz - oz)
+        return v[0], v[1], v[2], kx, ky, kz
+    if j == 6:
+        if b >= 3:
+            return ax[8, 0], ax[8, 1], ax[8, 2], 0.0, 0.0, 0.0
+        return 0.0, 0.0, 0.0, 0.0, 0.0, 0.0
+    if j == 7:
+        if b == 4:
+            return 0.0, 0.0, -1.0, 0.0, 0.0, 0.0
+        return 0.0, 0.0, 0.0, 0.0, 0.0, 0.0
+    if j == 8:
+        return 1.0, 0.0, 0.0, 0.0, 0.0, 0.0
+    return 0.0, 1.0, 0.0, 0.0, 0.0, 0.0
+
+
+@njit(cache=True, inline="always")
+def _inertia_times(b, P, eb0, eb1, eb2, x, y, z):
+    """I_b (world frame) times the vector (x, y, z) for upper body b.
+
+    Operator's cab/drive and counterweight: isotropic m r^2; boom sections: slender rods
+    m L^2 / 12 (1 - e_b e_b^T) (the boom's distributed mass); load: point mass.
+    """
     if b == 0:
         k = P[P_UI]
         return k * x, k * y, k * z
@@ -289,9 +293,8 @@ def _inertia_times(b, P, eb, x, y, z):
         k = P[P_MB0] * P[P_LB0] ** 2 / 12.0
     else:
         k = P[P_MB1] * P[P_LB1] ** 2 / 12.0
-    # slender rod: I = k (1 - eb eb^T)
-    d = eb[0] * x + eb[1] * y + eb[2] * z
-    return k * (x - d * eb[0]), k * (y - d * eb[1]), k * (z - d * eb[2])
+    d = eb0 * x + eb1 * y + eb2 * z
+    return k * (x - d * eb0), k * (y - d * eb1), k * (z - d * eb2)
 
 
 @njit(cache=True, inline="always")
@@ -307,16 +310,14 @@ def _body_mass(b, P):
     return P[P_MQ]
 
 
-@njit(cache=True, inline="always")
-def _wcol(b, j, i, W):
-    """Partial angular velocity column j of upper body b: bodies 0, 1 ride frame 3, 2..4 frame 4."""
-    return W[1, j, i] if b < 2 else W[2, j, i]
-
-
 @njit(cache=True)
-def upper_generalized(P, ncol, vel, omg, abias, albias, V, W, eb, My, fy):
-    """Kane assembly over the upper bodies: My (ncol x ncol) and fy (ncol) in y coordinates."""
+def upper_generalized(P, ncol, pos, omg, abias, albias, ax, Vs, My, fy):
+    """Kane assembly over the upper bodies: My (ncol x ncol) and fy (ncol) in the y columns.
+
+    ``Vs`` is scratch of shape (>= ncol, 6) for one body's partial velocities.
+    """
     g = P[P_G]
+    eb0, eb1, eb2 = ax[8, 0], ax[8, 1], ax[8, 2]
     for j in range(ncol):
         fy[j] = 0.0
         for k in range(ncol):
@@ -326,9 +327,9 @@ def upper_generalized(P, ncol, vel, omg, abias, albias, V, W, eb, My, fy):
         if m == 0.0:
             continue
         wx, wy, wz = omg[b, 0], omg[b, 1], omg[b, 2]
-        Iw = _inertia_times(b, P, eb, wx, wy, wz)
+        Iw = _inertia_times(b, P, eb0, eb1, eb2, wx, wy, wz)
         gyro = _cross(wx, wy, wz, Iw[0], Iw[1], Iw[2])
-        Ia = _inertia_times(b, P, eb, albias[b, 0], albias[b, 1], albias[b, 2])
+        Ia = _inertia_times(b, P, eb0, eb1, eb2, albias[b, 0], albias[b, 1], albias[b, 2])
         Fx = -m * abias[b, 0]
         Fy = -m * abias[b, 1]
         Fz = -m * (g + abias[b, 2])
@@ -336,21 +337,140 @@ def upper_generalized(P, ncol, vel, omg, abias, albias, V, W, eb, My, fy):
         Ty = -Ia[1] - gyro[1]
         Tz = -Ia[2] - gyro[2]
         for j in range(ncol):
-            fy[j] += (
-                V[b, j, 0] * Fx + V[b, j, 1] * Fy + V[b, j, 2] * Fz
-                + _wcol(b, j, 0, W) * Tx + _wcol(b, j, 1, W) * Ty + _wcol(b, j, 2, W) * Tz
-            )
-            IWj = _inertia_times(b, P, eb, _wcol(b, j, 0, W), _wcol(b, j, 1, W), _wcol(b, j, 2, W))
+            pv = _partial_at(b, j, pos[b, 0], pos[b, 1], pos[b, 2], ax)
+            for i in range(6):
+                Vs[j, i] = pv[i]
+        for j in range(ncol):
+            fy[j] += (Vs[j, 0] * Fx + Vs[j, 1] * Fy + Vs[j, 2] * Fz
+                      + Vs[j, 3] * Tx + Vs[j, 4] * Ty + Vs[j, 5] * Tz)
+            IW = _inertia_times(b, P, eb0, eb1, eb2, Vs[j, 3], Vs[j, 4], Vs[j, 5])
             for k in range(j + 1):
-                val = m * (V[b, j, 0] * V[b, k, 0] + V[b, j, 1] * V[b, k, 1] + V[b, j, 2] * V[b, k, 2])
-                val += IWj[0] * _wcol(b, k, 0, W) + IWj[1] * _wcol(b, k, 1, W) + IWj[2] * _wcol(b, k, 2, W)
-                My[j, k] += val
+                My[j, k] += (m * (Vs[j, 0] * Vs[k, 0] + Vs[j, 1] * Vs[k, 1] + Vs[j, 2] * Vs[k, 2])
+                             + IW[0] * Vs[k, 3] + IW[1] * Vs[k, 4] + IW[2] * Vs[k, 5])
     for j in range(ncol):
         for k in range(j):
             My[k, j] = My[j, k]
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
+def upper_generalized4(P, pos, omg, abias, albias, ax, My, fy):
+    """Fast path of :func:`upper_generalized` for the four free columns (w_B, alpha_B, beta_B, xi4).
+
+    The three joints behind these columns carry the whole upper assembly, so their partial angular
+    velocities are the same for every body (0, e_x, beta axis, xi4 axis) and the partial
+    velocities are k x r. The Kane sums then reduce to the assembly's mass, first and second
+    moments about O1, summed inertia tensor, resultant force and moment: O(bodies) work instead
+    of O(bodies x columns^2). The tests check it against the general assembly.
+    """
+    g = P[P_G]
+    eb0, eb1, eb2 = ax[8, 0], ax[8, 1], ax[8, 2]
+    o1 = (ax[0, 0], ax[0, 1], ax[0, 2])
+    s = (ax[1, 0] - o1[0], ax[1, 1] - o1[1], ax[1, 2] - o1[2])  # O2 - O1
+    mt = 0.0
+    S0 = S1 = S2 = 0.0
+    J00 = J01 = J02 = J11 = J12 = J22 = 0.0
+    I00 = I01 = I02 = I11 = I12 = I22 = 0.0
+    F0 = F1 = F2 = 0.0
+    M0 = M1 = M2 = 0.0
+    for b in range(N_BODY):
+        m = _body_mass(b, P)
+        if m == 0.0:
+            continue
+        if b == 4:  # the load's partial velocities are the tip's (it hangs plumb, no sway)
+            rx, ry, rz = ax[3, 0] - o1[0], ax[3, 1] - o1[1], ax[3, 2] - o1[2]
+        else:
+            rx, ry, rz = pos[b, 0] - o1[0], pos[b, 1] - o1[1], pos[b, 2] - o1[2]
+        mt += m
+        S0 += m * rx
+        S1 += m * ry
+        S2 += m * rz
+        J00 += m * rx * rx
+        J01 += m * rx * ry
+        J02 += m * rx * rz
+        J11 += m * ry * ry
+        J12 += m * ry * rz
+        J22 += m * rz * rz
+        wx, wy, wz = omg[b, 0], omg[b, 1], omg[b, 2]
+        Iw = _inertia_times(b, P, eb0, eb1, eb2, wx, wy, wz)
+        gyro = _cross(wx, wy, wz, Iw[0], Iw[1], Iw[2])
+        Ia = _inertia_times(b, P, eb0, eb1, eb2, albias[b, 0], albias[b, 1], albias[b, 2])
+        Fx = -m * abias[b, 0]
+        Fy = -m * abias[b, 1]
+        Fz = -m * (g + abias[b, 2])
+        F0 += Fx
+        F1 += Fy
+        F2 += Fz
+        t = _cross(rx, ry, rz, Fx, Fy, Fz)
+        M0 += t[0] - Ia[0] - gyro[0]
+        M1 += t[1] - Ia[1] - gyro[1]
+        M2 += t[2] - Ia[2] - gyro[2]
+        if b < 2:
+            k = P[P_UI] if b == 0 else P[P_CWI]
+            I00 += k
+            I11 += k
+            I22 += k
+        elif b < 4:
+            k = P[P_MB0] * P[P_LB0] ** 2 / 12.0 if b == 2 else P[P_MB1] * P[P_LB1] ** 2 / 12.0
+            I00 += k * (1.0 - eb0 * eb0)
+            I01 -= k * eb0 * eb1
+            I02 -= k * eb0 * eb2
+            I11 += k * (1.0 - eb1 * eb1)
+            I12 -= k * eb1 * eb2
+            I22 += k * (1.0 - eb2 * eb2)
+    trJ = J00 + J11 + J22
+    # axes of columns 1..3 and their points: e_x and the beta axis through O1, the xi4 axis
+    # through O2 = O1 + s
+    ks = ((1.0, 0.0, 0.0), (ax[4, 0], ax[4, 1], ax[4, 2]), (ax[5, 0], ax[5, 1], ax[5, 2]))
+    # f: column 0 (heave) takes the vertical resultant, the rotations the moment about their point
+    fy[0] = F2
+    sxF = _cross(s[0], s[1], s[2], F0, F1, F2)
+    for j in range(3):
+        a = ks[j]
+        mx, my, mz = M0, M1, M2
+        if j == 2:
+            mx, my, mz = M0 - sxF[0], M1 - sxF[1], M2 - sxF[2]
+        fy[1 + j] = a[0] * mx + a[1] * my + a[2] * mz
+    # M: heave-heave, heave-rotation, rotation-rotation
+    My[0, 0] = mt
+    for j in range(3):
+        a = ks[j]
+        # V0 . (a x r) summed = e_z . (a x S'), S' the first moment about the column's point
+        Sx, Sy, Sz = S0, S1, S2
+        if j == 2:
+            Sx, Sy, Sz = S0 - mt * s[0], S1 - mt * s[1], S2 - mt * s[2]
+        v = _cross(a[0], a[1], a[2], Sx, Sy, Sz)
+        My[0, 1 + j] = v[2]
+        My[1 + j, 0] = v[2]
+    for j in range(3):
+        a = ks[j]
+        Ia0 = I00 * a[0] + I01 * a[1] + I02 * a[2]
+        Ia1 = I01 * a[0] + I11 * a[1] + I12 * a[2]
+        Ia2 = I02 * a[0] + I12 * a[1] + I22 * a[2]
+        for k in range(j + 1):
+            c = ks[k]
+            Jc0 = J00 * c[0] + J01 * c[1] + J02 * c[2]
+            Jc1 = J01 * c[0] + J11 * c[1] + J12 * c[2]
+            Jc2 = J02 * c[0] + J12 * c[1] + J22 * c[2]
+            ac = a[0] * c[0] + a[1] * c[1] + a[2] * c[2]
+            # sum m (a x r).(c x r) = (a.c) tr J - a^T J c
+            val = ac * trJ - (a[0] * Jc0 + a[1] * Jc1 + a[2] * Jc2)
+            if j == 2 and k == 2:
+                # about O2: sum m |c x (r - s)|^2
+                cs = _cross(c[0], c[1], c[2], s[0], s[1], s[2])
+                cS = _cross(c[0], c[1], c[2], S0, S1, S2)
+                val += -2.0 * (cS[0] * cs[0] + cS[1] * cs[1] + cS[2] * cs[2]) + mt * (
+                    cs[0] * cs[0] + cs[1] * cs[1] + cs[2] * cs[2])
+            elif j == 2:
+                # sum m (c x r).(a x (r - s)) with a the xi4 axis = ... - (c x S).(a x s)
+                as_ = _cross(a[0], a[1], a[2], s[0], s[1], s[2])
+                cS = _cross(c[0], c[1], c[2], S0, S1, S2)
+                val -= cS[0] * as_[0] + cS[1] * as_[1] + cS[2] * as_[2]
+            val += c[0] * Ia0 + c[1] * Ia1 + c[2] * Ia2
+            My[1 + j, 1 + k] = val
+            My[1 + k, 1 + j] = val
+
+
+@njit(cache=True, inline="always")
 def support_forces(q, qd, P, out):
     """Vertical force of the ground on each support [N] (positive = pushes the chassis up)."""
     bil = P[P_BILAT] > 0.5
@@ -366,7 +486,7 @@ def support_forces(q, qd, P, out):
         out[i] = F
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def ground_deflection(q, P, out):
     """The paper's xi0..xi3 [m] from the support compressions d (positive = contact)."""
     bil = P[P_BILAT] > 0.5
@@ -378,7 +498,7 @@ def ground_deflection(q, P, out):
             out[i] = d
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def twist_angle(q, P):
     """Frame twist [rad]: roll (about +x) of the front support line minus that of the rear one.
 
@@ -390,21 +510,22 @@ def twist_angle(q, P):
 
 @njit(cache=True)
 def make_scratch():
-    pos = np.zeros((N_ROW, 3))
-    vel = np.zeros((N_ROW, 3))
-    omg = np.zeros((N_ROW, 3))
-    ab = np.zeros((N_ROW, 3))
-    alb = np.zeros((N_ROW, 3))
-    V = np.zeros((N_ROW, N_Y, 3))
-    W = np.zeros((3, N_Y, 3))
-    eb = np.zeros(3)
+    """Scratch arrays of the kernels (allocate once, reuse for every evaluation)."""
+    pos = np.zeros((N_BODY, 3))
+    vel = np.zeros((N_BODY, 3))
+    omg = np.zeros((N_BODY, 3))
+    ab = np.zeros((N_BODY, 3))
+    alb = np.zeros((N_BODY, 3))
+    ax = np.zeros((9, 3))
+    Vs = np.zeros((N_Y, 6))
     My = np.zeros((N_Y, N_Y))
     fy = np.zeros(N_Y)
     F = np.zeros(4)
-    return pos, vel, omg, ab, alb, V, W, eb, My, fy, F
+    L = np.zeros((5, 5))
+    return pos, vel, omg, ab, alb, ax, Vs, My, fy, F, L
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def mass_matrix_and_forces(q, qd, u, ud, udd, P, M, f, scratch, ncol=4):
     """Fill M (5x5) and f (5) so that M q'' = f: Lagrange's equations for d0..d3, xi4.
 
@@ -413,27 +534,30 @@ def mass_matrix_and_forces(q, qd, u, ud, udd, P, M, f, scratch, ncol=4):
     prescribed motions and velocity products (Ek3..Ek6 through the bias accelerations, Ek1/Ek2
     through travel). Returns nothing; ``scratch`` comes from :func:`make_scratch`.
     """
-    pos, vel, omg, ab, alb, V, W, eb, My, fy, F = scratch
-    upper_kinematics(q, qd, u, ud, udd, P, ncol, pos, vel, omg, ab, alb, V, W, eb)
-    upper_generalized(P, ncol, vel, omg, ab, alb, V, W, eb, My, fy)
-    # map y = (w_B, alpha_B, beta_B, xi4) to q = (d0..d3, xi4): y[0:3] = G d
-    for i in range(4):
+    pos, vel, omg, ab, alb, ax, Vs, My, fy, F, L = scratch
+    upper_kinematics(q, qd, u, ud, udd, P, pos, vel, omg, ab, alb, ax)
+    if ncol == 4:
+        upper_generalized4(P, pos, omg, ab, alb, ax, My, fy)
+    else:
+        upper_generalized(P, ncol, pos, omg, ab, alb, ax, Vs, My, fy)
+    # map y = (w_B, alpha_B, beta_B, xi4) to q = (d0..d3, xi4): y[0:3] = G d, so
+    # M_dd = MC + G^T My[0:3, 0:3] G, M_d4 = G^T My[0:3, 3], f_d = GC - TC eta'' + G^T fy[0:3]
+    T = scratch[10]  # 5x5 scratch (the Cholesky factor is written later)
+    for a in range(3):
         for k in range(4):
-            acc = P[P_MC + 4 * i + k]
-            for a in range(3):
-                Ga_i = P[P_G3 + 4 * a + i]
-                for c in range(3):
-                    acc += Ga_i * My[a, c] * P[P_G3 + 4 * c + k]
-            M[i, k] = acc
-        acc = 0.0
-        for a in range(3):
-            acc += P[P_G3 + 4 * a + i] * My[a, 3]
-        M[i, 4] = acc
-        M[4, i] = acc
-        acc = P[P_GC + i] - P[P_TC + 2 * i] * udd[4] - P[P_TC + 2 * i + 1] * udd[5]
-        for a in range(3):
-            acc += P[P_G3 + 4 * a + i] * fy[a]
-        f[i] = acc
+            T[a, k] = (My[a, 0] * P[P_G3 + k] + My[a, 1] * P[P_G3 + 4 + k]
+                       + My[a, 2] * P[P_G3 + 8 + k])
+    for i in range(4):
+        g0, g1, g2 = P[P_G3 + i], P[P_G3 + 4 + i], P[P_G3 + 8 + i]
+        for k in range(i, 4):
+            v = P[P_MC + 4 * i + k] + g0 * T[0, k] + g1 * T[1, k] + g2 * T[2, k]
+            M[i, k] = v
+            M[k, i] = v
+        v = g0 * My[0, 3] + g1 * My[1, 3] + g2 * My[2, 3]
+        M[i, 4] = v
+        M[4, i] = v
+        f[i] = (P[P_GC + i] - P[P_TC + 2 * i] * udd[4] - P[P_TC + 2 * i + 1] * udd[5]
+                + g0 * fy[0] + g1 * fy[1] + g2 * fy[2])
     M[4, 4] = My[3, 3]
     f[4] = fy[3] - P[P_CL] * q[4] - P[P_BL] * qd[4]
     # supports (Ep1, Phi1) and frame twist (Ep2)
@@ -445,13 +569,12 @@ def mass_matrix_and_forces(q, qd, u, ud, udd, P, M, f, scratch, ncol=4):
     f[3] += -F[3] - tw
 
 
-@njit(cache=True)
-def solve_spd5(M, f, out):
-    """Solve M x = f for a symmetric positive definite 5x5 M by Cholesky (no allocation).
+@njit(cache=True, inline="always")
+def solve_spd5(M, f, out, L):
+    """Solve M x = f for a symmetric positive definite 5x5 M by Cholesky (L: 5x5 scratch).
 
     Returns False when M is not positive definite.
     """
-    L = np.empty((5, 5))
     for i in range(5):
         for j in range(i + 1):
             s = M[i, j]
@@ -476,11 +599,11 @@ def solve_spd5(M, f, out):
     return True
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def accelerations(q, qd, u, ud, udd, P, scratch, M, f, qdd):
     """q'' from the equations of motion. Returns False if the mass matrix is not SPD."""
     mass_matrix_and_forces(q, qd, u, ud, udd, P, M, f, scratch)
-    return solve_spd5(M, f, qdd)
+    return solve_spd5(M, f, qdd, scratch[10])
 
 
 # ------------------------------------------------------------------------------------------------
@@ -531,10 +654,9 @@ def energy_terms(q, qd, u, ud, P):
      Ep4 slewing bearing, Ep5 operator's cab, Ep6 counterweight, Ep7 boom, Ep8 load,
      Phi1 outriggers + ground (dissipation function, W), Phi2 boom-elevation cylinder (W)]
     """
-    scratch = make_scratch()
-    pos, vel, omg, ab, alb, V, W, eb, My, fy, F = scratch
+    pos, vel, omg, ab, alb, ax, Vs, My, fy, F, L = make_scratch()
     udd = np.zeros(6)
-    upper_kinematics(q, qd, u, ud, udd, P, 0, pos, vel, omg, ab, alb, V, W, eb)
+    upper_kinematics(q, qd, u, ud, udd, P, pos, vel, omg, ab, alb, ax)
     out = np.zeros(16)
     ek1, ek2, ep2g, ep3 = _chassis_energies(q, qd, ud, P)
     out[0] = ek1
@@ -543,7 +665,7 @@ def energy_terms(q, qd, u, ud, P):
     ekb = np.zeros(N_BODY)
     for b in range(N_BODY):
         m = _body_mass(b, P)
-        Iw = _inertia_times(b, P, eb, omg[b, 0], omg[b, 1], omg[b, 2])
+        Iw = _inertia_times(b, P, ax[8, 0], ax[8, 1], ax[8, 2], omg[b, 0], omg[b, 1], omg[b, 2])
         ekb[b] = 0.5 * m * (vel[b, 0] ** 2 + vel[b, 1] ** 2 + vel[b, 2] ** 2) + 0.5 * (
             Iw[0] * omg[b, 0] + Iw[1] * omg[b, 1] + Iw[2] * omg[b, 2]
         )
@@ -602,10 +724,9 @@ def drive_forces(q, qd, qdd, u, ud, udd, P):
     From Kane's equations for the prescribed coordinates: Q_u = sum_k M_uk y_k'' - f_u, plus the
     chassis' share for travel. Their power sum Q_u u' closes the energy balance with the drives.
     """
-    scratch = make_scratch()
-    pos, vel, omg, ab, alb, V, W, eb, My, fy, F = scratch
-    upper_kinematics(q, qd, u, ud, udd, P, N_Y, pos, vel, omg, ab, alb, V, W, eb)
-    upper_generalized(P, N_Y, vel, omg, ab, alb, V, W, eb, My, fy)
+    pos, vel, omg, ab, alb, ax, Vs, My, fy, F, L = make_scratch()
+    upper_kinematics(q, qd, u, ud, udd, P, pos, vel, omg, ab, alb, ax)
+    upper_generalized(P, N_Y, pos, omg, ab, alb, ax, Vs, My, fy)
     ydd = np.zeros(4)
     for i in range(4):
         for a in range(3):

@@ -27,35 +27,29 @@ MAX_TILT = 0.5
 
 
 @njit(cache=True)
-def _deriv(x, U, row, P, scratch, M, f, qdd, dx):
-    q = x[:5]
-    qd = x[5:]
-    ok = accelerations(q, qd, U[row, 0:6], U[row, 6:12], U[row, 12:18], P, scratch, M, f, qdd)
-    for i in range(5):
-        dx[i] = qd[i]
-        dx[5 + i] = qdd[i]
-    return ok
+def _rk4_substep(x, U, k, h, P, scratch, M, f, qdd, K, xt):
+    """Advance x in place by one RK4 substep using table rows 2k, 2k+1, 2k+2. Returns status.
 
-
-@njit(cache=True)
-def _rk4_substep(x, U, k, h, P, scratch, M, f, qdd, k1, k2, k3, k4, xt):
-    """Advance x in place by one RK4 substep using table rows 2k, 2k+1, 2k+2. Returns status."""
-    if not _deriv(x, U, 2 * k, P, scratch, M, f, qdd, k1):
-        return NOT_SPD
+    The four stages run in one loop so that the (inlined) equations of motion are compiled once
+    and no array arguments are passed per evaluation.
+    """
+    for st in range(4):
+        if st == 0:
+            for i in range(10):
+                xt[i] = x[i]
+        else:
+            c = h if st == 3 else 0.5 * h
+            for i in range(10):
+                xt[i] = x[i] + c * K[st - 1, i]
+        row = 2 * k + (0 if st == 0 else (2 if st == 3 else 1))
+        if not accelerations(xt[:5], xt[5:], U[row, 0:6], U[row, 6:12], U[row, 12:18], P,
+                             scratch, M, f, qdd):
+            return NOT_SPD
+        for i in range(5):
+            K[st, i] = xt[5 + i]
+            K[st, 5 + i] = qdd[i]
     for i in range(10):
-        xt[i] = x[i] + 0.5 * h * k1[i]
-    if not _deriv(xt, U, 2 * k + 1, P, scratch, M, f, qdd, k2):
-        return NOT_SPD
-    for i in range(10):
-        xt[i] = x[i] + 0.5 * h * k2[i]
-    if not _deriv(xt, U, 2 * k + 1, P, scratch, M, f, qdd, k3):
-        return NOT_SPD
-    for i in range(10):
-        xt[i] = x[i] + h * k3[i]
-    if not _deriv(xt, U, 2 * k + 2, P, scratch, M, f, qdd, k4):
-        return NOT_SPD
-    for i in range(10):
-        x[i] += h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
+        x[i] += h / 6.0 * (K[0, i] + 2.0 * K[1, i] + 2.0 * K[2, i] + K[3, i])
     for i in range(10):
         if not np.isfinite(x[i]):
             return DIVERGED
@@ -78,15 +72,12 @@ def integrate_table(x0, U, P, h, n_steps, X):
     M = np.empty((5, 5))
     f = np.empty(5)
     qdd = np.empty(5)
-    k1 = np.empty(10)
-    k2 = np.empty(10)
-    k3 = np.empty(10)
-    k4 = np.empty(10)
+    K = np.empty((4, 10))
     xt = np.empty(10)
     x = x0.copy()
     X[0, :] = x
     for k in range(n_steps):
-        st = _rk4_substep(x, U, k, h, P, scratch, M, f, qdd, k1, k2, k3, k4, xt)
+        st = _rk4_substep(x, U, k, h, P, scratch, M, f, qdd, K, xt)
         if st != OK:
             return st, k
         X[k + 1, :] = x
@@ -104,14 +95,55 @@ def constant_acceleration_table(u0, ud0, udd, h, n_sub, U):
             U[r, 12 + j] = udd[j]
 
 
-#: Size of the flat work array :func:`step_period` needs (see :func:`make_work`).
+#: Layout of the flat work array of :func:`step_period`: the stage table, then the kernels'
+#: scratch (see :func:`_views`). One work array per crane, reused across calls: no allocation
+#: on the hot path.
 MAX_SUB = 64
-WORK_SIZE = (2 * MAX_SUB + 1) * 18
+_TABLE = (2 * MAX_SUB + 1) * 18
+_SCRATCH = 5 * 15 + 27 + 60 + 100 + 10 + 4 + 25 + 25 + 5 + 5 + 40 + 10 + 4 + 4
+WORK_SIZE = _TABLE + _SCRATCH
 
 
 def make_work() -> np.ndarray:
     """Work array for :func:`step_period` (one per crane; reuse it across calls)."""
     return np.zeros(WORK_SIZE)
+
+
+@njit(cache=True, inline="always")
+def _views(work):
+    o = _TABLE
+    pos = work[o : o + 15].reshape((5, 3))
+    vel = work[o + 15 : o + 30].reshape((5, 3))
+    omg = work[o + 30 : o + 45].reshape((5, 3))
+    ab = work[o + 45 : o + 60].reshape((5, 3))
+    alb = work[o + 60 : o + 75].reshape((5, 3))
+    o += 75
+    ax = work[o : o + 27].reshape((9, 3))
+    o += 27
+    Vs = work[o : o + 60].reshape((10, 6))
+    o += 60
+    My = work[o : o + 100].reshape((10, 10))
+    o += 100
+    fy = work[o : o + 10]
+    o += 10
+    F = work[o : o + 4]
+    o += 4
+    L = work[o : o + 25].reshape((5, 5))
+    o += 25
+    M = work[o : o + 25].reshape((5, 5))
+    o += 25
+    f = work[o : o + 5]
+    o += 5
+    qdd = work[o : o + 5]
+    o += 5
+    K = work[o : o + 40].reshape((4, 10))
+    o += 40
+    xt = work[o : o + 10]
+    o += 10
+    xi = work[o : o + 4]
+    o += 4
+    Fend = work[o : o + 4]
+    return (pos, vel, omg, ab, alb, ax, Vs, My, fy, F, L), M, f, qdd, K, xt, xi, Fend
 
 
 @njit(cache=True)
@@ -120,27 +152,19 @@ def step_period(x, u0, ud0, udd, P, h, n_sub, work, diag):
     operating values moving with constant acceleration ``udd`` from (u0, ud0). The environments'
     hot path; callable from other numba functions (e.g. a batched loop over cranes).
 
-    ``work``: from :func:`make_work`. ``diag`` (length 9) receives (min xi0..xi3 [m] over the
-    substep ends, max |xi4| [rad], support forces F0..F3 [N] at the end of the period).
-    Returns (status, failing substep or -1); status 0 ok, 1 mass matrix not SPD, 2 diverged.
+    ``work``: from :func:`make_work` (``n_sub <= MAX_SUB``). ``diag`` (length 9) receives
+    (min xi0..xi3 [m] over the substep ends, max |xi4| [rad], support forces F0..F3 [N] at the end
+    of the period). Returns (status, failing substep or -1); status 0 ok, 1 mass matrix not SPD,
+    2 diverged.
     """
     U = work[: (2 * n_sub + 1) * 18].reshape((2 * n_sub + 1, 18))
     constant_acceleration_table(u0, ud0, udd, h, n_sub, U)
-    scratch = make_scratch()
-    M = np.empty((5, 5))
-    f = np.empty(5)
-    qdd = np.empty(5)
-    k1 = np.empty(10)
-    k2 = np.empty(10)
-    k3 = np.empty(10)
-    k4 = np.empty(10)
-    xt = np.empty(10)
-    xi = np.empty(4)
+    scratch, M, f, qdd, K, xt, xi, F = _views(work)
     for i in range(4):
         diag[i] = np.inf
     diag[4] = 0.0
     for k in range(n_sub):
-        st = _rk4_substep(x, U, k, h, P, scratch, M, f, qdd, k1, k2, k3, k4, xt)
+        st = _rk4_substep(x, U, k, h, P, scratch, M, f, qdd, K, xt)
         if st != OK:
             return st, k
         ground_deflection(x[:5], P, xi)
@@ -149,7 +173,6 @@ def step_period(x, u0, ud0, udd, P, h, n_sub, work, diag):
                 diag[i] = xi[i]
         if abs(x[4]) > diag[4]:
             diag[4] = abs(x[4])
-    F = np.empty(4)
     support_forces(x[:5], x[5:], P, F)
     for i in range(4):
         diag[5 + i] = F[i]
