@@ -220,23 +220,55 @@ class CraneModel:
     supports: ``"outriggers"`` (working operations) or ``"tyres"`` (travel).
     contact: ``"unilateral"`` (a lifted support carries no force; default) or ``"bilateral"``
         (linear springs that may pull: the paper's reading, where negative xi means lift-off).
-    substep: RK4 substep [s] of the fixed-step integrator (default 0.01).
+    substep: RK4 substep [s] of the fixed-step integrator. Default (None): the largest
+        ``CONTROL_PERIOD / n`` (n whole) with ``omega_max * substep <= STABILITY_MARGIN``, where
+        omega_max is the highest natural frequency of the crane (RK4 is stable up to 2.83).
     """
 
+    #: the environments' control period [s]; automatic substeps divide it evenly
+    CONTROL_PERIOD = 0.1
+    #: omega_max * h allowed for the automatic substep
+    STABILITY_MARGIN = 2.0
+
     def __init__(self, params: CraneParams | None = None, supports: str = "outriggers",
-                 contact: str = "unilateral", substep: float = 0.01):
+                 contact: str = "unilateral", substep: float | None = None):
         self.params = params if params is not None else CraneParams()
         if not isinstance(self.params, CraneParams):
             raise ValueError(f"params must be a CraneParams, got {type(self.params).__name__}")
-        if not (isinstance(substep, (int, float)) and math.isfinite(substep) and 1e-5 <= substep <= 0.05):
+        if substep is not None and not (
+            isinstance(substep, (int, float)) and math.isfinite(substep) and 1e-5 <= substep <= 0.05
+        ):
             raise ValueError(f"substep = {substep!r} s is outside the allowed range [1e-5, 0.05] s")
         self.supports = supports
         self.contact = contact
-        self.substep = float(substep)
         self.geometry = support_geometry(self.params, supports)
         self.P = build_parameter_vector(self.params, supports, contact)
         self._scratch = eq.make_scratch()
         self._set_damping()
+        self.omega_max = self._highest_frequency()
+        if substep is None:
+            n = max(1, math.ceil(self.CONTROL_PERIOD * self.omega_max / self.STABILITY_MARGIN))
+            substep = self.CONTROL_PERIOD / n
+        self.substep = float(substep)
+
+    def _highest_frequency(self) -> float:
+        """Highest undamped natural frequency [rad/s] of the crane at the reference pose, from the
+        support, twist and bearing stiffness and the mass matrix (no static solve needed; the
+        gravity stiffness it leaves out is orders of magnitude smaller)."""
+        from scipy.linalg import eigh
+
+        M, _ = self.mass_matrix_and_forces(np.zeros(5), np.zeros(5), REFERENCE_U, np.zeros(6), np.zeros(6))
+        K = np.zeros((5, 5))
+        K[:4, :4] = np.diag(self.geometry.stiffness)
+        dtau = np.array([-1.0, 1.0, -1.0, 1.0]) / (2.0 * self.geometry.half_width)
+        K[:4, :4] += self.params.chassis_torsional_stiffness * np.outer(dtau, dtau)
+        K[4, 4] = self.params.bearing_rigidity
+        return float(np.sqrt(eigh(K, M, eigvals_only=True)[-1]))
+
+    @property
+    def substeps_per_period(self) -> int:
+        """RK4 substeps per control period (CONTROL_PERIOD / substep, rounded)."""
+        return max(1, int(round(self.CONTROL_PERIOD / self.substep)))
 
     # --- damping from the damping ratios ---------------------------------------------------------
     def _set_damping(self) -> None:

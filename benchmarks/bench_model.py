@@ -1,0 +1,117 @@
+"""Speed and accuracy of the fixed-step integrator (the environments' path).
+
+    python benchmarks/bench_model.py --json
+
+prints ``{"steps_per_s": ..., "max_rel_error": ...}`` and more detail:
+
+* ``steps_per_s``: 0.1 s control periods per second that one crane advances with
+  ``integrators.step_period`` called from Python once per period (as an environment does), median
+  over ``--repeats`` trials, the operating values slewing with constant acceleration per period.
+* ``max_rel_error``: over every paper case (``cases.paper_cases()``), the largest of
+  ``max |xi - xi_ref| / max |xi_ref|`` for each of xi0..xi3 and xi4, the reference being
+  ``solve_ivp`` (DOP853, rtol 1e-10).
+
+Timings on a shared machine are noisy: medians are quoted, and never asserted in tests.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import statistics
+import sys
+import time
+
+import numpy as np
+
+
+def parse_args(argv=None):
+    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--json", action="store_true", help="print one JSON object on stdout")
+    p.add_argument("--periods", type=int, default=5000, help="control periods per timing trial")
+    p.add_argument("--repeats", type=int, default=7, help="timing trials (the median is reported)")
+    p.add_argument("--skip-accuracy", action="store_true", help="time only, no reference runs")
+    a = p.parse_args(argv)
+    if a.periods < 10 or a.repeats < 1:
+        p.error("--periods must be >= 10 and --repeats >= 1")
+    return a
+
+
+def time_step_period(periods: int, repeats: int) -> dict:
+    from crane_env.physics import CraneModel
+    from crane_env.physics.integrators import make_work, step_period
+
+    model = CraneModel()
+    dt = 0.1
+    h = model.substep
+    n_sub = model.substeps_per_period
+    u0 = np.array([0.0, np.radians(45.0), 12.342, 3.0, 0.0, 0.0])
+    q = model.static_equilibrium(u0)
+    work = make_work()
+    diag = np.zeros(9)
+    P = model.P
+    rates = []
+    for _ in range(repeats + 1):  # the first trial compiles / warms up
+        x = np.r_[q, np.zeros(5)]
+        u = u0.copy()
+        ud = np.zeros(6)
+        udd = np.zeros(6)
+        t0 = time.perf_counter()
+        for k in range(periods):
+            # accelerate the slew to 0.2 rad/s and back, every 100 periods
+            udd[0] = 0.1 if (k // 50) % 4 == 0 else (-0.1 if (k // 50) % 4 == 2 else 0.0)
+            status, _ = step_period(x, u, ud, udd, P, h, n_sub, work, diag)
+            if status != 0:
+                raise RuntimeError("benchmark run diverged")
+            u += ud * dt + 0.5 * udd * dt * dt
+            ud += udd * dt
+        rates.append(periods / (time.perf_counter() - t0))
+    rates = rates[1:]
+    return {"steps_per_s": statistics.median(rates), "steps_per_s_trials": rates, "substep_s": h,
+            "substeps_per_period": n_sub}
+
+
+def accuracy(progress: bool) -> dict:
+    from crane_env.physics import CraneModel
+    from crane_env.physics.cases import paper_cases
+
+    per_case = []
+    cases = paper_cases()
+    iterator = cases
+    if progress:
+        from tqdm import tqdm
+
+        iterator = tqdm(cases, desc="reference runs", file=sys.stderr)
+    for c in iterator:
+        m = CraneModel(c.params(), supports=c.supports)
+        fx = m.simulate(c.profile, c.t_end, method="fixed")
+        t0 = time.perf_counter()
+        rf = m.simulate(c.profile, c.t_end, method="reference")
+        t_ref = time.perf_counter() - t0
+        a = fx.xi_all
+        b = rf.xi_all
+        errs = np.max(np.abs(a - b), axis=0) / np.max(np.abs(b), axis=0)
+        per_case.append({"case": c.case, "c_L": c.c_L, "rel_error_xi0..xi4": [float(e) for e in errs],
+                         "reference_s": t_ref})
+    return {"max_rel_error": max(max(p["rel_error_xi0..xi4"]) for p in per_case), "cases": per_case}
+
+
+def main(argv=None) -> int:
+    args = parse_args(argv)
+    out = time_step_period(args.periods, args.repeats)
+    if not args.skip_accuracy:
+        out.update(accuracy(progress=not args.json or sys.stderr.isatty()))
+    if args.json:
+        print(json.dumps(out))
+    else:
+        print(f"steps/s (median of {args.repeats}): {out['steps_per_s']:.0f}")
+        if "max_rel_error" in out:
+            print(f"max relative error vs solve_ivp over the paper cases: {out['max_rel_error']:.2e}")
+            for p in out["cases"]:
+                errs = " ".join(f"{e:.1e}" for e in p["rel_error_xi0..xi4"])
+                print(f"  {p['case']:13s} c_L={p['c_L']:.1e}  {errs}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
