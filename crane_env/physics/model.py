@@ -204,8 +204,9 @@ class SimulationResult:
 
     @property
     def xi_dot(self) -> np.ndarray:
-        frac = np.where(self.xi > 0, self.xi / np.where(self.d != 0, self.d, 1.0), 1.0)
-        return np.column_stack([frac * self.state[:, 5:9], self.state[:, 9]])
+        """(n, 5): rates of xi0..xi3 [m/s] and xi4 [rad/s] (xi_i is d_i times a constant per contact state)."""
+        ratio = np.divide(self.xi, self.d, out=np.ones_like(self.xi), where=self.d != 0)
+        return np.column_stack([ratio * self.state[:, 5:9], self.state[:, 9]])
 
     def summary(self) -> StabilitySummary:
         return summarize_stability(self.t, self.xi, self.forces)
