@@ -438,6 +438,10 @@ class CraneModel:
             q0 = self.static_equilibrium(table[0, :6])
             x0 = np.r_[q0, np.zeros(5)]
         x0 = np.asarray(x0, dtype=float)
+        if x0.shape != (10,) or not np.all(np.isfinite(x0)):
+            raise ValueError(
+                f"x0 must be 10 finite values (d0..d3 [m], xi4 [rad] and their rates), got {x0!r}"
+            )
         t = h * np.arange(n_steps + 1)
         if method == "fixed":
             X = np.zeros((n_steps + 1, 10))
