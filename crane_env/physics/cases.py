@@ -9,14 +9,20 @@ case           profile (smooth start / constant rate / smooth stop, see profiles
 slewing        theta1 0 -> 180 deg at 0.0675 rad/s (paper), ramps 2 s; theta2 = 45 deg (paper),
                boom 12.342 m, rope 3 m, load 3 t (paper)
 boom_raising   theta2 45 -> 75 deg (start: paper) at 0.08 rad/s, ramps 1 s; theta1 = 0, load 3 t
-telescoping    eta1 12.342 -> 20 m (start: paper) at 0.25 m/s, ramps 1 s; theta2 = 45 deg, load 3 t
+               (paper)
+telescoping    eta1 12.342 -> 16.184 m at 0.25 m/s, ramps 1 s: the start is the paper's (one
+               section out) and the second section adds the same 3.842 m as the first; theta2 =
+               45 deg, load 3 t
 load_lifting   eta2 8 -> 3 m at 0.4 m/s, ramps 0.5 s, the load hanging at rest at the start
                (rope tight, rope force = load weight: paper); theta2 = 45 deg, load 3 t
 travel         on tyres, eta3 0 -> 5 m at 1 km/h (paper), ramps 1 s; theta1 = 0, theta2 = 45 deg
-               (paper), load 3 t
+               (paper), boom 12.342 m, load 1 t: with 3 t over the rear the steering axle keeps
+               under 4 % of the weight and lifts off at the start of travel
 =============  =================================================================================
 
-Each case runs on until ``settle`` seconds after the operation stopped.
+Each case runs on until ``settle`` seconds after the operation stopped. The slewing case runs at
+each c_L of the paper's Fig. 6; every other case at c_L = 5e7 Nm/rad (the paper states it for boom
+raising only), so that all operations compare at equal rigidity.
 """
 
 from __future__ import annotations
@@ -29,8 +35,11 @@ from .profiles import Hold, OperatingProfile, SmoothRamp
 
 SLEW_RATE_PAPER = 0.0675  # rad/s, the paper's maximum slew rate
 BOOM_LENGTH_START = 12.342  # m, one section out (paper)
+BOOM_SECTION_STROKE = BOOM_LENGTH_START - 8.5  # m, what one section adds to the 8.5 m base section
+BOOM_LENGTH_TWO_OUT = BOOM_LENGTH_START + BOOM_SECTION_STROKE  # 16.184 m, the second section out
 THETA2_PAPER = math.radians(45.0)
 LOAD_PAPER = 3000.0  # kg
+LOAD_TRAVEL = 1000.0  # kg, load on the hook while travelling on tyres (this project's choice)
 TRAVEL_SPEED = 1.0 / 3.6  # 1 km/h in m/s
 CASE_NAMES = ("slewing", "boom_raising", "telescoping", "load_lifting", "travel")
 
@@ -60,7 +69,7 @@ def paper_profile(case: str, settle: float = 8.0) -> tuple[OperatingProfile, flo
     elif case == "boom_raising":
         base["theta2"] = SmoothRamp(THETA2_PAPER, math.radians(75.0), 0.08, t_ramp=1.0, t_start=1.0)
     elif case == "telescoping":
-        base["eta1"] = SmoothRamp(BOOM_LENGTH_START, 20.0, 0.25, t_ramp=1.0, t_start=1.0)
+        base["eta1"] = SmoothRamp(BOOM_LENGTH_START, BOOM_LENGTH_TWO_OUT, 0.25, t_ramp=1.0, t_start=1.0)
     elif case == "load_lifting":
         base["eta2"] = SmoothRamp(8.0, 3.0, 0.4, t_ramp=0.5, t_start=1.0)
     elif case == "travel":
@@ -79,5 +88,6 @@ def paper_cases(c_L_slewing=(0.5e7, 1.0e7, 5.0e7), c_L_other=5.0e7) -> list[Pape
         supports = "tyres" if case == "travel" else "outriggers"
         cls = c_L_slewing if case == "slewing" else (c_L_other,)
         for c_L in cls:
-            out.append(PaperCase(case, float(c_L), LOAD_PAPER, supports, prof, t_end))
+            load = LOAD_TRAVEL if case == "travel" else LOAD_PAPER
+            out.append(PaperCase(case, float(c_L), load, supports, prof, t_end))
     return out

@@ -43,9 +43,9 @@ class CraneParams:
 
     # --- supports (outriggers on the ground) ---------------------------------------------------
     outrigger_half_span_x: float = _f(2.1, "m", 1.0, 4.0, "half the outrigger base along x (base 4.2 m)")
-    outrigger_half_span_y: float = _f(2.3, "m", 1.0, 4.0, "half the outrigger base across (base 4.6 m)")
+    outrigger_half_span_y: float = _f(2.55, "m", 1.0, 4.0, "half the outrigger base across (base 5.1 m)")
     outrigger_center_x: float = _f(0.0, "m", -2.0, 2.0, "x of the centre of the outrigger rectangle")
-    ground_stiffness: float = _f(15.0e6, "N/m", 1.0e5, 1.0e10, "c_T, ground under one pad")
+    ground_stiffness: float = _f(11.3e6, "N/m", 1.0e5, 1.0e10, "c_T, ground under one pad")
     outrigger_stiffness: float = _f(150.0e6, "N/m", 1.0e6, 1.0e10, "c_S, axial stiffness of one outrigger")
     support_damping_ratio: float = _f(0.05, "-", 0.0, 0.5, "damping ratio of the support bounce mode")
     # --- supports (tyres, for travel) ------------------------------------------------------------
@@ -56,7 +56,7 @@ class CraneParams:
     tyres_front_per_side: int = _f(1, "-", 1, 8, "tyres at each front contact point")
     tyres_rear_per_side: int = _f(2, "-", 1, 8, "tyres at each rear contact point (twin tyres)")
     # --- chassis (lower assembly) ---------------------------------------------------------------
-    chassis_torsional_stiffness: float = _f(3.5e7, "N m/rad", 1.0e5, 1.0e12, "k_t, frame twist front/rear")
+    chassis_torsional_stiffness: float = _f(3.0e7, "N m/rad", 1.0e5, 1.0e12, "k_t, frame twist front/rear")
     beam_rear_mass: float = _f(900.0, "kg", 10.0, 1.0e4, "transverse beam I (rear outrigger box)")
     beam_front_mass: float = _f(900.0, "kg", 10.0, 1.0e4, "transverse beam II (front outrigger box)")
     beam_long_mass: float = _f(8200.0, "kg", 100.0, 1.0e5, "longitudinal beam III (frame, axles, engine)")
@@ -74,8 +74,8 @@ class CraneParams:
     upper_cg_x: float = _f(-0.4, "m", -5.0, 5.0, "upper assembly CoM along the boom direction")
     upper_cg_z: float = _f(0.8, "m", -1.0, 5.0, "upper assembly CoM above the bearing plane")
     upper_gyration_radius: float = _f(1.1, "m", 0.0, 5.0, "radius of gyration of the upper assembly")
-    counterweight_mass: float = _f(3000.0, "kg", 0.0, 3.0e4, "counterweight")
-    counterweight_x: float = _f(-2.0, "m", -6.0, 0.0, "counterweight CoM along the boom direction")
+    counterweight_mass: float = _f(2010.0, "kg", 0.0, 3.0e4, "counterweight")
+    counterweight_x: float = _f(-1.52, "m", -6.0, 0.0, "counterweight CoM along the boom direction")
     counterweight_z: float = _f(0.7, "m", -1.0, 5.0, "counterweight CoM above the bearing plane")
     counterweight_gyration_radius: float = _f(0.6, "m", 0.0, 3.0, "radius of gyration of the counterweight")
     # --- boom -----------------------------------------------------------------------------------
