@@ -1,0 +1,152 @@
+"""Property tests: physical relations that must hold for any crane data inside MODEL.md's ranges.
+
+Random crane data: every field of ``params.MODEL_RANGES`` drawn inside its range, the masses,
+centres of mass and heights of the other bodies perturbed by up to +-20 % around the defaults, the
+load up to 2 t (well inside the tipping load) and a random slew angle. The moments of the weights
+are taken here from the gradient of the gravity potential along rigid rotations of the whole crane
+(independent of the support-force code).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from hypothesis import HealthCheck, assume, given, settings
+from hypothesis import strategies as st
+
+from crane_env.physics import CraneModel, CraneParams, Hold, OperatingProfile
+from crane_env.physics.params import MODEL_RANGES
+from crane_env.physics.profiles import OPERATING_NAMES
+
+DEFAULT = CraneParams()
+DEG = math.pi / 180.0
+ZERO5 = np.zeros(5)
+ZERO6 = np.zeros(6)
+SIGNS = np.array([(1.0, -1.0), (-1.0, -1.0), (-1.0, 1.0), (1.0, 1.0)])  # S0..S3: (x, y) signs
+PERTURBED = ("beam_rear_mass", "beam_front_mass", "beam_long_mass", "driver_cab_mass", "upper_mass",
+             "upper_cg_x", "upper_cg_z", "counterweight_z", "boom_base_mass", "boom_tele_mass",
+             "bearing_height", "bearing_x", "boom_pivot_x", "boom_pivot_z", "outrigger_center_x")
+SETTINGS = settings(max_examples=40, deadline=None, derandomize=True,
+                    suppress_health_check=[HealthCheck.too_slow])
+
+
+@st.composite
+def crane_data(draw) -> CraneParams:
+    changes = {}
+    for name, (lo, hi) in MODEL_RANGES.items():
+        changes[name] = draw(st.floats(lo, hi))
+    for name in PERTURBED:
+        changes[name] = getattr(DEFAULT, name) * draw(st.floats(0.8, 1.2))
+    changes["load_mass"] = draw(st.floats(0.0, 2000.0))
+    return DEFAULT.replace(**changes)
+
+
+@st.composite
+def pose(draw) -> np.ndarray:
+    return np.array([draw(st.floats(-math.pi, math.pi)), draw(st.floats(35 * DEG, 60 * DEG)),
+                     draw(st.floats(DEFAULT.boom_base_length, 14.0)), 3.0, 0.0, 0.0])
+
+
+def rectangle(p: CraneParams):
+    xf = p.outrigger_center_x - p.outrigger_half_span_x
+    xr = p.outrigger_center_x + p.outrigger_half_span_x
+    return 0.5 * (xf + xr), 0.5 * (xr - xf), p.outrigger_half_span_y
+
+
+def gravity_potential(model, q, u) -> float:
+    """Potential energy of the weights alone: every term but the springs of supports and bearing
+    (the frame-twist spring does not change under a rigid rotation)."""
+    e = model.energy_terms(q, ZERO5, u, ZERO6)
+    return sum(e[k] for k in ("Ep2", "Ep3", "Ep5", "Ep6", "Ep7", "Ep8"))
+
+
+def weight_moments(model, q, u, h=1e-7):
+    """(M_x, M_y) = (sum W y, sum W (x - x_c)) [N m] as derivatives of the gravity potential along a
+    rigid roll (d_i = -y_i phi lifts the left side by y phi) and pitch (d_i = -(x_i - x_c) psi)."""
+    xc, a, b = rectangle(model.params)
+    out = []
+    for direction in (-SIGNS[:, 1] * b, -SIGNS[:, 0] * a):
+        dq = np.r_[direction, 0.0] * h
+        out.append((gravity_potential(model, q + dq, u) - gravity_potential(model, q - dq, u)) / (2 * h))
+    return out
+
+
+def static_forces(params, u, contact="unilateral"):
+    model = CraneModel(params, contact=contact)
+    q = model.static_equilibrium(u)
+    return model, q, model.support_forces(q, ZERO5)
+
+
+@SETTINGS
+@given(crane_data(), pose())
+def test_static_forces_carry_the_weight_and_its_moments(params, u):
+    model, q, F = static_forces(params, u)
+    W = params.total_mass * params.gravity
+    assert abs(F.sum() - W) < 1e-9 * W
+    assert np.all(F >= 0.0)
+    xc, a, b = rectangle(params)
+    mx, my = weight_moments(model, q, u)
+    assert abs(F @ (SIGNS[:, 1] * b) - mx) < 1e-7 * W * b
+    assert abs(F @ (SIGNS[:, 0] * a) - my) < 1e-7 * W * a
+
+
+@SETTINGS
+@given(crane_data(), pose())
+def test_rigid_plate_formula_with_a_stiff_chassis(params, u):
+    """k_t -> infinity (Richardson extrapolation from 1e11 and 1e12 N m/rad, the twist compliance
+    being proportional to 1/k_t): R_i = W/4 +- M_x/(4b) +- M_y/(4a)."""
+    _, _, F11 = static_forces(params.replace(chassis_torsional_stiffness=1e11), u, "bilateral")
+    model, q, F12 = static_forces(params.replace(chassis_torsional_stiffness=1e12), u, "bilateral")
+    xc, a, b = rectangle(params)
+    W = params.total_mass * params.gravity
+    mx, my = weight_moments(model, q, u)
+    R = W / 4 + SIGNS[:, 1] * mx / (4 * b) + SIGNS[:, 0] * my / (4 * a)
+    assert np.abs(F12 - R).max() < 1e-4 * W
+    F_inf = F12 + (F12 - F11) / 9.0
+    assert np.abs(F_inf - R).max() < 1e-6 * W
+
+
+@SETTINGS
+@given(crane_data(), st.integers(0, 2**32 - 1))
+def test_mass_matrix_symmetric_positive_definite(params, seed):
+    rng = np.random.default_rng(seed)
+    for supports in ("outriggers", "tyres"):
+        model = CraneModel(params, supports=supports)
+        for _ in range(10):
+            q = np.r_[rng.uniform(-0.05, 0.05, 4), rng.uniform(-0.05, 0.05)]
+            qd = rng.uniform(-0.1, 0.1, 5)
+            u = np.array([rng.uniform(-math.pi, math.pi),
+                          rng.uniform(params.boom_angle_min, params.boom_angle_max),
+                          rng.uniform(params.boom_base_length, params.boom_length_max),
+                          rng.uniform(params.rope_length_min, 20.0), 0.0, 0.0])
+            M, _ = model.mass_matrix_and_forces(q, qd, u, rng.uniform(-0.2, 0.2, 6),
+                                                rng.uniform(-0.2, 0.2, 6))
+            assert np.abs(M - M.T).max() <= 1e-12 * np.abs(M).max()
+            eig = np.linalg.eigvalsh(M)
+            assert eig.min() > 1e-6 * eig.max()
+
+
+@SETTINGS
+@given(crane_data(), pose(), st.floats(0.005, 0.03))
+def test_undamped_frozen_run_conserves_energy(params, u, kick):
+    model = CraneModel(params, contact="bilateral", substep=0.001).without_damping()
+    q = model.static_equilibrium(u)
+    x0 = np.r_[q, kick, -kick, 0.5 * kick, 0.0, 0.3 * kick]
+    prof = OperatingProfile(**{n: Hold(float(v)) for n, v in zip(OPERATING_NAMES, u, strict=True)})
+    res = model.simulate(prof, 1.5, x0=x0)
+    E = np.array([model.total_energy(x[:5], x[5:], u, ZERO6) for x in res.state])
+    T = np.array([sum(v for k, v in model.energy_terms(x[:5], x[5:], u, ZERO6).items()
+                      if k.startswith("Ek")) for x in res.state])
+    assert np.ptp(E) < 1e-3 * T.max()
+
+
+@SETTINGS
+@given(crane_data(), pose(), st.lists(st.floats(*MODEL_RANGES["bearing_rigidity"]), min_size=3,
+                                      max_size=3))
+def test_static_tilt_grows_as_bearing_rigidity_falls(params, u, rigidities):
+    c_L = sorted(rigidities)
+    assume(min(np.diff(c_L)) > 0.02 * c_L[0])
+    tilt = [CraneModel(params.replace(bearing_rigidity=c)).static_equilibrium(u)[4] for c in c_L]
+    assert tilt[0] != 0.0 and np.all(np.sign(tilt) == np.sign(tilt[0]))
+    assert np.all(np.diff(np.abs(tilt)) < 0), (c_L, tilt)
