@@ -123,6 +123,7 @@ def run_metrics(pc: PaperCase, res: SimulationResult) -> dict:
         "t_end": round(float(res.t[-1]), 6),
         "max_abs_xi4_deg": float(np.degrees(np.max(np.abs(res.xi4)))),
         "xi4_start_deg": float(np.degrees(res.xi4[0])),
+        "xi4_swing_deg": float(np.degrees(np.ptp(res.xi4[after]))),
         "min_xi": [float(v) for v in s.min_xi],
         "xi0_min": float(s.min_xi[0]),
         "xi0_amplitude": float(np.ptp(xi0)),
@@ -557,7 +558,8 @@ def explanations(runs: Sequence[Run], base: CraneParams | None = None) -> dict[s
                 f"(paper {0.12:.2f} mm) and at 1e7 lifts {-1e3 * s1.metrics['xi0_min']:.2f} mm (paper 2.79 mm); "
                 "the amplitude ratio is "
                 f"{s1.metrics['xi0_amplitude_ratio']:.3f} (paper 1.36). c_L moves the supports only through "
-                "the tilt of the upper assembly (a few kN m of extra overturning moment), so the paper's "
+                "the tilt of the upper assembly (about 13 kN m more overturning moment at 1e7: the tip moves out by "
+                "its height times the extra tilt), so the paper's "
                 "2.9 mm difference needs S0 right at its lift-off threshold at 5e7 and a soft frame "
                 "twist that lets the lifted corner rise; tools/tune_defaults.py ends at the bounds of "
                 "MODEL.md §5 (k_t = 3e7 N m/rad, counterweight 2 t at 1.5 m) and cannot keep both a "
@@ -736,6 +738,19 @@ def write_report(runs: Sequence[Run], out: Path, base: CraneParams | None, secon
                       + f". During the chosen run the smallest front tyre force is "
                       f"{min(travel.metrics['min_force'][1:3]) / 1e3:.1f} kN per side (worst class: "
                       f"{travel.metrics['worst_stability']}).", ""]
+    slew = sorted((r for r in runs if r.pc.case == "slewing"), key=lambda r: r.pc.c_L)
+    lines += ["## Notes on the matched figures", "",
+              "- **Fig. 6**: the paper also sees xi4 oscillate at the lower c_L (curves I, II). Here the "
+              "swing of xi4 during slewing is "
+              + ", ".join(f"{r.metrics['xi4_swing_deg']:.3f} deg at {r.pc.c_L:.2g}" for r in slew)
+              + ": slewing hardly excites the tilt, because the slew acts about the vertical and "
+              "the tilt lies in the boom plane; only the small centrifugal and Coriolis terms of a "
+              "0.0675 1/s slew couple them. The tilt itself is static, xi4 ~ M / c_L.",
+              "- **Fig. 7**: S0 (rear right) reaches its minimum with the boom over the left front "
+              "quarter. With the torsionally soft frame the rear beam, nearer the slewing ring, takes "
+              "most of the side moment, so S0 lifts before S1; once lifted, its height is set by the "
+              "frame twist, which makes it sensitive to the ~13 kN m of extra overturning moment that "
+              "the larger tilt at c_L = 1e7 gives.", ""]
     lines += ["## Figures not matched, and why", ""]
     expl = explanations(runs, base)
     if not expl:
