@@ -347,6 +347,19 @@ def test_energy_balance_travel_on_tyres():
     assert np.abs(residual).max() < 1e-5 * gross, (np.abs(residual).max(), gross)
 
 
+def test_energy_balance_telescoping_while_hoisting():
+    """eta1 and eta2 at once: the telescope's and the hoist's work against gravity and inertia."""
+    model = CraneModel(substep=0.002)
+    profile = OperatingProfile(
+        eta1=SmoothRamp(12.342, 15.0, 0.25, t_ramp=1.0, t_start=0.2),
+        eta2=SmoothRamp(8.0, 3.0, 0.4, t_ramp=0.5, t_start=0.4),
+    )
+    residual, gross, work, dissipated, E = _energy_balance(model, profile, profile.t_end + 1.0)
+    assert dissipated > 0.0
+    assert work > 0.5 * gross  # hoisting the load and pushing the boom out both store energy
+    assert np.abs(residual).max() < 1e-5 * gross, (np.abs(residual).max(), gross)
+
+
 # ------------------------------------------------------------------------------------------------
 # 3. Lagrange cross-check of the compiled Kane assembly
 # ------------------------------------------------------------------------------------------------
@@ -776,3 +789,22 @@ def test_lifted_support_carries_no_force_unilateral_and_pulls_bilateral():
     qd[j] = -10.0 * q[j] / uni.support_damping_time
     assert uni.support_forces(q, qd)[j] == 0.0
     assert bil.support_forces(qb, qd)[j] < 0.0
+
+
+@pytest.mark.parametrize("contact", ["unilateral", "bilateral"])
+def test_reported_xi_rates_are_the_rates_of_xi(contact):
+    """SimulationResult.xi_dot integrates to the xi history (also while a support is lifted)."""
+    model = CraneModel(contact=contact, substep=0.001)
+    u = U_REF.copy()
+    u[0] = 0.5 * math.pi
+    q = model.static_equilibrium(u)
+    i = int(np.argmin(q[:4]))
+    x0 = np.r_[q, ZERO5]
+    x0[5 + i] = -0.3  # thrown upwards: this support lifts off and lands again
+    res = model.simulate(hold_profile(u), 1.0, x0=x0)
+    assert (res.d[:, i] < 0).any() and (res.d[:, i] > 0).any()
+    increments = np.diff(res.xi_all, axis=0)
+    trapezoid = 0.5 * np.diff(res.t)[:, None] * (res.xi_dot[1:] + res.xi_dot[:-1])
+    keep = ~np.diff(np.signbit(res.d), axis=0).any(axis=1)  # not across a touchdown
+    err = np.abs(increments - trapezoid)[keep]
+    assert err.max() < 1e-2 * np.abs(increments).max()
