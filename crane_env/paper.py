@@ -668,23 +668,6 @@ def _substeps(runs: Sequence[Run]) -> str:
     return ", ".join(f"{h:.4g}" for h in hs) + " s"
 
 
-def tyre_numbering_warning(base: CraneParams | None = None) -> str | None:
-    """A warning when the tyre stiffness per support does not follow S0 rear right, S1 front right,
-    S2 front left, S3 rear left (None when it does)."""
-    p = base if base is not None else CraneParams()
-    geo = CraneModel(p, supports="tyres").geometry
-    nf, nr = p.tyres_front_per_side, p.tyres_rear_per_side
-    c_s = p.tyre_stiffness * np.array([nr, nf, nf, nr], dtype=float)
-    expected = p.ground_stiffness * c_s / (p.ground_stiffness + c_s)
-    if np.allclose(geo.stiffness, expected, rtol=1e-12):
-        return None
-    return ("the tyre supports' stiffness in `model.support_geometry` is "
-            f"{np.array2string(geo.stiffness / 1e6, precision=3)} MN/m for S0..S3, but S0/S3 are the rear "
-            f"(tandem, {nr} tyres per side) and S1/S2 the front ({nf}): expected "
-            f"{np.array2string(expected / 1e6, precision=3)} MN/m. The travel figures below carry this "
-            "left/right asymmetry until it is fixed.")
-
-
 def write_report(runs: Sequence[Run], out: Path, base: CraneParams | None, seconds: float,
                  aside: str | None) -> Path:
     p = base if base is not None else CraneParams()
@@ -702,7 +685,6 @@ def write_report(runs: Sequence[Run], out: Path, base: CraneParams | None, secon
         "",
         "## The paper's figures beside this model's",
         "",
-        *([f"**Warning:** {w}", ""] if (w := tyre_numbering_warning(base)) else []),
         "Verdicts: `=` figures match within the stated tolerance (xi4 in degrees: 15 %; ratios: 0.05 "
         "(Fig. 7) / 0.10 (Fig. 8); xi0,min: 0.1 mm at 5e7, 0.3 mm at 1e7); `<` and trends as stated.",
         "",

@@ -66,7 +66,7 @@ def integrate_table(x0, U, P, h, n_steps, X):
     """Integrate n_steps RK4 substeps from x0 with the stage table U (2 n_steps + 1 rows, 18 cols).
 
     Writes the state after every substep into X (n_steps + 1 rows, row 0 = x0). Returns
-    (status, index of the failing substep or -1).
+    (status, index of the failing substep or -1); on failure row k + 1 holds the offending state.
     """
     scratch = make_scratch()
     M = np.empty((5, 5))
@@ -78,9 +78,9 @@ def integrate_table(x0, U, P, h, n_steps, X):
     X[0, :] = x
     for k in range(n_steps):
         st = _rk4_substep(x, U, k, h, P, scratch, M, f, qdd, K, xt)
+        X[k + 1, :] = x
         if st != OK:
             return st, k
-        X[k + 1, :] = x
     return OK, -1
 
 

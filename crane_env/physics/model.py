@@ -15,7 +15,7 @@ import numpy as np
 from scipy import integrate, optimize
 
 from . import equations as eq
-from .integrators import DIVERGED, NOT_SPD, OK, integrate_table, observe_many
+from .integrators import DIVERGED, MAX_DEFLECTION, MAX_TILT, NOT_SPD, OK, integrate_table, observe_many
 from .params import CraneParams
 from .profiles import OPERATING_NAMES, OperatingProfile, validate_operating_values
 from .stability import StabilitySummary, stability_class, summarize_stability
@@ -65,7 +65,7 @@ def support_geometry(params: CraneParams, supports: str) -> SupportGeometry:
         b = params.outrigger_half_span_y
     elif supports == "tyres":
         nf, nr = params.tyres_front_per_side, params.tyres_rear_per_side
-        c_sup = params.tyre_stiffness * np.array([nf, nf, nr, nr], dtype=float)
+        c_sup = params.tyre_stiffness * np.array([nr, nf, nf, nr], dtype=float)  # S0..S3: RR, FR, FL, RL
         xf, xr, b = params.front_axle_x, params.rear_axle_x, params.tyre_half_track
     else:
         raise ValueError(f"supports = {supports!r}; allowed: 'outriggers', 'tyres'")
@@ -447,7 +447,7 @@ class CraneModel:
             X = np.zeros((n_steps + 1, 10))
             status, k = integrate_table(x0, table, self.P, h, n_steps, X)
             if status != OK:
-                self._raise_diverged(status, (k + 1) * h, X[k])
+                self._raise_diverged(status, (k + 1) * h, X[k + 1])
         elif method == "reference":
             X = self._reference(profile, x0, t, rtol, atol, ref_method)
         else:
@@ -482,7 +482,8 @@ class CraneModel:
         if not sol.success:
             raise SimulationDiverged(f"reference solver failed: {sol.message}")
         X = sol.y.T
-        bad = ~np.isfinite(X).all(axis=1) | (np.abs(X[:, :4]) > 0.5).any(axis=1) | (np.abs(X[:, 4]) > 0.5)
+        bad = (~np.isfinite(X).all(axis=1) | (np.abs(X[:, :4]) > MAX_DEFLECTION).any(axis=1)
+               | (np.abs(X[:, 4]) > MAX_TILT))
         if bad.any():
             k = int(np.argmax(bad))
             self._raise_diverged(DIVERGED, t[k], X[k])
@@ -493,9 +494,14 @@ class CraneModel:
         if status == NOT_SPD:
             raise SimulationDiverged(f"mass matrix not positive definite at t = {t:.4f} s")
         x = np.asarray(x)
-        bad = [i for i in range(5) if not np.isfinite(x[i]) or abs(x[i]) > 0.5]
-        names = ", ".join(STATE_NAMES[i] for i in bad) or "state"
+        limits = np.r_[np.full(4, MAX_DEFLECTION), MAX_TILT]
+        bad = [i for i in range(5) if not np.isfinite(x[i]) or abs(x[i]) > limits[i]]
+        if not bad:  # a rate went non-finite: name the coordinate closest to its limit
+            with np.errstate(invalid="ignore"):
+                bad = [int(np.nanargmax(np.abs(x[:5]) / limits))]
+        names = ", ".join(STATE_NAMES[i] for i in bad)
         raise SimulationDiverged(
             f"simulation diverged at t = {t:.4f} s: {names} left the model's range "
-            f"(|d| <= 0.5 m, |xi4| <= 0.5 rad) or became NaN; state = {np.array2string(x[:5], precision=4)}"
+            f"(|d_i| <= {MAX_DEFLECTION} m, |xi4| <= {MAX_TILT} rad) or became NaN "
+            f"(the crane has tipped over); state = {np.array2string(x[:5], precision=4)}"
         )

@@ -22,8 +22,11 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import numbers
 from dataclasses import dataclass, field
 from typing import Any
+
+import numpy as np
 
 GRAVITY = 9.81
 
@@ -99,16 +102,21 @@ class CraneParams:
             value = getattr(self, f.name)
             lo, hi = f.metadata["range"]
             unit = f.metadata["unit"]
-            if isinstance(value, bool) or not isinstance(value, (int, float)):
-                raise ValueError(f"{f.name} must be a number [{unit}], got {value!r}")
+            allowed = f"allowed range [{lo}, {hi}] {unit}"
+            whole = f.type in ("int", int)
+            if isinstance(value, (bool, np.bool_)) or not isinstance(value, (numbers.Real, np.number)):
+                raise ValueError(f"{f.name} must be a {'whole ' if whole else ''}number, got {value!r}; {allowed}")
+            value = float(value)
             if not math.isfinite(value):
-                raise ValueError(f"{f.name} = {value} [{unit}] is not finite; allowed range [{lo}, {hi}]")
+                raise ValueError(f"{f.name} = {value} [{unit}] is not finite; {allowed}")
             if not lo <= value <= hi:
-                raise ValueError(
-                    f"{f.name} = {value} [{unit}] is outside the allowed range [{lo}, {hi}]"
-                )
-            if f.type in ("int", int) and float(value) != int(value):
-                raise ValueError(f"{f.name} = {value} must be a whole number")
+                raise ValueError(f"{f.name} = {value} [{unit}] is outside the {allowed}")
+            if whole:
+                if value != int(value):
+                    raise ValueError(f"{f.name} = {value} must be a whole number; {allowed}")
+                object.__setattr__(self, f.name, int(value))
+            else:
+                object.__setattr__(self, f.name, value)  # numpy scalars become plain floats
         if self.boom_length_max < self.boom_base_length:
             raise ValueError(
                 f"boom_length_max = {self.boom_length_max} m must be >= boom_base_length = "
