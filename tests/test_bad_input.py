@@ -68,7 +68,8 @@ def test_params_out_of_range_value_names_field_and_range(name, side):
     assert_names_range(str(err.value), name, lo, hi)
 
 
-@pytest.mark.parametrize("value", ["1.0", None, True, [1.0]], ids=["str", "None", "bool", "list"])
+@pytest.mark.parametrize("value", ["1.0", None, True, [1.0], 2e7 + 1j, np.complex128(2e7 + 1j)],
+                         ids=["str", "None", "bool", "list", "complex", "numpy-complex"])
 def test_params_wrong_type_names_field_and_range(value):
     name = "ground_stiffness"
     lo, hi = field_range(name)
