@@ -104,7 +104,7 @@ class CraneParams:
             unit = f.metadata["unit"]
             allowed = f"allowed range [{lo}, {hi}] {unit}"
             whole = f.type in ("int", int)
-            if isinstance(value, (bool, np.bool_)) or not isinstance(value, (numbers.Real, np.number)):
+            if isinstance(value, (bool, np.bool_)) or not isinstance(value, (numbers.Real, np.floating, np.integer)):
                 raise ValueError(f"{f.name} must be a {'whole ' if whole else ''}number, got {value!r}; {allowed}")
             value = float(value)
             if not math.isfinite(value):
