@@ -22,6 +22,7 @@ import pytest
 
 from crane_env.physics import CraneModel, CraneParams, Hold, OperatingProfile, SmoothRamp
 from crane_env.physics.cases import paper_cases
+from crane_env.physics.lagrange import kinetic_energy, lagrange_forces, lagrange_mass_matrix, potential_energy
 from crane_env.physics.profiles import OPERATING_NAMES
 from crane_env.physics.stability import (
     CONDITIONALLY_STABLE,
@@ -55,14 +56,8 @@ def hold_profile(u) -> OperatingProfile:
     return OperatingProfile(**{n: Hold(float(v)) for n, v in zip(OPERATING_NAMES, u, strict=True)})
 
 
-def kinetic(model, q, qd, u, ud) -> float:
-    e = model.energy_terms(q, qd, u, ud)
-    return sum(e[k] for k in EK)
-
-
-def potential(model, q, u) -> float:
-    e = model.energy_terms(q, ZERO5, u, ZERO6)
-    return sum(e[k] for k in EP)
+kinetic = kinetic_energy
+potential = potential_energy
 
 
 def dissipation_function(model, q, qd) -> float:
@@ -363,50 +358,10 @@ def test_energy_balance_telescoping_while_hoisting():
 # ------------------------------------------------------------------------------------------------
 # 3. Lagrange cross-check of the compiled Kane assembly
 # ------------------------------------------------------------------------------------------------
-def _velocity_gradient(fun, qd, dv=1.0):
-    """d fun / d qd by central differences. fun is quadratic in the velocities, so this is exact
-    for any step (up to rounding); a large step keeps the rounding small."""
-    out = np.zeros(5)
-    for j in range(5):
-        e = np.zeros(5)
-        e[j] = dv
-        out[j] = (fun(qd + e) - fun(qd - e)) / (2 * dv)
-    return out
-
-
-def _position_gradient(fun, q, h=1e-6):
-    out = np.zeros(5)
-    for j in range(5):
-        e = np.zeros(5)
-        e[j] = h
-        out[j] = (fun(q + e) - fun(q - e)) / (2 * h)
-    return out
-
-
 def _lagrange_forces(model, q, qd, u, ud, udd):
-    """f from Lagrange's equations of the named energies, with q'' = 0:
-
-    d/dt dT/dq' - dT/dq + dV/dq + dPhi/dq' = M q'' - f   =>   f = dT/dq - dV/dq - dPhi/dq' - D,
-
-    D = d/dt (dT/dq') at q'' = 0 = (d/dq dT/dq') q' + (d/du dT/dq') u' + (d/du' dT/dq') u'' (chain
-    rule), taken as the derivative of dT/dq' along the straight path (q + s q', q', u + s u',
-    u' + s u''), central differences with one Richardson step.
-    """
-
-    def momentum(qq, qqd, uu, uud):
-        return _velocity_gradient(lambda v: kinetic(model, qq, v, uu, uud), qqd)
-
-    def path_derivative(h):
-        plus = momentum(q + h * qd, qd, u + h * ud, ud + h * udd)
-        minus = momentum(q - h * qd, qd, u - h * ud, ud - h * udd)
-        return (plus - minus) / (2 * h)
-
-    D = (4 * path_derivative(5e-3) - path_derivative(1e-2)) / 3
-    dT_dq = _position_gradient(lambda qq: kinetic(model, qq, qd, u, ud), q)
-    dV_dq = _position_gradient(lambda qq: potential(model, qq, u), q)
-    # Phi is quadratic in q' too, but only while each support stays pressed: a small step
-    dPhi_dqd = _velocity_gradient(lambda v: dissipation_function(model, q, v), qd, dv=1e-5)
-    return dT_dq - dV_dq - dPhi_dqd - D, dV_dq
+    """f from Lagrange's equations of the named energies (crane_env.physics.lagrange: finite
+    differences of Ek1..Ek6, Ep1..Ep8, Phi1, Phi2 only; nothing of the compiled assembly)."""
+    return lagrange_forces(model, q, qd, u, ud, udd)
 
 
 @pytest.mark.parametrize("supports", ["outriggers", "tyres"])
@@ -415,14 +370,7 @@ def test_mass_matrix_is_the_hessian_of_the_kinetic_energy(supports, seed):
     model = CraneModel(supports=supports, contact="bilateral")
     q, qd, u, ud, udd = random_state(np.random.default_rng(seed), model.params)
     M, _ = model.mass_matrix_and_forces(q, qd, u, ud, udd)
-    H = np.zeros((5, 5))
-    dv = 1.0  # T is quadratic in q': the central second difference is exact for any step
-    for j in range(5):
-        for k in range(5):
-            ej, ek = np.eye(5)[j] * dv, np.eye(5)[k] * dv
-            H[j, k] = (kinetic(model, q, qd + ej + ek, u, ud) - kinetic(model, q, qd + ej - ek, u, ud)
-                       - kinetic(model, q, qd - ej + ek, u, ud)
-                       + kinetic(model, q, qd - ej - ek, u, ud)) / (4 * dv * dv)
+    H = lagrange_mass_matrix(model, q, qd, u, ud)
     np.testing.assert_allclose(M, H, rtol=0, atol=1e-9 * np.abs(M).max())
 
 
