@@ -1,0 +1,163 @@
+"""The crane's 360 deg capacity table: the load at which a support first lifts off, statically.
+
+For a boom pose (theta2, eta1) the static support forces of the model are, to a fraction of a
+newton, first harmonics of the slew angle, ``F_i(theta1) = a_i + b_i cos theta1 + c_i sin theta1``
+(the upper assembly's load on the chassis only rotates with theta1), and nearly affine in the load
+mass. So three static solutions (theta1 = 0, 120, 240 deg) give the weakest slew angle of every
+support in closed form, and a secant iteration on the load finds the lift-off load. The solves use
+the bilateral contact law so that they exist on both sides of the lift-off point (where the
+unilateral and bilateral models coincide). The rope length does not enter the statics.
+
+This is what a load-moment indicator's "360 deg rating" is for the model's crane; the environments
+use it to draw loads at a chosen utilisation (robust to changes of the crane data) and show the
+utilisation in the observation. The table is computed for the nominal crane (the ``CraneParams``
+given, with their own bearing rigidity and ground stiffness), about 0.1 s, and cached per crane.
+"""
+
+from __future__ import annotations
+
+import math
+from functools import lru_cache
+
+import numpy as np
+from numba import njit
+
+from crane_env.physics import equations as eq
+from crane_env.physics.model import CraneModel
+from crane_env.physics.params import CraneParams
+
+from . import core as C
+
+N_THETA2 = 17
+N_ETA1 = 7
+#: lift-off loads are searched in [0, LOAD_SEARCH_MAX] kg
+LOAD_SEARCH_MAX = 1.0e5
+
+
+@njit(cache=True)
+def min_force_360(P, th2, e1, rope, load):
+    """Smallest static support force over all slew angles [N] at one boom pose and load.
+
+    ``P`` must be a bilateral parameter vector; its load entry is overwritten. Returns nan when a
+    static solution is not found.
+    """
+    P[eq.P_MQ] = load
+    q = np.zeros(5)
+    u = np.zeros(6)
+    u[1] = th2
+    u[2] = e1
+    u[3] = rope
+    F = np.zeros(4)
+    zero = np.zeros(5)
+    a = np.zeros(4)
+    b = np.zeros(4)
+    c = np.zeros(4)
+    for k in range(3):
+        th1 = 2.0 * math.pi * k / 3.0
+        u[0] = th1
+        if not C.static_state(P, u, q, False):
+            return np.nan
+        eq.support_forces(q, zero, P, F)
+        for i in range(4):
+            a[i] += F[i] / 3.0
+            b[i] += 2.0 / 3.0 * F[i] * math.cos(th1)
+            c[i] += 2.0 / 3.0 * F[i] * math.sin(th1)
+    worst = np.inf
+    for i in range(4):
+        worst = min(worst, a[i] - math.sqrt(b[i] * b[i] + c[i] * c[i]))
+    return worst
+
+
+@njit(cache=True)
+def lift_off_load(P, th2, e1, rope):
+    """Largest load mass [kg] with every support in contact at every slew angle (0 if none).
+
+    The smallest support force g(m) is concave in the load (a minimum of affine-minus-norm terms):
+    with a steep boom and no load the counterweight lifts the supports on the boom side, so g rises
+    with the load first and falls later. Step the load up until g falls, then a secant iteration
+    from the falling side finds the upper root.
+    """
+    m0 = 0.0
+    g0 = min_force_360(P, th2, e1, rope, m0)
+    m1 = 1000.0
+    g1 = min_force_360(P, th2, e1, rope, m1)
+    while math.isfinite(g0) and math.isfinite(g1) and g1 > g0 and m1 < LOAD_SEARCH_MAX:
+        m0, g0 = m1, g1
+        m1 = 2.0 * m1
+        g1 = min_force_360(P, th2, e1, rope, m1)
+    if not (math.isfinite(g0) and math.isfinite(g1)) or max(g0, g1) <= 0.0:
+        return 0.0
+    for _ in range(12):
+        if not math.isfinite(g1) or g1 == g0:
+            break
+        m2 = m1 - g1 * (m1 - m0) / (g1 - g0)
+        if m2 <= 0.0:
+            m2 = 0.5 * min(m0, m1)
+        if m2 >= LOAD_SEARCH_MAX:
+            return LOAD_SEARCH_MAX
+        m0, g0 = m1, g1
+        m1 = m2
+        g1 = min_force_360(P, th2, e1, rope, m1)
+        if abs(m1 - m0) < 0.1:
+            break
+    return max(m1, 0.0)
+
+
+@njit(cache=True)
+def fill_table(P, cap):
+    n1 = int(cap[0])
+    n2 = int(cap[1])
+    rope = 1.0
+    for i in range(n1):
+        th2 = cap[2] + (cap[3] - cap[2]) * i / (n1 - 1)
+        for j in range(n2):
+            e1 = cap[4] + (cap[5] - cap[4]) * j / (n2 - 1)
+            cap[C.CAP_HEADER + i * n2 + j] = lift_off_load(P, th2, e1, rope)
+
+
+@njit(cache=True)
+def _lookup_many(cap, th2, e1, out):
+    for i in range(th2.shape[0]):
+        out[i] = C.capacity_lookup(cap, th2[i], e1[i])
+
+
+class CapacityTable:
+    """Lift-off load [kg] over boom angle x boom length for one crane (see the module docstring)."""
+
+    def __init__(self, params: CraneParams, n_theta2: int = N_THETA2, n_eta1: int = N_ETA1):
+        self.params = params
+        P = CraneModel(params, contact="bilateral").P.copy()
+        cap = np.zeros(C.CAP_HEADER + n_theta2 * n_eta1)
+        cap[:C.CAP_HEADER] = [n_theta2, n_eta1, params.boom_angle_min, params.boom_angle_max,
+                              params.boom_base_length, params.boom_length_max]
+        fill_table(P, cap)
+        cap.flags.writeable = False
+        self.array = cap
+
+    @property
+    def theta2(self) -> np.ndarray:
+        return np.linspace(self.array[2], self.array[3], int(self.array[0]))
+
+    @property
+    def eta1(self) -> np.ndarray:
+        return np.linspace(self.array[4], self.array[5], int(self.array[1]))
+
+    @property
+    def values(self) -> np.ndarray:
+        """(n_theta2, n_eta1) lift-off loads [kg]."""
+        return self.array[C.CAP_HEADER:].reshape(int(self.array[0]), int(self.array[1]))
+
+    def __call__(self, theta2, eta1):
+        """Lift-off load [kg] (bilinear interpolation), scalar or array."""
+        shape = np.broadcast(theta2, eta1).shape
+        th = np.ascontiguousarray(np.broadcast_to(np.asarray(theta2, float), shape).ravel())
+        e = np.ascontiguousarray(np.broadcast_to(np.asarray(eta1, float), shape).ravel())
+        out = np.empty(th.size)
+        _lookup_many(self.array, th, e, out)
+        return out.reshape(shape) if shape else float(out[0])
+
+
+@lru_cache(maxsize=16)
+def capacity_table(params: CraneParams) -> CapacityTable:
+    """The (cached) capacity table of a crane."""
+    return CapacityTable(params)

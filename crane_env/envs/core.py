@@ -1,0 +1,479 @@
+"""Compiled kernels of the crane environments: actuators, one control period, rewards, observations.
+
+One crane's step is :func:`crane_step`; the single environment calls it once, the batched
+environment in a ``prange`` loop (:func:`step_many`). Both therefore produce the same transitions
+bit for bit. Everything physical goes through :func:`crane_env.physics.integrators.step_period`
+(the equations of motion are not touched here).
+
+Per-crane data live in flat float64 arrays so that a batch is a 2-D array with one row per crane:
+
+* ``x`` (10): the physics state (d0..d3, xi4 and their rates);
+* ``u``, ``ud`` (6): operating values theta1, theta2, eta1, eta2, eta3, eta4 and their rates;
+* ``ep`` (``EP_SIZE``): the episode record (goal, task, counters, minimum xi so far), layout below;
+* ``P`` (``P_SIZE``): the crane's parameter vector (:mod:`crane_env.physics.equations`).
+
+The environment-wide constants (control period, actuator limits, reward weights, tolerances) are one
+float64 vector ``cfg`` (layout ``C_*`` below), built by :func:`crane_env.envs.config.EnvConfig.vector`.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit, prange
+
+from crane_env.physics import equations as eq
+from crane_env.physics.integrators import OK, step_period
+
+# ------------------------------------------------------------------------------------------------
+# cfg layout
+# ------------------------------------------------------------------------------------------------
+C_DT = 0  # control period [s]
+C_VMAX = 1  # 4 rate limits (theta1, theta2 [rad/s], eta1, eta2 [m/s])
+C_AMAX = 5  # 4 acceleration limits
+C_LO = 9  # 4 lower position limits (theta1: -inf)
+C_HI = 13  # 4 upper position limits (theta1: +inf)
+C_W_TIME = 17  # reward weights
+C_W_PROG = 18
+C_W_COND = 19
+C_W_TIP = 20
+C_W_SUCC = 21
+C_TOL_TH = 22  # success tolerances: slew angle [rad], radius [m], hook height [m]
+C_TOL_R = 23
+C_TOL_H = 24
+C_TOL_RATE = 25  # "stopped": every |rate| <= C_TOL_RATE * its limit
+C_MAX_STEPS = 26  # time limit in control periods
+C_PHI = 27  # 3 potential scales (theta1 [rad/s], radius [m/s], height [m/s])
+C_SIZE = 30
+
+# ------------------------------------------------------------------------------------------------
+# episode record layout
+# ------------------------------------------------------------------------------------------------
+EP_GOAL_TH = 0  # goal slew angle [rad] (absolute, not wrapped)
+EP_GOAL_R = 1  # goal radius [m]
+EP_GOAL_H = 2  # goal hook height [m]
+EP_TASK_TH = 3  # the task as set: goal minus start, slew angle [rad]
+EP_TASK_R = 4  # radius [m]
+EP_TASK_H = 5  # hook height [m]
+EP_LOAD = 6  # load mass [kg]
+EP_WEIGHT = 7  # total weight of crane and load [N]
+EP_STEP = 8  # control periods since reset
+EP_MINXI = 9  # 4: minimum xi0..xi3 since reset [m]
+EP_WORST = 13  # worst stability class since reset
+EP_MAXTILT = 14  # max |xi4| since reset [rad]
+EP_NSUB = 15  # RK4 substeps per control period of this crane (CraneModel's automatic substep)
+EP_SIZE = 16
+
+# ------------------------------------------------------------------------------------------------
+# step output layout (float64, one row per crane)
+# ------------------------------------------------------------------------------------------------
+O_REWARD = 0
+O_R_TIME = 1
+O_R_PROG = 2
+O_R_STAB = 3
+O_R_SUCC = 4
+O_CLASS = 5  # stability class of this period (0, 1, 2)
+O_TERM = 6
+O_TRUNC = 7
+O_SUCCESS = 8
+O_DIVERGED = 9  # 1.0 when step_period failed (treated as tip-over)
+O_SIZE = 10
+
+# ------------------------------------------------------------------------------------------------
+# observation layout and scales (see TruckCraneEnv's docstring)
+# ------------------------------------------------------------------------------------------------
+XI_SCALE = 0.005  # m
+TILT_SCALE = 0.02  # rad
+XI_RATE_SCALE = 0.05  # m/s
+TILT_RATE_SCALE = 0.1  # rad/s
+LENGTH_SCALE = 10.0  # m
+LOAD_SCALE = 10000.0  # kg
+OBS_CLIP = 100.0
+OBS_SIZE = 34
+OB_XI = 0  # 4 xi0..xi3 / XI_SCALE, then xi4 / TILT_SCALE
+OB_XI_RATE = 5  # 4 dxi/dt / XI_RATE_SCALE, then dxi4/dt / TILT_RATE_SCALE
+OB_FORCE = 10  # 4 support forces / (W / 4)
+OB_SIN_TH1 = 14
+OB_COS_TH1 = 15
+OB_TH2 = 16  # rad
+OB_ETA1 = 17  # / LENGTH_SCALE
+OB_ETA2 = 18  # / LENGTH_SCALE
+OB_RATE = 19  # 4 rates / their limits
+OB_ERR_TH = 23  # (goal - current) / pi
+OB_ERR_R = 24  # / LENGTH_SCALE
+OB_ERR_H = 25  # / LENGTH_SCALE
+OB_RADIUS = 26  # / LENGTH_SCALE
+OB_HEIGHT = 27  # / LENGTH_SCALE
+OB_LOAD = 28  # / LOAD_SCALE
+OB_TASK_TH = 29  # (goal - start) / pi
+OB_TASK_R = 30  # / LENGTH_SCALE
+OB_TASK_H = 31  # / LENGTH_SCALE
+OB_TIME = 32  # elapsed / time limit
+OB_LMI = 33  # load / lift-off load of the capacity table at the current boom pose
+
+
+@njit(cache=True, inline="always")
+def radius(u, P):
+    """Load radius [m]: horizontal distance of the boom tip from the slewing axis (rigid crane)."""
+    return P[eq.P_AX] + u[2] * math.cos(u[1])
+
+
+@njit(cache=True, inline="always")
+def tip_height(u, P):
+    """Height of the boom tip above the support plane [m] (rigid crane)."""
+    return P[eq.P_HB] + P[eq.P_AZ] + u[2] * math.sin(u[1])
+
+
+@njit(cache=True, inline="always")
+def hook_height(u, P):
+    """Height of the load centre above the support plane [m] (rigid crane)."""
+    return tip_height(u, P) - u[3]
+
+
+@njit(cache=True)
+def _braking_cap(dist, v_old, a, dt):
+    """Largest rate v_new >= 0 at the end of this period from which braking at ``a`` per period
+    still stops within ``dist`` (distance to the limit at the start of the period).
+
+    Uses the bound d(v) = v^2/(2a) + v dt/2 on the stopping distance of a rate that falls by at most
+    ``a dt`` per period: require (v_old + v_new) dt/2 + d(v_new) <= dist.
+    """
+    rhs = dist - 0.5 * v_old * dt
+    if rhs <= 0.0:
+        return 0.0
+    return a * (-dt + math.sqrt(dt * dt + 2.0 * rhs / a))
+
+
+@njit(cache=True)
+def actuate(u, ud, action, cfg, udd):
+    """Actuator model: set udd (constant over the period) from the rate commands in [-1, 1].
+
+    The command sets a target rate ``action * vmax``; the actual rate moves toward it by at most
+    ``amax * dt`` per period. Near a position limit the rate is capped so that braking at ``amax``
+    stops at the limit (the limit is never passed). eta3/eta4 (travel) stay at rest.
+    """
+    dt = cfg[C_DT]
+    for j in range(4):
+        vmax = cfg[C_VMAX + j]
+        a = cfg[C_AMAX + j]
+        c = action[j]
+        if c > 1.0:
+            c = 1.0
+        elif c < -1.0:
+            c = -1.0
+        v = ud[j]
+        dv_max = a * dt
+        vn = c * vmax
+        if vn > v + dv_max:
+            vn = v + dv_max
+        elif vn < v - dv_max:
+            vn = v - dv_max
+        hi = cfg[C_HI + j]
+        lo = cfg[C_LO + j]
+        if math.isfinite(hi):
+            cap = _braking_cap(hi - u[j], max(v, 0.0), a, dt)
+            if vn > cap:
+                vn = max(cap, v - dv_max)
+        if math.isfinite(lo):
+            cap = -_braking_cap(u[j] - lo, max(-v, 0.0), a, dt)
+            if vn < cap:
+                vn = min(cap, v + dv_max)
+        udd[j] = (vn - v) / dt
+    udd[4] = 0.0
+    udd[5] = 0.0
+
+
+@njit(cache=True)
+def advance_operating(u, ud, udd, cfg):
+    """Operating values at the end of the period (exact for constant acceleration), kept in limits."""
+    dt = cfg[C_DT]
+    for j in range(6):
+        u[j] += ud[j] * dt + 0.5 * udd[j] * dt * dt
+        ud[j] += udd[j] * dt
+    for j in range(4):
+        lo = cfg[C_LO + j]
+        hi = cfg[C_HI + j]
+        # round-off only: the braking cap keeps u inside by construction
+        if u[j] > hi:
+            u[j] = hi
+            if ud[j] > 0.0:
+                ud[j] = 0.0
+        elif u[j] < lo:
+            u[j] = lo
+            if ud[j] < 0.0:
+                ud[j] = 0.0
+
+
+@njit(cache=True)
+def potential(u, ep, P, cfg):
+    """Progress potential [s]: minus the goal distance measured in seconds at the scale speeds."""
+    e_th = abs(ep[EP_GOAL_TH] - u[0])
+    e_r = abs(ep[EP_GOAL_R] - radius(u, P))
+    e_h = abs(ep[EP_GOAL_H] - hook_height(u, P))
+    return -(e_th / cfg[C_PHI] + e_r / cfg[C_PHI + 1] + e_h / cfg[C_PHI + 2])
+
+
+@njit(cache=True)
+def at_goal(u, ud, ep, P, cfg):
+    """Goal reached and stopped: every error within its tolerance and every rate near zero."""
+    if abs(ep[EP_GOAL_TH] - u[0]) > cfg[C_TOL_TH]:
+        return False
+    if abs(ep[EP_GOAL_R] - radius(u, P)) > cfg[C_TOL_R]:
+        return False
+    if abs(ep[EP_GOAL_H] - hook_height(u, P)) > cfg[C_TOL_H]:
+        return False
+    for j in range(4):
+        if abs(ud[j]) > cfg[C_TOL_RATE] * cfg[C_VMAX + j]:
+            return False
+    return True
+
+
+@njit(cache=True, inline="always")
+def _clip(v):
+    if v > OBS_CLIP:
+        return OBS_CLIP
+    if v < -OBS_CLIP:
+        return -OBS_CLIP
+    return v
+
+
+# capacity table layout: [n_th2, n_eta1, th2_lo, th2_hi, eta1_lo, eta1_hi, values row-major by th2]
+CAP_HEADER = 6
+
+
+@njit(cache=True)
+def capacity_lookup(cap, th2, e1):
+    """Lift-off load [kg] at boom angle th2 and boom length e1: bilinear in the capacity table."""
+    n1 = int(cap[0])
+    n2 = int(cap[1])
+    s = (th2 - cap[2]) / (cap[3] - cap[2]) * (n1 - 1)
+    t = (e1 - cap[4]) / (cap[5] - cap[4]) * (n2 - 1)
+    s = min(max(s, 0.0), n1 - 1.0)
+    t = min(max(t, 0.0), n2 - 1.0)
+    i = min(int(s), n1 - 2)
+    j = min(int(t), n2 - 2)
+    fs = s - i
+    ft = t - j
+    b = CAP_HEADER
+    v00 = cap[b + i * n2 + j]
+    v01 = cap[b + i * n2 + j + 1]
+    v10 = cap[b + (i + 1) * n2 + j]
+    v11 = cap[b + (i + 1) * n2 + j + 1]
+    return (1 - fs) * ((1 - ft) * v00 + ft * v01) + fs * ((1 - ft) * v10 + ft * v11)
+
+
+@njit(cache=True)
+def observe(x, u, ud, ep, P, cfg, cap, forces, obs):
+    """Fill the float32 observation (layout ``OB_*``) of one crane."""
+    xi = np.empty(4)
+    eq.ground_deflection(x[:5], P, xi)
+    for i in range(4):
+        d = x[i]
+        ratio = xi[i] / d if d != 0.0 else 1.0
+        obs[OB_XI + i] = _clip(xi[i] / XI_SCALE)
+        obs[OB_XI_RATE + i] = _clip(ratio * x[5 + i] / XI_RATE_SCALE)
+        obs[OB_FORCE + i] = _clip(forces[i] / (0.25 * ep[EP_WEIGHT]))
+    obs[OB_XI + 4] = _clip(x[4] / TILT_SCALE)
+    obs[OB_XI_RATE + 4] = _clip(x[9] / TILT_RATE_SCALE)
+    obs[OB_SIN_TH1] = math.sin(u[0])
+    obs[OB_COS_TH1] = math.cos(u[0])
+    obs[OB_TH2] = u[1]
+    obs[OB_ETA1] = u[2] / LENGTH_SCALE
+    obs[OB_ETA2] = u[3] / LENGTH_SCALE
+    for j in range(4):
+        obs[OB_RATE + j] = ud[j] / cfg[C_VMAX + j]
+    r = radius(u, P)
+    hh = hook_height(u, P)
+    obs[OB_ERR_TH] = _clip((ep[EP_GOAL_TH] - u[0]) / math.pi)
+    obs[OB_ERR_R] = (ep[EP_GOAL_R] - r) / LENGTH_SCALE
+    obs[OB_ERR_H] = (ep[EP_GOAL_H] - hh) / LENGTH_SCALE
+    obs[OB_RADIUS] = r / LENGTH_SCALE
+    obs[OB_HEIGHT] = hh / LENGTH_SCALE
+    obs[OB_LOAD] = ep[EP_LOAD] / LOAD_SCALE
+    obs[OB_TASK_TH] = ep[EP_TASK_TH] / math.pi
+    obs[OB_TASK_R] = ep[EP_TASK_R] / LENGTH_SCALE
+    obs[OB_TASK_H] = ep[EP_TASK_H] / LENGTH_SCALE
+    obs[OB_TIME] = min(ep[EP_STEP] / cfg[C_MAX_STEPS], 1.0)
+    rated = capacity_lookup(cap, u[1], u[2])
+    obs[OB_LMI] = _clip(ep[EP_LOAD] / rated) if rated > 0.0 else OBS_CLIP
+
+
+@njit(cache=True)
+def crane_step(x, u, ud, action, ep, P, cfg, cap, work, diag, obs, out):
+    """One control period of one crane: actuators, physics, stability, reward, observation.
+
+    Returns nothing; ``out`` (layout ``O_*``) receives reward terms and flags, ``diag`` the
+    physics diagnostics of :func:`step_period` (support forces in ``diag[5:9]``).
+    """
+    phi0 = potential(u, ep, P, cfg)
+    udd = np.empty(6)
+    actuate(u, ud, action, cfg, udd)
+    x_prev = x.copy()
+    n_sub = int(ep[EP_NSUB])
+    status, _ = step_period(x, u, ud, udd, P, cfg[C_DT] / n_sub, n_sub, work, diag)
+    advance_operating(u, ud, udd, cfg)
+    ep[EP_STEP] += 1.0
+    diverged = status != OK
+    if diverged:
+        # the crane has tipped far beyond the model's range: report the last finite state
+        x[:] = x_prev
+        F = np.empty(4)
+        eq.support_forces(x[:5], x[5:], P, F)
+        for i in range(4):
+            diag[5 + i] = F[i]
+        cls = 2
+    else:
+        lifted = 0
+        for i in range(4):
+            if diag[i] <= 0.0:
+                lifted += 1
+            if diag[i] < ep[EP_MINXI + i]:
+                ep[EP_MINXI + i] = diag[i]
+        if diag[4] > ep[EP_MAXTILT]:
+            ep[EP_MAXTILT] = diag[4]
+        cls = min(lifted, 2)
+    if cls > ep[EP_WORST]:
+        ep[EP_WORST] = cls
+    dt = cfg[C_DT]
+    r_time = -cfg[C_W_TIME] * dt
+    r_prog = cfg[C_W_PROG] * (potential(u, ep, P, cfg) - phi0)
+    r_stab = 0.0
+    if cls == 1:
+        r_stab = -cfg[C_W_COND] * dt
+    elif cls == 2:
+        r_stab = -cfg[C_W_TIP]
+    success = cls < 2 and at_goal(u, ud, ep, P, cfg)
+    r_succ = cfg[C_W_SUCC] if success else 0.0
+    out[O_R_TIME] = r_time
+    out[O_R_PROG] = r_prog
+    out[O_R_STAB] = r_stab
+    out[O_R_SUCC] = r_succ
+    out[O_REWARD] = r_time + r_prog + r_stab + r_succ
+    out[O_CLASS] = cls
+    term = success or cls == 2
+    out[O_TERM] = 1.0 if term else 0.0
+    out[O_TRUNC] = 1.0 if (not term and ep[EP_STEP] >= cfg[C_MAX_STEPS]) else 0.0
+    out[O_SUCCESS] = 1.0 if success else 0.0
+    out[O_DIVERGED] = 1.0 if diverged else 0.0
+    observe(x, u, ud, ep, P, cfg, cap, diag[5:9], obs)
+
+
+@njit(cache=True, parallel=True)
+def step_many(X, U, UD, A, EP, P, cfg, cap, WORK, DIAG, OBS, OUT, active):
+    """:func:`crane_step` for every crane i with ``active[i]`` (in parallel, one row per crane)."""
+    for i in prange(X.shape[0]):
+        if active[i]:
+            crane_step(X[i], U[i], UD[i], A[i], EP[i], P[i], cfg, cap, WORK[i], DIAG[i], OBS[i], OUT[i])
+
+
+@njit(cache=True)
+def observe_start(X, U, UD, EP, P, cfg, cap, DIAG, OBS, OUT, rows):
+    """Observation, diagnostics and a zero step output of freshly reset cranes ``rows``."""
+    zero = np.zeros(5)
+    for r in range(rows.shape[0]):
+        i = rows[r]
+        eq.support_forces(X[i, :5], zero, P[i], DIAG[i, 5:9])
+        for j in range(4):
+            DIAG[i, j] = EP[i, EP_MINXI + j]
+        DIAG[i, 4] = EP[i, EP_MAXTILT]
+        for j in range(O_SIZE):
+            OUT[i, j] = 0.0
+        observe(X[i], U[i], UD[i], EP[i], P[i], cfg, cap, DIAG[i, 5:9], OBS[i])
+
+
+# ------------------------------------------------------------------------------------------------
+# reset: randomised parameters and static equilibrium
+# ------------------------------------------------------------------------------------------------
+@njit(cache=True)
+def _static_residual(q, u, P, scratch, M, f, zq, zu, res):
+    eq.mass_matrix_and_forces(q, zq, u, zu, zu, P, M, f, scratch)
+    for i in range(4):
+        res[i] = f[i] / P[eq.P_K + i]
+    res[4] = f[4] / P[eq.P_CL]
+
+
+@njit(cache=True)
+def static_state(P, u, q, require_contact=True, tol=1e-12, max_iter=40):
+    """Static equilibrium q = (d0..d3, xi4) for frozen operating values u, by Newton's method.
+
+    Starts from the rigid-plate guess; the Jacobian is a forward difference of the compiled
+    equations. Returns True when converged with all four supports in contact (d > 0); the caller
+    treats anything else as an infeasible start (the tests compare it with
+    :meth:`CraneModel.static_equilibrium`).
+    """
+    scratch = eq.make_scratch()
+    M = np.empty((5, 5))
+    f = np.empty(5)
+    zq = np.zeros(5)
+    zu = np.zeros(6)
+    r0 = np.empty(5)
+    r1 = np.empty(5)
+    J = np.empty((5, 5))
+    qp = np.empty(5)
+    # rigid-plate guess: the weight shared equally
+    w = 0.0
+    for i in range(4):
+        w += P[eq.P_K + i]
+    mass_guess = 0.0
+    eq.mass_matrix_and_forces(zq, zq, u, zu, zu, P, M, f, scratch)
+    for i in range(4):
+        mass_guess += f[i]
+    for i in range(4):
+        q[i] = max(mass_guess, 1.0) / w
+    q[4] = 0.0
+    for _ in range(max_iter):
+        _static_residual(q, u, P, scratch, M, f, zq, zu, r0)
+        err = 0.0
+        for i in range(5):
+            err = max(err, abs(r0[i]))
+        if not math.isfinite(err):
+            return False
+        if err < tol:
+            if require_contact:
+                for i in range(4):
+                    if q[i] <= 0.0:
+                        return False
+            return True
+        for j in range(5):
+            step = 1e-7 if j < 4 else 1e-6
+            for i in range(5):
+                qp[i] = q[i]
+            qp[j] += step
+            _static_residual(qp, u, P, scratch, M, f, zq, zu, r1)
+            for i in range(5):
+                J[i, j] = (r1[i] - r0[i]) / step
+        dq = np.linalg.solve(J, -r0)
+        for i in range(5):
+            q[i] += dq[i]
+        if abs(q[4]) > 0.5:
+            return False
+    return False
+
+
+@njit(cache=True)
+def crane_parameters(P_base, P, load_mass, c_L, c_T, c_sup, zeta_s, zeta_L, mass_without_load, ref_u):
+    """Parameter vector of the base crane with load mass, bearing rigidity c_L and ground stiffness
+    c_T replaced (outrigger supports, all four alike), damping re-derived as CraneModel does.
+
+    Mirrors ``build_parameter_vector`` + ``CraneModel._set_damping`` for these three fields so a reset
+    needs no Python model build; ``tests/test_envs.py`` checks it against ``CraneModel(...).P``.
+    """
+    for i in range(P_base.shape[0]):
+        P[i] = P_base[i]
+    P[eq.P_MQ] = load_mass
+    P[eq.P_CL] = c_L
+    k = c_T * c_sup / (c_T + c_sup)
+    frac = c_sup / (c_T + c_sup)
+    for i in range(4):
+        P[eq.P_K + i] = k
+        P[eq.P_FRAC + i] = frac
+    omega_b = math.sqrt(4.0 * k / (mass_without_load + load_mass))
+    P[eq.P_TAU] = 2.0 * zeta_s / omega_b
+    scratch = eq.make_scratch()
+    M = np.zeros((5, 5))
+    f = np.zeros(5)
+    z5 = np.zeros(5)
+    z6 = np.zeros(6)
+    eq.mass_matrix_and_forces(z5, z5, ref_u, z6, z6, P, M, f, scratch)
+    P[eq.P_BL] = 2.0 * zeta_L * math.sqrt(c_L * M[4, 4])

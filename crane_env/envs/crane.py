@@ -1,0 +1,331 @@
+"""``TruckCraneEnv``: the truck crane of Mijailovic & Selmic as a Gymnasium environment."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+from gymnasium import spaces
+
+from crane_env.physics import equations as eq
+from crane_env.physics.integrators import make_work
+from crane_env.physics.params import CraneParams
+from crane_env.physics.stability import STABILITY_NAMES
+
+from . import core as C
+from .config import TASKS, ActuatorLimits, GoalTolerance, RewardWeights, TaskDistribution
+from .observation import decode_observation, observation_space
+from .tasks import CraneSetup
+
+RENDER_FPS = 10
+_ROW0 = np.zeros(1, dtype=np.int64)
+
+
+def make_setup(task: str = "slew", params: CraneParams | None = None,
+               actuator_limits: ActuatorLimits | None = None, time_cost: float = 1.0,
+               progress_weight: float = 1.0, conditional_stability_cost: float = 10.0,
+               tip_over_cost: float = 200.0, success_bonus: float = 50.0,
+               goal_tolerance: GoalTolerance | None = None, time_limit: float | None = None,
+               task_distribution: TaskDistribution | dict | None = None,
+               load_mass_range: tuple[float, float] | None = None,
+               utilisation_range: tuple[float, float] | None = None,
+               bearing_rigidity_range: tuple[float, float] | None = None,
+               ground_stiffness_range: tuple[float, float] | None = None,
+               slew_angle_range: tuple[float, float] | None = None) -> CraneSetup:
+    """The shared constructor arguments of :class:`TruckCraneEnv` and the batched environment."""
+    if task not in TASKS:
+        raise ValueError(f"task = {task!r}; allowed: {', '.join(TASKS)}")
+    if isinstance(task_distribution, dict):
+        dist = TaskDistribution(task=task).replace(**task_distribution)
+    elif task_distribution is None:
+        dist = TaskDistribution(task=task)
+    elif isinstance(task_distribution, TaskDistribution):
+        dist = task_distribution
+    else:
+        raise ValueError("task_distribution must be a TaskDistribution, a dict of its fields or None")
+    overrides = {
+        "load_mass": load_mass_range, "utilisation": utilisation_range,
+        "bearing_rigidity": bearing_rigidity_range, "ground_stiffness": ground_stiffness_range,
+        "slew_angle": slew_angle_range,
+    }
+    overrides = {k: tuple(float(x) for x in v) for k, v in overrides.items() if v is not None}
+    if overrides:
+        dist = dist.replace(**overrides)
+    rewards = RewardWeights(time_cost=time_cost, progress=progress_weight,
+                            conditional_stability_cost=conditional_stability_cost,
+                            tip_over_cost=tip_over_cost, success_bonus=success_bonus)
+    return CraneSetup(task=task, params=params, actuator_limits=actuator_limits, rewards=rewards,
+                      goal_tolerance=goal_tolerance, time_limit=time_limit, distribution=dist)
+
+
+def action_space() -> spaces.Box:
+    return spaces.Box(-1.0, 1.0, shape=(4,), dtype=np.float32)
+
+
+def check_actions(action, n: int | None = None) -> np.ndarray:
+    """float64 copy of the action(s); raises ValueError on a wrong shape, NaN or inf."""
+    a = np.array(action, dtype=np.float64)
+    shape = (4,) if n is None else (n, 4)
+    if a.shape != shape:
+        raise ValueError(f"action must have shape {shape}, got {a.shape}")
+    if not np.isfinite(a).all():
+        raise ValueError(f"action contains NaN or inf: {action!r}")
+    return a
+
+
+class TruckCraneEnv(gym.Env):
+    r"""
+    ## Description
+
+    The truck crane of Mijailovic & Selmic, "Influence of angular ball bearing deformation on
+    truck-crane dynamic stability" (AD-16, 16 t): a five-degree-of-freedom model (ground deflection
+    xi0..xi3 under the four outrigger supports S0 rear right, S1 front right, S2 front left, S3 rear
+    left, and the tilt xi4 of the slewing bearing) driven by the prescribed operating values slew
+    angle theta1, boom angle theta2, boom length eta1 and rope length eta2
+    (:mod:`crane_env.physics`). The policy commands the four drive rates; the crane's response is
+    integrated with RK4 (10 substeps of 0.01 s per 0.1 s control period).
+
+    Tasks (``task``, one registered id each):
+
+    * ``"slew"`` (``TruckCrane/Slew-v0``, the main task): slew the loaded boom from the start angle
+      (boom over the rear) by 150-210 deg to the goal angle and stop there with the load radius and
+      hook height back at their start values, as fast as possible, without two supports lifting off.
+      The path crosses the weak front-left (or front-right) sector, where the outrigger base is
+      narrowest seen from the load. The policy may luff, telescope and hoist on the way: bringing the
+      load in while passing the weak sector is what a good operator does.
+    * ``"pick_and_place"`` (``TruckCrane/PickAndPlace-v0``): move the load from one pose (slew angle,
+      radius, hook height) to another one; all four drives change.
+    * ``"luff"``, ``"telescope"``, ``"hoist"`` (``TruckCrane/Luff-v0``, ``Telescope-v0``,
+      ``Hoist-v0``): the paper's other working operations as single moves of theta2, eta1 or eta2
+      to a goal pose.
+
+    The goal is a pose (slew angle, radius, hook height); which drives reach it is the policy's
+    choice. The goal slew angle is absolute, not wrapped: a goal of +200 deg from the start means
+    slewing by +200 deg.
+
+    ## Action Space
+
+    ``Box(-1, 1, (4,), float32)``: rate commands for theta1, theta2, eta1, eta2 as fractions of the
+    drives' rate limits (:class:`crane_env.envs.config.ActuatorLimits`, defaults: slew 0.25 rad/s,
+    luff 0.06 rad/s, telescope 0.25 m/s, hoist 0.4 m/s). A command sets the target rate; the actual
+    rate moves toward it at most at the acceleration limit (slew 0.1 rad/s^2, luff 0.03 rad/s^2,
+    telescope 0.125 m/s^2, hoist 0.3 m/s^2) with constant acceleration over the period. Near a
+    position limit of the crane (boom angle, boom length, rope length from ``CraneParams``) the rate
+    is capped so that braking at the acceleration limit stops exactly at the limit: no command in
+    [-1, 1] can drive past a limit. Out-of-range actions are clipped; NaN or inf raise ``ValueError``.
+
+    ## Observation Space
+
+    ``Box(34,)`` float32, scaled to order one (scales in :mod:`crane_env.envs.core`, decoded to SI by
+    :meth:`decode_observation`):
+
+    | index | observation | unit / scale |
+    |-------|-------------|--------------|
+    | 0-3   | ground deflection xi0..xi3 (positive = contact)       | / 0.005 m |
+    | 4     | bearing tilt xi4                                       | / 0.02 rad |
+    | 5-8   | d(xi0..xi3)/dt                                         | / 0.05 m/s |
+    | 9     | d(xi4)/dt                                              | / 0.1 rad/s |
+    | 10-13 | support forces F0..F3                                  | / (total weight / 4) |
+    | 14-15 | sin theta1, cos theta1                                 | - |
+    | 16    | boom angle theta2                                      | rad |
+    | 17-18 | boom length eta1, rope length eta2                     | / 10 m |
+    | 19-22 | rates of theta1, theta2, eta1, eta2                    | / their rate limits |
+    | 23    | goal slew angle minus theta1                           | / pi rad |
+    | 24-25 | goal radius minus radius, goal hook height minus height | / 10 m |
+    | 26-27 | load radius, hook height (load-moment indicator)       | / 10 m |
+    | 28    | load mass                                              | / 10 t |
+    | 29-31 | the task as set: goal minus start (slew, radius, height) | / pi rad, / 10 m |
+    | 32    | time since reset                                       | / time limit |
+    | 33    | utilisation: load / 360 deg lift-off load at the boom pose (LMI) | - |
+
+    Entries 0-13 and 23 are clipped to +-100. The radius is the horizontal distance of the boom tip
+    from the slewing axis, the hook height that of the load centre above the support plane (rigid
+    crane, as the load-moment indicator computes them). The lift-off load is the model's static load
+    at which the first support lifts at the weakest slew angle, for the nominal crane
+    (:mod:`crane_env.envs.capacity`); the randomised ground and bearing are not known to it.
+
+    ## Rewards
+
+    ``reward = reward_time + reward_progress + reward_stability + reward_success`` with
+
+    * ``reward_time = -time_cost * dt`` every step;
+    * ``reward_progress = progress_weight * (Phi(s') - Phi(s))``, potential-based, with
+      ``Phi = -(|slew error| / slew rate limit + |radius error| / telescope rate limit +
+      |height error| / hoist rate limit)`` (seconds to go at those rates);
+    * ``reward_stability = -conditional_stability_cost * dt`` while exactly one support is lifted
+      (conditionally stable), ``-tip_over_cost`` once when two or more are (unstable);
+    * ``reward_success = success_bonus`` once, when the goal is reached.
+
+    Each term is in ``info`` under its name.
+
+    ## Starting State
+
+    Drawn by :class:`crane_env.envs.config.TaskDistribution` from ``self.np_random``: load mass
+    (default: a utilisation in [0.6, 1.7] of the 360 deg lift-off load at the start boom pose, so the
+    loads follow the crane data), bearing rigidity c_L (log-uniform 0.5e7-5e7 N m/rad, the paper's
+    range), ground stiffness c_T (log-uniform 5-40 MN/m), start slew angle (-20..20 deg), slew angle
+    to the goal (150-210 deg, either direction), boom angle (30-60 deg), boom length (first 60 % of
+    its range), rope length (2-6 m). The crane starts at rest in its static equilibrium (the paper's
+    initial condition); draws whose start or goal pose would have a support lifted (ground deflection
+    below 0.2 mm) are redrawn. ``reset(options=...)`` fixes single quantities: ``load_mass``,
+    ``utilisation``, ``bearing_rigidity``, ``ground_stiffness``, ``start_angle``, ``goal_angle``,
+    ``boom_angle``, ``boom_length``, ``rope_length``, ``goal_boom_angle``, ``goal_boom_length``,
+    ``goal_rope_length``.
+
+    ## Episode End
+
+    * ``terminated`` on success (slew error <= 0.5 deg, radius and hook height errors <= 0.1 m,
+      every drive's rate <= 1 % of its limit) or when the crane becomes unstable (two or more supports
+      lifted within a control period, ``info["stability"] == "unstable"``). A diverged integration
+      (the crane has tipped far beyond the model's range) counts as unstable, ``info["diverged"]``;
+      the observation stays finite.
+    * ``truncated`` at the time limit (80 s for slew, 100 s pick-and-place, 60 s single operations).
+
+    ``info`` always has ``stability`` (``"stable"``, ``"conditionally_stable"``, ``"unstable"``),
+    ``stability_class`` (0, 1, 2), ``support_forces`` (4, N), ``min_xi`` (4, m: each support's minimum
+    ground deflection since reset), ``max_tilt`` (rad), ``time`` (s), ``is_success``, ``diverged`` and
+    the four reward terms.
+
+    ## Arguments
+
+    ```python
+    gymnasium.make("TruckCrane/Slew-v0", params=None, actuator_limits=None, time_cost=1.0,
+                   progress_weight=1.0, conditional_stability_cost=10.0, tip_over_cost=200.0,
+                   success_bonus=50.0, goal_tolerance=None, time_limit=None, task_distribution=None,
+                   load_mass_range=None, utilisation_range=None, bearing_rigidity_range=None,
+                   ground_stiffness_range=None, slew_angle_range=None, render_mode=None)
+    ```
+
+    ``params``: crane data (``CraneParams``, default AD-16-like); ``actuator_limits``,
+    ``goal_tolerance``, ``task_distribution`` (a ``TaskDistribution`` or a dict of its fields): see
+    :mod:`crane_env.envs.config`; the ``*_range`` arguments replace single fields of the
+    distribution; ``render_mode``: ``"rgb_array"`` (top and side view, supports green in contact and
+    red lifted) or ``"human"``.
+
+    ## Version History
+
+    * v0: initial version.
+    """
+
+    metadata = {"render_modes": ["human", "rgb_array"], "render_fps": RENDER_FPS}
+
+    def __init__(self, task: str = "slew", render_mode: str | None = None, **kwargs: Any):
+        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
+            raise ValueError(f"render_mode = {render_mode!r}; allowed: {self.metadata['render_modes']}")
+        self.setup = make_setup(task=task, **kwargs)
+        self.task = task
+        self.render_mode = render_mode
+        self.config = self.setup.config
+        self.action_space = action_space()
+        self.observation_space = observation_space()
+        self._cfg = self.setup.cfg
+        self._cap = self.setup.cap
+        self._P = np.zeros((1, eq.P_SIZE))
+        self._x = np.zeros((1, 10))
+        self._u = np.zeros((1, 6))
+        self._ud = np.zeros((1, 6))
+        self._ep = np.zeros((1, C.EP_SIZE))
+        self._work = make_work()
+        self._diag = np.zeros(9)
+        self._obs = np.zeros(C.OBS_SIZE, dtype=np.float32)
+        self._out = np.zeros(C.O_SIZE)
+        self._draw = None
+        self._viewer = None
+
+    # --- Gymnasium API ---------------------------------------------------------------------------
+    def reset(self, *, seed: int | None = None, options: dict | None = None):
+        super().reset(seed=seed)
+        self._draw = self.setup.new_episodes(self.np_random, 1, options, self._P, self._x, self._ep,
+                                             self._u, self._ud)
+        C.observe_start(self._x, self._u, self._ud, self._ep, self._P, self._cfg, self._cap,
+                        self._diag[None], self._obs[None], self._out[None], _ROW0)
+        info = self._info()
+        info.update(self.episode_parameters)
+        if self.render_mode == "human":
+            self.render()
+        return self._obs.copy(), info
+
+    def step(self, action):
+        a = check_actions(action)
+        C.crane_step(self._x[0], self._u[0], self._ud[0], a, self._ep[0], self._P[0], self._cfg, self._cap,
+                     self._work, self._diag, self._obs, self._out)
+        out = self._out
+        if self.render_mode == "human":
+            self.render()
+        return (self._obs.copy(), float(out[C.O_REWARD]), bool(out[C.O_TERM]), bool(out[C.O_TRUNC]),
+                self._info())
+
+    def _info(self) -> dict[str, Any]:
+        out, ep = self._out, self._ep[0]
+        cls = int(out[C.O_CLASS])
+        return {
+            "stability": STABILITY_NAMES[cls],
+            "stability_class": cls,
+            "support_forces": self._diag[5:9].copy(),
+            "min_xi": ep[C.EP_MINXI : C.EP_MINXI + 4].copy(),
+            "max_tilt": float(ep[C.EP_MAXTILT]),
+            "time": float(ep[C.EP_STEP]) * self.config.dt,
+            "is_success": bool(out[C.O_SUCCESS]),
+            "diverged": bool(out[C.O_DIVERGED]),
+            "reward_time": float(out[C.O_R_TIME]),
+            "reward_progress": float(out[C.O_R_PROG]),
+            "reward_stability": float(out[C.O_R_STAB]),
+            "reward_success": float(out[C.O_R_SUCC]),
+        }
+
+    def render(self):
+        if self.render_mode is None:
+            gym.logger.warn("render() called without a render_mode; pass render_mode='rgb_array' or 'human'")
+            return None
+        from .render import render_frame
+
+        frame = render_frame(self.setup, self._x[0], self._u[0], self._ep[0], self._P[0], self._diag)
+        if self.render_mode == "rgb_array":
+            return frame
+        from .render import HumanViewer
+
+        if self._viewer is None:
+            self._viewer = HumanViewer(RENDER_FPS)
+        self._viewer.show(frame)
+        return None
+
+    def close(self):
+        if self._viewer is not None:
+            self._viewer.close()
+            self._viewer = None
+
+    def __getstate__(self):
+        state = self.__dict__.copy()
+        state["_viewer"] = None
+        return state
+
+    # --- helpers ---------------------------------------------------------------------------------
+    def decode_observation(self, obs) -> dict[str, np.ndarray]:
+        """Physical quantities (SI) from an observation or a batch of them (see the class docstring)."""
+        return decode_observation(obs, self.config)
+
+    @property
+    def episode_parameters(self) -> dict[str, Any]:
+        """What reset() drew: load mass [kg], c_L [N m/rad], c_T [N/m], start and goal operating values."""
+        d = self._draw
+        if d is None:
+            raise RuntimeError("call reset() first")
+        return {"load_mass": float(d.load[0]), "bearing_rigidity": float(d.c_L[0]),
+                "ground_stiffness": float(d.c_T[0]), "u_start": d.u_start[0].copy(),
+                "u_goal": d.u_goal[0].copy()}
+
+    @property
+    def state(self) -> np.ndarray:
+        """Physics state (d0..d3, xi4 and rates) of the current episode."""
+        return self._x[0].copy()
+
+    @property
+    def operating_values(self) -> tuple[np.ndarray, np.ndarray]:
+        """(u, u') theta1, theta2, eta1, eta2, eta3, eta4 and their rates."""
+        return self._u[0].copy(), self._ud[0].copy()
+
+    @property
+    def parameter_vector(self) -> np.ndarray:
+        """The compiled model's parameter vector of the current episode's crane."""
+        return self._P[0].copy()

@@ -1,0 +1,77 @@
+"""The observation vector: layout, bounds, and decoding back to physical units."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from gymnasium import spaces
+
+from . import core as C
+from .config import EnvConfig
+
+#: (name, first index, length, what it is after decoding)
+OBSERVATION_LAYOUT = (
+    ("xi", C.OB_XI, 4, "ground deflection xi0..xi3 under S0..S3 [m], positive = contact"),
+    ("xi4", C.OB_XI + 4, 1, "slewing-bearing tilt xi4 [rad]"),
+    ("xi_rate", C.OB_XI_RATE, 4, "d(xi0..xi3)/dt [m/s]"),
+    ("xi4_rate", C.OB_XI_RATE + 4, 1, "d(xi4)/dt [rad/s]"),
+    ("support_force_share", C.OB_FORCE, 4, "support force / (total weight / 4) [-]"),
+    ("theta1", C.OB_SIN_TH1, 2, "slew angle [rad] (observed as sin, cos)"),
+    ("theta2", C.OB_TH2, 1, "boom angle [rad]"),
+    ("eta1", C.OB_ETA1, 1, "boom length [m]"),
+    ("eta2", C.OB_ETA2, 1, "rope length, boom tip to load centre [m]"),
+    ("rates", C.OB_RATE, 4, "rates of theta1, theta2 [rad/s], eta1, eta2 [m/s]"),
+    ("goal_error", C.OB_ERR_TH, 3, "goal minus current: slew angle [rad], radius [m], hook height [m]"),
+    ("radius", C.OB_RADIUS, 1, "load radius from the slewing axis [m]"),
+    ("hook_height", C.OB_HEIGHT, 1, "load centre above the support plane [m]"),
+    ("load_mass", C.OB_LOAD, 1, "load mass [kg]"),
+    ("task", C.OB_TASK_TH, 3, "goal minus start: slew angle [rad], radius [m], hook height [m]"),
+    ("time", C.OB_TIME, 1, "time since reset [s] (observed as a fraction of the time limit)"),
+    ("utilisation", C.OB_LMI, 1, "load / 360 deg lift-off load at the current boom pose [-]"),
+)
+
+
+def observation_space() -> spaces.Box:
+    low = np.full(C.OBS_SIZE, -C.OBS_CLIP, dtype=np.float32)
+    high = np.full(C.OBS_SIZE, C.OBS_CLIP, dtype=np.float32)
+    low[C.OB_SIN_TH1 : C.OB_COS_TH1 + 1] = -1.0
+    high[C.OB_SIN_TH1 : C.OB_COS_TH1 + 1] = 1.0
+    low[C.OB_TIME] = 0.0
+    high[C.OB_TIME] = 1.0
+    low[C.OB_LMI] = 0.0
+    return spaces.Box(low, high, dtype=np.float32)
+
+
+def decode_observation(obs, config: EnvConfig) -> dict[str, np.ndarray]:
+    """Physical quantities from one observation (shape (34,)) or a batch (shape (n, 34)).
+
+    Keys are the names of :data:`OBSERVATION_LAYOUT`; each value has the batch shape plus the
+    entry's length (no trailing axis for length 1). xi values are exact up to the clip at
+    +-``OBS_CLIP`` scaled units.
+    """
+    o = np.asarray(obs, dtype=np.float64)
+    if o.shape[-1] != C.OBS_SIZE:
+        raise ValueError(f"observation must have {C.OBS_SIZE} entries in its last axis, got {o.shape}")
+    rates = config.limits.rates
+    return {
+        "xi": o[..., C.OB_XI : C.OB_XI + 4] * C.XI_SCALE,
+        "xi4": o[..., C.OB_XI + 4] * C.TILT_SCALE,
+        "xi_rate": o[..., C.OB_XI_RATE : C.OB_XI_RATE + 4] * C.XI_RATE_SCALE,
+        "xi4_rate": o[..., C.OB_XI_RATE + 4] * C.TILT_RATE_SCALE,
+        "support_force_share": o[..., C.OB_FORCE : C.OB_FORCE + 4],
+        "theta1": np.arctan2(o[..., C.OB_SIN_TH1], o[..., C.OB_COS_TH1]),
+        "theta2": o[..., C.OB_TH2],
+        "eta1": o[..., C.OB_ETA1] * C.LENGTH_SCALE,
+        "eta2": o[..., C.OB_ETA2] * C.LENGTH_SCALE,
+        "rates": o[..., C.OB_RATE : C.OB_RATE + 4] * rates,
+        "goal_error": o[..., C.OB_ERR_TH : C.OB_ERR_TH + 3] * np.array([math.pi, C.LENGTH_SCALE,
+                                                                           C.LENGTH_SCALE]),
+        "radius": o[..., C.OB_RADIUS] * C.LENGTH_SCALE,
+        "hook_height": o[..., C.OB_HEIGHT] * C.LENGTH_SCALE,
+        "load_mass": o[..., C.OB_LOAD] * C.LOAD_SCALE,
+        "task": o[..., C.OB_TASK_TH : C.OB_TASK_TH + 3] * np.array([math.pi, C.LENGTH_SCALE,
+                                                                   C.LENGTH_SCALE]),
+        "time": o[..., C.OB_TIME] * config.time_limit,
+        "utilisation": o[..., C.OB_LMI],
+    }

@@ -1,0 +1,99 @@
+"""Stable-Baselines3 adapter: SB3 takes its own ``VecEnv``, not a Gymnasium ``VectorEnv``.
+
+``make_sb3_vec_env("TruckCrane/Slew-v0", n_envs=64)`` builds a :class:`TruckCraneVectorEnv` in
+``SAME_STEP`` autoreset mode and wraps it in :class:`SB3VecEnv`, which speaks SB3's protocol: ``reset()``
+returns observations only, ``step_wait()`` returns ``(obs, rewards, dones, infos)`` with a list of
+per-crane info dicts, the reset observation in ``obs`` and the last one in
+``infos[i]["terminal_observation"]``, and ``infos[i]["TimeLimit.truncated"]`` on time-outs.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+from gymnasium.vector import AutoresetMode
+from stable_baselines3.common.vec_env import VecEnv, VecMonitor
+
+from .registration import ENV_IDS
+from .vector import TruckCraneVectorEnv
+
+#: per-crane info keys copied into SB3's info dicts
+_INFO_KEYS = ("stability", "stability_class", "support_forces", "min_xi", "time", "is_success")
+
+
+class SB3VecEnv(VecEnv):
+    """SB3 ``VecEnv`` over a :class:`TruckCraneVectorEnv` (which must use ``SAME_STEP`` autoreset)."""
+
+    def __init__(self, venv: TruckCraneVectorEnv):
+        if venv.autoreset_mode != AutoresetMode.SAME_STEP:
+            raise ValueError("SB3VecEnv needs a TruckCraneVectorEnv with autoreset_mode=SAME_STEP")
+        self.venv = venv
+        super().__init__(venv.num_envs, venv.single_observation_space, venv.single_action_space)
+        self._actions: np.ndarray | None = None
+        self.render_mode = venv.render_mode
+
+    def reset(self):
+        seed = self._seeds[0] if self._seeds and self._seeds[0] is not None else None
+        options = self._options[0] if self._options and self._options[0] else None
+        obs, _ = self.venv.reset(seed=seed, options=options)
+        self._reset_seeds()
+        self._reset_options()
+        return obs
+
+    def step_async(self, actions: np.ndarray) -> None:
+        self._actions = np.asarray(actions)
+
+    def step_wait(self):
+        obs, rewards, term, trunc, info = self.venv.step(self._actions)
+        dones = term | trunc
+        src = info.get("final_info", info) if dones.any() else info
+        infos: list[dict[str, Any]] = []
+        for i in range(self.num_envs):
+            d = info if not dones[i] else src
+            item = {k: d[k][i] for k in _INFO_KEYS}
+            if dones[i]:
+                item["terminal_observation"] = info["final_obs"][i]
+                item["TimeLimit.truncated"] = bool(trunc[i] and not term[i])
+            infos.append(item)
+        return obs, rewards.astype(np.float32), dones, infos
+
+    def close(self) -> None:
+        self.venv.close()
+
+    def get_attr(self, attr_name: str, indices=None) -> list[Any]:
+        return [getattr(self.venv, attr_name) for _ in self._get_indices(indices)]
+
+    def set_attr(self, attr_name: str, value: Any, indices=None) -> None:
+        setattr(self.venv, attr_name, value)
+
+    def env_method(self, method_name: str, *method_args, indices=None, **method_kwargs) -> list[Any]:
+        method = getattr(self.venv, method_name)
+        return [method(*method_args, **method_kwargs) for _ in self._get_indices(indices)]
+
+    def env_is_wrapped(self, wrapper_class: type[gym.Wrapper], indices=None) -> list[bool]:
+        return [False for _ in self._get_indices(indices)]
+
+    def get_images(self):
+        frames = self.venv.render()
+        return list(frames) if frames is not None else [None] * self.num_envs
+
+
+def make_sb3_vec_env(env_id: str = "TruckCrane/Slew-v0", n_envs: int = 64, seed: int | None = None,
+                     monitor: bool = True, **kwargs: Any) -> VecEnv:
+    """An SB3 ``VecEnv`` of ``n_envs`` cranes of a registered id (kwargs: the env's arguments).
+
+    With ``monitor`` (default) it is wrapped in SB3's ``VecMonitor`` so that episode returns and
+    lengths reach the logger.
+    """
+    if env_id not in ENV_IDS:
+        raise ValueError(f"env_id = {env_id!r}; registered: {', '.join(ENV_IDS)}")
+    venv = TruckCraneVectorEnv(num_envs=n_envs, task=ENV_IDS[env_id],
+                               autoreset_mode=AutoresetMode.SAME_STEP, **kwargs)
+    env: VecEnv = SB3VecEnv(venv)
+    if seed is not None:
+        env.seed(seed)
+    if monitor:
+        env = VecMonitor(env)
+    return env

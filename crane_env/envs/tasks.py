@@ -1,0 +1,328 @@
+"""Drawing episodes: randomised crane, start and goal poses, static start state.
+
+:class:`CraneSetup` holds what one environment (single or batched) needs that does not change per
+episode: the base crane (``CraneModel``), its capacity table, the compiled config vector and the task
+distribution. ``draw`` takes every random number from the generator it is given (the environment's
+``np_random``), ``build`` turns draws into parameter vectors and static start states with a compiled,
+parallel kernel (about 0.1 ms per crane: no Python model build, no scipy root), rejecting draws
+whose start or goal pose does not have all four supports in contact.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from functools import lru_cache
+
+import numpy as np
+from numba import njit, prange
+
+from crane_env.physics import equations as eq
+from crane_env.physics.model import REFERENCE_U, CraneModel
+from crane_env.physics.params import CraneParams
+
+from . import core as C
+from .capacity import capacity_table
+from .config import TIME_LIMITS, ActuatorLimits, EnvConfig, GoalTolerance, RewardWeights, TaskDistribution
+
+#: reset(options=...) keys that fix one drawn quantity (scalars; the batched env also takes arrays)
+OPTION_KEYS = (
+    "load_mass", "utilisation", "bearing_rigidity", "ground_stiffness",
+    "start_angle", "goal_angle", "boom_angle", "boom_length", "rope_length",
+    "goal_boom_angle", "goal_boom_length", "goal_rope_length",
+)
+MAX_DRAW_ROUNDS = 200
+
+
+@dataclass
+class TaskDraws:
+    """One row per crane: load [kg], c_L [N m/rad], c_T [N/m], start and goal operating values."""
+
+    load: np.ndarray
+    c_L: np.ndarray
+    c_T: np.ndarray
+    u_start: np.ndarray  # (k, 6)
+    u_goal: np.ndarray  # (k, 6)
+
+    def take(self, idx) -> TaskDraws:
+        return TaskDraws(self.load[idx], self.c_L[idx], self.c_T[idx], self.u_start[idx], self.u_goal[idx])
+
+    def put(self, idx, other: TaskDraws) -> None:
+        self.load[idx] = other.load
+        self.c_L[idx] = other.c_L
+        self.c_T[idx] = other.c_T
+        self.u_start[idx] = other.u_start
+        self.u_goal[idx] = other.u_goal
+
+
+@njit(cache=True, parallel=True)
+def build_cranes(P_base, c_sup, zeta_s, zeta_L, mass_without_load, gravity, ref_u, loads, cLs, cTs,
+                 n_sub, U0, UG, min_share, P_out, X_out, EP_out, ok):
+    """Parameter vector, static start state and episode record of every drawn crane (in parallel).
+
+    ``ok[i]`` is False when the start or the goal pose has no static equilibrium in which every
+    support carries at least ``min_share`` of its share (a quarter) of the total weight.
+    """
+    n = loads.shape[0]
+    for i in prange(n):
+        P = P_out[i]
+        C.crane_parameters(P_base, P, loads[i], cLs[i], cTs[i], c_sup, zeta_s, zeta_L,
+                           mass_without_load, ref_u)
+        q = np.zeros(5)
+        xi = np.zeros(4)
+        F = np.zeros(4)
+        zero = np.zeros(5)
+        least = min_share * 0.25 * (mass_without_load + loads[i]) * gravity
+        good = C.static_state(P, UG[i], q)
+        if good:
+            eq.support_forces(q, zero, P, F)
+            good = F.min() >= least
+        if good:
+            good = C.static_state(P, U0[i], q)
+        if good:
+            eq.support_forces(q, zero, P, F)
+            good = F.min() >= least
+        ok[i] = good
+        if not good:
+            continue
+        eq.ground_deflection(q, P, xi)
+        x = X_out[i]
+        for j in range(5):
+            x[j] = q[j]
+            x[5 + j] = 0.0
+        ep = EP_out[i]
+        for j in range(C.EP_SIZE):
+            ep[j] = 0.0
+        u0 = U0[i]
+        ug = UG[i]
+        ep[C.EP_GOAL_TH] = ug[0]
+        ep[C.EP_GOAL_R] = C.radius(ug, P)
+        ep[C.EP_GOAL_H] = C.hook_height(ug, P)
+        ep[C.EP_TASK_TH] = ug[0] - u0[0]
+        ep[C.EP_TASK_R] = ep[C.EP_GOAL_R] - C.radius(u0, P)
+        ep[C.EP_TASK_H] = ep[C.EP_GOAL_H] - C.hook_height(u0, P)
+        ep[C.EP_LOAD] = loads[i]
+        ep[C.EP_WEIGHT] = (mass_without_load + loads[i]) * gravity
+        for j in range(4):
+            ep[C.EP_MINXI + j] = xi[j]
+        ep[C.EP_MAXTILT] = abs(q[4])
+        ep[C.EP_NSUB] = n_sub[i]
+
+
+class CraneSetup:
+    """Per-environment constants and the episode generator (shared by the single and batched env)."""
+
+    def __init__(self, task: str = "slew", params: CraneParams | None = None,
+                 actuator_limits: ActuatorLimits | None = None, rewards: RewardWeights | None = None,
+                 goal_tolerance: GoalTolerance | None = None, time_limit: float | None = None,
+                 distribution: TaskDistribution | None = None):
+        params = params if params is not None else CraneParams()
+        if not isinstance(params, CraneParams):
+            raise ValueError(f"params must be a CraneParams, got {type(params).__name__}")
+        distribution = distribution if distribution is not None else TaskDistribution(task=task)
+        if distribution.task != task:
+            distribution = distribution.replace(task=task)
+        time_limit = TIME_LIMITS[task] if time_limit is None else float(time_limit)
+        if not (math.isfinite(time_limit) and time_limit > 0):
+            raise ValueError(f"time_limit = {time_limit!r} s must be > 0")
+        self.task = task
+        self.params = params
+        self.distribution = distribution
+        self.model = CraneModel(params)
+        self.config = EnvConfig(
+            params=params,
+            limits=actuator_limits if actuator_limits is not None else ActuatorLimits(),
+            rewards=rewards if rewards is not None else RewardWeights(),
+            tolerance=goal_tolerance if goal_tolerance is not None else GoalTolerance(),
+            dt=CraneModel.CONTROL_PERIOD,
+            time_limit=time_limit,
+        )
+        self.cfg = self.config.vector()
+        self.capacity = capacity_table(params)
+        self.cap = self.capacity.array
+        self.P_base = self.model.P
+        loads = distribution.load_mass if distribution.load_mass is not None else distribution.load_mass_limits
+        self._substeps = substep_table(params, distribution.ground_stiffness, distribution.bearing_rigidity,
+                                       (float(loads[0]), float(loads[1])))
+
+    def substeps(self, c_T, c_L, load) -> np.ndarray:
+        """RK4 substeps per control period for cranes (c_T, c_L, load): CraneModel's automatic substep
+        (stable for the crane's highest natural frequency), from :func:`substep_table` inside the
+        distribution's ranges (the larger count of the enclosing ground-stiffness nodes) and from the
+        crane's own model outside them."""
+        nodes, counts, (cl_lo, cl_hi), (m_lo, m_hi) = self._substeps
+        c_T, c_L, load = (np.asarray(a, float) for a in (c_T, c_L, load))
+        j = np.clip(np.searchsorted(nodes, c_T), 1, nodes.size - 1)
+        n = np.maximum(counts[j - 1], counts[j]).astype(float)
+        outside = ((c_T < nodes[0]) | (c_T > nodes[-1]) | (c_L < cl_lo) | (c_L > cl_hi) | (load < m_lo)
+                   | (load > m_hi))
+        for i in np.flatnonzero(outside):
+            crane = self.params.replace(ground_stiffness=float(c_T[i]), bearing_rigidity=float(c_L[i]),
+                                        load_mass=float(load[i]))
+            n[i] = CraneModel(crane).substeps_per_period
+        return n
+
+    # --- kinematics of the operating values ------------------------------------------------------
+    def radius(self, u) -> np.ndarray:
+        """Load radius [m] of operating values u (..., >=3)."""
+        u = np.asarray(u, float)
+        return self.P_base[eq.P_AX] + u[..., 2] * np.cos(u[..., 1])
+
+    def hook_height(self, u) -> np.ndarray:
+        """Height of the load centre above the support plane [m]."""
+        u = np.asarray(u, float)
+        return self.P_base[eq.P_HB] + self.P_base[eq.P_AZ] + u[..., 2] * np.sin(u[..., 1]) - u[..., 3]
+
+    def boom_angle_for_radius(self, radius, eta1) -> np.ndarray:
+        """theta2 [rad] that puts the boom tip at ``radius`` with boom length ``eta1``."""
+        c = (np.asarray(radius, float) - self.P_base[eq.P_AX]) / np.asarray(eta1, float)
+        return np.arccos(np.clip(c, -1.0, 1.0))
+
+    # --- episodes ----------------------------------------------------------------------------------
+    def draw(self, rng: np.random.Generator, k: int, options: dict | None = None) -> TaskDraws:
+        """k episodes from the task distribution; ``options`` fix single quantities (OPTION_KEYS)."""
+        d = self.distribution
+        p = self.params
+        options = dict(options or {})
+        unknown = set(options) - set(OPTION_KEYS) - {"reset_mask"}
+        if unknown:
+            raise ValueError(f"unknown reset option(s) {sorted(unknown)}; allowed: {', '.join(OPTION_KEYS)}")
+
+        def uni(rng_range):
+            return rng.uniform(rng_range[0], rng_range[1], size=k)
+
+        def loguni(rng_range):
+            return np.exp(rng.uniform(math.log(rng_range[0]), math.log(rng_range[1]), size=k))
+
+        def opt(name, value):
+            if name in options:
+                v = np.broadcast_to(np.asarray(options[name], dtype=float), (k,)).copy()
+                if not np.all(np.isfinite(v)):
+                    raise ValueError(f"reset option {name} must be finite")
+                return v
+            return value
+
+        lim_lo, lim_hi = self.config.position_limits
+        margin = np.array([0.0, math.radians(1.0), 0.0, 0.1])
+        lo = lim_lo + margin
+        hi = lim_hi - margin
+
+        # every quantity is drawn in a fixed order so that a seed fixes the episode
+        c_L = opt("bearing_rigidity", loguni(d.bearing_rigidity))
+        c_T = opt("ground_stiffness", loguni(d.ground_stiffness))
+        rho = opt("utilisation", uni(d.utilisation))
+        load_uniform = uni(d.load_mass) if d.load_mass is not None else None
+        boom_span = p.boom_length_max - p.boom_base_length
+        th2 = opt("boom_angle", uni(d.boom_angle))
+        e1 = opt("boom_length", p.boom_base_length + boom_span * uni(d.boom_length_fraction))
+        e2 = opt("rope_length", uni(d.rope_length))
+        sign = np.where(rng.random(k) < 0.5, -1.0, 1.0)
+        signs = np.where(rng.random((k, 3)) < 0.5, -1.0, 1.0)
+        if self.task == "pick_and_place":
+            th1 = rng.uniform(-math.pi, math.pi, size=k)
+        else:
+            th1 = uni(d.start_angle)
+        th1 = opt("start_angle", th1)
+        u0 = np.zeros((k, 6))
+        u0[:, 0], u0[:, 1], u0[:, 2], u0[:, 3] = th1, th2, e1, e2
+        ug = u0.copy()
+        slew = uni(d.slew_angle)
+        luff = uni(d.luff_change)
+        tele = uni(d.telescope_change)
+        hoist = uni(d.hoist_change)
+        if self.task in ("slew", "pick_and_place"):
+            ug[:, 0] = th1 + sign * slew
+        if self.task in ("luff", "pick_and_place"):
+            ug[:, 1] = _signed_change(th2, signs[:, 0] * luff, lo[1], hi[1])
+        if self.task in ("telescope", "pick_and_place"):
+            ug[:, 2] = _signed_change(e1, signs[:, 1] * tele, lo[2], hi[2])
+        if self.task in ("hoist", "pick_and_place"):
+            ug[:, 3] = _signed_change(e2, signs[:, 2] * hoist, lo[3], hi[3])
+        ug[:, 0] = opt("goal_angle", ug[:, 0])
+        ug[:, 1] = opt("goal_boom_angle", ug[:, 1])
+        ug[:, 2] = opt("goal_boom_length", ug[:, 2])
+        ug[:, 3] = opt("goal_rope_length", ug[:, 3])
+        for j, name in ((1, "boom angle"), (2, "boom length"), (3, "rope length")):
+            for arr, which in ((u0, "start"), (ug, "goal")):
+                if np.any(arr[:, j] < lim_lo[j]) or np.any(arr[:, j] > lim_hi[j]):
+                    raise ValueError(f"{which} {name} outside the crane's range "
+                                     f"[{lim_lo[j]:.4g}, {lim_hi[j]:.4g}]")
+        rated = np.minimum(self.capacity(u0[:, 1], u0[:, 2]), self.capacity(ug[:, 1], ug[:, 2]))
+        load = rho * rated if load_uniform is None else load_uniform
+        load = np.clip(load, d.load_mass_limits[0], d.load_mass_limits[1])
+        load = opt("load_mass", load)
+        if np.any(load < 0):
+            raise ValueError("load_mass must be >= 0")
+        return TaskDraws(load, c_L, c_T, u0, ug)
+
+    def build(self, draws: TaskDraws, P_out, X_out, EP_out) -> np.ndarray:
+        """Fill parameter rows, start states and episode records; returns the accepted mask."""
+        p = self.params
+        ok = np.zeros(draws.load.shape[0], dtype=np.bool_)
+        n_sub = self.substeps(draws.c_T, draws.c_L, draws.load)
+        build_cranes(self.P_base, p.outrigger_stiffness, p.support_damping_ratio, p.bearing_damping_ratio,
+                     p.total_mass - p.load_mass, p.gravity, REFERENCE_U, draws.load, draws.c_L, draws.c_T,
+                     n_sub, np.ascontiguousarray(draws.u_start), np.ascontiguousarray(draws.u_goal),
+                     self.distribution.min_support_share, P_out, X_out, EP_out, ok)
+        return ok
+
+    def new_episodes(self, rng, k, options, P_out, X_out, EP_out, U_out, UD_out) -> TaskDraws:
+        """Draw and build k episodes into the given rows, redrawing rejected ones."""
+        draws = self.draw(rng, k, options)
+        todo = np.arange(k)
+        for _ in range(MAX_DRAW_ROUNDS):
+            sub = draws.take(todo)
+            Pt = np.empty((todo.size, P_out.shape[1]))
+            Xt = np.empty((todo.size, 10))
+            Et = np.empty((todo.size, C.EP_SIZE))
+            ok = self.build(sub, Pt, Xt, Et)
+            acc = todo[ok]
+            P_out[acc], X_out[acc], EP_out[acc] = Pt[ok], Xt[ok], Et[ok]
+            todo = todo[~ok]
+            if todo.size == 0:
+                break
+            draws.put(todo, self.draw(rng, todo.size, _option_rows(options, todo, k)))
+        else:
+            raise ValueError(
+                f"no feasible episode after {MAX_DRAW_ROUNDS} draws: at the start or goal pose some support "
+                f"carries less than {self.distribution.min_support_share:.0%} of its share of the weight "
+                f"(options={options}); change the options or the task distribution"
+            )
+        U_out[:] = draws.u_start
+        UD_out[:] = 0.0
+        return draws
+
+
+def _option_rows(options, rows, k):
+    """The options of the episodes ``rows`` (per-episode arrays of length k are indexed)."""
+    out = {}
+    for key, v in (options or {}).items():
+        a = np.asarray(v)
+        out[key] = a[rows] if a.ndim == 1 and a.shape[0] == k else v
+    return out
+
+
+@lru_cache(maxsize=16)
+def substep_table(params: CraneParams, ground_stiffness: tuple[float, float],
+                  bearing_rigidity: tuple[float, float], load: tuple[float, float], n_nodes: int = 9):
+    """RK4 substeps per period over a log grid of ground stiffness: at each node the most that
+    ``CraneModel`` chooses for the corners of the bearing-rigidity and load ranges (the highest natural
+    frequency grows with the ground stiffness, so the larger count of two neighbouring nodes is safe
+    between them). Returns (nodes, counts, c_L range, load range)."""
+    lo, hi = ground_stiffness
+    nodes = np.geomspace(lo, hi, n_nodes) if hi > lo else np.array([lo, lo])
+    counts = np.array([
+        max(CraneModel(params.replace(ground_stiffness=float(c), bearing_rigidity=float(cl),
+                                      load_mass=float(m))).substeps_per_period
+            for cl in bearing_rigidity for m in load)
+        for c in nodes
+    ])
+    return nodes, counts, tuple(bearing_rigidity), tuple(load)
+
+
+def _signed_change(value, change, lo, hi):
+    """value + change, flipping the sign of the change where it would leave [lo, hi], then clipped."""
+    out = value + change
+    bad = (out < lo) | (out > hi)
+    out[bad] = value[bad] - change[bad]
+    return np.clip(out, lo, hi)

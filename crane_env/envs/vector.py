@@ -1,0 +1,191 @@
+"""``TruckCraneVectorEnv``: many cranes stepped at once by one parallel compiled loop."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+from gymnasium.vector import AutoresetMode, VectorEnv
+from gymnasium.vector.utils import batch_space
+
+from crane_env.physics import equations as eq
+from crane_env.physics.integrators import WORK_SIZE
+from crane_env.physics.stability import STABILITY_NAMES
+
+from . import core as C
+from .crane import RENDER_FPS, action_space, check_actions, make_setup
+from .observation import decode_observation, observation_space
+
+_NAMES = np.array(STABILITY_NAMES, dtype=object)
+
+
+class TruckCraneVectorEnv(VectorEnv):
+    """``num_envs`` independent cranes of :class:`~crane_env.envs.crane.TruckCraneEnv` (same arguments,
+    same transitions), stepped by a numba ``prange`` loop over ``crane_env.physics`` ``step_period``.
+
+    State is held in arrays with one row per crane (physics state (n, 10), operating values (n, 6),
+    parameter vectors (n, P_SIZE): each crane has its own load, c_L and ground stiffness). Episodes
+    are drawn from ``self.np_random`` by one vectorised draw and a parallel compiled reset (static
+    equilibrium by Newton's method), so autoresets cost about 0.1 ms per crane.
+
+    ``autoreset_mode`` (``metadata["autoreset_mode"]``): ``NEXT_STEP`` (Gymnasium's default: the step
+    after a crane's episode ended resets it, its action ignored, reward 0), ``SAME_STEP`` (reset inside
+    the ending step; ``info["final_obs"]``/``info["final_info"]`` hold the last observation and info;
+    used by the Stable-Baselines3 adapter) or ``DISABLED`` (reset single cranes with
+    ``reset(options={"reset_mask": mask})``). ``render_mode="rgb_array"`` renders the first
+    ``render_envs`` cranes.
+    """
+
+    metadata = {"autoreset_mode": AutoresetMode.NEXT_STEP, "render_modes": ["rgb_array"],
+                "render_fps": RENDER_FPS}
+
+    def __init__(self, num_envs: int = 1, task: str = "slew", render_mode: str | None = None,
+                 autoreset_mode: AutoresetMode | str = AutoresetMode.NEXT_STEP, render_envs: int = 1,
+                 max_episode_steps: int | None = None, **kwargs: Any):
+        if not (isinstance(num_envs, (int, np.integer)) and num_envs >= 1):
+            raise ValueError(f"num_envs = {num_envs!r} must be an integer >= 1")
+        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
+            raise ValueError(f"render_mode = {render_mode!r}; allowed: {self.metadata['render_modes']}")
+        mode = AutoresetMode(autoreset_mode)
+        if max_episode_steps is not None:
+            kwargs["time_limit"] = float(max_episode_steps) * 0.1
+        self.setup = make_setup(task=task, **kwargs)
+        self.task = task
+        self.config = self.setup.config
+        self.num_envs = int(num_envs)
+        self.render_mode = render_mode
+        self.render_envs = int(render_envs)
+        self.metadata = dict(self.metadata, autoreset_mode=mode)
+        self.autoreset_mode = mode
+        self.single_action_space = action_space()
+        self.single_observation_space = observation_space()
+        self.action_space = batch_space(self.single_action_space, self.num_envs)
+        self.observation_space = batch_space(self.single_observation_space, self.num_envs)
+        n = self.num_envs
+        self._cfg = self.setup.cfg
+        self._cap = self.setup.cap
+        self._X = np.zeros((n, 10))
+        self._U = np.zeros((n, 6))
+        self._UD = np.zeros((n, 6))
+        self._EP = np.zeros((n, C.EP_SIZE))
+        self._P = np.zeros((n, eq.P_SIZE))
+        self._WORK = np.zeros((n, WORK_SIZE))
+        self._DIAG = np.zeros((n, 9))
+        self._OBS = np.zeros((n, C.OBS_SIZE), dtype=np.float32)
+        self._OUT = np.zeros((n, C.O_SIZE))
+        self._autoreset = np.zeros(n, dtype=np.bool_)
+        self._all = np.ones(n, dtype=np.bool_)
+        self._has_reset = False
+
+    # --- Gymnasium API ---------------------------------------------------------------------------
+    def reset(self, *, seed: int | None = None, options: dict | None = None):
+        super().reset(seed=seed)
+        options = dict(options or {})
+        mask = options.pop("reset_mask", None)
+        if mask is None:
+            rows = np.arange(self.num_envs)
+        else:
+            mask = np.asarray(mask, dtype=np.bool_)
+            if mask.shape != (self.num_envs,):
+                raise ValueError(f"reset_mask must have shape ({self.num_envs},), got {mask.shape}")
+            if not self._has_reset and not mask.all():
+                raise ValueError("the first reset must reset every crane (no reset_mask)")
+            rows = np.flatnonzero(mask)
+        options = {k: _rows_of(v, rows, self.num_envs) for k, v in options.items()}
+        self._reset_rows(rows, options)
+        self._autoreset[rows] = False
+        self._has_reset = True
+        return self._OBS.copy(), self._info()
+
+    def step(self, actions):
+        if not self._has_reset:
+            raise RuntimeError("call reset() before step()")
+        a = check_actions(actions, self.num_envs)
+        n = self.num_envs
+        if self.autoreset_mode == AutoresetMode.NEXT_STEP and self._autoreset.any():
+            rows = np.flatnonzero(self._autoreset)
+            self._reset_rows(rows, {})
+            active = ~self._autoreset
+        else:
+            rows = None
+            active = self._all
+        C.step_many(self._X, self._U, self._UD, a, self._EP, self._P, self._cfg, self._cap, self._WORK,
+                    self._DIAG, self._OBS, self._OUT, active)
+        out = self._OUT  # rows reset above: zeroed by observe_start (reward 0, not done)
+        term = out[:, C.O_TERM] > 0.5
+        trunc = out[:, C.O_TRUNC] > 0.5
+        done = term | trunc
+        reward = out[:, C.O_REWARD].copy()
+        if self.autoreset_mode == AutoresetMode.SAME_STEP and done.any():
+            final_obs = np.full(n, None, dtype=object)
+            for i in np.flatnonzero(done):
+                final_obs[i] = self._OBS[i].copy()
+            final_info = self._info()
+            self._reset_rows(np.flatnonzero(done), {})
+            info = self._info()
+            info["final_obs"], info["_final_obs"] = final_obs, done.copy()
+            info["final_info"], info["_final_info"] = final_info, done.copy()
+        else:
+            info = self._info()
+        if self.autoreset_mode == AutoresetMode.NEXT_STEP:
+            self._autoreset = done
+        return self._OBS.copy(), reward, term, trunc, info
+
+    def _reset_rows(self, rows: np.ndarray, options: dict) -> None:
+        k = rows.size
+        if k == 0:
+            return
+        P = np.empty((k, eq.P_SIZE))
+        X = np.empty((k, 10))
+        EP = np.empty((k, C.EP_SIZE))
+        U = np.empty((k, 6))
+        UD = np.empty((k, 6))
+        self.setup.new_episodes(self.np_random, k, options, P, X, EP, U, UD)
+        self._P[rows], self._X[rows], self._EP[rows], self._U[rows], self._UD[rows] = P, X, EP, U, UD
+        C.observe_start(self._X, self._U, self._UD, self._EP, self._P, self._cfg, self._cap, self._DIAG,
+                        self._OBS, self._OUT, rows.astype(np.int64))
+
+    def _info(self) -> dict[str, Any]:
+        out, ep = self._OUT, self._EP
+        cls = out[:, C.O_CLASS].astype(np.int64)
+        info = {
+            "stability": _NAMES[cls],
+            "stability_class": cls,
+            "support_forces": self._DIAG[:, 5:9].copy(),
+            "min_xi": ep[:, C.EP_MINXI : C.EP_MINXI + 4].copy(),
+            "max_tilt": ep[:, C.EP_MAXTILT].copy(),
+            "time": ep[:, C.EP_STEP] * self.config.dt,
+            "is_success": out[:, C.O_SUCCESS] > 0.5,
+            "diverged": out[:, C.O_DIVERGED] > 0.5,
+            "reward_time": out[:, C.O_R_TIME].copy(),
+            "reward_progress": out[:, C.O_R_PROG].copy(),
+            "reward_stability": out[:, C.O_R_STAB].copy(),
+            "reward_success": out[:, C.O_R_SUCC].copy(),
+        }
+        mask = np.ones(self.num_envs, dtype=np.bool_)
+        for key in list(info):
+            info["_" + key] = mask
+        return info
+
+    def render(self):
+        if self.render_mode is None:
+            return None
+        from .render import render_frame
+
+        return tuple(render_frame(self.setup, self._X[i], self._U[i], self._EP[i], self._P[i], self._DIAG[i])
+                     for i in range(min(self.render_envs, self.num_envs)))
+
+    # --- helpers ---------------------------------------------------------------------------------
+    def decode_observation(self, obs) -> dict[str, np.ndarray]:
+        """Physical quantities (SI) from a batch of observations (see TruckCraneEnv)."""
+        return decode_observation(obs, self.config)
+
+
+def _rows_of(value, rows, n):
+    """An option for the cranes being reset: a scalar, or one value per crane (shape (n,))."""
+    v = np.asarray(value, dtype=float)
+    if v.ndim == 0:
+        return v
+    if v.shape != (n,):
+        raise ValueError(f"a per-crane reset option must have shape ({n},), got {v.shape}")
+    return v[rows]
