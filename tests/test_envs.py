@@ -1,0 +1,349 @@
+"""The Gymnasium environments: API checks, determinism, pickling, batching, termination, SB3."""
+
+from __future__ import annotations
+
+import math
+import pickle
+import warnings
+
+import gymnasium as gym
+import numpy as np
+import pytest
+from gymnasium.utils.env_checker import check_env as gym_check_env
+from gymnasium.vector import AutoresetMode
+
+import crane_env  # noqa: F401  (registers the ids)
+from crane_env.envs import ENV_IDS, OBSERVATION_LAYOUT, TruckCraneEnv, TruckCraneVectorEnv
+from crane_env.envs import core as C
+from crane_env.envs.capacity import min_force_360
+from crane_env.envs.tasks import CraneSetup
+from crane_env.physics import CraneModel, CraneParams
+from crane_env.physics import equations as eq
+
+ALL_IDS = list(ENV_IDS)
+# slew over the weak front-left sector with the boom luffed down and telescoped out: tips quickly
+TIP_OPTIONS = {"utilisation": 0.7, "boom_angle": math.radians(60.0), "boom_length": 12.0,
+               "start_angle": math.radians(135.0), "goal_angle": math.radians(145.0)}
+TIP_ACTION = np.array([0.0, -1.0, 1.0, 0.0], dtype=np.float32)
+
+
+def rollout(env, actions, seed):
+    obs, _ = env.reset(seed=seed)
+    out = [obs]
+    for a in actions:
+        obs, reward, term, trunc, info = env.step(a)
+        out.append(np.r_[obs, reward, term, trunc, info["support_forces"]])
+        if term or trunc:
+            break
+    return out
+
+
+@pytest.mark.parametrize("env_id", ALL_IDS)
+def test_gymnasium_and_sb3_checkers_pass_without_warnings(env_id):
+    from stable_baselines3.common.env_checker import check_env as sb3_check_env
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        for mode in (None, "rgb_array"):
+            env = gym.make(env_id, render_mode=mode)
+            gym_check_env(env.unwrapped)
+            sb3_check_env(env.unwrapped)
+            env.close()
+
+
+@pytest.mark.parametrize("env_id", ALL_IDS)
+def test_spaces_and_info_keys(env_id):
+    env = gym.make(env_id)
+    assert env.action_space == gym.spaces.Box(-1.0, 1.0, (4,), np.float32)
+    assert env.observation_space.shape == (C.OBS_SIZE,) and env.observation_space.dtype == np.float32
+    assert sum(n for _, _, n, _ in OBSERVATION_LAYOUT) == C.OBS_SIZE
+    obs, info = env.reset(seed=1)
+    keys = {"stability", "stability_class", "support_forces", "min_xi", "time", "is_success", "diverged",
+            "reward_time", "reward_progress", "reward_stability", "reward_success"}
+    assert keys <= set(info)
+    assert info["stability"] == "stable" and np.all(info["min_xi"] > 0)
+    obs, reward, term, trunc, info = env.step(env.action_space.sample())
+    assert keys <= set(info)
+    terms = info["reward_time"] + info["reward_progress"] + info["reward_stability"] + info["reward_success"]
+    assert reward == pytest.approx(terms)
+    assert info["support_forces"].shape == (4,) and info["min_xi"].shape == (4,)
+
+
+def test_same_seed_same_actions_give_identical_observations():
+    actions = np.random.default_rng(0).uniform(-1, 1, (150, 4)).astype(np.float32)
+    a = rollout(gym.make("TruckCrane/Slew-v0"), actions, seed=7)
+    b = rollout(gym.make("TruckCrane/Slew-v0"), actions, seed=7)
+    c = rollout(gym.make("TruckCrane/Slew-v0"), actions, seed=8)
+    assert len(a) == len(b)
+    for x, y in zip(a, b, strict=True):
+        np.testing.assert_array_equal(x, y)
+    assert not np.array_equal(a[0], c[0])
+
+
+def test_randomisation_draws_from_np_random_and_options_fix_values():
+    env = gym.make("TruckCrane/Slew-v0")
+    _, i1 = env.reset(seed=3)
+    _, i2 = env.reset(seed=3)
+    _, i3 = env.reset()
+    assert i1["load_mass"] == i2["load_mass"] and i1["load_mass"] != i3["load_mass"]
+    opts = {"load_mass": 2000.0, "bearing_rigidity": 1e7, "ground_stiffness": 2e7,
+            "goal_angle": math.radians(170.0), "start_angle": 0.0}
+    _, info = env.reset(seed=4, options=opts)
+    assert info["load_mass"] == 2000.0 and info["bearing_rigidity"] == 1e7
+    assert info["ground_stiffness"] == 2e7 and info["u_goal"][0] == pytest.approx(math.radians(170.0))
+    with pytest.raises(ValueError, match="unknown reset option"):
+        env.reset(options={"colour": 1})
+
+
+def test_pickled_env_continues_identically():
+    env = gym.make("TruckCrane/Slew-v0")
+    env.reset(seed=11)
+    rng = np.random.default_rng(1)
+    for a in rng.uniform(-1, 1, (20, 4)):
+        env.step(a)
+    clone = pickle.loads(pickle.dumps(env))
+    for a in rng.uniform(-1, 1, (20, 4)):
+        r1, r2 = env.step(a), clone.step(a)
+        np.testing.assert_array_equal(r1[0], r2[0])
+        assert r1[1:4] == r2[1:4]
+    clone.reset(seed=2)  # its np_random came along too
+
+
+def test_actions_are_clipped_and_nan_raises():
+    env = gym.make("TruckCrane/Slew-v0")
+    env.reset(seed=5)
+    big = env.step(np.array([5.0, -3.0, 2.0, -9.0]))
+    env.reset(seed=5)
+    unit = env.step(np.array([1.0, -1.0, 1.0, -1.0]))
+    np.testing.assert_array_equal(big[0], unit[0])
+    for bad in (np.array([np.nan, 0, 0, 0]), np.array([0, np.inf, 0, 0]), np.zeros(3)):
+        with pytest.raises(ValueError):
+            env.step(bad)
+
+
+def test_position_limits_are_never_passed_and_rates_follow_the_acceleration_limit():
+    env = gym.make("TruckCrane/Hoist-v0")
+    env.reset(seed=0, options={"utilisation": 0.3, "boom_angle": math.radians(70.0), "rope_length": 2.0})
+    base = env.unwrapped
+    lo, hi = base.config.position_limits
+    amax, dt = base.config.limits.accels, base.config.dt
+    u_prev, ud_prev = base.operating_values
+    for k in range(400):
+        cmd = np.array([0.0, 1.0, 1.0, -1.0]) if k < 250 else np.array([0.0, -1.0, -1.0, 1.0])
+        _, _, term, _, info = env.step(cmd)
+        u, ud = base.operating_values
+        assert np.all(u[1:4] >= lo[1:4] - 1e-12) and np.all(u[1:4] <= hi[1:4] + 1e-12)
+        assert np.all(np.abs(ud[:4] - ud_prev[:4]) <= amax * dt * (1 + 1e-9))
+        ud_prev = ud
+        if term:
+            break
+    # with the boom up, fully extended and the hook at the tip it ends at the limits, at rest
+    env.reset(seed=0, options={"utilisation": 0.3, "boom_angle": math.radians(70.0), "rope_length": 2.0})
+    for _ in range(600):
+        env.step(np.array([0.0, 1.0, 1.0, -1.0]))
+    u, ud = base.operating_values
+    assert u[1] == pytest.approx(hi[1], abs=2e-3) and u[2] == pytest.approx(hi[2], abs=2e-3)
+    assert u[3] == pytest.approx(lo[3], abs=2e-3) and np.all(np.abs(ud[1:4]) < 1e-9)
+
+
+def test_driving_the_crane_over_the_weak_sector_tips_it():
+    env = gym.make("TruckCrane/Slew-v0")
+    env.reset(seed=0, options=TIP_OPTIONS)
+    total = 0.0
+    for _ in range(400):
+        obs, reward, term, trunc, info = env.step(TIP_ACTION)
+        total += reward
+        if term or trunc:
+            break
+    assert term and not trunc
+    assert info["stability"] == "unstable" and info["stability_class"] == 2
+    assert info["reward_stability"] == -env.unwrapped.config.rewards.tip_over_cost
+    assert np.sum(info["min_xi"] <= 0) >= 2 and not info["is_success"]
+    assert np.all(np.isfinite(obs))
+
+
+def test_diverged_integration_counts_as_tip_over_with_finite_observation():
+    env = gym.make("TruckCrane/Slew-v0")
+    env.reset(seed=0)
+    env.unwrapped._x[0, 5:9] = [-50.0, 40.0, -50.0, 40.0]  # a violent kick: the state leaves the model
+    obs, reward, term, trunc, info = env.step(np.zeros(4))
+    assert info["diverged"] and info["stability"] == "unstable" and term
+    assert np.all(np.isfinite(obs)) and env.observation_space.contains(obs)
+
+
+def test_success_terminates_with_bonus_when_the_goal_is_reached():
+    env = gym.make("TruckCrane/Slew-v0", slew_angle_range=(0.3, 0.3))
+    obs, info = env.reset(seed=0, options={"start_angle": 0.0, "goal_angle": 0.02, "utilisation": 0.5})
+    for _ in range(200):
+        err = env.unwrapped.decode_observation(obs)["goal_error"][0]
+        obs, reward, term, trunc, info = env.step(np.array([np.clip(err / 0.25, -0.05, 0.05), 0, 0, 0]))
+        if term:
+            break
+    assert term and info["is_success"]
+    assert info["reward_success"] == env.unwrapped.config.rewards.success_bonus
+
+
+def test_decode_observation_gives_back_the_physical_state():
+    env = gym.make("TruckCrane/PickAndPlace-v0")
+    obs, info = env.reset(seed=2)
+    for _ in range(30):
+        obs, *_ = env.step(np.array([0.5, 0.3, 0.2, -0.4]))
+    base = env.unwrapped
+    d = base.decode_observation(obs)
+    u, ud = base.operating_values
+    assert d["theta2"] == pytest.approx(u[1], rel=1e-6)
+    assert d["eta1"] == pytest.approx(u[2], rel=1e-6) and d["eta2"] == pytest.approx(u[3], rel=1e-6)
+    np.testing.assert_allclose(d["rates"], ud[:4], rtol=1e-5, atol=1e-9)
+    assert math.isclose(math.cos(d["theta1"] - u[0]), 1.0, abs_tol=1e-9)
+    assert d["radius"] == pytest.approx(base.setup.radius(u), rel=1e-6)
+    xi = np.zeros(4)
+    eq.ground_deflection(base.state[:5], base.parameter_vector, xi)
+    np.testing.assert_allclose(d["xi"], xi, rtol=1e-5, atol=1e-9)
+    assert d["time"] == pytest.approx(3.0)
+
+
+def test_compiled_reset_matches_the_physics_model():
+    env = gym.make("TruckCrane/Slew-v0")
+    for seed in range(3):
+        _, info = env.reset(seed=seed)
+        base = env.unwrapped
+        crane = CraneParams().replace(load_mass=info["load_mass"], bearing_rigidity=info["bearing_rigidity"],
+                                      ground_stiffness=info["ground_stiffness"])
+        model = CraneModel(crane)
+        np.testing.assert_allclose(base.parameter_vector, model.P, rtol=1e-12, atol=0)
+        q = model.static_equilibrium(info["u_start"])
+        np.testing.assert_allclose(base.state[:5], q, rtol=1e-9, atol=1e-13)
+        assert base._ep[0, C.EP_NSUB] >= model.substeps_per_period
+
+
+def test_capacity_table_is_the_lift_off_load():
+    setup = CraneSetup()
+    P = CraneModel(setup.params, contact="bilateral").P.copy()
+    th2, e1 = math.radians(45.0), 12.342
+    m = setup.capacity(th2, e1)
+    weight = (setup.params.total_mass - setup.params.load_mass + m) * setup.params.gravity
+    assert 1000 < m < 20000
+    assert abs(min_force_360(P, th2, e1, 3.0, m)) < 1e-3 * weight / 4
+    # the unilateral crane at 110 % of it has a support lifted at some slew angle
+    model = CraneModel(setup.params.replace(load_mass=1.1 * m))
+    lifted = []
+    for th1 in np.radians(np.arange(0, 360, 15)):
+        u = np.array([th1, th2, e1, 3.0, 0.0, 0.0])
+        lifted.append(model.ground_deflection(model.static_equilibrium(u)).min() <= 0)
+    assert any(lifted)
+
+
+def test_render_rgb_array_colours_lifted_supports():
+    env = gym.make("TruckCrane/Slew-v0", render_mode="rgb_array")
+    env.reset(seed=0, options=TIP_OPTIONS)
+    frame = env.render()
+    assert frame.dtype == np.uint8 and frame.ndim == 3 and frame.shape[2] == 3
+    red = np.array([210, 40, 40], dtype=np.uint8)
+    assert not np.all(frame == red, axis=-1).any()
+    for _ in range(400):
+        *_, term, _, _ = env.step(TIP_ACTION)
+        if term:
+            break
+    assert np.all(env.render() == red, axis=-1).any()
+
+
+@pytest.mark.parametrize("env_id", ["TruckCrane/Slew-v0", "TruckCrane/PickAndPlace-v0"])
+def test_make_vec_uses_the_batched_env_with_next_step_autoreset(env_id):
+    envs = gym.make_vec(env_id, num_envs=3)
+    assert isinstance(envs.unwrapped, TruckCraneVectorEnv)
+    assert envs.metadata["autoreset_mode"] == AutoresetMode.NEXT_STEP
+    obs, info = envs.reset(seed=0)
+    assert obs.shape == (3, C.OBS_SIZE) and envs.observation_space.contains(obs)
+    obs, reward, term, trunc, info = envs.step(envs.action_space.sample())
+    assert reward.shape == (3,) and info["support_forces"].shape == (3, 4)
+    assert list(info["stability"]) == ["stable"] * 3
+
+
+def test_batched_env_steps_like_the_single_env_and_autoresets_next_step():
+    single = gym.make("TruckCrane/Slew-v0").unwrapped
+    venv = TruckCraneVectorEnv(num_envs=2)
+    obs, _ = venv.reset(seed=0, options={k: np.array([v, v]) for k, v in TIP_OPTIONS.items()})
+    s_obs, _ = single.reset(seed=0, options=TIP_OPTIONS)
+    # same draws are not promised across env kinds: copy crane 0's episode into the single env
+    for name in ("_P", "_x", "_u", "_ud", "_ep"):
+        getattr(single, name)[0] = getattr(venv, name.upper())[0]
+    done_at = None
+    for k in range(400):
+        actions = np.stack([TIP_ACTION, np.zeros(4, np.float32)])
+        obs, reward, term, trunc, info = venv.step(actions)
+        if done_at is None:
+            s = single.step(TIP_ACTION)
+            np.testing.assert_array_equal(obs[0], s[0])
+            assert reward[0] == s[1] and term[0] == s[2]
+        if term[0] and done_at is None:
+            done_at = k
+            assert info["stability"][0] == "unstable"
+        elif done_at is not None:
+            # next step: crane 0 was reset (reward 0, fresh start), crane 1 went on
+            assert reward[0] == 0.0 and not term[0] and info["time"][0] == 0.0
+            assert info["stability"][0] == "stable" and info["time"][1] == pytest.approx(0.1 * (k + 1))
+            break
+    assert done_at is not None
+
+
+def test_batched_env_same_step_autoreset_reports_final_observation():
+    venv = TruckCraneVectorEnv(num_envs=2, autoreset_mode="SameStep")
+    venv.reset(seed=0, options={k: np.array([v, v]) for k, v in TIP_OPTIONS.items()})
+    for _ in range(400):
+        obs, reward, term, trunc, info = venv.step(np.stack([TIP_ACTION, TIP_ACTION]))
+        if term.any():
+            break
+    i = int(np.argmax(term))
+    np.testing.assert_array_equal(info["_final_obs"], term | trunc)
+    assert info["final_info"]["stability"][i] == "unstable"
+    assert info["time"][i] == 0.0 and not np.array_equal(info["final_obs"][i], obs[i])
+    with pytest.raises(ValueError):
+        venv.step(np.full((2, 4), np.nan))
+
+
+def test_batched_env_partial_reset_when_autoreset_is_disabled():
+    venv = TruckCraneVectorEnv(num_envs=3, autoreset_mode=AutoresetMode.DISABLED)
+    obs0, _ = venv.reset(seed=1)
+    for _ in range(5):
+        venv.step(np.ones((3, 4)))
+    obs, info = venv.reset(options={"reset_mask": np.array([False, True, False])})
+    assert info["time"].tolist() == [0.5, 0.0, 0.5]
+    assert pickle.loads(pickle.dumps(venv)).num_envs == 3
+
+
+def test_sb3_vec_env_adapter_trains_ppo():
+    import torch
+    from stable_baselines3 import PPO
+    from stable_baselines3.common.vec_env import VecEnv
+
+    from crane_env.envs import make_sb3_vec_env
+
+    torch.set_num_threads(1)
+    venv = make_sb3_vec_env("TruckCrane/Slew-v0", n_envs=4, seed=0)
+    assert isinstance(venv, VecEnv)
+    model = PPO("MlpPolicy", venv, n_steps=32, batch_size=64, n_epochs=1, seed=0, device="cpu")
+    model.learn(total_timesteps=256)
+    obs = venv.reset()
+    action, _ = model.predict(obs, deterministic=True)
+    assert action.shape == (4, 4)
+    # done cranes: reset observation returned, the last one in the info
+    inner = venv.venv.venv
+    inner.reset(seed=0, options={k: np.full(4, v) for k, v in TIP_OPTIONS.items()})
+    for _ in range(400):
+        obs, rewards, dones, infos = venv.step(np.tile(TIP_ACTION, (4, 1)))
+        if dones.any():
+            break
+    i = int(np.argmax(dones))
+    assert "terminal_observation" in infos[i] and infos[i]["stability"] == "unstable"
+    assert not infos[i]["TimeLimit.truncated"] and "episode" in infos[i]
+
+
+def test_env_class_rejects_bad_arguments():
+    with pytest.raises(ValueError, match="task"):
+        TruckCraneEnv(task="dance")
+    with pytest.raises(ValueError, match="render_mode"):
+        TruckCraneEnv(render_mode="ascii")
+    with pytest.raises(ValueError):
+        TruckCraneEnv(time_cost=-1.0)
+    with pytest.raises(ValueError):
+        TruckCraneEnv(utilisation_range=(1.5, 0.5))
