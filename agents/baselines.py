@@ -1,0 +1,328 @@
+"""Non-learned controllers with Stable-Baselines3's ``predict`` call.
+
+Each baseline is a fixed plan in time, decoded from the observation alone (no hidden state): the
+observation carries the time since reset and the task as set (goal minus start pose), so the plan
+and the progress along it are known at every step, and one evaluation loop runs these and SB3 models
+alike. ``predict(obs, state=None, episode_start=None, deterministic=True) -> (action, state)`` takes
+one observation (34,) or a batch (n, 34); ``state`` is passed through.
+
+Which drives move (the goal is a pose, the drives are the baseline's choice):
+
+* slew: theta1 only; luff: theta2; telescope: eta1; hoist: eta2 (each at fixed other drives);
+* pick and place: theta1, theta2 for the radius at the start boom length, eta2 for the height.
+
+After the plan has stopped, a slow proportional correction removes any residue (round-off of the
+float32 observation; a goal a plan cannot reach exactly) so that the episode ends within tolerance.
+
+Baselines:
+
+* :class:`PaperProfile` - the paper's fixed profile: smooth start, 0.0675 rad/s, smooth stop (2 s
+  ramps, ``crane_env.physics.cases``); the other drives at the paper's rates of its other operations,
+  capped at the actuator limits.
+* :class:`LimitProfile` - the same shape at the actuator limits (rate limit, ramp as short as the
+  acceleration limit allows).
+* :class:`ShapedLimitProfile` - that profile convolved with a ZVD (or ZV) shaper tuned to the crane's
+  dominant mode, from the linearised model (:func:`dominant_mode`).
+* :class:`BringInProfile` - the limit profile for the slew while luffing up so that the load
+  moment indicator reads at most ``target_utilisation`` through the slew, and back down to the goal
+  radius at the end: what an operator does in the weak sector (slew task only).
+* :func:`lower_bound_time` - the actuator-limited lower bound on the task time (time-optimal
+  bang-coast-bang moves, stability ignored), a number to report against.
+"""
+
+from __future__ import annotations
+
+import math
+from functools import lru_cache
+
+import numpy as np
+from scipy.linalg import eigh
+
+from crane_env.envs import core as C
+from crane_env.envs.observation import decode_observation
+from crane_env.physics.cases import SLEW_RATE_PAPER, paper_profile
+from crane_env.physics.model import CraneModel
+from crane_env.physics.params import CraneParams
+
+from .planning import UNSHAPED, Shaper, min_move_time, plan_rates, ramp_time, zv_shaper, zvd_shaper
+
+#: drives each task moves (indices into theta1, theta2, eta1, eta2)
+TASK_DRIVES = {"slew": (0,), "luff": (1,), "telescope": (2,), "hoist": (3,), "pick_and_place": (0, 1, 3)}
+#: proportional correction after the plan: time constant [s] and rate cap (fraction of the limit)
+CORRECTION_TIME = 1.0
+CORRECTION_RATE = 0.05
+
+
+def _paper_rates() -> tuple[np.ndarray, np.ndarray]:
+    """(rates, ramp times) of the paper's fixed profiles for theta1, theta2, eta1, eta2."""
+    rates, ramps = [], []
+    for case, name in (("slewing", "theta1"), ("boom_raising", "theta2"), ("telescoping", "eta1"),
+                       ("load_lifting", "eta2")):
+        ramp = getattr(paper_profile(case)[0], name)
+        rates.append(ramp.max_rate)
+        ramps.append(ramp.t_ramp)
+    assert rates[0] == SLEW_RATE_PAPER
+    return np.array(rates), np.array(ramps)
+
+
+class _EnvView:
+    """What a baseline needs to know of the environment: config, kinematics, capacity table."""
+
+    def __init__(self, env):
+        base = getattr(env, "unwrapped", env)
+        setup = getattr(base, "setup", None)
+        if setup is None:
+            raise ValueError("baselines need a crane_env environment (TruckCraneEnv or TruckCraneVectorEnv)")
+        self.setup = setup
+        self.config = setup.config
+        self.task = setup.task
+        self.params: CraneParams = setup.params
+        self.dt = self.config.dt
+        self.vmax = self.config.limits.rates
+        self.amax = self.config.limits.accels
+        self.tol = self.config.tolerance
+
+
+class ProfilePolicy:
+    """Base: a smooth rest-to-rest plan per moving drive (rates ``self.rates``, ramps ``self.ramps``)."""
+
+    name = "profile"
+
+    def __init__(self, env, rates=None, ramps=None):
+        self.env = _EnvView(env)
+        self.rates = np.minimum(np.asarray(rates if rates is not None else self.env.vmax, float),
+                                self.env.vmax)
+        given = np.asarray(ramps, float) if ramps is not None else np.zeros(4)
+        self.ramps = np.array([ramp_time(self.rates[j], self.env.amax[j], given[j]) for j in range(4)])
+
+    # --- SB3's predict ---------------------------------------------------------------------------
+    def predict(self, observation, state=None, episode_start=None, deterministic: bool = True):
+        obs = np.asarray(observation, dtype=np.float32)
+        single = obs.ndim == 1
+        batch = obs.reshape(-1, C.OBS_SIZE)
+        d = decode_observation(batch, self.env.config)
+        actions = np.zeros((batch.shape[0], 4), dtype=np.float32)
+        for i in range(batch.shape[0]):
+            actions[i] = self.act({k: v[i] for k, v in d.items()})
+        return (actions[0] if single else actions), state
+
+    # --- the plan ----------------------------------------------------------------------------------
+    def shaper(self, obs) -> Shaper:
+        return UNSHAPED
+
+    def drive_moves(self, obs) -> tuple[np.ndarray, np.ndarray]:
+        """(start, goal) operating values theta1, theta2, eta1, eta2 of the drives this task moves."""
+        return drive_moves(self.env, obs)
+
+    def act(self, obs) -> np.ndarray:
+        start, goal = self.drive_moves(obs)
+        k = int(round(obs["time"] / self.env.dt))
+        shaper = self.shaper(obs)
+        current = current_drives(obs)
+        action = np.zeros(4)
+        for j in TASK_DRIVES[self.env.task]:
+            action[j] = self._drive_command(j, goal[j] - start[j], goal[j] - current[j], k, shaper)
+        return action
+
+    def _drive_command(self, j, distance, error, k, shaper, rate=None, ramp=None) -> float:
+        """Command of drive j at step k: its plan over ``distance``, then the correction of ``error``."""
+        rate = self.rates[j] if rate is None else rate
+        ramp = self.ramps[j] if ramp is None else ramp
+        v = plan_or_correction(distance, error, rate, ramp, self.env.dt, k, self.env.vmax[j], shaper)
+        return float(np.clip(v / self.env.vmax[j], -1.0, 1.0))
+
+
+def plan_or_correction(distance, error, rate, ramp, dt, k, vmax, shaper=UNSHAPED) -> float:
+    """Target rate at the end of step k: the plan's while it runs, then a slow proportional approach
+    to the goal (time constant CORRECTION_TIME, at most CORRECTION_RATE of the rate limit)."""
+    # the distance comes from float32 observations: round it so that one episode keeps one plan
+    v = plan_rates(round(float(distance), 9), float(rate), float(ramp), float(dt), shaper)
+    if k + 1 < v.size:
+        return float(v[k + 1])
+    return float(np.clip(error / CORRECTION_TIME, -CORRECTION_RATE * vmax, CORRECTION_RATE * vmax))
+
+
+def current_drives(obs) -> np.ndarray:
+    """Current theta1 (in the frame of :func:`drive_moves`), theta2, eta1, eta2 of an observation."""
+    return np.array([obs["theta1"], obs["theta2"], obs["eta1"], obs["eta2"]], dtype=float)
+
+
+def drive_moves(env: _EnvView, obs) -> tuple[np.ndarray, np.ndarray]:
+    """(start, goal) theta1, theta2, eta1, eta2 under the baselines' choice of drives (module doc).
+
+    The start pose is the goal pose minus the task; the goal slew angle is the current one plus its
+    error. Drives a task does not move keep their current values.
+    """
+    setup = env.setup
+    task = env.task
+    th2, e1, e2 = float(obs["theta2"]), float(obs["eta1"]), float(obs["eta2"])
+    th1_now = float(obs["theta1"])
+    e_th, e_r, e_h = (float(v) for v in obs["goal_error"])
+    d_th, d_r, d_h = (float(v) for v in obs["task"])
+    r_goal = float(obs["radius"]) + e_r
+    h_goal = float(obs["hook_height"]) + e_h
+    r_start, h_start = r_goal - d_r, h_goal - d_h
+    th1_goal = th1_now + e_th
+    start = np.array([th1_goal - d_th, th2, e1, e2])
+    goal = np.array([th1_goal, th2, e1, e2])
+    lo, hi = env.config.position_limits
+    if task in ("luff", "pick_and_place"):
+        start[1] = setup.boom_angle_for_radius(r_start, e1)
+        goal[1] = setup.boom_angle_for_radius(r_goal, e1)
+    if task == "telescope":
+        c = math.cos(th2)
+        start[2] = (r_start - setup.P_base[C.eq.P_AX]) / c
+        goal[2] = (r_goal - setup.P_base[C.eq.P_AX]) / c
+    if task in ("hoist", "pick_and_place"):
+        for arr, h in ((start, h_start), (goal, h_goal)):
+            u = np.array([0.0, arr[1], arr[2], 0.0])
+            arr[3] = setup.hook_height(u) - h  # tip height minus hook height
+    goal[1:] = np.clip(goal[1:], lo[1:], hi[1:])
+    start[1:] = np.clip(start[1:], lo[1:], hi[1:])
+    return start, goal
+
+
+class PaperProfile(ProfilePolicy):
+    """The paper's fixed profile (smooth start, 0.0675 rad/s, smooth stop), the user's baseline."""
+
+    name = "paper_profile"
+
+    def __init__(self, env):
+        rates, ramps = _paper_rates()
+        super().__init__(env, rates, ramps)
+
+
+class LimitProfile(ProfilePolicy):
+    """The paper's profile shape at the actuator limits."""
+
+    name = "limit_profile"
+
+    def __init__(self, env):
+        super().__init__(env)
+
+
+class ShapedLimitProfile(ProfilePolicy):
+    """The limit profile through a ZVD (``shaper="zvd"``) or ZV shaper tuned to the dominant mode.
+
+    The mode is that of the nominal crane (the environment's ``CraneParams``: the randomised bearing
+    and ground are not observed) carrying the observed load at the start pose, from the model's
+    linearisation (:func:`dominant_mode`): frequency and modal damping.
+    """
+
+    name = "shaped_limit_profile"
+
+    def __init__(self, env, shaper: str = "zvd"):
+        if shaper not in ("zv", "zvd"):
+            raise ValueError(f"shaper = {shaper!r}; allowed: 'zv', 'zvd'")
+        super().__init__(env)
+        self.kind = shaper
+        self.name = f"{shaper}_shaped_limit_profile"
+
+    def shaper(self, obs) -> Shaper:
+        start, _ = self.drive_moves(obs)
+        u = (round(float(start[0]), 6), round(float(start[1]), 6), round(float(start[2]), 5),
+             round(float(start[3]), 5))
+        f, zeta = dominant_mode(self.env.params, round(float(obs["load_mass"]), 3), u)
+        return zvd_shaper(f, zeta) if self.kind == "zvd" else zv_shaper(f, zeta)
+
+
+class BringInProfile(ProfilePolicy):
+    """Bring the load in (luff up) for the slew, as an operator does in the weak sector (slew task).
+
+    The boom is raised until the capacity table's utilisation (load / 360 deg lift-off load of the
+    nominal crane) is at most ``target_utilisation``; the slew, at the limit profile, starts so that
+    it has covered only ``overlap`` (the strong rear sector) when the boom is up, and the boom is
+    lowered back to the goal radius once the slew has stopped.
+    """
+
+    name = "bring_in_profile"
+
+    def __init__(self, env, target_utilisation: float = 0.65, overlap: float = math.radians(60.0)):
+        super().__init__(env)
+        if self.env.task != "slew":
+            raise ValueError("BringInProfile is defined for the slew task")
+        self.target = float(target_utilisation)
+        self.overlap = float(overlap)
+
+    def raised_angle(self, load, th2, e1) -> float:
+        """Smallest boom angle >= th2 with load / lift-off load <= target (capped below the limit)."""
+        cap = self.env.setup.capacity
+        hi = self.env.params.boom_angle_max - math.radians(2.0)
+        grid = np.linspace(th2, max(hi, th2), 200)
+        ok = load <= self.target * cap(grid, np.full_like(grid, e1))
+        return float(grid[np.argmax(ok)]) if ok.any() else hi
+
+    def act(self, obs) -> np.ndarray:
+        start, goal = self.drive_moves(obs)
+        k = int(round(obs["time"] / self.env.dt))
+        dt, vmax = self.env.dt, self.env.vmax
+        slew = round(goal[0] - start[0], 9)
+        r_goal = float(obs["radius"]) + float(obs["goal_error"][1])
+        th2_0 = float(self.env.setup.boom_angle_for_radius(r_goal, obs["eta1"]))
+        lift = round(self.raised_angle(float(obs["load_mass"]), th2_0, float(obs["eta1"])) - th2_0, 9)
+        n_luff = plan_rates(lift, self.rates[1], self.ramps[1], dt).size - 1 if lift > 0 else 0
+        v_slew = plan_rates(slew, self.rates[0], self.ramps[0], dt)
+        covered = np.cumsum(0.5 * dt * np.abs(v_slew[1:] + v_slew[:-1]))
+        k_slew = max(n_luff - int(np.searchsorted(covered, self.overlap)), 0)
+        k_down = k_slew + v_slew.size - 1
+        action = np.zeros(4)
+        action[0] = self._drive_command(0, slew, float(obs["goal_error"][0]), k - k_slew, UNSHAPED)
+        if lift <= 0.0:
+            return action
+        rate, ramp = self.rates[1], self.ramps[1]
+        if k < k_down:
+            v = plan_or_correction(lift, 0.0, rate, ramp, dt, k, vmax[1])
+        else:
+            v = plan_or_correction(-lift, th2_0 - float(obs["theta2"]), rate, ramp, dt, k - k_down, vmax[1])
+        action[1] = float(np.clip(v / vmax[1], -1.0, 1.0))
+        return action
+
+
+@lru_cache(maxsize=1024)
+def dominant_mode(params: CraneParams, load_mass: float, u4: tuple[float, float, float, float]):
+    """(frequency [Hz], damping ratio) of the mode the slew excites most, at rest in pose u4.
+
+    Modes from the linearised model (``CraneModel.linearize``: M, C, K at the static state). The
+    slew drive enters through the generalized force of a unit slew acceleration, b; a mode's share
+    of the support response is |phi^T b| / omega^2 (mass-normalised phi) times its largest support
+    displacement. The damping ratio is phi^T C phi / (2 omega).
+    """
+    model = CraneModel(params.replace(load_mass=load_mass))
+    u = np.array([u4[0], u4[1], u4[2], u4[3], 0.0, 0.0])
+    q = model.static_equilibrium(u)
+    M, Cd, K = model.linearize(q, u)
+    w2, phi = eigh(K, M)
+    w = np.sqrt(np.clip(w2, 1e-12, None))
+    zq, zu = np.zeros(5), np.zeros(6)
+    acc = np.zeros(6)
+    acc[0] = 1.0
+    _, f1 = model.mass_matrix_and_forces(q, zq, u, zu, acc)
+    _, f0 = model.mass_matrix_and_forces(q, zq, u, zu, zu)
+    share = np.abs(phi.T @ (f1 - f0)) / w**2 * np.abs(phi[:4]).max(axis=0)
+    i = int(np.argmax(share))
+    zeta = float(phi[:, i] @ Cd @ phi[:, i] / (2.0 * w[i]))
+    return float(w[i] / (2.0 * math.pi)), min(max(zeta, 0.0), 0.5)
+
+
+def lower_bound_time(env, observation) -> float | np.ndarray:
+    """Actuator-limited lower bound on the task time [s] of the episode an observation belongs to:
+    the slowest of the drives' time-optimal rest-to-rest moves (baselines' choice of drives), with
+    stability ignored. One observation or a batch."""
+    view = _EnvView(env)
+    obs = np.asarray(observation, dtype=np.float32)
+    batch = obs.reshape(-1, C.OBS_SIZE)
+    d = decode_observation(batch, view.config)
+    out = np.zeros(batch.shape[0])
+    for i in range(batch.shape[0]):
+        start, goal = drive_moves(view, {k: v[i] for k, v in d.items()})
+        out[i] = max(min_move_time(goal[j] - start[j], view.vmax[j], view.amax[j]) for j in range(4))
+    return float(out[0]) if obs.ndim == 1 else out
+
+
+#: name -> constructor taking the env, for the evaluation
+BASELINES = {
+    "paper_profile": PaperProfile,
+    "limit_profile": LimitProfile,
+    "zvd_shaped_limit_profile": lambda env: ShapedLimitProfile(env, "zvd"),
+    "bring_in_profile": BringInProfile,
+}
