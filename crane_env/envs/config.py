@@ -106,7 +106,7 @@ class TaskDistribution:
     """
 
     task: str = "slew"
-    utilisation: tuple[float, float] = (0.6, 1.5)
+    utilisation: tuple[float, float] = (0.7, 1.3)
     load_mass: tuple[float, float] | None = None
     load_mass_limits: tuple[float, float] = (200.0, 16000.0)  # kg, clip of the utilisation draw
     bearing_rigidity: tuple[float, float] = (0.5e7, 5.0e7)  # N m/rad, the paper's range

@@ -162,13 +162,15 @@ class TruckCraneEnv(gym.Env):
     ## Starting State
 
     Drawn by :class:`crane_env.envs.config.TaskDistribution` from ``self.np_random``: load mass
-    (default: a utilisation in [0.6, 1.7] of the 360 deg lift-off load at the start boom pose, so the
-    loads follow the crane data), bearing rigidity c_L (log-uniform 0.5e7-5e7 N m/rad, the paper's
-    range), ground stiffness c_T (log-uniform 5-40 MN/m), start slew angle (-20..20 deg), slew angle
-    to the goal (150-210 deg, either direction), boom angle (30-60 deg), boom length (first 60 % of
-    its range), rope length (2-6 m). The crane starts at rest in its static equilibrium (the paper's
-    initial condition); draws whose start or goal pose would have a support lifted (ground deflection
-    below 0.2 mm) are redrawn. ``reset(options=...)`` fixes single quantities: ``load_mass``,
+    (default: a utilisation drawn in [0.7, 1.3] of the 360 deg lift-off load at the start boom pose,
+    so the loads follow the crane data), bearing rigidity c_L (log-uniform 0.5e7-5e7 N m/rad, the
+    paper's range), ground stiffness c_T (log-uniform 5-40 MN/m), start slew angle (-20..20 deg),
+    slew angle to the goal (150-210 deg, either direction), boom angle (30-60 deg), boom length
+    (first 60 % of its range), rope length (2-6 m). The crane starts at rest in its static
+    equilibrium (the paper's initial condition). A draw is redrawn when at its start or goal pose
+    some support would carry less than 15 % of a quarter of the total weight (an operator's margin),
+    which makes utilisations above about 1.1 rarer: the loads where the weak sector matters are
+    those the goal pose still carries. ``reset(options=...)`` fixes single quantities: ``load_mass``,
     ``utilisation``, ``bearing_rigidity``, ``ground_stiffness``, ``start_angle``, ``goal_angle``,
     ``boom_angle``, ``boom_length``, ``rope_length``, ``goal_boom_angle``, ``goal_boom_length``,
     ``goal_rope_length``.
