@@ -86,6 +86,20 @@ def evaluate(policy, env_id: str = "TruckCrane/Slew-v0", episodes: int = 100, se
     return summary, records
 
 
+def decision_matters(fast: list[EpisodeRecord], careful: list[EpisodeRecord]) -> dict[str, float]:
+    """Paired shares over the same seeds: the fast policy lifts a support or tips, and the careful
+    one (bringing the load in) succeeds without any lift; and the fast one is fine."""
+    pairs = list(zip(fast, careful, strict=True))
+    return {
+        "fast_lifts_or_tips": float(np.mean([a.worst_stability >= 1 for a, _ in pairs])),
+        "fast_tips": float(np.mean([a.worst_stability == 2 for a, _ in pairs])),
+        "careful_succeeds_without_lift": float(np.mean([b.success and b.worst_stability == 0
+                                                        for _, b in pairs])),
+        "fast_fails_careful_clean": float(np.mean([a.worst_stability >= 1 and b.success
+                                                   and b.worst_stability == 0 for a, b in pairs])),
+    }
+
+
 def main(argv=None) -> None:
     ap = argparse.ArgumentParser(description=__doc__)
     ap.add_argument("--env", default="TruckCrane/Slew-v0")
@@ -94,16 +108,21 @@ def main(argv=None) -> None:
     ap.add_argument("--policies", nargs="*", default=list(BASELINES))
     ap.add_argument("--json", action="store_true", help="print JSON lines only")
     args = ap.parse_args(argv)
+    records = {}
     for name in args.policies:
         t0 = time.perf_counter()
-        summary, _ = evaluate(None, args.env, args.episodes, args.seed, name=name,
-                              policy_factory=BASELINES[name])
+        summary, records[name] = evaluate(None, args.env, args.episodes, args.seed, name=name,
+                                          policy_factory=BASELINES[name])
         if args.json:
             print(json.dumps(asdict(summary)))
         else:
-            print(f"{name:28s} success {summary.success_rate:5.0%}  time {summary.mean_time_success}  "
-                  f"lift {summary.lift_rate:5.0%}  tip {summary.tip_rate:5.0%}  "
-                  f"bound {summary.mean_lower_bound:6.1f} s  ({time.perf_counter() - t0:.0f} s)")
+            mean_time = "-" if summary.mean_time_success is None else f"{summary.mean_time_success:5.1f} s"
+            print(f"{name:26s} success {summary.success_rate:4.0%}  mean time {mean_time}  "
+                  f"lift {summary.lift_rate:4.0%}  tip {summary.tip_rate:4.0%}  "
+                  f"lower bound {summary.mean_lower_bound:5.1f} s  ({time.perf_counter() - t0:.0f} s)")
+    if "limit_profile" in records and "bring_in_profile" in records:
+        shares = decision_matters(records["limit_profile"], records["bring_in_profile"])
+        print(json.dumps({"decision_matters": shares}) if args.json else f"decision matters: {shares}")
 
 
 if __name__ == "__main__":
