@@ -85,19 +85,6 @@ def plan_rates(distance: float, rate: float, t_ramp: float, dt: float, shaper: S
     return v
 
 
-def plan_rate_at(distance, rate, t_ramp, dt, k, shaper: Shaper = UNSHAPED) -> float:
-    """Target rate at the end of period k (boundary k + 1) of the plan; zero after it."""
-    v = plan_rates(float(distance), float(rate), float(t_ramp), float(dt), shaper)
-    j = k + 1
-    return float(v[j]) if 0 <= j < v.size else 0.0
-
-
-def plan_duration(distance, rate, t_ramp, dt, shaper: Shaper = UNSHAPED) -> float:
-    """Time [s] from the start until the plan has stopped."""
-    v = plan_rates(float(distance), float(rate), float(t_ramp), float(dt), shaper)
-    return dt * (v.size - 1)
-
-
 def min_move_time(distance, rate_limit: float, accel_limit: float):
     """Time-optimal rest-to-rest move of a rate- and acceleration-limited drive [s] (bang-coast-bang:
     full acceleration, cruise at the rate limit, full deceleration; bang-bang when too short to
