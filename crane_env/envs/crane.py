@@ -95,7 +95,9 @@ class TruckCraneEnv(gym.Env):
       narrowest seen from the load. The policy may luff, telescope and hoist on the way: bringing the
       load in while passing the weak sector is what a good operator does.
     * ``"pick_and_place"`` (``TruckCrane/PickAndPlace-v0``): move the load from one pose (slew angle,
-      radius, hook height) to another one; all four drives change.
+      radius, hook height) to another one anywhere around the crane, using all four rates as the
+      policy sees fit; the goal is drawn as a slew, luff and hoist move at the start boom length, so
+      it can be reached with or without telescoping.
     * ``"luff"``, ``"telescope"``, ``"hoist"`` (``TruckCrane/Luff-v0``, ``Telescope-v0``,
       ``Hoist-v0``): the paper's other working operations as single moves of theta2, eta1 or eta2
       to a goal pose.

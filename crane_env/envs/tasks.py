@@ -234,7 +234,7 @@ class CraneSetup:
             ug[:, 0] = th1 + sign * slew
         if self.task in ("luff", "pick_and_place"):
             ug[:, 1] = _signed_change(th2, signs[:, 0] * luff, lo[1], hi[1])
-        if self.task in ("telescope", "pick_and_place"):
+        if self.task == "telescope":
             ug[:, 2] = _signed_change(e1, signs[:, 1] * tele, lo[2], hi[2])
         if self.task in ("hoist", "pick_and_place"):
             ug[:, 3] = _signed_change(e2, signs[:, 2] * hoist, lo[3], hi[3])
