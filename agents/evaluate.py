@@ -15,6 +15,7 @@ import gymnasium as gym
 import numpy as np
 
 import crane_env  # noqa: F401  (registers the ids)
+from crane_env.physics.stability import STABILITY_NAMES
 
 from .baselines import BASELINES, lower_bound_time
 
@@ -48,16 +49,16 @@ def run_episode(env, policy, seed: int) -> EpisodeRecord:
     obs, info = env.reset(seed=seed)
     bound = lower_bound_time(env, obs)
     load, util = info["load_mass"], float(obs[crane_env.envs.core.OB_LMI])
-    state, start, total, worst = None, np.ones(1, dtype=bool), 0.0, 0
+    state, start, total = None, np.ones(1, dtype=bool), 0.0
     while True:
         action, state = policy.predict(obs, state=state, episode_start=start, deterministic=True)
         obs, reward, terminated, truncated, info = env.step(action)
         start = np.zeros(1, dtype=bool)
         total += reward
-        worst = max(worst, info["stability_class"], 1 if min(info["min_xi"]) <= 0 else 0)
         if terminated or truncated:
             break
-    return EpisodeRecord(seed, bool(info["is_success"]), float(info["time"]), int(worst),
+    worst = STABILITY_NAMES.index(info["worst_stability"])
+    return EpisodeRecord(seed, bool(info["is_success"]), float(info["time"]), worst,
                          float(min(info["min_xi"])), float(total), float(bound), float(load), util)
 
 

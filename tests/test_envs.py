@@ -58,8 +58,8 @@ def test_spaces_and_info_keys(env_id):
     assert env.observation_space.shape == (C.OBS_SIZE,) and env.observation_space.dtype == np.float32
     assert sum(n for _, _, n, _ in OBSERVATION_LAYOUT) == C.OBS_SIZE
     obs, info = env.reset(seed=1)
-    keys = {"stability", "stability_class", "support_forces", "min_xi", "time", "is_success", "diverged",
-            "reward_time", "reward_progress", "reward_stability", "reward_success"}
+    keys = {"stability", "stability_class", "worst_stability", "support_forces", "min_xi", "time",
+            "is_success", "diverged", "reward_time", "reward_progress", "reward_stability", "reward_success"}
     assert keys <= set(info)
     assert info["stability"] == "stable" and np.all(info["min_xi"] > 0)
     obs, reward, term, trunc, info = env.step(env.action_space.sample())

@@ -318,10 +318,12 @@ def crane_step(x, u, ud, action, ep, P, cfg, cap, work, diag, obs, out):
     if diverged:
         # the crane has tipped far beyond the model's range: report the last finite state
         x[:] = x_prev
-        F = np.empty(4)
-        eq.support_forces(x[:5], x[5:], P, F)
+        xi = np.empty(4)
+        eq.ground_deflection(x[:5], P, xi)
+        eq.support_forces(x[:5], x[5:], P, diag[5:9])
         for i in range(4):
-            diag[5 + i] = F[i]
+            diag[i] = xi[i]
+            ep[EP_MINXI + i] = min(ep[EP_MINXI + i], xi[i])
         cls = 2
     else:
         lifted = 0

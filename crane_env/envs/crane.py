@@ -187,9 +187,12 @@ class TruckCraneEnv(gym.Env):
     * ``truncated`` at the time limit (80 s for slew, 100 s pick-and-place, 60 s single operations).
 
     ``info`` always has ``stability`` (``"stable"``, ``"conditionally_stable"``, ``"unstable"``),
-    ``stability_class`` (0, 1, 2), ``support_forces`` (4, N), ``min_xi`` (4, m: each support's minimum
-    ground deflection since reset), ``max_tilt`` (rad), ``time`` (s), ``is_success``, ``diverged`` and
-    the four reward terms.
+    ``stability_class`` (0, 1, 2) of the last control period (its substeps), ``worst_stability``
+    since reset, ``support_forces`` (4, N), ``min_xi`` (4, m: each support's minimum ground
+    deflection since reset), ``max_tilt`` (rad), ``time`` (s), ``is_success``, ``diverged`` and the
+    four reward terms. A support counts as lifted in a period when its ground deflection is <= 0 at
+    any substep end of it (so two supports lifting at different instants of one 0.1 s period count
+    as unstable: the conservative reading).
 
     ## Arguments
 
@@ -266,6 +269,7 @@ class TruckCraneEnv(gym.Env):
         return {
             "stability": STABILITY_NAMES[cls],
             "stability_class": cls,
+            "worst_stability": STABILITY_NAMES[int(ep[C.EP_WORST])],
             "support_forces": self._diag[5:9].copy(),
             "min_xi": ep[C.EP_MINXI : C.EP_MINXI + 4].copy(),
             "max_tilt": float(ep[C.EP_MAXTILT]),

@@ -151,6 +151,7 @@ class TruckCraneVectorEnv(VectorEnv):
         info = {
             "stability": _NAMES[cls],
             "stability_class": cls,
+            "worst_stability": _NAMES[ep[:, C.EP_WORST].astype(np.int64)],
             "support_forces": self._DIAG[:, 5:9].copy(),
             "min_xi": ep[:, C.EP_MINXI : C.EP_MINXI + 4].copy(),
             "max_tilt": ep[:, C.EP_MAXTILT].copy(),
