@@ -177,6 +177,14 @@ class TruckCraneEnv(gym.Env):
     ``boom_angle``, ``boom_length``, ``rope_length``, ``goal_boom_angle``, ``goal_boom_length``,
     ``goal_rope_length``.
 
+    The decision matters (``python -m agents.evaluate``, seeds 0-99, default crane data): slewing at
+    the actuator limits at the start radius lifts a support in 49 % of the episodes (the paper's
+    0.0675 rad/s profile in 24 %), while bringing the load in through the weak sector
+    (``agents.baselines.BringInProfile``) finishes 99 % of them without any lift; in the other half
+    the full-rate slew is safe and fastest. None tips: a load the goal pose carries with margin
+    overloads the weak sector by less than the two-support lift-off needs (about 1.6-2 times the
+    first lift-off load); luffing down or telescoping out over the weak sector does tip the crane.
+
     ## Episode End
 
     * ``terminated`` on success (slew error <= 0.5 deg, radius and hook height errors <= 0.1 m,
