@@ -170,9 +170,8 @@ def drive_moves(env: _EnvView, obs) -> tuple[np.ndarray, np.ndarray]:
         start[1] = setup.boom_angle_for_radius(r_start, e1)
         goal[1] = setup.boom_angle_for_radius(r_goal, e1)
     if task == "telescope":
-        c = math.cos(th2)
-        start[2] = (r_start - setup.P_base[C.eq.P_AX]) / c
-        goal[2] = (r_goal - setup.P_base[C.eq.P_AX]) / c
+        start[2] = setup.boom_length_for_radius(r_start, th2)
+        goal[2] = setup.boom_length_for_radius(r_goal, th2)
     if task in ("hoist", "pick_and_place"):
         for arr, h in ((start, h_start), (goal, h_goal)):
             u = np.array([0.0, arr[1], arr[2], 0.0])

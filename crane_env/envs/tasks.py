@@ -163,20 +163,22 @@ class CraneSetup:
         return n
 
     # --- kinematics of the operating values ------------------------------------------------------
-    def radius(self, u) -> np.ndarray:
-        """Load radius [m] of operating values u (..., >=3)."""
-        u = np.asarray(u, float)
-        return self.P_base[eq.P_AX] + u[..., 2] * np.cos(u[..., 1])
+    def radius(self, u) -> float:
+        """Load radius [m] of operating values u (theta1, theta2, eta1, eta2, ...)."""
+        return float(C.radius(np.asarray(u, float), self.P_base))
 
-    def hook_height(self, u) -> np.ndarray:
+    def hook_height(self, u) -> float:
         """Height of the load centre above the support plane [m]."""
-        u = np.asarray(u, float)
-        return self.P_base[eq.P_HB] + self.P_base[eq.P_AZ] + u[..., 2] * np.sin(u[..., 1]) - u[..., 3]
+        return float(C.hook_height(np.asarray(u, float), self.P_base))
 
     def boom_angle_for_radius(self, radius, eta1) -> np.ndarray:
         """theta2 [rad] that puts the boom tip at ``radius`` with boom length ``eta1``."""
         c = (np.asarray(radius, float) - self.P_base[eq.P_AX]) / np.asarray(eta1, float)
         return np.arccos(np.clip(c, -1.0, 1.0))
+
+    def boom_length_for_radius(self, radius, theta2) -> np.ndarray:
+        """eta1 [m] that puts the boom tip at ``radius`` with boom angle ``theta2``."""
+        return (np.asarray(radius, float) - self.P_base[eq.P_AX]) / np.cos(np.asarray(theta2, float))
 
     # --- episodes ----------------------------------------------------------------------------------
     def draw(self, rng: np.random.Generator, k: int, options: dict | None = None) -> TaskDraws:
