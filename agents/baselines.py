@@ -80,7 +80,6 @@ class _EnvView:
         self.dt = self.config.dt
         self.vmax = self.config.limits.rates
         self.amax = self.config.limits.accels
-        self.tol = self.config.tolerance
 
 
 class ProfilePolicy:
@@ -124,11 +123,10 @@ class ProfilePolicy:
             action[j] = self._drive_command(j, goal[j] - start[j], goal[j] - current[j], k, shaper)
         return action
 
-    def _drive_command(self, j, distance, error, k, shaper, rate=None, ramp=None) -> float:
+    def _drive_command(self, j, distance, error, k, shaper) -> float:
         """Command of drive j at step k: its plan over ``distance``, then the correction of ``error``."""
-        rate = self.rates[j] if rate is None else rate
-        ramp = self.ramps[j] if ramp is None else ramp
-        v = plan_or_correction(distance, error, rate, ramp, self.env.dt, k, self.env.vmax[j], shaper)
+        v = plan_or_correction(distance, error, self.rates[j], self.ramps[j], self.env.dt, k,
+                               self.env.vmax[j], shaper)
         return float(np.clip(v / self.env.vmax[j], -1.0, 1.0))
 
 
