@@ -1,14 +1,13 @@
 """Gymnasium environments of the truck crane (see :class:`TruckCraneEnv`)."""
 
-from ._jit_cache import refresh as _refresh_jit_cache
+# importing crane_env.physics first runs its stale-cache guard, which covers these kernels too
+import crane_env.physics  # noqa: F401
 
-_refresh_jit_cache()
-
-from .config import ActuatorLimits, GoalTolerance, RewardWeights, TaskDistribution  # noqa: E402
-from .crane import TruckCraneEnv  # noqa: E402
-from .observation import OBSERVATION_LAYOUT, decode_observation  # noqa: E402
-from .registration import ENV_IDS, register_envs  # noqa: E402
-from .vector import TruckCraneVectorEnv  # noqa: E402
+from .config import ActuatorLimits, GoalTolerance, RewardWeights, TaskDistribution
+from .crane import TruckCraneEnv
+from .observation import OBSERVATION_LAYOUT, decode_observation
+from .registration import ENV_IDS, register_envs
+from .vector import TruckCraneVectorEnv
 
 __all__ = [
     "ENV_IDS",

@@ -10,18 +10,24 @@ recorded beside the cache.
 from __future__ import annotations
 
 import hashlib
+import os
 from pathlib import Path
 
 _PACKAGE = Path(__file__).resolve().parent.parent  # crane_env/
 
 
 def clear_stale_numba_cache() -> None:
-    """Hash every module of crane_env (kernels elsewhere, e.g. the batched environment, call
-    into the physics kernels too) and clear all of crane_env's numba caches on a change."""
+    """Hash every module of crane_env with compiled functions (kernels elsewhere, e.g. the
+    environments', inline the physics kernels too) and clear all of crane_env's numba caches when
+    the hash changes. A relocated cache (NUMBA_CACHE_DIR) is left to its owner."""
+    if os.environ.get("NUMBA_CACHE_DIR"):
+        return
     digest = hashlib.sha256()
     for p in sorted(_PACKAGE.rglob("*.py")):
-        digest.update(p.relative_to(_PACKAGE).as_posix().encode())
-        digest.update(p.read_bytes())
+        text = p.read_bytes()
+        if b"@njit" in text:
+            digest.update(p.relative_to(_PACKAGE).as_posix().encode())
+            digest.update(text)
     key = digest.hexdigest()
     marker = _PACKAGE / "__pycache__" / "kernels.sha256"
     try:
