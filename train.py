@@ -255,9 +255,10 @@ def _versions() -> dict[str, str]:
 
     import crane_env
 
-    return {"python": platform.python_version(), "crane_env": crane_env.__version__,
-            "stable_baselines3": stable_baselines3.__version__, "gymnasium": gymnasium.__version__,
-            "torch": torch.__version__, "numpy": numpy.__version__}
+    versions = {"python": platform.python_version(), "crane_env": crane_env.__version__,
+                "stable_baselines3": stable_baselines3.__version__, "gymnasium": gymnasium.__version__,
+                "torch": torch.__version__, "numpy": numpy.__version__}
+    return {k: str(v) for k, v in versions.items()}  # torch's version is a str subclass
 
 
 # ------------------------------------------------------------------------------------------------
@@ -285,8 +286,9 @@ def prepare_out_dir(out: Path, cfg: RunConfig) -> None:
                     raise UserError(f"--out {out} already holds this run; continue it with --resume {out}")
                 raise UserError(f"--out {out} holds a different run (see {cfg_file}); choose another folder")
             raise UserError(f"--out {out} is not empty and holds no crane_env run; choose another folder")
+    text = yaml.safe_dump(asdict(cfg), sort_keys=False)
     out.mkdir(parents=True, exist_ok=True)
-    atomic_write_text(out / "config.yml", yaml.safe_dump(asdict(cfg), sort_keys=False))
+    atomic_write_text(out / "config.yml", text)
 
 
 def _identity(d: dict[str, Any]) -> dict[str, Any]:
