@@ -127,7 +127,7 @@ class ProfilePolicy:
         """Command of drive j at step k: its plan over ``distance``, then the correction of ``error``."""
         v = plan_or_correction(distance, error, self.rates[j], self.ramps[j], self.env.dt, k,
                                self.env.vmax[j], shaper)
-        return float(np.clip(v / self.env.vmax[j], -1.0, 1.0))
+        return float(self.env.config.limits.command_for(v / self.env.vmax[j]))
 
 
 def plan_or_correction(distance, error, rate, ramp, dt, k, vmax, shaper=UNSHAPED) -> float:
@@ -271,7 +271,7 @@ class BringInProfile(ProfilePolicy):
             v = plan_or_correction(lift, 0.0, rate, ramp, dt, k, vmax[1])
         else:
             v = plan_or_correction(-lift, th2_0 - float(obs["theta2"]), rate, ramp, dt, k - k_down, vmax[1])
-        action[1] = float(np.clip(v / vmax[1], -1.0, 1.0))
+        action[1] = float(self.env.config.limits.command_for(v / vmax[1]))
         return action
 
 

@@ -176,11 +176,32 @@ def test_success_terminates_with_bonus_when_the_goal_is_reached():
     obs, info = env.reset(seed=0, options={"start_angle": 0.0, "goal_angle": 0.02, "utilisation": 0.5})
     for _ in range(200):
         err = env.unwrapped.decode_observation(obs)["goal_error"][0]
-        obs, reward, term, trunc, info = env.step(np.array([np.clip(err / 0.25, -0.05, 0.05), 0, 0, 0]))
+        slew = env.unwrapped.config.limits.command_for(np.clip(err / 0.25, -0.05, 0.05))
+        obs, reward, term, trunc, info = env.step(np.array([slew, 0, 0, 0]))
         if term:
             break
     assert term and info["is_success"]
     assert info["reward_success"] == env.unwrapped.config.rewards.success_bonus
+
+
+def test_joystick_deadband_holds_still_and_command_for_inverts_the_law():
+    env = gym.make("TruckCrane/Slew-v0")
+    env.reset(seed=3)
+    limits = env.unwrapped.config.limits
+    db = limits.command_deadband
+    assert 0 < db < 1
+    for _ in range(20):  # commands inside the deadband: no drive moves
+        env.step(np.array([0.99 * db, -0.99 * db, 0.9 * db, -0.5 * db], dtype=np.float32))
+    _, ud = env.unwrapped.operating_values
+    assert np.all(ud[:4] == 0.0)
+    # beyond it the target rate is linear in the stick; command_for asks for a rate fraction
+    for f in (0.05, 0.3, -0.7):
+        env.reset(seed=3)
+        for _ in range(60):  # long enough to reach the target at the acceleration limits
+            env.step(np.full(4, limits.command_for(f), dtype=np.float32))
+        _, ud = env.unwrapped.operating_values
+        np.testing.assert_allclose(ud[:2], f * limits.rates[:2], rtol=1e-6)
+    assert limits.command_for(0.0) == 0.0 and limits.command_for(1.0) == pytest.approx(1.0)
 
 
 def test_decode_observation_gives_back_the_physical_state():

@@ -12,7 +12,9 @@ hoist eta2     0.40 m/s        0.30 m/s^2            the paper's load-lifting ra
 =============  ==============  ====================  ==============================================
 
 The command sets a target rate; the actual rate follows at most at the acceleration limit, with
-constant acceleration over each 0.1 s control period (hydraulic drives do not jump).
+constant acceleration over each 0.1 s control period (hydraulic drives do not jump). Like a crane's
+joystick, a command within the deadband (default |c| <= 0.1) gives no motion, and beyond it the
+target rate grows linearly to the limit at full stick.
 """
 
 from __future__ import annotations
@@ -42,11 +44,24 @@ class ActuatorLimits:
     telescope_accel: float = 0.125  # m/s^2
     hoist_rate: float = 0.40  # m/s
     hoist_accel: float = 0.30  # m/s^2
+    #: joystick deadband: commands with |c| <= deadband give no motion (hydraulic valve overlap);
+    #: beyond it the target rate grows linearly to the limit at |c| = 1
+    command_deadband: float = 0.1
 
     def __post_init__(self) -> None:
         for k, v in asdict(self).items():
-            if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
+            if k == "command_deadband":
+                if not (isinstance(v, (int, float)) and math.isfinite(v) and 0 <= v < 1):
+                    raise ValueError(f"ActuatorLimits.command_deadband = {v!r} must be in [0, 1)")
+            elif not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
                 raise ValueError(f"ActuatorLimits.{k} = {v!r} must be a finite number > 0")
+
+    def command_for(self, rate_fraction):
+        """The command in [-1, 1] that asks for ``rate_fraction`` of the rate limit (inverse of the
+        joystick law; 0 for 0)."""
+        f = np.clip(np.asarray(rate_fraction, dtype=float), -1.0, 1.0)
+        db = self.command_deadband
+        return np.where(f == 0.0, 0.0, np.sign(f) * (db + np.abs(f) * (1.0 - db)))
 
     @property
     def rates(self) -> np.ndarray:
@@ -198,4 +213,5 @@ class EnvConfig:
         # the hoist rate (the potential is then "seconds to go" at those rates)
         cfg[C.C_PHI : C.C_PHI + 3] = [self.limits.slew_rate, self.limits.telescope_rate,
                                       self.limits.hoist_rate]
+        cfg[C.C_DEADBAND] = self.limits.command_deadband
         return cfg

@@ -45,7 +45,8 @@ C_TOL_H = 24
 C_TOL_RATE = 25  # "stopped": every |rate| <= C_TOL_RATE * its limit
 C_MAX_STEPS = 26  # time limit in control periods
 C_PHI = 27  # 3 potential scales (theta1 [rad/s], radius [m/s], height [m/s])
-C_SIZE = 30
+C_DEADBAND = 30  # command deadband (fraction of full stick)
+C_SIZE = 31
 
 # ------------------------------------------------------------------------------------------------
 # episode record layout
@@ -145,11 +146,27 @@ def _braking_cap(dist, v_old, a, dt):
     return a * (-dt + math.sqrt(dt * dt + 2.0 * rhs / a))
 
 
+@njit(cache=True, inline="always")
+def command_to_rate_fraction(c, deadband):
+    """Joystick law: clip to [-1, 1]; inside the deadband no motion; beyond it the target rate
+    rises linearly from zero to the rate limit at full stick (continuous at the deadband edge)."""
+    if c > 1.0:
+        c = 1.0
+    elif c < -1.0:
+        c = -1.0
+    a = abs(c)
+    if a <= deadband:
+        return 0.0
+    f = (a - deadband) / (1.0 - deadband)
+    return f if c > 0.0 else -f
+
+
 @njit(cache=True)
 def actuate(u, ud, action, cfg, udd):
     """Actuator model: set udd (constant over the period) from the rate commands in [-1, 1].
 
-    The command sets a target rate ``action * vmax``; the actual rate moves toward it by at most
+    The command sets a target rate ``f(action) * vmax`` (``f``: :func:`command_to_rate_fraction`,
+    the joystick's deadband); the actual rate moves toward it by at most
     ``amax * dt`` per period. Near a position limit the rate is capped so that braking at ``amax``
     stops at the limit (the limit is never passed). eta3/eta4 (travel) stay at rest.
     """
@@ -157,11 +174,7 @@ def actuate(u, ud, action, cfg, udd):
     for j in range(4):
         vmax = cfg[C_VMAX + j]
         a = cfg[C_AMAX + j]
-        c = action[j]
-        if c > 1.0:
-            c = 1.0
-        elif c < -1.0:
-            c = -1.0
+        c = command_to_rate_fraction(action[j], cfg[C_DEADBAND])
         v = ud[j]
         dv_max = a * dt
         vn = c * vmax

@@ -108,8 +108,10 @@ class TruckCraneEnv(gym.Env):
 
     ## Action Space
 
-    ``Box(-1, 1, (4,), float32)``: rate commands for theta1, theta2, eta1, eta2 as fractions of the
-    drives' rate limits (:class:`crane_env.envs.config.ActuatorLimits`, defaults: slew 0.25 rad/s,
+    ``Box(-1, 1, (4,), float32)``: joystick commands for theta1, theta2, eta1, eta2. Like a crane's
+    joystick, ``|c| <= command_deadband`` (default 0.1) gives no motion and beyond it the target
+    rate grows linearly to the drive's rate limit at ``|c| = 1``
+    (:class:`crane_env.envs.config.ActuatorLimits`, defaults: slew 0.25 rad/s,
     luff 0.06 rad/s, telescope 0.25 m/s, hoist 0.4 m/s). A command sets the target rate; the actual
     rate moves toward it at most at the acceleration limit (slew 0.1 rad/s^2, luff 0.03 rad/s^2,
     telescope 0.125 m/s^2, hoist 0.3 m/s^2) with constant acceleration over the period. Near a
