@@ -39,7 +39,7 @@ def parse_args(argv=None):
 
 def time_step_period(periods: int, repeats: int) -> dict:
     from crane_env.physics import CraneModel
-    from crane_env.physics.integrators import make_work, step_period
+    from crane_env.physics.integrators import DIAG_SIZE, make_work, step_period
 
     model = CraneModel()
     dt = 0.1
@@ -48,7 +48,7 @@ def time_step_period(periods: int, repeats: int) -> dict:
     u0 = np.array([0.0, np.radians(45.0), 12.342, 3.0, 0.0, 0.0])
     q = model.static_equilibrium(u0)
     work = make_work()
-    diag = np.zeros(9)
+    diag = np.zeros(DIAG_SIZE)
     P = model.P
     rates = []
     for _ in range(repeats + 1):  # the first trial compiles / warms up

@@ -339,15 +339,14 @@ def crane_step(x, u, ud, action, ep, P, cfg, cap, work, diag, obs, out):
             ep[EP_MINXI + i] = min(ep[EP_MINXI + i], xi[i])
         cls = 2
     else:
-        lifted = 0
         for i in range(4):
-            if diag[i] <= 0.0:
-                lifted += 1
             if diag[i] < ep[EP_MINXI + i]:
                 ep[EP_MINXI + i] = diag[i]
         if diag[4] > ep[EP_MAXTILT]:
             ep[EP_MAXTILT] = diag[4]
-        cls = min(lifted, 2)
+        # the worst class within the period: supports lifted at the same substep, not merely each
+        # lifted at some time during the 0.1 s
+        cls = min(int(diag[9]), 2)
     if cls > ep[EP_WORST]:
         ep[EP_WORST] = cls
     dt = cfg[C_DT]

@@ -9,7 +9,7 @@ import numpy as np
 from gymnasium import spaces
 
 from crane_env.physics import equations as eq
-from crane_env.physics.integrators import make_work
+from crane_env.physics.integrators import DIAG_SIZE, make_work
 from crane_env.physics.params import CraneParams
 from crane_env.physics.stability import STABILITY_NAMES
 
@@ -244,7 +244,7 @@ class TruckCraneEnv(gym.Env):
         self._ud = np.zeros((1, 6))
         self._ep = np.zeros((1, C.EP_SIZE))
         self._work = make_work()
-        self._diag = np.zeros(9)
+        self._diag = np.zeros(DIAG_SIZE)
         self._obs = np.zeros(C.OBS_SIZE, dtype=np.float32)
         self._out = np.zeros(C.O_SIZE)
         self._draw = None

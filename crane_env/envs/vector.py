@@ -9,7 +9,7 @@ from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
 from crane_env.physics import equations as eq
-from crane_env.physics.integrators import WORK_SIZE
+from crane_env.physics.integrators import DIAG_SIZE, WORK_SIZE
 from crane_env.physics.stability import STABILITY_NAMES
 
 from . import core as C
@@ -70,7 +70,7 @@ class TruckCraneVectorEnv(VectorEnv):
         self._EP = np.zeros((n, C.EP_SIZE))
         self._P = np.zeros((n, eq.P_SIZE))
         self._WORK = np.zeros((n, WORK_SIZE))
-        self._DIAG = np.zeros((n, 9))
+        self._DIAG = np.zeros((n, DIAG_SIZE))
         self._OBS = np.zeros((n, C.OBS_SIZE), dtype=np.float32)
         self._OUT = np.zeros((n, C.O_SIZE))
         self._autoreset = np.zeros(n, dtype=np.bool_)

@@ -104,6 +104,9 @@ _SCRATCH = 5 * 15 + 27 + 60 + 100 + 10 + 4 + 25 + 25 + 5 + 5 + 40 + 10 + 4 + 4
 WORK_SIZE = _TABLE + _SCRATCH
 
 
+DIAG_SIZE = 10
+
+
 def make_work() -> np.ndarray:
     """Work array for :func:`step_period` (one per crane; reuse it across calls)."""
     return np.zeros(WORK_SIZE)
@@ -152,10 +155,10 @@ def step_period(x, u0, ud0, udd, P, h, n_sub, work, diag):
     operating values moving with constant acceleration ``udd`` from (u0, ud0). The environments'
     hot path; callable from other numba functions (e.g. a batched loop over cranes).
 
-    ``work``: from :func:`make_work` (``n_sub <= MAX_SUB``). ``diag`` (length 9) receives
-    (min xi0..xi3 [m] over the substep ends, max |xi4| [rad], support forces F0..F3 [N] at the end
-    of the period). Returns (status, failing substep or -1); status 0 ok, 1 mass matrix not SPD,
-    2 diverged.
+    ``work``: from :func:`make_work` (``n_sub <= MAX_SUB``). ``diag`` (length ``DIAG_SIZE`` = 10)
+    receives (min xi0..xi3 [m] over the substep ends, max |xi4| [rad], support forces F0..F3 [N] at
+    the end of the period, the largest number of supports lifted (xi <= 0) at the same substep
+    end). Returns (status, failing substep or -1); status 0 ok, 1 mass matrix not SPD, 2 diverged.
     """
     U = work[: (2 * n_sub + 1) * 18].reshape((2 * n_sub + 1, 18))
     constant_acceleration_table(u0, ud0, udd, h, n_sub, U)
@@ -163,14 +166,20 @@ def step_period(x, u0, ud0, udd, P, h, n_sub, work, diag):
     for i in range(4):
         diag[i] = np.inf
     diag[4] = 0.0
+    diag[9] = 0.0
     for k in range(n_sub):
         st = _rk4_substep(x, U, k, h, P, scratch, M, f, qdd, K, xt)
         if st != OK:
             return st, k
         ground_deflection(x[:5], P, xi)
+        lifted = 0
         for i in range(4):
             if xi[i] < diag[i]:
                 diag[i] = xi[i]
+            if xi[i] <= 0.0:
+                lifted += 1
+        if lifted > diag[9]:
+            diag[9] = lifted
         if abs(x[4]) > diag[4]:
             diag[4] = abs(x[4])
     support_forces(x[:5], x[5:], P, F)
