@@ -45,8 +45,13 @@ class Summary:
     mean_return: float
 
 
-def run_episode(env, policy, seed: int) -> EpisodeRecord:
+def run_episode(env, policy, seed: int, on_step=None) -> EpisodeRecord:
+    """One episode from ``env.reset(seed=seed)``; ``on_step(obs, info)``, if given, is called after
+    the reset and after every step (e.g. to record trajectories). The env is left in its final
+    state."""
     obs, info = env.reset(seed=seed)
+    if on_step is not None:
+        on_step(obs, info)
     bound = lower_bound_time(env, obs)
     load, util = info["load_mass"], float(obs[crane_env.envs.core.OB_LMI])
     state, start, total = None, np.ones(1, dtype=bool), 0.0
@@ -55,6 +60,8 @@ def run_episode(env, policy, seed: int) -> EpisodeRecord:
         obs, reward, terminated, truncated, info = env.step(action)
         start = np.zeros(1, dtype=bool)
         total += reward
+        if on_step is not None:
+            on_step(obs, info)
         if terminated or truncated:
             break
     worst = STABILITY_NAMES.index(info["worst_stability"])
