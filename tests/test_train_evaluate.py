@@ -1,0 +1,356 @@
+"""train.py and evaluate.py end to end: a tiny training run that is interrupted and resumed, its
+folder layout, evaluation against the paper's profile with the report, config parsing, and the
+bad-input errors of both commands (one line, exit status 2, nothing written or overwritten).
+
+No test trains to convergence: the run is 4,096 steps of a 16x16 PPO on four cranes.
+"""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from dataclasses import asdict
+from pathlib import Path
+
+import pytest
+import yaml
+
+ROOT = Path(__file__).resolve().parents[1]
+if str(ROOT) not in sys.path:
+    sys.path.insert(0, str(ROOT))
+
+import evaluate as ev  # noqa: E402  (top-level scripts of the repository)
+import train  # noqa: E402
+
+ENV = "TruckCrane/Slew-v0"
+#: a Zoo-format config small enough for seconds of training (rollouts of 4 x 64 steps). SB3's
+#: DummyVecEnv rather than the compiled batch: four cranes gain nothing from the batch's parallel
+#: loop, which slows down several-fold when another process keeps both cores busy.
+TINY = f"""\
+{ENV}:
+  policy: MlpPolicy
+  vec_env: dummy
+  n_envs: 4
+  normalize: "dict(norm_obs=True, norm_reward=True, clip_obs=10.0)"
+  n_steps: 64
+  batch_size: 64
+  n_epochs: 1
+  learning_rate: lin_3e-4
+  policy_kwargs: "dict(net_arch=[16, 16], activation_fn=nn.Tanh)"
+"""
+TOTAL = 4096
+CHECKPOINT = 1024
+STOP_AT = 2300  # the interruption, mid-rollout: the latest checkpoint is at 2048 steps
+
+
+class Interrupted(Exception):
+    """Stands for a killed training process: raised from inside model.learn."""
+
+
+def _interrupting(at: int):
+    original = train._callbacks
+
+    def callbacks(cfg, out, eval_env):
+        from stable_baselines3.common.callbacks import BaseCallback, CallbackList
+
+        class Stop(BaseCallback):
+            def _on_step(self) -> bool:
+                if self.num_timesteps >= at:
+                    raise Interrupted(self.num_timesteps)
+                return True
+
+        return CallbackList([original(cfg, out, eval_env), Stop()])
+
+    return callbacks
+
+
+def snapshot(root: Path) -> dict[str, object]:
+    """Every file (bytes, mtime) and folder below root."""
+    snap: dict[str, object] = {}
+    for p in sorted(root.rglob("*")):
+        key = str(p.relative_to(root))
+        snap[key] = (p.read_bytes(), p.stat().st_mtime_ns) if p.is_file() else "dir"
+    return snap
+
+
+def one_line_error(err: str, prog: str) -> str:
+    lines = [ln for ln in err.splitlines() if ln.strip()]
+    assert len(lines) == 1, err
+    assert lines[0].startswith(f"{prog}: error: "), lines[0]
+    return lines[0]
+
+
+# ------------------------------------------------------------------------------------------------
+# a tiny run: trained, interrupted, resumed
+# ------------------------------------------------------------------------------------------------
+@pytest.fixture(scope="module")
+def run(tmp_path_factory):
+    tmp = tmp_path_factory.mktemp("train")
+    cfg = tmp / "tiny.yml"
+    cfg.write_text(TINY)
+    out = tmp / "ppo_tiny"
+    argv = ["--env", ENV, "--algo", "ppo", "--config", str(cfg), "--timesteps", str(TOTAL), "--seed", "0",
+            "--out", str(out), "--eval-freq", "1024", "--eval-episodes", "1",
+            "--checkpoint-freq", str(CHECKPOINT), "--no-progress"]
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setattr(train, "_callbacks", _interrupting(STOP_AT))
+        with pytest.raises(Interrupted):
+            train.main(argv)
+    interrupted = {
+        "latest": json.loads((out / "checkpoints" / "latest.json").read_text()),
+        "has_model": (out / "model.zip").exists(),
+        "files": sorted(str(p.relative_to(out)) for p in out.rglob("*")),
+    }
+    assert train.main(["--resume", str(out), "--no-progress"]) == 0
+    return {"out": out, "interrupted": interrupted, "config": cfg}
+
+
+def test_interrupted_run_resumes_to_exactly_the_configured_step_count(run):
+    from stable_baselines3 import PPO
+
+    out, before = run["out"], run["interrupted"]
+    assert not before["has_model"]  # the interruption came before the final save
+    assert before["latest"]["steps"] == 2 * CHECKPOINT
+    assert "config.yml" in before["files"]
+    latest = json.loads((out / "checkpoints" / "latest.json").read_text())
+    assert latest["steps"] == TOTAL
+    assert (out / "checkpoints" / latest["model"]).is_file()
+    assert (out / "checkpoints" / latest["vecnormalize"]).is_file()
+    assert PPO.load(out / "model.zip", device="cpu").num_timesteps == TOTAL
+    assert json.loads((out / "train_summary.json").read_text())["timesteps"] == TOTAL
+
+
+def test_run_folder_layout(run):
+    out = run["out"]
+    for name in ("config.yml", "model.zip", "vecnormalize.pkl", "checkpoints/latest.json",
+                 "best_model/best_model.zip", "best_model/vecnormalize.pkl", "eval/evaluations.npz"):
+        assert (out / name).is_file(), name
+    assert any((out / "tb").rglob("events.out.tfevents.*"))
+    cfg = train.RunConfig(**yaml.safe_load((out / "config.yml").read_text()))
+    assert (cfg.env_id, cfg.algo, cfg.seed, cfg.total_timesteps, cfg.n_envs) == (ENV, "ppo", 0, TOTAL, 4)
+    assert cfg.policy_kwargs == {"net_arch": [16, 16], "activation_fn": "nn.Tanh"}
+    assert cfg.normalize == {"norm_obs": True, "norm_reward": True, "clip_obs": 10.0}
+    assert cfg.algo_kwargs["n_steps"] == 64 and cfg.algo_kwargs["learning_rate"] == "lin_3e-4"
+
+
+def test_resuming_a_finished_run_is_refused_and_changes_nothing(run, capsys):
+    out = run["out"]
+    before = snapshot(out)
+    assert train.main(["--resume", str(out), "--no-progress"]) == 2
+    assert "has finished" in one_line_error(capsys.readouterr().err, "train.py")
+    assert snapshot(out) == before
+
+
+def test_evaluate_a_run_beside_the_paper_profile_writes_the_report(run, tmp_path, capsys):
+    out, rep = run["out"], tmp_path / "report"
+    argv = ["--env", ENV, "--policy", str(out), "--policy", "paper", "--episodes", "2", "--seed", "3",
+            "--out", str(rep), "--json", "--no-progress"]
+    assert ev.main(argv) == 0
+    captured = capsys.readouterr()
+    metrics = json.loads(captured.out)  # stdout holds the JSON only
+    assert list(metrics) == [out.name, "paper"]
+    for m in metrics.values():
+        assert m["episodes"] == 2
+        for key in ("success_rate", "tip_over_rate", "conditionally_stable_share", "completion_time_mean",
+                    "completion_time_p95", "bound_ratio_mean", "min_xi_mean", "max_abs_xi4_max",
+                    "residual_xi4_mean", "residual_xi4_p95"):
+            assert key in m
+    paper = metrics["paper"]
+    assert paper["success_rate"] == 1.0
+    assert paper["bound_ratio_mean"] > 1.0
+    assert 0.0 < paper["residual_xi4_mean"] < paper["max_abs_xi4_max"]
+    assert "best model" in metrics[out.name]["source"]
+
+    text = (rep / "report.md").read_text()
+    assert "| policy | success | tip-over |" in text
+    assert "seeds 3..4" in text and "python evaluate.py --env" in text
+    assert "residual oscillation" in text
+    for png in (ev.FIG_XI, ev.FIG_MOTION, ev.FIG_TIMES):
+        assert f"]({png})" in text
+        assert (rep / png).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    doc = json.loads((rep / ev.MARKER).read_text())
+    assert doc["kind"] == ev.REPORT_KIND and doc["seeds"] == [3, 4]
+    assert doc["metrics"] == metrics
+    assert [e["seed"] for e in doc["episodes_by_policy"]["paper"]] == [3, 4]
+
+    # a previous report folder may be rewritten; --which final takes model.zip
+    assert ev.main(["--policy", str(out), "--policy", "max-rate", "--episodes", "1", "--out", str(rep),
+                    "--which", "final", "--no-progress"]) == 0
+    doc = json.loads((rep / ev.MARKER).read_text())
+    assert list(doc["metrics"]) == [out.name, "max-rate"]
+    assert doc["policies"][out.name]["model"] == str(out / "model.zip")
+
+
+def test_evaluate_refuses_an_out_folder_holding_something_else(run, tmp_path, capsys):
+    out = run["out"]
+    before = snapshot(out)
+    assert ev.main(["--policy", "paper", "--episodes", "1", "--out", str(out), "--no-progress"]) == 2
+    assert "holds a train.py run" in one_line_error(capsys.readouterr().err, "evaluate.py")
+    assert snapshot(out) == before
+    other = tmp_path / "notes"
+    other.mkdir()
+    (other / "notes.txt").write_text("mine")
+    before = snapshot(other)
+    assert ev.main(["--policy", "paper", "--episodes", "1", "--out", str(other), "--no-progress"]) == 2
+    one_line_error(capsys.readouterr().err, "evaluate.py")
+    assert snapshot(other) == before
+
+
+def _fake_run(root: Path, config_text: str | None) -> Path:
+    d = root / "fake_run"
+    d.mkdir()
+    if config_text is not None:
+        (d / "config.yml").write_text(config_text)
+    return d
+
+
+@pytest.mark.parametrize("case,needle", [
+    ("unknown name", "unknown policy"),
+    ("no config", "no readable config.yml"),
+    ("malformed config", "not valid YAML"),
+    ("not a run", "does not describe a train.py run"),
+    ("unknown algo", "unknown algorithm"),
+    ("other env", "was trained on TruckCrane/Luff-v0"),
+    ("no model", "model.zip"),
+])
+def test_evaluate_refuses_bad_policies(tmp_path, capsys, case, needle):
+    configs = {"no config": None, "malformed config": "algo: [ppo\n", "not a run": "- 1\n- 2\n",
+               "unknown algo": f"algo: a2c\nenv_id: {ENV}\n", "other env": "algo: ppo\nenv_id: TruckCrane/Luff-v0\n",
+               "no model": f"algo: ppo\nenv_id: {ENV}\nnormalize: null\n"}
+    policy = "no-such-policy" if case == "unknown name" else str(_fake_run(tmp_path, configs[case]))
+    rep = tmp_path / "rep"
+    before = snapshot(tmp_path)
+    assert ev.main(["--policy", "paper", "--policy", policy, "--episodes", "1", "--out", str(rep),
+                    "--no-progress"]) == 2
+    assert needle in one_line_error(capsys.readouterr().err, "evaluate.py")
+    assert snapshot(tmp_path) == before  # no report folder created
+
+
+def test_evaluate_knows_the_baseline_names():
+    from agents.baselines import BASELINES
+
+    names = ev.baseline_names()
+    assert {k: names[k] for k in ("paper", "max-rate", "shaped", "bring-in")} == {
+        "paper": "paper_profile", "max-rate": "limit_profile", "shaped": "zvd_shaped_limit_profile",
+        "bring-in": "bring_in_profile"}
+    assert set(names.values()) == set(BASELINES)
+
+
+# ------------------------------------------------------------------------------------------------
+# train.py: config parsing and bad input
+# ------------------------------------------------------------------------------------------------
+def test_zoo_policy_kwargs_strings_parse():
+    import torch.nn as nn
+
+    parse = train._parse_kwargs_string
+    assert parse("dict(net_arch=[64, 64], activation_fn=nn.Tanh)", "pk") == {
+        "net_arch": [64, 64], "activation_fn": nn.Tanh}
+    assert parse("dict(net_arch=dict(pi=[64, 64], vf=[32]), log_std_init=-0.5, ortho_init=False)", "pk") == {
+        "net_arch": {"pi": [64, 64], "vf": [32]}, "log_std_init": -0.5, "ortho_init": False}
+    assert parse("{'norm_obs': True, 'clip_obs': 10.0}", "normalize") == {"norm_obs": True, "clip_obs": 10.0}
+
+
+@pytest.mark.parametrize("text", [
+    "__import__('os')",
+    "__import__('os').system('true')",
+    "dict(a=__import__('os'))",
+    "os.system('true')",
+    "dict(activation_fn=nn.NoSuchLayer)",
+    "dict(f=lambda: 0)",
+    "dict(1, 2)",
+    "[64, 64]",
+    "dict(net_arch=[64,",
+])
+def test_unsafe_or_malformed_kwargs_strings_are_refused(text):
+    with pytest.raises(train.UserError):
+        train._parse_kwargs_string(text, "policy_kwargs")
+
+
+def test_a_zoo_config_file_builds_the_run_config(tmp_path):
+    cfg = tmp_path / "tiny.yml"
+    cfg.write_text(TINY)
+    args = train.parse_args(["--config", str(cfg), "--out", str(tmp_path / "o"), "--n-envs", "2"])
+    with pytest.raises(train.UserError, match="no n_timesteps"):
+        train.build_config(args)  # the file has no n_timesteps: --timesteps is then required
+    args = train.parse_args(["--config", str(cfg), "--out", str(tmp_path / "o"), "--n-envs", "2",
+                             "--timesteps", "1000"])
+    rc = train.build_config(args)
+    assert (rc.env_id, rc.algo, rc.n_envs, rc.policy, rc.total_timesteps) == (ENV, "ppo", 2, "MlpPolicy", 1000)
+    assert rc.policy_kwargs["activation_fn"] == "nn.Tanh"
+    assert rc.normalize == {"norm_obs": True, "norm_reward": True, "clip_obs": 10.0}
+
+
+@pytest.mark.parametrize("path", sorted((ROOT / "agents" / "hyperparams").glob("*.yml")), ids=lambda p: p.name)
+def test_every_shipped_hyperparameter_file_parses(path):
+    for env_id in yaml.safe_load(path.read_text()):
+        args = train.parse_args(["--env", env_id, "--algo", path.stem, "--out", "unused"])
+        rc = train.build_config(args)
+        assert rc.env_id == env_id and rc.total_timesteps > 0
+
+
+def _other_run_config(cfg_file: Path, seed: int) -> str:
+    args = train.parse_args(["--config", str(cfg_file), "--timesteps", "2000", "--seed", str(seed),
+                             "--out", "unused"])
+    return yaml.safe_dump(asdict(train.build_config(args)), sort_keys=False)
+
+
+@pytest.mark.parametrize("case,needle", [
+    ("unknown env", "unknown environment id"),
+    ("unknown algo", "unknown algorithm"),
+    ("missing config", "cannot read config"),
+    ("config is a folder", "cannot read config"),
+    ("malformed yaml", "not valid YAML"),
+    ("config without the env id", "has no entry for"),
+    ("unknown hyperparameter", "unknown hyperparameter"),
+    ("folder holds a different run", "holds a different run"),
+    ("folder holds this run", "--resume"),
+    ("folder holds other files", "not empty"),
+])
+def test_train_bad_input_is_one_line_exit_2_and_nothing_changes(tmp_path, capsys, case, needle):
+    good = tmp_path / "good.yml"
+    good.write_text(TINY)
+    out = tmp_path / "out"
+    config = good
+    extra: list[str] = []
+    if case == "unknown env":
+        extra = ["--env", "TruckCrane/NoSuchTask-v0"]
+    elif case == "unknown algo":
+        extra = ["--algo", "a2c"]
+    elif case == "missing config":
+        config = tmp_path / "missing.yml"
+    elif case == "config is a folder":
+        config = tmp_path
+    elif case == "malformed yaml":
+        config = tmp_path / "bad.yml"
+        config.write_text(f"{ENV}:\n  n_steps: [64\n")
+    elif case == "config without the env id":
+        config = tmp_path / "luff.yml"
+        config.write_text("TruckCrane/Luff-v0:\n  n_steps: 64\n")
+    elif case == "unknown hyperparameter":
+        config = tmp_path / "typo.yml"
+        config.write_text(TINY + "  n_stepz: 64\n")
+    elif case.startswith("folder holds"):
+        out.mkdir()
+        if case == "folder holds other files":
+            (out / "notes.txt").write_text("mine")
+        else:
+            seed = 1 if case == "folder holds a different run" else 0
+            (out / "config.yml").write_text(_other_run_config(good, seed))
+            (out / "model.zip").write_bytes(b"a model")
+    before = snapshot(tmp_path)
+    argv = ["--config", str(config), "--timesteps", "2000", "--seed", "0", "--out", str(out), "--no-progress",
+            *extra]
+    assert train.main(argv) == 2
+    assert needle in one_line_error(capsys.readouterr().err, "train.py")
+    assert snapshot(tmp_path) == before
+
+
+def test_the_commands_exit_with_status_2_and_one_line(tmp_path):
+    for cmd, prog in ((["train.py", "--env", "NoSuchEnv-v0", "--out", str(tmp_path / "o")], "train.py"),
+                      (["evaluate.py", "--policy", "no-such-policy", "--out", str(tmp_path / "r")], "evaluate.py")):
+        p = subprocess.run([sys.executable, *cmd], cwd=ROOT, capture_output=True, text=True, timeout=120)
+        assert p.returncode == 2, p.stderr
+        one_line_error(p.stderr, prog)
+        assert p.stdout == ""
+    assert not any(tmp_path.iterdir())
