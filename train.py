@@ -38,7 +38,7 @@ ALGOS = ("ppo", "sac", "td3", "tqc")
 HYPERPARAMS_DIR = Path(__file__).resolve().parent / "agents" / "hyperparams"
 #: Zoo keys this script understands; anything else in the config is passed to the algorithm.
 ZOO_KEYS = {"n_timesteps", "policy", "normalize", "n_envs", "policy_kwargs", "env_wrapper",
-            "vec_env", "frame_stack", "callback"}
+            "vec_env", "frame_stack", "callback", "env_kwargs"}
 
 
 class UserError(Exception):
@@ -65,6 +65,7 @@ class RunConfig:
     threads: int
     hyperparams_source: str
     versions: dict[str, str] = field(default_factory=dict)
+    env_kwargs: dict[str, Any] = field(default_factory=dict)  # Zoo's env_kwargs: the env's arguments
 
     def identity(self) -> dict[str, Any]:
         """The fields that make two runs the same run (not versions or thread counts)."""
@@ -221,13 +222,22 @@ def build_config(args) -> RunConfig:
         raise UserError(f"{source}: policy_kwargs must be a mapping")
     algo_kwargs = {k: v for k, v in hp.items() if k not in ZOO_KEYS}
     _check_keys(algo_kwargs, cls, source)
+    env_kwargs = hp.get("env_kwargs", {}) or {}
+    if isinstance(env_kwargs, str):
+        env_kwargs = _parse_kwargs_string(env_kwargs, f"{source}: env_kwargs")
+    if not isinstance(env_kwargs, dict):
+        raise UserError(f"{source}: env_kwargs must be a mapping")
+    try:
+        gym.make(args.env, **env_kwargs).close()
+    except (TypeError, ValueError) as e:
+        raise UserError(f"{source}: env_kwargs not accepted by {args.env}: {e}") from None
     vec_env = hp.get("vec_env", "batched")
     if vec_env not in ("batched", "dummy"):
         raise UserError(f"{source}: vec_env must be 'batched' or 'dummy', got {vec_env!r}")
     return RunConfig(
         env_id=args.env, algo=algo, seed=int(args.seed), total_timesteps=n_timesteps, n_envs=n_envs,
         policy=str(hp.get("policy", "MlpPolicy")), normalize=normalize, policy_kwargs=_serialisable(pk),
-        algo_kwargs=algo_kwargs, vec_env=vec_env, eval_freq=args.eval_freq,
+        algo_kwargs=algo_kwargs, env_kwargs=env_kwargs, vec_env=vec_env, eval_freq=args.eval_freq,
         eval_episodes=args.eval_episodes, checkpoint_freq=args.checkpoint_freq, threads=args.threads,
         hyperparams_source=source, versions=_versions(),
     )
@@ -326,8 +336,8 @@ def make_vec_env(cfg: RunConfig, n_envs: int, seed: int):
         except ImportError:
             make_sb3_vec_env = None
         if make_sb3_vec_env is not None:
-            return make_sb3_vec_env(cfg.env_id, n_envs=n_envs, seed=seed)
-    return sb3_make_vec_env(lambda: gym.make(cfg.env_id), n_envs=n_envs, seed=seed)
+            return make_sb3_vec_env(cfg.env_id, n_envs=n_envs, seed=seed, **cfg.env_kwargs)
+    return sb3_make_vec_env(lambda: gym.make(cfg.env_id, **cfg.env_kwargs), n_envs=n_envs, seed=seed)
 
 
 def _callbacks(cfg: RunConfig, out: Path, eval_env):

@@ -200,9 +200,8 @@ class TruckCraneEnv(gym.Env):
     ``stability_class`` (0, 1, 2) of the last control period (its substeps), ``worst_stability``
     since reset, ``support_forces`` (4, N), ``min_xi`` (4, m: each support's minimum ground
     deflection since reset), ``max_tilt`` (rad), ``time`` (s), ``is_success``, ``diverged`` and the
-    four reward terms. A support counts as lifted in a period when its ground deflection is <= 0 at
-    any substep end of it (so two supports lifting at different instants of one 0.1 s period count
-    as unstable: the conservative reading).
+    four reward terms. The class of a period is the largest number of supports lifted (ground
+    deflection <= 0) at the same RK4 substep end within it.
 
     ## Arguments
 
