@@ -340,7 +340,7 @@ def make_vec_env(cfg: RunConfig, n_envs: int, seed: int):
     return sb3_make_vec_env(lambda: gym.make(cfg.env_id, **cfg.env_kwargs), n_envs=n_envs, seed=seed)
 
 
-def _callbacks(cfg: RunConfig, out: Path, eval_env):
+def _callbacks(cfg: RunConfig, out: Path, eval_env, prior_seconds: float = 0.0):
     from stable_baselines3.common.callbacks import BaseCallback, CallbackList, EvalCallback
 
     class AtomicCheckpoint(BaseCallback):
@@ -352,10 +352,16 @@ def _callbacks(cfg: RunConfig, out: Path, eval_env):
             self.freq = freq
             self.last = 0
 
+        def _on_training_start(self) -> None:
+            # a resumed run keeps the checkpoint grid of the interrupted one
+            self.last = self.model.num_timesteps - self.model.num_timesteps % self.freq
+            self.t0 = time.perf_counter()
+
         def _on_step(self) -> bool:
             if self.num_timesteps - self.last >= self.freq:
                 self.last = self.num_timesteps
-                save_checkpoint(self.model, out, self.num_timesteps)
+                save_checkpoint(self.model, out, self.num_timesteps,
+                                prior_seconds + time.perf_counter() - self.t0)
             return True
 
     cbs = [AtomicCheckpoint(max(cfg.checkpoint_freq, 1))]
@@ -388,7 +394,9 @@ def _atomic_save(save, path: Path) -> None:
     os.replace(written, path)
 
 
-def save_checkpoint(model, out: Path, steps: int) -> None:
+def save_checkpoint(model, out: Path, steps: int, train_seconds: float) -> None:
+    """Model and VecNormalize statistics into checkpoints/, then latest.json pointing at them
+    (with the training time so far, so that a resumed run can report its total)."""
     ck = out / "checkpoints"
     ck.mkdir(exist_ok=True)
     name = f"model_{steps}_steps.zip"
@@ -398,7 +406,8 @@ def save_checkpoint(model, out: Path, steps: int) -> None:
     if venv is not None:
         norm = f"vecnormalize_{steps}_steps.pkl"
         _atomic_save(lambda p: venv.save(p), ck / norm)
-    atomic_write_text(ck / "latest.json", json.dumps({"steps": steps, "model": name, "vecnormalize": norm}))
+    atomic_write_text(ck / "latest.json", json.dumps({"steps": steps, "model": name, "vecnormalize": norm,
+                                                      "train_seconds": train_seconds}))
 
 
 def _wrap_normalize(venv, cfg: RunConfig, training: bool, stats: Path | None = None):
@@ -474,7 +483,9 @@ def train(args) -> Path:
     venv = _wrap_normalize(make_vec_env(cfg, cfg.n_envs, cfg.seed), cfg, training=True, stats=norm_stats)
     eval_env = None
     if cfg.eval_freq > 0:
-        eval_env = _wrap_normalize(make_vec_env(cfg, 1, cfg.seed + 10_000), cfg, training=False)
+        # one crane gains nothing from the compiled batch (whose parallel loop only adds overhead)
+        single = RunConfig(**{**asdict(cfg), "vec_env": "dummy"})
+        eval_env = _wrap_normalize(make_vec_env(single, 1, cfg.seed + 10_000), cfg, training=False)
     kwargs = dict(cfg.algo_kwargs)
     for key in ("learning_rate", "clip_range"):
         if isinstance(kwargs.get(key), str) and kwargs[key].startswith("lin_"):
@@ -493,24 +504,19 @@ def train(args) -> Path:
         remaining = cfg.total_timesteps - model.num_timesteps
         reset = False
         print(f"resuming {out} at {model.num_timesteps} of {cfg.total_timesteps} steps", file=sys.stderr)
+    prior = float(ck.get("train_seconds", 0.0)) if ck else 0.0
     t0 = time.perf_counter()
-    model.learn(total_timesteps=remaining, callback=_callbacks(cfg, out, eval_env),
+    model.learn(total_timesteps=remaining, callback=_callbacks(cfg, out, eval_env, prior),
                 progress_bar=not args.no_progress, reset_num_timesteps=reset, tb_log_name=cfg.algo)
     elapsed = time.perf_counter() - t0
     _atomic_save(lambda p: model.save(p), out / "model.zip")
     if model.get_vec_normalize_env() is not None:
         _atomic_save(lambda p: model.get_vec_normalize_env().save(p), out / "vecnormalize.pkl")
-    save_checkpoint(model, out, model.num_timesteps)
-    summary = {"out": str(out), "timesteps": int(model.num_timesteps), "train_seconds": elapsed}
-    prev = out / "train_summary.json"
-    if prev.exists():
-        try:
-            summary["train_seconds_total"] = json.loads(prev.read_text()).get("train_seconds_total", 0) + elapsed
-        except ValueError:
-            summary["train_seconds_total"] = elapsed
-    else:
-        summary["train_seconds_total"] = elapsed
-    atomic_write_text(prev, json.dumps(summary))
+    save_checkpoint(model, out, model.num_timesteps, prior + elapsed)
+    # train_seconds: this process; train_seconds_total: the whole run, interruptions included
+    summary = {"out": str(out), "timesteps": int(model.num_timesteps), "train_seconds": elapsed,
+               "train_seconds_total": prior + elapsed}
+    atomic_write_text(out / "train_summary.json", json.dumps(summary))
     print(json.dumps(summary))
     venv.close()
     if eval_env is not None:

@@ -51,7 +51,7 @@ class Interrupted(Exception):
 def _interrupting(at: int):
     original = train._callbacks
 
-    def callbacks(cfg, out, eval_env):
+    def callbacks(cfg, out, eval_env, *args):
         from stable_baselines3.common.callbacks import BaseCallback, CallbackList
 
         class Stop(BaseCallback):
@@ -60,7 +60,7 @@ def _interrupting(at: int):
                     raise Interrupted(self.num_timesteps)
                 return True
 
-        return CallbackList([original(cfg, out, eval_env), Stop()])
+        return CallbackList([original(cfg, out, eval_env, *args), Stop()])
 
     return callbacks
 
@@ -118,7 +118,15 @@ def test_interrupted_run_resumes_to_exactly_the_configured_step_count(run):
     assert (out / "checkpoints" / latest["model"]).is_file()
     assert (out / "checkpoints" / latest["vecnormalize"]).is_file()
     assert PPO.load(out / "model.zip", device="cpu").num_timesteps == TOTAL
-    assert json.loads((out / "train_summary.json").read_text())["timesteps"] == TOTAL
+    summary = json.loads((out / "train_summary.json").read_text())
+    assert summary["timesteps"] == TOTAL
+    # the total training time includes the interrupted part, recorded at its last checkpoint
+    assert before["latest"]["train_seconds"] > 0
+    assert summary["train_seconds_total"] == pytest.approx(before["latest"]["train_seconds"]
+                                                           + summary["train_seconds"])
+    # the resumed run kept the checkpoint grid of the interrupted one
+    steps = sorted(int(p.name.split("_")[1]) for p in (out / "checkpoints").glob("model_*_steps.zip"))
+    assert all(s % CHECKPOINT == 0 for s in steps), steps
 
 
 def test_run_folder_layout(run):
