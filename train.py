@@ -328,7 +328,7 @@ def read_run_config(run_dir: Path) -> RunConfig:
 def make_vec_env(cfg: RunConfig, n_envs: int, seed: int):
     """An SB3 VecEnv: crane_env's compiled batch where available, else DummyVecEnv."""
     import gymnasium as gym
-    from stable_baselines3.common.env_util import make_vec_env as sb3_make_vec_env
+    from stable_baselines3.common.vec_env import DummyVecEnv, VecMonitor
 
     if cfg.vec_env == "batched":
         try:
@@ -337,7 +337,11 @@ def make_vec_env(cfg: RunConfig, n_envs: int, seed: int):
             make_sb3_vec_env = None
         if make_sb3_vec_env is not None:
             return make_sb3_vec_env(cfg.env_id, n_envs=n_envs, seed=seed, **cfg.env_kwargs)
-    return sb3_make_vec_env(lambda: gym.make(cfg.env_id, **cfg.env_kwargs), n_envs=n_envs, seed=seed)
+    # VecMonitor like the batched path, so that train and eval envs have the same wrapper stack
+    # (SB3's sync_envs_normalization walks both in step)
+    venv = DummyVecEnv([lambda: gym.make(cfg.env_id, **cfg.env_kwargs) for _ in range(n_envs)])
+    venv.seed(seed)
+    return VecMonitor(venv)
 
 
 def _callbacks(cfg: RunConfig, out: Path, eval_env, prior_seconds: float = 0.0):

@@ -362,3 +362,16 @@ def test_the_commands_exit_with_status_2_and_one_line(tmp_path):
         one_line_error(p.stderr, prog)
         assert p.stdout == ""
     assert not any(tmp_path.iterdir())
+
+
+def test_training_on_the_compiled_batch_with_periodic_evaluation(tmp_path):
+    """The default path: the batched crane VecEnv for training, a single env for evaluation; both
+    behind VecMonitor + VecNormalize so that SB3 can synchronise the normalisation statistics."""
+    cfg = tmp_path / "batched.yml"
+    cfg.write_text(TINY.replace("vec_env: dummy", "vec_env: batched"))
+    out = tmp_path / "batched"
+    argv = ["--env", ENV, "--config", str(cfg), "--timesteps", "512", "--out", str(out),
+            "--eval-freq", "256", "--eval-episodes", "1", "--checkpoint-freq", "256", "--no-progress"]
+    assert train.main(argv) == 0
+    assert (out / "best_model" / "best_model.zip").is_file()
+    assert (out / "eval" / "evaluations.npz").is_file()
