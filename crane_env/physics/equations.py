@@ -310,18 +310,6 @@ def _body_mass(b, P):
     return P[P_MQ]
 
 
-@njit(cache=True, inline="always")
-def _body_wrench(b, m, g, P, eb0, eb1, eb2, omg, abias, albias):
-    """Gravity plus the inertia force and torque of upper body b at the bias accelerations:
-    (F, T) = (m g - m a_bias, -I alpha_bias - w x I w), world frame [N, N m]."""
-    wx, wy, wz = omg[b, 0], omg[b, 1], omg[b, 2]
-    Iw = _inertia_times(b, P, eb0, eb1, eb2, wx, wy, wz)
-    gyro = _cross(wx, wy, wz, Iw[0], Iw[1], Iw[2])
-    Ia = _inertia_times(b, P, eb0, eb1, eb2, albias[b, 0], albias[b, 1], albias[b, 2])
-    return (-m * abias[b, 0], -m * abias[b, 1], -m * (g + abias[b, 2]),
-            -Ia[0] - gyro[0], -Ia[1] - gyro[1], -Ia[2] - gyro[2])
-
-
 @njit(cache=True)
 def upper_generalized(P, ncol, pos, omg, abias, albias, ax, Vs, My, fy):
     """Kane assembly over the upper bodies: My (ncol x ncol) and fy (ncol) in the y columns.
@@ -338,7 +326,16 @@ def upper_generalized(P, ncol, pos, omg, abias, albias, ax, Vs, My, fy):
         m = _body_mass(b, P)
         if m == 0.0:
             continue
-        Fx, Fy, Fz, Tx, Ty, Tz = _body_wrench(b, m, g, P, eb0, eb1, eb2, omg, abias, albias)
+        wx, wy, wz = omg[b, 0], omg[b, 1], omg[b, 2]
+        Iw = _inertia_times(b, P, eb0, eb1, eb2, wx, wy, wz)
+        gyro = _cross(wx, wy, wz, Iw[0], Iw[1], Iw[2])
+        Ia = _inertia_times(b, P, eb0, eb1, eb2, albias[b, 0], albias[b, 1], albias[b, 2])
+        Fx = -m * abias[b, 0]
+        Fy = -m * abias[b, 1]
+        Fz = -m * (g + abias[b, 2])
+        Tx = -Ia[0] - gyro[0]
+        Ty = -Ia[1] - gyro[1]
+        Tz = -Ia[2] - gyro[2]
         for j in range(ncol):
             pv = _partial_at(b, j, pos[b, 0], pos[b, 1], pos[b, 2], ax)
             for i in range(6):
@@ -379,6 +376,8 @@ def upper_generalized4(P, pos, omg, abias, albias, ax, My, fy):
         m = _body_mass(b, P)
         if m == 0.0:
             continue
+        # the body's wrench is written out here as in upper_generalized: a shared helper taking
+        # the arrays cost 40 % of the RK4 throughput (benchmarks/bench_model.py)
         if b == 4:  # the load's partial velocities are the tip's (it hangs plumb, no sway)
             rx, ry, rz = ax[3, 0] - o1[0], ax[3, 1] - o1[1], ax[3, 2] - o1[2]
         else:
@@ -393,14 +392,20 @@ def upper_generalized4(P, pos, omg, abias, albias, ax, My, fy):
         J11 += m * ry * ry
         J12 += m * ry * rz
         J22 += m * rz * rz
-        Fx, Fy, Fz, Tx, Ty, Tz = _body_wrench(b, m, g, P, eb0, eb1, eb2, omg, abias, albias)
+        wx, wy, wz = omg[b, 0], omg[b, 1], omg[b, 2]
+        Iw = _inertia_times(b, P, eb0, eb1, eb2, wx, wy, wz)
+        gyro = _cross(wx, wy, wz, Iw[0], Iw[1], Iw[2])
+        Ia = _inertia_times(b, P, eb0, eb1, eb2, albias[b, 0], albias[b, 1], albias[b, 2])
+        Fx = -m * abias[b, 0]
+        Fy = -m * abias[b, 1]
+        Fz = -m * (g + abias[b, 2])
         F0 += Fx
         F1 += Fy
         F2 += Fz
         t = _cross(rx, ry, rz, Fx, Fy, Fz)
-        M0 += t[0] + Tx
-        M1 += t[1] + Ty
-        M2 += t[2] + Tz
+        M0 += t[0] - Ia[0] - gyro[0]
+        M1 += t[1] - Ia[1] - gyro[1]
+        M2 += t[2] - Ia[2] - gyro[2]
         if b < 2:
             k = P[P_UI] if b == 0 else P[P_CWI]
             I00 += k
