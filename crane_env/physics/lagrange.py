@@ -45,22 +45,14 @@ def dissipation_function(model, q, qd, u) -> float:
     return e["Phi1"] + e["Phi2"]
 
 
-def _velocity_gradient(fun, qd, dv=1.0):
-    """d fun / d q' by central differences; exact for a function quadratic in q' (any step)."""
+def _gradient(fun, x, step):
+    """Central-difference gradient of fun at x (5 values). Along the velocities the functions are
+    quadratic, so any step is exact up to rounding (a large one keeps the rounding small)."""
     out = np.zeros(5)
     for j in range(5):
         e = np.zeros(5)
-        e[j] = dv
-        out[j] = (fun(qd + e) - fun(qd - e)) / (2 * dv)
-    return out
-
-
-def _position_gradient(fun, q, h=1e-6):
-    out = np.zeros(5)
-    for j in range(5):
-        e = np.zeros(5)
-        e[j] = h
-        out[j] = (fun(q + e) - fun(q - e)) / (2 * h)
+        e[j] = step
+        out[j] = (fun(x + e) - fun(x - e)) / (2 * step)
     return out
 
 
@@ -85,7 +77,7 @@ def lagrange_forces(model, q, qd, u, ud, udd):
     """
 
     def momentum(qq, qqd, uu, uud):
-        return _velocity_gradient(lambda v: kinetic_energy(model, qq, v, uu, uud), qqd)
+        return _gradient(lambda v: kinetic_energy(model, qq, v, uu, uud), qqd, 1.0)
 
     def path_derivative(h):
         plus = momentum(q + h * qd, qd, u + h * ud, ud + h * udd)
@@ -93,10 +85,10 @@ def lagrange_forces(model, q, qd, u, ud, udd):
         return (plus - minus) / (2 * h)
 
     D = (4 * path_derivative(5e-3) - path_derivative(1e-2)) / 3
-    dT_dq = _position_gradient(lambda qq: kinetic_energy(model, qq, qd, u, ud), q)
-    dV_dq = _position_gradient(lambda qq: potential_energy(model, qq, u), q)
+    dT_dq = _gradient(lambda qq: kinetic_energy(model, qq, qd, u, ud), q, 1e-6)
+    dV_dq = _gradient(lambda qq: potential_energy(model, qq, u), q, 1e-6)
     # Phi is quadratic in q' while each support stays pressed: a small step
-    dPhi_dqd = _velocity_gradient(lambda v: dissipation_function(model, q, v, u), qd, dv=1e-5)
+    dPhi_dqd = _gradient(lambda v: dissipation_function(model, q, v, u), qd, 1e-5)
     return dT_dq - dV_dq - dPhi_dqd - D, dV_dq
 
 
