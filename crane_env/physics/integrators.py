@@ -1,10 +1,10 @@
 """Fixed-step integration of the ten first-order equations (the paper's eq. 7), compiled with numba.
 
 State ``x = (d0, d1, d2, d3, xi4, d0', d1', d2', d3', xi4')``. The scheme is the classical
-fourth-order Runge-Kutta method at a fixed substep ``h`` (default 0.01 s, i.e. 10 substeps per 0.1 s
-control period). With the default data the highest natural frequency (frame twist) is near 20 Hz,
-so ``omega_max h`` is about 1.3, inside RK4's stability limit (2.8) and accurate to well under 1 %
-on the support and bearing modes that carry the response (see ``benchmarks/bench_model.py``).
+fourth-order Runge-Kutta method at a fixed substep ``h``. ``CraneModel`` picks it as the largest
+divisor of the 0.1 s control period with ``omega_max h <= 2`` (RK4 is stable up to 2.83): with the
+default data (frame twist near 25 Hz) 8 substeps of 12.5 ms, accurate to about 5e-5 of the
+response against ``solve_ivp`` (``benchmarks/bench_model.py``).
 
 The operating values enter through a table of (u, u', u'') at the RK4 stage times t, t + h/2,
 t + h of every substep: rows ``2k, 2k+1, 2k+2`` belong to substep ``k``.
