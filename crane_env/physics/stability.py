@@ -25,10 +25,6 @@ def stability_class(xi) -> np.ndarray | int:
     return int(cls) if cls.ndim == 0 else cls.astype(np.int8)
 
 
-def stability_name(cls: int) -> str:
-    return STABILITY_NAMES[int(cls)]
-
-
 @dataclass(frozen=True)
 class StabilitySummary:
     """Worst class over a run, when it was first reached, each support's minimum xi, force extremes."""
