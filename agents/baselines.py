@@ -4,7 +4,7 @@ Each baseline is a fixed plan in time, decoded from the observation alone (no hi
 observation carries the time since reset and the task as set (goal minus start pose), so the plan
 and the progress along it are known at every step, and one evaluation loop runs these and SB3 models
 alike. ``predict(obs, state=None, episode_start=None, deterministic=True) -> (action, state)`` takes
-one observation (34,) or a batch (n, 34); ``state`` is passed through.
+one observation (42,) or a batch (n, 42); ``state`` is passed through.
 
 Which drives move (the goal is a pose, the drives are the baseline's choice):
 
@@ -26,6 +26,9 @@ Baselines:
 * :class:`BringInProfile` - the limit profile for the slew while luffing up so that the load
   moment indicator reads at most ``target_utilisation`` through the slew, and back down to the goal
   radius at the end: what an operator does in the weak sector (slew task only).
+* :class:`BrakingFeedback` - not a plan but a closed-loop law: each moving drive runs at the rate
+  from which braking at a fraction of its acceleration limit stops at the goal. It is the
+  demonstrator the default PPO config clones before fine-tuning (``agents/pretrain.py``).
 * :func:`lower_bound_time` - the actuator-limited lower bound on the task time (time-optimal
   bang-coast-bang moves, stability ignored), a number to report against.
 """
@@ -128,6 +131,80 @@ class ProfilePolicy:
         v = plan_or_correction(distance, error, self.rates[j], self.ramps[j], self.env.dt, k,
                                self.env.vmax[j], shaper)
         return float(self.env.config.limits.command_for(v / self.env.vmax[j]))
+
+
+class BrakingFeedback:
+    """Closed-loop braking-curve law, drive by drive, from the error ``e`` to the goal operating value
+    (:func:`drive_moves`):
+
+    * target rate ``sign(e) * min(vmax, sqrt(2 beta amax |e|), |e| / approach_time)``: the rate from
+      which braking at ``beta`` times the acceleration limit stops at the goal (``beta`` < 1 leaves a
+      margin for the rate lag of one control period), and near the goal a proportional approach (the
+      square root alone has an infinite gain at the goal and chatters around it);
+    * within ``stop_fraction`` of the goal tolerance: stick released (zero command), so that the
+      drive comes to rest inside the tolerance;
+    * the slew task also keeps the load radius and hook height at the goal: a radius error is
+      corrected by luffing and a height error by hoisting, through the local kinematics
+      (``dr = -eta1 sin(theta2) dtheta2``, ``dh = eta1 cos(theta2) dtheta2 - deta2``), so that after a
+      disturbance of those drives the law still ends inside the goal tolerance;
+    * the drives the task does not move are held.
+
+    It ignores stability (the crane's state is not used): it is the demonstrator for behaviour
+    cloning, a time-optimal-like law that a learned policy can then be trained to improve on.
+    """
+
+    name = "braking_feedback"
+
+    def __init__(self, env, beta: float = 0.8, approach_time: float = 0.5, stop_fraction: float = 0.4):
+        for what, v, lo, hi in (("beta", beta, 0.0, 1.0), ("stop_fraction", stop_fraction, 0.0, 1.0)):
+            if not (isinstance(v, (int, float)) and lo < v <= hi):
+                raise ValueError(f"{what} = {v!r} must be in ({lo:g}, {hi:g}]")
+        if not (isinstance(approach_time, (int, float)) and math.isfinite(approach_time) and approach_time > 0):
+            raise ValueError(f"approach_time = {approach_time!r} s must be > 0")
+        self.env = _EnvView(env)
+        self.beta = float(beta)
+        self.approach_time = float(approach_time)
+        # the slew task: slew, and hold radius and height with luff and hoist (see above)
+        self.drives = (0, 1, 3) if self.env.task == "slew" else TASK_DRIVES[self.env.task]
+        tol = self.env.config.tolerance
+        # goal tolerance per drive in its own unit (radius and height tolerances for the lengths,
+        # through the boom length for the boom angle)
+        base = self.env.params.boom_base_length
+        self.stop_band = stop_fraction * np.array([tol.slew_angle, min(tol.radius, tol.hook_height) / base / 2.0,
+                                                   tol.radius, tol.hook_height])
+
+    def predict(self, observation, state=None, episode_start=None, deterministic: bool = True):
+        obs = np.asarray(observation, dtype=np.float32)
+        single = obs.ndim == 1
+        batch = obs.reshape(-1, C.OBS_SIZE)
+        err = np.zeros((batch.shape[0], 4))
+        if self.env.task == "slew":
+            # errors straight from the observation (vectorised: the demonstrator of behaviour cloning)
+            b = batch.astype(float)
+            err[:, 0] = b[:, C.OB_ERR_TH] * math.pi
+            th2 = b[:, C.OB_TH2]
+            e1 = np.maximum(b[:, C.OB_ETA1] * C.LENGTH_SCALE, 1.0)  # a boom is never shorter than 1 m
+            e_r, e_h = b[:, C.OB_ERR_R] * C.LENGTH_SCALE, b[:, C.OB_ERR_H] * C.LENGTH_SCALE
+            err[:, 1] = -e_r / (e1 * np.maximum(np.sin(th2), 0.05))
+            err[:, 3] = e1 * np.cos(th2) * err[:, 1] - e_h
+        else:
+            d = decode_observation(batch, self.env.config)
+            for i in range(batch.shape[0]):
+                row = {k: v[i] for k, v in d.items()}
+                _, goal = self.drive_moves(row)
+                err[i] = goal - current_drives(row)
+        actions = np.zeros((batch.shape[0], 4), dtype=np.float32)
+        limits = self.env.config.limits
+        for j in self.drives:
+            e = np.abs(err[:, j])
+            v = np.minimum.reduce([np.full_like(e, self.env.vmax[j]), np.sqrt(2.0 * self.beta * self.env.amax[j] * e),
+                                   e / self.approach_time])
+            v = np.where(e <= self.stop_band[j], 0.0, np.sign(err[:, j]) * v)
+            actions[:, j] = limits.command_for(v / self.env.vmax[j])
+        return (actions[0] if single else actions), state
+
+    def drive_moves(self, obs) -> tuple[np.ndarray, np.ndarray]:
+        return drive_moves(self.env, obs)
 
 
 def plan_or_correction(distance, error, rate, ramp, dt, k, vmax, shaper=UNSHAPED) -> float:
@@ -322,4 +399,5 @@ BASELINES = {
     "limit_profile": LimitProfile,
     "zvd_shaped_limit_profile": lambda env: ShapedLimitProfile(env, "zvd"),
     "bring_in_profile": BringInProfile,
+    "braking_feedback": BrakingFeedback,
 }

@@ -223,6 +223,43 @@ def test_decode_observation_gives_back_the_physical_state():
     assert d["time"] == pytest.approx(3.0)
 
 
+def test_fine_observation_entries_are_the_goal_errors_in_tolerances_and_the_braking_point():
+    env = gym.make("TruckCrane/Slew-v0")
+    base = env.unwrapped
+    tol = base.config.tolerance
+    lim = base.config.limits
+    from agents.baselines import BrakingFeedback
+
+    policy = BrakingFeedback(env)
+    obs, _ = env.reset(seed=4)
+    seen_unclipped = False
+    for k in range(400):
+        # the braking-curve law to the goal, with a short luff at the start for a radius error
+        action, _ = policy.predict(obs)
+        if k < 5:
+            action[1] = 0.3
+        obs, _, term, trunc, _ = env.step(action)
+        d = base.decode_observation(obs)
+        e = d["goal_error"]
+        fine = np.clip(e / np.array([tol.slew_angle, tol.radius, tol.hook_height]), -10, 10)
+        np.testing.assert_allclose(d["goal_error_fine"], fine, rtol=2e-4, atol=2e-4)
+        v = d["rates"][0]
+        stop = e[0] - v * abs(v) / (2 * lim.slew_accel)
+        assert d["stopping_error"] == pytest.approx(np.clip(stop, -10 * tol.slew_angle, 10 * tol.slew_angle),
+                                                    rel=1e-4, abs=1e-6)
+        np.testing.assert_allclose(d["rates_fine"], np.clip(d["rates"] / (tol.rate_fraction * lim.rates), -10, 10),
+                                   rtol=1e-4, atol=1e-4)
+        seen_unclipped |= bool(np.all(np.abs(obs[C.OB_ERR_FINE:]) < 10))
+        assert env.observation_space.contains(obs)
+        if term or trunc:
+            break
+    assert seen_unclipped  # the fine entries were read in their resolving range, not only clipped
+    # |rates_fine| <= 1 is exactly the goal's "stopped"
+    _, ud = base.operating_values
+    stopped = np.all(np.abs(ud[:4]) <= tol.rate_fraction * lim.rates)
+    assert stopped == bool(np.all(np.abs(obs[C.OB_RATE_FINE:C.OB_RATE_FINE + 4]) <= 1.0))
+
+
 def test_compiled_reset_matches_the_physics_model():
     env = gym.make("TruckCrane/Slew-v0")
     for seed in range(3):

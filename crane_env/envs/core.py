@@ -91,7 +91,9 @@ TILT_RATE_SCALE = 0.1  # rad/s
 LENGTH_SCALE = 10.0  # m
 LOAD_SCALE = 10000.0  # kg
 OBS_CLIP = 100.0
-OBS_SIZE = 34
+#: the fine entries (goal errors in tolerances, rates in "stopped" thresholds) are clipped to +-FINE_CLIP
+FINE_CLIP = 10.0
+OBS_SIZE = 42
 OB_XI = 0  # 4 xi0..xi3 / XI_SCALE, then xi4 / TILT_SCALE
 OB_XI_RATE = 5  # 4 dxi/dt / XI_RATE_SCALE, then dxi4/dt / TILT_RATE_SCALE
 OB_FORCE = 10  # 4 support forces / (W / 4)
@@ -112,6 +114,9 @@ OB_TASK_R = 30  # / LENGTH_SCALE
 OB_TASK_H = 31  # / LENGTH_SCALE
 OB_TIME = 32  # elapsed / time limit
 OB_LMI = 33  # load / lift-off load of the capacity table at the current boom pose
+OB_ERR_FINE = 34  # 3 goal errors (slew, radius, height) / their goal tolerances, clipped to +-FINE_CLIP
+OB_STOP_TH = 37  # slew error left after braking at the slew acceleration limit / slew tolerance, clipped
+OB_RATE_FINE = 38  # 4 rates / (goal tolerance rate fraction * limit): |value| <= 1 counts as stopped, clipped
 
 
 @njit(cache=True, inline="always")
@@ -276,6 +281,15 @@ def capacity_lookup(cap, th2, e1):
     return (1 - fs) * ((1 - ft) * v00 + ft * v01) + fs * ((1 - ft) * v10 + ft * v11)
 
 
+@njit(cache=True, inline="always")
+def _clip_fine(v):
+    if v > FINE_CLIP:
+        return FINE_CLIP
+    if v < -FINE_CLIP:
+        return -FINE_CLIP
+    return v
+
+
 @njit(cache=True)
 def observe(x, u, ud, ep, P, cfg, cap, forces, obs):
     """Fill the float32 observation (layout ``OB_*``) of one crane."""
@@ -310,6 +324,15 @@ def observe(x, u, ud, ep, P, cfg, cap, forces, obs):
     obs[OB_TIME] = min(ep[EP_STEP] / cfg[C_MAX_STEPS], 1.0)
     rated = capacity_lookup(cap, u[1], u[2])
     obs[OB_LMI] = _clip(ep[EP_LOAD] / rated) if rated > 0.0 else OBS_CLIP
+    # the operator's view near the goal: errors in goal tolerances, and where braking now would stop
+    e_th = ep[EP_GOAL_TH] - u[0]
+    obs[OB_ERR_FINE] = _clip_fine(e_th / cfg[C_TOL_TH])
+    obs[OB_ERR_FINE + 1] = _clip_fine((ep[EP_GOAL_R] - r) / cfg[C_TOL_R])
+    obs[OB_ERR_FINE + 2] = _clip_fine((ep[EP_GOAL_H] - hh) / cfg[C_TOL_H])
+    v = ud[0]
+    obs[OB_STOP_TH] = _clip_fine((e_th - v * abs(v) / (2.0 * cfg[C_AMAX])) / cfg[C_TOL_TH])
+    for j in range(4):
+        obs[OB_RATE_FINE + j] = _clip_fine(ud[j] / (cfg[C_TOL_RATE] * cfg[C_VMAX + j]))
 
 
 @njit(cache=True)

@@ -121,7 +121,7 @@ class TruckCraneEnv(gym.Env):
 
     ## Observation Space
 
-    ``Box(34,)`` float32, scaled to order one (scales in :mod:`crane_env.envs.core`, decoded to SI by
+    ``Box(42,)`` float32, scaled to order one (scales in :mod:`crane_env.envs.core`, decoded to SI by
     :meth:`decode_observation`):
 
     | index | observation | unit / scale |
@@ -142,10 +142,18 @@ class TruckCraneEnv(gym.Env):
     | 29-31 | the task as set: goal minus start (slew, radius, height) | / pi rad, / 10 m |
     | 32    | time since reset                                       | / time limit |
     | 33    | utilisation: load / 360 deg lift-off load at the boom pose (LMI) | - |
+    | 34-36 | goal errors 23-25 again, fine: slew, radius, height    | / their goal tolerances |
+    | 37    | stopping error: slew error left after braking now at the slew acceleration limit, | / slew tolerance |
+    |       | ``e - v abs(v) / (2 a_max)`` | |
+    | 38-41 | rates of theta1, theta2, eta1, eta2, fine: abs <= 1 is "stopped" | / (tolerance rate fraction x limit) |
 
-    Entries 0-13 and 23 are clipped to +-100. The radius is the horizontal distance of the boom tip
-    from the slewing axis, the hook height that of the load centre above the support plane (rigid
-    crane, as the load-moment indicator computes them). The lift-off load is the model's static load
+    Entries 0-13 and 23 are clipped to +-100, entries 34-41 to +-10. The fine entries show what an
+    operator watches near the goal (coarse entries resolve a 0.5 deg tolerance as 0.003, too little
+    for a network to act on); the stopping error is the braking point a driver judges by eye.
+
+    The radius is the horizontal distance of the boom tip from the slewing axis, the hook height
+    that of the load centre above the support plane (rigid crane, as the load-moment indicator
+    computes them). The lift-off load is the model's static load
     at which the first support lifts at the weakest slew angle, for the nominal crane
     (:mod:`crane_env.envs.capacity`); the randomised ground and bearing are not known to it.
 
@@ -221,7 +229,9 @@ class TruckCraneEnv(gym.Env):
 
     ## Version History
 
-    * v0: initial version.
+    * v0: initial version. Before the first release the observation grew from 34 to 42 entries
+      (34-41: goal errors in tolerances, the slew stopping error and rates in "stopped" thresholds),
+      which made precise stopping learnable (see ``agents/hyperparams/ppo.yml``).
     """
 
     metadata = {"render_modes": ["human", "rgb_array"], "render_fps": RENDER_FPS}

@@ -29,6 +29,12 @@ OBSERVATION_LAYOUT = (
     ("task", C.OB_TASK_TH, 3, "goal minus start: slew angle [rad], radius [m], hook height [m]"),
     ("time", C.OB_TIME, 1, "time since reset [s] (observed as a fraction of the time limit)"),
     ("utilisation", C.OB_LMI, 1, "load / 360 deg lift-off load at the current boom pose [-]"),
+    ("goal_error_fine", C.OB_ERR_FINE, 3, "goal_error in goal tolerances (slew, radius, height) [-], "
+                                             "clipped to +-10"),
+    ("stopping_error", C.OB_STOP_TH, 1, "slew error left after braking now at the slew acceleration "
+                                          "limit [rad] (observed in slew tolerances, clipped to +-10)"),
+    ("rates_fine", C.OB_RATE_FINE, 4, "rates in 'stopped' thresholds (tolerance rate fraction x limit) "
+                                        "[-], clipped to +-10"),
 )
 
 
@@ -40,20 +46,24 @@ def observation_space() -> spaces.Box:
     low[C.OB_TIME] = 0.0
     high[C.OB_TIME] = 1.0
     low[C.OB_LMI] = 0.0
+    low[C.OB_ERR_FINE:] = -C.FINE_CLIP
+    high[C.OB_ERR_FINE:] = C.FINE_CLIP
     return spaces.Box(low, high, dtype=np.float32)
 
 
 def decode_observation(obs, config: EnvConfig) -> dict[str, np.ndarray]:
-    """Physical quantities from one observation (shape (34,)) or a batch (shape (n, 34)).
+    """Physical quantities from one observation (shape (42,)) or a batch (shape (n, 42)).
 
     Keys are the names of :data:`OBSERVATION_LAYOUT`; each value has the batch shape plus the
     entry's length (no trailing axis for length 1). xi values are exact up to the clip at
-    +-``OBS_CLIP`` scaled units.
+    +-``OBS_CLIP`` scaled units; the fine entries (``goal_error_fine``, ``stopping_error``,
+    ``rates_fine``) only within their clip at +-``FINE_CLIP``.
     """
     o = np.asarray(obs, dtype=np.float64)
     if o.shape[-1] != C.OBS_SIZE:
         raise ValueError(f"observation must have {C.OBS_SIZE} entries in its last axis, got {o.shape}")
     rates = config.limits.rates
+    tol = config.tolerance
     return {
         "xi": o[..., C.OB_XI : C.OB_XI + 4] * C.XI_SCALE,
         "xi4": o[..., C.OB_XI + 4] * C.TILT_SCALE,
@@ -74,4 +84,7 @@ def decode_observation(obs, config: EnvConfig) -> dict[str, np.ndarray]:
                                                                    C.LENGTH_SCALE]),
         "time": o[..., C.OB_TIME] * config.time_limit,
         "utilisation": o[..., C.OB_LMI],
+        "goal_error_fine": o[..., C.OB_ERR_FINE : C.OB_ERR_FINE + 3],
+        "stopping_error": o[..., C.OB_STOP_TH] * tol.slew_angle,
+        "rates_fine": o[..., C.OB_RATE_FINE : C.OB_RATE_FINE + 4],
     }
