@@ -10,12 +10,16 @@ Policies (--policy, repeatable, at least one):
   max-rate   the same profile shape at the actuator limits (LimitProfile)
   shaped     the limit profile through a ZVD shaper tuned to the dominant mode (ShapedLimitProfile)
   bring-in   slew at the limits while luffing up through the weak sector (BringInProfile, slew only)
+  feedback   the closed-loop braking-curve law (BrakingFeedback; the default PPO config's demonstrator)
   <name>     any other key of agents.baselines.BASELINES (e.g. limit_profile)
   DIR        the output folder of a train.py run: the algorithm is read from DIR/config.yml and the
-             model from DIR/best_model/best_model.zip (--which best) or DIR/model.zip (--which final);
-             the default, --which auto, takes the best model when the run has one, else the final
-             one. Observations are normalised with the VecNormalize statistics saved beside the
-             model (best_model/vecnormalize.pkl or vecnormalize.pkl), frozen (training=False).
+             model from DIR/best_model/best_model.zip (--which best), DIR/model.zip (--which final)
+             or DIR/pretrained/model.zip (--which pretrained: the policy right after behaviour
+             cloning, when the run's config has pretrain); the default, --which auto, takes the best
+             model when the run has one, else the final one. DIR@WHICH picks the model of one
+             policy (e.g. --policy runs/ppo@pretrained --policy runs/ppo@final). Observations
+             are normalised with the VecNormalize statistics saved beside the model
+             (best_model/, pretrained/ or the run folder's vecnormalize.pkl), frozen.
              A baseline name wins over a folder of that name: write ./paper for the folder.
 
 Episode i (i = 0 .. N-1) starts from env.reset(seed=S + i) for every policy, so all policies face
@@ -50,8 +54,10 @@ from train import UserError, algo_class, atomic_write_text
 
 #: short policy names of the issue -> keys of agents.baselines.BASELINES
 SHORT_NAMES = {"paper": "paper_profile", "max-rate": "limit_profile", "shaped": "zvd_shaped_limit_profile",
-               "bring-in": "bring_in_profile"}
+               "bring-in": "bring_in_profile", "feedback": "braking_feedback"}
 PAPER_KEY = "paper_profile"
+#: which model of a run folder (--which, or DIR@WHICH)
+WHICH = ("auto", "best", "final", "pretrained")
 MAX_RATE_KEY = "limit_profile"
 #: evaluation.json marks a folder as an evaluation report (and holds the metrics and episodes)
 MARKER = "evaluation.json"
@@ -163,8 +169,10 @@ def read_run(run_dir: Path) -> dict[str, Any]:
 
 
 def run_files(run_dir: Path, which: str) -> tuple[Path, Path, str]:
-    """(model file, VecNormalize statistics file, 'best' or 'final') of a run for --which."""
+    """(model file, VecNormalize statistics file, 'best', 'final' or 'pretrained') of a run for --which."""
     best = run_dir / "best_model" / "best_model.zip"
+    if which == "pretrained":
+        return run_dir / "pretrained" / "model.zip", run_dir / "pretrained" / "vecnormalize.pkl", "pretrained"
     if which == "auto":
         which = "best" if best.exists() else "final"
     if which == "best":
@@ -180,8 +188,9 @@ def _run_spec(spec: str, run_dir: Path, which: str, env_id: str) -> PolicySpec:
     cls = algo_class(str(cfg["algo"]).lower())
     model_file, stats_file, chosen = run_files(run_dir, which)
     if not model_file.is_file():
-        hint = " (no best model: the run had no periodic evaluation; use --which final)" if chosen == "best" else \
-            " (unfinished run? continue it with train.py --resume)"
+        hint = {"best": " (no best model: the run had no periodic evaluation; use --which final)",
+                "pretrained": " (the run's config has no pretrain)"}.get(
+            chosen, " (unfinished run? continue it with train.py --resume)")
         raise UserError(f"{what}: no {model_file}{hint}")
     normalize = cfg.get("normalize") is not None
     if normalize and not stats_file.is_file():
@@ -223,6 +232,12 @@ def resolve_policies(specs: list[str], which: str, env_id: str) -> list[PolicySp
             p = _baseline_spec(spec, names[spec])
         elif Path(spec).is_dir():
             p = _run_spec(spec, Path(spec), which, env_id)
+        elif "@" in spec and Path(spec.rsplit("@", 1)[0]).is_dir():
+            folder, own = spec.rsplit("@", 1)
+            if own not in WHICH:
+                raise UserError(f"--policy {spec}: unknown model {own!r}; allowed after @: {', '.join(WHICH)}")
+            p = _run_spec(spec, Path(folder), own, env_id)
+            p.name = f"{Path(folder).name or folder}@{own}"
         else:
             short = ", ".join(SHORT_NAMES)
             raise UserError(f"unknown policy {spec!r}: not a baseline ({short}, or a key of "
@@ -637,7 +652,7 @@ def parse_args(argv=None):
     p.add_argument("--seed", type=int, default=0, help="episode i uses seed S + i (default %(default)s)")
     p.add_argument("--out", metavar="DIR", help="report folder: report.md, PNG figures, evaluation.json")
     p.add_argument("--json", action="store_true", help="print only the metrics, as JSON keyed by policy")
-    p.add_argument("--which", choices=("auto", "best", "final"), default="auto",
+    p.add_argument("--which", choices=WHICH, default="auto",
                    help="model of a run: best_model/best_model.zip, model.zip, or best if present "
                         "(default %(default)s)")
     p.add_argument("--settle", type=float, default=DEFAULT_SETTLE,

@@ -14,6 +14,12 @@ to be reproduced or resumed is written into ``--out``:
     best_model/              the best model of the periodic evaluation (+ its VecNormalize)
     tb/                      TensorBoard logs
     eval/                    evaluation history (evaluations.npz)
+    pretrained/              the policy right after behaviour cloning (when the config has pretrain)
+    pretrain.json            behaviour-cloning statistics (demonstrator and DAgger rounds)
+
+A config may warm-start the policy by behaviour cloning (``pretrain:``, a crane_env extension of the
+Zoo format, see ``agents/pretrain.py``): the policy first copies a demonstrator with DAgger, then
+the algorithm trains it on the environment's reward. The cloning counts as training time.
 
 Bad input (unknown environment or algorithm, unreadable or malformed config, an output folder that
 holds a different run) ends with a one-line error and exit status 2; nothing is overwritten.
@@ -38,7 +44,7 @@ ALGOS = ("ppo", "sac", "td3", "tqc")
 HYPERPARAMS_DIR = Path(__file__).resolve().parent / "agents" / "hyperparams"
 #: Zoo keys this script understands; anything else in the config is passed to the algorithm.
 ZOO_KEYS = {"n_timesteps", "policy", "normalize", "n_envs", "policy_kwargs", "env_wrapper",
-            "vec_env", "frame_stack", "callback", "env_kwargs"}
+            "vec_env", "frame_stack", "callback", "env_kwargs", "pretrain"}
 
 
 class UserError(Exception):
@@ -66,6 +72,7 @@ class RunConfig:
     hyperparams_source: str
     versions: dict[str, str] = field(default_factory=dict)
     env_kwargs: dict[str, Any] = field(default_factory=dict)  # Zoo's env_kwargs: the env's arguments
+    pretrain: dict[str, Any] | None = None  # behaviour cloning before training (agents.pretrain)
 
     def identity(self) -> dict[str, Any]:
         """The fields that make two runs the same run (not versions or thread counts)."""
@@ -231,6 +238,7 @@ def build_config(args) -> RunConfig:
         gym.make(args.env, **env_kwargs).close()
     except (TypeError, ValueError) as e:
         raise UserError(f"{source}: env_kwargs not accepted by {args.env}: {e}") from None
+    pretrain = _pretrain_config(hp.get("pretrain"), algo, source, args.env, env_kwargs)
     vec_env = hp.get("vec_env", "batched")
     if vec_env not in ("batched", "dummy"):
         raise UserError(f"{source}: vec_env must be 'batched' or 'dummy', got {vec_env!r}")
@@ -239,8 +247,32 @@ def build_config(args) -> RunConfig:
         policy=str(hp.get("policy", "MlpPolicy")), normalize=normalize, policy_kwargs=_serialisable(pk),
         algo_kwargs=algo_kwargs, env_kwargs=env_kwargs, vec_env=vec_env, eval_freq=args.eval_freq,
         eval_episodes=args.eval_episodes, checkpoint_freq=args.checkpoint_freq, threads=args.threads,
-        hyperparams_source=source, versions=_versions(),
+        hyperparams_source=source, versions=_versions(), pretrain=pretrain,
     )
+
+
+def _pretrain_config(value, algo: str, source: str, env_id: str, env_kwargs: dict[str, Any]) -> dict[str, Any] | None:
+    """The validated ``pretrain`` entry of a config (a mapping or a dict(...) string), or None; the
+    demonstrator is built once on the environment so that a bad one fails before anything is written."""
+    import gymnasium as gym
+
+    from agents.pretrain import SUPPORTED_ALGOS, PretrainConfig
+
+    if value is None or value is False:
+        return None
+    if isinstance(value, str):
+        value = _parse_kwargs_string(value, f"{source}: pretrain")
+    if algo not in SUPPORTED_ALGOS:
+        raise UserError(f"{source}: pretrain (behaviour cloning) is supported for {', '.join(SUPPORTED_ALGOS)}, "
+                        f"not {algo}")
+    try:
+        pc = PretrainConfig.from_mapping(value)
+        env = gym.make(env_id, **env_kwargs)
+        pc.make_expert(env)
+        env.close()
+    except (TypeError, ValueError) as e:
+        raise UserError(f"{source}: {e}") from None
+    return pc.to_dict()
 
 
 def _serialisable(pk: dict[str, Any]) -> dict[str, Any]:
@@ -369,11 +401,25 @@ def _callbacks(cfg: RunConfig, out: Path, eval_env, prior_seconds: float = 0.0):
             return True
 
     cbs = [AtomicCheckpoint(max(cfg.checkpoint_freq, 1))]
+    if cfg.pretrain and cfg.pretrain.get("value_warmup_rollouts", 0) > 0:
+        from agents.pretrain import value_warmup_callback
+
+        steps = int(cfg.algo_kwargs.get("n_steps", 2048)) * cfg.n_envs
+        cbs.append(value_warmup_callback(steps, int(cfg.pretrain["value_warmup_rollouts"])))
+    class EvalFromStart(EvalCallback):
+        """SB3's EvalCallback, plus an evaluation before the first step of a fresh run that starts
+        from a pretrained policy: the cloned policy is then a candidate for the best model too."""
+
+        def _on_training_start(self) -> None:
+            super()._on_training_start()
+            if cfg.pretrain and self.model.num_timesteps == 0:
+                self._on_step()
+
     if cfg.eval_freq > 0:
-        cbs.append(EvalCallback(eval_env, n_eval_episodes=cfg.eval_episodes,
-                                eval_freq=max(cfg.eval_freq // cfg.n_envs, 1),
-                                best_model_save_path=str(out / "best_model"), log_path=str(out / "eval"),
-                                deterministic=True, verbose=0, callback_on_new_best=_SaveNormOnBest(out)))
+        cbs.append(EvalFromStart(eval_env, n_eval_episodes=cfg.eval_episodes,
+                                 eval_freq=max(cfg.eval_freq // cfg.n_envs, 1),
+                                 best_model_save_path=str(out / "best_model"), log_path=str(out / "eval"),
+                                 deterministic=True, verbose=0, callback_on_new_best=_SaveNormOnBest(out)))
     return CallbackList(cbs)
 
 
@@ -446,8 +492,8 @@ def parse_args(argv=None):
     p.add_argument("--n-envs", type=int, help="parallel environments (default: n_envs of the config)")
     p.add_argument("--config", help="Zoo-format hyperparameter YAML (default agents/hyperparams/<algo>.yml)")
     p.add_argument("--resume", metavar="DIR", help="continue the run in DIR from its latest checkpoint")
-    p.add_argument("--eval-freq", type=int, default=20_000, help="steps between evaluations (0: none)")
-    p.add_argument("--eval-episodes", type=int, default=20, help="episodes per evaluation")
+    p.add_argument("--eval-freq", type=int, default=100_000, help="steps between evaluations (0: none)")
+    p.add_argument("--eval-episodes", type=int, default=50, help="episodes per evaluation")
     p.add_argument("--checkpoint-freq", type=int, default=50_000, help="steps between checkpoints")
     p.add_argument("--threads", type=int, default=min(2, os.cpu_count() or 1),
                    help="torch CPU threads (default %(default)s)")
@@ -458,6 +504,33 @@ def parse_args(argv=None):
     if args.threads < 1:
         p.error("--threads must be >= 1")
     return args
+
+
+def pretrain(model, cfg: RunConfig, out: Path, progress: bool) -> float:
+    """Behaviour cloning (``cfg.pretrain``) into a fresh model; saves pretrained/, pretrain.json and a
+    checkpoint at step 0 (so that --resume never repeats it). Returns the seconds it took."""
+    import gymnasium as gym
+
+    from agents.pretrain import PretrainConfig, behaviour_clone
+
+    pc = PretrainConfig.from_mapping(cfg.pretrain)
+    env = gym.make(cfg.env_id, **cfg.env_kwargs)
+    try:
+        expert = pc.make_expert(env)
+    except ValueError as e:
+        raise UserError(f"{cfg.hyperparams_source}: pretrain.expert {pc.expert}: {e}") from None
+    stats = behaviour_clone(model, expert, pc, progress=progress)
+    env.close()
+    (out / "pretrained").mkdir(exist_ok=True)
+    _atomic_save(lambda p: model.save(p), out / "pretrained" / "model.zip")
+    if model.get_vec_normalize_env() is not None:
+        _atomic_save(lambda p: model.get_vec_normalize_env().save(p), out / "pretrained" / "vecnormalize.pkl")
+    atomic_write_text(out / "pretrain.json", json.dumps(stats, indent=1))
+    save_checkpoint(model, out, 0, stats["seconds"])
+    last = stats["rounds"][-1]
+    print(f"behaviour cloning: {last['samples']} samples in {stats['seconds']:.0f} s; learner before the last "
+          f"refit: success {last['success_rate']:.0%}, tip-over {last['tip_rate']:.0%}", file=sys.stderr)
+    return float(stats["seconds"])
 
 
 def train(args) -> Path:
@@ -483,13 +556,15 @@ def train(args) -> Path:
         ck = None
 
     cls = algo_class(cfg.algo)
+    pretrain_seconds = 0.0
     norm_stats = out / "checkpoints" / ck["vecnormalize"] if ck and ck.get("vecnormalize") else None
     venv = _wrap_normalize(make_vec_env(cfg, cfg.n_envs, cfg.seed), cfg, training=True, stats=norm_stats)
     eval_env = None
     if cfg.eval_freq > 0:
-        # one crane gains nothing from the compiled batch (whose parallel loop only adds overhead)
-        single = RunConfig(**{**asdict(cfg), "vec_env": "dummy"})
-        eval_env = _wrap_normalize(make_vec_env(single, 1, cfg.seed + 10_000), cfg, training=False)
+        # the evaluation episodes run side by side in one compiled batch (one policy call per step
+        # for all of them: 50 episodes cost little more than one)
+        n_eval = max(1, min(cfg.eval_episodes, 64))
+        eval_env = _wrap_normalize(make_vec_env(cfg, n_eval, cfg.seed + 10_000), cfg, training=False)
     kwargs = dict(cfg.algo_kwargs)
     for key in ("learning_rate", "clip_range"):
         if isinstance(kwargs.get(key), str) and kwargs[key].startswith("lin_"):
@@ -502,13 +577,15 @@ def train(args) -> Path:
             raise UserError(f"{cfg.hyperparams_source}: invalid hyperparameters for {cfg.algo}: {e}") from None
         remaining = cfg.total_timesteps
         reset = True
+        if cfg.pretrain:
+            pretrain_seconds = pretrain(model, cfg, out, progress=not args.no_progress)
     else:
         model = cls.load(str(out / "checkpoints" / ck["model"]), env=venv, device="cpu",
                          tensorboard_log=str(out / "tb"))
         remaining = cfg.total_timesteps - model.num_timesteps
         reset = False
         print(f"resuming {out} at {model.num_timesteps} of {cfg.total_timesteps} steps", file=sys.stderr)
-    prior = float(ck.get("train_seconds", 0.0)) if ck else 0.0
+    prior = float(ck.get("train_seconds", 0.0)) if ck else pretrain_seconds
     t0 = time.perf_counter()
     model.learn(total_timesteps=remaining, callback=_callbacks(cfg, out, eval_env, prior),
                 progress_bar=not args.no_progress, reset_num_timesteps=reset, tb_log_name=cfg.algo)

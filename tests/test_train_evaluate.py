@@ -221,12 +221,19 @@ def _fake_run(root: Path, config_text: str | None) -> Path:
     ("unknown algo", "unknown algorithm"),
     ("other env", "was trained on TruckCrane/Luff-v0"),
     ("no model", "model.zip"),
+    ("no pretrained model", "has no pretrain"),
+    ("unknown model after @", "allowed after @"),
 ])
 def test_evaluate_refuses_bad_policies(tmp_path, capsys, case, needle):
+    no_model = f"algo: ppo\nenv_id: {ENV}\nnormalize: null\n"
     configs = {"no config": None, "malformed config": "algo: [ppo\n", "not a run": "- 1\n- 2\n",
                "unknown algo": f"algo: a2c\nenv_id: {ENV}\n", "other env": "algo: ppo\nenv_id: TruckCrane/Luff-v0\n",
-               "no model": f"algo: ppo\nenv_id: {ENV}\nnormalize: null\n"}
+               "no model": no_model, "no pretrained model": no_model, "unknown model after @": no_model}
     policy = "no-such-policy" if case == "unknown name" else str(_fake_run(tmp_path, configs[case]))
+    if case == "no pretrained model":
+        policy += "@pretrained"
+    elif case == "unknown model after @":
+        policy += "@latest"
     rep = tmp_path / "rep"
     before = snapshot(tmp_path)
     assert ev.main(["--policy", "paper", "--policy", policy, "--episodes", "1", "--out", str(rep),
@@ -239,9 +246,9 @@ def test_evaluate_knows_the_baseline_names():
     from agents.baselines import BASELINES
 
     names = ev.baseline_names()
-    assert {k: names[k] for k in ("paper", "max-rate", "shaped", "bring-in")} == {
+    assert {k: names[k] for k in ("paper", "max-rate", "shaped", "bring-in", "feedback")} == {
         "paper": "paper_profile", "max-rate": "limit_profile", "shaped": "zvd_shaped_limit_profile",
-        "bring-in": "bring_in_profile"}
+        "bring-in": "bring_in_profile", "feedback": "braking_feedback"}
     assert set(names.values()) == set(BASELINES)
 
 
@@ -314,6 +321,11 @@ def _other_run_config(cfg_file: Path, seed: int) -> str:
     ("folder holds a different run", "holds a different run"),
     ("folder holds this run", "--resume"),
     ("folder holds other files", "not empty"),
+    ("pretrain with sac", "supported for ppo"),
+    ("bad pretrain field", "unknown pretrain field"),
+    ("bad pretrain value", "pretrain.episodes"),
+    ("bad demonstrator argument", "beta"),
+    ("unknown demonstrator argument", "pretrain.expert_kwargs"),
 ])
 def test_train_bad_input_is_one_line_exit_2_and_nothing_changes(tmp_path, capsys, case, needle):
     good = tmp_path / "good.yml"
@@ -338,6 +350,16 @@ def test_train_bad_input_is_one_line_exit_2_and_nothing_changes(tmp_path, capsys
     elif case == "unknown hyperparameter":
         config = tmp_path / "typo.yml"
         config.write_text(TINY + "  n_stepz: 64\n")
+    elif case == "pretrain with sac":
+        config = tmp_path / "sac.yml"
+        config.write_text(f"{ENV}:\n  policy: MlpPolicy\n  pretrain: \"dict(episodes=2)\"\n")
+        extra = ["--algo", "sac"]
+    elif "pretrain" in case or "demonstrator" in case:
+        config = tmp_path / "pretrain.yml"
+        entry = {"bad pretrain field": "dict(epochz=2)", "bad pretrain value": "dict(episodes=0)",
+                 "bad demonstrator argument": "dict(expert_kwargs=dict(beta=3.0))",
+                 "unknown demonstrator argument": "dict(expert_kwargs=dict(gain=3.0))"}[case]
+        config.write_text(TINY + f"  pretrain: \"{entry}\"\n")
     elif case.startswith("folder holds"):
         out.mkdir()
         if case == "folder holds other files":
@@ -365,8 +387,8 @@ def test_the_commands_exit_with_status_2_and_one_line(tmp_path):
 
 
 def test_training_on_the_compiled_batch_with_periodic_evaluation(tmp_path):
-    """The default path: the batched crane VecEnv for training, a single env for evaluation; both
-    behind VecMonitor + VecNormalize so that SB3 can synchronise the normalisation statistics."""
+    """The default path: the batched crane VecEnv for training and for evaluation; both behind
+    VecMonitor + VecNormalize so that SB3 can synchronise the normalisation statistics."""
     cfg = tmp_path / "batched.yml"
     cfg.write_text(TINY.replace("vec_env: dummy", "vec_env: batched"))
     out = tmp_path / "batched"
@@ -375,3 +397,50 @@ def test_training_on_the_compiled_batch_with_periodic_evaluation(tmp_path):
     assert train.main(argv) == 0
     assert (out / "best_model" / "best_model.zip").is_file()
     assert (out / "eval" / "evaluations.npz").is_file()
+
+
+# ------------------------------------------------------------------------------------------------
+# a run warm-started by behaviour cloning
+# ------------------------------------------------------------------------------------------------
+PRETRAIN = TINY + ('  pretrain: "dict(episodes=4, dagger_rounds=1, dagger_episodes=2, epochs=2, '
+                   'value_warmup_rollouts=1)"\n')
+
+
+def test_a_pretrained_run_keeps_the_cloned_policy_and_resumes_after_it(tmp_path, capsys):
+    from stable_baselines3 import PPO
+
+    cfg = tmp_path / "pretrain.yml"
+    cfg.write_text(PRETRAIN)
+    out = tmp_path / "bc"
+    argv = ["--config", str(cfg), "--timesteps", "768", "--seed", "0", "--out", str(out), "--eval-freq", "256",
+            "--eval-episodes", "1", "--checkpoint-freq", "256", "--no-progress"]
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setattr(train, "_callbacks", _interrupting(300))
+        with pytest.raises(Interrupted):
+            train.main(argv)
+    stats = json.loads((out / "pretrain.json").read_text())
+    assert [r["stage"] for r in stats["rounds"]] == ["demonstrator", "dagger 1 (learner before refit)"]
+    assert stats["rounds"][0]["success_rate"] == 1.0 and stats["seconds"] > 0
+    assert PPO.load(out / "pretrained" / "model.zip", device="cpu").num_timesteps == 0
+    assert (out / "pretrained" / "vecnormalize.pkl").is_file()
+    assert (out / "checkpoints" / "model_0_steps.zip").is_file()  # resumable right after the cloning
+    latest = json.loads((out / "checkpoints" / "latest.json").read_text())
+    assert latest["steps"] == 256 and latest["train_seconds"] > stats["seconds"]  # the cloning counts
+    # the cloned policy itself was evaluated first: a candidate for the best model
+    import numpy as np
+
+    assert np.load(out / "eval" / "evaluations.npz")["timesteps"][0] == 0
+    cloned = (out / "pretrained" / "model.zip").read_bytes()
+    # resuming goes on with PPO and never repeats the cloning
+    assert train.main(["--resume", str(out), "--no-progress"]) == 0
+    assert json.loads((out / "pretrain.json").read_text()) == stats
+    assert (out / "pretrained" / "model.zip").read_bytes() == cloned
+    summary = json.loads((out / "train_summary.json").read_text())
+    assert summary["timesteps"] == 768 and summary["train_seconds_total"] > stats["seconds"]
+    assert train.RunConfig(**yaml.safe_load((out / "config.yml").read_text())).pretrain["episodes"] == 4
+    capsys.readouterr()
+    # both models of the run side by side in one evaluation
+    rep = tmp_path / "rep"
+    assert ev.main(["--policy", f"{out}@pretrained", "--policy", f"{out}@final", "--episodes", "1",
+                    "--out", str(rep), "--json", "--no-progress"]) == 0
+    assert list(json.loads(capsys.readouterr().out)) == ["bc@pretrained", "bc@final"]

@@ -1,0 +1,153 @@
+"""Behaviour cloning (agents.pretrain) and the braking-curve demonstrator (agents.baselines)."""
+
+from __future__ import annotations
+
+import math
+
+import gymnasium as gym
+import numpy as np
+import pytest
+import torch
+
+import crane_env  # noqa: F401
+from agents.baselines import BrakingFeedback
+from agents.evaluate import evaluate
+from agents.pretrain import PretrainConfig, actor_parameters, behaviour_clone, collect, value_warmup_callback
+from crane_env.envs import core as C
+from crane_env.envs import make_sb3_vec_env
+
+ENV = "TruckCrane/Slew-v0"
+
+
+def _model(n_envs=8, seed=0, net=(32, 32)):
+    from stable_baselines3 import PPO
+    from stable_baselines3.common.vec_env import VecNormalize
+
+    venv = VecNormalize(make_sb3_vec_env(ENV, n_envs=n_envs, seed=seed), norm_obs=True, norm_reward=True)
+    return PPO("MlpPolicy", venv, n_steps=32, batch_size=128, n_epochs=1, seed=seed, device="cpu",
+               policy_kwargs=dict(net_arch=list(net), log_std_init=-3.0))
+
+
+# ------------------------------------------------------------------------------------------------
+# the demonstrator
+# ------------------------------------------------------------------------------------------------
+def test_braking_feedback_reaches_the_goal_fast_and_without_tipping():
+    s, recs = evaluate(None, ENV, 6, 0, policy_factory=BrakingFeedback)
+    assert s.success_rate == 1.0 and s.tip_rate == 0.0
+    # within 15 % of the actuator-limited lower bound on every episode
+    assert all(r.time <= 1.15 * r.lower_bound + 0.5 for r in recs), [(r.time, r.lower_bound) for r in recs]
+
+
+def test_braking_feedback_law():
+    env = gym.make(ENV)
+    pol = BrakingFeedback(env, beta=0.8, approach_time=0.5, stop_fraction=0.4)
+    lim = env.unwrapped.config.limits
+    tol = env.unwrapped.config.tolerance.slew_angle
+    obs = np.zeros((4, C.OBS_SIZE), dtype=np.float32)
+    errors = np.array([math.pi, -0.1, 0.3 * tol, 2e-2])
+    obs[:, C.OB_ERR_TH] = errors / math.pi
+    obs[:, C.OB_TH2], obs[:, C.OB_ETA1] = 0.7, 1.0  # boom at 40 deg, 10 m
+    act, _ = pol.predict(obs)
+    assert act[0, 0] == pytest.approx(1.0)  # far: full rate
+    rate = math.sqrt(2 * 0.8 * lim.slew_accel * 0.1) / lim.slew_rate  # on the braking curve
+    assert act[1, 0] == pytest.approx(-float(lim.command_for(rate)), rel=1e-5)
+    assert act[2, 0] == 0.0  # inside the stop band: stick released
+    assert act[3, 0] == pytest.approx(float(lim.command_for(2e-2 / 0.5 / lim.slew_rate)), rel=1e-5)  # proportional
+    assert np.all(act[:, 1:] == 0.0)  # radius and height at the goal: luff, telescope, hoist held
+    one, _ = pol.predict(obs[1])
+    assert one.shape == (4,) and one[0] == act[1, 0]
+    # a radius error is corrected by luffing (down to reach out), a height error by hoisting
+    obs[:, C.OB_ERR_R] = 0.05  # 0.5 m short of the goal radius
+    act, _ = pol.predict(obs)
+    assert np.all(act[:, 1] < -0.1) and np.all(act[:, 2] == 0.0)
+    obs[:, C.OB_ERR_R] = 0.0
+    obs[:, C.OB_ERR_H] = 0.05  # 0.5 m below the goal height: haul in the rope
+    act, _ = pol.predict(obs)
+    assert np.all(act[:, 3] < -0.1) and np.all(act[:, 1] == 0.0)
+    # nothing undefined comes out of a degenerate observation
+    act, _ = pol.predict(np.zeros(C.OBS_SIZE, dtype=np.float32))
+    assert np.all(np.isfinite(act))
+
+
+@pytest.mark.parametrize("kwargs", [dict(beta=0.0), dict(beta=1.5), dict(approach_time=0.0),
+                                    dict(approach_time=float("nan")), dict(stop_fraction=2.0)])
+def test_braking_feedback_bad_arguments(kwargs):
+    with pytest.raises(ValueError, match=next(iter(kwargs))):
+        BrakingFeedback(gym.make(ENV), **kwargs)
+
+
+# ------------------------------------------------------------------------------------------------
+# configuration
+# ------------------------------------------------------------------------------------------------
+@pytest.mark.parametrize("data,needle", [
+    ({"expert": "nobody"}, "pretrain.expert"),
+    ({"episodes": 0}, "pretrain.episodes"),
+    ({"episodes": 2.5}, "pretrain.episodes"),
+    ({"dagger_rounds": -1}, "pretrain.dagger_rounds"),
+    ({"learning_rate": -1e-3}, "pretrain.learning_rate"),
+    ({"learning_rate": float("inf")}, "pretrain.learning_rate"),
+    ({"epochz": 3}, "unknown pretrain field"),
+    ("episodes=3", "must be a mapping"),
+])
+def test_pretrain_config_refuses_bad_values(data, needle):
+    with pytest.raises(ValueError, match=needle):
+        PretrainConfig.from_mapping(data)
+
+
+def test_pretrain_config_round_trips():
+    cfg = PretrainConfig(episodes=7, dagger_rounds=0)
+    assert PretrainConfig.from_mapping(cfg.to_dict()) == cfg
+
+
+# ------------------------------------------------------------------------------------------------
+# cloning
+# ------------------------------------------------------------------------------------------------
+def test_behaviour_cloning_copies_the_demonstrator():
+    torch.manual_seed(0)
+    model = _model()
+    expert = BrakingFeedback(gym.make(ENV))
+    norm = model.get_vec_normalize_env()
+    # held-out demonstrator states (other seeds) to judge the copy on
+    test_env = make_sb3_vec_env(ENV, n_envs=4, seed=123)
+    obs_test, act_test, _ = collect(test_env, expert, 4)
+
+    def error():
+        x = torch.as_tensor(norm.normalize_obs(obs_test))
+        with torch.no_grad():
+            mean = model.policy.get_distribution(x).distribution.mean.numpy()
+        return float(np.mean((mean - act_test) ** 2))
+
+    stats = behaviour_clone(model, expert, PretrainConfig(episodes=24, dagger_rounds=1, dagger_episodes=8, epochs=8),
+                            progress=False)
+    assert [r["stage"] for r in stats["rounds"]] == ["demonstrator", "dagger 1 (learner before refit)"]
+    demo = stats["rounds"][0]
+    assert demo["success_rate"] == 1.0 and demo["episodes"] >= 24
+    assert stats["rounds"][1]["samples"] > demo["samples"]  # DAgger adds the learner's states
+    # the observation statistics come from the demonstrations
+    assert norm.obs_rms.count == demo["samples"]
+    assert np.all(np.isfinite(norm.obs_rms.mean)) and np.all(norm.obs_rms.var > 0)
+    after = error()
+    assert after < 0.02, after  # commands within ~0.14 rms of the demonstrator's on unseen episodes
+    assert stats["rounds"][-1]["loss"] < 0.02
+
+
+def test_pretrain_refuses_a_policy_without_a_gaussian_mean():
+    from stable_baselines3 import SAC
+
+    model = SAC("MlpPolicy", make_sb3_vec_env(ENV, n_envs=1, seed=0), device="cpu", learning_starts=10)
+    with pytest.raises(ValueError, match="actor-critic"):
+        behaviour_clone(model, BrakingFeedback(gym.make(ENV)), PretrainConfig(episodes=1), progress=False)
+
+
+def test_value_warmup_trains_the_critic_and_leaves_the_actor_alone():
+    model = _model(n_envs=4)
+    rollout = 32 * 4
+    actor = [p.detach().clone() for p in actor_parameters(model.policy)]
+    critic = model.policy.value_net.weight.detach().clone()
+    model.learn(2 * rollout, callback=value_warmup_callback(rollout, 2))
+    assert all(torch.equal(a, p) for a, p in zip(actor, actor_parameters(model.policy), strict=True))
+    assert not torch.equal(critic, model.policy.value_net.weight)
+    assert all(p.requires_grad for p in model.policy.parameters())  # released at the end
+    # past the warm-up the actor learns
+    model.learn(rollout, callback=value_warmup_callback(rollout, 2), reset_num_timesteps=False)
+    assert not all(torch.equal(a, p) for a, p in zip(actor, actor_parameters(model.policy), strict=True))
