@@ -47,6 +47,10 @@ ZOO_KEYS = {"n_timesteps", "policy", "normalize", "n_envs", "policy_kwargs", "en
             "vec_env", "frame_stack", "callback", "env_kwargs", "pretrain"}
 
 
+#: the periodic evaluation's episodes are seeded from the run's seed plus this (evaluate.py uses 0..N)
+EVAL_SEED_OFFSET = 10_000
+
+
 class UserError(Exception):
     """A problem with the user's input: printed as one line, exit status 2."""
 
@@ -407,13 +411,20 @@ def _callbacks(cfg: RunConfig, out: Path, eval_env, prior_seconds: float = 0.0):
         steps = int(cfg.algo_kwargs.get("n_steps", 2048)) * cfg.n_envs
         cbs.append(value_warmup_callback(steps, int(cfg.pretrain["value_warmup_rollouts"])))
     class EvalFromStart(EvalCallback):
-        """SB3's EvalCallback, plus an evaluation before the first step of a fresh run that starts
-        from a pretrained policy: the cloned policy is then a candidate for the best model too."""
+        """SB3's EvalCallback on the same episodes every time (the evaluation env is reseeded before
+        each evaluation, so the best model is chosen on a fixed validation set, whose seeds are
+        disjoint from evaluate.py's 0..N), plus an evaluation before the first step of a fresh run
+        that starts from a pretrained policy: the cloned policy is a candidate for the best model."""
 
         def _on_training_start(self) -> None:
             super()._on_training_start()
             if cfg.pretrain and self.model.num_timesteps == 0:
                 self._on_step()
+
+        def _on_step(self) -> bool:
+            if self.eval_freq > 0 and self.n_calls % self.eval_freq == 0:
+                self.eval_env.seed(cfg.seed + EVAL_SEED_OFFSET)
+            return super()._on_step()
 
     if cfg.eval_freq > 0:
         cbs.append(EvalFromStart(eval_env, n_eval_episodes=cfg.eval_episodes,
@@ -493,7 +504,8 @@ def parse_args(argv=None):
     p.add_argument("--config", help="Zoo-format hyperparameter YAML (default agents/hyperparams/<algo>.yml)")
     p.add_argument("--resume", metavar="DIR", help="continue the run in DIR from its latest checkpoint")
     p.add_argument("--eval-freq", type=int, default=100_000, help="steps between evaluations (0: none)")
-    p.add_argument("--eval-episodes", type=int, default=50, help="episodes per evaluation")
+    p.add_argument("--eval-episodes", type=int, default=1000,
+                   help="episodes per evaluation, the same ones every time (default %(default)s)")
     p.add_argument("--checkpoint-freq", type=int, default=50_000, help="steps between checkpoints")
     p.add_argument("--threads", type=int, default=min(2, os.cpu_count() or 1),
                    help="torch CPU threads (default %(default)s)")
@@ -562,9 +574,9 @@ def train(args) -> Path:
     eval_env = None
     if cfg.eval_freq > 0:
         # the evaluation episodes run side by side in one compiled batch (one policy call per step
-        # for all of them: 50 episodes cost little more than one)
+        # for up to 64 cranes: 1,000 episodes take about 3 s)
         n_eval = max(1, min(cfg.eval_episodes, 64))
-        eval_env = _wrap_normalize(make_vec_env(cfg, n_eval, cfg.seed + 10_000), cfg, training=False)
+        eval_env = _wrap_normalize(make_vec_env(cfg, n_eval, cfg.seed + EVAL_SEED_OFFSET), cfg, training=False)
     kwargs = dict(cfg.algo_kwargs)
     for key in ("learning_rate", "clip_range"):
         if isinstance(kwargs.get(key), str) and kwargs[key].startswith("lin_"):
