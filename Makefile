@@ -21,15 +21,17 @@ test: venv
 	$(VENV)/bin/ruff check .
 	$(PY) -m pytest -q
 
-# the main job: the paper reproduction, a short PPO training run and its evaluation beside the
-# fixed profiles (results/ holds only generated files; each demo run starts it afresh)
+# the main job: the paper reproduction, a short version of the default training (behaviour cloning,
+# then PPO for DEMO_STEPS steps; the full default is 2 M steps) and its evaluation beside the fixed
+# profiles (results/ holds only generated files; each demo run starts it afresh)
 DEMO_STEPS ?= 300000
 demo: venv
 	rm -rf results/paper results/demo
 	$(PY) -m crane_env.paper --out results/paper
 	$(PY) train.py --env TruckCrane/Slew-v0 --algo ppo --timesteps $(DEMO_STEPS) --seed 0 --out results/demo/run
 	$(PY) evaluate.py --env TruckCrane/Slew-v0 --policy paper --policy max-rate --policy shaped \
-	    --policy results/demo/run --episodes 20 --seed 1000 --out results/demo/eval
+	    --policy feedback --policy results/demo/run@pretrained --policy results/demo/run \
+	    --episodes 20 --seed 1000 --out results/demo/eval
 	@echo "reports: results/paper/report.md results/demo/eval/report.md"
 
 paper: venv

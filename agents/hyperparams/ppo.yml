@@ -1,25 +1,36 @@
 # PPO hyperparameters for crane_env (RL Baselines3 Zoo format: one entry per environment id).
 # Tuned for CPU training on 2 cores: short rollouts over many batched cranes.
 TruckCrane/Slew-v0:
-  # about 10 minutes on this 2-core machine (~22,000 steps/s with the compiled batch)
-  n_timesteps: 13000000
+  # Behaviour cloning first (agents/pretrain.py, about 1 minute): the policy copies the closed-loop
+  # braking-curve law (agents.baselines.BrakingFeedback) with DAgger. From scratch PPO rarely stops
+  # within the goal tolerance and never sees the success bonus (19 % success after 13 M steps).
+  # beta=0.6 brakes at 60 % of the slew acceleration limit: the cloned policy's small errors then
+  # stay clear of tipping the heaviest loads (with 0.8 one episode in 100 tipped while braking).
+  # noise: DART, the luff, telescope and hoist commands executed with noise (std 0.1) so that the
+  # data show how to recover from a disturbed radius or height; none on the slew, where noise of
+  # std 0.02 makes the demonstrator tip 5 % of the cranes (the jerk rocks the heavy ones over)
+  pretrain: "dict(expert='braking_feedback', expert_kwargs=dict(beta=0.6), episodes=512, dagger_rounds=3,
+    dagger_episodes=256, epochs=30, value_warmup_rollouts=10, noise=[0.0, 0.1, 0.1, 0.1])"
+  # then PPO on the environment's own reward. Exploration is generalised state-dependent noise
+  # (gSDE, one noise matrix per crane and rollout): it varies smoothly along the trajectory, whereas
+  # white noise jerks the slew and tips cranes (with std 0.018 PPO undid the cloning: 45 % success).
+  # log_std -5.5 gives a command noise of about 0.02.
+  n_timesteps: 2000000
   policy: MlpPolicy
   n_envs: 64
   normalize: "dict(norm_obs=True, norm_reward=True, clip_obs=10.0)"
-  # training episodes end at 40 s (the max-rate slew takes ~16 s), a lift-off costs 1/s rather
-  # than 10/s and success pays 100, so that exploring through the weak sector is not punished
-  # before success has ever been seen; evaluation uses the environment's defaults
-  env_kwargs: "dict(conditional_stability_cost=1.0, success_bonus=100.0, time_limit=40.0)"
   n_steps: 128
   batch_size: 2048
   n_epochs: 5
   gamma: 0.99
   gae_lambda: 0.95
   ent_coef: 0.0
-  learning_rate: lin_3e-4
+  learning_rate: lin_3e-5
   clip_range: 0.2
   max_grad_norm: 0.5
-  policy_kwargs: "dict(net_arch=dict(pi=[128, 128], vf=[128, 128]), log_std_init=-2.0, activation_fn=nn.Tanh)"
+  use_sde: true
+  sde_sample_freq: -1
+  policy_kwargs: "dict(net_arch=dict(pi=[128, 128], vf=[128, 128]), log_std_init=-5.5, activation_fn=nn.Tanh)"
 
 TruckCrane/PickAndPlace-v0:
   n_timesteps: 1000000
