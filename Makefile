@@ -30,7 +30,7 @@ demo: venv
 	$(PY) -m crane_env.paper --out results/paper
 	$(PY) train.py --env TruckCrane/Slew-v0 --algo ppo --timesteps $(DEMO_STEPS) --seed 0 --out results/demo/run
 	$(PY) evaluate.py --env TruckCrane/Slew-v0 --policy paper --policy max-rate --policy shaped \
-	    --policy feedback --policy results/demo/run@pretrained --policy results/demo/run \
+	    --policy feedback --policy results/demo/run --policy results/demo/run@pretrained \
 	    --episodes 20 --seed 1000 --out results/demo/eval
 	@echo "reports: results/paper/report.md results/demo/eval/report.md"
 
