@@ -234,7 +234,7 @@ def actor_parameters(policy):
 
 
 def value_warmup_callback(rollout_steps: int, warmup_rollouts: int):
-    """An SB3 callback that freezes the actor while ``num_timesteps < warmup_rollouts *
+    """An SB3 callback that freezes the actor while ``num_timesteps <= warmup_rollouts *
     rollout_steps`` (depends only on the step count, so a resumed run freezes exactly as long)."""
     from stable_baselines3.common.callbacks import BaseCallback
 
