@@ -248,11 +248,12 @@ def at_goal(u, ud, ep, P, cfg):
 
 
 @njit(cache=True, inline="always")
-def _clip(v):
-    if v > OBS_CLIP:
-        return OBS_CLIP
-    if v < -OBS_CLIP:
-        return -OBS_CLIP
+def _clip(v, limit=OBS_CLIP):
+    """v clipped to [-limit, limit] (default: the observation clip)."""
+    if v > limit:
+        return limit
+    if v < -limit:
+        return -limit
     return v
 
 
@@ -279,15 +280,6 @@ def capacity_lookup(cap, th2, e1):
     v10 = cap[b + (i + 1) * n2 + j]
     v11 = cap[b + (i + 1) * n2 + j + 1]
     return (1 - fs) * ((1 - ft) * v00 + ft * v01) + fs * ((1 - ft) * v10 + ft * v11)
-
-
-@njit(cache=True, inline="always")
-def _clip_fine(v):
-    if v > FINE_CLIP:
-        return FINE_CLIP
-    if v < -FINE_CLIP:
-        return -FINE_CLIP
-    return v
 
 
 @njit(cache=True)
@@ -326,13 +318,13 @@ def observe(x, u, ud, ep, P, cfg, cap, forces, obs):
     obs[OB_LMI] = _clip(ep[EP_LOAD] / rated) if rated > 0.0 else OBS_CLIP
     # the operator's view near the goal: errors in goal tolerances, and where braking now would stop
     e_th = ep[EP_GOAL_TH] - u[0]
-    obs[OB_ERR_FINE] = _clip_fine(e_th / cfg[C_TOL_TH])
-    obs[OB_ERR_FINE + 1] = _clip_fine((ep[EP_GOAL_R] - r) / cfg[C_TOL_R])
-    obs[OB_ERR_FINE + 2] = _clip_fine((ep[EP_GOAL_H] - hh) / cfg[C_TOL_H])
+    obs[OB_ERR_FINE] = _clip(e_th / cfg[C_TOL_TH], FINE_CLIP)
+    obs[OB_ERR_FINE + 1] = _clip((ep[EP_GOAL_R] - r) / cfg[C_TOL_R], FINE_CLIP)
+    obs[OB_ERR_FINE + 2] = _clip((ep[EP_GOAL_H] - hh) / cfg[C_TOL_H], FINE_CLIP)
     v = ud[0]
-    obs[OB_STOP_TH] = _clip_fine((e_th - v * abs(v) / (2.0 * cfg[C_AMAX])) / cfg[C_TOL_TH])
+    obs[OB_STOP_TH] = _clip((e_th - v * abs(v) / (2.0 * cfg[C_AMAX])) / cfg[C_TOL_TH], FINE_CLIP)
     for j in range(4):
-        obs[OB_RATE_FINE + j] = _clip_fine(ud[j] / (cfg[C_TOL_RATE] * cfg[C_VMAX + j]))
+        obs[OB_RATE_FINE + j] = _clip(ud[j] / (cfg[C_TOL_RATE] * cfg[C_VMAX + j]), FINE_CLIP)
 
 
 @njit(cache=True)
