@@ -239,10 +239,13 @@ def build_config(args) -> RunConfig:
     if not isinstance(env_kwargs, dict):
         raise UserError(f"{source}: env_kwargs must be a mapping")
     try:
-        gym.make(args.env, **env_kwargs).close()
+        env = gym.make(args.env, **env_kwargs)
     except (TypeError, ValueError) as e:
         raise UserError(f"{source}: env_kwargs not accepted by {args.env}: {e}") from None
-    pretrain = _pretrain_config(hp.get("pretrain"), algo, source, args.env, env_kwargs)
+    try:
+        pretrain = _pretrain_config(hp.get("pretrain"), algo, source, env)
+    finally:
+        env.close()
     vec_env = hp.get("vec_env", "batched")
     if vec_env not in ("batched", "dummy"):
         raise UserError(f"{source}: vec_env must be 'batched' or 'dummy', got {vec_env!r}")
@@ -255,11 +258,9 @@ def build_config(args) -> RunConfig:
     )
 
 
-def _pretrain_config(value, algo: str, source: str, env_id: str, env_kwargs: dict[str, Any]) -> dict[str, Any] | None:
+def _pretrain_config(value, algo: str, source: str, env) -> dict[str, Any] | None:
     """The validated ``pretrain`` entry of a config (a mapping or a dict(...) string), or None; the
-    demonstrator is built once on the environment so that a bad one fails before anything is written."""
-    import gymnasium as gym
-
+    demonstrator is built once on ``env`` so that a bad one fails before anything is written."""
     from agents.pretrain import SUPPORTED_ALGOS, PretrainConfig
 
     if value is None or value is False:
@@ -271,9 +272,7 @@ def _pretrain_config(value, algo: str, source: str, env_id: str, env_kwargs: dic
                         f"not {algo}")
     try:
         pc = PretrainConfig.from_mapping(value)
-        env = gym.make(env_id, **env_kwargs)
         pc.make_expert(env)
-        env.close()
     except (TypeError, ValueError) as e:
         raise UserError(f"{source}: {e}") from None
     return pc.to_dict()
@@ -408,8 +407,8 @@ def _callbacks(cfg: RunConfig, out: Path, eval_env, prior_seconds: float = 0.0):
     if cfg.pretrain and cfg.pretrain.get("value_warmup_rollouts", 0) > 0:
         from agents.pretrain import value_warmup_callback
 
-        steps = int(cfg.algo_kwargs.get("n_steps", 2048)) * cfg.n_envs
-        cbs.append(value_warmup_callback(steps, int(cfg.pretrain["value_warmup_rollouts"])))
+        cbs.append(value_warmup_callback(int(cfg.pretrain["value_warmup_rollouts"])))
+
     class EvalFromStart(EvalCallback):
         """SB3's EvalCallback on the same episodes every time (the evaluation env is reseeded before
         each evaluation, so the best model is chosen on a fixed validation set, whose seeds are
@@ -525,13 +524,9 @@ def pretrain(model, cfg: RunConfig, out: Path, progress: bool) -> float:
 
     from agents.pretrain import PretrainConfig, behaviour_clone
 
-    pc = PretrainConfig.from_mapping(cfg.pretrain)
+    pc = PretrainConfig.from_mapping(cfg.pretrain)  # validated, demonstrator included, by build_config
     env = gym.make(cfg.env_id, **cfg.env_kwargs)
-    try:
-        expert = pc.make_expert(env)
-    except ValueError as e:
-        raise UserError(f"{cfg.hyperparams_source}: pretrain.expert {pc.expert}: {e}") from None
-    stats = behaviour_clone(model, expert, pc, progress=progress)
+    stats = behaviour_clone(model, pc.make_expert(env), pc, progress=progress)
     env.close()
     (out / "pretrained").mkdir(exist_ok=True)
     _atomic_save(lambda p: model.save(p), out / "pretrained" / "model.zip")

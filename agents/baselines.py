@@ -191,7 +191,7 @@ class BrakingFeedback:
             d = decode_observation(batch, self.env.config)
             for i in range(batch.shape[0]):
                 row = {k: v[i] for k, v in d.items()}
-                _, goal = self.drive_moves(row)
+                _, goal = drive_moves(self.env, row)
                 err[i] = goal - current_drives(row)
         actions = np.zeros((batch.shape[0], 4), dtype=np.float32)
         limits = self.env.config.limits
@@ -202,9 +202,6 @@ class BrakingFeedback:
             v = np.where(e <= self.stop_band[j], 0.0, np.sign(err[:, j]) * v)
             actions[:, j] = limits.command_for(v / self.env.vmax[j])
         return (actions[0] if single else actions), state
-
-    def drive_moves(self, obs) -> tuple[np.ndarray, np.ndarray]:
-        return drive_moves(self.env, obs)
 
 
 def plan_or_correction(distance, error, rate, ramp, dt, k, vmax, shaper=UNSHAPED) -> float:

@@ -233,14 +233,16 @@ def actor_parameters(policy):
             if not n.startswith(("mlp_extractor.value_net", "value_net"))]
 
 
-def value_warmup_callback(rollout_steps: int, warmup_rollouts: int):
-    """An SB3 callback that freezes the actor while ``num_timesteps <= warmup_rollouts *
-    rollout_steps`` (depends only on the step count, so a resumed run freezes exactly as long)."""
+def value_warmup_callback(warmup_rollouts: int):
+    """An SB3 callback that freezes the actor for the updates after the first ``warmup_rollouts``
+    rollouts (``num_timesteps <= warmup_rollouts * n_steps * n_envs`` of the model: it depends only
+    on the step count, so a resumed run freezes exactly as long)."""
     from stable_baselines3.common.callbacks import BaseCallback
 
     class ValueWarmup(BaseCallback):
         def _on_rollout_end(self) -> None:
             # the update that follows this rollout trains the critic only while warming up
+            rollout_steps = self.model.n_steps * self.model.n_envs
             frozen = self.model.num_timesteps <= warmup_rollouts * rollout_steps
             for p in actor_parameters(self.model.policy):
                 p.requires_grad_(not frozen)

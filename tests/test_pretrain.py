@@ -144,10 +144,10 @@ def test_value_warmup_trains_the_critic_and_leaves_the_actor_alone():
     rollout = 32 * 4
     actor = [p.detach().clone() for p in actor_parameters(model.policy)]
     critic = model.policy.value_net.weight.detach().clone()
-    model.learn(2 * rollout, callback=value_warmup_callback(rollout, 2))
+    model.learn(2 * rollout, callback=value_warmup_callback(2))
     assert all(torch.equal(a, p) for a, p in zip(actor, actor_parameters(model.policy), strict=True))
     assert not torch.equal(critic, model.policy.value_net.weight)
     assert all(p.requires_grad for p in model.policy.parameters())  # released at the end
     # past the warm-up the actor learns
-    model.learn(rollout, callback=value_warmup_callback(rollout, 2), reset_num_timesteps=False)
+    model.learn(rollout, callback=value_warmup_callback(2), reset_num_timesteps=False)
     assert not all(torch.equal(a, p) for a, p in zip(actor, actor_parameters(model.policy), strict=True))
