@@ -304,7 +304,8 @@ def observe(x, u, ud, ep, P, cfg, cap, forces, obs):
         obs[OB_RATE + j] = ud[j] / cfg[C_VMAX + j]
     r = radius(u, P)
     hh = hook_height(u, P)
-    obs[OB_ERR_TH] = _clip((ep[EP_GOAL_TH] - u[0]) / math.pi)
+    e_th = ep[EP_GOAL_TH] - u[0]
+    obs[OB_ERR_TH] = _clip(e_th / math.pi)
     obs[OB_ERR_R] = (ep[EP_GOAL_R] - r) / LENGTH_SCALE
     obs[OB_ERR_H] = (ep[EP_GOAL_H] - hh) / LENGTH_SCALE
     obs[OB_RADIUS] = r / LENGTH_SCALE
@@ -317,7 +318,6 @@ def observe(x, u, ud, ep, P, cfg, cap, forces, obs):
     rated = capacity_lookup(cap, u[1], u[2])
     obs[OB_LMI] = _clip(ep[EP_LOAD] / rated) if rated > 0.0 else OBS_CLIP
     # the operator's view near the goal: errors in goal tolerances, and where braking now would stop
-    e_th = ep[EP_GOAL_TH] - u[0]
     obs[OB_ERR_FINE] = _clip(e_th / cfg[C_TOL_TH], FINE_CLIP)
     obs[OB_ERR_FINE + 1] = _clip((ep[EP_GOAL_R] - r) / cfg[C_TOL_R], FINE_CLIP)
     obs[OB_ERR_FINE + 2] = _clip((ep[EP_GOAL_H] - hh) / cfg[C_TOL_H], FINE_CLIP)

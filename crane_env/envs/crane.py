@@ -153,9 +153,9 @@ class TruckCraneEnv(gym.Env):
 
     The radius is the horizontal distance of the boom tip from the slewing axis, the hook height
     that of the load centre above the support plane (rigid crane, as the load-moment indicator
-    computes them). The lift-off load is the model's static load
-    at which the first support lifts at the weakest slew angle, for the nominal crane
-    (:mod:`crane_env.envs.capacity`); the randomised ground and bearing are not known to it.
+    computes them). The lift-off load is the model's static load at which the first support lifts
+    at the weakest slew angle, for the nominal crane (:mod:`crane_env.envs.capacity`); the
+    randomised ground and bearing are not known to it.
 
     ## Rewards
 
