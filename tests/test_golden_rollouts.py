@@ -1,0 +1,114 @@
+"""Seeded rollouts of every registered id, single and batched, pinned bit for bit.
+
+``tests/data/golden_rollouts.npz`` was recorded before the redesign of issue 8 (one home for the
+physics); any refactoring must reproduce it exactly. A change that is *meant* to change behaviour
+regenerates it with ``python tests/test_golden_rollouts.py --regenerate`` and says why in its commit.
+"""
+
+from __future__ import annotations
+
+import math
+import sys
+from pathlib import Path
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+import crane_env  # noqa: F401  (registers the ids)
+from crane_env.envs import ENV_IDS
+from crane_env.physics import STABILITY_NAMES
+
+GOLDEN = Path(__file__).parent / "data" / "golden_rollouts.npz"
+N_STEPS = 120
+N_BATCH = 4
+SCALAR_INFO = ("stability_class", "max_tilt", "time", "is_success", "diverged", "reward_time",
+               "reward_progress", "reward_stability", "reward_success")
+# a slew over the weak sector with the boom luffed down: lifts and tips within the recording
+TIP_OPTIONS = {"utilisation": 0.7, "boom_angle": math.radians(60.0), "boom_length": 12.0,
+               "start_angle": math.radians(135.0), "goal_angle": math.radians(145.0)}
+
+
+def _actions(seed: int, n: int, batch: int | None = None) -> np.ndarray:
+    """Half smooth full-stick commands (to lift supports), half uniform noise."""
+    rng = np.random.default_rng(seed)
+    shape = (n, 4) if batch is None else (n, batch, 4)
+    noise = rng.uniform(-1.0, 1.0, shape)
+    full = np.sign(rng.uniform(-1.0, 1.0, shape[:-1] + (1,))) * np.ones(shape)
+    mix = np.where(np.arange(n).reshape((n,) + (1,) * (len(shape) - 1)) % 40 < 25, full, noise)
+    return mix.astype(np.float32)
+
+
+def _row(obs, reward, term, trunc, info) -> np.ndarray:
+    worst = np.vectorize(STABILITY_NAMES.index)(np.asarray(info["worst_stability"]))
+    parts = [np.asarray(obs, np.float64).reshape(np.shape(obs)[0] if np.ndim(obs) > 1 else 1, -1)]
+    k = parts[0].shape[0]
+    for v in (reward, term, trunc, worst, *(info[key] for key in SCALAR_INFO)):
+        parts.append(np.asarray(v, np.float64).reshape(k, 1))
+    for key in ("support_forces", "min_xi"):
+        parts.append(np.asarray(info[key], np.float64).reshape(k, -1))
+    return np.concatenate(parts, axis=1)
+
+
+def record() -> dict[str, np.ndarray]:
+    out: dict[str, np.ndarray] = {}
+    cases = [(env_id, seed, None) for env_id in ENV_IDS for seed in (0, 7)]
+    cases.append(("TruckCrane/Slew-v0", 3, TIP_OPTIONS))
+    for env_id, seed, options in cases:
+        env = gym.make(env_id)
+        obs, info = env.reset(seed=seed, options=options)
+        rows = [np.r_[np.asarray(obs, np.float64), info["load_mass"], info["bearing_rigidity"],
+                      info["ground_stiffness"], info["u_start"], info["u_goal"]]]
+        for a in _actions(seed, N_STEPS):
+            obs, reward, term, trunc, info = env.step(a)
+            rows.append(_row(obs, reward, term, trunc, info)[0])
+            if term or trunc:
+                break
+        tag = "tip" if options else f"s{seed}"
+        out[f"single|{env_id}|{tag}|reset"] = rows[0]
+        out[f"single|{env_id}|{tag}|steps"] = np.array(rows[1:])
+        env.close()
+    for env_id in ENV_IDS:
+        vec = gym.make_vec(env_id, num_envs=N_BATCH)
+        obs, _ = vec.reset(seed=11)
+        rows = [np.asarray(obs, np.float64)]
+        for a in _actions(11, N_STEPS, N_BATCH):
+            obs, reward, term, trunc, info = vec.step(a)
+            rows.append(_row(obs, reward, term, trunc, info))
+        out[f"vector|{env_id}"] = np.stack([np.pad(r, ((0, 0), (0, rows[1].shape[1] - r.shape[1])))
+                                            for r in rows])
+        vec.close()
+    return out
+
+
+@pytest.fixture(scope="module")
+def recorded():
+    return record()
+
+
+def test_golden_file_covers_every_registered_id():
+    golden = np.load(GOLDEN)
+    for env_id in ENV_IDS:
+        assert f"vector|{env_id}" in golden.files and f"single|{env_id}|s0|steps" in golden.files
+
+
+def test_the_recording_lifts_and_tips_supports():
+    # the pinned rollouts exercise the stability classes, not only quiet holds
+    golden = np.load(GOLDEN)
+    classes = np.concatenate([golden[k][:, 42 + 4] for k in golden.files if k.endswith("steps")])
+    assert {0.0, 1.0, 2.0} <= set(np.unique(classes))
+
+
+def test_rollouts_are_bit_identical_to_the_recording(recorded):
+    golden = np.load(GOLDEN)
+    assert sorted(golden.files) == sorted(recorded)
+    for key in golden.files:
+        np.testing.assert_array_equal(recorded[key], golden[key], err_msg=key)
+
+
+if __name__ == "__main__":
+    if sys.argv[1:] != ["--regenerate"]:
+        sys.exit("usage: python tests/test_golden_rollouts.py --regenerate")
+    GOLDEN.parent.mkdir(exist_ok=True)
+    np.savez_compressed(GOLDEN, **record())
+    print(f"wrote {GOLDEN}")
