@@ -15,10 +15,10 @@ from gymnasium.vector import AutoresetMode
 import crane_env  # noqa: F401  (registers the ids)
 from crane_env.envs import ENV_IDS, OBSERVATION_LAYOUT, TruckCraneEnv, TruckCraneVectorEnv
 from crane_env.envs import core as C
-from crane_env.envs.capacity import min_force_360
 from crane_env.envs.tasks import CraneSetup
 from crane_env.physics import CraneModel, CraneParams
 from crane_env.physics import equations as eq
+from crane_env.physics.capacity import min_force_360
 
 ALL_IDS = list(ENV_IDS)
 # slew over the weak front-left sector with the boom luffed down and telescoped out: tips quickly

@@ -28,6 +28,9 @@ from crane_env.physics.params import CraneParams
 
 from . import core as C
 
+#: control period [s]: the policy acts every 0.1 s; the physics integrates it in automatic substeps
+#: (:mod:`crane_env.physics.substeps`)
+CONTROL_PERIOD = 0.1
 ACTUATOR_NAMES = ("theta1", "theta2", "eta1", "eta2")
 TASKS = ("slew", "pick_and_place", "luff", "telescope", "hoist")
 
@@ -116,7 +119,7 @@ class TaskDistribution:
     ``boom_length_fraction`` and the other fractions are of the crane's own range (CraneParams), so
     the distribution follows the crane data. ``utilisation`` is the load as a fraction of the
     nominal crane's 360 deg lift-off load at the start boom pose (the capacity table,
-    :class:`crane_env.envs.capacity.CapacityTable`); ``load_mass`` (kg), when given, replaces it by a
+    :class:`crane_env.physics.capacity.CapacityTable`); ``load_mass`` (kg), when given, replaces it by a
     uniform draw. Log-uniform: ``bearing_rigidity`` and ``ground_stiffness``.
     """
 

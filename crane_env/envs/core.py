@@ -2,8 +2,9 @@
 
 One crane's step is :func:`crane_step`; the single environment calls it once, the batched
 environment in a ``prange`` loop (:func:`step_many`). Both therefore produce the same transitions
-bit for bit. Everything physical goes through :func:`crane_env.physics.integrators.step_period`
-(the equations of motion are not touched here).
+bit for bit. Everything physical is a call into :mod:`crane_env.physics`: the period's integration
+(:func:`~crane_env.physics.integrators.step_period`), kinematics (radius, hook height), the
+capacity lookup; nothing mechanical is derived here.
 
 Per-crane data live in flat float64 arrays so that a batch is a 2-D array with one row per crane:
 
@@ -24,62 +25,69 @@ import numpy as np
 from numba import njit, prange
 
 from crane_env.physics import equations as eq
-from crane_env.physics.integrators import OK, step_period
+from crane_env.physics.capacity import capacity_lookup
+from crane_env.physics.integrators import D_FORCE, D_LIFTED, D_MAX_TILT, D_MIN_XI, OK, step_period
+from crane_env.physics.kinematics import hook_height, radius
+from crane_env.physics.layout import Layout
+from crane_env.physics.statics import static_state  # noqa: F401  (evaluate.py reads it from here)
 
 # ------------------------------------------------------------------------------------------------
 # cfg layout
 # ------------------------------------------------------------------------------------------------
-C_DT = 0  # control period [s]
-C_VMAX = 1  # 4 rate limits (theta1, theta2 [rad/s], eta1, eta2 [m/s])
-C_AMAX = 5  # 4 acceleration limits
-C_LO = 9  # 4 lower position limits (theta1: -inf)
-C_HI = 13  # 4 upper position limits (theta1: +inf)
-C_W_TIME = 17  # reward weights
-C_W_PROG = 18
-C_W_COND = 19
-C_W_TIP = 20
-C_W_SUCC = 21
-C_TOL_TH = 22  # success tolerances: slew angle [rad], radius [m], hook height [m]
-C_TOL_R = 23
-C_TOL_H = 24
-C_TOL_RATE = 25  # "stopped": every |rate| <= C_TOL_RATE * its limit
-C_MAX_STEPS = 26  # time limit in control periods
-C_PHI = 27  # 3 potential scales (theta1 [rad/s], radius [m/s], height [m/s])
-C_DEADBAND = 30  # command deadband (fraction of full stick)
-C_SIZE = 31
+CFG_LAYOUT = Layout("cfg")
+C_DT = CFG_LAYOUT.field()  # control period [s]
+C_VMAX = CFG_LAYOUT.field(4)  # 4 rate limits (theta1, theta2 [rad/s], eta1, eta2 [m/s])
+C_AMAX = CFG_LAYOUT.field(4)  # 4 acceleration limits
+C_LO = CFG_LAYOUT.field(4)  # 4 lower position limits (theta1: -inf)
+C_HI = CFG_LAYOUT.field(4)  # 4 upper position limits (theta1: +inf)
+C_W_TIME = CFG_LAYOUT.field()  # reward weights
+C_W_PROG = CFG_LAYOUT.field()
+C_W_COND = CFG_LAYOUT.field()
+C_W_TIP = CFG_LAYOUT.field()
+C_W_SUCC = CFG_LAYOUT.field()
+C_TOL_TH = CFG_LAYOUT.field()  # success tolerances: slew angle [rad], radius [m], hook height [m]
+C_TOL_R = CFG_LAYOUT.field()
+C_TOL_H = CFG_LAYOUT.field()
+C_TOL_RATE = CFG_LAYOUT.field()  # "stopped": every |rate| <= C_TOL_RATE * its limit
+C_MAX_STEPS = CFG_LAYOUT.field()  # time limit in control periods
+C_PHI = CFG_LAYOUT.field(3)  # 3 potential scales (theta1 [rad/s], radius [m/s], height [m/s])
+C_DEADBAND = CFG_LAYOUT.field()  # command deadband (fraction of full stick)
+C_SIZE = CFG_LAYOUT.seal(globals(), "C_")
 
 # ------------------------------------------------------------------------------------------------
 # episode record layout
 # ------------------------------------------------------------------------------------------------
-EP_GOAL_TH = 0  # goal slew angle [rad] (absolute, not wrapped)
-EP_GOAL_R = 1  # goal radius [m]
-EP_GOAL_H = 2  # goal hook height [m]
-EP_TASK_TH = 3  # the task as set: goal minus start, slew angle [rad]
-EP_TASK_R = 4  # radius [m]
-EP_TASK_H = 5  # hook height [m]
-EP_LOAD = 6  # load mass [kg]
-EP_WEIGHT = 7  # total weight of crane and load [N]
-EP_STEP = 8  # control periods since reset
-EP_MINXI = 9  # 4: minimum xi0..xi3 since reset [m]
-EP_WORST = 13  # worst stability class since reset
-EP_MAXTILT = 14  # max |xi4| since reset [rad]
-EP_NSUB = 15  # RK4 substeps per control period of this crane (CraneModel's automatic substep)
-EP_SIZE = 16
+EP_LAYOUT = Layout("episode")
+EP_GOAL_TH = EP_LAYOUT.field()  # goal slew angle [rad] (absolute, not wrapped)
+EP_GOAL_R = EP_LAYOUT.field()  # goal radius [m]
+EP_GOAL_H = EP_LAYOUT.field()  # goal hook height [m]
+EP_TASK_TH = EP_LAYOUT.field()  # the task as set: goal minus start, slew angle [rad]
+EP_TASK_R = EP_LAYOUT.field()  # radius [m]
+EP_TASK_H = EP_LAYOUT.field()  # hook height [m]
+EP_LOAD = EP_LAYOUT.field()  # load mass [kg]
+EP_WEIGHT = EP_LAYOUT.field()  # total weight of crane and load [N]
+EP_STEP = EP_LAYOUT.field()  # control periods since reset
+EP_MINXI = EP_LAYOUT.field(4)  # 4: minimum xi0..xi3 since reset [m]
+EP_WORST = EP_LAYOUT.field()  # worst stability class since reset
+EP_MAXTILT = EP_LAYOUT.field()  # max |xi4| since reset [rad]
+EP_NSUB = EP_LAYOUT.field()  # RK4 substeps per control period of this crane (CraneModel's automatic substep)
+EP_SIZE = EP_LAYOUT.seal(globals(), "EP_")
 
 # ------------------------------------------------------------------------------------------------
 # step output layout (float64, one row per crane)
 # ------------------------------------------------------------------------------------------------
-O_REWARD = 0
-O_R_TIME = 1
-O_R_PROG = 2
-O_R_STAB = 3
-O_R_SUCC = 4
-O_CLASS = 5  # stability class of this period (0, 1, 2)
-O_TERM = 6
-O_TRUNC = 7
-O_SUCCESS = 8
-O_DIVERGED = 9  # 1.0 when step_period failed (treated as tip-over)
-O_SIZE = 10
+OUT_LAYOUT = Layout("step output")
+O_REWARD = OUT_LAYOUT.field()
+O_R_TIME = OUT_LAYOUT.field()
+O_R_PROG = OUT_LAYOUT.field()
+O_R_STAB = OUT_LAYOUT.field()
+O_R_SUCC = OUT_LAYOUT.field()
+O_CLASS = OUT_LAYOUT.field()  # stability class of this period (0, 1, 2)
+O_TERM = OUT_LAYOUT.field()
+O_TRUNC = OUT_LAYOUT.field()
+O_SUCCESS = OUT_LAYOUT.field()
+O_DIVERGED = OUT_LAYOUT.field()  # 1.0 when step_period failed (treated as tip-over)
+O_SIZE = OUT_LAYOUT.seal(globals(), "O_")
 
 # ------------------------------------------------------------------------------------------------
 # observation layout and scales (see TruckCraneEnv's docstring)
@@ -93,48 +101,31 @@ LOAD_SCALE = 10000.0  # kg
 OBS_CLIP = 100.0
 #: the fine entries (goal errors in tolerances, rates in "stopped" thresholds) are clipped to +-FINE_CLIP
 FINE_CLIP = 10.0
-OBS_SIZE = 42
-OB_XI = 0  # 4 xi0..xi3 / XI_SCALE, then xi4 / TILT_SCALE
-OB_XI_RATE = 5  # 4 dxi/dt / XI_RATE_SCALE, then dxi4/dt / TILT_RATE_SCALE
-OB_FORCE = 10  # 4 support forces / (W / 4)
-OB_SIN_TH1 = 14
-OB_COS_TH1 = 15
-OB_TH2 = 16  # rad
-OB_ETA1 = 17  # / LENGTH_SCALE
-OB_ETA2 = 18  # / LENGTH_SCALE
-OB_RATE = 19  # 4 rates / their limits
-OB_ERR_TH = 23  # (goal - current) / pi
-OB_ERR_R = 24  # / LENGTH_SCALE
-OB_ERR_H = 25  # / LENGTH_SCALE
-OB_RADIUS = 26  # / LENGTH_SCALE
-OB_HEIGHT = 27  # / LENGTH_SCALE
-OB_LOAD = 28  # / LOAD_SCALE
-OB_TASK_TH = 29  # (goal - start) / pi
-OB_TASK_R = 30  # / LENGTH_SCALE
-OB_TASK_H = 31  # / LENGTH_SCALE
-OB_TIME = 32  # elapsed / time limit
-OB_LMI = 33  # load / lift-off load of the capacity table at the current boom pose
-OB_ERR_FINE = 34  # 3 goal errors (slew, radius, height) / their goal tolerances, clipped to +-FINE_CLIP
-OB_STOP_TH = 37  # slew error left after braking at the slew acceleration limit / slew tolerance, clipped
-OB_RATE_FINE = 38  # 4 rates / (goal tolerance rate fraction * limit): |value| <= 1 counts as stopped, clipped
-
-
-@njit(cache=True, inline="always")
-def radius(u, P):
-    """Load radius [m]: horizontal distance of the boom tip from the slewing axis (rigid crane)."""
-    return P[eq.P_AX] + u[2] * math.cos(u[1])
-
-
-@njit(cache=True, inline="always")
-def tip_height(u, P):
-    """Height of the boom tip above the support plane [m] (rigid crane)."""
-    return P[eq.P_HB] + P[eq.P_AZ] + u[2] * math.sin(u[1])
-
-
-@njit(cache=True, inline="always")
-def hook_height(u, P):
-    """Height of the load centre above the support plane [m] (rigid crane)."""
-    return tip_height(u, P) - u[3]
+OBS_LAYOUT = Layout("observation")
+OB_XI = OBS_LAYOUT.field(5)  # 4 xi0..xi3 / XI_SCALE, then xi4 / TILT_SCALE
+OB_XI_RATE = OBS_LAYOUT.field(5)  # 4 dxi/dt / XI_RATE_SCALE, then dxi4/dt / TILT_RATE_SCALE
+OB_FORCE = OBS_LAYOUT.field(4)  # 4 support forces / (W / 4)
+OB_SIN_TH1 = OBS_LAYOUT.field()
+OB_COS_TH1 = OBS_LAYOUT.field()
+OB_TH2 = OBS_LAYOUT.field()  # rad
+OB_ETA1 = OBS_LAYOUT.field()  # / LENGTH_SCALE
+OB_ETA2 = OBS_LAYOUT.field()  # / LENGTH_SCALE
+OB_RATE = OBS_LAYOUT.field(4)  # 4 rates / their limits
+OB_ERR_TH = OBS_LAYOUT.field()  # (goal - current) / pi
+OB_ERR_R = OBS_LAYOUT.field()  # / LENGTH_SCALE
+OB_ERR_H = OBS_LAYOUT.field()  # / LENGTH_SCALE
+OB_RADIUS = OBS_LAYOUT.field()  # / LENGTH_SCALE
+OB_HEIGHT = OBS_LAYOUT.field()  # / LENGTH_SCALE
+OB_LOAD = OBS_LAYOUT.field()  # / LOAD_SCALE
+OB_TASK_TH = OBS_LAYOUT.field()  # (goal - start) / pi
+OB_TASK_R = OBS_LAYOUT.field()  # / LENGTH_SCALE
+OB_TASK_H = OBS_LAYOUT.field()  # / LENGTH_SCALE
+OB_TIME = OBS_LAYOUT.field()  # elapsed / time limit
+OB_LMI = OBS_LAYOUT.field()  # load / lift-off load of the capacity table at the current boom pose
+OB_ERR_FINE = OBS_LAYOUT.field(3)  # 3 goal errors (slew, radius, height) / their tolerances, clipped to +-FINE_CLIP
+OB_STOP_TH = OBS_LAYOUT.field()  # slew error left after braking at the slew accel. limit / slew tolerance, clipped
+OB_RATE_FINE = OBS_LAYOUT.field(4)  # 4 rates / (tolerance rate fraction * limit): |value| <= 1 is stopped, clipped
+OBS_SIZE = OBS_LAYOUT.seal(globals(), "OB_")
 
 
 @njit(cache=True)
@@ -257,31 +248,6 @@ def _clip(v, limit=OBS_CLIP):
     return v
 
 
-# capacity table layout: [n_th2, n_eta1, th2_lo, th2_hi, eta1_lo, eta1_hi, values row-major by th2]
-CAP_HEADER = 6
-
-
-@njit(cache=True)
-def capacity_lookup(cap, th2, e1):
-    """Lift-off load [kg] at boom angle th2 and boom length e1: bilinear in the capacity table."""
-    n1 = int(cap[0])
-    n2 = int(cap[1])
-    s = (th2 - cap[2]) / (cap[3] - cap[2]) * (n1 - 1)
-    t = (e1 - cap[4]) / (cap[5] - cap[4]) * (n2 - 1)
-    s = min(max(s, 0.0), n1 - 1.0)
-    t = min(max(t, 0.0), n2 - 1.0)
-    i = min(int(s), n1 - 2)
-    j = min(int(t), n2 - 2)
-    fs = s - i
-    ft = t - j
-    b = CAP_HEADER
-    v00 = cap[b + i * n2 + j]
-    v01 = cap[b + i * n2 + j + 1]
-    v10 = cap[b + (i + 1) * n2 + j]
-    v11 = cap[b + (i + 1) * n2 + j + 1]
-    return (1 - fs) * ((1 - ft) * v00 + ft * v01) + fs * ((1 - ft) * v10 + ft * v11)
-
-
 @njit(cache=True)
 def observe(x, u, ud, ep, P, cfg, cap, forces, obs):
     """Fill the float32 observation (layout ``OB_*``) of one crane."""
@@ -332,7 +298,7 @@ def crane_step(x, u, ud, action, ep, P, cfg, cap, work, diag, obs, out):
     """One control period of one crane: actuators, physics, stability, reward, observation.
 
     Returns nothing; ``out`` (layout ``O_*``) receives reward terms and flags, ``diag`` the
-    physics diagnostics of :func:`step_period` (support forces in ``diag[5:9]``).
+    physics diagnostics of :func:`step_period` (layout ``D_*``).
     """
     phi0 = potential(u, ep, P, cfg)
     udd = np.empty(6)
@@ -348,20 +314,20 @@ def crane_step(x, u, ud, action, ep, P, cfg, cap, work, diag, obs, out):
         x[:] = x_prev
         xi = np.empty(4)
         eq.ground_deflection(x[:5], P, xi)
-        eq.support_forces(x[:5], x[5:], P, diag[5:9])
+        eq.support_forces(x[:5], x[5:], P, diag[D_FORCE : D_FORCE + 4])
         for i in range(4):
-            diag[i] = xi[i]
+            diag[D_MIN_XI + i] = xi[i]
             ep[EP_MINXI + i] = min(ep[EP_MINXI + i], xi[i])
         cls = 2
     else:
         for i in range(4):
-            if diag[i] < ep[EP_MINXI + i]:
-                ep[EP_MINXI + i] = diag[i]
-        if diag[4] > ep[EP_MAXTILT]:
-            ep[EP_MAXTILT] = diag[4]
+            if diag[D_MIN_XI + i] < ep[EP_MINXI + i]:
+                ep[EP_MINXI + i] = diag[D_MIN_XI + i]
+        if diag[D_MAX_TILT] > ep[EP_MAXTILT]:
+            ep[EP_MAXTILT] = diag[D_MAX_TILT]
         # the worst class within the period: supports lifted at the same substep, not merely each
         # lifted at some time during the 0.1 s
-        cls = min(int(diag[9]), 2)
+        cls = min(int(diag[D_LIFTED]), 2)
     if cls > ep[EP_WORST]:
         ep[EP_WORST] = cls
     dt = cfg[C_DT]
@@ -385,7 +351,7 @@ def crane_step(x, u, ud, action, ep, P, cfg, cap, work, diag, obs, out):
     out[O_TRUNC] = 1.0 if (not term and ep[EP_STEP] >= cfg[C_MAX_STEPS]) else 0.0
     out[O_SUCCESS] = 1.0 if success else 0.0
     out[O_DIVERGED] = 1.0 if diverged else 0.0
-    observe(x, u, ud, ep, P, cfg, cap, diag[5:9], obs)
+    observe(x, u, ud, ep, P, cfg, cap, diag[D_FORCE : D_FORCE + 4], obs)
 
 
 @njit(cache=True, parallel=True)
@@ -402,107 +368,10 @@ def observe_start(X, U, UD, EP, P, cfg, cap, DIAG, OBS, OUT, rows):
     zero = np.zeros(5)
     for r in range(rows.shape[0]):
         i = rows[r]
-        eq.support_forces(X[i, :5], zero, P[i], DIAG[i, 5:9])
+        eq.support_forces(X[i, :5], zero, P[i], DIAG[i, D_FORCE : D_FORCE + 4])
         for j in range(4):
-            DIAG[i, j] = EP[i, EP_MINXI + j]
-        DIAG[i, 4] = EP[i, EP_MAXTILT]
+            DIAG[i, D_MIN_XI + j] = EP[i, EP_MINXI + j]
+        DIAG[i, D_MAX_TILT] = EP[i, EP_MAXTILT]
         for j in range(O_SIZE):
             OUT[i, j] = 0.0
-        observe(X[i], U[i], UD[i], EP[i], P[i], cfg, cap, DIAG[i, 5:9], OBS[i])
-
-
-# ------------------------------------------------------------------------------------------------
-# reset: randomised parameters and static equilibrium
-# ------------------------------------------------------------------------------------------------
-@njit(cache=True)
-def _static_residual(q, u, P, scratch, M, f, zq, zu, res):
-    eq.mass_matrix_and_forces(q, zq, u, zu, zu, P, M, f, scratch)
-    for i in range(4):
-        res[i] = f[i] / P[eq.P_K + i]
-    res[4] = f[4] / P[eq.P_CL]
-
-
-@njit(cache=True)
-def static_state(P, u, q, require_contact=True, tol=1e-12, max_iter=40):
-    """Static equilibrium q = (d0..d3, xi4) for frozen operating values u, by Newton's method.
-
-    Starts from the rigid-plate guess; the Jacobian is a forward difference of the compiled
-    equations. Returns True when converged with all four supports in contact (d > 0); the caller
-    treats anything else as an infeasible start (the tests compare it with
-    :meth:`CraneModel.static_equilibrium`).
-    """
-    scratch = eq.make_scratch()
-    M = np.empty((5, 5))
-    f = np.empty(5)
-    zq = np.zeros(5)
-    zu = np.zeros(6)
-    r0 = np.empty(5)
-    r1 = np.empty(5)
-    J = np.empty((5, 5))
-    qp = np.empty(5)
-    # rigid-plate guess: the weight shared equally
-    w = 0.0
-    for i in range(4):
-        w += P[eq.P_K + i]
-    mass_guess = 0.0
-    eq.mass_matrix_and_forces(zq, zq, u, zu, zu, P, M, f, scratch)
-    for i in range(4):
-        mass_guess += f[i]
-    for i in range(4):
-        q[i] = max(mass_guess, 1.0) / w
-    q[4] = 0.0
-    for _ in range(max_iter):
-        _static_residual(q, u, P, scratch, M, f, zq, zu, r0)
-        err = 0.0
-        for i in range(5):
-            err = max(err, abs(r0[i]))
-        if not math.isfinite(err):
-            return False
-        if err < tol:
-            if require_contact:
-                for i in range(4):
-                    if q[i] <= 0.0:
-                        return False
-            return True
-        for j in range(5):
-            step = 1e-7 if j < 4 else 1e-6
-            for i in range(5):
-                qp[i] = q[i]
-            qp[j] += step
-            _static_residual(qp, u, P, scratch, M, f, zq, zu, r1)
-            for i in range(5):
-                J[i, j] = (r1[i] - r0[i]) / step
-        dq = np.linalg.solve(J, -r0)
-        for i in range(5):
-            q[i] += dq[i]
-        if abs(q[4]) > 0.5:
-            return False
-    return False
-
-
-@njit(cache=True)
-def crane_parameters(P_base, P, load_mass, c_L, c_T, c_sup, zeta_s, zeta_L, mass_without_load, ref_u):
-    """Parameter vector of the base crane with load mass, bearing rigidity c_L and ground stiffness
-    c_T replaced (outrigger supports, all four alike), damping re-derived as CraneModel does.
-
-    Mirrors ``build_parameter_vector`` + ``CraneModel._set_damping`` for these three fields so a reset
-    needs no Python model build; ``tests/test_envs.py`` checks it against ``CraneModel(...).P``.
-    """
-    for i in range(P_base.shape[0]):
-        P[i] = P_base[i]
-    P[eq.P_MQ] = load_mass
-    P[eq.P_CL] = c_L
-    k = c_T * c_sup / (c_T + c_sup)
-    frac = c_sup / (c_T + c_sup)
-    for i in range(4):
-        P[eq.P_K + i] = k
-        P[eq.P_FRAC + i] = frac
-    omega_b = math.sqrt(4.0 * k / (mass_without_load + load_mass))
-    P[eq.P_TAU] = 2.0 * zeta_s / omega_b
-    scratch = eq.make_scratch()
-    M = np.zeros((5, 5))
-    f = np.zeros(5)
-    z5 = np.zeros(5)
-    z6 = np.zeros(6)
-    eq.mass_matrix_and_forces(z5, z5, ref_u, z6, z6, P, M, f, scratch)
-    P[eq.P_BL] = 2.0 * zeta_L * math.sqrt(c_L * M[4, 4])
+        observe(X[i], U[i], UD[i], EP[i], P[i], cfg, cap, DIAG[i, D_FORCE : D_FORCE + 4], OBS[i])

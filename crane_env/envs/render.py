@@ -1,9 +1,9 @@
 """Frames of the crane: top view and side view, supports coloured by contact state (numpy only).
 
-Left panel: top view (x to the rear points right, y to the left points up): outrigger rectangle,
-chassis frame, slewing bearing, boom, load and the goal (cross). Right panel: side view (x-z plane):
-ground, supports, boom, rope and load. Supports are green in contact and red when lifted; the strip
-below shows xi0..xi3 as bars (up = contact) and the bearing tilt xi4.
+Left panel: top view seen from above (x, to the rear, points right; y, the truck's right, points
+up): outrigger rectangle, chassis frame, slewing bearing, boom, load and the goal (cross). Right
+panel: side view (x-z plane): ground, supports, boom, rope and load. Supports are green in contact
+and red when lifted; the strip below shows xi0..xi3 as bars (up = contact) and the bearing tilt xi4.
 """
 
 from __future__ import annotations
@@ -13,6 +13,7 @@ import math
 import numpy as np
 
 from crane_env.physics import equations as eq
+from crane_env.physics.kinematics import radius, tip_height
 
 from . import core as C
 
@@ -79,9 +80,9 @@ def render_frame(setup, x, u, ep, P, diag) -> np.ndarray:
     colors = [GREEN if v > 0 else RED for v in xi]
     pts = setup.model.geometry.points
     th1, e2 = u[0], u[3]
-    R = C.radius(u, P)
+    R = radius(u, P)
     ax = P[eq.P_AX]
-    tip_z = C.tip_height(u, P)
+    tip_z = tip_height(u, P)
     load_r = 3.0 + 5.0 * min(ep[C.EP_LOAD] / 10000.0, 1.0) ** 0.5
 
     # --- top view ---------------------------------------------------------------------------

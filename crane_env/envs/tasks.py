@@ -12,18 +12,30 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from functools import lru_cache
 
 import numpy as np
 from numba import njit, prange
 
 from crane_env.physics import equations as eq
-from crane_env.physics.model import REFERENCE_U, CraneModel
+from crane_env.physics import kinematics
+from crane_env.physics.capacity import capacity_table
+from crane_env.physics.kinematics import hook_height, radius
+from crane_env.physics.model import CraneModel
+from crane_env.physics.parameters import REFERENCE_U, vary_parameters
 from crane_env.physics.params import CraneParams
+from crane_env.physics.statics import static_state
+from crane_env.physics.substeps import substep_table, substeps_for
 
 from . import core as C
-from .capacity import capacity_table
-from .config import TIME_LIMITS, ActuatorLimits, EnvConfig, GoalTolerance, RewardWeights, TaskDistribution
+from .config import (
+    CONTROL_PERIOD,
+    TIME_LIMITS,
+    ActuatorLimits,
+    EnvConfig,
+    GoalTolerance,
+    RewardWeights,
+    TaskDistribution,
+)
 
 #: reset(options=...) keys that fix one drawn quantity (scalars; the batched env also takes arrays)
 OPTION_KEYS = (
@@ -66,19 +78,19 @@ def build_cranes(P_base, c_sup, zeta_s, zeta_L, mass_without_load, gravity, ref_
     n = loads.shape[0]
     for i in prange(n):
         P = P_out[i]
-        C.crane_parameters(P_base, P, loads[i], cLs[i], cTs[i], c_sup, zeta_s, zeta_L,
-                           mass_without_load, ref_u)
+        vary_parameters(P_base, P, loads[i], cLs[i], cTs[i], c_sup, zeta_s, zeta_L,
+                        mass_without_load, ref_u)
         q = np.zeros(5)
         xi = np.zeros(4)
         F = np.zeros(4)
         zero = np.zeros(5)
         least = min_share * 0.25 * (mass_without_load + loads[i]) * gravity
-        good = C.static_state(P, UG[i], q)
+        good = static_state(P, UG[i], q)
         if good:
             eq.support_forces(q, zero, P, F)
             good = F.min() >= least
         if good:
-            good = C.static_state(P, U0[i], q)
+            good = static_state(P, U0[i], q)
         if good:
             eq.support_forces(q, zero, P, F)
             good = F.min() >= least
@@ -96,11 +108,11 @@ def build_cranes(P_base, c_sup, zeta_s, zeta_L, mass_without_load, gravity, ref_
         u0 = U0[i]
         ug = UG[i]
         ep[C.EP_GOAL_TH] = ug[0]
-        ep[C.EP_GOAL_R] = C.radius(ug, P)
-        ep[C.EP_GOAL_H] = C.hook_height(ug, P)
+        ep[C.EP_GOAL_R] = radius(ug, P)
+        ep[C.EP_GOAL_H] = hook_height(ug, P)
         ep[C.EP_TASK_TH] = ug[0] - u0[0]
-        ep[C.EP_TASK_R] = ep[C.EP_GOAL_R] - C.radius(u0, P)
-        ep[C.EP_TASK_H] = ep[C.EP_GOAL_H] - C.hook_height(u0, P)
+        ep[C.EP_TASK_R] = ep[C.EP_GOAL_R] - radius(u0, P)
+        ep[C.EP_TASK_H] = ep[C.EP_GOAL_H] - hook_height(u0, P)
         ep[C.EP_LOAD] = loads[i]
         ep[C.EP_WEIGHT] = (mass_without_load + loads[i]) * gravity
         for j in range(4):
@@ -134,7 +146,7 @@ class CraneSetup:
             limits=actuator_limits if actuator_limits is not None else ActuatorLimits(),
             rewards=rewards if rewards is not None else RewardWeights(),
             tolerance=goal_tolerance if goal_tolerance is not None else GoalTolerance(),
-            dt=CraneModel.CONTROL_PERIOD,
+            dt=CONTROL_PERIOD,
             time_limit=time_limit,
         )
         self.cfg = self.config.vector()
@@ -142,43 +154,30 @@ class CraneSetup:
         self.cap = self.capacity.array
         self.P_base = self.model.P
         loads = distribution.load_mass if distribution.load_mass is not None else distribution.load_mass_limits
-        self._substeps = substep_table(params, distribution.ground_stiffness, distribution.bearing_rigidity,
-                                       (float(loads[0]), float(loads[1])))
+        self._substeps = substep_table(params, self.config.dt, distribution.ground_stiffness,
+                                       distribution.bearing_rigidity, (float(loads[0]), float(loads[1])))
 
     def substeps(self, c_T, c_L, load) -> np.ndarray:
-        """RK4 substeps per control period for cranes (c_T, c_L, load): CraneModel's automatic substep
-        (stable for the crane's highest natural frequency), from :func:`substep_table` inside the
-        distribution's ranges (the larger count of the enclosing ground-stiffness nodes) and from the
-        crane's own model outside them."""
-        nodes, counts, (cl_lo, cl_hi), (m_lo, m_hi) = self._substeps
-        c_T, c_L, load = (np.asarray(a, float) for a in (c_T, c_L, load))
-        j = np.clip(np.searchsorted(nodes, c_T), 1, nodes.size - 1)
-        n = np.maximum(counts[j - 1], counts[j]).astype(float)
-        outside = ((c_T < nodes[0]) | (c_T > nodes[-1]) | (c_L < cl_lo) | (c_L > cl_hi) | (load < m_lo)
-                   | (load > m_hi))
-        for i in np.flatnonzero(outside):
-            crane = self.params.replace(ground_stiffness=float(c_T[i]), bearing_rigidity=float(c_L[i]),
-                                        load_mass=float(load[i]))
-            n[i] = CraneModel(crane).substeps_per_period
-        return n
+        """RK4 substeps per control period for cranes (c_T, c_L, load): the automatic substep of
+        :mod:`crane_env.physics.substeps` (stable for the crane's highest natural frequency)."""
+        return substeps_for(self._substeps, self.params, self.config.dt, c_T, c_L, load)
 
     # --- kinematics of the operating values ------------------------------------------------------
     def radius(self, u) -> float:
         """Load radius [m] of operating values u (theta1, theta2, eta1, eta2, ...)."""
-        return float(C.radius(np.asarray(u, float), self.P_base))
+        return float(radius(np.asarray(u, float), self.P_base))
 
     def hook_height(self, u) -> float:
         """Height of the load centre above the support plane [m]."""
-        return float(C.hook_height(np.asarray(u, float), self.P_base))
+        return float(hook_height(np.asarray(u, float), self.P_base))
 
     def boom_angle_for_radius(self, radius, eta1) -> np.ndarray:
         """theta2 [rad] that puts the boom tip at ``radius`` with boom length ``eta1``."""
-        c = (np.asarray(radius, float) - self.P_base[eq.P_AX]) / np.asarray(eta1, float)
-        return np.arccos(np.clip(c, -1.0, 1.0))
+        return kinematics.boom_angle_for_radius(self.P_base, radius, eta1)
 
     def boom_length_for_radius(self, radius, theta2) -> np.ndarray:
         """eta1 [m] that puts the boom tip at ``radius`` with boom angle ``theta2``."""
-        return (np.asarray(radius, float) - self.P_base[eq.P_AX]) / np.cos(np.asarray(theta2, float))
+        return kinematics.boom_length_for_radius(self.P_base, radius, theta2)
 
     # --- episodes ----------------------------------------------------------------------------------
     def draw(self, rng: np.random.Generator, k: int, options: dict | None = None) -> TaskDraws:
@@ -302,24 +301,6 @@ def _option_rows(options, rows, k):
         a = np.asarray(v)
         out[key] = a[rows] if a.ndim == 1 and a.shape[0] == k else v
     return out
-
-
-@lru_cache(maxsize=16)
-def substep_table(params: CraneParams, ground_stiffness: tuple[float, float],
-                  bearing_rigidity: tuple[float, float], load: tuple[float, float], n_nodes: int = 9):
-    """RK4 substeps per period over a log grid of ground stiffness: at each node the most that
-    ``CraneModel`` chooses for the corners of the bearing-rigidity and load ranges (the highest natural
-    frequency grows with the ground stiffness, so the larger count of two neighbouring nodes is safe
-    between them). Returns (nodes, counts, c_L range, load range)."""
-    lo, hi = ground_stiffness
-    nodes = np.geomspace(lo, hi, n_nodes) if hi > lo else np.array([lo, lo])
-    counts = np.array([
-        max(CraneModel(params.replace(ground_stiffness=float(c), bearing_rigidity=float(cl),
-                                      load_mass=float(m))).substeps_per_period
-            for cl in bearing_rigidity for m in load)
-        for c in nodes
-    ])
-    return nodes, counts, tuple(bearing_rigidity), tuple(load)
 
 
 def _signed_change(value, change, lo, hi):

@@ -9,10 +9,11 @@ from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
 from crane_env.physics import equations as eq
-from crane_env.physics.integrators import DIAG_SIZE, WORK_SIZE
+from crane_env.physics.integrators import D_FORCE, DIAG_SIZE, make_work, work_size
 from crane_env.physics.stability import STABILITY_NAMES
 
 from . import core as C
+from .config import CONTROL_PERIOD
 from .crane import RENDER_FPS, action_space, check_actions, make_setup
 from .observation import decode_observation, observation_space
 
@@ -48,7 +49,7 @@ class TruckCraneVectorEnv(VectorEnv):
             raise ValueError(f"render_mode = {render_mode!r}; allowed: {self.metadata['render_modes']}")
         mode = AutoresetMode(autoreset_mode)
         if max_episode_steps is not None:
-            kwargs["time_limit"] = float(max_episode_steps) * 0.1
+            kwargs["time_limit"] = float(max_episode_steps) * CONTROL_PERIOD
         self.setup = make_setup(task=task, **kwargs)
         self.task = task
         self.config = self.setup.config
@@ -69,7 +70,7 @@ class TruckCraneVectorEnv(VectorEnv):
         self._UD = np.zeros((n, 6))
         self._EP = np.zeros((n, C.EP_SIZE))
         self._P = np.zeros((n, eq.P_SIZE))
-        self._WORK = np.zeros((n, WORK_SIZE))
+        self._WORK = np.zeros((n, make_work().size))  # grown at reset for cranes that need more substeps
         self._DIAG = np.zeros((n, DIAG_SIZE))
         self._OBS = np.zeros((n, C.OBS_SIZE), dtype=np.float32)
         self._OUT = np.zeros((n, C.O_SIZE))
@@ -142,6 +143,9 @@ class TruckCraneVectorEnv(VectorEnv):
         UD = np.empty((k, 6))
         self.setup.new_episodes(self.np_random, k, options, P, X, EP, U, UD)
         self._P[rows], self._X[rows], self._EP[rows], self._U[rows], self._UD[rows] = P, X, EP, U, UD
+        need = work_size(int(EP[:, C.EP_NSUB].max()))
+        if need > self._WORK.shape[1]:
+            self._WORK = np.zeros((self.num_envs, need))
         C.observe_start(self._X, self._U, self._UD, self._EP, self._P, self._cfg, self._cap, self._DIAG,
                         self._OBS, self._OUT, rows.astype(np.int64))
 
@@ -152,7 +156,7 @@ class TruckCraneVectorEnv(VectorEnv):
             "stability": _NAMES[cls],
             "stability_class": cls,
             "worst_stability": _NAMES[ep[:, C.EP_WORST].astype(np.int64)],
-            "support_forces": self._DIAG[:, 5:9].copy(),
+            "support_forces": self._DIAG[:, D_FORCE : D_FORCE + 4].copy(),
             "min_xi": ep[:, C.EP_MINXI : C.EP_MINXI + 4].copy(),
             "max_tilt": ep[:, C.EP_MAXTILT].copy(),
             "time": ep[:, C.EP_STEP] * self.config.dt,

@@ -40,45 +40,48 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
+from .layout import Layout
+
 # ------------------------------------------------------------------------------------------------
 # Layout of the flat parameter vector P (built by crane_env.physics.model.build_parameter_vector)
 # ------------------------------------------------------------------------------------------------
-P_G = 0  # gravity [m/s^2]
-P_XB = 1  # x of bearing axis [m]
-P_HB = 2  # bearing plane height [m]
-P_CL = 3  # bearing rigidity c_L [N m/rad]
-P_BL = 4  # bearing damping [N m s/rad] (Phi2)
-P_MU = 5  # upper mass (operator's cab + working drive)
-P_UX = 6
-P_UZ = 7
-P_UI = 8  # upper inertia m r^2 (isotropic)
-P_MCW = 9
-P_CWX = 10
-P_CWZ = 11
-P_CWI = 12
-P_AX = 13  # boom pivot A in frame 3
-P_AZ = 14
-P_MB0 = 15  # boom base mass
-P_LB0 = 16  # base length
-P_MB1 = 17  # telescopic mass
-P_LB1 = 18  # telescopic length
-P_MQ = 19  # load mass
-P_KT = 20  # chassis torsional stiffness
-P_TAU = 21  # support damping time constant beta [s] (c = beta k)
-P_BILAT = 22  # 1.0 bilateral, 0.0 unilateral
-P_BS = 23  # half width of the support rectangle [m]
-P_K = 24  # 4 support stiffnesses (series ground + outrigger/tyre) [N/m]
-P_FRAC = 28  # 4 ground fractions c_sup/(c_T + c_sup)
-P_G3 = 32  # G (3x4): (w_B, alpha_B, beta_B) = G d
-P_MC = 44  # chassis mass matrix (4x4): beams (Ek1) + driver's cab (Ek2)
-P_GC = 60  # chassis gravity generalized force (4)
-P_TC = 64  # chassis travel coupling (4x2): f -= TC @ (eta3'', eta4'')
-P_MCH = 72  # chassis total mass
-P_NCP = 73  # number of chassis mass points
-P_CP = 74  # chassis mass points: (m, group, z, J 3x4) per point = 15 values each
-CP_STRIDE = 15
+CP_STRIDE = 15  # values per chassis mass point
 MAX_CP = 16
-P_SIZE = P_CP + CP_STRIDE * MAX_CP
+P_LAYOUT = Layout("P")
+P_G = P_LAYOUT.field()  # gravity [m/s^2]
+P_XB = P_LAYOUT.field()  # x of bearing axis [m]
+P_HB = P_LAYOUT.field()  # bearing plane height [m]
+P_CL = P_LAYOUT.field()  # bearing rigidity c_L [N m/rad]
+P_BL = P_LAYOUT.field()  # bearing damping [N m s/rad] (Phi2)
+P_MU = P_LAYOUT.field()  # upper mass (operator's cab + working drive)
+P_UX = P_LAYOUT.field()
+P_UZ = P_LAYOUT.field()
+P_UI = P_LAYOUT.field()  # upper inertia m r^2 (isotropic)
+P_MCW = P_LAYOUT.field()
+P_CWX = P_LAYOUT.field()
+P_CWZ = P_LAYOUT.field()
+P_CWI = P_LAYOUT.field()
+P_AX = P_LAYOUT.field()  # boom pivot A in frame 3
+P_AZ = P_LAYOUT.field()
+P_MB0 = P_LAYOUT.field()  # boom base mass
+P_LB0 = P_LAYOUT.field()  # base length
+P_MB1 = P_LAYOUT.field()  # telescopic mass
+P_LB1 = P_LAYOUT.field()  # telescopic length
+P_MQ = P_LAYOUT.field()  # load mass
+P_KT = P_LAYOUT.field()  # chassis torsional stiffness
+P_TAU = P_LAYOUT.field()  # support damping time constant beta [s] (c = beta k)
+P_BILAT = P_LAYOUT.field()  # 1.0 bilateral, 0.0 unilateral
+P_BS = P_LAYOUT.field()  # half width of the support rectangle [m]
+P_K = P_LAYOUT.field(4)  # 4 support stiffnesses (series ground + outrigger/tyre) [N/m]
+P_FRAC = P_LAYOUT.field(4)  # 4 ground fractions c_sup/(c_T + c_sup)
+P_G3 = P_LAYOUT.field(12)  # G (3x4): (w_B, alpha_B, beta_B) = G d
+P_MC = P_LAYOUT.field(16)  # chassis mass matrix (4x4): beams (Ek1) + driver's cab (Ek2)
+P_GC = P_LAYOUT.field(4)  # chassis gravity generalized force (4)
+P_TC = P_LAYOUT.field(8)  # chassis travel coupling (4x2): f -= TC @ (eta3'', eta4'')
+P_MCH = P_LAYOUT.field()  # chassis total mass
+P_NCP = P_LAYOUT.field()  # number of chassis mass points
+P_CP = P_LAYOUT.field(CP_STRIDE * MAX_CP)  # chassis mass points: (m, group, z, J 3x4) per point = CP_STRIDE values each
+P_SIZE = P_LAYOUT.seal(globals(), "P_")
 
 N_Q = 5  # free coordinates d0..d3, xi4
 N_U = 6  # prescribed theta1, theta2, eta1, eta2, eta3, eta4
@@ -504,27 +507,49 @@ def ground_deflection(q, P, out):
 def twist_angle(q, P):
     """Frame twist [rad]: roll (about +x) of the front support line minus that of the rear one.
 
-    Roll of a line = (d_right - d_left) / (2 b) with d positive down; S0/S3 rear right/left,
-    S1/S2 front right/left.
+    Roll of a line = (d(y = -b) - d(y = +b)) / (2 b) = (d_left - d_right) / (2 b), with d positive
+    down and +y the truck's right (x rear, y right, z up: right-handed); S0/S3 rear left/right,
+    S1/S2 front left/right.
     """
     return (q[1] - q[2] - q[0] + q[3]) / (2.0 * P[P_BS])
+
+
+#: Layout of the kernels' scratch space (one flat array, viewed by :func:`scratch_views`)
+SCRATCH_LAYOUT = Layout("scratch")
+S_POS = SCRATCH_LAYOUT.field(N_BODY * 3)  # body positions [m]
+S_VEL = SCRATCH_LAYOUT.field(N_BODY * 3)  # body velocities [m/s]
+S_OMG = SCRATCH_LAYOUT.field(N_BODY * 3)  # body angular velocities [rad/s]
+S_AB = SCRATCH_LAYOUT.field(N_BODY * 3)  # bias accelerations [m/s^2]
+S_ALB = SCRATCH_LAYOUT.field(N_BODY * 3)  # bias angular accelerations [rad/s^2]
+S_AX = SCRATCH_LAYOUT.field(9 * 3)  # joint points and axes (see upper_kinematics)
+S_VS = SCRATCH_LAYOUT.field(N_Y * 6)  # partial velocities
+S_MY = SCRATCH_LAYOUT.field(N_Y * N_Y)  # upper-assembly mass matrix
+S_FY = SCRATCH_LAYOUT.field(N_Y)  # upper-assembly forces
+S_F = SCRATCH_LAYOUT.field(4)  # support forces [N]
+S_L = SCRATCH_LAYOUT.field(5 * 5)  # 5x5 work matrix (Cholesky factor)
+SCRATCH_SIZE = SCRATCH_LAYOUT.seal(globals(), "S_")
+
+
+@njit(cache=True, inline="always")
+def scratch_views(work, o):
+    """The scratch arrays of the kernels as views of ``work[o : o + SCRATCH_SIZE]``."""
+    return (work[o + S_POS : o + S_POS + N_BODY * 3].reshape((N_BODY, 3)),
+            work[o + S_VEL : o + S_VEL + N_BODY * 3].reshape((N_BODY, 3)),
+            work[o + S_OMG : o + S_OMG + N_BODY * 3].reshape((N_BODY, 3)),
+            work[o + S_AB : o + S_AB + N_BODY * 3].reshape((N_BODY, 3)),
+            work[o + S_ALB : o + S_ALB + N_BODY * 3].reshape((N_BODY, 3)),
+            work[o + S_AX : o + S_AX + 27].reshape((9, 3)),
+            work[o + S_VS : o + S_VS + N_Y * 6].reshape((N_Y, 6)),
+            work[o + S_MY : o + S_MY + N_Y * N_Y].reshape((N_Y, N_Y)),
+            work[o + S_FY : o + S_FY + N_Y],
+            work[o + S_F : o + S_F + 4],
+            work[o + S_L : o + S_L + 25].reshape((5, 5)))
 
 
 @njit(cache=True)
 def make_scratch():
     """Scratch arrays of the kernels (allocate once, reuse for every evaluation)."""
-    pos = np.zeros((N_BODY, 3))
-    vel = np.zeros((N_BODY, 3))
-    omg = np.zeros((N_BODY, 3))
-    ab = np.zeros((N_BODY, 3))
-    alb = np.zeros((N_BODY, 3))
-    ax = np.zeros((9, 3))
-    Vs = np.zeros((N_Y, 6))
-    My = np.zeros((N_Y, N_Y))
-    fy = np.zeros(N_Y)
-    F = np.zeros(4)
-    L = np.zeros((5, 5))
-    return pos, vel, omg, ab, alb, ax, Vs, My, fy, F, L
+    return scratch_views(np.zeros(SCRATCH_SIZE), 0)
 
 
 @njit(cache=True, inline="always")

@@ -1,10 +1,11 @@
 """Fixed-step integration of the ten first-order equations (the paper's eq. 7), compiled with numba.
 
 State ``x = (d0, d1, d2, d3, xi4, d0', d1', d2', d3', xi4')``. The scheme is the classical
-fourth-order Runge-Kutta method at a fixed substep ``h``. ``CraneModel`` picks it as the largest
-divisor of the 0.1 s control period with ``omega_max h <= 2`` (RK4 is stable up to 2.83): with the
-default data (frame twist near 25 Hz) 8 substeps of 12.5 ms, accurate to about 5e-5 of the
-response against ``solve_ivp`` (``benchmarks/bench_model.py``).
+fourth-order Runge-Kutta method at a fixed substep ``h``, chosen automatically as a whole fraction
+of a period with ``omega_max h <= 2`` (RK4 is stable up to 2.83; :mod:`crane_env.physics.substeps`):
+with the default data (frame twist near 25 Hz) 8 substeps of 12.5 ms per 0.1 s, accurate to about
+5e-5 of the response against ``solve_ivp`` (``benchmarks/bench_model.py``). Any count works:
+:func:`work_size` sizes the work array of :func:`step_period` for it.
 
 The operating values enter through a table of (u, u', u'') at the RK4 stage times t, t + h/2,
 t + h of every substep: rows ``2k, 2k+1, 2k+2`` belong to substep ``k``.
@@ -15,11 +16,13 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from .equations import accelerations, ground_deflection, make_scratch, support_forces
+from .equations import SCRATCH_SIZE, accelerations, ground_deflection, make_scratch, scratch_views, support_forces
+from .layout import Layout
 
 OK = 0
 NOT_SPD = 1
 DIVERGED = 2
+WORK_TOO_SMALL = 3
 #: |d_i| above this [m] or |xi4| above MAX_TILT [rad] counts as divergence (the model's
 #: linearised chassis kinematics are meaningless there; a real crane has long tipped over).
 MAX_DEFLECTION = 0.5
@@ -95,58 +98,48 @@ def constant_acceleration_table(u0, ud0, udd, h, n_sub, U):
             U[r, 12 + j] = udd[j]
 
 
-#: Layout of the flat work array of :func:`step_period`: the stage table, then the kernels'
-#: scratch (see :func:`_views`). One work array per crane, reused across calls: no allocation
-#: on the hot path.
-MAX_SUB = 64
-_TABLE = (2 * MAX_SUB + 1) * 18
-_SCRATCH = 5 * 15 + 27 + 60 + 100 + 10 + 4 + 25 + 25 + 5 + 5 + 40 + 10 + 4 + 4
-WORK_SIZE = _TABLE + _SCRATCH
+#: Layout of the flat work array of :func:`step_period`: the kernels' scratch, the integrator's
+#: own arrays, then the stage table, whose length depends on the substep count (so the table
+#: comes last and :func:`work_size` sizes it for any count). One work array per crane, reused
+#: across calls: no allocation on the hot path.
+WORK_LAYOUT = Layout("work")
+W_SCRATCH = WORK_LAYOUT.field(SCRATCH_SIZE)  # equations.scratch_views
+W_M = WORK_LAYOUT.field(25)  # mass matrix (5x5)
+W_F = WORK_LAYOUT.field(5)  # generalized forces
+W_QDD = WORK_LAYOUT.field(5)  # accelerations
+W_K = WORK_LAYOUT.field(40)  # RK4 stage derivatives (4x10)
+W_XT = WORK_LAYOUT.field(10)  # stage state
+W_XI = WORK_LAYOUT.field(4)  # ground deflections [m]
+W_FEND = WORK_LAYOUT.field(4)  # support forces at the end of the period [N]
+#: offset of the stage table ((2 n_sub + 1) rows of 18: u, u', u'')
+W_TABLE = WORK_LAYOUT.seal(globals(), "W_")
+TABLE_COLS = 18
+
+#: Layout of the diagnostics ``diag`` that :func:`step_period` fills
+DIAG_LAYOUT = Layout("diag")
+D_MIN_XI = DIAG_LAYOUT.field(4)  # min xi0..xi3 over the substep ends [m]
+D_MAX_TILT = DIAG_LAYOUT.field()  # max |xi4| over the substep ends [rad]
+D_FORCE = DIAG_LAYOUT.field(4)  # support forces F0..F3 at the end of the period [N]
+D_LIFTED = DIAG_LAYOUT.field()  # most supports lifted (xi <= 0) at the same substep end
+DIAG_SIZE = DIAG_LAYOUT.seal(globals(), "D_")
 
 
-DIAG_SIZE = 10
+@njit(cache=True, inline="always")
+def work_size(n_sub):
+    """Length of a work array for :func:`step_period` with ``n_sub`` substeps per period."""
+    return W_TABLE + (2 * n_sub + 1) * TABLE_COLS
 
 
-def make_work() -> np.ndarray:
-    """Work array for :func:`step_period` (one per crane; reuse it across calls)."""
-    return np.zeros(WORK_SIZE)
+def make_work(n_sub: int = 64) -> np.ndarray:
+    """Work array for :func:`step_period` with up to ``n_sub`` substeps (one per crane; reuse it)."""
+    return np.zeros(work_size(int(n_sub)))
 
 
 @njit(cache=True, inline="always")
 def _views(work):
-    o = _TABLE
-    pos = work[o : o + 15].reshape((5, 3))
-    vel = work[o + 15 : o + 30].reshape((5, 3))
-    omg = work[o + 30 : o + 45].reshape((5, 3))
-    ab = work[o + 45 : o + 60].reshape((5, 3))
-    alb = work[o + 60 : o + 75].reshape((5, 3))
-    o += 75
-    ax = work[o : o + 27].reshape((9, 3))
-    o += 27
-    Vs = work[o : o + 60].reshape((10, 6))
-    o += 60
-    My = work[o : o + 100].reshape((10, 10))
-    o += 100
-    fy = work[o : o + 10]
-    o += 10
-    F = work[o : o + 4]
-    o += 4
-    L = work[o : o + 25].reshape((5, 5))
-    o += 25
-    M = work[o : o + 25].reshape((5, 5))
-    o += 25
-    f = work[o : o + 5]
-    o += 5
-    qdd = work[o : o + 5]
-    o += 5
-    K = work[o : o + 40].reshape((4, 10))
-    o += 40
-    xt = work[o : o + 10]
-    o += 10
-    xi = work[o : o + 4]
-    o += 4
-    Fend = work[o : o + 4]
-    return (pos, vel, omg, ab, alb, ax, Vs, My, fy, F, L), M, f, qdd, K, xt, xi, Fend
+    return (scratch_views(work, W_SCRATCH), work[W_M : W_M + 25].reshape((5, 5)), work[W_F : W_F + 5],
+            work[W_QDD : W_QDD + 5], work[W_K : W_K + 40].reshape((4, 10)), work[W_XT : W_XT + 10],
+            work[W_XI : W_XI + 4], work[W_FEND : W_FEND + 4])
 
 
 @njit(cache=True)
@@ -155,18 +148,22 @@ def step_period(x, u0, ud0, udd, P, h, n_sub, work, diag):
     operating values moving with constant acceleration ``udd`` from (u0, ud0). The environments'
     hot path; callable from other numba functions (e.g. a batched loop over cranes).
 
-    ``work``: from :func:`make_work` (``n_sub <= MAX_SUB``). ``diag`` (length ``DIAG_SIZE`` = 10)
-    receives (min xi0..xi3 [m] over the substep ends, max |xi4| [rad], support forces F0..F3 [N] at
-    the end of the period, the largest number of supports lifted (xi <= 0) at the same substep
-    end). Returns (status, failing substep or -1); status 0 ok, 1 mass matrix not SPD, 2 diverged.
+    ``work``: from :func:`make_work` for at least ``n_sub`` substeps (a shorter one is refused with
+    status ``WORK_TOO_SMALL``, nothing written). ``diag`` (layout ``D_*``, ``DIAG_SIZE``) receives
+    the minimum xi0..xi3 [m] over the substep ends, the maximum |xi4| [rad], the support forces
+    F0..F3 [N] at the end of the period and the largest number of supports lifted (xi <= 0) at the
+    same substep end. Returns (status, failing substep or -1); status 0 ok, 1 mass matrix not SPD,
+    2 diverged, 3 work array too small.
     """
-    U = work[: (2 * n_sub + 1) * 18].reshape((2 * n_sub + 1, 18))
+    if work.shape[0] < work_size(n_sub):
+        return WORK_TOO_SMALL, -1
+    U = work[W_TABLE : W_TABLE + (2 * n_sub + 1) * TABLE_COLS].reshape((2 * n_sub + 1, TABLE_COLS))
     constant_acceleration_table(u0, ud0, udd, h, n_sub, U)
     scratch, M, f, qdd, K, xt, xi, F = _views(work)
     for i in range(4):
-        diag[i] = np.inf
-    diag[4] = 0.0
-    diag[9] = 0.0
+        diag[D_MIN_XI + i] = np.inf
+    diag[D_MAX_TILT] = 0.0
+    diag[D_LIFTED] = 0.0
     for k in range(n_sub):
         st = _rk4_substep(x, U, k, h, P, scratch, M, f, qdd, K, xt)
         if st != OK:
@@ -174,17 +171,17 @@ def step_period(x, u0, ud0, udd, P, h, n_sub, work, diag):
         ground_deflection(x[:5], P, xi)
         lifted = 0
         for i in range(4):
-            if xi[i] < diag[i]:
-                diag[i] = xi[i]
+            if xi[i] < diag[D_MIN_XI + i]:
+                diag[D_MIN_XI + i] = xi[i]
             if xi[i] <= 0.0:
                 lifted += 1
-        if lifted > diag[9]:
-            diag[9] = lifted
-        if abs(x[4]) > diag[4]:
-            diag[4] = abs(x[4])
+        if lifted > diag[D_LIFTED]:
+            diag[D_LIFTED] = lifted
+        if abs(x[4]) > diag[D_MAX_TILT]:
+            diag[D_MAX_TILT] = abs(x[4])
     support_forces(x[:5], x[5:], P, F)
     for i in range(4):
-        diag[5 + i] = F[i]
+        diag[D_FORCE + i] = F[i]
     return OK, -1
 
 

@@ -12,156 +12,23 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from scipy import integrate, optimize
+from scipy import integrate
 
 from . import equations as eq
 from .integrators import DIVERGED, MAX_DEFLECTION, MAX_TILT, NOT_SPD, OK, integrate_table, observe_many
+from .parameters import (  # noqa: F401  (SupportGeometry, chassis_mass_points: re-exported)
+    REFERENCE_U,
+    SupportGeometry,
+    build_parameter_vector,
+    chassis_mass_points,
+    set_damping,
+    support_geometry,
+)
 from .params import CraneParams
 from .profiles import OPERATING_NAMES, OperatingProfile, validate_operating_values
 from .stability import StabilitySummary, stability_class, summarize_stability
-
-#: Support numbering signs (xi_i, eta_i) on the support rectangle: S0 rear right, S1 front right,
-#: S2 front left, S3 rear left (rear = +x, left = +y).
-_SIGNS = ((1.0, -1.0), (-1.0, -1.0), (-1.0, 1.0), (1.0, 1.0))
-
-#: Reference pose for the damping coefficients (the paper's slewing case).
-REFERENCE_U = np.array([0.0, math.radians(45.0), 12.342, 3.0, 0.0, 0.0])
-
-
-@dataclass(frozen=True)
-class SupportGeometry:
-    """Rectangle of the four support points and their stiffness."""
-
-    x_front: float
-    x_rear: float
-    half_width: float
-    stiffness: np.ndarray  # series stiffness of ground + outrigger/tyre [N/m], per support
-    ground_fraction: np.ndarray  # c_sup / (c_T + c_sup): share of the compression in the ground
-
-    @property
-    def points(self) -> np.ndarray:
-        """(4, 2) x, y of S0..S3 [m]."""
-        xc = 0.5 * (self.x_front + self.x_rear)
-        hx = 0.5 * (self.x_rear - self.x_front)
-        return np.array([[xc + sx * hx, sy * self.half_width] for sx, sy in _SIGNS])
-
-    def shape(self, x: float, y: float):
-        """Bilinear shape functions N_i and their x, y derivatives at (x, y)."""
-        xc = 0.5 * (self.x_front + self.x_rear)
-        hx = 0.5 * (self.x_rear - self.x_front)
-        b = self.half_width
-        s, t = (x - xc) / hx, y / b
-        N = np.array([(1 + s * si) * (1 + t * ti) / 4 for si, ti in _SIGNS])
-        Nx = np.array([si * (1 + t * ti) / (4 * hx) for si, ti in _SIGNS])
-        Ny = np.array([ti * (1 + s * si) / (4 * b) for si, ti in _SIGNS])
-        return N, Nx, Ny
-
-
-def support_geometry(params: CraneParams, supports: str) -> SupportGeometry:
-    if supports == "outriggers":
-        c_sup = np.full(4, params.outrigger_stiffness)
-        xf = params.outrigger_center_x - params.outrigger_half_span_x
-        xr = params.outrigger_center_x + params.outrigger_half_span_x
-        b = params.outrigger_half_span_y
-    elif supports == "tyres":
-        nf, nr = params.tyres_front_per_side, params.tyres_rear_per_side
-        c_sup = params.tyre_stiffness * np.array([nr, nf, nf, nr], dtype=float)  # S0..S3: RR, FR, FL, RL
-        xf, xr, b = params.front_axle_x, params.rear_axle_x, params.tyre_half_track
-    else:
-        raise ValueError(f"supports = {supports!r}; allowed: 'outriggers', 'tyres'")
-    cT = params.ground_stiffness
-    k = cT * c_sup / (cT + c_sup)
-    return SupportGeometry(xf, xr, b, k, c_sup / (cT + c_sup))
-
-
-def chassis_mass_points(params: CraneParams) -> list[tuple[float, float, float, float, int]]:
-    """Point masses (m, x, y, z, group) that integrate the chassis beams exactly.
-
-    The beams are rigid with distributed mass; the deflection surface is bilinear, so along each
-    beam the velocity is linear and a 2-point Gauss rule integrates |v|^2 exactly (group 0 = Ek1).
-    The driver's cab is a point mass (group 1 = Ek2).
-    """
-    g = 1.0 / math.sqrt(3.0)
-    pts = []
-    xr = params.outrigger_center_x + params.outrigger_half_span_x
-    xf = params.outrigger_center_x - params.outrigger_half_span_x
-    b = params.outrigger_half_span_y
-    for x, m in ((xr, params.beam_rear_mass), (xf, params.beam_front_mass)):
-        for s in (-g, g):
-            pts.append((0.5 * m, x, s * b, 0.0, 0))
-    x0, x1 = params.beam_long_front_x, params.beam_long_rear_x
-    for s in (-g, g):
-        pts.append((0.5 * params.beam_long_mass, 0.5 * (x0 + x1) + 0.5 * s * (x1 - x0), 0.0, 0.0, 0))
-    if params.driver_cab_mass > 0:
-        pts.append((params.driver_cab_mass, params.driver_cab_x, 0.0, params.driver_cab_z, 1))
-    return pts
-
-
-def build_parameter_vector(params: CraneParams, supports: str = "outriggers",
-                           contact: str = "unilateral") -> np.ndarray:
-    """The flat float64 vector the compiled kernels read (layout in :mod:`equations`).
-
-    Damping coefficients are left at zero here; :class:`CraneModel` sets them from the damping
-    ratios (they need the model's own mass matrix).
-    """
-    if contact not in ("unilateral", "bilateral"):
-        raise ValueError(f"contact = {contact!r}; allowed: 'unilateral', 'bilateral'")
-    geo = support_geometry(params, supports)
-    P = np.zeros(eq.P_SIZE)
-    P[eq.P_G] = params.gravity
-    P[eq.P_XB] = params.bearing_x
-    P[eq.P_HB] = params.bearing_height
-    P[eq.P_CL] = params.bearing_rigidity
-    P[eq.P_MU] = params.upper_mass
-    P[eq.P_UX] = params.upper_cg_x
-    P[eq.P_UZ] = params.upper_cg_z
-    P[eq.P_UI] = params.upper_mass * params.upper_gyration_radius**2
-    P[eq.P_MCW] = params.counterweight_mass
-    P[eq.P_CWX] = params.counterweight_x
-    P[eq.P_CWZ] = params.counterweight_z
-    P[eq.P_CWI] = params.counterweight_mass * params.counterweight_gyration_radius**2
-    P[eq.P_AX] = params.boom_pivot_x
-    P[eq.P_AZ] = params.boom_pivot_z
-    P[eq.P_MB0] = params.boom_base_mass
-    P[eq.P_LB0] = params.boom_base_length
-    P[eq.P_MB1] = params.boom_tele_mass
-    P[eq.P_LB1] = params.boom_tele_length
-    P[eq.P_MQ] = params.load_mass
-    P[eq.P_KT] = params.chassis_torsional_stiffness
-    P[eq.P_BILAT] = 1.0 if contact == "bilateral" else 0.0
-    P[eq.P_BS] = geo.half_width
-    P[eq.P_K : eq.P_K + 4] = geo.stiffness
-    P[eq.P_FRAC : eq.P_FRAC + 4] = geo.ground_fraction
-    N, Nx, Ny = geo.shape(params.bearing_x, 0.0)
-    G = np.vstack([-N, -Ny, Nx])  # (w_B, alpha_B, beta_B) = G d
-    P[eq.P_G3 : eq.P_G3 + 12] = G.ravel()
-    pts = chassis_mass_points(params)
-    if len(pts) > eq.MAX_CP:
-        raise ValueError("too many chassis mass points")
-    MC = np.zeros((4, 4))
-    GC = np.zeros(4)
-    TC = np.zeros((4, 2))
-    mch = 0.0
-    for p, (m, x, y, z, grp) in enumerate(pts):
-        N, Nx, Ny = geo.shape(x, y)
-        J = np.vstack([z * Nx, z * Ny, -N])  # displacement of the point = J d
-        MC += m * J.T @ J
-        GC += m * params.gravity * N
-        TC[:, 0] += m * J[0]
-        TC[:, 1] += m * J[1]
-        mch += m
-        base = eq.P_CP + eq.CP_STRIDE * p
-        P[base] = m
-        P[base + 1] = grp
-        P[base + 2] = z
-        P[base + 3 : base + 15] = J.ravel()
-    P[eq.P_MC : eq.P_MC + 16] = MC.ravel()
-    P[eq.P_GC : eq.P_GC + 4] = GC
-    P[eq.P_TC : eq.P_TC + 8] = TC.ravel()
-    P[eq.P_MCH] = mch
-    P[eq.P_NCP] = len(pts)
-    return P
-
+from .statics import static_state
+from .substeps import STABILITY_MARGIN, substeps_per_period
 
 STATE_NAMES = ("d0", "d1", "d2", "d3", "xi4")
 
@@ -222,14 +89,16 @@ class CraneModel:
     contact: ``"unilateral"`` (a lifted support carries no force; default) or ``"bilateral"``
         (linear springs that may pull: the paper's reading, where negative xi means lift-off).
     substep: RK4 substep [s] of the fixed-step integrator. Default (None): the largest
-        ``CONTROL_PERIOD / n`` (n whole) with ``omega_max * substep <= STABILITY_MARGIN``, where
-        omega_max is the highest natural frequency of the crane (RK4 is stable up to 2.83).
+        ``SUBSTEP_GRID / n`` (n whole) with ``omega_max * substep <= STABILITY_MARGIN``, where
+        omega_max is the highest natural frequency of the crane (RK4 is stable up to 2.83;
+        :mod:`crane_env.physics.substeps`).
     """
 
-    #: the environments' control period [s]; automatic substeps divide it evenly
-    CONTROL_PERIOD = 0.1
+    #: automatic substeps divide this interval [s] evenly, so that samples every 0.1 s
+    #: (``sample_dt=0.1``) fall on substep ends
+    SUBSTEP_GRID = 0.1
     #: omega_max * h allowed for the automatic substep
-    STABILITY_MARGIN = 2.0
+    STABILITY_MARGIN = STABILITY_MARGIN
 
     def __init__(self, params: CraneParams | None = None, supports: str = "outriggers",
                  contact: str = "unilateral", substep: float | None = None):
@@ -248,8 +117,7 @@ class CraneModel:
         self._set_damping()
         self.omega_max = self._highest_frequency()
         if substep is None:
-            n = max(1, math.ceil(self.CONTROL_PERIOD * self.omega_max / self.STABILITY_MARGIN))
-            substep = self.CONTROL_PERIOD / n
+            substep = self.SUBSTEP_GRID / substeps_per_period(self.omega_max, self.SUBSTEP_GRID)
         self.substep = float(substep)
 
     def _highest_frequency(self) -> float:
@@ -268,8 +136,8 @@ class CraneModel:
 
     @property
     def substeps_per_period(self) -> int:
-        """RK4 substeps per control period (CONTROL_PERIOD / substep, rounded)."""
-        return max(1, int(round(self.CONTROL_PERIOD / self.substep)))
+        """RK4 substeps per ``SUBSTEP_GRID`` interval (SUBSTEP_GRID / substep, rounded)."""
+        return max(1, int(round(self.SUBSTEP_GRID / self.substep)))
 
     # --- damping from the damping ratios ---------------------------------------------------------
     def _set_damping(self) -> None:
@@ -277,10 +145,7 @@ class CraneModel:
         ground and outrigger so that the series pair condenses exactly); bearing damping (Phi2)
         b_L = 2 zeta_L sqrt(c_L J) with J the tilt inertia M[4,4] at the reference pose."""
         p = self.params
-        omega_b = math.sqrt(self.geometry.stiffness.sum() / p.total_mass)
-        self.P[eq.P_TAU] = 2.0 * p.support_damping_ratio / omega_b
-        M, _ = self.mass_matrix_and_forces(np.zeros(5), np.zeros(5), REFERENCE_U, np.zeros(6), np.zeros(6))
-        self.P[eq.P_BL] = 2.0 * p.bearing_damping_ratio * math.sqrt(p.bearing_rigidity * M[4, 4])
+        set_damping(self.P, p.total_mass, p.support_damping_ratio, p.bearing_damping_ratio, REFERENCE_U)
 
     @property
     def support_damping_time(self) -> float:
@@ -355,25 +220,9 @@ class CraneModel:
         if u.shape != (6,):
             raise ValueError(f"operating values must have shape (6,) ({', '.join(OPERATING_NAMES)})")
         validate_operating_values(self.params, u, where="initial operating value")
-        z = np.zeros(5)
-        zu = np.zeros(6)
-        k = self.geometry.stiffness
-
-        def residual(q):
-            _, f = self.mass_matrix_and_forces(q, z, u, zu, zu)
-            return f / np.r_[k, self.params.bearing_rigidity]
-
-        # start from the rigid-plate distribution with a bilateral spring guess
-        W = self.params.total_mass * self.params.gravity
-        q0 = np.r_[W / 4 / k, 0.0]
-        q = q0
-        for _ in range(3):
-            sol = optimize.root(residual, q, method="hybr", options={"xtol": 1e-13})
-            q = sol.x
-            if np.max(np.abs(residual(q))) < 1e-12:
-                break
-        res = np.max(np.abs(residual(q)))
-        if not np.all(np.isfinite(q)) or res > 1e-9 or np.sum(q[:4] <= 0) >= 2:
+        q = np.zeros(5)
+        found = static_state(self.P, u, q, False)
+        if not found or np.sum(q[:4] <= 0) >= 2:
             raise ValueError(
                 "no static equilibrium at the initial operating values "
                 f"({', '.join(f'{n}={v:.4g}' for n, v in zip(OPERATING_NAMES, u, strict=True))}): "

@@ -3,15 +3,19 @@
 Coordinate frame (used everywhere in :mod:`crane_env.physics`): the inertial frame ``O0 x0 y0 z0`` has
 its origin at the centre of the support rectangle on the plane of the support points S0..S3 (the
 chassis reference plane), ``x`` pointing to the **rear** of the truck (where the boom rests at
-``theta1 = 0``), ``y`` to the **left**, ``z`` **up**. The supports are numbered
+``theta1 = 0``), ``y`` to the truck's **right** (as seen from the driver's seat, facing forward),
+``z`` **up**: a right-handed set, which the rotations and cross products of the equations assume.
+The supports are numbered
 
-* S0 rear right  (x = x_rear,  y = -b)
-* S1 front right (x = x_front, y = -b)
-* S2 front left  (x = x_front, y = +b)
-* S3 rear left   (x = x_rear,  y = +b)
+* S0 rear left   (x = x_rear,  y = -b)
+* S1 front left  (x = x_front, y = -b)
+* S2 front right (x = x_front, y = +b)
+* S3 rear right  (x = x_rear,  y = +b)
 
 so that slewing from the rear (``theta1 = 0``) in the positive sense (anticlockwise seen from above,
-towards the left side) unloads S0 and S1, the supports the paper plots in its Fig. 7.
+the boom swinging to the truck's right) unloads S0 and S1, the supports the paper plots in its
+Fig. 7. The crane is mirror-symmetric about the x-z plane, so the opposite slew gives the same
+figures with S3 and S2.
 
 Every field is SI (m, kg, N/m, N m/rad, rad, dimensionless ratios). Each field's metadata holds its
 unit, its validity range (wide, physical; a value outside raises ``ValueError`` naming the field) and
@@ -181,8 +185,8 @@ class CraneParams:
         ]
 
 
-#: MODEL.md section 5: the ranges inside which the default data must lie, used by the property tests
-#: (random crane data) and by the tuning script. Keys are CraneParams fields.
+#: The design ranges (docs/model.md section 9) inside which the default data must lie, used by the
+#: property tests (random crane data) and by the tuning script. Keys are CraneParams fields.
 MODEL_RANGES: dict[str, tuple[float, float]] = {
     "ground_stiffness": (1.5e6, 40.0e6),
     "outrigger_stiffness": (50.0e6, 300.0e6),

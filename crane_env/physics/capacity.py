@@ -10,8 +10,9 @@ unilateral and bilateral models coincide). The rope length does not enter the st
 
 This is what a load-moment indicator's "360 deg rating" is for the model's crane; the environments
 use it to draw loads at a chosen utilisation (robust to changes of the crane data) and show the
-utilisation in the observation. The table is computed for the nominal crane (the ``CraneParams``
-given, with their own bearing rigidity and ground stiffness), about 0.1 s, and cached per crane.
+utilisation in the observation (:func:`capacity_lookup` in their compiled step). The table is
+computed for the nominal crane (the ``CraneParams`` given, with their own bearing rigidity and
+ground stiffness), about 0.1 s, and cached per crane.
 """
 
 from __future__ import annotations
@@ -22,16 +23,50 @@ from functools import lru_cache
 import numpy as np
 from numba import njit
 
-from crane_env.physics import equations as eq
-from crane_env.physics.model import CraneModel
-from crane_env.physics.params import CraneParams
-
-from . import core as C
+from . import equations as eq
+from .layout import Layout
+from .model import CraneModel
+from .params import CraneParams
+from .statics import static_state
 
 N_THETA2 = 17
 N_ETA1 = 7
 #: lift-off loads are searched in [0, LOAD_SEARCH_MAX] kg
 LOAD_SEARCH_MAX = 1.0e5
+
+
+#: Layout of the flat capacity table: a header, then the lift-off loads [kg] row-major by theta2
+CAP_LAYOUT = Layout("capacity header")
+CAP_N_THETA2 = CAP_LAYOUT.field()  # number of boom angles
+CAP_N_ETA1 = CAP_LAYOUT.field()  # number of boom lengths
+CAP_THETA2_LO = CAP_LAYOUT.field()  # boom angle range [rad]
+CAP_THETA2_HI = CAP_LAYOUT.field()
+CAP_ETA1_LO = CAP_LAYOUT.field()  # boom length range [m]
+CAP_ETA1_HI = CAP_LAYOUT.field()
+#: offset of the values
+CAP_HEADER = CAP_LAYOUT.seal(globals(), "CAP_")
+
+
+@njit(cache=True)
+def capacity_lookup(cap, th2, e1):
+    """Lift-off load [kg] at boom angle th2 [rad] and boom length e1 [m]: bilinear in the table
+    (clamped to its ranges)."""
+    n1 = int(cap[CAP_N_THETA2])
+    n2 = int(cap[CAP_N_ETA1])
+    s = (th2 - cap[CAP_THETA2_LO]) / (cap[CAP_THETA2_HI] - cap[CAP_THETA2_LO]) * (n1 - 1)
+    t = (e1 - cap[CAP_ETA1_LO]) / (cap[CAP_ETA1_HI] - cap[CAP_ETA1_LO]) * (n2 - 1)
+    s = min(max(s, 0.0), n1 - 1.0)
+    t = min(max(t, 0.0), n2 - 1.0)
+    i = min(int(s), n1 - 2)
+    j = min(int(t), n2 - 2)
+    fs = s - i
+    ft = t - j
+    b = CAP_HEADER
+    v00 = cap[b + i * n2 + j]
+    v01 = cap[b + i * n2 + j + 1]
+    v10 = cap[b + (i + 1) * n2 + j]
+    v11 = cap[b + (i + 1) * n2 + j + 1]
+    return (1 - fs) * ((1 - ft) * v00 + ft * v01) + fs * ((1 - ft) * v10 + ft * v11)
 
 
 @njit(cache=True)
@@ -55,7 +90,7 @@ def min_force_360(P, th2, e1, rope, load):
     for k in range(3):
         th1 = 2.0 * math.pi * k / 3.0
         u[0] = th1
-        if not C.static_state(P, u, q, False):
+        if not static_state(P, u, q, False):
             return np.nan
         eq.support_forces(q, zero, P, F)
         for i in range(4):
@@ -105,20 +140,20 @@ def lift_off_load(P, th2, e1, rope):
 
 @njit(cache=True)
 def fill_table(P, cap):
-    n1 = int(cap[0])
-    n2 = int(cap[1])
+    n1 = int(cap[CAP_N_THETA2])
+    n2 = int(cap[CAP_N_ETA1])
     rope = 1.0
     for i in range(n1):
-        th2 = cap[2] + (cap[3] - cap[2]) * i / (n1 - 1)
+        th2 = cap[CAP_THETA2_LO] + (cap[CAP_THETA2_HI] - cap[CAP_THETA2_LO]) * i / (n1 - 1)
         for j in range(n2):
-            e1 = cap[4] + (cap[5] - cap[4]) * j / (n2 - 1)
-            cap[C.CAP_HEADER + i * n2 + j] = lift_off_load(P, th2, e1, rope)
+            e1 = cap[CAP_ETA1_LO] + (cap[CAP_ETA1_HI] - cap[CAP_ETA1_LO]) * j / (n2 - 1)
+            cap[CAP_HEADER + i * n2 + j] = lift_off_load(P, th2, e1, rope)
 
 
 @njit(cache=True)
 def _lookup_many(cap, th2, e1, out):
     for i in range(th2.shape[0]):
-        out[i] = C.capacity_lookup(cap, th2[i], e1[i])
+        out[i] = capacity_lookup(cap, th2[i], e1[i])
 
 
 class CapacityTable:
@@ -127,25 +162,26 @@ class CapacityTable:
     def __init__(self, params: CraneParams, n_theta2: int = N_THETA2, n_eta1: int = N_ETA1):
         self.params = params
         P = CraneModel(params, contact="bilateral").P.copy()
-        cap = np.zeros(C.CAP_HEADER + n_theta2 * n_eta1)
-        cap[:C.CAP_HEADER] = [n_theta2, n_eta1, params.boom_angle_min, params.boom_angle_max,
-                              params.boom_base_length, params.boom_length_max]
+        cap = np.zeros(CAP_HEADER + n_theta2 * n_eta1)
+        cap[CAP_N_THETA2], cap[CAP_N_ETA1] = n_theta2, n_eta1
+        cap[CAP_THETA2_LO], cap[CAP_THETA2_HI] = params.boom_angle_min, params.boom_angle_max
+        cap[CAP_ETA1_LO], cap[CAP_ETA1_HI] = params.boom_base_length, params.boom_length_max
         fill_table(P, cap)
         cap.flags.writeable = False
         self.array = cap
 
     @property
     def theta2(self) -> np.ndarray:
-        return np.linspace(self.array[2], self.array[3], int(self.array[0]))
+        return np.linspace(self.array[CAP_THETA2_LO], self.array[CAP_THETA2_HI], int(self.array[CAP_N_THETA2]))
 
     @property
     def eta1(self) -> np.ndarray:
-        return np.linspace(self.array[4], self.array[5], int(self.array[1]))
+        return np.linspace(self.array[CAP_ETA1_LO], self.array[CAP_ETA1_HI], int(self.array[CAP_N_ETA1]))
 
     @property
     def values(self) -> np.ndarray:
         """(n_theta2, n_eta1) lift-off loads [kg]."""
-        return self.array[C.CAP_HEADER:].reshape(int(self.array[0]), int(self.array[1]))
+        return self.array[CAP_HEADER:].reshape(int(self.array[CAP_N_THETA2]), int(self.array[CAP_N_ETA1]))
 
     def __call__(self, theta2, eta1):
         """Lift-off load [kg] (bilinear interpolation), scalar or array."""
