@@ -41,8 +41,7 @@ from functools import lru_cache
 import numpy as np
 from scipy.linalg import eigh
 
-from crane_env.envs import core as C
-from crane_env.envs.observation import decode_observation
+from crane_env.envs.observation import OBS_SIZE, decode_observation
 from crane_env.physics.cases import SLEW_RATE_PAPER, paper_profile
 from crane_env.physics.model import CraneModel
 from crane_env.physics.params import CraneParams
@@ -101,7 +100,7 @@ class ProfilePolicy:
     def predict(self, observation, state=None, episode_start=None, deterministic: bool = True):
         obs = np.asarray(observation, dtype=np.float32)
         single = obs.ndim == 1
-        batch = obs.reshape(-1, C.OBS_SIZE)
+        batch = obs.reshape(-1, OBS_SIZE)
         d = decode_observation(batch, self.env.config)
         actions = np.zeros((batch.shape[0], 4), dtype=np.float32)
         for i in range(batch.shape[0]):
@@ -176,15 +175,15 @@ class BrakingFeedback:
     def predict(self, observation, state=None, episode_start=None, deterministic: bool = True):
         obs = np.asarray(observation, dtype=np.float32)
         single = obs.ndim == 1
-        batch = obs.reshape(-1, C.OBS_SIZE)
+        batch = obs.reshape(-1, OBS_SIZE)
         err = np.zeros((batch.shape[0], 4))
         if self.env.task == "slew":
             # errors straight from the observation (vectorised: the demonstrator of behaviour cloning)
-            b = batch.astype(float)
-            err[:, 0] = b[:, C.OB_ERR_TH] * math.pi
-            th2 = b[:, C.OB_TH2]
-            e1 = np.maximum(b[:, C.OB_ETA1] * C.LENGTH_SCALE, 1.0)  # a boom is never shorter than 1 m
-            e_r, e_h = b[:, C.OB_ERR_R] * C.LENGTH_SCALE, b[:, C.OB_ERR_H] * C.LENGTH_SCALE
+            d = decode_observation(batch, self.env.config)
+            err[:, 0] = d["goal_error"][:, 0]
+            th2 = d["theta2"]
+            e1 = np.maximum(d["eta1"], 1.0)  # a boom is never shorter than 1 m
+            e_r, e_h = d["goal_error"][:, 1], d["goal_error"][:, 2]
             err[:, 1] = -e_r / (e1 * np.maximum(np.sin(th2), 0.05))
             err[:, 3] = e1 * np.cos(th2) * err[:, 1] - e_h
         else:
@@ -381,7 +380,7 @@ def lower_bound_time(env, observation) -> float | np.ndarray:
     stability ignored. One observation or a batch."""
     view = _EnvView(env)
     obs = np.asarray(observation, dtype=np.float32)
-    batch = obs.reshape(-1, C.OBS_SIZE)
+    batch = obs.reshape(-1, OBS_SIZE)
     d = decode_observation(batch, view.config)
     out = np.zeros(batch.shape[0])
     for i in range(batch.shape[0]):

@@ -56,7 +56,7 @@ def test_spaces_and_info_keys(env_id):
     env = gym.make(env_id)
     assert env.action_space == gym.spaces.Box(-1.0, 1.0, (4,), np.float32)
     assert env.observation_space.shape == (C.OBS_SIZE,) and env.observation_space.dtype == np.float32
-    assert sum(n for _, _, n, _ in OBSERVATION_LAYOUT) == C.OBS_SIZE
+    assert sum(e.length for e in OBSERVATION_LAYOUT) == C.OBS_SIZE
     obs, info = env.reset(seed=1)
     keys = {"stability", "stability_class", "worst_stability", "support_forces", "min_xi", "time",
             "is_success", "diverged", "reward_time", "reward_progress", "reward_stability", "reward_success"}

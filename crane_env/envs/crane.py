@@ -9,13 +9,13 @@ import numpy as np
 from gymnasium import spaces
 
 from crane_env.physics import equations as eq
-from crane_env.physics.integrators import DIAG_SIZE, make_work
+from crane_env.physics.integrators import D_FORCE, DIAG_SIZE, make_work, work_size
 from crane_env.physics.params import CraneParams
 from crane_env.physics.stability import STABILITY_NAMES
 
 from . import core as C
 from .config import TASKS, ActuatorLimits, GoalTolerance, RewardWeights, TaskDistribution
-from .observation import decode_observation, observation_space
+from .observation import decode_observation, observation_space, observation_table
 from .tasks import CraneSetup
 
 RENDER_FPS = 10
@@ -80,11 +80,13 @@ class TruckCraneEnv(gym.Env):
 
     The truck crane of Mijailovic & Selmic, "Influence of angular ball bearing deformation on
     truck-crane dynamic stability" (AD-16, 16 t): a five-degree-of-freedom model (ground deflection
-    xi0..xi3 under the four outrigger supports S0 rear right, S1 front right, S2 front left, S3 rear
-    left, and the tilt xi4 of the slewing bearing) driven by the prescribed operating values slew
-    angle theta1, boom angle theta2, boom length eta1 and rope length eta2
-    (:mod:`crane_env.physics`). The policy commands the four drive rates; the crane's response is
-    integrated with RK4 (10 substeps of 0.01 s per 0.1 s control period).
+    xi0..xi3 under the four outrigger supports S0 rear left, S1 front left, S2 front right, S3 rear
+    right, and the tilt xi4 of the slewing bearing) driven by the prescribed operating values slew
+    angle theta1 (positive: the boom swings from the rear to the truck's right), boom angle theta2,
+    boom length eta1 and rope length eta2 (:mod:`crane_env.physics`, ``docs/model.md``). The policy
+    commands the four drive rates every 0.1 s (``CONTROL_PERIOD``); the crane's response is
+    integrated with RK4 in substeps chosen per crane for stability (default crane data: 8 substeps
+    of 12.5 ms per control period; stiffer cranes get more, :mod:`crane_env.physics.substeps`).
 
     Tasks (``task``, one registered id each):
 
@@ -121,31 +123,11 @@ class TruckCraneEnv(gym.Env):
 
     ## Observation Space
 
-    ``Box(42,)`` float32, scaled to order one (scales in :mod:`crane_env.envs.core`, decoded to SI by
-    :meth:`decode_observation`):
+    ``Box(42,)`` float32, scaled to order one (the table is
+    :data:`crane_env.envs.observation.OBSERVATION_LAYOUT`; :meth:`decode_observation` returns SI
+    values under its names):
 
-    | index | observation | unit / scale |
-    |-------|-------------|--------------|
-    | 0-3   | ground deflection xi0..xi3 (positive = contact)       | / 0.005 m |
-    | 4     | bearing tilt xi4                                       | / 0.02 rad |
-    | 5-8   | d(xi0..xi3)/dt                                         | / 0.05 m/s |
-    | 9     | d(xi4)/dt                                              | / 0.1 rad/s |
-    | 10-13 | support forces F0..F3                                  | / (total weight / 4) |
-    | 14-15 | sin theta1, cos theta1                                 | - |
-    | 16    | boom angle theta2                                      | rad |
-    | 17-18 | boom length eta1, rope length eta2                     | / 10 m |
-    | 19-22 | rates of theta1, theta2, eta1, eta2                    | / their rate limits |
-    | 23    | goal slew angle minus theta1                           | / pi rad |
-    | 24-25 | goal radius minus radius, goal hook height minus height | / 10 m |
-    | 26-27 | load radius, hook height (load-moment indicator)       | / 10 m |
-    | 28    | load mass                                              | / 10 t |
-    | 29-31 | the task as set: goal minus start (slew, radius, height) | / pi rad, / 10 m |
-    | 32    | time since reset                                       | / time limit |
-    | 33    | utilisation: load / 360 deg lift-off load at the boom pose (LMI) | - |
-    | 34-36 | goal errors 23-25 again, fine: slew, radius, height    | / their goal tolerances |
-    | 37    | stopping error: slew error left after braking now at the slew acceleration limit, | / slew tolerance |
-    |       | ``e - v abs(v) / (2 a_max)`` | |
-    | 38-41 | rates of theta1, theta2, eta1, eta2, fine: abs <= 1 is "stopped" | / (tolerance rate fraction x limit) |
+    <observation table>
 
     Entries 0-13 and 23 are clipped to +-100, entries 34-41 to +-10. The fine entries show what an
     operator watches near the goal (coarse entries resolve a 0.5 deg tolerance as 0.003, too little
@@ -154,7 +136,7 @@ class TruckCraneEnv(gym.Env):
     The radius is the horizontal distance of the boom tip from the slewing axis, the hook height
     that of the load centre above the support plane (rigid crane, as the load-moment indicator
     computes them). The lift-off load is the model's static load at which the first support lifts
-    at the weakest slew angle, for the nominal crane (:mod:`crane_env.envs.capacity`); the
+    at the weakest slew angle, for the nominal crane (:mod:`crane_env.physics.capacity`); the
     randomised ground and bearing are not known to it.
 
     ## Rewards
@@ -264,6 +246,9 @@ class TruckCraneEnv(gym.Env):
         super().reset(seed=seed)
         self._draw = self.setup.new_episodes(self.np_random, 1, options, self._P, self._x, self._ep,
                                              self._u, self._ud)
+        n_sub = int(self._ep[0, C.EP_NSUB])
+        if work_size(n_sub) > self._work.size:
+            self._work = make_work(n_sub)
         C.observe_start(self._x, self._u, self._ud, self._ep, self._P, self._cfg, self._cap,
                         self._diag[None], self._obs[None], self._out[None], _ROW0)
         info = self._info()
@@ -289,7 +274,7 @@ class TruckCraneEnv(gym.Env):
             "stability": STABILITY_NAMES[cls],
             "stability_class": cls,
             "worst_stability": STABILITY_NAMES[int(ep[C.EP_WORST])],
-            "support_forces": self._diag[5:9].copy(),
+            "support_forces": self._diag[D_FORCE : D_FORCE + 4].copy(),
             "min_xi": ep[C.EP_MINXI : C.EP_MINXI + 4].copy(),
             "max_tilt": float(ep[C.EP_MAXTILT]),
             "time": float(ep[C.EP_STEP]) * self.config.dt,
@@ -356,3 +341,8 @@ class TruckCraneEnv(gym.Env):
     def parameter_vector(self) -> np.ndarray:
         """The compiled model's parameter vector of the current episode's crane."""
         return self._P[0].copy()
+
+
+if TruckCraneEnv.__doc__:  # None under python -OO
+    TruckCraneEnv.__doc__ = TruckCraneEnv.__doc__.replace(
+        "<observation table>", observation_table().replace("\n", "\n    "))

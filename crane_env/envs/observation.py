@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from typing import NamedTuple
 
 import numpy as np
 from gymnasium import spaces
@@ -10,32 +11,60 @@ from gymnasium import spaces
 from . import core as C
 from .config import EnvConfig
 
-#: (name, first index, length, what it is after decoding)
-OBSERVATION_LAYOUT = (
-    ("xi", C.OB_XI, 4, "ground deflection xi0..xi3 under S0..S3 [m], positive = contact"),
-    ("xi4", C.OB_XI + 4, 1, "slewing-bearing tilt xi4 [rad]"),
-    ("xi_rate", C.OB_XI_RATE, 4, "d(xi0..xi3)/dt [m/s]"),
-    ("xi4_rate", C.OB_XI_RATE + 4, 1, "d(xi4)/dt [rad/s]"),
-    ("support_force_share", C.OB_FORCE, 4, "support force / (total weight / 4) [-]"),
-    ("theta1", C.OB_SIN_TH1, 2, "slew angle [rad] (observed as sin, cos)"),
-    ("theta2", C.OB_TH2, 1, "boom angle [rad]"),
-    ("eta1", C.OB_ETA1, 1, "boom length [m]"),
-    ("eta2", C.OB_ETA2, 1, "rope length, boom tip to load centre [m]"),
-    ("rates", C.OB_RATE, 4, "rates of theta1, theta2 [rad/s], eta1, eta2 [m/s]"),
-    ("goal_error", C.OB_ERR_TH, 3, "goal minus current: slew angle [rad], radius [m], hook height [m]"),
-    ("radius", C.OB_RADIUS, 1, "load radius from the slewing axis [m]"),
-    ("hook_height", C.OB_HEIGHT, 1, "load centre above the support plane [m]"),
-    ("load_mass", C.OB_LOAD, 1, "load mass [kg]"),
-    ("task", C.OB_TASK_TH, 3, "goal minus start: slew angle [rad], radius [m], hook height [m]"),
-    ("time", C.OB_TIME, 1, "time since reset [s] (observed as a fraction of the time limit)"),
-    ("utilisation", C.OB_LMI, 1, "load / 360 deg lift-off load at the current boom pose [-]"),
-    ("goal_error_fine", C.OB_ERR_FINE, 3, "goal_error in goal tolerances (slew, radius, height) [-], "
-                                             "clipped to +-10"),
+OBS_SIZE = C.OBS_SIZE
+
+
+class ObservationEntry(NamedTuple):
+    """One entry of the observation: ``obs[start : start + length]``."""
+
+    name: str  # key of decode_observation
+    start: int
+    length: int
+    description: str  # what it is after decoding, with its SI unit
+    scale: str  # how it is observed (the scaling decode_observation undoes)
+
+
+#: The observation, in index order (the one table: the kernels' ``OB_*`` offsets give the starts,
+#: :func:`decode_observation` its keys, ``TruckCraneEnv``'s docstring table is generated from it)
+OBSERVATION_LAYOUT = tuple(ObservationEntry(*row) for row in (
+    ("xi", C.OB_XI, 4, "ground deflection xi0..xi3 under S0..S3 [m], positive = contact",
+     f"/ {C.XI_SCALE} m"),
+    ("xi4", C.OB_XI + 4, 1, "slewing-bearing tilt xi4 [rad]", f"/ {C.TILT_SCALE} rad"),
+    ("xi_rate", C.OB_XI_RATE, 4, "d(xi0..xi3)/dt [m/s]", f"/ {C.XI_RATE_SCALE} m/s"),
+    ("xi4_rate", C.OB_XI_RATE + 4, 1, "d(xi4)/dt [rad/s]", f"/ {C.TILT_RATE_SCALE} rad/s"),
+    ("support_force_share", C.OB_FORCE, 4, "support force F0..F3 / (total weight / 4) [-]", "-"),
+    ("theta1", C.OB_SIN_TH1, 2, "slew angle theta1 [rad]", "sin theta1, cos theta1"),
+    ("theta2", C.OB_TH2, 1, "boom angle theta2 [rad]", "-"),
+    ("eta1", C.OB_ETA1, 1, "boom length eta1 [m]", f"/ {C.LENGTH_SCALE:g} m"),
+    ("eta2", C.OB_ETA2, 1, "rope length eta2, boom tip to load centre [m]", f"/ {C.LENGTH_SCALE:g} m"),
+    ("rates", C.OB_RATE, 4, "rates of theta1, theta2 [rad/s], eta1, eta2 [m/s]", "/ their rate limits"),
+    ("goal_error", C.OB_ERR_TH, 3, "goal minus current: slew angle [rad], radius [m], hook height [m]",
+     f"/ pi rad, / {C.LENGTH_SCALE:g} m"),
+    ("radius", C.OB_RADIUS, 1, "load radius from the slewing axis [m] (load-moment indicator)",
+     f"/ {C.LENGTH_SCALE:g} m"),
+    ("hook_height", C.OB_HEIGHT, 1, "load centre above the support plane [m]", f"/ {C.LENGTH_SCALE:g} m"),
+    ("load_mass", C.OB_LOAD, 1, "load mass [kg]", f"/ {C.LOAD_SCALE:g} kg"),
+    ("task", C.OB_TASK_TH, 3, "the task as set, goal minus start: slew angle [rad], radius [m], "
+                              "hook height [m]", f"/ pi rad, / {C.LENGTH_SCALE:g} m"),
+    ("time", C.OB_TIME, 1, "time since reset [s]", "/ time limit"),
+    ("utilisation", C.OB_LMI, 1, "load / 360 deg lift-off load at the current boom pose [-] (LMI)", "-"),
+    ("goal_error_fine", C.OB_ERR_FINE, 3, "goal_error again, fine: slew, radius, height [-]",
+     f"/ their goal tolerances, clipped to +-{C.FINE_CLIP:g}"),
     ("stopping_error", C.OB_STOP_TH, 1, "slew error left after braking now at the slew acceleration "
-                                          "limit [rad] (observed in slew tolerances, clipped to +-10)"),
-    ("rates_fine", C.OB_RATE_FINE, 4, "rates in 'stopped' thresholds (tolerance rate fraction x limit) "
-                                        "[-], clipped to +-10"),
-)
+                                          "limit, e - v abs(v) / (2 a_max) [rad]",
+     f"/ slew tolerance, clipped to +-{C.FINE_CLIP:g}"),
+    ("rates_fine", C.OB_RATE_FINE, 4, "rates of theta1, theta2, eta1, eta2, fine: abs <= 1 is 'stopped' [-]",
+     f"/ (tolerance rate fraction x limit), clipped to +-{C.FINE_CLIP:g}"),
+))
+
+
+def observation_table() -> str:
+    """The Markdown table of :data:`OBSERVATION_LAYOUT` (in ``TruckCraneEnv``'s docstring)."""
+    rows = ["| index | observation | observed as |", "|-------|-------------|-------------|"]
+    for e in OBSERVATION_LAYOUT:
+        idx = str(e.start) if e.length == 1 else f"{e.start}-{e.start + e.length - 1}"
+        rows.append(f"| {idx} | {e.description} | {e.scale} |")
+    return "\n".join(rows)
 
 
 def observation_space() -> spaces.Box:
