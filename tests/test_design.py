@@ -1,0 +1,163 @@
+"""Design guarantees of issue 8/9: layouts declared once, package boundaries, substep counts bounded
+by design (a stiff crane gets as many substeps as it needs and nothing writes past a buffer)."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from crane_env.envs import TruckCraneEnv, TruckCraneVectorEnv
+from crane_env.envs import core as C
+from crane_env.envs.config import CONTROL_PERIOD
+from crane_env.envs.observation import OBSERVATION_LAYOUT, observation_table
+from crane_env.physics import CraneModel, CraneParams, OperatingProfile, capacity, equations, integrators
+from crane_env.physics.layout import Layout
+from crane_env.physics.substeps import substeps_per_period
+
+LAYOUTS = [equations.P_LAYOUT, equations.SCRATCH_LAYOUT, integrators.WORK_LAYOUT, integrators.DIAG_LAYOUT,
+           capacity.CAP_LAYOUT, C.CFG_LAYOUT, C.EP_LAYOUT, C.OUT_LAYOUT, C.OBS_LAYOUT]
+
+
+@pytest.mark.parametrize("layout", LAYOUTS, ids=lambda lay: lay.name)
+def test_layouts_tile_their_record_and_name_every_field(layout):
+    offset = 0
+    for f in layout.fields:
+        assert f.offset == offset and f.length >= 1
+        offset += f.length
+    assert offset == layout.size
+    assert len({f.name for f in layout.fields}) == len(layout.fields)
+
+
+def test_layout_refuses_a_field_without_one_name():
+    lay = Layout("t")
+    ns = {"T_A": lay.field(2), "T_B": lay.field()}
+    ns["T_C"] = ns["T_B"]  # a second name for the same field
+    with pytest.raises(RuntimeError, match="one expected"):
+        lay.seal(ns, "T_")
+    lay = Layout("u")
+    ns = {"U_A": lay.field(2)}
+    lay.field()  # never named
+    with pytest.raises(RuntimeError, match="one expected"):
+        lay.seal(ns, "U_")
+
+
+def test_sizes_and_known_offsets():
+    # the offsets the golden rollouts were recorded with
+    assert (equations.P_K, equations.P_CP, equations.P_SIZE) == (24, 74, 314)
+    assert (C.C_SIZE, C.EP_SIZE, C.O_SIZE, C.OBS_SIZE) == (31, 16, 10, 42)
+    assert (C.OB_ERR_FINE, C.OB_RATE_FINE, capacity.CAP_HEADER) == (34, 38, 6)
+    assert integrators.DIAG_SIZE == 10 and integrators.D_FORCE == 5 and integrators.D_LIFTED == 9
+
+
+def test_observation_table_is_the_one_table():
+    start = 0
+    for e in OBSERVATION_LAYOUT:
+        assert e.start == start
+        start += e.length
+    assert start == C.OBS_SIZE
+    env = TruckCraneEnv()
+    obs, _ = env.reset(seed=0)
+    assert list(env.decode_observation(obs)) == [e.name for e in OBSERVATION_LAYOUT]
+    doc = TruckCraneEnv.__doc__
+    assert "<observation table>" not in doc
+    for row in observation_table().splitlines():
+        assert row in doc
+
+
+def test_docstring_substep_fact_is_the_code():
+    model = CraneModel(CraneParams())
+    n = substeps_per_period(model.omega_max, CONTROL_PERIOD)
+    assert f"{n} substeps" in TruckCraneEnv.__doc__
+    doc = " ".join(TruckCraneEnv.__doc__.split())
+    assert f"{n} substeps of {CONTROL_PERIOD / n * 1000:g} ms per control period" in doc
+    assert f"every {CONTROL_PERIOD:g} s" in doc
+    env = TruckCraneEnv()
+    env.reset(seed=0)
+    assert env.config.dt == CONTROL_PERIOD
+    assert TruckCraneVectorEnv(num_envs=1, max_episode_steps=7).config.time_limit == pytest.approx(0.7)
+
+
+def _run(code: str) -> subprocess.CompletedProcess:
+    return subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=600)
+
+
+def test_physics_imports_without_gymnasium_torch_sb3():
+    r = _run("import sys\n"
+             "for m in ('gymnasium', 'torch', 'stable_baselines3'):\n    sys.modules[m] = None\n"
+             "import crane_env.physics\nfrom crane_env.physics import CraneModel\n"
+             "assert 'crane_env.envs' not in sys.modules, 'the physics imported the environments'\n")
+    assert r.returncode == 0, r.stderr
+
+
+def test_envs_import_without_torch_sb3():
+    r = _run("import sys\n"
+             "for m in ('torch', 'stable_baselines3'):\n    sys.modules[m] = None\n"
+             "import gymnasium as gym\nimport crane_env\n"
+             "from crane_env.envs import TruckCraneEnv, TruckCraneVectorEnv  # noqa: F401\n"
+             "assert 'TruckCrane/Slew-v0' in gym.registry\n")
+    assert r.returncode == 0, r.stderr
+
+
+# --- issue 9 item 1: substep counts bounded by design ---------------------------------------------------
+#: the largest stiffnesses CraneParams allows (outriggers) and the reset options that set the rest
+STIFFEST = dict(chassis_torsional_stiffness=1e12, outrigger_stiffness=1e10, ground_stiffness=1e10,
+                bearing_rigidity=1e11)
+STIFF_OPTIONS = {"bearing_rigidity": 1e11, "ground_stiffness": 1e10}
+
+
+def test_stiffest_crane_simulates():
+    model = CraneModel(CraneParams(**STIFFEST))
+    assert model.substeps_per_period > 64
+    res = model.simulate(OperatingProfile(), t_end=0.5)
+    assert np.all(np.isfinite(res.state))
+    assert res.summary().worst == "stable"
+    # at rest under a constant profile the crane stays at its static equilibrium
+    np.testing.assert_allclose(res.state[-1, :5], res.state[0, :5], rtol=1e-6, atol=1e-12)
+
+
+@pytest.mark.parametrize("params", [dict(chassis_torsional_stiffness=8e9), STIFFEST])
+def test_stiff_crane_in_the_env_single_and_batched(params):
+    p = CraneParams(**params)
+    env = TruckCraneEnv(params=p)
+    options = STIFF_OPTIONS if params is STIFFEST else None
+    obs0, _ = env.reset(seed=0, options=options)
+    n_sub = int(env._ep[0, C.EP_NSUB])
+    assert n_sub > 64
+    venv = TruckCraneVectorEnv(num_envs=2, params=p)
+    venv.reset(seed=1, options=options)
+    assert venv._EP[:, C.EP_NSUB].max() > 64
+    x0 = env.state
+    for _ in range(3):
+        obs, reward, term, trunc, info = env.step(np.zeros(4))
+        _, vreward, vterm, _, vinfo = venv.step(np.zeros((2, 4)))
+        assert info["stability"] == "stable" and not info["diverged"] and not term
+        assert np.all(vinfo["stability"] == "stable") and not vinfo["diverged"].any() and not vterm.any()
+        assert np.isfinite(reward) and np.all(np.isfinite(vreward))
+    # zero command: the crane stays at rest in its static equilibrium
+    np.testing.assert_allclose(env.state[:5], x0[:5], rtol=1e-6, atol=1e-12)
+    # one crane batched: the same transitions as the single env, bit for bit
+    one = TruckCraneVectorEnv(num_envs=1, params=p)
+    oobs, _ = one.reset(seed=0, options=options)
+    np.testing.assert_array_equal(oobs[0], obs0)
+    for _ in range(3):
+        oobs, *_ = one.step(np.zeros((1, 4)))
+    np.testing.assert_array_equal(oobs[0], obs)
+
+
+def test_step_period_refuses_a_short_work_array():
+    model = CraneModel()
+    x = np.r_[model.static_equilibrium(np.array([0.0, 0.8, 10.0, 3.0, 0.0, 0.0])), np.zeros(5)]
+    u0 = np.array([0.0, 0.8, 10.0, 3.0, 0.0, 0.0])
+    z = np.zeros(6)
+    work = integrators.make_work(8)
+    guard = np.full(16, 7.0)
+    buf = np.concatenate([work, guard])
+    diag = np.zeros(integrators.DIAG_SIZE)
+    status, k = integrators.step_period(x.copy(), u0, z, z, model.P, 0.1 / 9, 9, buf[: work.size], diag)
+    assert status == integrators.WORK_TOO_SMALL and k == -1
+    assert np.all(buf[work.size:] == 7.0)
+    status, _ = integrators.step_period(x.copy(), u0, z, z, model.P, 0.1 / 8, 8, buf[: work.size], diag)
+    assert status == integrators.OK
