@@ -1,4 +1,4 @@
-"""Physics checks of the five-DOF truck-crane model (MODEL.md section 6 and more).
+"""Physics checks of the five-DOF truck-crane model (docs/model.md section 12 and more).
 
 Every test asserts a physical relation, never the default data's outcome: the default parameter
 values may be retuned. Tolerances are a few times the error measured with a correct model, so that a
@@ -7,7 +7,7 @@ wrong term (a factor, a sign, a missing body) fails them by orders of magnitude.
 Independent references used here:
 
 * ``_ReferenceKinematics``: the bodies' positions and orientations written out again from the model
-  description (MODEL.md section 2 and the docstrings of ``params`` / ``equations``), with rotation
+  description (docs/model.md sections 1-2 and the docstrings of ``params`` / ``equations``), with rotation
   matrices in numpy. Velocities come from finite differences of these positions in time, so the
   energies it gives do not share any code with the compiled kernels.
 * Lagrange's equations evaluated by finite differences of the model's own named energy functions.
@@ -37,8 +37,8 @@ DEG = math.pi / 180.0
 U_REF = np.array([0.0, 45 * DEG, 12.342, 3.0, 0.0, 0.0])
 ZERO5 = np.zeros(5)
 ZERO6 = np.zeros(6)
-#: support numbering (params.py): S0 rear right, S1 front right, S2 front left, S3 rear left;
-#: (sign along x, rear = +x; sign along y, left = +y)
+#: support numbering (params.py): S0 rear left, S1 front left, S2 front right, S3 rear right;
+#: (sign along x, rear = +x; sign along y, the truck's right = +y: x rear, y right, z up)
 SIGNS = np.array([(1.0, -1.0), (-1.0, -1.0), (-1.0, 1.0), (1.0, 1.0)])
 #: mirror image in the x-z plane swaps right and left: S0 <-> S3, S1 <-> S2
 MIRROR = [3, 2, 1, 0]
@@ -443,7 +443,7 @@ def test_energy_terms_match_independent_body_kinematics(supports, seed):
 
 
 def test_boom_angle_to_horizontal_is_theta2_minus_xi4():
-    """MODEL.md: positive xi4 tilts the upper assembly towards the boom, the boom's real angle to
+    """docs/model.md section 1: positive xi4 tilts the upper assembly towards the boom, the boom's real angle to
     the horizontal is theta2 - xi4: the load height (from Ep8) at zero support deflection."""
     params = CraneParams()
     model = CraneModel(params, contact="bilateral")
@@ -495,18 +495,18 @@ def test_static_forces_mirror_with_the_slew_angle(supports, theta1):
     """The crane is symmetric about its x-z plane: slewing to -theta1 mirrors the support forces
     (S0 <-> S3, S1 <-> S2) and the bearing tilt stays the same."""
     model = CraneModel(params_for(supports), supports=supports)
-    u_left, u_right = U_REF.copy(), U_REF.copy()
-    u_left[0], u_right[0] = theta1, -theta1
-    q_l, q_r = model.static_equilibrium(u_left), model.static_equilibrium(u_right)
-    F_l, F_r = model.support_forces(q_l, ZERO5), model.support_forces(q_r, ZERO5)
+    u_pos, u_neg = U_REF.copy(), U_REF.copy()
+    u_pos[0], u_neg[0] = theta1, -theta1
+    q_p, q_n = model.static_equilibrium(u_pos), model.static_equilibrium(u_neg)
+    F_p, F_n = model.support_forces(q_p, ZERO5), model.support_forces(q_n, ZERO5)
     W = model.params.total_mass * model.params.gravity
-    np.testing.assert_allclose(F_l, F_r[MIRROR], rtol=0, atol=1e-9 * W)
-    assert q_l[4] == pytest.approx(q_r[4], rel=1e-9)
+    np.testing.assert_allclose(F_p, F_n[MIRROR], rtol=0, atol=1e-9 * W)
+    assert q_p[4] == pytest.approx(q_n[4], rel=1e-9)
 
 
-def test_slewing_to_the_left_unloads_the_right_supports_s0_s1():
+def test_slewing_to_the_right_unloads_the_left_supports_s0_s1():
     """Support numbering (params.py): slewing from the rear in the positive sense (towards +y, the
-    left) unloads S0 and S1, the right-hand supports."""
+    truck's right) unloads S0 and S1, the left-hand supports."""
     model = CraneModel()
     u = U_REF.copy()
     u[0] = 0.5 * math.pi

@@ -1,4 +1,4 @@
-"""Property tests: physical relations that must hold for any crane data inside MODEL.md's ranges.
+"""Property tests: physical relations that must hold for any crane data inside the design ranges.
 
 Random crane data: every field of ``params.MODEL_RANGES`` drawn inside its range, the masses,
 centres of mass and heights of the other bodies perturbed by up to +-20 % around the defaults, the
@@ -63,7 +63,7 @@ def gravity_potential(model, q, u) -> float:
 
 def weight_moments(model, q, u, h=1e-7):
     """(M_x, M_y) = (sum W y, sum W (x - x_c)) [N m] as derivatives of the gravity potential along a
-    rigid roll (d_i = -y_i phi lifts the left side by y phi) and pitch (d_i = -(x_i - x_c) psi)."""
+    rigid roll (d_i = -y_i phi lifts the +y side, the truck's right, by y phi) and pitch (d_i = -(x_i - x_c) psi)."""
     xc, a, b = rectangle(model.params)
     out = []
     for direction in (-SIGNS[:, 1] * b, -SIGNS[:, 0] * a):

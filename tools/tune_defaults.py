@@ -1,4 +1,4 @@
-"""Search the default crane data, inside MODEL.md section 5, toward the paper's Fig. 7.
+"""Search the default crane data, inside the design ranges (docs/model.md section 9), toward Fig. 7.
 
 The paper's slewing case (load 3 t, theta2 = 45 deg, slew from theta1 = 0 at 0.0675 1/s) reports for
 support S0 (Fig. 7):
@@ -8,7 +8,7 @@ support S0 (Fig. 7):
 * the xi0 oscillation amplitude is about 36 % larger at 1e7 than at 5e7.
 
 c_L is given by the paper. The AD-16's data are not, so this script varies a few influential and
-physically uncertain quantities within the ranges of MODEL.md section 5 (``params.MODEL_RANGES``):
+physically uncertain quantities within the design ranges of docs/model.md section 9 (``params.MODEL_RANGES``):
 the ground stiffness under a pad (soil), the counterweight's mass and position, the outrigger spans
 and the chassis' torsional stiffness. It minimises
 
@@ -46,7 +46,7 @@ from crane_env.physics.cases import LOAD_PAPER, PaperCase, paper_cases, paper_pr
 from crane_env.physics.model import CraneModel, SimulationDiverged
 from crane_env.physics.params import MODEL_RANGES, CraneParams
 
-#: Parameters the search may vary: (bounds from MODEL.md section 5, log scale?, rounding step).
+#: Parameters the search may vary: (bounds from the design ranges, docs/model.md section 9, log scale?, rounding step).
 TUNABLE = {
     "ground_stiffness": (MODEL_RANGES["ground_stiffness"], True, 0.1e6),
     "counterweight_mass": (MODEL_RANGES["counterweight_mass"], False, 10.0),
@@ -188,7 +188,8 @@ def check_all_cases(params: CraneParams) -> dict:
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(
-        description="Search the default crane data inside MODEL.md section 5 toward the paper's Fig. 7 "
+        description="Search the default crane data inside the design ranges (docs/model.md section 9) "
+        "toward the paper's Fig. 7 "
         "(slewing, xi0 at c_L = 1e7 and 5e7 Nm/rad) and print the recommended values.")
     ap.add_argument("--params", default=",".join(DEFAULT_PARAMS),
                     help=f"comma-separated parameters to vary (allowed: {', '.join(TUNABLE)}; "
@@ -216,7 +217,7 @@ def main(argv=None) -> int:
     log("tune_defaults: fitting the paper's Fig. 7 (slewing, 3 t, theta2 = 45 deg) with c_L = 5e7 and 1e7")
     for k, (t, s) in TARGETS.items():
         log(f"  target {k:22s} = {t:+.5g}   (misfit scale {s:g})")
-    log("  varying (MODEL.md section 5 bounds; prior = the data assumed before tuning):")
+    log("  varying (design-range bounds, docs/model.md section 9; prior = the data assumed before tuning):")
     for n in names:
         (lo, hi), logscale, _ = TUNABLE[n]
         log(f"    {n:30s} [{lo:.4g}, {hi:.4g}]{' log' if logscale else ''}   prior {getattr(prior, n):.4g}"
