@@ -212,8 +212,10 @@ class CraneModel:
 
     # --- statics -----------------------------------------------------------------------------------
     def static_equilibrium(self, u) -> np.ndarray:
-        """q = (d0..d3, xi4) at rest under gravity for frozen operating values u.
+        """q = (d0..d3 [m], xi4 [rad]) at rest under gravity for frozen operating values u.
 
+        Solved by :func:`crane_env.physics.statics.static_state` (Newton's method on the compiled
+        equations, the solver the environments' resets use); one lifted support is allowed.
         Raises ValueError when there is no equilibrium (the crane tips over statically).
         """
         u = np.asarray(u, dtype=float)

@@ -100,8 +100,8 @@ def build_parameter_vector(params: CraneParams, supports: str = "outriggers",
                            contact: str = "unilateral") -> np.ndarray:
     """The flat float64 vector the compiled kernels read (layout in :mod:`equations`).
 
-    Damping coefficients are left at zero here; :class:`CraneModel` sets them from the damping
-    ratios (they need the model's own mass matrix).
+    Damping coefficients are left at zero here; :func:`set_damping` sets them from the damping
+    ratios (they need the model's own mass matrix; :class:`CraneModel` calls it).
     """
     if contact not in ("unilateral", "bilateral"):
         raise ValueError(f"contact = {contact!r}; allowed: 'unilateral', 'bilateral'")
