@@ -14,14 +14,13 @@ from agents.baselines import (
     BringInProfile,
     LimitProfile,
     PaperProfile,
-    ShapedLimitProfile,
     dominant_mode,
     lower_bound_time,
 )
 from agents.evaluate import evaluate, run_episode
 from agents.planning import min_move_time, plan_rates, ramp_time, zv_shaper, zvd_shaper
 from crane_env.envs import TruckCraneVectorEnv
-from crane_env.physics import CraneModel, CraneParams
+from crane_env.physics import CraneModel, CraneParams, Hold, OperatingProfile
 from crane_env.physics.cases import SLEW_RATE_PAPER
 from crane_env.physics.profiles import SmoothRamp
 
@@ -147,15 +146,33 @@ def test_min_move_time_is_bang_coast_bang():
         assert reach(T) == pytest.approx(dist) and reach(0.99 * T) < dist
 
 
-def test_dominant_mode_is_a_mode_of_the_linearised_model():
+def test_dominant_mode_is_the_oscillation_a_slew_start_excites_in_a_simulation():
+    """A short, sharp slew step (20 mrad in 0.16 s) then rest: the supports ring at the dominant mode's
+    frequency (strongest spectral peak over the four supports, free vibration after the step)."""
     p = CraneParams()
     u = (0.0, math.radians(45.0), 12.342, 3.0)
     f, zeta = dominant_mode(p, 3000.0, u)
-    freqs, _ = CraneModel(p.replace(load_mass=3000.0)).natural_frequencies(np.array([*u, 0.0, 0.0]))
-    assert np.min(np.abs(freqs - f)) < 1e-9 and 0.0 < zeta < 0.5
-    obs, _ = gym.make("TruckCrane/Slew-v0").reset(seed=0)
-    assert ShapedLimitProfile(gym.make("TruckCrane/Slew-v0")).shaper(
-        gym.make("TruckCrane/Slew-v0").unwrapped.decode_observation(obs)).duration > 0
+    model = CraneModel(p.replace(load_mass=3000.0))
+    prof = OperatingProfile(theta1=SmoothRamp(0.0, 0.02, 0.25, t_ramp=0.08), theta2=Hold(u[1]), eta1=Hold(u[2]),
+                            eta2=Hold(u[3]))
+    res = model.simulate(prof, 6.0)
+    free = res.t > 0.3
+    t = res.t[free]
+    best_peak, best_f = 0.0, None
+    for i in range(4):
+        y = res.d[free, i]
+        y = y - np.polyval(np.polyfit(t, y, 2), t)
+        spectrum = np.abs(np.fft.rfft(y * np.hanning(y.size), 1 << 16))
+        freqs = np.fft.rfftfreq(1 << 16, t[1] - t[0])
+        spectrum[freqs < 0.5] = 0.0
+        if spectrum.max() > best_peak:
+            best_peak, best_f = spectrum.max(), freqs[np.argmax(spectrum)]
+    # the linearised mode is within 5 % of the ringing; the neighbouring modes are far from it
+    assert best_f == pytest.approx(f, rel=0.05)
+    modes, _ = model.natural_frequencies(np.array([*u, 0.0, 0.0]))
+    others = np.delete(modes, np.argmin(np.abs(modes - f)))
+    assert np.min(np.abs(others - best_f)) > 0.3 * f
+    assert 0.005 < zeta < 0.1
 
 
 def test_one_evaluation_loop_runs_baselines_and_sb3_models():

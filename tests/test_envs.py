@@ -18,7 +18,6 @@ from crane_env.envs import core as C
 from crane_env.envs.capacity import min_force_360
 from crane_env.envs.tasks import CraneSetup
 from crane_env.physics import CraneModel, CraneParams
-from crane_env.physics import equations as eq
 
 ALL_IDS = list(ENV_IDS)
 # slew over the weak front-left sector with the boom luffed down and telescoped out: tips quickly
@@ -52,21 +51,37 @@ def test_gymnasium_and_sb3_checkers_pass_without_warnings(env_id):
 
 
 @pytest.mark.parametrize("env_id", ALL_IDS)
-def test_spaces_and_info_keys(env_id):
+def test_spaces_and_info_values(env_id):
     env = gym.make(env_id)
     assert env.action_space == gym.spaces.Box(-1.0, 1.0, (4,), np.float32)
-    assert env.observation_space.shape == (C.OBS_SIZE,) and env.observation_space.dtype == np.float32
-    assert sum(n for _, _, n, _ in OBSERVATION_LAYOUT) == C.OBS_SIZE
+    assert env.observation_space.shape == (42,) and env.observation_space.dtype == np.float32
+    assert sum(n for _, _, n, _ in OBSERVATION_LAYOUT) == 42
     obs, info = env.reset(seed=1)
-    keys = {"stability", "stability_class", "worst_stability", "support_forces", "min_xi", "time",
-            "is_success", "diverged", "reward_time", "reward_progress", "reward_stability", "reward_success"}
-    assert keys <= set(info)
-    assert info["stability"] == "stable" and np.all(info["min_xi"] > 0)
-    obs, reward, term, trunc, info = env.step(env.action_space.sample())
-    assert keys <= set(info)
-    terms = info["reward_time"] + info["reward_progress"] + info["reward_stability"] + info["reward_success"]
-    assert reward == pytest.approx(terms)
-    assert info["support_forces"].shape == (4,) and info["min_xi"].shape == (4,)
+    base = env.unwrapped
+    crane = CraneParams().replace(load_mass=info["load_mass"], bearing_rigidity=info["bearing_rigidity"],
+                                  ground_stiffness=info["ground_stiffness"])
+    model = CraneModel(crane)
+    weight = crane.total_mass * crane.gravity
+    q = base.state[:5]
+    # at rest in the static equilibrium: the forces carry the weight, nothing has happened yet
+    assert info["stability"] == info["worst_stability"] == "stable" and info["stability_class"] == 0
+    assert info["support_forces"].sum() == pytest.approx(weight, rel=1e-9)
+    np.testing.assert_allclose(info["support_forces"], model.support_forces(q, np.zeros(5)), rtol=1e-9)
+    np.testing.assert_allclose(info["min_xi"], model.ground_deflection(q), rtol=1e-12)
+    assert np.all(info["min_xi"] > 0) and info["max_tilt"] == pytest.approx(abs(q[4]), rel=1e-12)
+    assert info["time"] == 0.0 and not info["is_success"] and not info["diverged"]
+    assert [info[k] for k in ("reward_time", "reward_progress", "reward_stability", "reward_success")] == [0.0] * 4
+    min_xi = info["min_xi"]
+    for k in range(3):
+        obs, reward, term, trunc, info = env.step(np.zeros(4, dtype=np.float32))
+        x = base.state
+        assert info["time"] == pytest.approx(0.1 * (k + 1), abs=1e-12) and not (term or trunc)
+        assert info["reward_time"] == -0.1 and info["reward_progress"] == 0.0 and reward == -0.1
+        assert info["reward_stability"] == 0.0 and info["reward_success"] == 0.0
+        np.testing.assert_allclose(info["support_forces"], model.support_forces(x[:5], x[5:]), rtol=1e-9)
+        assert np.all(info["min_xi"] <= np.minimum(min_xi, model.ground_deflection(x[:5])) + 1e-15)
+        assert info["max_tilt"] >= abs(x[4]) and info["support_forces"].shape == (4,)
+        min_xi = info["min_xi"]
 
 
 def test_same_seed_same_actions_give_identical_observations():
@@ -205,22 +220,53 @@ def test_joystick_deadband_holds_still_and_command_for_inverts_the_law():
 
 
 def test_decode_observation_gives_back_the_physical_state():
+    """Every decoded quantity against the crane's own state, the model and hand kinematics."""
     env = gym.make("TruckCrane/PickAndPlace-v0")
     obs, info = env.reset(seed=2)
     for _ in range(30):
         obs, *_ = env.step(np.array([0.5, 0.3, 0.2, -0.4]))
     base = env.unwrapped
     d = base.decode_observation(obs)
+    assert set(d) == {name for name, *_ in OBSERVATION_LAYOUT}
+    p = CraneParams()
+    crane = p.replace(load_mass=info["load_mass"], bearing_rigidity=info["bearing_rigidity"],
+                      ground_stiffness=info["ground_stiffness"])
+    model = CraneModel(crane)
+    x = base.state
     u, ud = base.operating_values
-    assert d["theta2"] == pytest.approx(u[1], rel=1e-6)
-    assert d["eta1"] == pytest.approx(u[2], rel=1e-6) and d["eta2"] == pytest.approx(u[3], rel=1e-6)
-    np.testing.assert_allclose(d["rates"], ud[:4], rtol=1e-5, atol=1e-9)
+    u_start, u_goal = info["u_start"], info["u_goal"]
+
+    def radius(v):
+        return p.boom_pivot_x + v[2] * math.cos(v[1])
+
+    def height(v):
+        return p.bearing_height + p.boom_pivot_z + v[2] * math.sin(v[1]) - v[3]
+
+    close = {"rtol": 1e-5, "atol": 1e-7}
+    np.testing.assert_allclose(d["xi"], model.ground_deflection(x[:5]), **close)
+    np.testing.assert_allclose(d["xi4"], x[4], **close)
+    share = crane.outrigger_stiffness / (crane.ground_stiffness + crane.outrigger_stiffness)
+    np.testing.assert_allclose(d["xi_rate"], share * x[5:9], **close)  # all four in contact
+    np.testing.assert_allclose(d["xi4_rate"], x[9], **close)
+    forces = model.support_forces(x[:5], x[5:])
+    np.testing.assert_allclose(d["support_force_share"], forces / (crane.total_mass * crane.gravity / 4), **close)
     assert math.isclose(math.cos(d["theta1"] - u[0]), 1.0, abs_tol=1e-9)
-    assert d["radius"] == pytest.approx(base.setup.radius(u), rel=1e-6)
-    xi = np.zeros(4)
-    eq.ground_deflection(base.state[:5], base.parameter_vector, xi)
-    np.testing.assert_allclose(d["xi"], xi, rtol=1e-5, atol=1e-9)
+    np.testing.assert_allclose([d["theta2"], d["eta1"], d["eta2"]], u[1:4], **close)
+    np.testing.assert_allclose(d["rates"], ud[:4], **close)
+    err = [u_goal[0] - u[0], radius(u_goal) - radius(u), height(u_goal) - height(u)]
+    np.testing.assert_allclose(d["goal_error"], err, **close)
+    np.testing.assert_allclose([d["radius"], d["hook_height"]], [radius(u), height(u)], **close)
+    np.testing.assert_allclose(d["load_mass"], info["load_mass"], **close)
+    task = [u_goal[0] - u_start[0], radius(u_goal) - radius(u_start), height(u_goal) - height(u_start)]
+    np.testing.assert_allclose(d["task"], task, **close)
     assert d["time"] == pytest.approx(3.0)
+    tol = np.array([math.radians(0.5), 0.1, 0.1])
+    np.testing.assert_allclose(d["goal_error_fine"], np.clip(np.array(err) / tol, -10, 10), **close)
+    stop = err[0] - ud[0] * abs(ud[0]) / (2 * 0.1)
+    np.testing.assert_allclose(d["stopping_error"], np.clip(stop, -10 * tol[0], 10 * tol[0]), **close)
+    np.testing.assert_allclose(d["rates_fine"], np.clip(ud[:4] / (0.01 * np.array([0.25, 0.06, 0.25, 0.4])), -10, 10),
+                               **close)
+    assert 0.0 < d["utilisation"] < 2.0
 
 
 def test_fine_observation_entries_are_the_goal_errors_in_tolerances_and_the_braking_point():

@@ -682,11 +682,28 @@ def test_summarize_stability_worst_class_first_time_and_minima():
 
 
 def test_run_reports_the_paper_criterion_on_its_own_histories():
-    model = CraneModel()
-    res = model.simulate(hold_profile(U_REF), 0.5)
-    np.testing.assert_array_equal(res.stability, stability_class(res.xi))
+    """A full-rate slew through the front with a heavy load: S0 lifts in the front-left sector, S3
+    in the front-right one, and for a few substeps near 180 deg both. The reported class of every
+    sample is the number of supports whose compression d (the state, not xi) is <= 0, a lifted
+    support carries no force and its xi is its d; the summary's times are counted by hand."""
+    model = CraneModel(CraneParams().replace(load_mass=4550.0, bearing_rigidity=1e7, ground_stiffness=1e7))
+    prof = OperatingProfile(theta1=SmoothRamp(60 * DEG, 300 * DEG, 0.25, t_ramp=2.0), theta2=Hold(45 * DEG),
+                            eta1=Hold(12.0), eta2=Hold(3.0))
+    res = model.simulate(prof, prof.t_end + 1.0)
+    lifted = res.state[:, :4] <= 0.0
+    np.testing.assert_array_equal(res.stability, np.minimum(lifted.sum(axis=1), 2))
+    assert set(np.unique(res.stability)) == {0, 1, 2}
+    assert lifted[:, 0].any() and lifted[:, 3].any() and not lifted[:, 1:3].any()
+    assert np.all(res.forces[lifted] == 0.0) and np.all(res.forces[~lifted] >= 0.0)
+    np.testing.assert_array_equal(res.xi[lifted], res.state[:, :4][lifted])
+    assert np.all(res.xi[~lifted] > 0.0)
     s = res.summary()
-    np.testing.assert_allclose(s.min_xi, res.xi.min(axis=0))
+    h = model.substep
+    assert s.worst == "unstable" and s.worst_class == 2
+    assert s.first_time == pytest.approx(h * np.flatnonzero(lifted.sum(axis=1) >= 2)[0], abs=1e-12)
+    assert s.time_conditionally_stable == pytest.approx(h * np.count_nonzero(lifted.any(axis=1)), rel=1e-12)
+    np.testing.assert_array_equal(s.min_xi, [res.xi[:, i].min() for i in range(4)])
+    assert s.min_xi[0] < 0 and s.min_xi[3] < 0 and s.min_xi[1] > 0 and s.min_xi[2] > 0
 
 
 # ------------------------------------------------------------------------------------------------
