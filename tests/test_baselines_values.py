@@ -53,6 +53,20 @@ def half_cosine_rate(t, distance, v_max, t_ramp):
     return np.where((t <= 0) | (s >= t_ramp), 0.0, v)
 
 
+def planned_rates(n, distance, v_max, t_ramp, amps=(1.0,), times=(0.0,)):
+    """Rates after steps 1..n of a plan as the planning docstring describes it: the (shaped) smooth
+    ramp sampled at the period boundaries and scaled so that its trapezoids cover the distance."""
+    t_end = 2 * t_ramp + max(distance / min(v_max, distance / t_ramp) - t_ramp, 0.0)
+    m = int(math.ceil((t_end + times[-1]) / DT)) + 1
+    t = DT * np.arange(m + 1)
+    v = sum(a * half_cosine_rate(t - ti, distance, v_max, t_ramp) for a, ti in zip(amps, times, strict=True))
+    v = v * distance / (DT * np.sum(0.5 * (v[1:] + v[:-1])))
+    out = np.zeros(n)
+    k = min(n, m)
+    out[:k] = v[1 : k + 1]
+    return out
+
+
 def slew_rates(env, policy, options, steps=None):
     """theta1 rate after every step (times dt, 2 dt, ...) of one episode, and the end info."""
     obs, info = env.reset(seed=0, options=options)
@@ -118,8 +132,8 @@ def test_paper_profile_is_the_papers_half_cosine_slew_at_0_0675_rad_s():
     rates, info = slew_rates(env, PaperProfile(env), EASY)
     D = math.radians(160.0)
     t = DT * np.arange(1, rates.size + 1)
-    expected = half_cosine_rate(t, D, 0.0675, 2.0)
-    np.testing.assert_allclose(rates, expected, rtol=0, atol=1e-3 * 0.0675)
+    np.testing.assert_allclose(rates, half_cosine_rate(t, D, 0.0675, 2.0), rtol=0, atol=1e-3 * 0.0675)
+    np.testing.assert_allclose(rates, planned_rates(rates.size, D, 0.0675, 2.0), rtol=0, atol=1e-6 * 0.0675)
     assert rates.max() == pytest.approx(0.0675, rel=1e-3)
     t_end = D / 0.0675 + 2.0  # two 2 s ramps and the cruise between them
     assert info["is_success"] and info["time"] == pytest.approx(t_end, abs=0.3)
@@ -132,6 +146,9 @@ def test_limit_profile_ramps_as_fast_as_the_acceleration_limit_allows():
     t = DT * np.arange(1, rates.size + 1)
     np.testing.assert_allclose(rates, half_cosine_rate(t, math.radians(160.0), RATES[0], T), rtol=0,
                                atol=3e-3 * RATES[0])
+    # exactly: the ramp lengthened by the documented round-off headroom of 1.001
+    np.testing.assert_allclose(rates, planned_rates(rates.size, math.radians(160.0), RATES[0], 1.001 * T),
+                               rtol=0, atol=1e-6 * RATES[0])
     assert rates.max() == pytest.approx(RATES[0], rel=1e-3)
     peak_accel = np.abs(np.diff(np.r_[0.0, rates])).max() / DT
     assert 0.97 * ACCELS[0] < peak_accel <= ACCELS[0] * (1 + 1e-6)
@@ -152,13 +169,13 @@ def test_shaped_profile_is_the_limit_profile_through_the_documented_impulses(kin
     else:  # two impulses half a damped period apart
         amps, times = np.array([1.0, K]) / (1 + K), np.array([0.0, math.pi / wd])
     rates, info = slew_rates(env, ShapedLimitProfile(env, kind), EASY)
-    T = math.pi * RATES[0] / (2 * ACCELS[0])
-    t = DT * np.arange(1, rates.size + 1)
+    T = math.pi * RATES[0] / (2 * ACCELS[0]) * 1.001  # the limit profile's ramp
     D = math.radians(160.0)
-    expected = sum(a * half_cosine_rate(t - ti, D, RATES[0], T) for a, ti in zip(amps, times, strict=True))
-    np.testing.assert_allclose(rates, expected, rtol=0, atol=3e-3 * RATES[0])
+    expected = planned_rates(rates.size, D, RATES[0], T, tuple(amps), tuple(times))
+    np.testing.assert_allclose(rates, expected, rtol=0, atol=1e-5 * RATES[0])
     assert info["is_success"]
     assert info["time"] == pytest.approx(D / RATES[0] + T + times[-1], abs=0.3)
+    assert rates.max() < RATES[0] * (1 + 1e-6)
 
 
 def test_braking_feedback_commands_the_documented_braking_curve():
