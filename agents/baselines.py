@@ -206,7 +206,10 @@ class BrakingFeedback:
 
 def plan_or_correction(distance, error, rate, ramp, dt, k, vmax, shaper=UNSHAPED) -> float:
     """Target rate at the end of step k: the plan's while it runs, then a slow proportional approach
-    to the goal (time constant CORRECTION_TIME, at most CORRECTION_RATE of the rate limit)."""
+    to the goal (time constant CORRECTION_TIME, at most CORRECTION_RATE of the rate limit). Before
+    the plan starts (k < 0, a delayed plan) the drive is held."""
+    if k < 0:
+        return 0.0  # not v[k + 1]: a negative index would replay the end of the plan
     # the distance comes from float32 observations: round it so that one episode keeps one plan
     v = plan_rates(round(float(distance), 9), float(rate), float(ramp), float(dt), shaper)
     if k + 1 < v.size:

@@ -198,3 +198,38 @@ def test_braking_feedback_commands_the_documented_braking_curve():
         if term or trunc:
             break
     assert info["is_success"] and {"limit", "sqrt", "linear"} <= seen
+
+
+def test_bring_in_raises_the_boom_just_to_the_target_utilisation_and_lowers_it_after_the_slew():
+    from agents.baselines import BringInProfile
+
+    env = gym.make("TruckCrane/Slew-v0")
+    policy = BringInProfile(env)  # documented defaults: utilisation 0.65, overlap 60 deg
+    obs, info = env.reset(seed=0, options=dict(EASY, utilisation=1.15, goal_angle=math.radians(185.0)))
+    th1_0, th2_0 = info["u_start"][0], info["u_start"][1]
+    hist = []
+    while True:
+        action, _ = policy.predict(obs)
+        obs, _, term, trunc, info = env.step(action)
+        u, ud = env.unwrapped.operating_values
+        hist.append((u[0], u[1], ud[0], ud[1], float(obs[33])))
+        if term or trunc:
+            break
+    th1, th2, v1, v2, util = np.array(hist).T
+    top = th2.max()
+    k_top = int(np.argmax(th2 >= top - 1e-9))
+    assert top > th2_0 + math.radians(3.0)
+    # raised just far enough: the load-moment indicator reads at most 0.65 at the top, more below it
+    assert util[k_top] <= 0.65 + 1e-4
+    assert np.all(util[:k_top][th2[:k_top] < top - math.radians(0.5)] > 0.65)
+    # the slew has not moved before its start, and has covered the 60 deg of the strong rear sector when
+    # the boom is up (within two periods of full-rate slew: 57.8 deg when the boom reaches its top)
+    k_start = int(np.argmax(np.abs(v1) > 0))
+    assert k_start > 5 and np.all(th1[:k_start] == th1_0)
+    assert abs(th1[k_top] - th1_0) == pytest.approx(math.radians(60.0), abs=2 * RATES[0] * DT)
+    assert v1.max() == pytest.approx(RATES[0], rel=1e-3) and v2.max() <= RATES[1] * (1 + 1e-9)
+    # lowered only once the slew has stopped at the goal, back to the start boom angle
+    lowering = v2 < -1e-9
+    assert lowering.any() and np.all(np.abs(v1[lowering]) <= 0.01 * RATES[0])
+    assert np.all(np.abs(th1[lowering] - th1[-1]) <= math.radians(0.5))
+    assert info["is_success"] and th2[-1] == pytest.approx(th2_0, abs=1e-3)
