@@ -153,7 +153,7 @@ class BrakingFeedback:
     cloning, a time-optimal-like law that a learned policy can then be trained to improve on.
     """
 
-    name = "braking_feedback"
+    name = "feedback"
 
     def __init__(self, env, beta: float = 0.8, approach_time: float = 0.5, stop_fraction: float = 0.4):
         for what, v, lo, hi in (("beta", beta, 0.0, 1.0), ("stop_fraction", stop_fraction, 0.0, 1.0)):
@@ -256,7 +256,7 @@ def drive_moves(env: _EnvView, obs) -> tuple[np.ndarray, np.ndarray]:
 class PaperProfile(ProfilePolicy):
     """The paper's fixed profile (smooth start, 0.0675 rad/s, smooth stop), the user's baseline."""
 
-    name = "paper_profile"
+    name = "paper"
 
     def __init__(self, env):
         rates, ramps = _paper_rates()
@@ -266,7 +266,7 @@ class PaperProfile(ProfilePolicy):
 class LimitProfile(ProfilePolicy):
     """The paper's profile shape at the actuator limits."""
 
-    name = "limit_profile"
+    name = "max-rate"
 
     def __init__(self, env):
         super().__init__(env)
@@ -280,14 +280,14 @@ class ShapedLimitProfile(ProfilePolicy):
     linearisation (:func:`dominant_mode`): frequency and modal damping.
     """
 
-    name = "shaped_limit_profile"
+    name = "shaped"
 
     def __init__(self, env, shaper: str = "zvd"):
         if shaper not in ("zv", "zvd"):
             raise ValueError(f"shaper = {shaper!r}; allowed: 'zv', 'zvd'")
         super().__init__(env)
         self.kind = shaper
-        self.name = f"{shaper}_shaped_limit_profile"
+        self.name = "shaped" if shaper == "zvd" else f"shaped-{shaper}"
 
     def shaper(self, obs) -> Shaper:
         start, _ = self.drive_moves(obs)
@@ -306,7 +306,7 @@ class BringInProfile(ProfilePolicy):
     lowered back to the goal radius once the slew has stopped.
     """
 
-    name = "bring_in_profile"
+    name = "bring-in"
 
     def __init__(self, env, target_utilisation: float = 0.65, overlap: float = math.radians(60.0)):
         super().__init__(env)
@@ -390,11 +390,34 @@ def lower_bound_time(env, observation) -> float | np.ndarray:
     return float(out[0]) if obs.ndim == 1 else out
 
 
-#: name -> constructor taking the env, for the evaluation
-BASELINES = {
-    "paper_profile": PaperProfile,
-    "limit_profile": LimitProfile,
-    "zvd_shaped_limit_profile": lambda env: ShapedLimitProfile(env, "zvd"),
-    "bring_in_profile": BringInProfile,
-    "braking_feedback": BrakingFeedback,
-}
+class _Baselines(dict):
+    """name -> constructor taking the env; a former name (:data:`FORMER_NAMES`) finds its baseline
+    too, but iteration, ``keys()`` and reports give only the one name of each."""
+
+    def __missing__(self, key):
+        if key in FORMER_NAMES:
+            return self[FORMER_NAMES[key]]
+        raise KeyError(key)
+
+    def __contains__(self, key) -> bool:
+        return dict.__contains__(self, key) or key in FORMER_NAMES
+
+    def canonical(self, key: str) -> str:
+        """The one name of a baseline given by its name or a former name (KeyError otherwise)."""
+        if dict.__contains__(self, key):
+            return key
+        return FORMER_NAMES[key]
+
+
+#: the baselines by their one name: the class's ``name``, the ``--policy`` and ``--policies`` names
+#: of evaluate.py and ``python -m agents.evaluate``, the keys of their reports, ``pretrain.expert``
+BASELINES = _Baselines({
+    PaperProfile.name: PaperProfile,
+    LimitProfile.name: LimitProfile,
+    ShapedLimitProfile.name: lambda env: ShapedLimitProfile(env, "zvd"),
+    BringInProfile.name: BringInProfile,
+    BrakingFeedback.name: BrakingFeedback,
+})
+#: names of earlier versions (keys of BASELINES then), still accepted on input
+FORMER_NAMES = {"paper_profile": "paper", "limit_profile": "max-rate", "zvd_shaped_limit_profile": "shaped",
+                "bring_in_profile": "bring-in", "braking_feedback": "feedback"}

@@ -49,7 +49,7 @@ MIN_OBS_VAR = 1e-6
 class PretrainConfig:
     """Behaviour cloning settings (episode counts are per collection, over all parallel cranes)."""
 
-    expert: str = "braking_feedback"  # key of agents.baselines.BASELINES
+    expert: str = "feedback"  # name of a baseline (agents.baselines.BASELINES)
     expert_kwargs: dict[str, Any] = field(default_factory=dict)  # its constructor's arguments after env
     episodes: int = 512  # demonstrator episodes
     dagger_rounds: int = 2
@@ -235,23 +235,7 @@ def actor_parameters(policy):
 
 def value_warmup_callback(warmup_rollouts: int):
     """An SB3 callback that freezes the actor for the updates after the first ``warmup_rollouts``
-    rollouts (``num_timesteps <= warmup_rollouts * n_steps * n_envs`` of the model: it depends only
-    on the step count, so a resumed run freezes exactly as long)."""
-    from stable_baselines3.common.callbacks import BaseCallback
+    rollouts (``agents.callbacks.ValueWarmup``)."""
+    from agents.callbacks import ValueWarmup
 
-    class ValueWarmup(BaseCallback):
-        def _on_rollout_end(self) -> None:
-            # the update that follows this rollout trains the critic only while warming up
-            rollout_steps = self.model.n_steps * self.model.n_envs
-            frozen = self.model.num_timesteps <= warmup_rollouts * rollout_steps
-            for p in actor_parameters(self.model.policy):
-                p.requires_grad_(not frozen)
-
-        def _on_training_end(self) -> None:
-            for p in actor_parameters(self.model.policy):
-                p.requires_grad_(True)
-
-        def _on_step(self) -> bool:
-            return True
-
-    return ValueWarmup()
+    return ValueWarmup(warmup_rollouts)

@@ -33,7 +33,7 @@ def _model(n_envs=8, seed=0, net=(32, 32)):
 # ------------------------------------------------------------------------------------------------
 def test_braking_feedback_reaches_the_goal_fast_and_without_tipping():
     s, recs = evaluate(None, ENV, 6, 0, policy_factory=BrakingFeedback)
-    assert s.success_rate == 1.0 and s.tip_rate == 0.0
+    assert s.success_rate == 1.0 and s.tip_over_rate == 0.0
     # within 15 % of the actuator-limited lower bound on every episode
     assert all(r.time <= 1.15 * r.lower_bound + 0.5 for r in recs), [(r.time, r.lower_bound) for r in recs]
 

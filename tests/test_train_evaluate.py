@@ -22,6 +22,8 @@ if str(ROOT) not in sys.path:
 
 import evaluate as ev  # noqa: E402  (top-level scripts of the repository)
 import train  # noqa: E402
+from agents import callbacks, report, runs  # noqa: E402
+from agents.io import UserError  # noqa: E402
 
 ENV = "TruckCrane/Slew-v0"
 #: a Zoo-format config small enough for seconds of training (rollouts of 4 x 64 steps). SB3's
@@ -48,21 +50,22 @@ class Interrupted(Exception):
     """Stands for a killed training process: raised from inside model.learn."""
 
 
-def _interrupting(at: int):
-    original = train._callbacks
+def _interrupting(at: int, exc: type[BaseException] = Interrupted):
+    """callbacks.run_callbacks plus one that raises ``exc`` once ``at`` steps are reached."""
+    from stable_baselines3.common.callbacks import BaseCallback, CallbackList
 
-    def callbacks(cfg, out, eval_env, *args):
-        from stable_baselines3.common.callbacks import BaseCallback, CallbackList
+    original = callbacks.run_callbacks
 
-        class Stop(BaseCallback):
-            def _on_step(self) -> bool:
-                if self.num_timesteps >= at:
-                    raise Interrupted(self.num_timesteps)
-                return True
+    class Stop(BaseCallback):
+        def _on_step(self) -> bool:
+            if self.num_timesteps >= at:
+                raise exc(self.num_timesteps)
+            return True
 
+    def with_stop(cfg, out, eval_env, *args):
         return CallbackList([original(cfg, out, eval_env, *args), Stop()])
 
-    return callbacks
+    return with_stop
 
 
 def snapshot(root: Path) -> dict[str, object]:
@@ -94,7 +97,7 @@ def run(tmp_path_factory):
             "--out", str(out), "--eval-freq", "1024", "--eval-episodes", "1",
             "--checkpoint-freq", str(CHECKPOINT), "--no-progress"]
     with pytest.MonkeyPatch.context() as mp:
-        mp.setattr(train, "_callbacks", _interrupting(STOP_AT))
+        mp.setattr(callbacks, "run_callbacks", _interrupting(STOP_AT))
         with pytest.raises(Interrupted):
             train.main(argv)
     interrupted = {
@@ -135,7 +138,7 @@ def test_run_folder_layout(run):
                  "best_model/best_model.zip", "best_model/vecnormalize.pkl", "eval/evaluations.npz"):
         assert (out / name).is_file(), name
     assert any((out / "tb").rglob("events.out.tfevents.*"))
-    cfg = train.RunConfig(**yaml.safe_load((out / "config.yml").read_text()))
+    cfg = runs.RunConfig(**yaml.safe_load((out / "config.yml").read_text()))
     assert (cfg.env_id, cfg.algo, cfg.seed, cfg.total_timesteps, cfg.n_envs) == (ENV, "ppo", 0, TOTAL, 4)
     assert cfg.policy_kwargs == {"net_arch": [16, 16], "activation_fn": "nn.Tanh"}
     assert cfg.normalize == {"norm_obs": True, "norm_reward": True, "clip_obs": 10.0}
@@ -174,18 +177,18 @@ def test_evaluate_a_run_beside_the_paper_profile_writes_the_report(run, tmp_path
     assert "| policy | success | tip-over |" in text
     assert "seeds 3..4" in text and "python evaluate.py --env" in text
     assert "residual oscillation" in text
-    for png in (ev.FIG_XI, ev.FIG_MOTION, ev.FIG_TIMES):
+    for png in (report.FIG_XI, report.FIG_MOTION, report.FIG_TIMES):
         assert f"]({png})" in text
         assert (rep / png).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
-    doc = json.loads((rep / ev.MARKER).read_text())
-    assert doc["kind"] == ev.REPORT_KIND and doc["seeds"] == [3, 4]
+    doc = json.loads((rep / report.MARKER).read_text())
+    assert doc["kind"] == report.REPORT_KIND and doc["seeds"] == [3, 4]
     assert doc["metrics"] == metrics
     assert [e["seed"] for e in doc["episodes_by_policy"]["paper"]] == [3, 4]
 
     # a previous report folder may be rewritten; --which final takes model.zip
     assert ev.main(["--policy", str(out), "--policy", "max-rate", "--episodes", "1", "--out", str(rep),
                     "--which", "final", "--no-progress"]) == 0
-    doc = json.loads((rep / ev.MARKER).read_text())
+    doc = json.loads((rep / report.MARKER).read_text())
     assert list(doc["metrics"]) == [out.name, "max-rate"]
     assert doc["policies"][out.name]["model"] == str(out / "model.zip")
 
@@ -242,14 +245,22 @@ def test_evaluate_refuses_bad_policies(tmp_path, capsys, case, needle):
     assert snapshot(tmp_path) == before  # no report folder created
 
 
-def test_evaluate_knows_the_baseline_names():
-    from agents.baselines import BASELINES
+def test_a_baseline_has_one_name_everywhere():
+    """The key of BASELINES is the class's name, the --policy name of evaluate.py, the --policies
+    name of python -m agents.evaluate and the key of both reports; former names still resolve."""
+    import gymnasium as gym
 
-    names = ev.baseline_names()
-    assert {k: names[k] for k in ("paper", "max-rate", "shaped", "bring-in", "feedback")} == {
-        "paper": "paper_profile", "max-rate": "limit_profile", "shaped": "zvd_shaped_limit_profile",
-        "bring-in": "bring_in_profile", "feedback": "braking_feedback"}
-    assert set(names.values()) == set(BASELINES)
+    from agents.baselines import BASELINES, FORMER_NAMES
+    from agents.policies import resolve_policies
+
+    assert list(BASELINES) == ["paper", "max-rate", "shaped", "bring-in", "feedback"]
+    env = gym.make(ENV)
+    for name, make in BASELINES.items():
+        assert make(env).name == name
+    assert [p.name for p in resolve_policies(list(BASELINES), "auto", ENV)] == list(BASELINES)
+    assert [p.name for p in resolve_policies(list(FORMER_NAMES), "auto", ENV)] == list(BASELINES)
+    assert {FORMER_NAMES[k]: BASELINES[k] for k in FORMER_NAMES} == dict(BASELINES)
+    assert "limit_profile" in BASELINES and "no-such" not in BASELINES
 
 
 # ------------------------------------------------------------------------------------------------
@@ -258,7 +269,7 @@ def test_evaluate_knows_the_baseline_names():
 def test_zoo_policy_kwargs_strings_parse():
     import torch.nn as nn
 
-    parse = train._parse_kwargs_string
+    parse = runs.parse_kwargs_string
     assert parse("dict(net_arch=[64, 64], activation_fn=nn.Tanh)", "pk") == {
         "net_arch": [64, 64], "activation_fn": nn.Tanh}
     assert parse("dict(net_arch=dict(pi=[64, 64], vf=[32]), log_std_init=-0.5, ortho_init=False)", "pk") == {
@@ -278,36 +289,76 @@ def test_zoo_policy_kwargs_strings_parse():
     "dict(net_arch=[64,",
 ])
 def test_unsafe_or_malformed_kwargs_strings_are_refused(text):
-    with pytest.raises(train.UserError):
-        train._parse_kwargs_string(text, "policy_kwargs")
+    with pytest.raises(UserError):
+        runs.parse_kwargs_string(text, "policy_kwargs")
+
+
+def _build(config, **kw):
+    kw.setdefault("timesteps", 2000)
+    return runs.build_config(kw.pop("env", ENV), kw.pop("algo", "ppo"), config=config, **kw)
 
 
 def test_a_zoo_config_file_builds_the_run_config(tmp_path):
     cfg = tmp_path / "tiny.yml"
     cfg.write_text(TINY)
-    args = train.parse_args(["--config", str(cfg), "--out", str(tmp_path / "o"), "--n-envs", "2"])
-    with pytest.raises(train.UserError, match="no n_timesteps"):
-        train.build_config(args)  # the file has no n_timesteps: --timesteps is then required
-    args = train.parse_args(["--config", str(cfg), "--out", str(tmp_path / "o"), "--n-envs", "2",
-                             "--timesteps", "1000"])
-    rc = train.build_config(args)
+    with pytest.raises(UserError, match="no n_timesteps"):
+        _build(cfg, timesteps=None)  # the file has no n_timesteps: --timesteps is then required
+    rc = _build(cfg, n_envs=2, timesteps=1000)
     assert (rc.env_id, rc.algo, rc.n_envs, rc.policy, rc.total_timesteps) == (ENV, "ppo", 2, "MlpPolicy", 1000)
-    assert rc.policy_kwargs["activation_fn"] == "nn.Tanh"
+    assert rc.policy_kwargs == {"net_arch": [16, 16], "activation_fn": "nn.Tanh"}
     assert rc.normalize == {"norm_obs": True, "norm_reward": True, "clip_obs": 10.0}
+    assert rc.algo_kwargs == {"n_steps": 64, "batch_size": 64, "n_epochs": 1, "learning_rate": "lin_3e-4"}
+    assert (rc.vec_env, rc.env_kwargs, rc.pretrain) == ("dummy", {}, None)
+
+
+#: the default PPO config's entry, copied by hand from agents/hyperparams/ppo.yml
+PPO_SLEW = {"n_steps": 128, "batch_size": 2048, "n_epochs": 5, "gamma": 0.99, "gae_lambda": 0.95, "ent_coef": 0.0,
+            "clip_range": 0.2, "max_grad_norm": 0.5}
 
 
 @pytest.mark.parametrize("path", sorted((ROOT / "agents" / "hyperparams").glob("*.yml")), ids=lambda p: p.name)
-def test_every_shipped_hyperparameter_file_parses(path):
-    for env_id in yaml.safe_load(path.read_text()):
-        args = train.parse_args(["--env", env_id, "--algo", path.stem, "--out", "unused"])
-        rc = train.build_config(args)
-        assert rc.env_id == env_id and rc.total_timesteps > 0
+def test_every_shipped_hyperparameter_file_reaches_the_algorithm(path):
+    """Each entry of each shipped file builds a model whose hyperparameters are the file's numbers
+    (read back from the SB3 model, not from the parser), its networks the file's sizes."""
+    import gymnasium as gym
+    import torch
+    from stable_baselines3.common.vec_env import DummyVecEnv
+
+    for env_id, entry in yaml.safe_load(path.read_text()).items():
+        rc = runs.build_config(env_id, path.stem)
+        assert rc.total_timesteps == entry["n_timesteps"] and rc.n_envs == entry["n_envs"]
+        venv = DummyVecEnv([lambda env_id=env_id: gym.make(env_id)])
+        model = runs.algo_class(rc.algo)(rc.policy, venv, device="cpu", policy_kwargs=runs.policy_kwargs(rc),
+                                         **{**runs.algo_kwargs(rc), "buffer_size": 1000}
+                                         if "buffer_size" in entry else runs.algo_kwargs(rc))
+        for key, value in entry.items():
+            if key in runs.ZOO_KEYS or key == "buffer_size":
+                continue
+            got = getattr(model, key)
+            if key == "learning_rate" and isinstance(value, str):  # lin_X: X at the start, 0 at the end
+                start = float(value.split("_")[1])
+                assert (model.lr_schedule(1.0), model.lr_schedule(0.0)) == (pytest.approx(start), 0.0)
+            elif key == "clip_range":
+                assert got(1.0) == value
+            elif key == "train_freq":
+                assert (got.frequency, got.unit.value) == (value, "step")
+            else:
+                assert got == value, key
+        # the hidden layers are the file's sizes (outputs: 4 actions, 1 value or Q, 25 quantiles of TQC)
+        sizes = {m.out_features for m in model.policy.modules() if isinstance(m, torch.nn.Linear)}
+        arch = rc.policy_kwargs.get("net_arch", [64, 64])
+        hidden = {n for v in (arch.values() if isinstance(arch, dict) else [arch]) for n in v}
+        assert sizes - {1, 4, 25} == hidden, (sizes, arch)
+        if path.stem == "ppo" and env_id == ENV:
+            assert {k: entry[k] for k in PPO_SLEW} == PPO_SLEW
+            assert rc.normalize == {"norm_obs": True, "norm_reward": True, "clip_obs": 10.0}
+            assert (rc.pretrain["expert"], rc.pretrain["expert_kwargs"], rc.pretrain["episodes"],
+                    rc.pretrain["noise"]) == ("braking_feedback", {"beta": 0.6}, 512, [0.0, 0.1, 0.1, 0.1])
+        venv.close()
 
 
 def _other_run_config(cfg_file: Path, seed: int) -> str:
-    args = train.parse_args(["--config", str(cfg_file), "--timesteps", "2000", "--seed", str(seed),
-                             "--out", "unused"])
-    return yaml.safe_dump(asdict(train.build_config(args)), sort_keys=False)
+    return yaml.safe_dump(asdict(_build(cfg_file, seed=seed)), sort_keys=False)
 
 
 @pytest.mark.parametrize("case,needle", [
@@ -326,6 +377,17 @@ def _other_run_config(cfg_file: Path, seed: int) -> str:
     ("bad pretrain value", "pretrain.episodes"),
     ("bad demonstrator argument", "beta"),
     ("unknown demonstrator argument", "pretrain.expert_kwargs"),
+    # issue 9: each of these wrote a folder that could be neither resumed nor restarted, or a traceback
+    ("seed -1", "--seed must be an integer"),
+    ("unknown policy", "invalid hyperparameters"),
+    ("batch_size 0", "invalid hyperparameters"),
+    ("junk normalize", "unknown normalize argument"),
+    ("normalize a number", "normalize must be"),
+    ("non-utf8 config", "not UTF-8"),
+    ("n_envs many", "n_envs must be an integer"),
+    ("config entry for another env id", "crane_env provides"),
+    ("out below a file", "is a file"),
+    ("n-envs 100000000", "--n-envs must be an integer in 1..4096"),
 ])
 def test_train_bad_input_is_one_line_exit_2_and_nothing_changes(tmp_path, capsys, case, needle):
     good = tmp_path / "good.yml"
@@ -368,6 +430,30 @@ def test_train_bad_input_is_one_line_exit_2_and_nothing_changes(tmp_path, capsys
             seed = 1 if case == "folder holds a different run" else 0
             (out / "config.yml").write_text(_other_run_config(good, seed))
             (out / "model.zip").write_bytes(b"a model")
+            (out / "checkpoints").mkdir()
+            (out / "checkpoints" / "latest.json").write_text('{"steps": 2000, "model": "model.zip"}')
+    elif case == "seed -1":
+        extra = ["--seed", "-1"]
+    elif case in ("unknown policy", "batch_size 0", "junk normalize", "normalize a number", "n_envs many"):
+        config = tmp_path / "bad.yml"
+        line = {"unknown policy": "policy: NoSuchPolicy", "batch_size 0": "batch_size: 0",
+                "junk normalize": 'normalize: "dict(norm_obs=True, clip=3)"', "normalize a number": "normalize: 5",
+                "n_envs many": "n_envs: many"}[case]
+        key = line.split(":")[0]
+        config.write_text("\n".join(ln for ln in TINY.splitlines() if not ln.strip().startswith(key + ":"))
+                          + f"\n  {line}\n")
+    elif case == "non-utf8 config":
+        config = tmp_path / "latin1.yml"
+        config.write_bytes(TINY.replace("MlpPolicy", "MlpPolicy # Größe").encode("latin-1"))
+    elif case == "config entry for another env id":
+        config = tmp_path / "cartpole.yml"
+        config.write_text(TINY.replace(ENV, "CartPole-v1"))
+        extra = ["--env", "CartPole-v1"]
+    elif case == "out below a file":
+        (tmp_path / "afile").write_text("a file")
+        out = tmp_path / "afile" / "sub"
+    elif case == "n-envs 100000000":
+        extra = ["--n-envs", "100000000"]
     before = snapshot(tmp_path)
     argv = ["--config", str(config), "--timesteps", "2000", "--seed", "0", "--out", str(out), "--no-progress",
             *extra]
@@ -415,7 +501,7 @@ def test_a_pretrained_run_keeps_the_cloned_policy_and_resumes_after_it(tmp_path,
     argv = ["--config", str(cfg), "--timesteps", "768", "--seed", "0", "--out", str(out), "--eval-freq", "256",
             "--eval-episodes", "1", "--checkpoint-freq", "256", "--no-progress"]
     with pytest.MonkeyPatch.context() as mp:
-        mp.setattr(train, "_callbacks", _interrupting(300))
+        mp.setattr(callbacks, "run_callbacks", _interrupting(300))
         with pytest.raises(Interrupted):
             train.main(argv)
     stats = json.loads((out / "pretrain.json").read_text())
@@ -437,7 +523,7 @@ def test_a_pretrained_run_keeps_the_cloned_policy_and_resumes_after_it(tmp_path,
     assert (out / "pretrained" / "model.zip").read_bytes() == cloned
     summary = json.loads((out / "train_summary.json").read_text())
     assert summary["timesteps"] == 768 and summary["train_seconds_total"] > stats["seconds"]
-    assert train.RunConfig(**yaml.safe_load((out / "config.yml").read_text())).pretrain["episodes"] == 4
+    assert runs.RunConfig(**yaml.safe_load((out / "config.yml").read_text())).pretrain["episodes"] == 4
     capsys.readouterr()
     # both models of the run side by side in one evaluation
     rep = tmp_path / "rep"

@@ -1,0 +1,35 @@
+"""Plumbing of the command lines over ``agents``: the one user-error type, atomic writes and the
+output-folder guard (from ``crane_env._io``, shared with ``python -m crane_env.paper``), and the
+version record written beside every result."""
+
+from __future__ import annotations
+
+import platform
+
+from crane_env._io import (
+    EXIT_INTERRUPTED,
+    EXIT_USER_ERROR,
+    UserError,
+    atomic_save,
+    atomic_write_text,
+    check_out_dir,
+    run_main,
+)
+
+__all__ = ["EXIT_INTERRUPTED", "EXIT_USER_ERROR", "UserError", "atomic_save", "atomic_write_text",
+           "check_out_dir", "run_main", "versions"]
+
+
+def versions() -> dict[str, str]:
+    """Versions of Python and of the packages a result depends on."""
+    import gymnasium
+    import numpy
+    import stable_baselines3
+    import torch
+
+    import crane_env
+
+    found = {"python": platform.python_version(), "crane_env": crane_env.__version__,
+             "stable_baselines3": stable_baselines3.__version__, "gymnasium": gymnasium.__version__,
+             "torch": torch.__version__, "numpy": numpy.__version__}
+    return {k: str(v) for k, v in found.items()}  # torch's version is a str subclass

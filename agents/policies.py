@@ -1,0 +1,144 @@
+"""Policy resolution for the evaluation: a baseline by its one name (``agents.baselines.BASELINES``),
+or a train.py run folder ``DIR`` (with ``--which`` or ``DIR@WHICH`` choosing its model)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from .io import UserError
+from .runs import CONFIG, algo_class, load_model, load_vecnormalize, read_yaml
+
+#: which model of a run folder (--which, or DIR@WHICH)
+WHICH = ("auto", "best", "final", "pretrained")
+
+
+@dataclass
+class PolicySpec:
+    name: str  # as shown in the table and keyed in the JSON
+    kind: str  # "baseline" or "run"
+    source: str  # what it is, for the report
+    make: Any  # make(env) -> object with SB3's predict
+    baseline: str | None = None  # name of the baseline
+    details: dict[str, Any] = field(default_factory=dict)
+
+
+class TrainedPolicy:
+    """An SB3 model with its frozen VecNormalize statistics applied to the observations."""
+
+    def __init__(self, model, vecnorm=None):
+        self.model = model
+        self.vecnorm = vecnorm
+
+    def predict(self, observation, state=None, episode_start=None, deterministic: bool = True):
+        obs = np.asarray(observation, dtype=np.float32)
+        if self.vecnorm is not None:
+            obs = self.vecnorm.normalize_obs(obs).astype(np.float32)
+        return self.model.predict(obs, state=state, episode_start=episode_start, deterministic=deterministic)
+
+
+def baseline_spec(name: str) -> PolicySpec:
+    from .baselines import BASELINES
+
+    key = BASELINES.canonical(name)
+
+    def make(env):
+        try:
+            return BASELINES[key](env)
+        except ValueError as e:
+            raise UserError(f"--policy {name}: {e}") from None
+
+    return PolicySpec(name=key, kind="baseline", source=f"baseline agents.baselines {key}", make=make,
+                      baseline=key)
+
+
+def read_run(run_dir: Path, what: str) -> dict[str, Any]:
+    """The config.yml of a train.py run folder, checked for what evaluation needs."""
+    cfg_file = run_dir / CONFIG
+    if not cfg_file.is_file():
+        raise UserError(f"{what}: no readable config.yml (is this a train.py output folder?)")
+    cfg = read_yaml(cfg_file, f"{what}: config")
+    if not isinstance(cfg, dict) or not isinstance(cfg.get("algo"), str) or not isinstance(cfg.get("env_id"), str):
+        raise UserError(f"{what}: config.yml does not describe a train.py run (needs algo and env_id)")
+    return cfg
+
+
+def run_files(run_dir: Path, which: str) -> tuple[Path, Path, str]:
+    """(model file, VecNormalize statistics file, 'best', 'final' or 'pretrained') of a run for --which."""
+    best = run_dir / "best_model" / "best_model.zip"
+    if which == "pretrained":
+        return run_dir / "pretrained" / "model.zip", run_dir / "pretrained" / "vecnormalize.pkl", "pretrained"
+    if which == "auto":
+        which = "best" if best.exists() else "final"
+    if which == "best":
+        return best, run_dir / "best_model" / "vecnormalize.pkl", "best"
+    return run_dir / "model.zip", run_dir / "vecnormalize.pkl", "final"
+
+
+def run_spec(spec: str, run_dir: Path, which: str, env_id: str) -> PolicySpec:
+    what = f"--policy {spec}"
+    cfg = read_run(run_dir, what)
+    if cfg["env_id"] != env_id:
+        raise UserError(f"{what}: the run was trained on {cfg['env_id']}, not {env_id} (pass --env {cfg['env_id']})")
+    cls = algo_class(str(cfg["algo"]).lower())
+    model_file, stats_file, chosen = run_files(run_dir, which)
+    if not model_file.is_file():
+        hint = {"best": " (no best model: the run had no periodic evaluation; use --which final)",
+                "pretrained": " (the run's config has no pretrain)"}.get(
+            chosen, " (unfinished run? continue it with train.py --resume)")
+        raise UserError(f"{what}: no {model_file}{hint}")
+    normalize = cfg.get("normalize") is not None
+    if normalize and not stats_file.is_file():
+        raise UserError(f"{what}: the run normalises observations but {stats_file} is missing")
+    details = {"run": str(run_dir), "algo": cfg["algo"], "model": str(model_file), "which": chosen,
+               "vecnormalize": str(stats_file) if normalize else None}
+
+    def make(env):
+        import gymnasium as gym
+        from stable_baselines3.common.vec_env import DummyVecEnv
+
+        model = load_model(cls, model_file, what)
+        vecnorm = None
+        if normalize:
+            vecnorm = load_vecnormalize(stats_file, DummyVecEnv([lambda: gym.make(env_id)]), what)
+            vecnorm.training = False
+            vecnorm.norm_reward = False
+        if model.observation_space.shape != env.observation_space.shape:
+            raise UserError(f"{what}: the model observes {model.observation_space.shape}, "
+                            f"{env_id} gives {env.observation_space.shape}")
+        details["timesteps"] = int(model.num_timesteps)
+        return TrainedPolicy(model, vecnorm)
+
+    source = f"{cfg['algo']} run {run_dir} ({chosen} model {model_file.relative_to(run_dir)})"
+    return PolicySpec(name=run_dir.name or str(run_dir), kind="run", source=source, make=make, details=details)
+
+
+def resolve_policies(specs: list[str], which: str, env_id: str) -> list[PolicySpec]:
+    """Policy specs (baseline names, run folders, DIR@WHICH) in the order given; a baseline name
+    wins over a folder of that name."""
+    from .baselines import BASELINES
+
+    out: list[PolicySpec] = []
+    for spec in specs:
+        if spec in BASELINES:
+            p = baseline_spec(spec)
+        elif Path(spec).is_dir():
+            p = run_spec(spec, Path(spec), which, env_id)
+        elif "@" in spec and Path(spec.rsplit("@", 1)[0]).is_dir():
+            folder, own = spec.rsplit("@", 1)
+            if own not in WHICH:
+                raise UserError(f"--policy {spec}: unknown model {own!r}; allowed after @: {', '.join(WHICH)}")
+            p = run_spec(spec, Path(folder), own, env_id)
+            p.name = f"{Path(folder).name or folder}@{own}"
+        else:
+            raise UserError(f"unknown policy {spec!r}: not a baseline ({', '.join(BASELINES)}) "
+                            "nor a train.py run folder")
+        if any(q.name == p.name for q in out):
+            p.name = spec  # two runs with the same folder name: use the paths as given
+        if any(q.name == p.name for q in out):
+            raise UserError(f"--policy {spec} is given twice")
+        out.append(p)
+    return out

@@ -1,0 +1,504 @@
+"""Training runs: the run configuration, Zoo-format hyperparameter files, and the run-folder
+protocol (config, checkpoints, final model) that ``train.py`` writes and ``evaluate.py`` reads.
+
+A run folder ``DIR`` holds::
+
+    config.yml               the exact configuration used (hyperparameters, seed, versions)
+    model.zip                the final model
+    vecnormalize.pkl         VecNormalize statistics (when normalize is on)
+    checkpoints/             periodic checkpoints (written atomically) and latest.json
+    best_model/              the best model of the periodic evaluation (+ its VecNormalize)
+    tb/                      TensorBoard logs
+    eval/                    evaluation history (evaluations.npz)
+    pretrained/              the policy right after behaviour cloning (when the config has pretrain)
+    pretrain.json            behaviour-cloning statistics (demonstrator and DAgger rounds)
+    train_summary.json       steps and training time of the finished run
+
+A run has *started* once ``checkpoints/latest.json`` exists; a folder with only the config (or
+other leftovers of an attempt that failed or was interrupted before its first checkpoint) is an
+unstarted run, which the same command starts afresh.
+"""
+
+from __future__ import annotations
+
+import ast
+import inspect
+import json
+import math
+import shutil
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+from .io import UserError, atomic_save, atomic_write_text, check_out_dir
+
+ALGOS = ("ppo", "sac", "td3", "tqc")
+HYPERPARAMS_DIR = Path(__file__).resolve().parent / "hyperparams"
+#: Zoo keys understood here; anything else in the config is passed to the algorithm.
+ZOO_KEYS = {"n_timesteps", "policy", "normalize", "n_envs", "policy_kwargs", "env_wrapper",
+            "vec_env", "frame_stack", "callback", "env_kwargs", "pretrain"}
+#: the periodic evaluation's episodes are seeded from the run's seed plus this (evaluate.py uses 0..N)
+EVAL_SEED_OFFSET = 10_000
+#: the most parallel environments a run may ask for (each crane holds a few kB of compiled state)
+MAX_ENVS = 4096
+CONFIG = "config.yml"
+LATEST = Path("checkpoints") / "latest.json"
+#: what a run writes, removed when an unstarted run is started afresh
+RUN_ENTRIES = ("config.yml", "model.zip", "vecnormalize.pkl", "checkpoints", "best_model", "tb", "eval",
+               "pretrained", "pretrain.json", "train_summary.json")
+#: fields of RunConfig that do not make two runs different
+NOT_IDENTITY = ("versions", "threads", "hyperparams_source")
+
+
+@dataclass
+class RunConfig:
+    """Everything that defines a run (stored as DIR/config.yml)."""
+
+    env_id: str
+    algo: str
+    seed: int
+    total_timesteps: int
+    n_envs: int
+    policy: str
+    normalize: dict[str, Any] | None
+    policy_kwargs: dict[str, Any]
+    algo_kwargs: dict[str, Any]
+    vec_env: str  # "batched" (crane_env's compiled batch) or "dummy" (SB3 DummyVecEnv)
+    eval_freq: int
+    eval_episodes: int
+    checkpoint_freq: int
+    threads: int
+    hyperparams_source: str
+    versions: dict[str, str] = field(default_factory=dict)
+    env_kwargs: dict[str, Any] = field(default_factory=dict)  # Zoo's env_kwargs: the env's arguments
+    pretrain: dict[str, Any] | None = None  # behaviour cloning before training (agents.pretrain)
+
+    def identity(self) -> dict[str, Any]:
+        """The fields that make two runs the same run (not versions or thread counts)."""
+        return _identity(asdict(self))
+
+
+def _identity(d: dict[str, Any]) -> dict[str, Any]:
+    return {k: v for k, v in d.items() if k not in NOT_IDENTITY}
+
+
+# ------------------------------------------------------------------------------------------------
+# Zoo-format hyperparameters
+# ------------------------------------------------------------------------------------------------
+def parse_kwargs_string(text: str, what: str) -> dict[str, Any]:
+    """Zoo writes policy_kwargs as a Python expression, e.g. "dict(net_arch=[64, 64])".
+
+    Parsed without eval: dict(...) calls, literals, and torch.nn activations by name.
+    """
+    import torch.nn as nn
+
+    def conv(node):
+        if isinstance(node, ast.Call) and isinstance(node.func, ast.Name) and node.func.id == "dict":
+            if node.args:
+                raise UserError(f"{what}: dict() takes keyword arguments only")
+            return {kw.arg: conv(kw.value) for kw in node.keywords}
+        if isinstance(node, ast.Attribute) and isinstance(node.value, ast.Name) and node.value.id == "nn":
+            if not hasattr(nn, node.attr):
+                raise UserError(f"{what}: torch.nn has no {node.attr!r}")
+            return getattr(nn, node.attr)
+        if isinstance(node, ast.Dict):
+            return {conv(k): conv(v) for k, v in zip(node.keys, node.values, strict=True)}
+        if isinstance(node, (ast.List, ast.Tuple)):
+            return [conv(e) for e in node.elts]
+        if isinstance(node, ast.Constant):
+            return node.value
+        if isinstance(node, ast.UnaryOp) and isinstance(node.op, ast.USub):
+            return -conv(node.operand)
+        raise UserError(f"{what}: unsupported expression {ast.unparse(node)!r}")
+
+    try:
+        tree = ast.parse(text, mode="eval")
+    except SyntaxError as e:
+        raise UserError(f"{what}: not a valid expression: {text!r} ({e.msg})") from None
+    value = conv(tree.body)
+    if not isinstance(value, dict):
+        raise UserError(f"{what}: expected a dict, got {text!r}")
+    return value
+
+
+def read_yaml(path: Path, what: str) -> Any:
+    """A YAML file's content; every way it can be unreadable is a UserError naming ``what``."""
+    try:
+        text = Path(path).read_text(encoding="utf-8")
+    except UnicodeDecodeError:
+        raise UserError(f"{what} {path} is not UTF-8 text") from None
+    except OSError as e:
+        raise UserError(f"cannot read {what} {path}: {e.strerror}") from None
+    try:
+        return yaml.safe_load(text)
+    except yaml.YAMLError as e:
+        raise UserError(f"{what} {path} is not valid YAML: {str(e).splitlines()[0]}") from None
+
+
+def load_hyperparams(path: Path, env_id: str) -> dict[str, Any]:
+    """The hyperparameters for env_id from a Zoo-format YAML file."""
+    data = read_yaml(path, "config")
+    if not isinstance(data, dict):
+        raise UserError(f"config {path} must map environment ids to hyperparameters")
+    if env_id not in data:
+        known = ", ".join(sorted(map(str, data))) or "none"
+        raise UserError(f"config {path} has no entry for {env_id!r} (entries: {known})")
+    hp = data[env_id]
+    if not isinstance(hp, dict):
+        raise UserError(f"config {path}: the entry for {env_id!r} must be a mapping")
+    return dict(hp)
+
+
+def algo_class(algo: str):
+    """The Stable-Baselines3 (or sb3-contrib) class of an algorithm name."""
+    if algo == "ppo":
+        from stable_baselines3 import PPO
+
+        return PPO
+    if algo == "sac":
+        from stable_baselines3 import SAC
+
+        return SAC
+    if algo == "td3":
+        from stable_baselines3 import TD3
+
+        return TD3
+    if algo == "tqc":
+        try:
+            from sb3_contrib import TQC
+        except ImportError:
+            raise UserError("--algo tqc needs sb3-contrib (pip install sb3-contrib)") from None
+        return TQC
+    raise UserError(f"unknown algorithm {algo!r}; allowed: {', '.join(ALGOS)}")
+
+
+def _check_keys(algo_kwargs: dict[str, Any], algo_cls, source: str) -> None:
+    allowed = set(inspect.signature(algo_cls.__init__).parameters) - {
+        "self", "policy", "env", "policy_kwargs", "seed", "device", "tensorboard_log", "verbose",
+        "_init_setup_model"}
+    unknown = sorted(set(algo_kwargs) - allowed)
+    if unknown:
+        raise UserError(f"{source}: unknown hyperparameter(s) for {algo_cls.__name__}: {', '.join(unknown)}")
+
+
+def linear_schedule(text: str, what: str):
+    """Zoo's "lin_3e-4" learning-rate schedules."""
+    try:
+        start = float(text.split("_", 1)[1])
+    except (IndexError, ValueError):
+        raise UserError(f"{what}: cannot read schedule {text!r} (expected e.g. 'lin_3e-4')") from None
+    if not (math.isfinite(start) and start > 0):
+        raise UserError(f"{what}: the schedule {text!r} must start at a positive number")
+
+    def schedule(progress_remaining: float) -> float:
+        return progress_remaining * start
+
+    return schedule
+
+
+def algo_kwargs(cfg: RunConfig) -> dict[str, Any]:
+    """The algorithm's keyword arguments, Zoo schedules made callables."""
+    kwargs = dict(cfg.algo_kwargs)
+    for key in ("learning_rate", "clip_range"):
+        if isinstance(kwargs.get(key), str) and kwargs[key].startswith("lin_"):
+            kwargs[key] = linear_schedule(kwargs[key], key)
+    return kwargs
+
+
+def _int(value, what: str, lo: int, hi: int | None = None) -> int:
+    """An integer in [lo, hi] (a float with an integer value, as YAML's 1e6, is one)."""
+    ok = not isinstance(value, bool)
+    if ok and isinstance(value, str):
+        try:
+            value = float(value)
+        except ValueError:
+            ok = False
+    if ok:
+        try:
+            ok = float(value) == int(float(value))
+        except (TypeError, ValueError, OverflowError):
+            ok = False
+    if ok and lo <= int(float(value)) and (hi is None or int(float(value)) <= hi):
+        return int(float(value))
+    allowed = f">= {lo}" if hi is None else f"in {lo}..{hi}"
+    raise UserError(f"{what} must be an integer {allowed}, got {value!r}")
+
+
+def _normalize(value, source: str) -> dict[str, Any] | None:
+    if isinstance(value, str):
+        value = parse_kwargs_string(value, f"{source}: normalize")
+    elif value is True:
+        value = {}
+    elif value is False or value is None:
+        return None
+    if not isinstance(value, dict):
+        raise UserError(f"{source}: normalize must be true/false or a mapping, got {value!r}")
+    from stable_baselines3.common.vec_env import VecNormalize
+
+    allowed = set(inspect.signature(VecNormalize.__init__).parameters) - {"self", "venv"}
+    unknown = sorted(set(map(str, value)) - allowed)
+    if unknown:
+        raise UserError(f"{source}: unknown normalize argument(s) {', '.join(unknown)}; "
+                        f"allowed: {', '.join(sorted(allowed))}")
+    return value
+
+
+def _mapping(value, source: str, key: str) -> dict[str, Any]:
+    value = value or {}
+    if isinstance(value, str):
+        value = parse_kwargs_string(value, f"{source}: {key}")
+    if not isinstance(value, dict):
+        raise UserError(f"{source}: {key} must be a mapping")
+    return value
+
+
+def build_config(env_id: str, algo: str, *, config: str | Path | None = None, timesteps: int | None = None,
+                 seed: int = 0, n_envs: int | None = None, eval_freq: int = 100_000, eval_episodes: int = 1000,
+                 checkpoint_freq: int = 50_000, threads: int = 1) -> RunConfig:
+    """The validated configuration of a new run: the Zoo file's entry for ``env_id`` with the
+    command line's values over it. Everything that can be refused is refused here, before any
+    file is written (the environment and the demonstrator are built once to check them)."""
+    import gymnasium as gym
+
+    from crane_env.envs import ENV_IDS
+
+    if env_id not in ENV_IDS:  # another package's id would not run on the crane's vector env
+        raise UserError(f"unknown environment id {env_id!r}; crane_env provides: {', '.join(ENV_IDS)}")
+    algo = algo.lower()
+    cls = algo_class(algo)
+    seed = _int(seed, "--seed", 0, 2**32 - 1)
+    cfg_path = Path(config) if config else HYPERPARAMS_DIR / f"{algo}.yml"
+    hp = load_hyperparams(cfg_path, env_id)
+    source = str(cfg_path)
+    n_timesteps = timesteps if timesteps is not None else hp.get("n_timesteps")
+    if n_timesteps is None:
+        raise UserError(f"{source}: no n_timesteps for {env_id!r} and no --timesteps given")
+    what = "--timesteps" if timesteps is not None else f"{source}: n_timesteps"
+    n_timesteps = _int(n_timesteps, what, 1)
+    what = "--n-envs" if n_envs is not None else f"{source}: n_envs"
+    n_envs = _int(n_envs if n_envs is not None else hp.get("n_envs", 1), what, 1, MAX_ENVS)
+    for value, flag in ((eval_freq, "--eval-freq"), (checkpoint_freq, "--checkpoint-freq")):
+        _int(value, flag, 0)
+    _int(eval_episodes, "--eval-episodes", 1)
+    normalize = _normalize(hp.get("normalize", False), source)
+    pk = _mapping(hp.get("policy_kwargs"), source, "policy_kwargs")
+    kwargs = {k: v for k, v in hp.items() if k not in ZOO_KEYS}
+    _check_keys(kwargs, cls, source)
+    env_kwargs = _mapping(hp.get("env_kwargs"), source, "env_kwargs")
+    try:
+        env = gym.make(env_id, **env_kwargs)
+    except (TypeError, ValueError) as e:
+        raise UserError(f"{source}: env_kwargs not accepted by {env_id}: {e}") from None
+    try:
+        pretrain = _pretrain_config(hp.get("pretrain"), algo, source, env)
+    finally:
+        env.close()
+    vec_env = hp.get("vec_env", "batched")
+    if vec_env not in ("batched", "dummy"):
+        raise UserError(f"{source}: vec_env must be 'batched' or 'dummy', got {vec_env!r}")
+    from .io import versions
+
+    return RunConfig(
+        env_id=env_id, algo=algo, seed=seed, total_timesteps=n_timesteps, n_envs=n_envs,
+        policy=str(hp.get("policy", "MlpPolicy")), normalize=normalize, policy_kwargs=_serialisable(pk),
+        algo_kwargs=kwargs, env_kwargs=env_kwargs, vec_env=vec_env, eval_freq=int(eval_freq),
+        eval_episodes=int(eval_episodes), checkpoint_freq=int(checkpoint_freq), threads=int(threads),
+        hyperparams_source=source, versions=versions(), pretrain=pretrain,
+    )
+
+
+def _pretrain_config(value, algo: str, source: str, env) -> dict[str, Any] | None:
+    """The validated ``pretrain`` entry of a config (a mapping or a dict(...) string), or None; the
+    demonstrator is built once on ``env`` so that a bad one fails before anything is written."""
+    from .pretrain import SUPPORTED_ALGOS, PretrainConfig
+
+    if value is None or value is False:
+        return None
+    if isinstance(value, str):
+        value = parse_kwargs_string(value, f"{source}: pretrain")
+    if algo not in SUPPORTED_ALGOS:
+        raise UserError(f"{source}: pretrain (behaviour cloning) is supported for {', '.join(SUPPORTED_ALGOS)}, "
+                        f"not {algo}")
+    try:
+        pc = PretrainConfig.from_mapping(value)
+        pc.make_expert(env)
+    except (TypeError, ValueError) as e:
+        raise UserError(f"{source}: {e}") from None
+    return pc.to_dict()
+
+
+def _serialisable(pk: dict[str, Any]) -> dict[str, Any]:
+    """policy_kwargs with torch.nn classes stored by name (config.yml stays plain YAML)."""
+    return {k: f"nn.{v.__name__}" if isinstance(v, type) else v for k, v in pk.items()}
+
+
+def policy_kwargs(cfg: RunConfig) -> dict[str, Any]:
+    """policy_kwargs with the torch.nn classes named in config.yml."""
+    import torch.nn as nn
+
+    return {k: getattr(nn, v[3:]) if isinstance(v, str) and v.startswith("nn.") else v
+            for k, v in cfg.policy_kwargs.items()}
+
+
+# ------------------------------------------------------------------------------------------------
+# the run folder
+# ------------------------------------------------------------------------------------------------
+def started(out: Path) -> bool:
+    """A run has started once its first checkpoint is recorded."""
+    return (Path(out) / LATEST).exists()
+
+
+def check_new_run_dir(out: Path, cfg: RunConfig) -> None:
+    """Accept a new or empty folder, or an unstarted attempt at this very run (removed by
+    :func:`clear_unstarted`); refuse anything else. Writes nothing."""
+
+    def refuse(out: Path) -> str | None:
+        cfg_file = out / CONFIG
+        if not cfg_file.exists():
+            return f"--out {out} is not empty and holds no crane_env run; choose another folder"
+        try:
+            old = yaml.safe_load(cfg_file.read_text(encoding="utf-8"))
+        except (yaml.YAMLError, ValueError, OSError):
+            old = None
+        if not (isinstance(old, dict) and _identity(old) == cfg.identity()):
+            return f"--out {out} holds a different run (see {cfg_file}); choose another folder"
+        if started(out):
+            return f"--out {out} already holds this run; continue it with --resume {out}"
+        if any(p.name not in RUN_ENTRIES for p in out.iterdir()):
+            return f"--out {out} holds this run's config beside other files; choose another folder"
+        return None  # an attempt that never reached its first checkpoint: started afresh
+
+    check_out_dir(out, "--out", refuse)
+
+
+def clear_unstarted(out: Path, keep: tuple[str, ...] = ()) -> None:
+    """Remove what an attempt at a run wrote before its first checkpoint (only the run's own
+    entries but those in ``keep``; never anything of a started run)."""
+    out = Path(out)
+    if not out.is_dir() or started(out):
+        return
+    for name in set(RUN_ENTRIES) - set(keep):
+        p = out / name
+        if p.is_dir():
+            shutil.rmtree(p)
+        elif p.exists():
+            p.unlink()
+
+
+def write_config(out: Path, cfg: RunConfig) -> None:
+    out.mkdir(parents=True, exist_ok=True)
+    atomic_write_text(out / CONFIG, yaml.safe_dump(asdict(cfg), sort_keys=False))
+
+
+def read_run_config(run_dir: Path, what: str) -> RunConfig:
+    """DIR/config.yml as a RunConfig; ``what`` (e.g. "--resume DIR") prefixes the errors."""
+    cfg_file = Path(run_dir) / CONFIG
+    if not cfg_file.is_file():
+        raise UserError(f"{what}: no readable config.yml (is this a train.py output folder?)")
+    data = read_yaml(cfg_file, f"{what}: config")
+    try:
+        return RunConfig(**data)
+    except TypeError as e:
+        raise UserError(f"{what}: config.yml does not describe a run ({e})") from None
+
+
+def read_latest(run_dir: Path, what: str) -> dict[str, Any] | None:
+    """The run's latest checkpoint record (steps, model, vecnormalize, train_seconds), its files
+    checked to exist; None if the run has no checkpoint yet."""
+    path = Path(run_dir) / LATEST
+    if not path.exists():
+        return None
+    try:
+        ck = json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, ValueError):
+        raise UserError(f"{what}: {path} is unreadable or not JSON (delete it to restart the run)") from None
+    if not (isinstance(ck, dict) and isinstance(ck.get("steps"), int) and isinstance(ck.get("model"), str)
+            and isinstance(ck.get("vecnormalize"), (str, type(None)))):
+        raise UserError(f"{what}: {path} does not record a checkpoint (needs steps, model, vecnormalize)")
+    for key in ("model", "vecnormalize"):
+        if ck[key] is not None and not (path.parent / ck[key]).is_file():
+            raise UserError(f"{what}: the checkpoint file {path.parent / ck[key]} named in {path} is missing")
+    return ck
+
+
+def save_model(model, folder: Path, name: str = "model.zip", norm_name: str | None = "vecnormalize.pkl") -> None:
+    """The model and, when it normalises, its VecNormalize statistics into ``folder``, atomically."""
+    folder.mkdir(parents=True, exist_ok=True)
+    atomic_save(model.save, folder / name)
+    venv = model.get_vec_normalize_env()
+    if venv is not None and norm_name is not None:
+        atomic_save(venv.save, folder / norm_name)
+
+
+def save_checkpoint(model, out: Path, steps: int, train_seconds: float) -> None:
+    """Model and VecNormalize statistics into checkpoints/, then latest.json pointing at them
+    (with the training time so far, so that a resumed run can report its total)."""
+    ck = Path(out) / "checkpoints"
+    name, norm = f"model_{steps}_steps.zip", f"vecnormalize_{steps}_steps.pkl"
+    save_model(model, ck, name, norm)
+    norm = norm if model.get_vec_normalize_env() is not None else None
+    atomic_write_text(ck / "latest.json", json.dumps({"steps": steps, "model": name, "vecnormalize": norm,
+                                                      "train_seconds": train_seconds}))
+
+
+def make_vec_env(cfg: RunConfig, n_envs: int, seed: int):
+    """An SB3 VecEnv: crane_env's compiled batch where available, else DummyVecEnv."""
+    import gymnasium as gym
+    from stable_baselines3.common.vec_env import DummyVecEnv, VecMonitor
+
+    if cfg.vec_env == "batched":
+        try:
+            from crane_env.envs.sb3 import make_sb3_vec_env
+        except ImportError:
+            make_sb3_vec_env = None
+        if make_sb3_vec_env is not None:
+            return make_sb3_vec_env(cfg.env_id, n_envs=n_envs, seed=seed, **cfg.env_kwargs)
+    # VecMonitor like the batched path, so that train and eval envs have the same wrapper stack
+    # (SB3's sync_envs_normalization walks both in step)
+    venv = DummyVecEnv([lambda: gym.make(cfg.env_id, **cfg.env_kwargs) for _ in range(n_envs)])
+    venv.seed(seed)
+    return VecMonitor(venv)
+
+
+def wrap_normalize(venv, cfg: RunConfig, training: bool, stats: Path | None = None, what: str = "run"):
+    """``venv`` behind VecNormalize as the config says (statistics loaded from ``stats``)."""
+    from stable_baselines3.common.vec_env import VecNormalize
+
+    if cfg.normalize is None:
+        return venv
+    if stats is not None:
+        v = load_vecnormalize(stats, venv, what)
+        v.training = training
+        v.norm_reward = v.norm_reward and training
+        return v
+    kwargs = dict(cfg.normalize)
+    if not training:
+        kwargs["norm_reward"] = False
+    try:
+        v = VecNormalize(venv, **kwargs)
+    except (TypeError, ValueError) as e:
+        raise UserError(f"{cfg.hyperparams_source}: normalize {cfg.normalize!r} not accepted: {e}") from None
+    v.training = training
+    return v
+
+
+def load_vecnormalize(path: Path, venv, what: str):
+    """VecNormalize statistics from a file; a missing or corrupt file is a UserError."""
+    from stable_baselines3.common.vec_env import VecNormalize
+
+    try:
+        return VecNormalize.load(str(path), venv)
+    except Exception as e:  # noqa: BLE001 (a corrupt or foreign pickle: one line for the user)
+        raise UserError(f"{what}: cannot load {path}: {type(e).__name__}: {e}") from None
+
+
+def load_model(cls, path: Path, what: str, **kwargs):
+    """An SB3 model from a file; a missing or corrupt file is a UserError."""
+    if not Path(path).is_file():
+        raise UserError(f"{what}: no {path}")
+    try:
+        return cls.load(str(path), device="cpu", **kwargs)
+    except Exception as e:  # noqa: BLE001 (a corrupt or foreign zip: one line for the user)
+        raise UserError(f"{what}: cannot load {path}: {type(e).__name__}: {e}") from None
