@@ -530,3 +530,107 @@ def test_a_pretrained_run_keeps_the_cloned_policy_and_resumes_after_it(tmp_path,
     assert ev.main(["--policy", f"{out}@pretrained", "--policy", f"{out}@final", "--episodes", "1",
                     "--out", str(rep), "--json", "--no-progress"]) == 0
     assert list(json.loads(capsys.readouterr().out)) == ["bc@pretrained", "bc@final"]
+
+
+# ------------------------------------------------------------------------------------------------
+# issue 9: folders that can always be resumed or restarted, one-line errors for broken ones
+# ------------------------------------------------------------------------------------------------
+def _started_run(root: Path, config_text: str, latest: str | None, files: dict[str, bytes]) -> tuple[Path, Path]:
+    """A run folder as train.py leaves it after a checkpoint (config.yml of ``config_text``)."""
+    cfg = root / "cfg.yml"
+    cfg.write_text(config_text)
+    out = root / "run"
+    (out / "checkpoints").mkdir(parents=True)
+    (out / "config.yml").write_text(_other_run_config(cfg, 0))
+    if latest is not None:
+        (out / "checkpoints" / "latest.json").write_text(latest)
+    for name, data in files.items():
+        (out / "checkpoints" / name).write_bytes(data)
+    return cfg, out
+
+
+NO_NORM = TINY.replace('  normalize: "dict(norm_obs=True, norm_reward=True, clip_obs=10.0)"\n', "")
+LATEST = '{"steps": 1024, "model": "model_1024_steps.zip", "vecnormalize": %s, "train_seconds": 1.0}'
+
+
+@pytest.mark.parametrize("case,needle", [
+    ("empty latest.json", "not JSON"),
+    ("latest.json of another shape", "does not record a checkpoint"),
+    ("missing checkpoint", "is missing"),
+    ("corrupt checkpoint", "cannot load"),
+    ("missing VecNormalize file", "is missing"),
+    ("corrupt VecNormalize file", "cannot load"),
+])
+def test_resuming_a_broken_run_is_one_line_exit_2_and_changes_nothing(tmp_path, capsys, case, needle):
+    norm = '"vecnormalize_1024_steps.pkl"'
+    latest, text, files = LATEST % norm, TINY, {"model_1024_steps.zip": b"not a zip",
+                                                "vecnormalize_1024_steps.pkl": b"not a pickle"}
+    if case == "empty latest.json":
+        latest = ""
+    elif case == "latest.json of another shape":
+        latest = "[1024]"
+    elif case == "missing checkpoint":
+        del files["model_1024_steps.zip"]
+    elif case == "corrupt checkpoint":
+        latest, text, files = LATEST % "null", NO_NORM, {"model_1024_steps.zip": b"not a zip"}
+    elif case == "missing VecNormalize file":
+        del files["vecnormalize_1024_steps.pkl"]
+    _, out = _started_run(tmp_path, text, latest, files)
+    before = snapshot(tmp_path)
+    assert train.main(["--resume", str(out), "--no-progress"]) == 2
+    assert needle in one_line_error(capsys.readouterr().err, "train.py")
+    assert snapshot(tmp_path) == before
+
+
+def test_an_interrupted_start_leaves_a_folder_that_the_same_command_restarts(tmp_path, capsys):
+    """Ctrl-C before the first checkpoint: one line, exit 130, nothing kept; a hard kill's leftovers
+    (config and logs, no checkpoint) are started afresh by the same command; Ctrl-C after a
+    checkpoint: one line naming --resume, which then finishes the run."""
+    cfg = tmp_path / "tiny.yml"
+    cfg.write_text(NO_NORM)
+    out = tmp_path / "run"
+    argv = ["--config", str(cfg), "--timesteps", "512", "--out", str(out), "--eval-freq", "0",
+            "--checkpoint-freq", "256", "--no-progress"]
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setattr(callbacks, "run_callbacks", _interrupting(100, KeyboardInterrupt))
+        assert train.main(argv) == 130
+    assert capsys.readouterr().err.strip().splitlines() == [
+        "train.py: interrupted before the first checkpoint; nothing was kept (run the same command again)"]
+    assert not out.exists()
+    # what a killed process leaves before its first checkpoint
+    out.mkdir()
+    (out / "config.yml").write_text(_other_run_config(cfg, 0).replace("total_timesteps: 2000",
+                                                                      "total_timesteps: 512")
+                                    .replace("eval_freq: 100000", "eval_freq: 0")
+                                    .replace("checkpoint_freq: 50000", "checkpoint_freq: 256"))
+    (out / "tb").mkdir()
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setattr(callbacks, "run_callbacks", _interrupting(300, KeyboardInterrupt))
+        assert train.main(argv) == 130
+    err = capsys.readouterr().err.strip().splitlines()
+    assert err == [f"train.py: interrupted; continue the run with: python train.py --resume {out}"]
+    assert json.loads((out / "checkpoints" / "latest.json").read_text())["steps"] == 256
+    assert train.main(["--resume", str(out), "--no-progress"]) == 0
+    assert json.loads((out / "train_summary.json").read_text())["timesteps"] == 512
+
+
+@pytest.mark.parametrize("case,needle", [
+    ("settle inf", "--settle must be"),
+    ("settle nan", "--settle must be"),
+    ("seed -1", "--seed must be >= 0"),
+    ("out below a file", "is a file"),
+])
+def test_evaluate_bad_arguments_are_refused_before_any_episode(tmp_path, capsys, monkeypatch, case, needle):
+    import agents.evaluate
+
+    def no_episodes(*args, **kwargs):
+        raise AssertionError("an episode ran before the arguments were checked")
+
+    monkeypatch.setattr(agents.evaluate, "run_episodes", no_episodes)
+    extra = {"settle inf": ["--settle", "inf"], "settle nan": ["--settle", "nan"], "seed -1": ["--seed", "-1"],
+             "out below a file": ["--out", str(tmp_path / "afile" / "sub")]}[case]
+    (tmp_path / "afile").write_text("a file")
+    before = snapshot(tmp_path)
+    assert ev.main(["--policy", "paper", "--episodes", "1", "--no-progress", *extra]) == 2
+    assert needle in one_line_error(capsys.readouterr().err, "evaluate.py")
+    assert snapshot(tmp_path) == before
