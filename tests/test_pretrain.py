@@ -94,9 +94,24 @@ def test_pretrain_config_refuses_bad_values(data, needle):
         PretrainConfig.from_mapping(data)
 
 
-def test_pretrain_config_round_trips():
-    cfg = PretrainConfig(episodes=7, dagger_rounds=0)
-    assert PretrainConfig.from_mapping(cfg.to_dict()) == cfg
+def test_the_shipped_pretrain_entry_survives_the_run_folder_and_rebuilds_its_demonstrator():
+    """ppo.yml's pretrain entry, as train.py stores it in config.yml (YAML) and reads it on
+    --resume: the same settings (copied by hand from the file) and the demonstrator they name, with
+    its argument, on the environment."""
+    import yaml
+
+    from agents.runs import HYPERPARAMS_DIR, parse_kwargs_string
+
+    entry = yaml.safe_load((HYPERPARAMS_DIR / "ppo.yml").read_text())[ENV]["pretrain"]
+    stored = yaml.safe_load(yaml.safe_dump(PretrainConfig.from_mapping(parse_kwargs_string(entry, "p")).to_dict()))
+    cfg = PretrainConfig.from_mapping(stored)
+    assert (cfg.expert, cfg.expert_kwargs, cfg.episodes, cfg.dagger_rounds, cfg.dagger_episodes, cfg.epochs,
+            cfg.value_warmup_rollouts) == ("braking_feedback", {"beta": 0.6}, 512, 3, 256, 30, 10)
+    assert cfg.noise_std.tolist() == [0.0, 0.1, 0.1, 0.1]
+    assert (cfg.batch_size, cfg.learning_rate) == (1024, 1e-3)  # the defaults, not in the file
+    expert = cfg.make_expert(gym.make(ENV))
+    assert isinstance(expert, BrakingFeedback) and expert.name == "feedback"
+    assert expert.beta == 0.6
 
 
 # ------------------------------------------------------------------------------------------------

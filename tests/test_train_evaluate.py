@@ -132,17 +132,44 @@ def test_interrupted_run_resumes_to_exactly_the_configured_step_count(run):
     assert all(s % CHECKPOINT == 0 for s in steps), steps
 
 
-def test_run_folder_layout(run):
+def test_run_folder_holds_the_configured_run(run):
+    """The files of the run hold what the config says: the model's hyperparameters and network, the
+    VecNormalize settings and the number of observations it saw, a checkpoint every CHECKPOINT
+    steps holding a model of that step count, and a best model from the periodic evaluation."""
+    import numpy as np
+    import torch
+    from stable_baselines3 import PPO
+    from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
+
     out = run["out"]
-    for name in ("config.yml", "model.zip", "vecnormalize.pkl", "checkpoints/latest.json",
-                 "best_model/best_model.zip", "best_model/vecnormalize.pkl", "eval/evaluations.npz"):
-        assert (out / name).is_file(), name
-    assert any((out / "tb").rglob("events.out.tfevents.*"))
     cfg = runs.RunConfig(**yaml.safe_load((out / "config.yml").read_text()))
     assert (cfg.env_id, cfg.algo, cfg.seed, cfg.total_timesteps, cfg.n_envs) == (ENV, "ppo", 0, TOTAL, 4)
     assert cfg.policy_kwargs == {"net_arch": [16, 16], "activation_fn": "nn.Tanh"}
-    assert cfg.normalize == {"norm_obs": True, "norm_reward": True, "clip_obs": 10.0}
-    assert cfg.algo_kwargs["n_steps"] == 64 and cfg.algo_kwargs["learning_rate"] == "lin_3e-4"
+    model = PPO.load(out / "model.zip", device="cpu")
+    assert (model.n_steps, model.batch_size, model.n_epochs, model.n_envs) == (64, 64, 1, 4)
+    assert (model.lr_schedule(1.0), model.lr_schedule(0.5)) == (pytest.approx(3e-4), pytest.approx(1.5e-4))
+    hidden = [m for m in model.policy.mlp_extractor.policy_net if isinstance(m, torch.nn.Linear)]
+    assert [m.out_features for m in hidden] == [16, 16]
+    assert any(isinstance(m, torch.nn.Tanh) for m in model.policy.mlp_extractor.policy_net)
+    import gymnasium as gym
+
+    norm = VecNormalize.load(str(out / "vecnormalize.pkl"), DummyVecEnv([lambda: gym.make(ENV)]))
+    assert (norm.norm_obs, norm.norm_reward, norm.clip_obs) == (True, True, 10.0)
+    # every step's 4 observations, plus the 4 of the reset of each of the two processes
+    assert norm.obs_rms.count == pytest.approx(TOTAL + 2 * 4, abs=1e-3)
+    steps = sorted(int(p.name.split("_")[1]) for p in (out / "checkpoints").glob("model_*_steps.zip"))
+    assert steps == [CHECKPOINT, 2 * CHECKPOINT, 3 * CHECKPOINT, 4 * CHECKPOINT]
+    for s in steps:
+        assert PPO.load(out / "checkpoints" / f"model_{s}_steps.zip", device="cpu").num_timesteps == s
+        assert (out / "checkpoints" / f"vecnormalize_{s}_steps.pkl").is_file()
+    # evaluations every 1024 steps; this process (the resumed one) logged those after 2048
+    ev_log = np.load(out / "eval" / "evaluations.npz")
+    assert list(ev_log["timesteps"]) == [3 * CHECKPOINT, 4 * CHECKPOINT]
+    assert ev_log["results"].shape == (2, 1)
+    best = PPO.load(out / "best_model" / "best_model.zip", device="cpu").num_timesteps
+    assert best in (CHECKPOINT, 2 * CHECKPOINT, 3 * CHECKPOINT, 4 * CHECKPOINT)
+    assert (out / "best_model" / "vecnormalize.pkl").is_file()
+    assert len(list((out / "tb").rglob("events.out.tfevents.*"))) == 2  # one per process
 
 
 def test_resuming_a_finished_run_is_refused_and_changes_nothing(run, capsys):
@@ -480,9 +507,24 @@ def test_training_on_the_compiled_batch_with_periodic_evaluation(tmp_path):
     out = tmp_path / "batched"
     argv = ["--env", ENV, "--config", str(cfg), "--timesteps", "512", "--out", str(out),
             "--eval-freq", "256", "--eval-episodes", "1", "--checkpoint-freq", "256", "--no-progress"]
+    import numpy as np
+    from stable_baselines3 import PPO
+
+    from crane_env.envs.sb3 import make_sb3_vec_env
+
     assert train.main(argv) == 0
-    assert (out / "best_model" / "best_model.zip").is_file()
-    assert (out / "eval" / "evaluations.npz").is_file()
+    rc = runs.read_run_config(out, "test")
+    venv = runs.make_vec_env(rc, 4, 0)
+    assert isinstance(venv, type(make_sb3_vec_env(ENV, n_envs=1, seed=0)))  # the compiled batch, not Dummy
+    venv.close()
+    # an evaluation every 256 steps (64 calls of 4 cranes), on one fixed episode
+    log = np.load(out / "eval" / "evaluations.npz")
+    assert list(log["timesteps"]) == [256, 512] and log["results"].shape == (2, 1)
+    # the best model is that of the first evaluation with the highest return (SB3 keeps a new best
+    # only when it is strictly better)
+    first_best = int(log["timesteps"][int(np.argmax(log["results"][:, 0]))])
+    assert PPO.load(out / "best_model" / "best_model.zip", device="cpu").num_timesteps == first_best
+    assert json.loads((out / "checkpoints" / "latest.json").read_text())["steps"] == 512
 
 
 # ------------------------------------------------------------------------------------------------
