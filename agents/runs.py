@@ -1,18 +1,9 @@
 """Training runs: the run configuration, Zoo-format hyperparameter files, and the run-folder
 protocol (config, checkpoints, final model) that ``train.py`` writes and ``evaluate.py`` reads.
 
-A run folder ``DIR`` holds::
-
-    config.yml               the exact configuration used (hyperparameters, seed, versions)
-    model.zip                the final model
-    vecnormalize.pkl         VecNormalize statistics (when normalize is on)
-    checkpoints/             periodic checkpoints (written atomically) and latest.json
-    best_model/              the best model of the periodic evaluation (+ its VecNormalize)
-    tb/                      TensorBoard logs
-    eval/                    evaluation history (evaluations.npz)
-    pretrained/              the policy right after behaviour cloning (when the config has pretrain)
-    pretrain.json            behaviour-cloning statistics (demonstrator and DAgger rounds)
-    train_summary.json       steps and training time of the finished run
+A run folder holds config.yml, model.zip and vecnormalize.pkl, checkpoints/ (with latest.json),
+best_model/, tb/, eval/, pretrained/, pretrain.json and train_summary.json (each entry is
+described in ``python train.py --help``; :data:`RUN_ENTRIES` lists them).
 
 A run has *started* once ``checkpoints/latest.json`` exists; a folder with only the config (or
 other leftovers of an attempt that failed or was interrupted before its first checkpoint) is an
