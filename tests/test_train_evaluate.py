@@ -1,6 +1,7 @@
-"""train.py and evaluate.py end to end: a tiny training run that is interrupted and resumed, its
-folder layout, evaluation against the paper's profile with the report, config parsing, and the
-bad-input errors of both commands (one line, exit status 2, nothing written or overwritten).
+"""train.py and evaluate.py end to end: a tiny training run that is interrupted and resumed, what its
+folder holds, evaluation against the paper's profile with the report, config parsing, the
+bad-input errors of both commands (one line, exit status 2, nothing written or overwritten) and
+the run folders of issue 9 (interrupted or failed starts restart, broken checkpoints are refused).
 
 No test trains to convergence: the run is 4,096 steps of a 16x16 PPO on four cranes.
 """
@@ -654,6 +655,21 @@ def test_an_interrupted_start_leaves_a_folder_that_the_same_command_restarts(tmp
     assert json.loads((out / "checkpoints" / "latest.json").read_text())["steps"] == 256
     assert train.main(["--resume", str(out), "--no-progress"]) == 0
     assert json.loads((out / "train_summary.json").read_text())["timesteps"] == 512
+
+
+def test_resuming_a_run_that_never_reached_a_checkpoint_starts_it_from_its_config(tmp_path):
+    cfg = tmp_path / "tiny.yml"
+    cfg.write_text(NO_NORM)
+    out = tmp_path / "run"
+    out.mkdir()
+    (out / "config.yml").write_text(_other_run_config(cfg, 3).replace("total_timesteps: 2000", "total_timesteps: 256")
+                                    .replace("eval_freq: 100000", "eval_freq: 0"))
+    (out / "tb").mkdir()
+    (out / "tb" / "events.out.tfevents.stale").write_text("left by a killed process")
+    assert train.main(["--resume", str(out), "--no-progress"]) == 0
+    assert json.loads((out / "train_summary.json").read_text())["timesteps"] == 256
+    assert runs.read_run_config(out, "test").seed == 3  # the folder's own config, kept
+    assert not (out / "tb" / "events.out.tfevents.stale").exists()
 
 
 @pytest.mark.parametrize("case,needle", [
