@@ -182,3 +182,12 @@ def test_evaluate_py_and_agents_evaluate_report_the_same_numbers(capsys):
     want = {k: v for k, v in from_script["max-rate"].items() if k != "source"}
     assert lines[0] == lines[1] == summary.to_dict() == want
     assert all(math.isfinite(v) for v in want.values() if v is not None)
+
+
+def test_agents_evaluate_refuses_an_unknown_baseline_in_one_line(capsys):
+    assert ae.main(["--policies", "paper", "no-such", "--episodes", "1"]) == 2
+    captured = capsys.readouterr()
+    assert captured.out == ""  # refused before any episode
+    assert captured.err.strip().splitlines() == [
+        "python -m agents.evaluate: error: unknown baseline 'no-such'; allowed: paper, max-rate, shaped, "
+        "bring-in, feedback"]
