@@ -171,6 +171,20 @@ def test_a_crane_held_at_its_static_equilibrium_has_no_residual_oscillation():
     assert ae.settle(env.unwrapped, 2.0) < 1e-9  # [rad]: reset puts the crane at rest in equilibrium
 
 
+def test_the_residual_of_a_tilt_displaced_from_equilibrium_is_the_displacement():
+    """Hand answer: a crane at rest at its static equilibrium, its bearing tilt xi4 displaced by
+    1 mrad and released with zero commands, oscillates about the static tilt with decaying
+    amplitude, so the largest |xi4 - xi4_static| of the window is the displacement itself; the
+    next window, 5 s later, holds less (damped) but not nothing."""
+    import gymnasium as gym
+
+    env = gym.make("TruckCrane/Slew-v0")
+    env.reset(seed=1)
+    env.unwrapped._x[0, 4] += 1e-3  # the env's state vector (q, qdot); no public setter
+    assert ae.settle(env.unwrapped, 5.0) == pytest.approx(1e-3, rel=1e-9)
+    assert 1e-5 < ae.settle(env.unwrapped, 5.0) < 0.5e-3
+
+
 def test_evaluate_py_and_agents_evaluate_report_the_same_numbers(capsys):
     assert ev.main(["--policy", "max-rate", "--policy", "paper", "--episodes", "2", "--seed", "5", "--json",
                     "--no-progress"]) == 0
