@@ -106,12 +106,15 @@ def test_the_shipped_pretrain_entry_survives_the_run_folder_and_rebuilds_its_dem
     stored = yaml.safe_load(yaml.safe_dump(PretrainConfig.from_mapping(parse_kwargs_string(entry, "p")).to_dict()))
     cfg = PretrainConfig.from_mapping(stored)
     assert (cfg.expert, cfg.expert_kwargs, cfg.episodes, cfg.dagger_rounds, cfg.dagger_episodes, cfg.epochs,
-            cfg.value_warmup_rollouts) == ("braking_feedback", {"beta": 0.6}, 512, 3, 256, 30, 10)
+            cfg.value_warmup_rollouts) == ("feedback", {"beta": 0.6}, 512, 3, 256, 30, 10)
     assert cfg.noise_std.tolist() == [0.0, 0.1, 0.1, 0.1]
     assert (cfg.batch_size, cfg.learning_rate) == (1024, 1e-3)  # the defaults, not in the file
     expert = cfg.make_expert(gym.make(ENV))
     assert isinstance(expert, BrakingFeedback) and expert.name == "feedback"
     assert expert.beta == 0.6
+    # a run folder written before the baselines had one name still resumes with its demonstrator
+    old = PretrainConfig.from_mapping({**stored, "expert": "braking_feedback"})
+    assert isinstance(old.make_expert(gym.make(ENV)), BrakingFeedback)
 
 
 # ------------------------------------------------------------------------------------------------

@@ -381,7 +381,7 @@ def test_every_shipped_hyperparameter_file_reaches_the_algorithm(path):
             assert {k: entry[k] for k in PPO_SLEW} == PPO_SLEW
             assert rc.normalize == {"norm_obs": True, "norm_reward": True, "clip_obs": 10.0}
             assert (rc.pretrain["expert"], rc.pretrain["expert_kwargs"], rc.pretrain["episodes"],
-                    rc.pretrain["noise"]) == ("braking_feedback", {"beta": 0.6}, 512, [0.0, 0.1, 0.1, 0.1])
+                    rc.pretrain["noise"]) == ("feedback", {"beta": 0.6}, 512, [0.0, 0.1, 0.1, 0.1])
         venv.close()
 
 

@@ -9,7 +9,7 @@ TruckCrane/Slew-v0:
   # noise: DART, the luff, telescope and hoist commands executed with noise (std 0.1) so that the
   # data show how to recover from a disturbed radius or height; none on the slew, where noise of
   # std 0.02 makes the demonstrator tip 5 % of the cranes (the jerk rocks the heavy ones over)
-  pretrain: "dict(expert='braking_feedback', expert_kwargs=dict(beta=0.6), episodes=512, dagger_rounds=3,
+  pretrain: "dict(expert='feedback', expert_kwargs=dict(beta=0.6), episodes=512, dagger_rounds=3,
     dagger_episodes=256, epochs=30, value_warmup_rollouts=10, noise=[0.0, 0.1, 0.1, 0.1])"
   # then PPO on the environment's own reward. Exploration is generalised state-dependent noise
   # (gSDE, one noise matrix per crane and rollout): it varies smoothly along the trajectory, whereas
