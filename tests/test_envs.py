@@ -17,7 +17,6 @@ from crane_env.envs import ENV_IDS, OBSERVATION_LAYOUT, TruckCraneEnv, TruckCran
 from crane_env.envs import core as C
 from crane_env.envs.tasks import CraneSetup
 from crane_env.physics import CraneModel, CraneParams
-from crane_env.physics import equations as eq
 from crane_env.physics.capacity import min_force_360
 
 ALL_IDS = list(ENV_IDS)
