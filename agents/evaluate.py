@@ -203,7 +203,7 @@ def settle(base, seconds: float, on_step=None) -> float:
     """Residual oscillation (:data:`METRIC_DEFINITIONS`): step on with zero commands for
     ``seconds`` after the stop; max |xi4 - xi4_static| over the window, the static tilt at the
     final pose."""
-    from crane_env.envs import core as C
+    from crane_env.physics.statics import static_state
 
     zero = np.zeros(4)
     n = max(int(round(seconds / base.config.dt)), 1)
@@ -215,7 +215,7 @@ def settle(base, seconds: float, on_step=None) -> float:
         x4.append(float(base.state[4]))
     u, _ = base.operating_values
     q = np.zeros(5)
-    ok = C.static_state(base.parameter_vector, u, q, False)
+    ok = static_state(base.parameter_vector, u, q, False)
     ref = float(q[4]) if ok else float(np.mean(x4[len(x4) // 2:]))  # no equilibrium found: late mean
     return float(np.max(np.abs(np.array(x4) - ref)))
 

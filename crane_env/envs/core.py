@@ -29,7 +29,6 @@ from crane_env.physics.capacity import capacity_lookup
 from crane_env.physics.integrators import D_FORCE, D_LIFTED, D_MAX_TILT, D_MIN_XI, OK, step_period
 from crane_env.physics.kinematics import hook_height, radius
 from crane_env.physics.layout import Layout
-from crane_env.physics.statics import static_state  # noqa: F401  (evaluate.py reads it from here)
 
 # ------------------------------------------------------------------------------------------------
 # cfg layout
