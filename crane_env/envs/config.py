@@ -20,15 +20,33 @@ target rate grows linearly to the limit at full stick.
 from __future__ import annotations
 
 import math
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, fields
 
 import numpy as np
 
 from crane_env.physics.params import CraneParams
+from crane_env.physics.validation import instance, number, number_pair
 
 from . import core as C
 
 ACTUATOR_NAMES = ("theta1", "theta2", "eta1", "eta2")
+#: allowed rate and acceleration limits of every drive [rad/s, m/s, rad/s^2, m/s^2] (wide: a limit
+#: below 1e-6 makes the potential and the observed rates overflow)
+DRIVE_LIMIT_RANGE = (1e-6, 1e3)
+#: allowed reward weights (finite and small enough that no reward overflows)
+REWARD_WEIGHT_RANGE = (0.0, 1e6)
+#: allowed goal tolerances (lo, hi, unit): tiny ones would make the fine observations 0/0
+TOLERANCE_RANGES = {
+    "slew_angle": (1e-6, math.pi, "rad"),
+    "radius": (1e-6, 100.0, "m"),
+    "hook_height": (1e-6, 100.0, "m"),
+    "rate_fraction": (1e-6, 1.0, "-"),
+}
+#: allowed slew angles (start, goal, slew ranges) [rad]: about 160 turns either way; far beyond, a
+#: float no longer resolves the goal tolerance (at 1e17 rad the goal collapses onto the start)
+ANGLE_RANGE = (-1000.0, 1000.0)
+#: allowed time limits [s]: at least one control period
+TIME_LIMIT_RANGE = (0.1, 1e6)
 TASKS = ("slew", "pick_and_place", "luff", "telescope", "hoist")
 
 
@@ -49,12 +67,14 @@ class ActuatorLimits:
     command_deadband: float = 0.1
 
     def __post_init__(self) -> None:
-        for k, v in asdict(self).items():
-            if k == "command_deadband":
-                if not (isinstance(v, (int, float)) and math.isfinite(v) and 0 <= v < 1):
-                    raise ValueError(f"ActuatorLimits.command_deadband = {v!r} must be in [0, 1)")
-            elif not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
-                raise ValueError(f"ActuatorLimits.{k} = {v!r} must be a finite number > 0")
+        for f in fields(self):
+            if f.name == "command_deadband":
+                v = number("ActuatorLimits.command_deadband", self.command_deadband, 0.0, 1.0, hi_open=True)
+            else:
+                unit = ("rad" if f.name.startswith(("slew", "luff")) else "m") + (
+                    "/s^2" if f.name.endswith("accel") else "/s")
+                v = number(f"ActuatorLimits.{f.name}", getattr(self, f.name), *DRIVE_LIMIT_RANGE, unit=unit)
+            object.__setattr__(self, f.name, v)
 
     def command_for(self, rate_fraction):
         """The command in [-1, 1] that asks for ``rate_fraction`` of the rate limit (inverse of the
@@ -85,9 +105,9 @@ class RewardWeights:
     success_bonus: float = 50.0  # once, goal reached and stopped
 
     def __post_init__(self) -> None:
-        for k, v in asdict(self).items():
-            if not (isinstance(v, (int, float)) and math.isfinite(v) and v >= 0):
-                raise ValueError(f"reward weight {k} = {v!r} must be a finite number >= 0")
+        for f in fields(self):
+            object.__setattr__(self, f.name, number(f"reward weight {f.name}", getattr(self, f.name),
+                                                    *REWARD_WEIGHT_RANGE))
 
 
 @dataclass(frozen=True)
@@ -100,9 +120,10 @@ class GoalTolerance:
     rate_fraction: float = 0.01  # |rate| <= rate_fraction * rate limit for every drive
 
     def __post_init__(self) -> None:
-        for k, v in asdict(self).items():
-            if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
-                raise ValueError(f"GoalTolerance.{k} = {v!r} must be a finite number > 0")
+        for f in fields(self):
+            lo, hi, unit = TOLERANCE_RANGES[f.name]
+            object.__setattr__(self, f.name, number(f"GoalTolerance.{f.name}", getattr(self, f.name), lo, hi,
+                                                    unit=unit))
 
 
 def _deg(lo: float, hi: float) -> tuple[float, float]:
@@ -118,6 +139,12 @@ class TaskDistribution:
     nominal crane's 360 deg lift-off load at the start boom pose (the capacity table,
     :class:`crane_env.envs.capacity.CapacityTable`); ``load_mass`` (kg), when given, replaces it by a
     uniform draw. Log-uniform: ``bearing_rigidity`` and ``ground_stiffness``.
+
+    Every field is checked on construction (a range is a pair low <= high inside the bounds of
+    ``_distribution_range``). The crane's own limits come first: ``boom_angle`` and ``rope_length``
+    are intersected with the crane's range (less the draw margin, 1 deg and 0.1 m) when drawing, and a
+    range lying wholly outside it collapses onto its nearest end, so the default distribution also
+    draws for a crane whose boom cannot reach 30 deg.
     """
 
     task: str = "slew"
@@ -140,17 +167,18 @@ class TaskDistribution:
     min_support_share: float = 0.15
 
     def __post_init__(self) -> None:
-        if self.task not in TASKS:
-            raise ValueError(f"task = {self.task!r}; allowed: {', '.join(TASKS)}")
-        for k, v in asdict(self).items():
-            if k in ("task", "min_support_share") or v is None:
+        if not isinstance(self.task, str) or self.task not in TASKS:
+            raise ValueError(f"TaskDistribution.task = {self.task!r}; allowed: {', '.join(TASKS)}")
+        for f in fields(self):
+            if f.name == "task" or (f.name == "load_mass" and self.load_mass is None):
                 continue
-            lo, hi = v
-            if not (math.isfinite(lo) and math.isfinite(hi) and lo <= hi):
-                raise ValueError(f"TaskDistribution.{k} = {v!r} must be a finite range (lo <= hi)")
-        for k in ("bearing_rigidity", "ground_stiffness", "utilisation"):
-            if getattr(self, k)[0] <= 0:
-                raise ValueError(f"TaskDistribution.{k} must be > 0")
+            lo, hi, unit, lo_open = _distribution_range(f.name)
+            name = f"TaskDistribution.{f.name}"
+            if f.name == "min_support_share":
+                v = number(name, self.min_support_share, lo, hi, unit=unit)
+            else:
+                v = number_pair(name, getattr(self, f.name), lo, hi, unit=unit, lo_open=lo_open)
+            object.__setattr__(self, f.name, v)
 
     def replace(self, **changes) -> TaskDistribution:
         d = asdict(self)
@@ -159,6 +187,40 @@ class TaskDistribution:
             raise ValueError(f"unknown task distribution field(s): {sorted(unknown)}")
         d.update(changes)
         return TaskDistribution(**d)
+
+
+def _param_range(name: str) -> tuple[float, float]:
+    return next(f.metadata["range"] for f in fields(CraneParams) if f.name == name)
+
+
+def _distribution_range(name: str) -> tuple[float, float, str, bool]:
+    """(lo, hi, unit, lo excluded) allowed for a TaskDistribution field (both ends of a range)."""
+    if name in ("utilisation",):
+        return 0.0, 100.0, "-", True
+    if name in ("load_mass", "load_mass_limits"):
+        return (*_param_range("load_mass"), "kg", False)
+    if name == "bearing_rigidity":
+        return (*_param_range("bearing_rigidity"), "N m/rad", False)
+    if name == "ground_stiffness":
+        return (*_param_range("ground_stiffness"), "N/m", False)
+    if name in ("start_angle", "slew_angle"):
+        return (*ANGLE_RANGE, "rad", False)
+    if name == "boom_angle":
+        return _param_range("boom_angle_min")[0], _param_range("boom_angle_max")[1], "rad", False
+    if name == "rope_length":
+        return _param_range("rope_length_min")[0], _param_range("rope_length_max")[1], "m", False
+    if name == "luff_change":
+        span = _param_range("boom_angle_max")[1] - _param_range("boom_angle_min")[0]
+        return -span, span, "rad", False
+    if name == "telescope_change":
+        hi = _param_range("boom_length_max")[1]
+        return -hi, hi, "m", False
+    if name == "hoist_change":
+        hi = _param_range("rope_length_max")[1]
+        return -hi, hi, "m", False
+    if name in ("boom_length_fraction", "min_support_share"):
+        return 0.0, 1.0, "-", False
+    raise KeyError(name)
 
 
 #: time limits per task [s]
@@ -175,6 +237,14 @@ class EnvConfig:
     tolerance: GoalTolerance
     dt: float
     time_limit: float
+
+    def __post_init__(self) -> None:
+        for name, cls in (("params", CraneParams), ("limits", ActuatorLimits), ("rewards", RewardWeights),
+                          ("tolerance", GoalTolerance)):
+            object.__setattr__(self, name, instance(f"EnvConfig.{name}", getattr(self, name), cls))
+        object.__setattr__(self, "dt", number("EnvConfig.dt", self.dt, 0.0, 1.0, unit="s", lo_open=True))
+        object.__setattr__(self, "time_limit", number("time_limit", self.time_limit, max(self.dt, TIME_LIMIT_RANGE[0]),
+                                                      TIME_LIMIT_RANGE[1], unit="s"))
 
     @property
     def max_steps(self) -> int:

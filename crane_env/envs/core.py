@@ -267,7 +267,8 @@ def capacity_lookup(cap, th2, e1):
     n1 = int(cap[0])
     n2 = int(cap[1])
     s = (th2 - cap[2]) / (cap[3] - cap[2]) * (n1 - 1)
-    t = (e1 - cap[4]) / (cap[5] - cap[4]) * (n2 - 1)
+    # a boom that does not telescope (base length = longest length) has one column of lengths
+    t = (e1 - cap[4]) / (cap[5] - cap[4]) * (n2 - 1) if cap[5] > cap[4] else 0.0
     s = min(max(s, 0.0), n1 - 1.0)
     t = min(max(t, 0.0), n2 - 1.0)
     i = min(int(s), n1 - 2)
@@ -311,7 +312,7 @@ def observe(x, u, ud, ep, P, cfg, cap, forces, obs):
     obs[OB_RADIUS] = r / LENGTH_SCALE
     obs[OB_HEIGHT] = hh / LENGTH_SCALE
     obs[OB_LOAD] = ep[EP_LOAD] / LOAD_SCALE
-    obs[OB_TASK_TH] = ep[EP_TASK_TH] / math.pi
+    obs[OB_TASK_TH] = _clip(ep[EP_TASK_TH] / math.pi)
     obs[OB_TASK_R] = ep[EP_TASK_R] / LENGTH_SCALE
     obs[OB_TASK_H] = ep[EP_TASK_H] / LENGTH_SCALE
     obs[OB_TIME] = min(ep[EP_STEP] / cfg[C_MAX_STEPS], 1.0)

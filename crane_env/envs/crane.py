@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from typing import Any
 
 import gymnasium as gym
@@ -12,9 +13,10 @@ from crane_env.physics import equations as eq
 from crane_env.physics.integrators import DIAG_SIZE, make_work
 from crane_env.physics.params import CraneParams
 from crane_env.physics.stability import STABILITY_NAMES
+from crane_env.physics.validation import InputTypeError, number_pair, show
 
 from . import core as C
-from .config import TASKS, ActuatorLimits, GoalTolerance, RewardWeights, TaskDistribution
+from .config import TASKS, ActuatorLimits, GoalTolerance, RewardWeights, TaskDistribution, _distribution_range
 from .observation import decode_observation, observation_space
 from .tasks import CraneSetup
 
@@ -34,22 +36,23 @@ def make_setup(task: str = "slew", params: CraneParams | None = None,
                ground_stiffness_range: tuple[float, float] | None = None,
                slew_angle_range: tuple[float, float] | None = None) -> CraneSetup:
     """The shared constructor arguments of :class:`TruckCraneEnv` and the batched environment."""
-    if task not in TASKS:
+    if not isinstance(task, str) or task not in TASKS:
         raise ValueError(f"task = {task!r}; allowed: {', '.join(TASKS)}")
-    if isinstance(task_distribution, dict):
+    if isinstance(task_distribution, Mapping):
         dist = TaskDistribution(task=task).replace(**task_distribution)
     elif task_distribution is None:
         dist = TaskDistribution(task=task)
     elif isinstance(task_distribution, TaskDistribution):
         dist = task_distribution
     else:
-        raise ValueError("task_distribution must be a TaskDistribution, a dict of its fields or None")
+        raise InputTypeError(f"task_distribution must be a TaskDistribution, a dict of its fields or None, "
+                             f"got {show(task_distribution)} ({type(task_distribution).__name__})")
     overrides = {
         "load_mass": load_mass_range, "utilisation": utilisation_range,
         "bearing_rigidity": bearing_rigidity_range, "ground_stiffness": ground_stiffness_range,
         "slew_angle": slew_angle_range,
     }
-    overrides = {k: tuple(float(x) for x in v) for k, v in overrides.items() if v is not None}
+    overrides = {k: number_pair(f"{k}_range", v, *_pair_bounds(k)) for k, v in overrides.items() if v is not None}
     if overrides:
         dist = dist.replace(**overrides)
     rewards = RewardWeights(time_cost=time_cost, progress=progress_weight,
@@ -59,18 +62,30 @@ def make_setup(task: str = "slew", params: CraneParams | None = None,
                       goal_tolerance=goal_tolerance, time_limit=time_limit, distribution=dist)
 
 
+def _pair_bounds(name):
+    lo, hi, unit, lo_open = _distribution_range(name)
+    return lo, hi, unit, lo_open
+
+
 def action_space() -> spaces.Box:
     return spaces.Box(-1.0, 1.0, shape=(4,), dtype=np.float32)
 
 
 def check_actions(action, n: int | None = None) -> np.ndarray:
     """float64 copy of the action(s); raises ValueError on a wrong shape, NaN or inf."""
-    a = np.array(action, dtype=np.float64)
     shape = (4,) if n is None else (n, 4)
+    try:
+        raw = np.asarray(action)
+    except (ValueError, TypeError):  # ragged
+        raw = np.asarray(action, dtype=object)
+    if raw.dtype.kind not in "iuf":
+        raise InputTypeError(f"action must be numbers in [-1, 1] of shape {shape}, got {show(action)} "
+                             f"(dtype {raw.dtype})")
+    a = np.array(raw, dtype=np.float64)
     if a.shape != shape:
         raise ValueError(f"action must have shape {shape}, got {a.shape}")
     if not np.isfinite(a).all():
-        raise ValueError(f"action contains NaN or inf: {action!r}")
+        raise ValueError(f"action contains NaN or inf: {show(action)}")
     return a
 
 
@@ -147,7 +162,7 @@ class TruckCraneEnv(gym.Env):
     |       | ``e - v abs(v) / (2 a_max)`` | |
     | 38-41 | rates of theta1, theta2, eta1, eta2, fine: abs <= 1 is "stopped" | / (tolerance rate fraction x limit) |
 
-    Entries 0-13 and 23 are clipped to +-100, entries 34-41 to +-10. The fine entries show what an
+    Entries 0-13, 23 and 29 are clipped to +-100, entries 34-41 to +-10. The fine entries show what an
     operator watches near the goal (coarse entries resolve a 0.5 deg tolerance as 0.003, too little
     for a network to act on); the stopping error is the braking point a driver judges by eye.
 
@@ -273,6 +288,8 @@ class TruckCraneEnv(gym.Env):
         return self._obs.copy(), info
 
     def step(self, action):
+        if self._draw is None:
+            raise RuntimeError("call reset() before step()")
         a = check_actions(action)
         C.crane_step(self._x[0], self._u[0], self._ud[0], a, self._ep[0], self._P[0], self._cfg, self._cap,
                      self._work, self._diag, self._obs, self._out)

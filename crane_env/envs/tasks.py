@@ -20,10 +20,21 @@ from numba import njit, prange
 from crane_env.physics import equations as eq
 from crane_env.physics.model import REFERENCE_U, CraneModel
 from crane_env.physics.params import CraneParams
+from crane_env.physics.validation import float_array, instance, mapping, show
 
 from . import core as C
 from .capacity import capacity_table
-from .config import TIME_LIMITS, ActuatorLimits, EnvConfig, GoalTolerance, RewardWeights, TaskDistribution
+from .config import (
+    ANGLE_RANGE,
+    TASKS,
+    TIME_LIMITS,
+    ActuatorLimits,
+    EnvConfig,
+    GoalTolerance,
+    RewardWeights,
+    TaskDistribution,
+    _distribution_range,
+)
 
 #: reset(options=...) keys that fix one drawn quantity (scalars; the batched env also takes arrays)
 OPTION_KEYS = (
@@ -116,24 +127,23 @@ class CraneSetup:
                  actuator_limits: ActuatorLimits | None = None, rewards: RewardWeights | None = None,
                  goal_tolerance: GoalTolerance | None = None, time_limit: float | None = None,
                  distribution: TaskDistribution | None = None):
-        params = params if params is not None else CraneParams()
-        if not isinstance(params, CraneParams):
-            raise ValueError(f"params must be a CraneParams, got {type(params).__name__}")
-        distribution = distribution if distribution is not None else TaskDistribution(task=task)
+        if not isinstance(task, str) or task not in TASKS:
+            raise ValueError(f"task = {task!r}; allowed: {', '.join(TASKS)}")
+        params = instance("params", params, CraneParams, from_dict=False)
+        distribution = (TaskDistribution(task=task) if distribution is None
+                        else instance("task_distribution", distribution, TaskDistribution, from_dict=False))
         if distribution.task != task:
             distribution = distribution.replace(task=task)
-        time_limit = TIME_LIMITS[task] if time_limit is None else float(time_limit)
-        if not (math.isfinite(time_limit) and time_limit > 0):
-            raise ValueError(f"time_limit = {time_limit!r} s must be > 0")
+        time_limit = TIME_LIMITS[task] if time_limit is None else time_limit
         self.task = task
         self.params = params
         self.distribution = distribution
         self.model = CraneModel(params)
         self.config = EnvConfig(
             params=params,
-            limits=actuator_limits if actuator_limits is not None else ActuatorLimits(),
-            rewards=rewards if rewards is not None else RewardWeights(),
-            tolerance=goal_tolerance if goal_tolerance is not None else GoalTolerance(),
+            limits=instance("actuator_limits", actuator_limits, ActuatorLimits),
+            rewards=instance("rewards", rewards, RewardWeights),
+            tolerance=instance("goal_tolerance", goal_tolerance, GoalTolerance),
             dt=CraneModel.CONTROL_PERIOD,
             time_limit=time_limit,
         )
@@ -181,33 +191,71 @@ class CraneSetup:
         return (np.asarray(radius, float) - self.P_base[eq.P_AX]) / np.cos(np.asarray(theta2, float))
 
     # --- episodes ----------------------------------------------------------------------------------
+    def option_range(self, name: str) -> tuple[float, float, str, bool]:
+        """(lo, hi, unit, lo excluded) allowed for the reset option ``name`` (the crane's own limits for
+        the boom pose)."""
+        lim_lo, lim_hi = self.config.position_limits
+        if name in ("boom_angle", "goal_boom_angle"):
+            return float(lim_lo[1]), float(lim_hi[1]), "rad", False
+        if name in ("boom_length", "goal_boom_length"):
+            return float(lim_lo[2]), float(lim_hi[2]), "m", False
+        if name in ("rope_length", "goal_rope_length"):
+            return float(lim_lo[3]), float(lim_hi[3]), "m", False
+        if name in ("start_angle", "goal_angle"):
+            return (*ANGLE_RANGE, "rad", False)
+        return _distribution_range(name)
+
+    def check_options(self, options, n: int) -> dict[str, np.ndarray]:
+        """Reset options as float arrays (a scalar or one value per crane, shape (n,)), each checked
+        against :meth:`option_range`; a one-line error names a bad option and what it allows."""
+        options = mapping("reset options", options)
+        unknown = set(options) - set(OPTION_KEYS) - {"reset_mask"}
+        if unknown:
+            raise ValueError(f"unknown reset option(s) {sorted(unknown)}; allowed: {', '.join(OPTION_KEYS)}")
+        out = {}
+        for name, value in options.items():
+            if name == "reset_mask":
+                out[name] = value
+                continue
+            lo, hi, unit, lo_open = self.option_range(name)
+            v = float_array(f"reset option {name}", value, lo, hi, unit=unit, lo_open=lo_open)
+            if v.ndim != 0 and v.shape != (n,):
+                raise ValueError(f"reset option {name} must be a number or have shape ({n},) (one value per "
+                                 f"crane), got shape {v.shape}")
+            out[name] = v
+        return out
+
     def draw(self, rng: np.random.Generator, k: int, options: dict | None = None) -> TaskDraws:
         """k episodes from the task distribution; ``options`` fix single quantities (OPTION_KEYS)."""
         d = self.distribution
         p = self.params
-        options = dict(options or {})
-        unknown = set(options) - set(OPTION_KEYS) - {"reset_mask"}
-        if unknown:
-            raise ValueError(f"unknown reset option(s) {sorted(unknown)}; allowed: {', '.join(OPTION_KEYS)}")
+        options = self.check_options(options, k)
 
         def uni(rng_range):
             return rng.uniform(rng_range[0], rng_range[1], size=k)
 
         def loguni(rng_range):
-            return np.exp(rng.uniform(math.log(rng_range[0]), math.log(rng_range[1]), size=k))
+            # exp(log(x)) may round past the range's ends (a range (1e10, 1e10) would leave the crane's)
+            draw = np.exp(rng.uniform(math.log(rng_range[0]), math.log(rng_range[1]), size=k))
+            return np.clip(draw, rng_range[0], rng_range[1])
 
         def opt(name, value):
             if name in options:
-                v = np.broadcast_to(np.asarray(options[name], dtype=float), (k,)).copy()
-                if not np.all(np.isfinite(v)):
-                    raise ValueError(f"reset option {name} must be finite")
-                return v
+                return np.broadcast_to(options[name], (k,)).copy()
             return value
 
         lim_lo, lim_hi = self.config.position_limits
-        margin = np.array([0.0, math.radians(1.0), 0.0, 0.1])
+        # draw margin inside the limits, at most a quarter of a (short) range
+        margin = np.minimum(np.array([0.0, math.radians(1.0), 0.0, 0.1]), 0.25 * (lim_hi - lim_lo))
         lo = lim_lo + margin
         hi = lim_hi - margin
+
+        def within(rng_range, j):
+            """A distribution range intersected with the crane's range j (a range wholly outside
+            collapses onto the nearest end): the draws follow the crane's own limits."""
+            a = min(max(rng_range[0], float(lo[j])), float(hi[j]))
+            b = min(max(rng_range[1], float(lo[j])), float(hi[j]))
+            return (a, b)
 
         # every quantity is drawn in a fixed order so that a seed fixes the episode
         c_L = opt("bearing_rigidity", loguni(d.bearing_rigidity))
@@ -215,9 +263,9 @@ class CraneSetup:
         rho = opt("utilisation", uni(d.utilisation))
         load_uniform = uni(d.load_mass) if d.load_mass is not None else None
         boom_span = p.boom_length_max - p.boom_base_length
-        th2 = opt("boom_angle", uni(d.boom_angle))
+        th2 = opt("boom_angle", uni(within(d.boom_angle, 1)))
         e1 = opt("boom_length", p.boom_base_length + boom_span * uni(d.boom_length_fraction))
-        e2 = opt("rope_length", uni(d.rope_length))
+        e2 = opt("rope_length", uni(within(d.rope_length, 3)))
         sign = np.where(rng.random(k) < 0.5, -1.0, 1.0)
         signs = np.where(rng.random((k, 3)) < 0.5, -1.0, 1.0)
         if self.task == "pick_and_place":
@@ -253,8 +301,6 @@ class CraneSetup:
         load = rho * rated if load_uniform is None else load_uniform
         load = np.clip(load, d.load_mass_limits[0], d.load_mass_limits[1])
         load = opt("load_mass", load)
-        if np.any(load < 0):
-            raise ValueError("load_mass must be >= 0")
         return TaskDraws(load, c_L, c_T, u0, ug)
 
     def build(self, draws: TaskDraws, P_out, X_out, EP_out) -> np.ndarray:
@@ -288,7 +334,7 @@ class CraneSetup:
             raise ValueError(
                 f"no feasible episode after {MAX_DRAW_ROUNDS} draws: at the start or goal pose some support "
                 f"carries less than {self.distribution.min_support_share:.0%} of its share of the weight "
-                f"(options={options}); change the options or the task distribution"
+                f"(options={show(options, 200)}); change the options or the task distribution"
             )
         U_out[:] = draws.u_start
         UD_out[:] = 0.0

@@ -11,12 +11,15 @@ from gymnasium.vector.utils import batch_space
 from crane_env.physics import equations as eq
 from crane_env.physics.integrators import DIAG_SIZE, WORK_SIZE
 from crane_env.physics.stability import STABILITY_NAMES
+from crane_env.physics.validation import InputTypeError, number, show
 
 from . import core as C
 from .crane import RENDER_FPS, action_space, check_actions, make_setup
 from .observation import decode_observation, observation_space
 
 _NAMES = np.array(STABILITY_NAMES, dtype=object)
+#: most cranes of one batched environment (about 1 kB of state each)
+MAX_NUM_ENVS = 10**6
 
 
 class TruckCraneVectorEnv(VectorEnv):
@@ -42,13 +45,16 @@ class TruckCraneVectorEnv(VectorEnv):
     def __init__(self, num_envs: int = 1, task: str = "slew", render_mode: str | None = None,
                  autoreset_mode: AutoresetMode | str = AutoresetMode.NEXT_STEP, render_envs: int = 1,
                  max_episode_steps: int | None = None, **kwargs: Any):
-        if not (isinstance(num_envs, (int, np.integer)) and num_envs >= 1):
-            raise ValueError(f"num_envs = {num_envs!r} must be an integer >= 1")
+        num_envs = number("num_envs", num_envs, 1, MAX_NUM_ENVS, integer=True)
+        render_envs = number("render_envs", render_envs, 0, MAX_NUM_ENVS, integer=True)
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(f"render_mode = {render_mode!r}; allowed: {self.metadata['render_modes']}")
         mode = AutoresetMode(autoreset_mode)
         if max_episode_steps is not None:
-            kwargs["time_limit"] = float(max_episode_steps) * 0.1
+            if "time_limit" in kwargs and kwargs["time_limit"] is not None:
+                raise ValueError("give max_episode_steps or time_limit, not both")
+            steps = number("max_episode_steps", max_episode_steps, 1, 1e7, integer=True)
+            kwargs["time_limit"] = float(steps) * 0.1
         self.setup = make_setup(task=task, **kwargs)
         self.task = task
         self.config = self.setup.config
@@ -80,12 +86,14 @@ class TruckCraneVectorEnv(VectorEnv):
     # --- Gymnasium API ---------------------------------------------------------------------------
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         super().reset(seed=seed)
-        options = dict(options or {})
+        options = self.setup.check_options(options, self.num_envs)
         mask = options.pop("reset_mask", None)
         if mask is None:
             rows = np.arange(self.num_envs)
         else:
-            mask = np.asarray(mask, dtype=np.bool_)
+            mask = np.asarray(mask)
+            if mask.dtype != np.bool_:
+                raise InputTypeError(f"reset_mask must be booleans, got {show(mask)} (dtype {mask.dtype})")
             if mask.shape != (self.num_envs,):
                 raise ValueError(f"reset_mask must have shape ({self.num_envs},), got {mask.shape}")
             if not self._has_reset and not mask.all():

@@ -19,10 +19,14 @@ from .integrators import DIVERGED, MAX_DEFLECTION, MAX_TILT, NOT_SPD, OK, integr
 from .params import CraneParams
 from .profiles import OPERATING_NAMES, OperatingProfile, validate_operating_values
 from .stability import StabilitySummary, stability_class, summarize_stability
+from .validation import instance, number
 
 #: Support numbering signs (xi_i, eta_i) on the support rectangle: S0 rear right, S1 front right,
 #: S2 front left, S3 rear left (rear = +x, left = +y).
 _SIGNS = ((1.0, -1.0), (-1.0, -1.0), (-1.0, 1.0), (1.0, 1.0))
+
+#: most RK4 steps of one ``simulate`` run (its tables take about 370 bytes per step: 1.5 GB)
+MAX_SIM_STEPS = 4_000_000
 
 #: Reference pose for the damping coefficients (the paper's slewing case).
 REFERENCE_U = np.array([0.0, math.radians(45.0), 12.342, 3.0, 0.0, 0.0])
@@ -233,13 +237,9 @@ class CraneModel:
 
     def __init__(self, params: CraneParams | None = None, supports: str = "outriggers",
                  contact: str = "unilateral", substep: float | None = None):
-        self.params = params if params is not None else CraneParams()
-        if not isinstance(self.params, CraneParams):
-            raise ValueError(f"params must be a CraneParams, got {type(self.params).__name__}")
-        if substep is not None and not (
-            isinstance(substep, (int, float)) and math.isfinite(substep) and 1e-5 <= substep <= 0.05
-        ):
-            raise ValueError(f"substep = {substep!r} s is outside the allowed range [1e-5, 0.05] s")
+        self.params = instance("params", params, CraneParams, from_dict=False)
+        if substep is not None:
+            substep = number("substep", substep, 1e-5, 0.05, unit="s")
         self.supports = supports
         self.contact = contact
         self.geometry = support_geometry(self.params, supports)
@@ -428,10 +428,16 @@ class CraneModel:
         """
         if not isinstance(profile, OperatingProfile):
             raise ValueError(f"profile must be an OperatingProfile, got {type(profile).__name__}")
-        if not (isinstance(t_end, (int, float)) and math.isfinite(t_end) and 0 < t_end <= 3600):
-            raise ValueError(f"t_end = {t_end!r} s is outside the allowed range (0, 3600] s")
+        t_end = number("t_end", t_end, 0.0, 3600.0, unit="s", lo_open=True)
+        if sample_dt is not None:
+            sample_dt = number("sample_dt", sample_dt, 0.0, 3600.0, unit="s", lo_open=True)
         h = self.substep
         n_steps = int(round(t_end / h))
+        if n_steps > MAX_SIM_STEPS:
+            raise ValueError(
+                f"t_end = {t_end:g} s at substep = {h:.4g} s is {n_steps:,} RK4 steps, more than the "
+                f"{MAX_SIM_STEPS:,} one run holds in memory: allowed t_end <= {MAX_SIM_STEPS * h:.6g} s "
+                f"(or a longer substep, or several runs from x0)")
         table = self.stage_table(profile, 0.0, n_steps)
         validate_operating_values(self.params, table[:, :6], where="profile")
         if x0 is None:

@@ -22,13 +22,16 @@ from __future__ import annotations
 
 import dataclasses
 import math
-import numbers
 from dataclasses import dataclass, field
 from typing import Any
 
-import numpy as np
+from .validation import number
 
 GRAVITY = 9.81
+#: shortest distance between the front and the rear axle [m] (the tyre support rectangle)
+MIN_WHEELBASE = 1.0
+#: least gravitational acceleration [m/s^2]: the supports carry the crane only by its weight
+MIN_GRAVITY = 0.1
 
 
 def _f(default: float, unit: str, lo: float, hi: float, doc: str) -> Any:
@@ -99,24 +102,18 @@ class CraneParams:
 
     def __post_init__(self) -> None:
         for f in dataclasses.fields(self):
-            value = getattr(self, f.name)
             lo, hi = f.metadata["range"]
-            unit = f.metadata["unit"]
-            allowed = f"allowed range [{lo}, {hi}] {unit}"
             whole = f.type in ("int", int)
-            if isinstance(value, (bool, np.bool_)) or not isinstance(value, (numbers.Real, np.floating, np.integer)):
-                raise ValueError(f"{f.name} must be a {'whole ' if whole else ''}number, got {value!r}; {allowed}")
-            value = float(value)
-            if not math.isfinite(value):
-                raise ValueError(f"{f.name} = {value} [{unit}] is not finite; {allowed}")
-            if not lo <= value <= hi:
-                raise ValueError(f"{f.name} = {value} [{unit}] is outside the {allowed}")
-            if whole:
-                if value != int(value):
-                    raise ValueError(f"{f.name} = {value} must be a whole number; {allowed}")
-                object.__setattr__(self, f.name, int(value))
-            else:
-                object.__setattr__(self, f.name, value)  # numpy scalars become plain floats
+            value = number(f.name, getattr(self, f.name), lo, hi, unit=f.metadata["unit"], integer=whole)
+            object.__setattr__(self, f.name, value)  # numpy scalars become plain floats / ints
+        if self.gravity < MIN_GRAVITY:
+            raise ValueError(f"gravity = {self.gravity} m/s^2 must be >= {MIN_GRAVITY} m/s^2: without gravity "
+                             f"nothing holds the crane on its supports (no static equilibrium)")
+        if self.rear_axle_x - self.front_axle_x < MIN_WHEELBASE:
+            raise ValueError(
+                f"rear_axle_x = {self.rear_axle_x} m must be at least {MIN_WHEELBASE} m behind front_axle_x = "
+                f"{self.front_axle_x} m (the tyre supports need a wheelbase)"
+            )
         if self.boom_length_max < self.boom_base_length:
             raise ValueError(
                 f"boom_length_max = {self.boom_length_max} m must be >= boom_base_length = "

@@ -19,7 +19,12 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from .validation import InputTypeError, number, show
+
 OPERATING_NAMES = ("theta1", "theta2", "eta1", "eta2", "eta3", "eta4")
+#: largest operating value or rate [rad, m, per s] and time [s] a profile may hold
+VALUE_BOUND = 1.0e6
+TIME_BOUND = 1.0e6
 
 
 @dataclass(frozen=True)
@@ -38,16 +43,13 @@ class SmoothRamp:
     t_start: float = 0.0
 
     def __post_init__(self) -> None:
-        for name in ("start", "end", "max_rate", "t_ramp", "t_start"):
-            v = getattr(self, name)
-            if not math.isfinite(v):
-                raise ValueError(f"SmoothRamp.{name} = {v} is not finite")
-        if self.max_rate <= 0.0:
-            raise ValueError(f"SmoothRamp.max_rate = {self.max_rate} must be > 0")
-        if self.t_ramp <= 0.0:
-            raise ValueError(f"SmoothRamp.t_ramp = {self.t_ramp} s must be > 0")
-        if self.t_start < 0.0:
-            raise ValueError(f"SmoothRamp.t_start = {self.t_start} s must be >= 0")
+        # (lo, hi, lo excluded, unit): values and times bounded so that distance / rate stays finite
+        bounds = {"start": (-VALUE_BOUND, VALUE_BOUND, False, ""), "end": (-VALUE_BOUND, VALUE_BOUND, False, ""),
+                  "max_rate": (0.0, VALUE_BOUND, True, "/s"), "t_ramp": (0.0, TIME_BOUND, True, "s"),
+                  "t_start": (0.0, TIME_BOUND, False, "s")}
+        for name, (lo, hi, lo_open, unit) in bounds.items():
+            v = number(f"SmoothRamp.{name}", getattr(self, name), lo, hi, lo_open=lo_open, unit=unit)
+            object.__setattr__(self, name, v)
 
     @property
     def distance(self) -> float:
@@ -105,8 +107,7 @@ class Hold:
     value: float
 
     def __post_init__(self) -> None:
-        if not math.isfinite(self.value):
-            raise ValueError(f"Hold.value = {self.value} is not finite")
+        object.__setattr__(self, "value", number("Hold.value", self.value, -VALUE_BOUND, VALUE_BOUND))
 
     t_end = 0.0
 
@@ -129,6 +130,13 @@ class OperatingProfile:
     eta2: SmoothRamp | Hold = field(default_factory=lambda: Hold(3.0))
     eta3: SmoothRamp | Hold = field(default_factory=lambda: Hold(0.0))
     eta4: SmoothRamp | Hold = field(default_factory=lambda: Hold(0.0))
+
+    def __post_init__(self) -> None:
+        for name in OPERATING_NAMES:
+            v = getattr(self, name)
+            if not isinstance(v, (SmoothRamp, Hold)):
+                raise InputTypeError(f"OperatingProfile.{name} must be a SmoothRamp or a Hold, got {show(v)} "
+                                     f"({type(v).__name__})")
 
     def components(self):
         return [getattr(self, n) for n in OPERATING_NAMES]
