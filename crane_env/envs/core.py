@@ -398,6 +398,14 @@ def step_many(X, U, UD, A, EP, P, cfg, cap, WORK, DIAG, OBS, OUT, active):
 
 
 @njit(cache=True)
+def step_many_serial(X, U, UD, A, EP, P, cfg, cap, WORK, DIAG, OBS, OUT, active):
+    """:func:`step_many` in one thread (for small batches: no thread pool to wake; same results)."""
+    for i in range(X.shape[0]):
+        if active[i]:
+            crane_step(X[i], U[i], UD[i], A[i], EP[i], P[i], cfg, cap, WORK[i], DIAG[i], OBS[i], OUT[i])
+
+
+@njit(cache=True)
 def observe_start(X, U, UD, EP, P, cfg, cap, DIAG, OBS, OUT, rows):
     """Observation, diagnostics and a zero step output of freshly reset cranes ``rows``."""
     zero = np.zeros(5)

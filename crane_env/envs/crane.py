@@ -52,7 +52,7 @@ def make_setup(task: str = "slew", params: CraneParams | None = None,
         "bearing_rigidity": bearing_rigidity_range, "ground_stiffness": ground_stiffness_range,
         "slew_angle": slew_angle_range,
     }
-    overrides = {k: number_pair(f"{k}_range", v, *_pair_bounds(k)) for k, v in overrides.items() if v is not None}
+    overrides = {k: _range_argument(k, v) for k, v in overrides.items() if v is not None}
     if overrides:
         dist = dist.replace(**overrides)
     rewards = RewardWeights(time_cost=time_cost, progress=progress_weight,
@@ -62,9 +62,10 @@ def make_setup(task: str = "slew", params: CraneParams | None = None,
                       goal_tolerance=goal_tolerance, time_limit=time_limit, distribution=dist)
 
 
-def _pair_bounds(name):
-    lo, hi, unit, lo_open = _distribution_range(name)
-    return lo, hi, unit, lo_open
+def _range_argument(field: str, value) -> tuple[float, float]:
+    """A ``<field>_range`` argument checked as the distribution's field is (TaskDistribution)."""
+    lo, hi, unit, lo_open = _distribution_range(field)
+    return number_pair(f"{field}_range", value, lo, hi, unit=unit, lo_open=lo_open)
 
 
 def action_space() -> spaces.Box:

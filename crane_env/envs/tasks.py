@@ -43,6 +43,10 @@ OPTION_KEYS = (
     "goal_boom_angle", "goal_boom_length", "goal_rope_length",
 )
 MAX_DRAW_ROUNDS = 200
+#: batches of fewer cranes than this are reset and stepped by the serial kernels (same results bit
+#: for bit): a few cranes cannot use a thread pool, and waking one costs milliseconds when another
+#: process keeps the cores busy (issue 9). Not tuned: the machine it was written on was shared.
+PARALLEL_MIN_CRANES = 16
 
 
 @dataclass
@@ -66,6 +70,54 @@ class TaskDraws:
         self.u_goal[idx] = other.u_goal
 
 
+@njit(cache=True)
+def _build_one(i, P_base, c_sup, zeta_s, zeta_L, mass_without_load, gravity, ref_u, loads, cLs, cTs,
+               n_sub, U0, UG, min_share, P_out, X_out, EP_out, ok):
+    """Row i of :func:`build_cranes`."""
+    P = P_out[i]
+    C.crane_parameters(P_base, P, loads[i], cLs[i], cTs[i], c_sup, zeta_s, zeta_L,
+                       mass_without_load, ref_u)
+    q = np.zeros(5)
+    xi = np.zeros(4)
+    F = np.zeros(4)
+    zero = np.zeros(5)
+    least = min_share * 0.25 * (mass_without_load + loads[i]) * gravity
+    good = C.static_state(P, UG[i], q)
+    if good:
+        eq.support_forces(q, zero, P, F)
+        good = F.min() >= least
+    if good:
+        good = C.static_state(P, U0[i], q)
+    if good:
+        eq.support_forces(q, zero, P, F)
+        good = F.min() >= least
+    ok[i] = good
+    if not good:
+        return
+    eq.ground_deflection(q, P, xi)
+    x = X_out[i]
+    for j in range(5):
+        x[j] = q[j]
+        x[5 + j] = 0.0
+    ep = EP_out[i]
+    for j in range(C.EP_SIZE):
+        ep[j] = 0.0
+    u0 = U0[i]
+    ug = UG[i]
+    ep[C.EP_GOAL_TH] = ug[0]
+    ep[C.EP_GOAL_R] = C.radius(ug, P)
+    ep[C.EP_GOAL_H] = C.hook_height(ug, P)
+    ep[C.EP_TASK_TH] = ug[0] - u0[0]
+    ep[C.EP_TASK_R] = ep[C.EP_GOAL_R] - C.radius(u0, P)
+    ep[C.EP_TASK_H] = ep[C.EP_GOAL_H] - C.hook_height(u0, P)
+    ep[C.EP_LOAD] = loads[i]
+    ep[C.EP_WEIGHT] = (mass_without_load + loads[i]) * gravity
+    for j in range(4):
+        ep[C.EP_MINXI + j] = xi[j]
+    ep[C.EP_MAXTILT] = abs(q[4])
+    ep[C.EP_NSUB] = n_sub[i]
+
+
 @njit(cache=True, parallel=True)
 def build_cranes(P_base, c_sup, zeta_s, zeta_L, mass_without_load, gravity, ref_u, loads, cLs, cTs,
                  n_sub, U0, UG, min_share, P_out, X_out, EP_out, ok):
@@ -74,50 +126,18 @@ def build_cranes(P_base, c_sup, zeta_s, zeta_L, mass_without_load, gravity, ref_
     ``ok[i]`` is False when the start or the goal pose has no static equilibrium in which every
     support carries at least ``min_share`` of its share (a quarter) of the total weight.
     """
-    n = loads.shape[0]
-    for i in prange(n):
-        P = P_out[i]
-        C.crane_parameters(P_base, P, loads[i], cLs[i], cTs[i], c_sup, zeta_s, zeta_L,
-                           mass_without_load, ref_u)
-        q = np.zeros(5)
-        xi = np.zeros(4)
-        F = np.zeros(4)
-        zero = np.zeros(5)
-        least = min_share * 0.25 * (mass_without_load + loads[i]) * gravity
-        good = C.static_state(P, UG[i], q)
-        if good:
-            eq.support_forces(q, zero, P, F)
-            good = F.min() >= least
-        if good:
-            good = C.static_state(P, U0[i], q)
-        if good:
-            eq.support_forces(q, zero, P, F)
-            good = F.min() >= least
-        ok[i] = good
-        if not good:
-            continue
-        eq.ground_deflection(q, P, xi)
-        x = X_out[i]
-        for j in range(5):
-            x[j] = q[j]
-            x[5 + j] = 0.0
-        ep = EP_out[i]
-        for j in range(C.EP_SIZE):
-            ep[j] = 0.0
-        u0 = U0[i]
-        ug = UG[i]
-        ep[C.EP_GOAL_TH] = ug[0]
-        ep[C.EP_GOAL_R] = C.radius(ug, P)
-        ep[C.EP_GOAL_H] = C.hook_height(ug, P)
-        ep[C.EP_TASK_TH] = ug[0] - u0[0]
-        ep[C.EP_TASK_R] = ep[C.EP_GOAL_R] - C.radius(u0, P)
-        ep[C.EP_TASK_H] = ep[C.EP_GOAL_H] - C.hook_height(u0, P)
-        ep[C.EP_LOAD] = loads[i]
-        ep[C.EP_WEIGHT] = (mass_without_load + loads[i]) * gravity
-        for j in range(4):
-            ep[C.EP_MINXI + j] = xi[j]
-        ep[C.EP_MAXTILT] = abs(q[4])
-        ep[C.EP_NSUB] = n_sub[i]
+    for i in prange(loads.shape[0]):
+        _build_one(i, P_base, c_sup, zeta_s, zeta_L, mass_without_load, gravity, ref_u, loads, cLs, cTs,
+                   n_sub, U0, UG, min_share, P_out, X_out, EP_out, ok)
+
+
+@njit(cache=True)
+def build_cranes_serial(P_base, c_sup, zeta_s, zeta_L, mass_without_load, gravity, ref_u, loads, cLs, cTs,
+                        n_sub, U0, UG, min_share, P_out, X_out, EP_out, ok):
+    """:func:`build_cranes` in one thread (a few cranes: no thread pool to wake; same results)."""
+    for i in range(loads.shape[0]):
+        _build_one(i, P_base, c_sup, zeta_s, zeta_L, mass_without_load, gravity, ref_u, loads, cLs, cTs,
+                   n_sub, U0, UG, min_share, P_out, X_out, EP_out, ok)
 
 
 class CraneSetup:
@@ -308,10 +328,11 @@ class CraneSetup:
         p = self.params
         ok = np.zeros(draws.load.shape[0], dtype=np.bool_)
         n_sub = self.substeps(draws.c_T, draws.c_L, draws.load)
-        build_cranes(self.P_base, p.outrigger_stiffness, p.support_damping_ratio, p.bearing_damping_ratio,
-                     p.total_mass - p.load_mass, p.gravity, REFERENCE_U, draws.load, draws.c_L, draws.c_T,
-                     n_sub, np.ascontiguousarray(draws.u_start), np.ascontiguousarray(draws.u_goal),
-                     self.distribution.min_support_share, P_out, X_out, EP_out, ok)
+        kernel = build_cranes if draws.load.shape[0] >= PARALLEL_MIN_CRANES else build_cranes_serial
+        kernel(self.P_base, p.outrigger_stiffness, p.support_damping_ratio, p.bearing_damping_ratio,
+               p.total_mass - p.load_mass, p.gravity, REFERENCE_U, draws.load, draws.c_L, draws.c_T,
+               n_sub, np.ascontiguousarray(draws.u_start), np.ascontiguousarray(draws.u_goal),
+               self.distribution.min_support_share, P_out, X_out, EP_out, ok)
         return ok
 
     def new_episodes(self, rng, k, options, P_out, X_out, EP_out, U_out, UD_out) -> TaskDraws:

@@ -16,6 +16,7 @@ from crane_env.physics.validation import InputTypeError, number, show
 from . import core as C
 from .crane import RENDER_FPS, action_space, check_actions, make_setup
 from .observation import decode_observation, observation_space
+from .tasks import PARALLEL_MIN_CRANES
 
 _NAMES = np.array(STABILITY_NAMES, dtype=object)
 #: most cranes of one batched environment (about 1 kB of state each)
@@ -117,7 +118,8 @@ class TruckCraneVectorEnv(VectorEnv):
         else:
             rows = None
             active = self._all
-        C.step_many(self._X, self._U, self._UD, a, self._EP, self._P, self._cfg, self._cap, self._WORK,
+        kernel = C.step_many if n >= PARALLEL_MIN_CRANES else C.step_many_serial
+        kernel(self._X, self._U, self._UD, a, self._EP, self._P, self._cfg, self._cap, self._WORK,
                     self._DIAG, self._OBS, self._OUT, active)
         out = self._OUT  # rows reset above: zeroed by observe_start (reward 0, not done)
         term = out[:, C.O_TERM] > 0.5

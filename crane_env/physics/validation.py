@@ -47,6 +47,7 @@ def _bound(v: float) -> str:
 def interval(lo: float = -math.inf, hi: float = math.inf, unit: str = "", lo_open: bool = False,
              hi_open: bool = False) -> str:
     """``"[lo, hi] unit"`` with round brackets for open ends (and infinite ones)."""
+    unit = "" if unit == "-" else unit
     left = "(" if lo_open or not math.isfinite(lo) else "["
     right = ")" if hi_open or not math.isfinite(hi) else "]"
     return f"{left}{_bound(lo)}, {_bound(hi)}{right}" + (f" {unit}" if unit else "")
@@ -79,7 +80,7 @@ def number(name: str, value: Any, lo: float = -math.inf, hi: float = math.inf, *
     below = x <= lo if lo_open else x < lo
     above = x >= hi if hi_open else x > hi
     if below or above:
-        u = f" {unit}" if unit else ""
+        u = f" {unit}" if unit not in ("", "-") else ""
         raise ValueError(f"{name} = {x:.10g}{u} is outside the allowed range {allowed}")
     if integer:
         if x != int(x):
@@ -129,7 +130,7 @@ def float_array(name: str, value: Any, lo: float = -math.inf, hi: float = math.i
         bad = below | (a > hi)
         if bad.any():
             v = float(a[bad].flat[0])
-            u = f" {unit}" if unit else ""
+            u = f" {unit}" if unit not in ("", "-") else ""
             raise ValueError(f"{name} = {v:.10g}{u} is outside the allowed range {allowed}")
     return a
 
