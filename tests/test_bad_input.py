@@ -10,6 +10,12 @@ import re
 import numpy as np
 import pytest
 
+import crane_env.physics.model
+from crane_env.envs import core as C
+from crane_env.envs.config import ActuatorLimits, GoalTolerance, RewardWeights
+from crane_env.envs.crane import TruckCraneEnv, check_actions
+from crane_env.envs.tasks import build_cranes, build_cranes_serial
+from crane_env.envs.vector import TruckCraneVectorEnv
 from crane_env.physics import (
     CraneModel,
     CraneParams,
@@ -18,6 +24,7 @@ from crane_env.physics import (
     SimulationDiverged,
     SmoothRamp,
 )
+from crane_env.physics.validation import InputTypeError, number
 
 DEG = math.pi / 180.0
 U_REF = np.array([0.0, 45 * DEG, 12.342, 3.0, 0.0, 0.0])
@@ -309,3 +316,332 @@ def test_a_run_never_returns_nan():
     except SimulationDiverged:
         return
     assert np.all(np.isfinite(res.state)) and np.all(np.isfinite(res.forces))
+
+
+# ------------------------------------------------------------------------------------------------
+# issue 9: one rule for every value that enters (crane_env.physics.validation)
+# ------------------------------------------------------------------------------------------------
+
+
+def one_line_error(excinfo, *names):
+    """The error is one line and names every given quantity."""
+    msg = str(excinfo.value)
+    assert "\n" not in msg, msg
+    for n in names:
+        assert n in msg, msg
+    return msg
+
+
+def _rollout_is_sane(env, options=None, steps=5, seed=0):
+    obs, _ = env.reset(seed=seed, options=options)
+    assert env.observation_space.contains(obs), obs
+    for k in range(steps):
+        obs, reward, term, trunc, _ = env.step(np.full(4, 0.8 if k % 2 else -0.8, dtype=np.float32))
+        assert env.observation_space.contains(obs), obs
+        assert math.isfinite(reward)
+        if term or trunc:
+            break
+    return env
+
+
+@pytest.mark.parametrize("value,expect", [
+    (np.int64(5), 5.0), (np.float32(0.5), 0.5), (3, 3.0), (np.uint8(2), 2.0),
+])
+def test_helper_accepts_numpy_scalars_inside_the_range(value, expect):
+    assert number("x", value, 0, 10) == expect
+    assert type(number("x", value, 0, 10)) is float
+
+
+@pytest.mark.parametrize("value", [True, np.bool_(False), "1", None, 1j, [1.0], {}])
+def test_helper_refuses_non_numbers_as_type_errors(value):
+    with pytest.raises(TypeError) as err:
+        number("speed", value, 0, 10, unit="m/s")
+    assert isinstance(err.value, InputTypeError) and isinstance(err.value, ValueError)
+    one_line_error(err, "speed", "[0, 10] m/s")
+
+
+@pytest.mark.parametrize("value", [math.nan, math.inf, -math.inf, 10**400, -(10**400)])
+def test_helper_refuses_non_finite_and_overflowing(value):
+    with pytest.raises(ValueError) as err:
+        number("speed", value, 0, 10)
+    one_line_error(err, "speed", "not finite")
+
+
+@pytest.mark.parametrize("name", list(FIELDS))
+def test_params_overflowing_integer_names_field_and_range(name):
+    """Issue 9 item 7: CraneParams(x=10**400) raised OverflowError for every field."""
+    lo, hi = field_range(name)
+    with pytest.raises(ValueError) as err:
+        CraneParams(**{name: 10**400})
+    one_line_error(err, name)
+    assert_names_range(str(err.value), name, lo, hi)
+
+
+@pytest.mark.parametrize("name", list(FIELDS))
+def test_params_booleans_are_not_numbers(name):
+    with pytest.raises(TypeError) as err:
+        CraneParams(**{name: True})
+    one_line_error(err, name)
+
+
+def test_params_without_gravity_refused_with_the_reason():
+    """Issue 9 item 2: gravity=0 divided by zero in the environments (the weight scales the forces)."""
+    with pytest.raises(ValueError) as err:
+        CraneParams(gravity=0.0)
+    one_line_error(err, "gravity", "0.1")
+    assert CraneParams(gravity=1.62).gravity == 1.62  # the moon is fine
+
+
+def test_tyre_axles_must_be_apart():
+    """Issue 9 item 3: front_axle_x = rear_axle_x = 0 divided by zero in model.py."""
+    with pytest.raises(ValueError) as err:
+        CraneParams(front_axle_x=0.0, rear_axle_x=0.0)
+    one_line_error(err, "rear_axle_x", "front_axle_x")
+    model = CraneModel(CraneParams(front_axle_x=-0.5, rear_axle_x=0.5), supports="tyres")
+    assert np.all(np.isfinite(model.P))
+
+
+def test_boom_that_does_not_telescope_resets_and_steps():
+    """Issue 9 item 2: boom_length_max = boom_base_length divided by zero in the capacity lookup."""
+    env = TruckCraneEnv(params=CraneParams(boom_length_max=8.5))
+    _rollout_is_sane(env)
+    assert env.operating_values[0][2] == 8.5
+    vec = TruckCraneVectorEnv(num_envs=2, task="telescope", params=CraneParams(boom_length_max=8.5))
+    obs, _ = vec.reset(seed=1)
+    assert vec.observation_space.contains(obs)
+
+
+@pytest.mark.parametrize("time_limit", [0.05, 0.0, -1.0, math.inf, True, "80"])
+def test_time_limit_below_one_control_period_refused(time_limit):
+    """Issue 9 item 2: time_limit=0.05 gave 0 control periods and a division by zero."""
+    with pytest.raises(ValueError) as err:
+        TruckCraneEnv(time_limit=time_limit)
+    one_line_error(err, "time_limit")
+
+
+def test_time_limit_of_one_period_truncates_after_one_step():
+    env = TruckCraneEnv(time_limit=0.1)
+    env.reset(seed=0)
+    obs, reward, term, trunc, _ = env.step(np.zeros(4))
+    assert trunc and not term and math.isfinite(reward) and env.observation_space.contains(obs)
+
+
+def test_step_before_reset_refused_in_both_envs():
+    """Issue 9 item 2: the single env divided by zero substeps; now it says what the batched one says."""
+    with pytest.raises(RuntimeError, match=r"reset\(\)"):
+        TruckCraneEnv().step(np.zeros(4))
+    with pytest.raises(RuntimeError, match=r"reset\(\)"):
+        TruckCraneVectorEnv(num_envs=2).step(np.zeros((2, 4)))
+
+
+def test_far_goal_angle_keeps_observation_inside_space():
+    """Issue 9 item 4: observation 29 ((goal - start) / pi) was never clipped: 318 against 100."""
+    env = TruckCraneEnv()
+    _rollout_is_sane(env, options={"goal_angle": 1000.0})
+    obs, _ = env.reset(seed=0, options={"goal_angle": -1000.0})
+    assert obs[C.OB_TASK_TH] == -C.OBS_CLIP
+
+
+@pytest.mark.parametrize("name,value", [("goal_angle", 1e300), ("goal_angle", 1e308), ("start_angle", 1e17),
+                                        ("goal_angle", math.nan), ("start_angle", -math.inf)])
+def test_absurd_slew_angles_refused(name, value):
+    """Issue 9 items 4 and 8: inf observations, NaN rewards, a goal collapsed onto the start."""
+    with pytest.raises(ValueError) as err:
+        TruckCraneEnv().reset(seed=0, options={name: value})
+    one_line_error(err, name)
+
+
+@pytest.mark.parametrize("cls,field,value", [
+    (ActuatorLimits, "slew_rate", 1e-310), (ActuatorLimits, "hoist_accel", 0.0),
+    (ActuatorLimits, "slew_rate", True), (ActuatorLimits, "command_deadband", 1.0),
+    (RewardWeights, "progress", 1e300), (RewardWeights, "time_cost", True), (RewardWeights, "success_bonus", -1),
+    (GoalTolerance, "rate_fraction", 1e-310), (GoalTolerance, "radius", False), (GoalTolerance, "radius", 0.0),
+])
+def test_env_constants_refused(cls, field, value):
+    """Issue 9 items 4 and 8: ActuatorLimits(slew_rate=1e-310) gave a NaN reward; bools passed."""
+    with pytest.raises(ValueError) as err:
+        cls(**{field: value})
+    one_line_error(err, field)
+
+
+def test_env_constants_accept_numpy_scalars():
+    a = ActuatorLimits(slew_rate=np.float32(0.2), hoist_rate=np.int64(1))
+    assert a.slew_rate == pytest.approx(0.2) and a.hoist_rate == 1.0
+    assert RewardWeights(time_cost=np.int64(2)).time_cost == 2.0
+
+
+@pytest.mark.parametrize("kwargs,name", [
+    (dict(utilisation_range=5), "utilisation_range"),
+    (dict(utilisation_range=[None, 1]), "utilisation_range"),
+    (dict(load_mass_range="heavy"), "load_mass_range"),
+    (dict(ground_stiffness_range=(2e7, 1e7)), "ground_stiffness_range"),
+    (dict(utilisation_range=(0.0, 1.0)), "utilisation_range"),
+    (dict(task_distribution={"utilisation": 5}), "utilisation"),
+    (dict(task_distribution={"min_support_share": "a"}), "min_support_share"),
+    (dict(task_distribution={"min_support_share": math.nan}), "min_support_share"),
+    (dict(task_distribution={"boom_length_fraction": (0.0, 2.0)}), "boom_length_fraction"),
+    (dict(task_distribution={"bearing_rigidity": (1.0, 2.0)}), "bearing_rigidity"),
+    (dict(task_distribution={"colour": (1.0, 2.0)}), "colour"),
+    (dict(task_distribution=[1, 2]), "task_distribution"),
+    (dict(actuator_limits={"slew_rat": 0.2}), "slew_rat"),
+    (dict(actuator_limits=0.2), "actuator_limits"),
+    (dict(goal_tolerance="tight"), "goal_tolerance"),
+    (dict(params={"load_mass": 1.0}), "params"),
+    (dict(task=3), "task"),
+])
+def test_env_arguments_refused_with_one_line(kwargs, name):
+    """Issue 9 item 7: raw TypeErrors, numba typing errors and NaN accepted."""
+    with pytest.raises(ValueError) as err:
+        TruckCraneEnv(**kwargs)
+    one_line_error(err, name)
+
+
+def test_actuator_limits_and_goal_tolerance_as_dicts():
+    env = TruckCraneEnv(actuator_limits={"slew_rate": 0.2}, goal_tolerance={"radius": 0.2})
+    assert env.config.limits.slew_rate == 0.2 and env.config.tolerance.radius == 0.2
+    _rollout_is_sane(env)
+
+
+@pytest.mark.parametrize("options,name", [
+    ({"load_mass": {"a": 1}}, "load_mass"), ({"load_mass": True}, "load_mass"), ({"utilisation": -1}, "utilisation"),
+    ({"utilisation": 0}, "utilisation"), ({"load_mass": -1.0}, "load_mass"),
+    ({"ground_stiffness": 1.0}, "ground_stiffness"),
+    ({"bearing_rigidity": "stiff"}, "bearing_rigidity"), ({"boom_angle": 3.0}, "boom_angle"),
+    ({"rope_length": [1.0, 2.0]}, "rope_length"), ("load_mass", "reset options"), ({"colour": 1}, "colour"),
+])
+def test_reset_options_refused_with_one_line(options, name):
+    """Issue 9 items 7 and 8: a dict option raised a raw TypeError; utilisation <= 0 became 200 kg."""
+    env = TruckCraneEnv()
+    with pytest.raises(ValueError) as err:
+        env.reset(seed=0, options=options)
+    one_line_error(err, name)
+
+
+def test_vector_reset_options_and_mask_refused():
+    vec = TruckCraneVectorEnv(num_envs=2)
+    with pytest.raises(ValueError) as err:
+        vec.reset(seed=0, options={"load_mass": {}})
+    one_line_error(err, "load_mass")
+    with pytest.raises(ValueError) as err:
+        vec.reset(seed=0, options={"load_mass": [1000.0, 2000.0, 3000.0]})
+    one_line_error(err, "load_mass", "(2,)")
+    vec.reset(seed=0, options={"load_mass": np.array([1000.0, 2000.0])})
+    with pytest.raises(TypeError) as err:
+        vec.reset(options={"reset_mask": [1, 0]})
+    one_line_error(err, "reset_mask")
+
+
+@pytest.mark.parametrize("kwargs,name", [
+    (dict(num_envs=True), "num_envs"), (dict(num_envs=0), "num_envs"), (dict(num_envs=2.5), "num_envs"),
+    (dict(num_envs=2, max_episode_steps=1.5), "max_episode_steps"),
+    (dict(num_envs=2, max_episode_steps=0), "max_episode_steps"),
+    (dict(num_envs=2, max_episode_steps=True), "max_episode_steps"),
+])
+def test_vector_arguments_refused(kwargs, name):
+    with pytest.raises(ValueError) as err:
+        TruckCraneVectorEnv(**kwargs)
+    one_line_error(err, name)
+
+
+@pytest.mark.parametrize("action", ["abcd", ["a", "b", "c", "d"], [True, False, True, False], None,
+                                    {"slew": 1.0}, [[1.0], [1.0, 2.0]]])
+def test_actions_that_are_not_numbers_refused(action):
+    """Issue 9 item 8: string actions."""
+    with pytest.raises(ValueError) as err:
+        check_actions(action)
+    one_line_error(err, "action")
+
+
+def test_actions_accept_lists_and_other_dtypes():
+    assert check_actions([0.5, 0, 1, -1]).dtype == np.float64
+    assert check_actions(np.zeros(4, dtype=np.int32)).dtype == np.float64
+
+
+def test_equal_ends_of_a_log_uniform_range_reset():
+    """Issue 9 item 8: ground_stiffness_range=(1e10, 1e10) was refused at reset by round-off."""
+    env = TruckCraneEnv(ground_stiffness_range=(1e10, 1e10), bearing_rigidity_range=(1e5, 1e5))
+    _rollout_is_sane(env, steps=2)
+    assert env.episode_parameters["ground_stiffness"] == 1e10
+    assert env.episode_parameters["bearing_rigidity"] == 1e5
+
+
+@pytest.mark.parametrize("changes", [dict(boom_angle_max=0.4), dict(boom_angle_min=1.2),
+                                     dict(rope_length_max=1.5), dict(rope_length_min=7.0),
+                                     dict(boom_angle_min=0.30, boom_angle_max=0.31)])
+def test_default_draws_respect_the_crane_limits(changes):
+    """Issue 9 item 8: CraneParams(boom_angle_max=0.4) could not be reset (draws of 30-60 deg)."""
+    p = CraneParams(**changes)
+    env = TruckCraneEnv(params=p, task="pick_and_place")
+    for seed in range(3):
+        _rollout_is_sane(env, seed=seed, steps=2)
+        ep = env.episode_parameters
+        for u in (ep["u_start"], ep["u_goal"]):
+            assert p.boom_angle_min <= u[1] <= p.boom_angle_max
+            assert p.rope_length_min <= u[3] <= p.rope_length_max
+
+
+def test_numpy_scalars_inside_the_range_are_accepted_by_simulate():
+    """Issue 9 item 9: t_end=np.int64 and substep=np.float32 were 'outside the allowed range'."""
+    res = CraneModel(substep=np.float32(0.01)).simulate(OperatingProfile(), np.int64(1))
+    assert res.t[-1] == pytest.approx(1.0, rel=1e-6)
+
+
+@pytest.mark.parametrize("sample_dt", [math.inf, 0.0, -0.1, True, "0.1", math.nan])
+def test_simulate_bad_sample_dt(sample_dt):
+    """Issue 9 items 7 and 8: sample_dt=inf raised OverflowError, sample_dt <= 0 was accepted."""
+    with pytest.raises(ValueError) as err:
+        CraneModel().simulate(OperatingProfile(), 0.5, sample_dt=sample_dt)
+    one_line_error(err, "sample_dt")
+
+
+def test_simulate_refuses_a_run_too_long_for_memory_before_allocating():
+    """Issue 9 item 7: substep=1e-5 for 3600 s asked for 5.4 GiB at once."""
+    with pytest.raises(ValueError) as err:
+        CraneModel(substep=1e-5).simulate(OperatingProfile(), 3600)
+    one_line_error(err, "t_end", "substep")
+
+
+@pytest.mark.parametrize("make", [lambda: SmoothRamp("a", 1.0, 1.0), lambda: SmoothRamp(0.0, 1.0, True),
+                                  lambda: SmoothRamp(0.0, 10**400, 1.0), lambda: Hold("x"),
+                                  lambda: OperatingProfile(theta1=0.5)])
+def test_profiles_refuse_non_numbers(make):
+    """Issue 9 item 7: SmoothRamp("a") raised a raw TypeError."""
+    with pytest.raises(ValueError) as err:
+        make()
+    msg = one_line_error(err)
+    assert "SmoothRamp" in msg or "Hold" in msg or "OperatingProfile" in msg
+
+
+# ------------------------------------------------------------------------------------------------
+# issue 9, last paragraph: small batches step in one thread, bit for bit as the parallel kernels
+# ------------------------------------------------------------------------------------------------
+def test_serial_and_parallel_kernels_agree_bit_for_bit():
+    n = 20
+    vec = TruckCraneVectorEnv(num_envs=n, task="pick_and_place")
+    vec.reset(seed=5)
+    rng = np.random.default_rng(0)
+    state = [a.copy() for a in (vec._X, vec._U, vec._UD, vec._EP, vec._P, vec._WORK, vec._DIAG, vec._OBS, vec._OUT)]
+    twin = [a.copy() for a in state]
+    active = np.ones(n, dtype=np.bool_)
+    active[3] = False
+    for _ in range(30):
+        a = rng.uniform(-1, 1, (n, 4))
+        for kernel, s in ((C.step_many, state), (C.step_many_serial, twin)):
+            X, U, UD, EP, P, W, D, O, OUT = s
+            kernel(X, U, UD, a, EP, P, vec._cfg, vec._cap, W, D, O, OUT, active)
+    for a, b in zip(state, twin, strict=True):
+        assert np.array_equal(a, b, equal_nan=True)
+    # the reset kernels
+    setup = vec.setup
+    draws = setup.draw(np.random.default_rng(1), n)
+    outs = []
+    for kernel in (build_cranes, build_cranes_serial):
+        P, X, E, ok = np.zeros((n, vec._P.shape[1])), np.zeros((n, 10)), np.zeros((n, C.EP_SIZE)), np.zeros(n, bool)
+        p = setup.params
+        kernel(setup.P_base, p.outrigger_stiffness, p.support_damping_ratio, p.bearing_damping_ratio,
+               p.total_mass - p.load_mass, p.gravity, crane_env.physics.model.REFERENCE_U, draws.load, draws.c_L,
+               draws.c_T, setup.substeps(draws.c_T, draws.c_L, draws.load), draws.u_start, draws.u_goal,
+               setup.distribution.min_support_share, P, X, E, ok)
+        outs.append((P, X, E, ok))
+    for a, b in zip(*outs, strict=True):
+        assert np.array_equal(a, b)
