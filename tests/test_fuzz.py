@@ -122,13 +122,18 @@ def too_many_substeps(ep) -> bool:
     return bool(np.any(np.asarray(ep)[..., C.EP_NSUB] > MAX_SUB))
 
 
+def refused(err, strict) -> None:
+    """A clear error; for a valid input only the draw's own refusal (every draw infeasible)."""
+    assert_clear(err)
+    if strict:
+        assert "no feasible episode" in str(err), str(err)
+
+
 def check_single(env, options, actions, seed, strict):
     try:
         obs, info = env.reset(seed=seed, options=options)
     except CLEAR as err:
-        assert_clear(err)
-        if strict:  # a valid input may only be refused when no feasible episode is drawn
-            assert "no feasible episode" in str(err), str(err)
+        refused(err, strict)
         return
     if too_many_substeps(env._ep):
         return
@@ -136,15 +141,18 @@ def check_single(env, options, actions, seed, strict):
     for a in actions:
         try:
             obs, reward, term, trunc, info = env.step(a)
-        except CLEAR as err:
-            assert not strict, err
-            assert_clear(err)
-            continue
+        except CLEAR as err:  # an autoreset's draw, or a bad action
+            refused(err, strict)
+            return
         assert env.observation_space.contains(obs), obs
         assert math.isfinite(reward), reward
         assert np.all(np.isfinite(info["support_forces"])) and np.all(np.isfinite(info["min_xi"]))
         if term or trunc:
-            obs, info = env.reset()
+            try:
+                obs, info = env.reset()
+            except CLEAR as err:
+                refused(err, strict)
+                return
             if too_many_substeps(env._ep):
                 return
 
@@ -153,9 +161,7 @@ def check_vector(vec, options, actions, seed, strict):
     try:
         obs, info = vec.reset(seed=seed, options=options)
     except CLEAR as err:
-        assert_clear(err)
-        if strict:
-            assert "no feasible episode" in str(err), str(err)
+        refused(err, strict)
         return
     for a in actions:
         if too_many_substeps(vec._EP):
@@ -164,10 +170,9 @@ def check_vector(vec, options, actions, seed, strict):
         batch = np.broadcast_to(a, (vec.num_envs, 4)) if one else a
         try:
             obs, reward, term, trunc, info = vec.step(batch)
-        except CLEAR as err:
-            assert not strict, err
-            assert_clear(err)
-            continue
+        except CLEAR as err:  # an autoreset's draw, or a bad action
+            refused(err, strict)
+            return
         assert vec.observation_space.contains(obs), obs
         assert np.all(np.isfinite(reward)), reward
 
