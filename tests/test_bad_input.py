@@ -496,6 +496,15 @@ def test_env_arguments_refused_with_one_line(kwargs, name):
     one_line_error(err, name)
 
 
+@pytest.mark.parametrize("name", ["time_cost", "progress_weight", "conditional_stability_cost", "tip_over_cost",
+                                  "success_bonus"])
+@pytest.mark.parametrize("value", [True, math.nan, -1.0, 1e300, "1"])
+def test_reward_arguments_named_as_given(name, value):
+    with pytest.raises(ValueError) as err:
+        TruckCraneEnv(**{name: value})
+    one_line_error(err, name)
+
+
 def test_actuator_limits_and_goal_tolerance_as_dicts():
     env = TruckCraneEnv(actuator_limits={"slew_rate": 0.2}, goal_tolerance={"radius": 0.2})
     assert env.config.limits.slew_rate == 0.2 and env.config.tolerance.radius == 0.2

@@ -243,6 +243,7 @@ class EnvConfig:
                           ("tolerance", GoalTolerance)):
             object.__setattr__(self, name, instance(f"EnvConfig.{name}", getattr(self, name), cls))
         object.__setattr__(self, "dt", number("EnvConfig.dt", self.dt, 0.0, 1.0, unit="s", lo_open=True))
+        # at least one control period (else no step fits in an episode)
         object.__setattr__(self, "time_limit", number("time_limit", self.time_limit, max(self.dt, TIME_LIMIT_RANGE[0]),
                                                       TIME_LIMIT_RANGE[1], unit="s"))
 

@@ -13,10 +13,18 @@ from crane_env.physics import equations as eq
 from crane_env.physics.integrators import DIAG_SIZE, make_work
 from crane_env.physics.params import CraneParams
 from crane_env.physics.stability import STABILITY_NAMES
-from crane_env.physics.validation import InputTypeError, number_pair, show
+from crane_env.physics.validation import InputTypeError, number, number_pair, show
 
 from . import core as C
-from .config import TASKS, ActuatorLimits, GoalTolerance, RewardWeights, TaskDistribution, _distribution_range
+from .config import (
+    REWARD_WEIGHT_RANGE,
+    TASKS,
+    ActuatorLimits,
+    GoalTolerance,
+    RewardWeights,
+    TaskDistribution,
+    _distribution_range,
+)
 from .observation import decode_observation, observation_space
 from .tasks import CraneSetup
 
@@ -55,9 +63,13 @@ def make_setup(task: str = "slew", params: CraneParams | None = None,
     overrides = {k: _range_argument(k, v) for k, v in overrides.items() if v is not None}
     if overrides:
         dist = dist.replace(**overrides)
-    rewards = RewardWeights(time_cost=time_cost, progress=progress_weight,
-                            conditional_stability_cost=conditional_stability_cost,
-                            tip_over_cost=tip_over_cost, success_bonus=success_bonus)
+    weights = {"time_cost": time_cost, "progress_weight": progress_weight,
+               "conditional_stability_cost": conditional_stability_cost, "tip_over_cost": tip_over_cost,
+               "success_bonus": success_bonus}
+    weights = {k: number(k, v, *REWARD_WEIGHT_RANGE) for k, v in weights.items()}  # named as the arguments
+    rewards = RewardWeights(time_cost=weights["time_cost"], progress=weights["progress_weight"],
+                            conditional_stability_cost=weights["conditional_stability_cost"],
+                            tip_over_cost=weights["tip_over_cost"], success_bonus=weights["success_bonus"])
     return CraneSetup(task=task, params=params, actuator_limits=actuator_limits, rewards=rewards,
                       goal_tolerance=goal_tolerance, time_limit=time_limit, distribution=dist)
 
