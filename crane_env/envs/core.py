@@ -276,7 +276,7 @@ def observe(x, u, ud, ep, P, cfg, cap, forces, obs):
     obs[OB_RADIUS] = r / LENGTH_SCALE
     obs[OB_HEIGHT] = hh / LENGTH_SCALE
     obs[OB_LOAD] = ep[EP_LOAD] / LOAD_SCALE
-    obs[OB_TASK_TH] = ep[EP_TASK_TH] / math.pi
+    obs[OB_TASK_TH] = _clip(ep[EP_TASK_TH] / math.pi)
     obs[OB_TASK_R] = ep[EP_TASK_R] / LENGTH_SCALE
     obs[OB_TASK_H] = ep[EP_TASK_H] / LENGTH_SCALE
     obs[OB_TIME] = min(ep[EP_STEP] / cfg[C_MAX_STEPS], 1.0)
@@ -357,6 +357,14 @@ def crane_step(x, u, ud, action, ep, P, cfg, cap, work, diag, obs, out):
 def step_many(X, U, UD, A, EP, P, cfg, cap, WORK, DIAG, OBS, OUT, active):
     """:func:`crane_step` for every crane i with ``active[i]`` (in parallel, one row per crane)."""
     for i in prange(X.shape[0]):
+        if active[i]:
+            crane_step(X[i], U[i], UD[i], A[i], EP[i], P[i], cfg, cap, WORK[i], DIAG[i], OBS[i], OUT[i])
+
+
+@njit(cache=True)
+def step_many_serial(X, U, UD, A, EP, P, cfg, cap, WORK, DIAG, OBS, OUT, active):
+    """:func:`step_many` in one thread (for small batches: no thread pool to wake; same results)."""
+    for i in range(X.shape[0]):
         if active[i]:
             crane_step(X[i], U[i], UD[i], A[i], EP[i], P[i], cfg, cap, WORK[i], DIAG[i], OBS[i], OUT[i])
 

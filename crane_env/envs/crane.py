@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from typing import Any
 
 import gymnasium as gym
@@ -12,9 +13,18 @@ from crane_env.physics import equations as eq
 from crane_env.physics.integrators import D_FORCE, DIAG_SIZE, make_work, work_size
 from crane_env.physics.params import CraneParams
 from crane_env.physics.stability import STABILITY_NAMES
+from crane_env.physics.validation import InputTypeError, number, number_pair, show
 
 from . import core as C
-from .config import TASKS, ActuatorLimits, GoalTolerance, RewardWeights, TaskDistribution
+from .config import (
+    REWARD_WEIGHT_RANGE,
+    TASKS,
+    ActuatorLimits,
+    GoalTolerance,
+    RewardWeights,
+    TaskDistribution,
+    _distribution_range,
+)
 from .observation import decode_observation, observation_space, observation_table
 from .tasks import CraneSetup
 
@@ -34,29 +44,40 @@ def make_setup(task: str = "slew", params: CraneParams | None = None,
                ground_stiffness_range: tuple[float, float] | None = None,
                slew_angle_range: tuple[float, float] | None = None) -> CraneSetup:
     """The shared constructor arguments of :class:`TruckCraneEnv` and the batched environment."""
-    if task not in TASKS:
+    if not isinstance(task, str) or task not in TASKS:
         raise ValueError(f"task = {task!r}; allowed: {', '.join(TASKS)}")
-    if isinstance(task_distribution, dict):
+    if isinstance(task_distribution, Mapping):
         dist = TaskDistribution(task=task).replace(**task_distribution)
     elif task_distribution is None:
         dist = TaskDistribution(task=task)
     elif isinstance(task_distribution, TaskDistribution):
         dist = task_distribution
     else:
-        raise ValueError("task_distribution must be a TaskDistribution, a dict of its fields or None")
+        raise InputTypeError(f"task_distribution must be a TaskDistribution, a dict of its fields or None, "
+                             f"got {show(task_distribution)} ({type(task_distribution).__name__})")
     overrides = {
         "load_mass": load_mass_range, "utilisation": utilisation_range,
         "bearing_rigidity": bearing_rigidity_range, "ground_stiffness": ground_stiffness_range,
         "slew_angle": slew_angle_range,
     }
-    overrides = {k: tuple(float(x) for x in v) for k, v in overrides.items() if v is not None}
+    overrides = {k: _range_argument(k, v) for k, v in overrides.items() if v is not None}
     if overrides:
         dist = dist.replace(**overrides)
-    rewards = RewardWeights(time_cost=time_cost, progress=progress_weight,
-                            conditional_stability_cost=conditional_stability_cost,
-                            tip_over_cost=tip_over_cost, success_bonus=success_bonus)
+    weights = {"time_cost": time_cost, "progress_weight": progress_weight,
+               "conditional_stability_cost": conditional_stability_cost, "tip_over_cost": tip_over_cost,
+               "success_bonus": success_bonus}
+    weights = {k: number(k, v, *REWARD_WEIGHT_RANGE) for k, v in weights.items()}  # named as the arguments
+    rewards = RewardWeights(time_cost=weights["time_cost"], progress=weights["progress_weight"],
+                            conditional_stability_cost=weights["conditional_stability_cost"],
+                            tip_over_cost=weights["tip_over_cost"], success_bonus=weights["success_bonus"])
     return CraneSetup(task=task, params=params, actuator_limits=actuator_limits, rewards=rewards,
                       goal_tolerance=goal_tolerance, time_limit=time_limit, distribution=dist)
+
+
+def _range_argument(field: str, value) -> tuple[float, float]:
+    """A ``<field>_range`` argument checked as the distribution's field is (TaskDistribution)."""
+    lo, hi, unit, lo_open = _distribution_range(field)
+    return number_pair(f"{field}_range", value, lo, hi, unit=unit, lo_open=lo_open)
 
 
 def action_space() -> spaces.Box:
@@ -65,12 +86,19 @@ def action_space() -> spaces.Box:
 
 def check_actions(action, n: int | None = None) -> np.ndarray:
     """float64 copy of the action(s); raises ValueError on a wrong shape, NaN or inf."""
-    a = np.array(action, dtype=np.float64)
     shape = (4,) if n is None else (n, 4)
+    try:
+        raw = np.asarray(action)
+    except (ValueError, TypeError):  # ragged
+        raw = np.asarray(action, dtype=object)
+    if raw.dtype.kind not in "iuf":
+        raise InputTypeError(f"action must be numbers in [-1, 1] of shape {shape}, got {show(action)} "
+                             f"(dtype {raw.dtype})")
+    a = np.array(raw, dtype=np.float64)
     if a.shape != shape:
         raise ValueError(f"action must have shape {shape}, got {a.shape}")
     if not np.isfinite(a).all():
-        raise ValueError(f"action contains NaN or inf: {action!r}")
+        raise ValueError(f"action contains NaN or inf: {show(action)}")
     return a
 
 
@@ -129,7 +157,7 @@ class TruckCraneEnv(gym.Env):
 
     <observation table>
 
-    Entries 0-13 and 23 are clipped to +-100, entries 34-41 to +-10. The fine entries show what an
+    Entries 0-13, 23 and 29 are clipped to +-100, entries 34-41 to +-10. The fine entries show what an
     operator watches near the goal (coarse entries resolve a 0.5 deg tolerance as 0.003, too little
     for a network to act on); the stopping error is the braking point a driver judges by eye.
 
@@ -258,6 +286,8 @@ class TruckCraneEnv(gym.Env):
         return self._obs.copy(), info
 
     def step(self, action):
+        if self._draw is None:
+            raise RuntimeError("call reset() before step()")
         a = check_actions(action)
         C.crane_step(self._x[0], self._u[0], self._ud[0], a, self._ep[0], self._P[0], self._cfg, self._cap,
                      self._work, self._diag, self._obs, self._out)

@@ -25,16 +25,20 @@ from crane_env.physics.parameters import REFERENCE_U, vary_parameters
 from crane_env.physics.params import CraneParams
 from crane_env.physics.statics import static_state
 from crane_env.physics.substeps import substep_table, substeps_for
+from crane_env.physics.validation import float_array, instance, mapping, show
 
 from . import core as C
 from .config import (
+    ANGLE_RANGE,
     CONTROL_PERIOD,
+    TASKS,
     TIME_LIMITS,
     ActuatorLimits,
     EnvConfig,
     GoalTolerance,
     RewardWeights,
     TaskDistribution,
+    _distribution_range,
 )
 
 #: reset(options=...) keys that fix one drawn quantity (scalars; the batched env also takes arrays)
@@ -44,6 +48,10 @@ OPTION_KEYS = (
     "goal_boom_angle", "goal_boom_length", "goal_rope_length",
 )
 MAX_DRAW_ROUNDS = 200
+#: batches of fewer cranes than this are reset and stepped by the serial kernels (same results bit
+#: for bit): a few cranes cannot use a thread pool, and waking one costs milliseconds when another
+#: process keeps the cores busy (issue 9). Not tuned: the machine it was written on was shared.
+PARALLEL_MIN_CRANES = 16
 
 
 @dataclass
@@ -67,6 +75,54 @@ class TaskDraws:
         self.u_goal[idx] = other.u_goal
 
 
+@njit(cache=True)
+def _build_one(i, P_base, c_sup, zeta_s, zeta_L, mass_without_load, gravity, ref_u, loads, cLs, cTs,
+               n_sub, U0, UG, min_share, P_out, X_out, EP_out, ok):
+    """Row i of :func:`build_cranes`."""
+    P = P_out[i]
+    vary_parameters(P_base, P, loads[i], cLs[i], cTs[i], c_sup, zeta_s, zeta_L,
+                    mass_without_load, ref_u)
+    q = np.zeros(5)
+    xi = np.zeros(4)
+    F = np.zeros(4)
+    zero = np.zeros(5)
+    least = min_share * 0.25 * (mass_without_load + loads[i]) * gravity
+    good = static_state(P, UG[i], q)
+    if good:
+        eq.support_forces(q, zero, P, F)
+        good = F.min() >= least
+    if good:
+        good = static_state(P, U0[i], q)
+    if good:
+        eq.support_forces(q, zero, P, F)
+        good = F.min() >= least
+    ok[i] = good
+    if not good:
+        return
+    eq.ground_deflection(q, P, xi)
+    x = X_out[i]
+    for j in range(5):
+        x[j] = q[j]
+        x[5 + j] = 0.0
+    ep = EP_out[i]
+    for j in range(C.EP_SIZE):
+        ep[j] = 0.0
+    u0 = U0[i]
+    ug = UG[i]
+    ep[C.EP_GOAL_TH] = ug[0]
+    ep[C.EP_GOAL_R] = radius(ug, P)
+    ep[C.EP_GOAL_H] = hook_height(ug, P)
+    ep[C.EP_TASK_TH] = ug[0] - u0[0]
+    ep[C.EP_TASK_R] = ep[C.EP_GOAL_R] - radius(u0, P)
+    ep[C.EP_TASK_H] = ep[C.EP_GOAL_H] - hook_height(u0, P)
+    ep[C.EP_LOAD] = loads[i]
+    ep[C.EP_WEIGHT] = (mass_without_load + loads[i]) * gravity
+    for j in range(4):
+        ep[C.EP_MINXI + j] = xi[j]
+    ep[C.EP_MAXTILT] = abs(q[4])
+    ep[C.EP_NSUB] = n_sub[i]
+
+
 @njit(cache=True, parallel=True)
 def build_cranes(P_base, c_sup, zeta_s, zeta_L, mass_without_load, gravity, ref_u, loads, cLs, cTs,
                  n_sub, U0, UG, min_share, P_out, X_out, EP_out, ok):
@@ -75,50 +131,18 @@ def build_cranes(P_base, c_sup, zeta_s, zeta_L, mass_without_load, gravity, ref_
     ``ok[i]`` is False when the start or the goal pose has no static equilibrium in which every
     support carries at least ``min_share`` of its share (a quarter) of the total weight.
     """
-    n = loads.shape[0]
-    for i in prange(n):
-        P = P_out[i]
-        vary_parameters(P_base, P, loads[i], cLs[i], cTs[i], c_sup, zeta_s, zeta_L,
-                        mass_without_load, ref_u)
-        q = np.zeros(5)
-        xi = np.zeros(4)
-        F = np.zeros(4)
-        zero = np.zeros(5)
-        least = min_share * 0.25 * (mass_without_load + loads[i]) * gravity
-        good = static_state(P, UG[i], q)
-        if good:
-            eq.support_forces(q, zero, P, F)
-            good = F.min() >= least
-        if good:
-            good = static_state(P, U0[i], q)
-        if good:
-            eq.support_forces(q, zero, P, F)
-            good = F.min() >= least
-        ok[i] = good
-        if not good:
-            continue
-        eq.ground_deflection(q, P, xi)
-        x = X_out[i]
-        for j in range(5):
-            x[j] = q[j]
-            x[5 + j] = 0.0
-        ep = EP_out[i]
-        for j in range(C.EP_SIZE):
-            ep[j] = 0.0
-        u0 = U0[i]
-        ug = UG[i]
-        ep[C.EP_GOAL_TH] = ug[0]
-        ep[C.EP_GOAL_R] = radius(ug, P)
-        ep[C.EP_GOAL_H] = hook_height(ug, P)
-        ep[C.EP_TASK_TH] = ug[0] - u0[0]
-        ep[C.EP_TASK_R] = ep[C.EP_GOAL_R] - radius(u0, P)
-        ep[C.EP_TASK_H] = ep[C.EP_GOAL_H] - hook_height(u0, P)
-        ep[C.EP_LOAD] = loads[i]
-        ep[C.EP_WEIGHT] = (mass_without_load + loads[i]) * gravity
-        for j in range(4):
-            ep[C.EP_MINXI + j] = xi[j]
-        ep[C.EP_MAXTILT] = abs(q[4])
-        ep[C.EP_NSUB] = n_sub[i]
+    for i in prange(loads.shape[0]):
+        _build_one(i, P_base, c_sup, zeta_s, zeta_L, mass_without_load, gravity, ref_u, loads, cLs, cTs,
+                   n_sub, U0, UG, min_share, P_out, X_out, EP_out, ok)
+
+
+@njit(cache=True)
+def build_cranes_serial(P_base, c_sup, zeta_s, zeta_L, mass_without_load, gravity, ref_u, loads, cLs, cTs,
+                        n_sub, U0, UG, min_share, P_out, X_out, EP_out, ok):
+    """:func:`build_cranes` in one thread (a few cranes: no thread pool to wake; same results)."""
+    for i in range(loads.shape[0]):
+        _build_one(i, P_base, c_sup, zeta_s, zeta_L, mass_without_load, gravity, ref_u, loads, cLs, cTs,
+                   n_sub, U0, UG, min_share, P_out, X_out, EP_out, ok)
 
 
 class CraneSetup:
@@ -128,24 +152,23 @@ class CraneSetup:
                  actuator_limits: ActuatorLimits | None = None, rewards: RewardWeights | None = None,
                  goal_tolerance: GoalTolerance | None = None, time_limit: float | None = None,
                  distribution: TaskDistribution | None = None):
-        params = params if params is not None else CraneParams()
-        if not isinstance(params, CraneParams):
-            raise ValueError(f"params must be a CraneParams, got {type(params).__name__}")
-        distribution = distribution if distribution is not None else TaskDistribution(task=task)
+        if not isinstance(task, str) or task not in TASKS:
+            raise ValueError(f"task = {task!r}; allowed: {', '.join(TASKS)}")
+        params = instance("params", params, CraneParams, from_dict=False)
+        distribution = (TaskDistribution(task=task) if distribution is None
+                        else instance("task_distribution", distribution, TaskDistribution, from_dict=False))
         if distribution.task != task:
             distribution = distribution.replace(task=task)
-        time_limit = TIME_LIMITS[task] if time_limit is None else float(time_limit)
-        if not (math.isfinite(time_limit) and time_limit > 0):
-            raise ValueError(f"time_limit = {time_limit!r} s must be > 0")
+        time_limit = TIME_LIMITS[task] if time_limit is None else time_limit
         self.task = task
         self.params = params
         self.distribution = distribution
         self.model = CraneModel(params)
         self.config = EnvConfig(
             params=params,
-            limits=actuator_limits if actuator_limits is not None else ActuatorLimits(),
-            rewards=rewards if rewards is not None else RewardWeights(),
-            tolerance=goal_tolerance if goal_tolerance is not None else GoalTolerance(),
+            limits=instance("actuator_limits", actuator_limits, ActuatorLimits),
+            rewards=instance("rewards", rewards, RewardWeights),
+            tolerance=instance("goal_tolerance", goal_tolerance, GoalTolerance),
             dt=CONTROL_PERIOD,
             time_limit=time_limit,
         )
@@ -180,33 +203,71 @@ class CraneSetup:
         return kinematics.boom_length_for_radius(self.P_base, radius, theta2)
 
     # --- episodes ----------------------------------------------------------------------------------
+    def option_range(self, name: str) -> tuple[float, float, str, bool]:
+        """(lo, hi, unit, lo excluded) allowed for the reset option ``name`` (the crane's own limits for
+        the boom pose)."""
+        lim_lo, lim_hi = self.config.position_limits
+        if name in ("boom_angle", "goal_boom_angle"):
+            return float(lim_lo[1]), float(lim_hi[1]), "rad", False
+        if name in ("boom_length", "goal_boom_length"):
+            return float(lim_lo[2]), float(lim_hi[2]), "m", False
+        if name in ("rope_length", "goal_rope_length"):
+            return float(lim_lo[3]), float(lim_hi[3]), "m", False
+        if name in ("start_angle", "goal_angle"):
+            return (*ANGLE_RANGE, "rad", False)
+        return _distribution_range(name)
+
+    def check_options(self, options, n: int) -> dict[str, np.ndarray]:
+        """Reset options as float arrays (a scalar or one value per crane, shape (n,)), each checked
+        against :meth:`option_range`; a one-line error names a bad option and what it allows."""
+        options = mapping("reset options", options)
+        unknown = set(options) - set(OPTION_KEYS) - {"reset_mask"}
+        if unknown:
+            raise ValueError(f"unknown reset option(s) {sorted(unknown)}; allowed: {', '.join(OPTION_KEYS)}")
+        out = {}
+        for name, value in options.items():
+            if name == "reset_mask":
+                out[name] = value
+                continue
+            lo, hi, unit, lo_open = self.option_range(name)
+            v = float_array(f"reset option {name}", value, lo, hi, unit=unit, lo_open=lo_open)
+            if v.ndim != 0 and v.shape != (n,):
+                raise ValueError(f"reset option {name} must be a number or have shape ({n},) (one value per "
+                                 f"crane), got shape {v.shape}")
+            out[name] = v
+        return out
+
     def draw(self, rng: np.random.Generator, k: int, options: dict | None = None) -> TaskDraws:
         """k episodes from the task distribution; ``options`` fix single quantities (OPTION_KEYS)."""
         d = self.distribution
         p = self.params
-        options = dict(options or {})
-        unknown = set(options) - set(OPTION_KEYS) - {"reset_mask"}
-        if unknown:
-            raise ValueError(f"unknown reset option(s) {sorted(unknown)}; allowed: {', '.join(OPTION_KEYS)}")
+        options = self.check_options(options, k)
 
         def uni(rng_range):
             return rng.uniform(rng_range[0], rng_range[1], size=k)
 
         def loguni(rng_range):
-            return np.exp(rng.uniform(math.log(rng_range[0]), math.log(rng_range[1]), size=k))
+            # exp(log(x)) may round past the range's ends (a range (1e10, 1e10) would leave the crane's)
+            draw = np.exp(rng.uniform(math.log(rng_range[0]), math.log(rng_range[1]), size=k))
+            return np.clip(draw, rng_range[0], rng_range[1])
 
         def opt(name, value):
             if name in options:
-                v = np.broadcast_to(np.asarray(options[name], dtype=float), (k,)).copy()
-                if not np.all(np.isfinite(v)):
-                    raise ValueError(f"reset option {name} must be finite")
-                return v
+                return np.broadcast_to(options[name], (k,)).copy()
             return value
 
         lim_lo, lim_hi = self.config.position_limits
-        margin = np.array([0.0, math.radians(1.0), 0.0, 0.1])
+        # draw margin inside the limits, at most a quarter of a (short) range
+        margin = np.minimum(np.array([0.0, math.radians(1.0), 0.0, 0.1]), 0.25 * (lim_hi - lim_lo))
         lo = lim_lo + margin
         hi = lim_hi - margin
+
+        def within(rng_range, j):
+            """A distribution range intersected with the crane's range j (a range wholly outside
+            collapses onto the nearest end): the draws follow the crane's own limits."""
+            a = min(max(rng_range[0], float(lo[j])), float(hi[j]))
+            b = min(max(rng_range[1], float(lo[j])), float(hi[j]))
+            return (a, b)
 
         # every quantity is drawn in a fixed order so that a seed fixes the episode
         c_L = opt("bearing_rigidity", loguni(d.bearing_rigidity))
@@ -214,9 +275,9 @@ class CraneSetup:
         rho = opt("utilisation", uni(d.utilisation))
         load_uniform = uni(d.load_mass) if d.load_mass is not None else None
         boom_span = p.boom_length_max - p.boom_base_length
-        th2 = opt("boom_angle", uni(d.boom_angle))
+        th2 = opt("boom_angle", uni(within(d.boom_angle, 1)))
         e1 = opt("boom_length", p.boom_base_length + boom_span * uni(d.boom_length_fraction))
-        e2 = opt("rope_length", uni(d.rope_length))
+        e2 = opt("rope_length", uni(within(d.rope_length, 3)))
         sign = np.where(rng.random(k) < 0.5, -1.0, 1.0)
         signs = np.where(rng.random((k, 3)) < 0.5, -1.0, 1.0)
         if self.task == "pick_and_place":
@@ -252,8 +313,6 @@ class CraneSetup:
         load = rho * rated if load_uniform is None else load_uniform
         load = np.clip(load, d.load_mass_limits[0], d.load_mass_limits[1])
         load = opt("load_mass", load)
-        if np.any(load < 0):
-            raise ValueError("load_mass must be >= 0")
         return TaskDraws(load, c_L, c_T, u0, ug)
 
     def build(self, draws: TaskDraws, P_out, X_out, EP_out) -> np.ndarray:
@@ -261,10 +320,11 @@ class CraneSetup:
         p = self.params
         ok = np.zeros(draws.load.shape[0], dtype=np.bool_)
         n_sub = self.substeps(draws.c_T, draws.c_L, draws.load)
-        build_cranes(self.P_base, p.outrigger_stiffness, p.support_damping_ratio, p.bearing_damping_ratio,
-                     p.total_mass - p.load_mass, p.gravity, REFERENCE_U, draws.load, draws.c_L, draws.c_T,
-                     n_sub, np.ascontiguousarray(draws.u_start), np.ascontiguousarray(draws.u_goal),
-                     self.distribution.min_support_share, P_out, X_out, EP_out, ok)
+        kernel = build_cranes if draws.load.shape[0] >= PARALLEL_MIN_CRANES else build_cranes_serial
+        kernel(self.P_base, p.outrigger_stiffness, p.support_damping_ratio, p.bearing_damping_ratio,
+               p.total_mass - p.load_mass, p.gravity, REFERENCE_U, draws.load, draws.c_L, draws.c_T,
+               n_sub, np.ascontiguousarray(draws.u_start), np.ascontiguousarray(draws.u_goal),
+               self.distribution.min_support_share, P_out, X_out, EP_out, ok)
         return ok
 
     def new_episodes(self, rng, k, options, P_out, X_out, EP_out, U_out, UD_out) -> TaskDraws:
@@ -287,7 +347,7 @@ class CraneSetup:
             raise ValueError(
                 f"no feasible episode after {MAX_DRAW_ROUNDS} draws: at the start or goal pose some support "
                 f"carries less than {self.distribution.min_support_share:.0%} of its share of the weight "
-                f"(options={options}); change the options or the task distribution"
+                f"(options={show(options, 200)}); change the options or the task distribution"
             )
         U_out[:] = draws.u_start
         UD_out[:] = 0.0

@@ -54,7 +54,11 @@ def capacity_lookup(cap, th2, e1):
     n1 = int(cap[CAP_N_THETA2])
     n2 = int(cap[CAP_N_ETA1])
     s = (th2 - cap[CAP_THETA2_LO]) / (cap[CAP_THETA2_HI] - cap[CAP_THETA2_LO]) * (n1 - 1)
-    t = (e1 - cap[CAP_ETA1_LO]) / (cap[CAP_ETA1_HI] - cap[CAP_ETA1_LO]) * (n2 - 1)
+    # a boom that does not telescope (base length = longest length) has one column of lengths
+    if cap[CAP_ETA1_HI] > cap[CAP_ETA1_LO]:
+        t = (e1 - cap[CAP_ETA1_LO]) / (cap[CAP_ETA1_HI] - cap[CAP_ETA1_LO]) * (n2 - 1)
+    else:
+        t = 0.0
     s = min(max(s, 0.0), n1 - 1.0)
     t = min(max(t, 0.0), n2 - 1.0)
     i = min(int(s), n1 - 2)
