@@ -24,7 +24,7 @@ FIG_XI = "xi_vs_time.png"
 FIG_MOTION = "slew_radius_vs_time.png"
 FIG_TIMES = "completion_time.png"
 TRACE_CSV = "figure_episode.csv"
-SUPPORTS = ("S0 rear right", "S1 front right", "S2 front left", "S3 rear left")
+SUPPORTS = ("S0 rear left", "S1 front left", "S2 front right", "S3 rear right")
 #: the baselines the figures are drawn for first
 PAPER, MAX_RATE = "paper", "max-rate"
 

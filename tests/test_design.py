@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import subprocess
 import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -161,3 +162,17 @@ def test_step_period_refuses_a_short_work_array():
     assert np.all(buf[work.size:] == 7.0)
     status, _ = integrators.step_period(x.copy(), u0, z, z, model.P, 0.1 / 8, 8, buf[: work.size], diag)
     assert status == integrators.OK
+
+
+def test_generated_blocks_of_docs_model_md_are_what_the_code_gives_today():
+    # the parameter and natural-frequency tables in docs/model.md are written by
+    # `python -m crane_env.paper --update-doc`; a stale copy is a wrong figure in the docs
+    import re
+
+    from crane_env.paper.report import frequency_table, parameter_table
+
+    doc = (Path(__file__).parents[1] / "docs" / "model.md").read_text(encoding="utf-8")
+    for name, table in (("params", parameter_table), ("frequencies", frequency_table)):
+        block = re.search(rf"<!-- BEGIN GENERATED: {name} -->\n(.*?)<!-- END GENERATED: {name} -->", doc, re.S)
+        assert block is not None, name
+        assert block.group(1).strip() == table().strip(), f"docs/model.md block {name!r} is stale"

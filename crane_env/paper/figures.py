@@ -75,7 +75,7 @@ def make_figures(runs: Sequence[Run], out: Path) -> list[Path]:
     axs[0].axhline(-2.79, color="C0", ls="--", lw=0.8, label="paper xi0,min at 1e7: -2.79 mm")
     axs[0].axhline(0.12, color="C1", ls="--", lw=0.8, label="paper xi0,min at 5e7: +0.12 mm")
     axs[0].legend(loc="upper right", fontsize=8, framealpha=0.9)
-    axs[0].set_title("Fig. 7: ground deflection under S0 (rear right) and S1 (front right), slewing")
+    axs[0].set_title("Fig. 7: ground deflection under S0 (rear left) and S1 (front left), slewing")
     axs[1].set_xlabel("t [s]")
     _operating_axis(axs[1], pair[0])
     written.append(_save(fig, out / FIGURE_FILES["fig07"]))

@@ -20,30 +20,30 @@ from .runs import Run, _find, run_metrics, simulate_case, static_tilt_deg
 
 _TUNED = "tuned by tools/tune_defaults.py toward the paper's Fig. 7"
 SOURCES: dict[str, str] = {
-    "outrigger_half_span_x": "assumed: base 4.2 m, middle of docs/model.md §9 (3.6-4.6 m)",
-    "outrigger_half_span_y": f"{_TUNED} (prior 2.3 m); docs/model.md §9: base 4.0-5.2 m",
+    "outrigger_half_span_x": "assumed: base 4.2 m, middle of the design ranges (3.6-4.6 m)",
+    "outrigger_half_span_y": f"{_TUNED} (prior 2.3 m); the design ranges: base 4.0-5.2 m",
     "outrigger_center_x": "assumed: the outrigger rectangle is the reference; the slewing axis is "
                           "0.9 m behind its centre (bearing_x)",
-    "ground_stiffness": f"{_TUNED} (prior 15 MN/m); docs/model.md §9: 1.5-40 MN/m, i.e. medium sand under "
+    "ground_stiffness": f"{_TUNED} (prior 15 MN/m); the design ranges: 1.5-40 MN/m, i.e. medium sand under "
                         "a pad",
-    "outrigger_stiffness": "assumed: middle of docs/model.md §9 (50-300 MN/m)",
-    "support_damping_ratio": "assumed: 5 %, docs/model.md §9 (3-10 %)",
-    "tyre_stiffness": "docs/model.md §9 (0.8-1.2 MN/m per tyre), middle",
+    "outrigger_stiffness": "assumed: middle of the design ranges (50-300 MN/m)",
+    "support_damping_ratio": "assumed: 5 %, the design ranges (3-10 %)",
+    "tyre_stiffness": "the design ranges (0.8-1.2 MN/m per tyre), middle",
     "front_axle_x": "assumed: 3-axle truck chassis, 4.2 m from the front axle to the tandem centre",
     "rear_axle_x": "assumed: rear tandem centre 0.3 m behind the slewing axis",
     "tyre_half_track": "assumed: track 2.0 m",
     "tyres_front_per_side": "assumed: single front tyres",
     "tyres_rear_per_side": "assumed: two tyres per side at the rear (twin tyres, or a tandem with single "
                            "tyres lumped at its centre)",
-    "chassis_torsional_stiffness": f"{_TUNED} (prior 3.5e7 N m/rad); the soft end of docs/model.md §9 "
+    "chassis_torsional_stiffness": f"{_TUNED} (prior 3.5e7 N m/rad); the soft end of the design ranges "
                                    "(3e7-1.5e8 N m/rad): truck frames are torsionally soft",
     "beam_rear_mass": "assumed: rear outrigger box with its two outriggers",
     "beam_front_mass": "assumed: front outrigger box with its two outriggers",
     "beam_long_mass": "assumed: frame, axles, engine; lower assembly 11.5 t in all "
-                      "(docs/model.md §9: 10-14 t)",
+                      "(the design ranges: 10-14 t)",
     "beam_long_front_x": "assumed: frame 7.2 m long",
     "beam_long_rear_x": "assumed: frame 7.2 m long",
-    "driver_cab_mass": "docs/model.md §9: driver's cab ~1-2 t at the front",
+    "driver_cab_mass": "the design ranges: driver's cab ~1-2 t at the front",
     "driver_cab_x": "assumed: cab over the front axle",
     "driver_cab_z": "assumed",
     "bearing_x": "assumed: slewing ring over the rear part of the chassis",
@@ -51,23 +51,23 @@ SOURCES: dict[str, str] = {
     "bearing_rigidity": "the paper: 5e7 N m/rad, its stiffest value (Figs. 6-8); the paper cases set "
                         "their own c_L",
     "bearing_damping_ratio": "assumed: 5 % of the tilt mode (Phi2, boom-elevation cylinder)",
-    "upper_mass": "docs/model.md §9: upper assembly without boom 3-5 t, middle",
+    "upper_mass": "the design ranges: upper assembly without boom 3-5 t, middle",
     "upper_cg_x": "assumed: drives and cab slightly behind the slewing axis",
     "upper_cg_z": "assumed",
     "upper_gyration_radius": "assumed",
-    "counterweight_mass": f"{_TUNED} (prior 3 t); the light end of docs/model.md §9 (2-4 t)",
-    "counterweight_x": f"{_TUNED} (prior -2.0 m); the near end of docs/model.md §9 (1.5-2.5 m behind "
+    "counterweight_mass": f"{_TUNED} (prior 3 t); the light end of the design ranges (2-4 t)",
+    "counterweight_x": f"{_TUNED} (prior -2.0 m); the near end of the design ranges (1.5-2.5 m behind "
                        "the slewing axis)",
     "counterweight_z": "assumed",
     "counterweight_gyration_radius": "assumed",
     "boom_pivot_x": "assumed: boom foot 0.5 m behind the slewing axis",
     "boom_pivot_z": "assumed",
-    "boom_base_mass": "docs/model.md §9: boom 2-3.5 t; 2.8 t in all",
-    "boom_base_length": "docs/model.md §9: ~8.5 m retracted; with the paper's 12.342 m for one section "
+    "boom_base_mass": "the design ranges: boom 2-3.5 t; 2.8 t in all",
+    "boom_base_length": "the design ranges: ~8.5 m retracted; with the paper's 12.342 m for one section "
                         "out, one section adds 3.842 m",
-    "boom_tele_mass": "docs/model.md §9: boom 2-3.5 t; 2.8 t in all",
+    "boom_tele_mass": "the design ranges: boom 2-3.5 t; 2.8 t in all",
     "boom_tele_length": "assumed: the telescopic sections lumped into one 7.5 m section",
-    "boom_length_max": "docs/model.md §9: up to ~20 m",
+    "boom_length_max": "the design ranges: up to ~20 m",
     "boom_angle_min": "assumed",
     "boom_angle_max": "assumed",
     "rope_length_min": "assumed",
@@ -87,7 +87,7 @@ def parameter_table() -> str:
     """Markdown table of every CraneParams field: default, unit, ranges, meaning, source."""
     from ..physics.params import MODEL_RANGES
 
-    rows = ["| parameter | default | unit | typical range (docs/model.md §9) | allowed | what it is "
+    rows = ["| parameter | default | unit | design range | allowed | what it is "
             "| source of the default |",
             "|---|---|---|---|---|---|---|"]
     for name, default, unit, (lo, hi), doc in CraneParams.field_table():
@@ -187,7 +187,7 @@ def explanations(runs: Sequence[Run], base: CraneParams | None = None) -> dict[s
                 "its height times the extra tilt), so the paper's "
                 "2.9 mm difference needs S0 right at its lift-off threshold at 5e7 and a soft frame "
                 "twist that lets the lifted corner rise; tools/tune_defaults.py ends at the bounds of "
-                "docs/model.md §9 (k_t = 3e7 N m/rad, counterweight 2 t at 1.5 m) and cannot keep both a "
+                "the design ranges (k_t = 3e7 N m/rad, counterweight 2 t at 1.5 m) and cannot keep both a "
                 "0.12 mm margin at 5e7 and a 2.79 mm lift at 1e7.")
         elif key == "fig8":
             st0 = static_tilt_deg(r.pc, base, 0.0)
@@ -353,7 +353,7 @@ def write_report(runs: Sequence[Run], out: Path, base: CraneParams | None, secon
               + ": slewing hardly excites the tilt, because the slew acts about the vertical and "
               "the tilt lies in the boom plane; only the small centrifugal and Coriolis terms of a "
               "0.0675 1/s slew couple them. The tilt itself is static, xi4 ~ M / c_L.",
-              "- **Fig. 7**: S0 (rear right) reaches its minimum with the boom over the left front "
+              "- **Fig. 7**: S0 (rear left) reaches its minimum with the boom over the right front "
               "quarter. With the torsionally soft frame the rear beam, nearer the slewing ring, takes "
               "most of the side moment, so S0 lifts before S1; once lifted, its height is set by the "
               "frame twist, which makes it sensitive to the ~13 kN m of extra overturning moment that "
