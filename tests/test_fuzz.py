@@ -23,12 +23,10 @@ import pytest
 from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
 
-from crane_env.envs import core as C
 from crane_env.envs.config import TASKS
 from crane_env.envs.crane import TruckCraneEnv
 from crane_env.envs.tasks import OPTION_KEYS
 from crane_env.envs.vector import TruckCraneVectorEnv
-from crane_env.physics import integrators
 from crane_env.physics.params import CraneParams
 
 settings.register_profile("fuzz", max_examples=12, deadline=None, derandomize=True,
@@ -37,9 +35,6 @@ settings.register_profile("fuzz-long", max_examples=300, deadline=None,
                           suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large])
 PROFILE = settings.get_profile(os.environ.get("HYPOTHESIS_PROFILE_FUZZ", "fuzz"))
 
-#: item 1 of issue 9 (more than MAX_SUB substeps per period) belongs to the integrator's owner: cranes
-#: that need more are left out here until the integrator sizes its scratch for them
-MAX_SUB = getattr(integrators, "MAX_SUB", 64)
 FIELDS = {f.name: f for f in dataclasses.fields(CraneParams)}
 # the fields that change what the environments compute most (geometry, stiffness, masses, limits)
 VARIED = ("outrigger_half_span_x", "outrigger_half_span_y", "outrigger_center_x", "ground_stiffness",
@@ -118,10 +113,6 @@ def assert_clear(err: BaseException) -> None:
     assert msg and "\n" not in msg, f"not a one-line message: {msg!r}"
 
 
-def too_many_substeps(ep) -> bool:
-    return bool(np.any(np.asarray(ep)[..., C.EP_NSUB] > MAX_SUB))
-
-
 def refused(err, strict) -> None:
     """A clear error; for a valid input only the draw's own refusal (every draw infeasible)."""
     assert_clear(err)
@@ -134,8 +125,6 @@ def check_single(env, options, actions, seed, strict):
         obs, info = env.reset(seed=seed, options=options)
     except CLEAR as err:
         refused(err, strict)
-        return
-    if too_many_substeps(env._ep):
         return
     assert env.observation_space.contains(obs), obs
     for a in actions:
@@ -153,8 +142,6 @@ def check_single(env, options, actions, seed, strict):
             except CLEAR as err:
                 refused(err, strict)
                 return
-            if too_many_substeps(env._ep):
-                return
 
 
 def check_vector(vec, options, actions, seed, strict):
@@ -164,8 +151,6 @@ def check_vector(vec, options, actions, seed, strict):
         refused(err, strict)
         return
     for a in actions:
-        if too_many_substeps(vec._EP):
-            return
         one = isinstance(a, np.ndarray) and a.shape == (4,) and a.dtype.kind == "f"
         batch = np.broadcast_to(a, (vec.num_envs, 4)) if one else a
         try:
