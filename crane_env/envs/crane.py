@@ -94,7 +94,7 @@ def check_actions(action, n: int | None = None) -> np.ndarray:
     if raw.dtype.kind not in "iuf":
         raise InputTypeError(f"action must be numbers in [-1, 1] of shape {shape}, got {show(action)} "
                              f"(dtype {raw.dtype})")
-    a = np.array(raw, dtype=np.float64)
+    a = np.array(raw, dtype=np.float64, order="C")  # one memory layout: one compiled kernel
     if a.shape != shape:
         raise ValueError(f"action must have shape {shape}, got {a.shape}")
     if not np.isfinite(a).all():
@@ -341,6 +341,12 @@ class TruckCraneEnv(gym.Env):
         state = self.__dict__.copy()
         state["_viewer"] = None
         return state
+
+    def __setstate__(self, state):
+        self.__dict__.update(state)
+        # pickle drops the read-only flag of the shared capacity table; restoring it keeps the
+        # kernels' argument types (and so their compiled code) the same as before pickling
+        self._cap.flags.writeable = False
 
     # --- helpers ---------------------------------------------------------------------------------
     def decode_observation(self, obs) -> dict[str, np.ndarray]:

@@ -132,7 +132,8 @@ def build_cranes(P_base, c_sup, zeta_s, zeta_L, mass_without_load, gravity, ref_
     support carries at least ``min_share`` of its share (a quarter) of the total weight.
     """
     for i in prange(loads.shape[0]):
-        _build_one(i, P_base, c_sup, zeta_s, zeta_L, mass_without_load, gravity, ref_u, loads, cLs, cTs,
+        # prange's index is unsigned: cast it so that both builders share one compiled _build_one
+        _build_one(np.int64(i), P_base, c_sup, zeta_s, zeta_L, mass_without_load, gravity, ref_u, loads, cLs, cTs,
                    n_sub, U0, UG, min_share, P_out, X_out, EP_out, ok)
 
 
