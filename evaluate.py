@@ -44,9 +44,13 @@ import time
 from pathlib import Path
 from typing import Any
 
-from agents.evaluate import DEFAULT_SETTLE, METRIC_DEFINITIONS
-from agents.io import UserError, run_main
-from agents.policies import WHICH
+try:  # Ctrl-C while the libraries load (numba, torch): one line, nothing has been written
+    from agents.evaluate import DEFAULT_SETTLE, METRIC_DEFINITIONS
+    from agents.io import UserError, run_main
+    from agents.policies import WHICH
+except KeyboardInterrupt:
+    print("evaluate.py: interrupted while starting; nothing was written", file=sys.stderr)
+    sys.exit(130)
 
 #: the largest --settle [s]: an hour of zero commands after each success
 MAX_SETTLE = 3600.0

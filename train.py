@@ -38,8 +38,12 @@ import sys
 import time
 from pathlib import Path
 
-from agents.io import UserError, atomic_write_text, run_main
-from agents.runs import ALGOS, EVAL_SEED_OFFSET, RunConfig
+try:  # Ctrl-C while the libraries load (numba, torch): one line, nothing has been written
+    from agents.io import UserError, atomic_write_text, run_main
+    from agents.runs import ALGOS, EVAL_SEED_OFFSET, RunConfig
+except KeyboardInterrupt:
+    print("train.py: interrupted while starting; nothing was written", file=sys.stderr)
+    sys.exit(130)
 
 
 def parse_args(argv=None):

@@ -692,3 +692,19 @@ def test_evaluate_bad_arguments_are_refused_before_any_episode(tmp_path, capsys,
     assert ev.main(["--policy", "paper", "--episodes", "1", "--no-progress", *extra]) == 2
     assert needle in one_line_error(capsys.readouterr().err, "evaluate.py")
     assert snapshot(tmp_path) == before
+
+
+@pytest.mark.parametrize("script", ["train.py", "evaluate.py"])
+def test_ctrl_c_while_the_libraries_load_is_one_line_and_exit_130(script, tmp_path):
+    # a stand-in `agents` package whose import is interrupted, as Ctrl-C during numba's or torch's
+    # start-up would be; nothing may be written and no traceback printed
+    fake = tmp_path / "fake" / "agents"
+    fake.mkdir(parents=True)
+    (fake / "__init__.py").write_text("raise KeyboardInterrupt\n")
+    out = tmp_path / "out"
+    code = (f"import sys, runpy; sys.path.insert(0, {str(fake.parent)!r}); "
+            f"sys.argv = [{script!r}, '--out', {str(out)!r}]; runpy.run_path({script!r}, run_name='__main__')")
+    p = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True, timeout=60)
+    assert p.returncode == 130, p.stderr
+    assert p.stderr.strip() == f"{script}: interrupted while starting; nothing was written"
+    assert not out.exists()
