@@ -41,7 +41,8 @@ from functools import lru_cache
 import numpy as np
 from scipy.linalg import eigh
 
-from crane_env.envs.observation import OBS_SIZE, decode_observation
+from crane_env.envs.config import SLEW_TASKS
+from crane_env.envs.observation import decode_observation
 from crane_env.physics.cases import SLEW_RATE_PAPER, paper_profile
 from crane_env.physics.model import CraneModel
 from crane_env.physics.params import CraneParams
@@ -49,7 +50,8 @@ from crane_env.physics.params import CraneParams
 from .planning import UNSHAPED, Shaper, min_move_time, plan_rates, ramp_time, zv_shaper, zvd_shaper
 
 #: drives each task moves (indices into theta1, theta2, eta1, eta2)
-TASK_DRIVES = {"slew": (0,), "luff": (1,), "telescope": (2,), "hoist": (3,), "pick_and_place": (0, 1, 3)}
+TASK_DRIVES = {"slew": (0,), "slew_safe": (0,), "luff": (1,), "telescope": (2,), "hoist": (3,),
+               "pick_and_place": (0, 1, 3)}
 #: proportional correction after the plan: time constant [s] and rate cap (fraction of the limit)
 CORRECTION_TIME = 1.0
 CORRECTION_RATE = 0.05
@@ -100,7 +102,7 @@ class ProfilePolicy:
     def predict(self, observation, state=None, episode_start=None, deterministic: bool = True):
         obs = np.asarray(observation, dtype=np.float32)
         single = obs.ndim == 1
-        batch = obs.reshape(-1, OBS_SIZE)
+        batch = obs.reshape(-1, obs.shape[-1])
         d = decode_observation(batch, self.env.config)
         actions = np.zeros((batch.shape[0], 4), dtype=np.float32)
         for i in range(batch.shape[0]):
@@ -164,7 +166,7 @@ class BrakingFeedback:
         self.beta = float(beta)
         self.approach_time = float(approach_time)
         # the slew task: slew, and hold radius and height with luff and hoist (see above)
-        self.drives = (0, 1, 3) if self.env.task == "slew" else TASK_DRIVES[self.env.task]
+        self.drives = (0, 1, 3) if self.env.task in SLEW_TASKS else TASK_DRIVES[self.env.task]
         tol = self.env.config.tolerance
         # goal tolerance per drive in its own unit (radius and height tolerances for the lengths,
         # through the boom length for the boom angle)
@@ -175,9 +177,9 @@ class BrakingFeedback:
     def predict(self, observation, state=None, episode_start=None, deterministic: bool = True):
         obs = np.asarray(observation, dtype=np.float32)
         single = obs.ndim == 1
-        batch = obs.reshape(-1, OBS_SIZE)
+        batch = obs.reshape(-1, obs.shape[-1])
         err = np.zeros((batch.shape[0], 4))
-        if self.env.task == "slew":
+        if self.env.task in SLEW_TASKS:
             # errors straight from the observation (vectorised: the demonstrator of behaviour cloning)
             d = decode_observation(batch, self.env.config)
             err[:, 0] = d["goal_error"][:, 0]
@@ -312,8 +314,8 @@ class BringInProfile(ProfilePolicy):
 
     def __init__(self, env, target_utilisation: float = 0.65, overlap: float = math.radians(60.0)):
         super().__init__(env)
-        if self.env.task != "slew":
-            raise ValueError("BringInProfile is defined for the slew task")
+        if self.env.task not in SLEW_TASKS:
+            raise ValueError(f"BringInProfile is defined for the slew tasks {SLEW_TASKS}, not {self.env.task!r}")
         self.target = float(target_utilisation)
         self.overlap = float(overlap)
 
@@ -383,7 +385,7 @@ def lower_bound_time(env, observation) -> float | np.ndarray:
     stability ignored. One observation or a batch."""
     view = _EnvView(env)
     obs = np.asarray(observation, dtype=np.float32)
-    batch = obs.reshape(-1, OBS_SIZE)
+    batch = obs.reshape(-1, obs.shape[-1])
     d = decode_observation(batch, view.config)
     out = np.zeros(batch.shape[0])
     for i in range(batch.shape[0]):

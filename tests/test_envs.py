@@ -54,7 +54,8 @@ def test_gymnasium_and_sb3_checkers_pass_without_warnings(env_id):
 def test_spaces_and_info_values(env_id):
     env = gym.make(env_id)
     assert env.action_space == gym.spaces.Box(-1.0, 1.0, (4,), np.float32)
-    assert env.observation_space.shape == (42,) and env.observation_space.dtype == np.float32
+    size = 44 if env_id == "TruckCrane/SlewSafe-v0" else 42  # + the load-moment indicator's 2
+    assert env.observation_space.shape == (size,) and env.observation_space.dtype == np.float32
     assert sum(e.length for e in OBSERVATION_LAYOUT) == 42
     obs, info = env.reset(seed=1)
     base = env.unwrapped

@@ -50,7 +50,9 @@ TOLERANCE_RANGES = {
 ANGLE_RANGE = (-1000.0, 1000.0)
 #: allowed time limits [s]: at least one control period
 TIME_LIMIT_RANGE = (0.1, 1e6)
-TASKS = ("slew", "pick_and_place", "luff", "telescope", "hoist")
+TASKS = ("slew", "pick_and_place", "luff", "telescope", "hoist", "slew_safe")
+#: tasks that slew the load to a goal angle (the slew drive moves; luff and hoist may help)
+SLEW_TASKS = ("slew", "slew_safe")
 
 
 @dataclass(frozen=True)
@@ -183,6 +185,11 @@ class TaskDistribution:
                 v = number_pair(name, getattr(self, f.name), lo, hi, unit=unit, lo_open=lo_open)
             object.__setattr__(self, f.name, v)
 
+    @classmethod
+    def for_task(cls, task: str) -> TaskDistribution:
+        """The default distribution of a task (:data:`TASK_DEFAULTS` changes the fields' defaults)."""
+        return cls(task=task, **TASK_DEFAULTS.get(task, {}))
+
     def replace(self, **changes) -> TaskDistribution:
         d = asdict(self)
         unknown = set(changes) - set(d)
@@ -226,8 +233,24 @@ def _distribution_range(name: str) -> tuple[float, float, str, bool]:
     raise KeyError(name)
 
 
+#: fields of TaskDistribution whose default differs per task. SlewSafe: the start over one side of the
+#: truck (68-80 deg from the rear, either side, drawn by reset; where the side's first-lift load is
+#: highest), the goal over the other side at an angle drawn the same way, reached through the rear or
+#: the front sector (rated lower than the side); ``utilisation`` is of the rated load of the lowest-rated
+#: sector on the way (:mod:`crane_env.physics.rating`), capped so that the load is legal by the rated
+#: chart where it is lifted and set down; the start and goal need 5 % of a support's share (a load near
+#: the rating). Tuned so that the measured properties in TruckCraneEnv's docstring hold.
+TASK_DEFAULTS: dict[str, dict] = {
+    "slew_safe": {
+        "start_angle": _deg(68.0, 80.0),
+        "utilisation": (0.45, 1.3),
+        "min_support_share": 0.05,
+        "boom_angle": _deg(30.0, 60.0),
+    },
+}
+
 #: time limits per task [s]
-TIME_LIMITS = {"slew": 80.0, "pick_and_place": 100.0, "luff": 60.0, "telescope": 60.0, "hoist": 60.0}
+TIME_LIMITS = {"slew": 80.0, "slew_safe": 80.0, "pick_and_place": 100.0, "luff": 60.0, "telescope": 60.0, "hoist": 60.0}
 
 
 @dataclass(frozen=True)

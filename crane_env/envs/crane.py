@@ -26,6 +26,7 @@ from .config import (
     _distribution_range,
 )
 from .observation import decode_observation, observation_space, observation_table
+from .safety import lmi_observation, step_cost
 from .tasks import CraneSetup
 
 RENDER_FPS = 10
@@ -47,9 +48,9 @@ def make_setup(task: str = "slew", params: CraneParams | None = None,
     if not isinstance(task, str) or task not in TASKS:
         raise ValueError(f"task = {task!r}; allowed: {', '.join(TASKS)}")
     if isinstance(task_distribution, Mapping):
-        dist = TaskDistribution(task=task).replace(**task_distribution)
+        dist = TaskDistribution.for_task(task).replace(**task_distribution)
     elif task_distribution is None:
-        dist = TaskDistribution(task=task)
+        dist = TaskDistribution.for_task(task)
     elif isinstance(task_distribution, TaskDistribution):
         dist = task_distribution
     else:
@@ -254,7 +255,7 @@ class TruckCraneEnv(gym.Env):
         self.render_mode = render_mode
         self.config = self.setup.config
         self.action_space = action_space()
-        self.observation_space = observation_space()
+        self.observation_space = observation_space(task)
         self._cfg = self.setup.cfg
         self._cap = self.setup.cap
         self._P = np.zeros((1, eq.P_SIZE))
@@ -283,7 +284,7 @@ class TruckCraneEnv(gym.Env):
         info.update(self.episode_parameters)
         if self.render_mode == "human":
             self.render()
-        return self._obs.copy(), info
+        return self._observation(), info
 
     def step(self, action):
         if self._draw is None:
@@ -294,13 +295,21 @@ class TruckCraneEnv(gym.Env):
         out = self._out
         if self.render_mode == "human":
             self.render()
-        return (self._obs.copy(), float(out[C.O_REWARD]), bool(out[C.O_TERM]), bool(out[C.O_TRUNC]),
+        return (self._observation(), float(out[C.O_REWARD]), bool(out[C.O_TERM]), bool(out[C.O_TRUNC]),
                 self._info())
+
+    def _observation(self) -> np.ndarray:
+        if self.setup.chart is None:
+            return self._obs.copy()
+        return np.concatenate([self._obs, lmi_observation(self.setup.chart, self._u, self._ep)[0]])
 
     def _info(self) -> dict[str, Any]:
         out, ep = self._out, self._ep[0]
         cls = int(out[C.O_CLASS])
+        cost, lifted = step_cost(out[None], self._diag[None])
         return {
+            "cost": float(cost[0]),
+            "constraint_values": lifted[0],
             "stability": STABILITY_NAMES[cls],
             "stability_class": cls,
             "worst_stability": STABILITY_NAMES[int(ep[C.EP_WORST])],

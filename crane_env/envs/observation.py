@@ -58,30 +58,50 @@ OBSERVATION_LAYOUT = tuple(ObservationEntry(*row) for row in (
 ))
 
 
+#: the entries only the tasks with a load-moment indicator observe (``TruckCrane/SlewSafe-v0``), after
+#: the common ones (:mod:`crane_env.envs.safety`)
+LMI_LAYOUT = (
+    ObservationEntry("rated_utilisation", C.OBS_SIZE, 1, "load / rated load of the current slew sector at the "
+                     "current boom pose [-] (load-moment indicator, SlewSafe only)", "-"),
+    ObservationEntry("rated_utilisation_ahead", C.OBS_SIZE + 1, 1, "the largest rated utilisation over the slew "
+                     "still to go, at the current boom pose [-] (SlewSafe only)", "-"),
+)
+
+
+def observation_size(task: str = "slew") -> int:
+    """Length of a task's observation: the common entries, plus the load-moment indicator's where the
+    task has one."""
+    from .tasks import CHART_TASKS
+
+    return C.OBS_SIZE + (len(LMI_LAYOUT) if task in CHART_TASKS else 0)
+
+
 def observation_table() -> str:
     """The Markdown table of :data:`OBSERVATION_LAYOUT` (in ``TruckCraneEnv``'s docstring)."""
     rows = ["| index | observation | observed as |", "|-------|-------------|-------------|"]
-    for e in OBSERVATION_LAYOUT:
+    for e in OBSERVATION_LAYOUT + LMI_LAYOUT:
         idx = str(e.start) if e.length == 1 else f"{e.start}-{e.start + e.length - 1}"
         rows.append(f"| {idx} | {e.description} | {e.scale} |")
     return "\n".join(rows)
 
 
-def observation_space() -> spaces.Box:
-    low = np.full(C.OBS_SIZE, -C.OBS_CLIP, dtype=np.float32)
-    high = np.full(C.OBS_SIZE, C.OBS_CLIP, dtype=np.float32)
+def observation_space(task: str = "slew") -> spaces.Box:
+    n = observation_size(task)
+    low = np.full(n, -C.OBS_CLIP, dtype=np.float32)
+    high = np.full(n, C.OBS_CLIP, dtype=np.float32)
     low[C.OB_SIN_TH1 : C.OB_COS_TH1 + 1] = -1.0
     high[C.OB_SIN_TH1 : C.OB_COS_TH1 + 1] = 1.0
     low[C.OB_TIME] = 0.0
     high[C.OB_TIME] = 1.0
     low[C.OB_LMI] = 0.0
-    low[C.OB_ERR_FINE:] = -C.FINE_CLIP
-    high[C.OB_ERR_FINE:] = C.FINE_CLIP
+    low[C.OB_ERR_FINE : C.OBS_SIZE] = -C.FINE_CLIP
+    high[C.OB_ERR_FINE : C.OBS_SIZE] = C.FINE_CLIP
+    low[C.OBS_SIZE :] = 0.0
     return spaces.Box(low, high, dtype=np.float32)
 
 
 def decode_observation(obs, config: EnvConfig) -> dict[str, np.ndarray]:
-    """Physical quantities from one observation (shape (42,)) or a batch (shape (n, 42)).
+    """Physical quantities from one observation (shape (42,), SlewSafe (44,)) or a batch (shape (n, 42)).
 
     Keys are the names of :data:`OBSERVATION_LAYOUT`; each value has the batch shape plus the
     entry's length (no trailing axis for length 1). xi values are exact up to the clip at
@@ -89,11 +109,14 @@ def decode_observation(obs, config: EnvConfig) -> dict[str, np.ndarray]:
     ``rates_fine``) only within their clip at +-``FINE_CLIP``.
     """
     o = np.asarray(obs, dtype=np.float64)
-    if o.shape[-1] != C.OBS_SIZE:
-        raise ValueError(f"observation must have {C.OBS_SIZE} entries in its last axis, got {o.shape}")
+    sizes = (C.OBS_SIZE, C.OBS_SIZE + len(LMI_LAYOUT))
+    if o.ndim == 0 or o.shape[-1] not in sizes:
+        raise ValueError(f"observation must have {sizes[0]} (SlewSafe: {sizes[1]}) entries in its last axis, "
+                         f"got shape {o.shape}")
     rates = config.limits.rates
     tol = config.tolerance
-    return {
+    extra = {e.name: o[..., e.start] for e in LMI_LAYOUT} if o.shape[-1] == sizes[1] else {}
+    return extra | {
         "xi": o[..., C.OB_XI : C.OB_XI + 4] * C.XI_SCALE,
         "xi4": o[..., C.OB_XI + 4] * C.TILT_SCALE,
         "xi_rate": o[..., C.OB_XI_RATE : C.OB_XI_RATE + 4] * C.XI_RATE_SCALE,

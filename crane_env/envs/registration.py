@@ -11,7 +11,10 @@ ENV_IDS = {
     "TruckCrane/Luff-v0": "luff",
     "TruckCrane/Telescope-v0": "telescope",
     "TruckCrane/Hoist-v0": "hoist",
+    "TruckCrane/SlewSafe-v0": "slew_safe",
 }
+#: registered arguments that differ from the environment's defaults, per id
+ENV_KWARGS = {"TruckCrane/SlewSafe-v0": {}}
 
 
 def register_envs() -> None:
@@ -27,5 +30,5 @@ def register_envs() -> None:
             id=env_id,
             entry_point="crane_env.envs.crane:TruckCraneEnv",
             vector_entry_point="crane_env.envs.vector:TruckCraneVectorEnv",
-            kwargs={"task": task},
+            kwargs={"task": task, **ENV_KWARGS.get(env_id, {})},
         )

@@ -23,6 +23,7 @@ from crane_env.physics.kinematics import hook_height, radius
 from crane_env.physics.model import CraneModel
 from crane_env.physics.parameters import REFERENCE_U, vary_parameters
 from crane_env.physics.params import CraneParams
+from crane_env.physics.rating import rated_chart
 from crane_env.physics.statics import static_state
 from crane_env.physics.substeps import substep_table, substeps_for
 from crane_env.physics.validation import float_array, instance, mapping, show
@@ -40,7 +41,10 @@ from .config import (
     TaskDistribution,
     _distribution_range,
 )
+from .safety import ARC_SAMPLES
 
+#: tasks whose observation includes the rated chart's utilisation (the load-moment indicator)
+CHART_TASKS = ("slew_safe",)
 #: reset(options=...) keys that fix one drawn quantity (scalars; the batched env also takes arrays)
 OPTION_KEYS = (
     "load_mass", "utilisation", "bearing_rigidity", "ground_stiffness",
@@ -156,7 +160,7 @@ class CraneSetup:
         if not isinstance(task, str) or task not in TASKS:
             raise ValueError(f"task = {task!r}; allowed: {', '.join(TASKS)}")
         params = instance("params", params, CraneParams, from_dict=False)
-        distribution = (TaskDistribution(task=task) if distribution is None
+        distribution = (TaskDistribution.for_task(task) if distribution is None
                         else instance("task_distribution", distribution, TaskDistribution, from_dict=False))
         if distribution.task != task:
             distribution = distribution.replace(task=task)
@@ -176,6 +180,8 @@ class CraneSetup:
         self.cfg = self.config.vector()
         self.capacity = capacity_table(params)
         self.cap = self.capacity.array
+        #: the rated load chart (load-moment indicator) of the tasks that observe it, else None
+        self.chart = rated_chart(params) if task in CHART_TASKS else None
         self.P_base = self.model.P
         loads = distribution.load_mass if distribution.load_mass is not None else distribution.load_mass_limits
         self._substeps = substep_table(params, self.config.dt, distribution.ground_stiffness,
@@ -283,6 +289,9 @@ class CraneSetup:
         signs = np.where(rng.random((k, 3)) < 0.5, -1.0, 1.0)
         if self.task == "pick_and_place":
             th1 = rng.uniform(-math.pi, math.pi, size=k)
+        elif self.task == "slew_safe":
+            # over the right (theta1 > 0) or the left side of the truck
+            th1 = np.where(rng.random(k) < 0.5, -1.0, 1.0) * uni(d.start_angle)
         else:
             th1 = uni(d.start_angle)
         th1 = opt("start_angle", th1)
@@ -295,6 +304,12 @@ class CraneSetup:
         hoist = uni(d.hoist_change)
         if self.task in ("slew", "pick_and_place"):
             ug[:, 0] = th1 + sign * slew
+        if self.task == "slew_safe":
+            # the goal over the other side (its angle from the rear drawn as the start's), reached
+            # through the rear (sign -1 from the right side) or the front
+            side = np.sign(th1)
+            mirrored = -side * uni(d.start_angle)
+            ug[:, 0] = np.where(sign * side < 0.0, mirrored, mirrored + side * 2.0 * math.pi)
         if self.task in ("luff", "pick_and_place"):
             ug[:, 1] = _signed_change(th2, signs[:, 0] * luff, lo[1], hi[1])
         if self.task == "telescope":
@@ -310,8 +325,17 @@ class CraneSetup:
                 if np.any(arr[:, j] < lim_lo[j]) or np.any(arr[:, j] > lim_hi[j]):
                     raise ValueError(f"{which} {name} outside the crane's range "
                                      f"[{lim_lo[j]:.4g}, {lim_hi[j]:.4g}]")
-        rated = np.minimum(self.capacity(u0[:, 1], u0[:, 2]), self.capacity(ug[:, 1], ug[:, 2]))
-        load = rho * rated if load_uniform is None else load_uniform
+        legal = np.inf
+        if self.chart is not None:
+            # a utilisation of the lowest-rated sector on the way (at the start boom pose), and legal
+            # by the rated chart where the load is lifted and set down
+            s = np.linspace(0.0, 1.0, ARC_SAMPLES)
+            arc = u0[:, :1] + (ug[:, 0] - u0[:, 0])[:, None] * s
+            rated = self.chart(arc, u0[:, 1:2], u0[:, 2:3]).min(axis=1)
+            legal = np.minimum(self.chart(u0[:, 0], u0[:, 1], u0[:, 2]), self.chart(ug[:, 0], ug[:, 1], ug[:, 2]))
+        else:
+            rated = np.minimum(self.capacity(u0[:, 1], u0[:, 2]), self.capacity(ug[:, 1], ug[:, 2]))
+        load = np.minimum(rho * rated, legal) if load_uniform is None else load_uniform
         load = np.clip(load, d.load_mass_limits[0], d.load_mass_limits[1])
         load = opt("load_mass", load)
         return TaskDraws(load, c_L, c_T, u0, ug)

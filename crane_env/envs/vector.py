@@ -17,6 +17,7 @@ from . import core as C
 from .config import CONTROL_PERIOD
 from .crane import RENDER_FPS, action_space, check_actions, make_setup
 from .observation import decode_observation, observation_space
+from .safety import lmi_observation, step_cost
 from .tasks import PARALLEL_MIN_CRANES
 
 _NAMES = np.array(STABILITY_NAMES, dtype=object)
@@ -66,7 +67,7 @@ class TruckCraneVectorEnv(VectorEnv):
         self.metadata = dict(self.metadata, autoreset_mode=mode)
         self.autoreset_mode = mode
         self.single_action_space = action_space()
-        self.single_observation_space = observation_space()
+        self.single_observation_space = observation_space(task)
         self.action_space = batch_space(self.single_action_space, self.num_envs)
         self.observation_space = batch_space(self.single_observation_space, self.num_envs)
         n = self.num_envs
@@ -105,7 +106,7 @@ class TruckCraneVectorEnv(VectorEnv):
         self._reset_rows(rows, options)
         self._autoreset[rows] = False
         self._has_reset = True
-        return self._OBS.copy(), self._info()
+        return self._observation(), self._info()
 
     def step(self, actions):
         if not self._has_reset:
@@ -129,8 +130,9 @@ class TruckCraneVectorEnv(VectorEnv):
         reward = out[:, C.O_REWARD].copy()
         if self.autoreset_mode == AutoresetMode.SAME_STEP and done.any():
             final_obs = np.full(n, None, dtype=object)
+            ended = self._observation()
             for i in np.flatnonzero(done):
-                final_obs[i] = self._OBS[i].copy()
+                final_obs[i] = ended[i]
             final_info = self._info()
             self._reset_rows(np.flatnonzero(done), {})
             info = self._info()
@@ -140,7 +142,12 @@ class TruckCraneVectorEnv(VectorEnv):
             info = self._info()
         if self.autoreset_mode == AutoresetMode.NEXT_STEP:
             self._autoreset = done
-        return self._OBS.copy(), reward, term, trunc, info
+        return self._observation(), reward, term, trunc, info
+
+    def _observation(self) -> np.ndarray:
+        if self.setup.chart is None:
+            return self._OBS.copy()
+        return np.concatenate([self._OBS, lmi_observation(self.setup.chart, self._U, self._EP)], axis=1)
 
     def _reset_rows(self, rows: np.ndarray, options: dict) -> None:
         k = rows.size
@@ -162,7 +169,10 @@ class TruckCraneVectorEnv(VectorEnv):
     def _info(self) -> dict[str, Any]:
         out, ep = self._OUT, self._EP
         cls = out[:, C.O_CLASS].astype(np.int64)
+        cost, lifted = step_cost(out, self._DIAG)
         info = {
+            "cost": cost,
+            "constraint_values": lifted,
             "stability": _NAMES[cls],
             "stability_class": cls,
             "worst_stability": _NAMES[ep[:, C.EP_WORST].astype(np.int64)],

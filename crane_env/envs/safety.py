@@ -1,0 +1,56 @@
+"""What the safety-critical task adds to a step: the load-moment indicator's observation and the
+Safety-Gymnasium cost of the paper's stability criterion.
+
+* **Load-moment indicator** (``TruckCrane/SlewSafe-v0``'s two extra observation entries): the load over
+  the rated load of the current slew sector at the current boom pose (what the cab's display shows,
+  :mod:`crane_env.physics.rating`), and the largest such utilisation over the slew still to go (the
+  sectors between the current and the goal slew angle, at the current boom pose): the warning of a
+  load chart that an operator reads before slewing into a lower-rated sector.
+* **Cost** (every task): ``info["cost"]`` is 1.0 for a control period in which a support lifted
+  (conditionally stable or worse), else 0.0, the Safety-Gymnasium convention (a per-step cost whose
+  episode sum is constrained); ``info["constraint_values"]`` (4,) the lift-off height of each support
+  in that period [m] (``max(0, -min xi_i)``, 0 in contact).
+
+Both are computed from what the compiled step leaves (operating values, episode record, diagnostics),
+so the kernels of the other tasks are untouched.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from crane_env.physics.integrators import D_MIN_XI
+from crane_env.physics.rating import RatedChart
+
+from . import core as C
+
+#: observation entries the load-moment indicator adds after the common ones (``LMI_LAYOUT`` of
+#: :mod:`crane_env.envs.observation`: the rated utilisation now, and ahead)
+N_LMI = 2
+#: slew angles sampled on the way to the goal (a sector spans at least 80 deg for the default
+#: crane; 33 samples over a 210 deg slew are 6.6 deg apart)
+ARC_SAMPLES = 33
+
+
+def lmi_observation(chart: RatedChart, U: np.ndarray, EP: np.ndarray) -> np.ndarray:
+    """(n, 2) float32 load-moment-indicator entries of cranes with operating values U (n, 6) and
+    episode records EP (n, EP_SIZE), clipped to the observation clip."""
+    load = EP[:, C.EP_LOAD]
+    th1, th2, e1 = U[:, 0], U[:, 1], U[:, 2]
+    now = chart(th1, th2, e1)
+    s = np.linspace(0.0, 1.0, ARC_SAMPLES)
+    arc = th1[:, None] + (EP[:, C.EP_GOAL_TH] - th1)[:, None] * s
+    ahead = chart(arc, th2[:, None], e1[:, None]).min(axis=1)
+    out = np.empty((U.shape[0], N_LMI), dtype=np.float32)
+    with np.errstate(divide="ignore"):
+        out[:, 0] = np.where(now > 0.0, np.minimum(load / np.maximum(now, 1e-300), C.OBS_CLIP), C.OBS_CLIP)
+        out[:, 1] = np.where(ahead > 0.0, np.minimum(load / np.maximum(ahead, 1e-300), C.OBS_CLIP), C.OBS_CLIP)
+    return out
+
+
+def step_cost(out: np.ndarray, diag: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(cost (n,), constraint values (n, 4)) of one control period from the step outputs (n, O_SIZE)
+    and diagnostics (n, DIAG_SIZE)."""
+    lifted = np.maximum(-diag[:, D_MIN_XI : D_MIN_XI + 4], 0.0)
+    cost = (out[:, C.O_CLASS] >= 1.0).astype(np.float64)
+    return cost, lifted
