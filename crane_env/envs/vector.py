@@ -18,7 +18,7 @@ from .config import CONTROL_PERIOD
 from .crane import RENDER_FPS, action_space, check_actions, make_setup
 from .observation import decode_observation, observation_space
 from .safety import lmi_observation, step_cost
-from .tasks import PARALLEL_MIN_CRANES
+from .tasks import PARALLEL_MIN_CRANES, CraneSetup
 
 _NAMES = np.array(STABILITY_NAMES, dtype=object)
 #: most cranes of one batched environment (about 1 kB of state each)
@@ -47,7 +47,7 @@ class TruckCraneVectorEnv(VectorEnv):
 
     def __init__(self, num_envs: int = 1, task: str = "slew", render_mode: str | None = None,
                  autoreset_mode: AutoresetMode | str = AutoresetMode.NEXT_STEP, render_envs: int = 1,
-                 max_episode_steps: int | None = None, **kwargs: Any):
+                 max_episode_steps: int | None = None, setup: CraneSetup | None = None, **kwargs: Any):
         num_envs = number("num_envs", num_envs, 1, MAX_NUM_ENVS, integer=True)
         render_envs = number("render_envs", render_envs, 0, MAX_NUM_ENVS, integer=True)
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
@@ -58,7 +58,13 @@ class TruckCraneVectorEnv(VectorEnv):
                 raise ValueError("give max_episode_steps or time_limit, not both")
             steps = number("max_episode_steps", max_episode_steps, 1, 1e7, integer=True)
             kwargs["time_limit"] = float(steps) * CONTROL_PERIOD
-        self.setup = make_setup(task=task, **kwargs)
+        if setup is not None:  # share another environment's crane data, weights and distribution
+            if kwargs:
+                raise ValueError(f"give setup or environment arguments, not both (got {sorted(kwargs)})")
+            if not isinstance(setup, CraneSetup):
+                raise InputTypeError(f"setup must be a CraneSetup, got {type(setup).__name__}")
+            task = setup.task
+        self.setup = setup if setup is not None else make_setup(task=task, **kwargs)
         self.task = task
         self.config = self.setup.config
         self.num_envs = int(num_envs)
@@ -204,6 +210,11 @@ class TruckCraneVectorEnv(VectorEnv):
     def decode_observation(self, obs) -> dict[str, np.ndarray]:
         """Physical quantities (SI) from a batch of observations (see TruckCraneEnv)."""
         return decode_observation(obs, self.config)
+
+    @property
+    def operating_values(self) -> tuple[np.ndarray, np.ndarray]:
+        """(u, u') (n, 6): theta1, theta2, eta1, eta2, eta3, eta4 of every crane and their rates."""
+        return self._U.copy(), self._UD.copy()
 
 
 def _rows_of(value, rows, n):

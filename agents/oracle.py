@@ -1,0 +1,361 @@
+"""The physical limit of a slewing episode: a per-episode optimal-control reference (``oracle``).
+
+Knowing the episode's crane data (load, bearing rigidity, ground stiffness, start and goal poses:
+``episode_parameters`` of the environment), the oracle finds by trajectory optimisation *on the model
+itself* the shortest manoeuvre of a documented family that reaches the goal with no support ever
+lifted (``variant="clean"``), or with at most one lifted and never two (``variant="one-lift"``).
+
+**The manoeuvre family** (:class:`Manoeuvre`, four numbers in [0, 1]): bring the load in by luffing
+up, slew, luff back down, each drive on a smooth rest-to-rest plan (:mod:`agents.planning`, the
+baselines' ramps within the acceleration limits):
+
+* ``slew_rate``: the slew's cruise rate, ``0.1 + 0.9 * slew_rate`` of the rate limit;
+* ``lift``: the luff-up amplitude, a fraction of the way to 2 deg below the highest boom angle
+  (0: the boom stays, the plain slew);
+* ``slew_delay``: the slew starts after this fraction of the luff-up plan;
+* ``lower_lead``: the luff-down plan starts this fraction of its duration before the slew's plan ends
+  (0: after the slew has stopped; never before the boom is up).
+
+After its plan a drive corrects the remaining error slowly, as the baselines do. The time of a
+manoeuvre is the environment's time of success.
+
+**The optimiser**: per episode an initial design (the plain full-rate slew, bring-in manoeuvres of
+several heights and timings, random ones), then CMA-ES (the ``cma`` package, box-bounded, started
+from the design's best) over the four numbers. Every generation of every episode is simulated in one
+batch of the compiled batched environment (:class:`crane_env.envs.vector.TruckCraneVectorEnv`, reset
+to each episode's crane with ``reset`` options), many episodes at once. The objective is the time of
+success of a feasible manoeuvre; an infeasible one scores the time limit plus penalties for lifted
+time, tipping and failing, so that the search is led towards feasibility; a batch stops once every
+manoeuvre is done or slower than its episode's best so far. Where no feasible manoeuvre is found the
+result says so (``feasible=False``, time NaN), never a time.
+
+:class:`OraclePolicy` (``--policy oracle`` / ``oracle-one-lift`` of ``evaluate.py``) plans at the start
+of every episode and then replays its best manoeuvre in the evaluated environment; because the
+single and the batched environment step bit for bit alike and the command law below is the same
+arithmetic for one crane or many, the replay reproduces the planned time exactly (tested).
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+from crane_env.envs.config import SLEW_TASKS
+
+from .baselines import CORRECTION_RATE, CORRECTION_TIME
+from .planning import plan_rates, ramp_time
+
+VARIANTS = ("clean", "one-lift")
+#: reset options that fix an episode's crane (crane_env.envs.tasks.OPTION_KEYS)
+_EPISODE_OPTIONS = ("load_mass", "bearing_rigidity", "ground_stiffness", "start_angle", "goal_angle",
+                    "boom_angle", "boom_length", "rope_length", "goal_boom_angle", "goal_boom_length",
+                    "goal_rope_length")
+#: the highest boom angle of the family: this far below the crane's limit [rad]
+LIFT_MARGIN = math.radians(2.0)
+#: the slowest slew cruise rate of the family (fraction of the rate limit)
+MIN_SLEW_FRACTION = 0.1
+
+
+@dataclass(frozen=True)
+class Manoeuvre:
+    """One member of the family (module doc); every field in [0, 1]."""
+
+    slew_rate: float
+    lift: float
+    slew_delay: float
+    lower_lead: float
+
+    def array(self) -> np.ndarray:
+        return np.array([self.slew_rate, self.lift, self.slew_delay, self.lower_lead])
+
+
+@dataclass(frozen=True)
+class OracleResult:
+    """The best manoeuvre found for one episode."""
+
+    feasible: bool
+    time: float  # [s] time of success of the best feasible manoeuvre (NaN when infeasible)
+    manoeuvre: Manoeuvre | None
+    worst_stability: int  # of the best manoeuvre (0, 1, 2; -1 when infeasible)
+    evaluations: int  # manoeuvres simulated
+    compute_time: float  # [s] wall time of the optimisation
+    variant: str
+
+    def record(self) -> dict:
+        return {"feasible": self.feasible, "time": self.time if self.feasible else None,
+                "manoeuvre": None if self.manoeuvre is None else self.manoeuvre.array().tolist(),
+                "worst_stability": self.worst_stability, "evaluations": self.evaluations,
+                "compute_time": self.compute_time, "variant": self.variant}
+
+
+class ManoeuvreLaw:
+    """The commands of manoeuvres ``z`` (n, 4) for n cranes, step by step.
+
+    ``start``/``goal`` (n, 2): theta1, theta2 of each crane at its start and goal [rad]; the plans are
+    fixed at construction, the corrections after them use the current operating values.
+    """
+
+    def __init__(self, config, params, start, goal, z):
+        z = np.clip(np.atleast_2d(np.asarray(z, float)), 0.0, 1.0)
+        start = np.atleast_2d(np.asarray(start, float))
+        goal = np.atleast_2d(np.asarray(goal, float))
+        self.config = config
+        self.n = z.shape[0]
+        lim = config.limits
+        self.vmax, amax, dt = lim.rates, lim.accels, config.dt
+        self.goal = goal[:, :2].copy()
+        steps = config.max_steps + 1
+        self.v_slew = np.full((self.n, steps), np.nan)
+        self.v_luff = np.full((self.n, steps), np.nan)
+        luff_ramp = ramp_time(self.vmax[1], amax[1])
+        for i, (s, lift, delay, lead) in enumerate(z):
+            slew = round(float(goal[i, 0] - start[i, 0]), 9)
+            room = max(params.boom_angle_max - LIFT_MARGIN - float(start[i, 1]), 0.0)
+            rate = (MIN_SLEW_FRACTION + (1.0 - MIN_SLEW_FRACTION) * s) * self.vmax[0]
+            vs = plan_rates(slew, float(rate), ramp_time(rate, amax[0]), dt)
+            a = round(lift * room, 9)
+            if a > 0.0:
+                vu = plan_rates(a, float(self.vmax[1]), luff_ramp, dt)
+                vd = plan_rates(-a, float(self.vmax[1]), luff_ramp, dt)
+            else:
+                vu = vd = np.zeros(1)
+            n_up, n_sl, n_dn = vu.size - 1, vs.size - 1, vd.size - 1
+            k_s = int(round(delay * n_up))
+            k_d = max(n_up, k_s + n_sl - int(round(lead * n_dn)))
+            self.v_slew[i, :k_s] = 0.0
+            self._put(self.v_slew[i], k_s, vs[1:])
+            self._put(self.v_luff[i], 0, vu[1:])
+            self.v_luff[i, n_up:k_d] = 0.0
+            self._put(self.v_luff[i], k_d, vd[1:])
+
+    @staticmethod
+    def _put(row, k0, values):
+        k1 = min(k0 + values.size, row.size)
+        if k1 > k0:
+            row[k0:k1] = values[: k1 - k0]
+
+    def commands(self, k: int, theta1, theta2) -> np.ndarray:
+        """(n, 4) commands at step k for cranes at slew angles theta1 and boom angles theta2 (n,)."""
+        k = min(k, self.v_slew.shape[1] - 1)
+        rates = np.zeros((self.n, 4))
+        for j, now in ((0, theta1), (1, theta2)):
+            v = (self.v_slew if j == 0 else self.v_luff)[:, k]
+            corr = np.clip((self.goal[:, j] - now) / CORRECTION_TIME, -CORRECTION_RATE * self.vmax[j],
+                           CORRECTION_RATE * self.vmax[j])
+            rates[:, j] = np.where(np.isnan(v), corr, v)
+        return self.config.limits.command_for(rates / self.vmax)
+
+
+def episode_options(episode_parameters: dict) -> dict:
+    """reset options that rebuild the episode of ``episode_parameters`` (an env's)."""
+    p = episode_parameters
+    u0, ug = np.asarray(p["u_start"], float), np.asarray(p["u_goal"], float)
+    return {"load_mass": float(p["load_mass"]), "bearing_rigidity": float(p["bearing_rigidity"]),
+            "ground_stiffness": float(p["ground_stiffness"]), "start_angle": float(u0[0]),
+            "goal_angle": float(ug[0]), "boom_angle": float(u0[1]), "boom_length": float(u0[2]),
+            "rope_length": float(u0[3]), "goal_boom_angle": float(ug[1]), "goal_boom_length": float(ug[2]),
+            "goal_rope_length": float(ug[3])}
+
+
+def simulate(vec_env, options: list[dict], z, cutoff=None) -> dict[str, np.ndarray]:
+    """Run manoeuvre z[i] (n, 4) of the episode ``options[i]`` on crane i of the batched env (n =
+    num_envs). ``cutoff`` (n,) [s]: stop once every crane is done or past its cutoff (a crane past it
+    counts as unfinished). Per crane: success, time [s], worst class, lifted steps."""
+    z = np.atleast_2d(z)
+    N = vec_env.num_envs
+    if z.shape[0] != N or len(options) != N:
+        raise ValueError(f"simulate needs one manoeuvre and one episode per crane ({N}), got {z.shape[0]}, "
+                         f"{len(options)}")
+    opts = {key: np.array([o[key] for o in options]) for key in _EPISODE_OPTIONS}
+    vec_env.reset(options=opts)
+    law = ManoeuvreLaw(vec_env.config, vec_env.setup.params,
+                       np.stack([opts["start_angle"], opts["boom_angle"]], 1),
+                       np.stack([opts["goal_angle"], opts["goal_boom_angle"]], 1), z)
+    cutoff = np.full(N, np.inf) if cutoff is None else np.asarray(cutoff, float)
+    done = np.zeros(N, bool)
+    success = np.zeros(N, bool)
+    worst = np.zeros(N, np.int64)
+    t_end = np.full(N, np.nan)
+    lifted = np.zeros(N)
+    dt = vec_env.config.dt
+    for k in range(vec_env.config.max_steps):
+        u, _ = vec_env.operating_values
+        _, _, term, trunc, info = vec_env.step(law.commands(k, u[:, 0], u[:, 1]))
+        live = ~done
+        worst[live] = np.maximum(worst[live], info["stability_class"][live])
+        lifted[live] += info["cost"][live]
+        end = live & (term | trunc)
+        success[end] = info["is_success"][end]
+        t_end[end] = info["time"][end]
+        done |= term | trunc
+        if np.all(done | ((k + 1) * dt > cutoff)):
+            break
+    return {"success": success, "time": t_end, "worst": worst, "lifted": lifted}
+
+
+def _score(sim, variant, time_limit) -> np.ndarray:
+    """Time of success of feasible manoeuvres; the time limit plus penalties for the others."""
+    ok = sim["success"] & (sim["worst"] == 0 if variant == "clean" else sim["worst"] < 2)
+    t = np.where(np.isnan(sim["time"]), time_limit, sim["time"])
+    penalty = time_limit + 0.5 * sim["lifted"] + 100.0 * (sim["worst"] == 2) + 50.0 * ~sim["success"]
+    return np.where(ok, t, penalty + t)
+
+
+def initial_design(n: int, rng: np.random.Generator) -> np.ndarray:
+    """(n, 4): the plain full-rate slew, bring-in manoeuvres of several heights and timings, random ones."""
+    fixed = [[1.0, 0.0, 0.0, 0.0], [1.0, 1.0, 1.0, 0.0], [1.0, 0.5, 1.0, 0.0], [1.0, 1.0, 0.5, 0.5],
+             [0.6, 0.8, 0.7, 0.3], [1.0, 0.3, 0.3, 0.3], [0.8, 0.6, 0.5, 0.5], [1.0, 0.8, 0.8, 0.8],
+             [1.0, 0.6, 0.2, 0.9], [1.0, 0.9, 0.2, 0.9], [0.5, 1.0, 1.0, 0.0], [0.3, 1.0, 1.0, 0.0]]
+    fixed = np.array(fixed[:n])
+    return np.concatenate([fixed, rng.random((max(n - len(fixed), 0), 4))])
+
+
+@dataclass(frozen=True)
+class OracleSettings:
+    """Effort of the search per episode: an initial design, then CMA-ES generations."""
+
+    initial: int = 24  # manoeuvres of the initial design (module doc)
+    popsize: int = 12  # CMA-ES population
+    generations: int = 10  # CMA-ES generations
+    sigma: float = 0.2  # CMA-ES initial step (the box is [0, 1]^4)
+    episodes_per_batch: int = 16  # episodes searched together in one batch of cranes
+
+    @property
+    def evaluations(self) -> int:
+        return self.initial + self.popsize * self.generations
+
+
+def _search_batch(env_for, chunk, zs, cutoff, best, variant, limit):
+    """Simulate the manoeuvres zs[e] (m_e, 4) of every episode e of ``chunk`` in one batch; update
+    ``best[e]`` (score, manoeuvre, worst class); returns the scores per episode."""
+    m = [z.shape[0] for z in zs]
+    sim = simulate(env_for(sum(m)), [o for o, k in zip(chunk, m, strict=True) for _ in range(k)],
+                   np.concatenate(zs), np.repeat(cutoff, m))
+    scores = _score(sim, variant, limit)
+    out, i0 = [], 0
+    for e, k in enumerate(m):
+        s = scores[i0 : i0 + k]
+        j = int(np.argmin(s))
+        if s[j] < best[e][0]:
+            best[e] = (float(s[j]), zs[e][j].copy(), int(sim["worst"][i0 + j]))
+        out.append(s)
+        i0 += k
+    return out
+
+
+def plan_episodes(setup, episodes: list[dict], variant: str = "clean", settings: OracleSettings | None = None,
+                  seed: int = 0, progress=None) -> list[OracleResult]:
+    """The oracle (module doc) of every episode in ``episodes`` (``episode_parameters`` of an env
+    built on ``setup``), searched together: each generation of every episode's CMA-ES
+    (``cma.CMAEvolutionStrategy``, box-bounded) is one batch of the compiled batched env.
+    ``progress(done, total)`` after each chunk of episodes."""
+    import cma
+
+    from crane_env.envs.vector import TruckCraneVectorEnv
+
+    if variant not in VARIANTS:
+        raise ValueError(f"oracle variant = {variant!r}; allowed: {', '.join(VARIANTS)}")
+    if setup.task not in SLEW_TASKS:
+        raise ValueError(f"the oracle plans slews (tasks {SLEW_TASKS}), not {setup.task!r}")
+    st = settings or OracleSettings()
+    limit = setup.config.time_limit
+    results: list[OracleResult] = []
+    rng = np.random.default_rng(seed)
+    envs: dict[int, TruckCraneVectorEnv] = {}
+
+    def env_for(n):
+        if n not in envs:
+            envs[n] = TruckCraneVectorEnv(num_envs=n, autoreset_mode="Disabled", setup=setup)
+        return envs[n]
+
+    for a in range(0, len(episodes), st.episodes_per_batch):
+        chunk = [episode_options(p) for p in episodes[a : a + st.episodes_per_batch]]
+        E = len(chunk)
+        t0 = time.perf_counter()
+        best = [(math.inf, None, -1) for _ in range(E)]
+
+        design = [initial_design(st.initial, rng) for _ in range(E)]
+        _search_batch(env_for, chunk, design, np.full(E, limit), best, variant, limit)
+        strategies = []
+        for e in range(E):
+            x0 = initial_design(st.initial, rng)[0] if best[e][1] is None else best[e][1]
+            strategies.append(cma.CMAEvolutionStrategy(
+                np.clip(x0, 0.05, 0.95), st.sigma,
+                {"bounds": [0.0, 1.0], "popsize": st.popsize, "seed": int(rng.integers(1, 2**31)), "verbose": -9}))
+        for _ in range(st.generations):
+            asked = [np.array(es.ask()) for es in strategies]
+            cutoff = np.array([min(b[0], limit) for b in best])  # a slower manoeuvre cannot win
+            scores = _search_batch(env_for, chunk, asked, cutoff + setup.config.dt, best, variant, limit)
+            for es, x, s in zip(strategies, asked, scores, strict=True):
+                es.tell(list(x), list(s))
+        dt_batch = (time.perf_counter() - t0) / E
+        for score, z, worst in best:
+            feasible = score < limit
+            results.append(OracleResult(feasible=feasible, time=score if feasible else math.nan,
+                                        manoeuvre=Manoeuvre(*map(float, z)) if z is not None else None,
+                                        worst_stability=worst if feasible else -1, evaluations=st.evaluations,
+                                        compute_time=dt_batch, variant=variant))
+        if progress is not None:
+            progress(len(results), len(episodes))
+    return results
+
+
+class OraclePolicy:
+    """SB3-style policy: plans every episode at its first step (:func:`plan_episodes`), then replays
+    the best manoeuvre; :meth:`prepare` plans many episodes at once (much faster: one batch). Where
+    no feasible manoeuvre exists it replays the least infeasible one and :attr:`last` says
+    ``feasible=False``."""
+
+    def __init__(self, env, variant: str = "clean", settings: OracleSettings | None = None):
+        base = getattr(env, "unwrapped", env)
+        if getattr(base, "setup", None) is None:
+            raise ValueError("the oracle needs a crane_env environment")
+        if variant not in VARIANTS:
+            raise ValueError(f"oracle variant = {variant!r}; allowed: {', '.join(VARIANTS)}")
+        if base.setup.task not in SLEW_TASKS:
+            raise ValueError(f"the oracle plans slews (tasks {SLEW_TASKS}), not {base.setup.task!r}")
+        self.base = base
+        self.variant = variant
+        self.name = "oracle" if variant == "clean" else "oracle-one-lift"
+        self.settings = settings or OracleSettings()
+        self.results: list[OracleResult] = []
+        self._planned: dict[tuple, OracleResult] = {}
+        self._law = None
+        self._k = 0
+
+    @staticmethod
+    def _key(params: dict) -> tuple:
+        return tuple(np.round(np.r_[params["load_mass"], params["bearing_rigidity"], params["ground_stiffness"],
+                                    params["u_start"], params["u_goal"]], 12))
+
+    def prepare(self, episodes: list[dict], progress=None) -> list[OracleResult]:
+        """Plan the episodes ``episodes`` (``episode_parameters``) in one batched search."""
+        res = plan_episodes(self.base.setup, episodes, self.variant, self.settings, progress=progress)
+        for p, r in zip(episodes, res, strict=True):
+            self._planned[self._key(p)] = r
+        return res
+
+    @property
+    def last(self) -> OracleResult | None:
+        return self.results[-1] if self.results else None
+
+    def predict(self, observation, state=None, episode_start=None, deterministic: bool = True):
+        start = episode_start is not None and bool(np.asarray(episode_start).any())
+        if start or self._law is None:
+            params = self.base.episode_parameters
+            key = self._key(params)
+            if key not in self._planned:
+                self.prepare([params])
+            res = self._planned[key]
+            self.results.append(res)
+            z = res.manoeuvre.array() if res.manoeuvre is not None else np.array([0.3, 1.0, 1.0, 0.0])
+            self._law = ManoeuvreLaw(self.base.config, self.base.setup.params, params["u_start"][:2],
+                                     params["u_goal"][:2], z[None])
+            self._k = 0
+        u, _ = self.base.operating_values
+        a = self._law.commands(self._k, np.array([u[0]]), np.array([u[1]]))[0]
+        self._k += 1
+        return a.astype(np.float32), state
