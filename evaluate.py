@@ -88,10 +88,11 @@ def parse_args(argv=None):
 
 def evaluate(args, argv: list[str]) -> dict[str, dict[str, Any]]:
     import gymnasium as gym
+    import numpy as np
     from tqdm import tqdm
 
     import crane_env  # noqa: F401  (registers the ids)
-    from agents.evaluate import run_episodes, summarize
+    from agents.evaluate import attach_oracle, prepare_oracles, run_episodes, summarize
     from agents.io import versions
     from agents.policies import resolve_policies
     from agents.report import check_report_dir, figure_episode, write_report
@@ -115,6 +116,13 @@ def evaluate(args, argv: list[str]) -> dict[str, dict[str, Any]]:
     policies = [s.make(env) for s in specs]  # loads models: errors before any episode
     t0 = time.perf_counter()
     results = {}
+    if any(s.kind == "oracle" for s in specs):
+        with tqdm(total=args.episodes, file=sys.stderr, disable=args.no_progress, desc="oracle planning",
+                  unit="ep") as bar:
+            oracle = prepare_oracles(env, policies, args.episodes, args.seed,
+                                     progress=lambda done, total: bar.update(done - bar.n))
+    else:
+        oracle = []
     with tqdm(total=len(specs) * args.episodes, file=sys.stderr, disable=args.no_progress,
               desc="episodes", unit="ep") as bar:
         for spec, policy in zip(specs, policies, strict=True):
@@ -123,7 +131,14 @@ def evaluate(args, argv: list[str]) -> dict[str, dict[str, Any]]:
                                               record=out is not None, on_episode=bar.update)
     env.close()
     seconds = time.perf_counter() - t0
-    metrics = {s.name: {"source": s.source, **summarize(results[s.name]).to_dict()} for s in specs}
+    infeasible = attach_oracle(results, oracle) if oracle else None
+    metrics = {}
+    for s in specs:
+        m = summarize(results[s.name])
+        m.oracle_infeasible = infeasible
+        metrics[s.name] = {"source": s.source, **m.to_dict()}
+    if oracle:
+        metrics["oracle"]["oracle_compute_time_per_episode"] = float(np.mean([r.compute_time for r in oracle]))
     if out is not None:
         fig_index, why = figure_episode(specs, results, args.figure_episode)
         meta = {"env_id": args.env, "episodes": args.episodes, "seed": args.seed,

@@ -353,6 +353,57 @@ class BringInProfile(ProfilePolicy):
         return action
 
 
+class LoadMomentIndicator(BrakingFeedback):
+    """A rule-based load-moment-indicator controller, the kind manufacturers build (slew tasks).
+
+    On top of :class:`BrakingFeedback` (the braking-curve slew, radius and height held) it reads the
+    indicator's utilisation ``u`` (SlewSafe: the largest rated utilisation over the slew still to go,
+    observation ``rated_utilisation_ahead``; other tasks: the 360 deg ``utilisation``) and
+
+    * caps the slew rate at ``vmax * clip((u_stop - u) / (u_stop - u_target), min_slew, 1)``: full rate
+      up to ``u_target``, slowing to ``min_slew`` of the limit at ``u_stop``;
+    * luffs up (brings the load in) at the full luff rate while ``u > u_target``, holds the boom while
+      ``u_target - band < u <= u_target``, and lets the feedback lower it back to the goal radius
+      below that (once the lower-rated sector is behind, ``u`` falls) or within ``release`` [rad] of
+      the goal slew angle (where only the goal's own sector is left, in which the load is legal).
+    """
+
+    name = "lmi"
+
+    def __init__(self, env, u_target: float = 0.6, u_stop: float = 1.0, min_slew: float = 0.02,
+                 band: float = 0.1, beta: float = 0.6, release: float = math.radians(25.0)):
+        super().__init__(env, beta=beta)
+        if self.env.task not in SLEW_TASKS:
+            raise ValueError(f"the lmi baseline is defined for the slew tasks {SLEW_TASKS}, not {self.env.task!r}")
+        for what, v, lo, hi in (("u_target", u_target, 0.0, 10.0), ("min_slew", min_slew, 0.0, 1.0),
+                                ("band", band, 0.0, 10.0)):
+            if not (isinstance(v, (int, float)) and lo < v <= hi):
+                raise ValueError(f"{what} = {v!r} must be in ({lo:g}, {hi:g}]")
+        if not (isinstance(u_stop, (int, float)) and u_stop > u_target):
+            raise ValueError(f"u_stop = {u_stop!r} must be > u_target = {u_target!r}")
+        self.u_target, self.u_stop = float(u_target), float(u_stop)
+        self.min_slew, self.band = float(min_slew), float(band)
+        self.release = float(release)
+
+    def predict(self, observation, state=None, episode_start=None, deterministic: bool = True):
+        actions, state = super().predict(observation, state, episode_start, deterministic)
+        obs = np.asarray(observation, dtype=np.float32)
+        single = obs.ndim == 1
+        batch = obs.reshape(-1, obs.shape[-1])
+        a = np.array(actions, dtype=np.float32).reshape(-1, 4)
+        d = decode_observation(batch, self.env.config)
+        u = d.get("rated_utilisation_ahead", d["utilisation"])
+        limits = self.env.config.limits
+        frac = np.clip((self.u_stop - u) / (self.u_stop - self.u_target), self.min_slew, 1.0)
+        cap = limits.command_for(frac)
+        a[:, 0] = np.clip(a[:, 0], -cap, cap)
+        far = np.abs(d["goal_error"][:, 0]) > self.release
+        up = far & (u > self.u_target)
+        hold = far & ~up & (u > self.u_target - self.band)
+        a[:, 1] = np.where(up, 1.0, np.where(hold, 0.0, a[:, 1]))
+        return (a[0] if single else a), state
+
+
 @lru_cache(maxsize=1024)
 def dominant_mode(params: CraneParams, load_mass: float, u4: tuple[float, float, float, float]):
     """(frequency [Hz], damping ratio) of the mode the slew excites most, at rest in pose u4.
@@ -421,6 +472,7 @@ BASELINES = _Baselines({
     ShapedLimitProfile.name: lambda env: ShapedLimitProfile(env, "zvd"),
     BringInProfile.name: BringInProfile,
     BrakingFeedback.name: BrakingFeedback,
+    LoadMomentIndicator.name: LoadMomentIndicator,
 })
 #: names of earlier versions (keys of BASELINES then), still accepted on input
 FORMER_NAMES = {"paper_profile": "paper", "limit_profile": "max-rate", "zvd_shaped_limit_profile": "shaped",

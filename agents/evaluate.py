@@ -48,6 +48,13 @@ Metrics (per policy, over the N episodes; times in s, deflections in m, angles i
                                crane at its final pose (Newton's method on the compiled model); mean
                                and 95th percentile over the successful episodes (undefined otherwise)
   mean_return                  mean undiscounted episode return
+  clean_success_rate           share of episodes that succeed with no support ever lifted
+  mean_cost                    mean over the episodes of the summed Safety-Gymnasium cost (info["cost"]:
+                               1 per control period with a support lifted), i.e. lifted periods
+  oracle_ratio_mean            mean over the episodes the policy completed and the oracle (agents.oracle,
+                               clean variant) solved of completion time / the oracle's time; only
+                               with --policy oracle among the policies (null otherwise)
+  oracle_infeasible            episodes in which the oracle found no clean manoeuvre (only with it)
 
 Undefined values (no successful episode) are null in the JSON and '-' in the table."""
 
@@ -72,6 +79,8 @@ class Episode:
     episode_return: float
     load_mass: float = math.nan  # [kg]
     utilisation: float = math.nan  # load / 360 deg lift-off load at the start pose
+    cost: float = 0.0  # summed info["cost"] (control periods with a support lifted)
+    oracle_time: float | None = None  # [s] the episode's oracle time (clean), when known
     trace: dict[str, np.ndarray] = field(repr=False, default_factory=dict)
 
     @property
@@ -83,6 +92,16 @@ class Episode:
     def worst_stability(self) -> int:
         """0 stable, 1 one support lifted at some time, 2 tipped."""
         return 2 if self.tipped else 1 if self.lifted else 0
+
+    @property
+    def clean_success(self) -> bool:
+        return self.success and not self.lifted
+
+    @property
+    def oracle_ratio(self) -> float | None:
+        if self.completion_time is None or self.oracle_time is None or not self.oracle_time > 0:
+            return None
+        return self.completion_time / self.oracle_time
 
     @property
     def bound_ratio(self) -> float | None:
@@ -97,7 +116,9 @@ class Episode:
             "lifted": self.lifted, "end_time": self.end_time, "completion_time": self.completion_time,
             "lower_bound": self.lower_bound, "bound_ratio": self.bound_ratio, "min_xi": self.min_xi,
             "max_abs_xi4": self.max_abs_xi4, "conditionally_stable_steps": self.cond_steps,
-            "steps": self.steps, "residual_xi4": self.residual_xi4, "return": self.episode_return})
+            "steps": self.steps, "residual_xi4": self.residual_xi4, "return": self.episode_return,
+            "clean_success": self.clean_success, "cost": self.cost, "oracle_time": self.oracle_time,
+            "oracle_ratio": self.oracle_ratio})
 
 
 @dataclass
@@ -120,6 +141,10 @@ class Summary:
     residual_xi4_mean: float | None
     residual_xi4_p95: float | None
     mean_return: float
+    clean_success_rate: float = math.nan
+    mean_cost: float = math.nan
+    oracle_ratio_mean: float | None = None
+    oracle_infeasible: int | None = None
 
     @property
     def mean_lower_bound(self) -> float:  # the name of earlier versions
@@ -167,6 +192,9 @@ def summarize(episodes: list[Episode]) -> Summary:
         residual_xi4_mean=_mean(e.residual_xi4 for e in ok),
         residual_xi4_p95=_p95(e.residual_xi4 for e in ok),
         mean_return=float(np.mean([e.episode_return for e in episodes])),
+        clean_success_rate=float(np.mean([e.clean_success for e in episodes])),
+        mean_cost=float(np.mean([e.cost for e in episodes])),
+        oracle_ratio_mean=_mean(e.oracle_ratio for e in ok),
     )
 
 
@@ -237,12 +265,13 @@ def run_episode(env, policy, seed: int, index: int = 0, settle_s: float | None =
     bound = lower_bound_time(env, obs)
     load = float(info["load_mass"])
     util = float(decode_observation(np.asarray(obs, dtype=np.float32), base.config)["utilisation"])
-    state, start, total = None, np.ones(1, dtype=bool), 0.0
+    state, start, total, cost = None, np.ones(1, dtype=bool), 0.0, 0.0
     while True:
         action, state = policy.predict(obs, state=state, episode_start=start, deterministic=True)
         obs, reward, terminated, truncated, info = env.step(action)
         start = np.zeros(1, dtype=bool)
         total += float(reward)
+        cost += float(info.get("cost", 0.0))
         rec(obs, info)
         if terminated or truncated:
             break
@@ -255,7 +284,7 @@ def run_episode(env, policy, seed: int, index: int = 0, settle_s: float | None =
                    end_time=end, completion_time=end if success else None, lower_bound=float(bound),
                    min_xi=float(min(info["min_xi"])), max_abs_xi4=float(info["max_tilt"]), steps=n,
                    cond_steps=int(np.sum(np.array(rec.cls[1:n + 1]) == 1)), residual_xi4=residual,
-                   episode_return=total, load_mass=load, utilisation=util,
+                   episode_return=total, load_mass=load, utilisation=util, cost=cost,
                    trace=rec.arrays(n) if record else {})
 
 
@@ -267,6 +296,36 @@ def run_episodes(env, policy, episodes: int, seed: int = 0, settle_s: float | No
         out.append(run_episode(env, policy, seed + i, index=i, settle_s=settle_s, record=record))
         if on_episode is not None:
             on_episode()
+    return out
+
+
+def attach_oracle(results: dict[str, list[Episode]], oracle_results) -> int:
+    """Give every policy's episodes the oracle's time of the same episode (index i); returns the
+    number of episodes without a clean manoeuvre."""
+    times = [r.time if r.feasible else None for r in oracle_results]
+    for episodes in results.values():
+        for e in episodes:
+            e.oracle_time = times[e.index] if e.index < len(times) else None
+    return sum(t is None for t in times)
+
+
+def prepare_oracles(env, policies, episodes: int, seed: int, progress=None) -> list:
+    """Plan the oracle policies among ``policies`` for the seeded episodes in one batched search
+    (reset ``env`` with each seed to read its crane data); returns the clean oracle's results."""
+    from .oracle import OraclePolicy
+
+    oracles = [p for p in policies if isinstance(p, OraclePolicy)]
+    if not oracles:
+        return []
+    params = []
+    for i in range(episodes):
+        env.reset(seed=seed + i)
+        params.append(env.unwrapped.episode_parameters)
+    out = []
+    for p in oracles:
+        res = p.prepare(params, progress=progress)
+        if p.variant == "clean":
+            out = res
     return out
 
 

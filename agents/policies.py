@@ -1,5 +1,6 @@
 """Policy resolution for the evaluation: a baseline by its one name (``agents.baselines.BASELINES``),
-or a train.py run folder ``DIR`` (with ``--which`` or ``DIR@WHICH`` choosing its model)."""
+an optimal-control reference (``oracle``, ``oracle-one-lift``: :mod:`agents.oracle`), or a train.py run
+folder ``DIR`` (with ``--which`` or ``DIR@WHICH`` choosing its model)."""
 
 from __future__ import annotations
 
@@ -53,6 +54,23 @@ def baseline_spec(name: str) -> PolicySpec:
 
     return PolicySpec(name=key, kind="baseline", source=f"baseline agents.baselines {key}", make=make,
                       baseline=key)
+
+
+#: the optimal-control references (agents.oracle): name -> variant
+ORACLES = {"oracle": "clean", "oracle-one-lift": "one-lift"}
+
+
+def oracle_spec(name: str) -> PolicySpec:
+    from .oracle import OraclePolicy
+
+    def make(env):
+        try:
+            return OraclePolicy(env, ORACLES[name])
+        except ValueError as e:
+            raise UserError(f"--policy {name}: {e}") from None
+
+    return PolicySpec(name=name, kind="oracle", source=f"optimal-control reference agents.oracle ({ORACLES[name]})",
+                      make=make)
 
 
 def read_run(run_dir: Path, what: str) -> dict[str, Any]:
@@ -125,6 +143,8 @@ def resolve_policies(specs: list[str], which: str, env_id: str) -> list[PolicySp
     for spec in specs:
         if spec in BASELINES:
             p = baseline_spec(spec)
+        elif spec in ORACLES:
+            p = oracle_spec(spec)
         elif Path(spec).is_dir():
             p = run_spec(spec, Path(spec), which, env_id)
         elif "@" in spec and Path(spec.rsplit("@", 1)[0]).is_dir():
@@ -134,8 +154,8 @@ def resolve_policies(specs: list[str], which: str, env_id: str) -> list[PolicySp
             p = run_spec(spec, Path(folder), own, env_id)
             p.name = f"{Path(folder).name or folder}@{own}"
         else:
-            raise UserError(f"unknown policy {spec!r}: not a baseline ({', '.join(BASELINES)}) "
-                            "nor a train.py run folder")
+            raise UserError(f"unknown policy {spec!r}: not a baseline ({', '.join(BASELINES)}), an oracle "
+                            f"({', '.join(ORACLES)}) nor a train.py run folder")
         if any(q.name == p.name for q in out):
             p.name = spec  # two runs with the same folder name: use the paths as given
         if any(q.name == p.name for q in out):

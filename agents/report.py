@@ -154,10 +154,12 @@ def _fmt(v, kind: str) -> str:
     return str(v)
 
 
-TABLE = (("success", "success_rate", "pct"), ("tip-over", "tip_over_rate", "pct"),
+TABLE = (("success", "success_rate", "pct"), ("clean success", "clean_success_rate", "pct"),
+         ("tip-over", "tip_over_rate", "pct"),
          ("any lift", "lift_rate", "pct"), ("time cond. stable", "conditionally_stable_share", "pct"),
          ("completion mean [s]", "completion_time_mean", "s"), ("completion p95 [s]", "completion_time_p95", "s"),
-         ("/ bound", "bound_ratio_mean", "x"), ("min xi mean [mm]", "min_xi_mean", "mm"),
+         ("/ bound", "bound_ratio_mean", "x"), ("/ oracle", "oracle_ratio_mean", "x"),
+         ("cost (lifted periods)", "mean_cost", "x"), ("min xi mean [mm]", "min_xi_mean", "mm"),
          ("min xi worst [mm]", "min_xi_min", "mm"), ("max abs(xi4) mean [mrad]", "max_abs_xi4_mean", "mrad"),
          ("max abs(xi4) worst [mrad]", "max_abs_xi4_max", "mrad"),
          ("residual xi4 mean [mrad]", "residual_xi4_mean", "mrad"),

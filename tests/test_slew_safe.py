@@ -1,0 +1,174 @@
+"""TruckCrane/SlewSafe-v0: the load-moment indicator's observation, the Safety-Gymnasium cost, the
+draws against the rated chart, the lmi baseline and the oracle (values, not presence)."""
+
+from __future__ import annotations
+
+import math
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+import crane_env  # noqa: F401
+from agents.baselines import BASELINES
+from agents.evaluate import run_episode, summarize
+from agents.oracle import ManoeuvreLaw, OraclePolicy, OracleSettings, plan_episodes
+from crane_env.envs import core as C
+from crane_env.envs.observation import LMI_LAYOUT, decode_observation
+from crane_env.envs.vector import TruckCraneVectorEnv
+from crane_env.physics.rating import sector_of
+
+ID = "TruckCrane/SlewSafe-v0"
+TINY = OracleSettings(initial=8, popsize=4, generations=2, episodes_per_batch=2)
+
+
+@pytest.fixture(scope="module")
+def env():
+    e = gym.make(ID)
+    yield e
+    e.close()
+
+
+def test_draws_cross_a_lower_rated_sector_with_a_legal_load(env):
+    base = env.unwrapped
+    chart = base.setup.chart
+    p = base.setup.params
+    for seed in range(20):
+        obs, info = env.reset(seed=seed)
+        u0, ug, load = info["u_start"], info["u_goal"], info["load_mass"]
+        # start and goal over opposite sides, the slew through the rear or the front
+        assert sector_of(u0[0], p) == 1 and sector_of(ug[0], p) == 1 and np.sign(u0[0]) != np.sign(
+            math.remainder(ug[0], 2 * math.pi))
+        assert math.radians(136.0) - 1e-9 <= abs(ug[0] - u0[0]) <= math.radians(224.0) + 1e-9
+        # legal where lifted and set down
+        assert load <= chart(u0[0], u0[1], u0[2]) * (1 + 1e-9)
+        assert load <= chart(ug[0], ug[1], ug[2]) * (1 + 1e-9)
+        d = decode_observation(obs, base.config)
+        assert d["rated_utilisation"] == pytest.approx(load / chart(u0[0], u0[1], u0[2]), rel=1e-6)
+        arc = np.linspace(u0[0], ug[0], 721)
+        lowest = chart(arc, np.full_like(arc, u0[1]), np.full_like(arc, u0[2])).min()
+        # the ahead entry samples the arc (33 points): within the chart's resolution of the true minimum
+        assert d["rated_utilisation_ahead"] >= d["rated_utilisation"] - 1e-6
+        assert d["rated_utilisation_ahead"] == pytest.approx(load / lowest, rel=0.02)
+
+
+def test_observation_layout_and_space(env):
+    assert env.observation_space.shape == (C.OBS_SIZE + len(LMI_LAYOUT),)
+    assert [e.start for e in LMI_LAYOUT] == [C.OBS_SIZE, C.OBS_SIZE + 1]
+    obs, _ = env.reset(seed=3)
+    assert env.observation_space.contains(obs)
+    # Slew-v0 keeps its 42 entries
+    assert gym.make("TruckCrane/Slew-v0").observation_space.shape == (C.OBS_SIZE,)
+
+
+def test_cost_is_one_exactly_while_a_support_is_lifted(env):
+    pol = BASELINES["max-rate"](env)
+    seen = set()
+    for seed in range(6):
+        obs, _ = env.reset(seed=seed)
+        done = False
+        while not done:
+            obs, _, term, trunc, info = env.step(pol.predict(obs)[0])
+            done = term or trunc
+            lifted = info["stability_class"] >= 1
+            assert info["cost"] == (1.0 if lifted else 0.0)
+            assert info["constraint_values"].shape == (4,) and np.all(info["constraint_values"] >= 0.0)
+            if lifted:  # a support lifted at a substep end: its lift height is positive
+                assert info["constraint_values"].max() > 0.0
+            seen.add(lifted)
+    assert seen == {True, False}  # full rate lifts supports in some of these episodes
+
+
+def test_batched_env_observes_and_costs_per_crane():
+    vec = gym.make_vec(ID, num_envs=3, vectorization_mode="vector_entry_point")
+    obs, _ = vec.reset(seed=11)
+    assert obs.shape == (3, C.OBS_SIZE + len(LMI_LAYOUT)) and vec.observation_space.contains(obs)
+    a = np.tile([1.0, 0.0, 0.0, 0.0], (3, 1)).astype(np.float32)
+    for _ in range(40):
+        obs, _, _, _, info = vec.step(a)
+        assert info["cost"].shape == (3,) and info["constraint_values"].shape == (3, 4)
+        assert np.array_equal(info["cost"], (info["stability_class"] >= 1).astype(float))
+        u, _ = vec.unwrapped.operating_values
+        load = vec.unwrapped._EP[:, C.EP_LOAD]
+        chart = vec.unwrapped.setup.chart
+        np.testing.assert_allclose(obs[:, C.OBS_SIZE], load / chart(u[:, 0], u[:, 1], u[:, 2]), rtol=1e-6)
+
+
+def test_lmi_baseline_slows_and_brings_in_when_the_indicator_rises(env):
+    lmi = BASELINES["lmi"](env)
+    obs, _ = env.reset(seed=0)
+    o = np.array(obs)
+    for util, expect_up in ((1.2, True), (0.2, False)):
+        o[C.OBS_SIZE + 1] = util
+        a, _ = lmi.predict(o)
+        if expect_up:
+            assert a[1] == 1.0  # luff up at the full rate
+            assert abs(a[0]) <= env.unwrapped.config.limits.command_for(lmi.min_slew) + 1e-6
+        else:
+            assert a[1] != 1.0 and abs(a[0]) > 0.5  # the feedback slews at speed
+    with pytest.raises(ValueError, match="u_stop"):
+        type(lmi)(env, u_target=0.9, u_stop=0.8)
+
+
+def test_oracle_replay_reproduces_its_time_and_lifts_nothing(env):
+    pol = OraclePolicy(env, "clean", TINY)
+    params = []
+    for seed in (0, 3):
+        env.reset(seed=seed)
+        params.append(env.unwrapped.episode_parameters)
+    res = pol.prepare(params)
+    assert all(r.feasible for r in res)  # the plain slew or the bring-in design is clean here
+    for seed, r in zip((0, 3), res, strict=True):
+        ep = run_episode(env, pol, seed, settle_s=None)
+        assert pol.last is r
+        assert ep.success and not ep.lifted and ep.cost == 0.0
+        assert ep.completion_time == pytest.approx(r.time, abs=1e-9)
+        assert ep.lower_bound <= r.time  # the actuator bound brackets it from below
+
+
+def test_oracle_one_lift_variant_is_never_slower_and_never_tips(env):
+    env.reset(seed=0)
+    p = [env.unwrapped.episode_parameters]
+    clean = plan_episodes(env.unwrapped.setup, p, "clean", TINY)[0]
+    one = plan_episodes(env.unwrapped.setup, p, "one-lift", TINY)[0]
+    assert one.feasible and one.worst_stability < 2
+    assert one.time <= clean.time + 1e-9
+
+
+def test_oracle_says_infeasible_instead_of_a_time():
+    short = gym.make(ID, time_limit=3.0)  # no slew of 136 deg or more ends within 3 s
+    short.reset(seed=0)
+    res = plan_episodes(short.unwrapped.setup, [short.unwrapped.episode_parameters], "clean", TINY)[0]
+    assert not res.feasible and math.isnan(res.time) and res.worst_stability == -1
+    assert res.record()["time"] is None
+
+
+def test_oracle_rejects_bad_input(env):
+    with pytest.raises(ValueError, match="variant"):
+        OraclePolicy(env, "fast")
+    with pytest.raises(ValueError, match="slew"):
+        OraclePolicy(gym.make("TruckCrane/Luff-v0"))
+    vec = TruckCraneVectorEnv(num_envs=2, task="slew_safe", autoreset_mode="Disabled")
+    with pytest.raises(ValueError, match="not both"):
+        TruckCraneVectorEnv(num_envs=2, setup=vec.setup, time_limit=5.0)
+
+
+def test_manoeuvre_law_plain_slew_is_the_full_rate_plan():
+    e = gym.make(ID)
+    _, info = e.reset(seed=1)
+    base = e.unwrapped
+    law = ManoeuvreLaw(base.config, base.setup.params, info["u_start"][:2], info["u_goal"][:2],
+                       np.array([[1.0, 0.0, 0.0, 0.0]]))
+    # no luff while the slew's plan runs, the slew at its limit in the cruise
+    n_slew = int(np.sum(~np.isnan(law.v_slew[0])))
+    assert n_slew > 100 and np.all(law.v_luff[0, :n_slew] == 0.0)
+    # (the plan is scaled so that its trapezoids cover the slew exactly: the peak within 1e-6)
+    assert np.nanmax(np.abs(law.v_slew[0])) == pytest.approx(base.config.limits.slew_rate, rel=1e-5)
+
+
+def test_summary_reports_clean_success_and_cost(env):
+    eps = [run_episode(env, BASELINES["max-rate"](env), s, index=i, settle_s=None) for i, s in enumerate(range(4))]
+    m = summarize(eps)
+    assert m.clean_success_rate == pytest.approx(np.mean([e.success and not e.lifted for e in eps]))
+    assert m.mean_cost == pytest.approx(np.mean([e.cost for e in eps]))
+    assert all((e.cost > 0) == e.lifted for e in eps)
