@@ -10,11 +10,13 @@ import gymnasium as gym
 import numpy as np
 import pytest
 from gymnasium.utils.env_checker import check_env as gym_check_env
+from gymnasium.utils.passive_env_checker import env_render_passive_checker
 from gymnasium.vector import AutoresetMode
 
 import crane_env  # noqa: F401  (registers the ids)
 from crane_env.envs import ENV_IDS, OBSERVATION_LAYOUT, TruckCraneEnv, TruckCraneVectorEnv
 from crane_env.envs import core as C
+from crane_env.envs.render import LIFTED_RGB
 from crane_env.envs.tasks import CraneSetup
 from crane_env.physics import CraneModel, CraneParams
 from crane_env.physics.capacity import min_force_360
@@ -45,7 +47,12 @@ def test_gymnasium_and_sb3_checkers_pass_without_warnings(env_id):
         warnings.simplefilter("error")
         for mode in (None, "rgb_array"):
             env = gym.make(env_id, render_mode=mode)
-            gym_check_env(env.unwrapped)
+            # Gymnasium's render check would also open render_mode="human", which needs a display
+            # (tests/test_render.py checks its one-line refusal without one); rgb_array is checked here
+            gym_check_env(env.unwrapped, skip_render_check=True)
+            if mode is not None:
+                env.reset(seed=0)
+                env_render_passive_checker(env.unwrapped)
             sb3_check_env(env.unwrapped)
             env.close()
 
@@ -342,7 +349,7 @@ def test_render_rgb_array_colours_lifted_supports():
     env.reset(seed=0, options=TIP_OPTIONS)
     frame = env.render()
     assert frame.dtype == np.uint8 and frame.ndim == 3 and frame.shape[2] == 3
-    red = np.array([210, 40, 40], dtype=np.uint8)
+    red = np.array(LIFTED_RGB, dtype=np.uint8)
     assert not np.all(frame == red, axis=-1).any()
     for _ in range(400):
         *_, term, _, _ = env.step(TIP_ACTION)

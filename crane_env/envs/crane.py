@@ -268,6 +268,7 @@ class TruckCraneEnv(gym.Env):
         self._out = np.zeros(C.O_SIZE)
         self._draw = None
         self._viewer = None
+        self._renderer = None  # built at the first render() (render_mode None: never)
 
     # --- Gymnasium API ---------------------------------------------------------------------------
     def reset(self, *, seed: int | None = None, options: dict | None = None):
@@ -320,26 +321,32 @@ class TruckCraneEnv(gym.Env):
         if self.render_mode is None:
             gym.logger.warn("render() called without a render_mode; pass render_mode='rgb_array' or 'human'")
             return None
-        from .render import render_frame
-
-        frame = render_frame(self.setup, self._x[0], self._u[0], self._ep[0], self._P[0], self._diag)
+        state = (self._x[0], self._u[0], self._ud[0], self._ep[0], self._P[0], self._diag, self._obs, self._out)
         if self.render_mode == "rgb_array":
-            return frame
-        from .render import HumanViewer
+            if self._renderer is None:
+                from .render import CraneRenderer
 
+                self._renderer = CraneRenderer(self.setup)
+            return self._renderer.frame(*state)
         if self._viewer is None:
-            self._viewer = HumanViewer(RENDER_FPS)
-        self._viewer.show(frame)
+            from .render import HumanViewer
+
+            self._viewer = HumanViewer(self.setup, self.metadata["render_fps"])
+        self._viewer.show(*state)
         return None
 
     def close(self):
         if self._viewer is not None:
             self._viewer.close()
             self._viewer = None
+        if self._renderer is not None:
+            self._renderer.close()
+            self._renderer = None
 
     def __getstate__(self):
         state = self.__dict__.copy()
         state["_viewer"] = None
+        state["_renderer"] = None
         return state
 
     def __setstate__(self, state):

@@ -84,6 +84,7 @@ class TruckCraneVectorEnv(VectorEnv):
         self._autoreset = np.zeros(n, dtype=np.bool_)
         self._all = np.ones(n, dtype=np.bool_)
         self._has_reset = False
+        self._renderer = None  # built at the first render() (render_mode None: never)
 
     # --- Gymnasium API ---------------------------------------------------------------------------
     def reset(self, *, seed: int | None = None, options: dict | None = None):
@@ -185,10 +186,22 @@ class TruckCraneVectorEnv(VectorEnv):
     def render(self):
         if self.render_mode is None:
             return None
-        from .render import render_frame
+        if self._renderer is None:
+            from .render import CraneRenderer
 
-        return tuple(render_frame(self.setup, self._X[i], self._U[i], self._EP[i], self._P[i], self._DIAG[i])
+            self._renderer = CraneRenderer(self.setup)
+        r = self._renderer
+        return tuple(r.frame(self._X[i], self._U[i], self._UD[i], self._EP[i], self._P[i], self._DIAG[i],
+                             self._OBS[i], self._OUT[i])
                      for i in range(min(self.render_envs, self.num_envs)))
+
+    def close_extras(self, **kwargs):
+        self._renderer = None
+
+    def __getstate__(self):
+        state = self.__dict__.copy()
+        state["_renderer"] = None
+        return state
 
     # --- helpers ---------------------------------------------------------------------------------
     def decode_observation(self, obs) -> dict[str, np.ndarray]:
