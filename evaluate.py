@@ -74,6 +74,9 @@ def parse_args(argv=None):
                         "(default %(default)s)")
     p.add_argument("--figure-episode", type=int, metavar="I",
                    help="episode of figures 1-2 (default: the first in which max-rate lifts a support)")
+    p.add_argument("--video", action="store_true",
+                   help="also write a video of the figure episode for every policy into DIR/videos, linked from "
+                        "report.md (MP4 with imageio-ffmpeg: pip install crane_env[video]; else an animated GIF)")
     p.add_argument("--threads", type=int, default=1, help="torch CPU threads (default %(default)s)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     args = p.parse_args(argv)
@@ -83,6 +86,8 @@ def parse_args(argv=None):
         p.error(f"--figure-episode must be in 0..{args.episodes - 1}")
     if args.threads < 1:
         p.error("--threads must be >= 1")
+    if args.video and not args.out:
+        p.error("--video needs --out DIR (the videos go to DIR/videos)")
     return args
 
 
@@ -95,6 +100,7 @@ def evaluate(args, argv: list[str]) -> dict[str, dict[str, Any]]:
     from agents.io import versions
     from agents.policies import resolve_policies
     from agents.report import check_report_dir, figure_episode, write_report
+    from agents.video import video_report
     from crane_env.envs import ENV_IDS
 
     if args.seed < 0:
@@ -132,7 +138,8 @@ def evaluate(args, argv: list[str]) -> dict[str, dict[str, Any]]:
                                                   for s in specs},
                 "command": "python evaluate.py " + shlex.join(argv),
                 "written": time.strftime("%Y-%m-%d %H:%M:%S %z"), "seconds": seconds, "versions": versions()}
-        write_report(out, meta, specs, metrics, results, fig_index, why)
+        videos = video_report(out, args.env, specs, results, fig_index, not args.no_progress) if args.video else ""
+        write_report(out, meta, specs, metrics, results, fig_index, why, videos)
     return metrics
 
 

@@ -252,7 +252,9 @@ def check_report_dir(out: Path) -> None:
     check_out_dir(out, "--out", refuse)
 
 
-def write_report(out: Path, meta, specs, metrics, results, fig_index: int, why: str) -> None:
+def write_report(out: Path, meta, specs, metrics, results, fig_index: int, why: str, extra_md: str = "") -> None:
+    """Everything of the report folder; ``extra_md``: Markdown appended to report.md (the videos'
+    section of :func:`agents.video.video_section`)."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -273,5 +275,5 @@ def write_report(out: Path, meta, specs, metrics, results, fig_index: int, why: 
     plot_motion(out / FIG_MOTION, runs)
     plot_times(out / FIG_TIMES, results)
     atomic_write_text(out / TRACE_CSV, trace_csv(runs))
-    atomic_write_text(out / "report.md", report_md(meta, specs, metrics, fig))
+    atomic_write_text(out / "report.md", report_md(meta, specs, metrics, fig) + extra_md)
 
