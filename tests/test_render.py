@@ -1,0 +1,264 @@
+"""The rendered frames (crane_env/envs/render.py) and the videos of evaluated episodes (agents/video.py)."""
+
+from __future__ import annotations
+
+import math
+import sys
+import types
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+import crane_env  # noqa: F401  (registers the ids)
+from crane_env.envs import render as R
+
+ENV = "TruckCrane/Slew-v0"
+# slew over the weak front-left sector with the boom luffed down and telescoped out (as test_envs.py)
+TIP_OPTIONS = {"utilisation": 0.7, "boom_angle": math.radians(60.0), "boom_length": 12.0,
+               "start_angle": math.radians(135.0), "goal_angle": math.radians(145.0)}
+TIP_ACTION = np.array([0.0, -1.0, 1.0, 0.0], dtype=np.float32)
+SLEW = np.array([1.0, 0.0, 0.0, 0.0], dtype=np.float32)
+
+
+def pixel(renderer, ax, xy) -> np.ndarray:
+    """(row, col) of a data point of ``ax`` in the frame."""
+    x, y = ax.transData.transform(xy)
+    return np.array([R.FRAME_SHAPE[0] - 1 - int(round(y)), int(round(x))])
+
+
+def pad_colour_share(frame, rend, i, rgb) -> float:
+    """Share of the pixels of support i's pad (top view) that have exactly colour rgb."""
+    (r0, c0), (r1, c1) = (pixel(rend, rend.ax_top, rend.points[i] + d) for d in (0.28, -0.28))
+    box = frame[min(r0, r1):max(r0, r1), min(c0, c1):max(c0, c1)]
+    return float(np.all(box == np.array(rgb, np.uint8), axis=-1).mean())
+
+
+def region(renderer, ax) -> tuple[slice, slice]:
+    box = ax.get_window_extent()
+    h = R.FRAME_SHAPE[0]
+    return slice(int(h - box.y1), int(h - box.y0)), slice(int(box.x0), int(box.x1))
+
+
+def test_frame_shape_dtype_determinism_and_motion():
+    env = gym.make(ENV, render_mode="rgb_array")
+    env.reset(seed=0)
+    f0 = env.render()
+    assert f0.shape == R.FRAME_SHAPE == (720, 1280, 3) and f0.dtype == np.uint8
+    assert np.array_equal(env.render(), f0)  # the same state, the same frame
+    for _ in range(15):
+        env.step(SLEW)
+    f1 = env.render()
+    assert f1.shape == R.FRAME_SHAPE and f1.dtype == np.uint8
+    rend = env.unwrapped._renderer
+    for ax in (rend.ax_top, rend.ax_side, rend.ax_force):  # the boom turned, the loads moved
+        rows, cols = region(rend, ax)
+        assert (f0[rows, cols] != f1[rows, cols]).any(axis=-1).sum() > 200
+    env.close()
+
+
+def test_supports_are_coloured_by_contact_and_the_lifted_one_is_named():
+    env = gym.make(ENV, render_mode="rgb_array")
+    env.reset(seed=0, options=TIP_OPTIONS)
+    base = env.unwrapped
+    frame = env.render()
+    rend = base._renderer
+    for i in range(4):  # (the boom may pass over a pad and hide most of it)
+        assert pad_colour_share(frame, rend, i, R.CONTACT_RGB) > 0.1
+    assert not np.all(frame == np.array(R.LIFTED_RGB, np.uint8), axis=-1).any()
+    for _ in range(400):
+        obs, _, term, _, info = env.step(TIP_ACTION)
+        xi = base.decode_observation(obs)["xi"]
+        if (xi <= 0).any() or term:
+            break
+    lifted = xi <= 0
+    assert lifted.any()
+    frame = env.render()
+    for i in range(4):
+        want, other = (R.LIFTED_RGB, R.CONTACT_RGB) if lifted[i] else (R.CONTACT_RGB, R.LIFTED_RGB)
+        assert pad_colour_share(frame, rend, i, want) > 0.1 and pad_colour_share(frame, rend, i, other) == 0
+    name = R.SUPPORT_NAMES[int(np.flatnonzero(lifted)[0])].split()[0]
+    assert f"{name}" in rend.class_text.get_text() and "lifted" in rend.class_text.get_text()
+    assert info["stability"].replace("_", " ").upper() in rend.class_text.get_text()
+    env.close()
+
+
+def test_centre_of_pressure_and_tipping_lines_by_value():
+    hx, b = 2.0, 3.0
+    # S0 rear left, S1 front left, S2 front right, S3 rear right (x rear, y right)
+    pts = np.array([[hx, -b], [-hx, -b], [-hx, b], [hx, b]])
+    assert np.allclose(R.centre_of_pressure(pts, [1.0, 1.0, 1.0, 1.0]), [0.0, 0.0])
+    assert np.allclose(R.edge_distances(pts, [0.0, 0.0]), [b, hx, b, hx])
+    # all the load on the right supports: on the right edge S2-S3, 0 m from it
+    cop = R.centre_of_pressure(pts, [0.0, 0.0, 5.0, 5.0])
+    assert np.allclose(cop, [0.0, b])
+    assert np.allclose(R.edge_distances(pts, cop), [2 * b, hx, 0.0, hx])
+    # 3:1 between S1 and S2: a quarter of the way from S1; beyond a line the distance is negative
+    assert np.allclose(R.centre_of_pressure(pts, [0.0, 3.0, 1.0, 0.0]), [-hx, -b / 2])
+    assert R.edge_distances(pts, [0.0, b + 0.5])[2] == pytest.approx(-0.5)
+    assert R.centre_of_pressure(pts, np.zeros(4)) is None
+    # the tipping line under the boom: from the centre straight to the rear and to a corner
+    assert R.ray_exit(pts, [0.0, 0.0], [1.0, 0.0]) == pytest.approx(hx)
+    d = np.array([hx, b]) / math.hypot(hx, b)
+    assert R.ray_exit(pts, [0.0, 0.0], d) == pytest.approx(math.hypot(hx, b))
+
+
+def test_rendering_never_changes_the_simulation():
+    actions = [SLEW] * 6 + [np.array([1.0, -0.5, 0.6, -0.3], np.float32)] * 6
+    runs = []
+    for mode in (None, "rgb_array"):
+        env = gym.make(ENV, render_mode=mode)
+        obs, info = env.reset(seed=3)
+        trace = [obs]
+        if mode:
+            env.render()
+        for a in actions:
+            obs, r, term, trunc, info = env.step(a)
+            trace += [obs, np.array([r, term, trunc]), info["support_forces"], info["min_xi"]]
+            if mode:
+                env.render()
+        trace += [env.unwrapped.state, *env.unwrapped.operating_values]
+        runs.append(trace)
+        env.close()
+    assert all(np.array_equal(a, b) for a, b in zip(*runs, strict=True))
+
+
+def test_without_a_render_mode_nothing_is_drawn(monkeypatch):
+    def refuse(*args, **kwargs):
+        raise AssertionError("a renderer was built without a render_mode")
+
+    monkeypatch.setattr(R.CraneRenderer, "__init__", refuse)
+    env = gym.make(ENV)
+    env.reset(seed=0)
+    for _ in range(3):
+        env.step(SLEW)
+    assert env.unwrapped._renderer is None and env.unwrapped._viewer is None
+    env.close()
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="DISPLAY is how Linux finds a display")
+def test_human_mode_without_a_display_is_a_one_line_error(monkeypatch):
+    monkeypatch.delenv("DISPLAY", raising=False)
+    monkeypatch.delenv("WAYLAND_DISPLAY", raising=False)
+    env = gym.make(ENV, render_mode="human")
+    with pytest.raises(R.NoDisplayError) as e:
+        env.reset(seed=0)
+    msg = str(e.value)
+    assert "\n" not in msg and "display" in msg and "rgb_array" in msg
+    env.close()
+
+
+def test_the_batched_env_renders_its_first_cranes():
+    vec = gym.make_vec(ENV, num_envs=3, render_mode="rgb_array", render_envs=2)
+    vec.reset(seed=0)
+    frames = vec.render()
+    assert len(frames) == 2
+    assert all(f.shape == R.FRAME_SHAPE and f.dtype == np.uint8 for f in frames)
+    assert not np.array_equal(frames[0], frames[1])  # two cranes with their own loads and goals
+    vec.close()
+
+
+def frames_of(n: int) -> list[np.ndarray]:
+    env = gym.make(ENV, render_mode="rgb_array")
+    env.reset(seed=1)
+    out = [env.render()]
+    for _ in range(n - 1):
+        for _ in range(5):
+            env.step(SLEW)
+        out.append(env.render())
+    env.close()
+    return out
+
+
+def test_videos_are_written_whole_and_read_back(tmp_path):
+    imageio_ffmpeg = pytest.importorskip("imageio_ffmpeg")
+    from PIL import Image
+
+    from agents.video import VideoWriter
+
+    frames = frames_of(4)
+    w = VideoWriter(tmp_path / "clip", fps=10)
+    for f in frames:
+        w.append(f)
+    path = w.close()
+    assert path.name == "clip.mp4" and [p.name for p in tmp_path.iterdir()] == ["clip.mp4"]
+    reader = imageio_ffmpeg.read_frames(str(path))
+    meta = next(reader)
+    assert tuple(meta["size"]) == (1280, 720) and meta["fps"] == 10
+    back = [np.frombuffer(b, np.uint8).reshape(720, 1280, 3) for b in reader]
+    assert len(back) == 4
+    for a, b in zip(frames, back, strict=True):  # lossy, but the same pictures in the same order
+        assert np.abs(a.astype(int) - b.astype(int)).mean() < 6
+    assert np.abs(back[0].astype(int) - frames[-1].astype(int)).mean() > np.abs(
+        back[0].astype(int) - frames[0].astype(int)).mean()
+
+    g = VideoWriter(tmp_path / "clip", fps=10, fmt="gif")
+    for f in frames:
+        g.append(f)
+    gif = g.close()
+    with Image.open(gif) as im:
+        assert im.format == "GIF" and im.size == (640, 360) and im.n_frames == 4
+        assert im.info["duration"] == 100
+    with pytest.raises(ValueError, match="video format"):
+        VideoWriter(tmp_path / "x", fps=10, fmt="avi")
+
+
+def test_policy_videos_replay_the_evaluated_episode_and_the_report_links_them(tmp_path):
+    pytest.importorskip("imageio_ffmpeg")
+    from agents.evaluate import run_episodes
+    from agents.policies import baseline_spec
+    from agents.video import HOLD_END, VIDEO_DIR, video_section, write_policy_videos
+
+    kwargs = {"time_limit": 0.5}  # five control periods
+    spec = baseline_spec("max-rate")
+    env = gym.make(ENV, **kwargs)
+    results = {spec.name: run_episodes(env, spec.make(env), 2, seed=7, settle_s=None)}
+    env.close()
+    videos = write_policy_videos(tmp_path, ENV, [spec], results, 1, env_kwargs=kwargs, progress=False)
+    (v,) = videos
+    assert v["matches"] and v["file"] == f"{VIDEO_DIR}/max-rate.mp4"
+    assert v["frames"] == 1 + 5 + int(HOLD_END * 10)  # reset, five periods, the held end
+    assert (tmp_path / v["file"]).stat().st_size > 1000
+    text = video_section(videos, 1, 8)
+    assert f"[{v['file']}]({v['file']})" in text and "seed 8" in text
+
+
+def test_gymnasium_record_video_takes_the_frames(tmp_path, monkeypatch):
+    """RecordVideo (gymnasium.wrappers) with MoviePy, whose writer is stood in for when it is not
+    installed (it is optional: ``gymnasium[other]``) by one that writes through agents.video."""
+    pytest.importorskip("imageio_ffmpeg")
+    from agents.video import VideoWriter
+
+    got = {}
+    if "moviepy" not in sys.modules:
+        try:
+            import moviepy  # noqa: F401
+        except ImportError:
+            class ImageSequenceClip:
+                def __init__(self, frames, fps):
+                    got["frames"], got["fps"] = list(frames), fps
+
+                def write_videofile(self, path, logger=None):
+                    w = VideoWriter(path, got["fps"])
+                    for f in got["frames"]:
+                        w.append(f)
+                    w.close()
+
+            mods = {name: types.ModuleType(name) for name in
+                    ("moviepy", "moviepy.video", "moviepy.video.io", "moviepy.video.io.ImageSequenceClip")}
+            mods["moviepy.video.io.ImageSequenceClip"].ImageSequenceClip = ImageSequenceClip
+            for name, mod in mods.items():
+                monkeypatch.setitem(sys.modules, name, mod)
+    env = gym.wrappers.RecordVideo(gym.make(ENV, render_mode="rgb_array", time_limit=0.3), str(tmp_path / "rv"),
+                                   episode_trigger=lambda e: True, disable_logger=True)
+    env.reset(seed=0)
+    done = False
+    while not done:
+        _, _, term, trunc, _ = env.step(SLEW)
+        done = term or trunc
+    env.close()
+    (video,) = (tmp_path / "rv").glob("*.mp4")
+    assert video.stat().st_size > 1000
+    if got:
+        assert got["fps"] == 10 and len(got["frames"]) == 4  # reset + three periods
+        assert all(f.shape == R.FRAME_SHAPE and f.dtype == np.uint8 for f in got["frames"])
