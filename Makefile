@@ -6,7 +6,7 @@ PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.installed
 TORCH  := torch==2.13.0
 
-.PHONY: venv test demo lint bench paper clean
+.PHONY: venv test demo lint bench paper render-png clean
 
 venv: $(STAMP)
 
@@ -40,6 +40,10 @@ paper: venv
 bench: venv
 	$(PY) benchmarks/bench_model.py --json
 	$(PY) benchmarks/bench_env.py --json
+
+# the README's frame of a lifted support (tools/render_lifted.py: a seeded max-rate episode)
+render-png: venv
+	$(PY) tools/render_lifted.py --out docs/img/render_lifted.png
 
 lint: venv
 	$(VENV)/bin/ruff check .

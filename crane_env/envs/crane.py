@@ -234,8 +234,10 @@ class TruckCraneEnv(gym.Env):
     ``params``: crane data (``CraneParams``, default AD-16-like); ``actuator_limits``,
     ``goal_tolerance``, ``task_distribution`` (a ``TaskDistribution`` or a dict of its fields): see
     :mod:`crane_env.envs.config`; the ``*_range`` arguments replace single fields of the
-    distribution; ``render_mode``: ``"rgb_array"`` (top and side view, supports green in contact and
-    red lifted) or ``"human"``.
+    distribution; ``render_mode``: ``"rgb_array"`` (720 x 1280 x 3 uint8 frames: top view of the
+    support base with the tipping lines and the centre of pressure, side view of the boom plane,
+    gauges of support forces, ground deflections, xi4 and the LMI; :mod:`crane_env.envs.render`) or
+    ``"human"`` (the same picture in a matplotlib window at ``render_fps``; needs a display).
 
     ## Version History
 
