@@ -262,3 +262,26 @@ def test_gymnasium_record_video_takes_the_frames(tmp_path, monkeypatch):
     if got:
         assert got["fps"] == 10 and len(got["frames"]) == 4  # reset + three periods
         assert all(f.shape == R.FRAME_SHAPE and f.dtype == np.uint8 for f in got["frames"])
+
+
+def test_human_mode_shows_the_rgb_array_picture(monkeypatch):
+    """The window's image is the rgb_array frame of the same state (a display stood in for by
+    matplotlib's Agg backend, which has no window: the pacing is not checked here)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    monkeypatch.setattr(R, "check_display", lambda: None)
+    frames = []
+    for mode in ("human", "rgb_array"):
+        env = gym.make(ENV, render_mode=mode)
+        env.reset(seed=2)
+        for _ in range(3):
+            env.step(SLEW)
+        if mode == "human":
+            viewer = env.unwrapped._viewer
+            assert viewer.period == pytest.approx(1.0 / env.metadata["render_fps"])
+            frames.append(np.asarray(viewer.image.get_array()).copy())
+        else:
+            frames.append(env.render())
+        env.close()
+    assert frames[0].shape == R.FRAME_SHAPE and np.array_equal(frames[0], frames[1])

@@ -606,8 +606,6 @@ class CraneRenderer:
         for a in self._moving:
             self.fig.draw_artist(a)
         buf = np.asarray(canvas.buffer_rgba())
-        if buf.shape[:2] != FRAME_SHAPE[:2]:  # a canvas with a device pixel ratio (human mode)
-            raise RuntimeError(f"frame of {buf.shape[:2]} pixels, expected {FRAME_SHAPE[:2]}")
         return np.ascontiguousarray(buf[..., :3])
 
     def close(self) -> None:
@@ -638,28 +636,36 @@ def check_display() -> None:
 
 
 class HumanViewer:
-    """The crane in a matplotlib window, at most ``fps`` frames a second (render_mode="human")."""
+    """The crane in a matplotlib window, at most ``fps`` frames a second (render_mode="human").
+
+    The window shows the Agg frames of a :class:`CraneRenderer` (the same pixels as
+    ``rgb_array``); between frames it handles the window's events and waits out the rest of
+    ``1 / fps`` (when drawing takes longer, it runs as fast as it can draw)."""
 
     def __init__(self, setup, fps: float):
         check_display()
         import matplotlib.pyplot as plt
 
         self._plt = plt
+        self.renderer = CraneRenderer(setup)
         h, w, _ = FRAME_SHAPE
-        fig = plt.figure(figsize=(w / DPI, h / DPI), dpi=DPI)
-        self.renderer = CraneRenderer(setup, figure=fig)
+        self.fig = plt.figure(figsize=(w / DPI, h / DPI), dpi=DPI)
+        ax = self.fig.add_axes((0.0, 0.0, 1.0, 1.0))
+        ax.set_axis_off()
+        self.image = ax.imshow(np.full(FRAME_SHAPE, 255, dtype=np.uint8))
         self.period = 1.0 / fps
         self._last = None
         plt.show(block=False)
 
     def show(self, x, u, ud, ep, P, diag, obs, out) -> None:
-        self.renderer.update(x, u, ud, ep, P, diag, obs, out)
-        canvas = self.renderer.fig.canvas
+        self.image.set_data(self.renderer.frame(x, u, ud, ep, P, diag, obs, out))
+        canvas = self.fig.canvas
         canvas.draw_idle()
         now = time.perf_counter()
         wait = 0.0 if self._last is None else self.period - (now - self._last)
-        canvas.start_event_loop(max(wait, 1e-3))  # draws, handles window events, keeps the pace
+        canvas.start_event_loop(max(wait, 1e-3))  # draws, handles the window's events, keeps the pace
         self._last = time.perf_counter()
 
     def close(self) -> None:
-        self._plt.close(self.renderer.fig)
+        self._plt.close(self.fig)
+        self.renderer.close()
