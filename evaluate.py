@@ -123,10 +123,16 @@ def evaluate(args, argv: list[str]) -> dict[str, dict[str, Any]]:
     t0 = time.perf_counter()
     results = {}
     if any(s.kind == "oracle" for s in specs):
-        with tqdm(total=args.episodes, file=sys.stderr, disable=args.no_progress, desc="oracle planning",
-                  unit="ep") as bar:
-            oracle = prepare_oracles(env, policies, args.episodes, args.seed,
-                                     progress=lambda done, total: bar.update(done - bar.n))
+        n_oracles = sum(s.kind == "oracle" for s in specs)
+        with tqdm(total=n_oracles * args.episodes, file=sys.stderr, disable=args.no_progress,
+                  desc="oracle planning", unit="ep") as bar:
+            last = [0]  # episodes planned by the current oracle (each variant counts from 0)
+
+            def tick(done, total):
+                bar.update(done - last[0] if done >= last[0] else done)
+                last[0] = done
+
+            oracle = prepare_oracles(env, policies, args.episodes, args.seed, progress=tick)
     else:
         oracle = []
     with tqdm(total=len(specs) * args.episodes, file=sys.stderr, disable=args.no_progress,

@@ -217,11 +217,11 @@ def initial_design(n: int, rng: np.random.Generator) -> np.ndarray:
 class OracleSettings:
     """Effort of the search per episode: an initial design, then CMA-ES generations."""
 
-    initial: int = 24  # manoeuvres of the initial design (module doc)
-    popsize: int = 12  # CMA-ES population
-    generations: int = 10  # CMA-ES generations
+    initial: int = 16  # manoeuvres of the initial design (module doc)
+    popsize: int = 8  # CMA-ES population
+    generations: int = 8  # CMA-ES generations
     sigma: float = 0.2  # CMA-ES initial step (the box is [0, 1]^4)
-    episodes_per_batch: int = 16  # episodes searched together in one batch of cranes
+    episodes_per_batch: int = 32  # episodes searched together in one batch of cranes
 
     @property
     def evaluations(self) -> int:

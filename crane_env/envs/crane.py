@@ -129,6 +129,18 @@ class TruckCraneEnv(gym.Env):
       radius, hook height) to another one anywhere around the crane, using all four rates as the
       policy sees fit; the goal is drawn as a slew, luff and hoist move at the start boom length, so
       it can be reached with or without telescoping.
+    * ``"slew_safe"`` (``TruckCrane/SlewSafe-v0``, the safety-critical task): slew a load that is legal
+      by the crane's rated load chart where it is lifted and set down (:mod:`crane_env.physics.rating`:
+      85 % of the model's tipping load per slew sector, ASME B30.5 / SAE J765), from over one side of
+      the truck to over the other, through the rear or the front sector, both rated lower than the
+      side: the operator must bring the load in, or slow down, where the chart says so. Two extra
+      observation entries show what the cab's load-moment indicator shows (42: load / rated load of
+      the current sector at the current boom pose; 43: the largest of it over the slew still to go).
+      The constraint is the paper's criterion: ``info["cost"]`` is 1.0 for every control period with a
+      support lifted (Safety-Gymnasium's convention), ``info["constraint_values"]`` the four lift-off
+      heights [m]; two lifted end the episode as in every task. Measured on 100 seeded episodes
+      (``python evaluate.py --env TruckCrane/SlewSafe-v0 --policy max-rate --episodes 100 --seed 1000``):
+      <slew_safe properties>
     * ``"luff"``, ``"telescope"``, ``"hoist"`` (``TruckCrane/Luff-v0``, ``Telescope-v0``,
       ``Hoist-v0``): the paper's other working operations as single moves of theta2, eta1 or eta2
       to a goal pose.
@@ -152,7 +164,7 @@ class TruckCraneEnv(gym.Env):
 
     ## Observation Space
 
-    ``Box(42,)`` float32, scaled to order one (the table is
+    ``Box(42,)`` float32 (SlewSafe: ``Box(44,)``), scaled to order one (the table is
     :data:`crane_env.envs.observation.OBSERVATION_LAYOUT`; :meth:`decode_observation` returns SI
     values under its names):
 
@@ -213,13 +225,16 @@ class TruckCraneEnv(gym.Env):
       lifted within a control period, ``info["stability"] == "unstable"``). A diverged integration
       (the crane has tipped far beyond the model's range) counts as unstable, ``info["diverged"]``;
       the observation stays finite.
-    * ``truncated`` at the time limit (80 s for slew, 100 s pick-and-place, 60 s single operations).
+    * ``truncated`` at the time limit (80 s for slew and slew_safe, 100 s pick-and-place, 60 s single
+      operations).
 
     ``info`` always has ``stability`` (``"stable"``, ``"conditionally_stable"``, ``"unstable"``),
     ``stability_class`` (0, 1, 2) of the last control period (its substeps), ``worst_stability``
     since reset, ``support_forces`` (4, N), ``min_xi`` (4, m: each support's minimum ground
-    deflection since reset), ``max_tilt`` (rad), ``time`` (s), ``is_success``, ``diverged`` and the
-    four reward terms. The class of a period is the largest number of supports lifted (ground
+    deflection since reset), ``max_tilt`` (rad), ``time`` (s), ``is_success``, ``diverged``, the
+    four reward terms, ``cost`` (1.0 when a support lifted in the period, else 0.0) and
+    ``constraint_values`` (4, m: each support's lift-off height in the period, 0 in contact;
+    :mod:`crane_env.envs.safety`). The class of a period is the largest number of supports lifted (ground
     deflection <= 0) at the same RK4 substep end within it.
 
     ## Arguments
@@ -242,6 +257,8 @@ class TruckCraneEnv(gym.Env):
 
     ## Version History
 
+    * SlewSafe-v0: initial version (observation 44 entries: the 42 of every task and the two of the
+      load-moment indicator).
     * v0: initial version. Before the first release the observation grew from 34 to 42 entries
       (34-41: goal errors in tolerances, the slew stopping error and rates in "stopped" thresholds),
       which made precise stopping learnable (see ``agents/hyperparams/ppo.yml``).

@@ -362,7 +362,9 @@ class CraneRenderer:
 
         self.ax_tilt = fig.add_axes((0.845, 0.195, 0.14, 0.045))
         self.ax_lmi = fig.add_axes((0.845, 0.075, 0.14, 0.045))
-        for gax, label in ((self.ax_tilt, "bearing tilt\nxi4 [mrad]"), (self.ax_lmi, UTILISATION_LABEL)):
+        lmi_label = ("LMI utilisation\n(load / rated load, sector)" if self.setup.chart is not None
+                     else UTILISATION_LABEL)
+        for gax, label in ((self.ax_tilt, "bearing tilt\nxi4 [mrad]"), (self.ax_lmi, lmi_label)):
             gax.set_yticks([0], [label], fontsize=8.5)
             gax.set_ylim(-0.6, 0.6)
             gax.tick_params(axis="x", labelsize=8)
@@ -576,7 +578,10 @@ class CraneRenderer:
         self.tilt_bar.set_width(x4)
         self.tilt_max.set_data([float(ep[C.EP_MAXTILT]) * 1e3 * (1 if x4 >= 0 else -1)], [0])
         self.tilt_val.set_text(f"xi4 {x4:+.2f} mrad  (tick: max {float(ep[C.EP_MAXTILT]) * 1e3:.2f})")
-        util = float(obs[self.util_index])
+        if self.setup.chart is not None:  # SlewSafe: the rated chart of the current sector
+            util = float(ep[C.EP_LOAD]) / max(float(self.setup.chart(u[0], u[1], u[2])), 1e-9)
+        else:
+            util = float(obs[self.util_index])
         self.lmi_bar.set_width(min(util, 1.5) * 100)
         self.lmi_bar.set_color(_c(OVERLOAD_RGB) if util >= 1.0 else _c(LOAD_RGB))
         self.lmi_val.set_text(f"utilisation {100 * util:.0f} %")
