@@ -98,6 +98,7 @@ def dynamic_figure(d: DynamicRating, path: Path) -> Path:
     """Dynamic rating against c_L, one panel per sector, one colour per boom pose; the static first-lift
     (dashed) and rated (dotted) loads at the same c_L for comparison."""
     plt = _plt()
+    from matplotlib.ticker import NullFormatter
     n = len(d.sectors)
     fig, axes = plt.subplots(1, n, figsize=(4.2 * n, 4.6), sharey=True, squeeze=False)
     colors = plt.cm.tab10(np.arange(d.theta2.size) % 10)
@@ -109,6 +110,7 @@ def dynamic_figure(d: DynamicRating, path: Path) -> Path:
             ax.plot(d.bearing_rigidity, d.first_lift[:, j, k] / 1000.0, "--", color=c, lw=1)
             ax.plot(d.bearing_rigidity, d.rated[:, j, k] / 1000.0, ":", color=c, lw=1)
         ax.set_xscale("log")
+        ax.xaxis.set_minor_formatter(NullFormatter())  # the minor decade labels overlap
         ax.set_title(SECTOR_TITLES[sector])
         ax.set_xlabel("bearing rigidity c_L [N m/rad]")
         ax.grid(True, which="both", alpha=0.3)
