@@ -3,7 +3,23 @@
 (``gymnasium.make_vec``, 1,024 cranes, all cores numba uses). Actions are uniform random in [-1, 1]
 (drawn before timing); episodes reset as they end, so reset costs are included.
 
-``python benchmarks/bench_env.py --json`` prints ``{"env_steps_per_s": ..., "vec_env_steps_per_s": ...}``.
+Anchors, measured in the same process and interleaved with the crane (``--repeats`` rounds of
+crane single, Pendulum single, crane batched, CartPole batched): Gymnasium's ``Pendulum-v1``
+through ``gymnasium.make`` and ``CartPole-v1`` batched
+(``gymnasium.make_vec("CartPole-v1", num_envs=1024, vectorization_mode="vector_entry_point")``,
+numpy arithmetic over all 1,024 poles). A figure on its own says as much about the machine and its
+load as about the code; the ratio to an anchor measured beside it says mostly about the code.
+
+``python benchmarks/bench_env.py --json`` prints one JSON object:
+
+* ``env_steps_per_s``, ``vec_env_steps_per_s``: medians over the rounds (``*_trials``: every round);
+* ``pendulum_steps_per_s``, ``cartpole_vec_steps_per_s``: the anchors' medians;
+* ``env_ratio_to_pendulum``, ``vec_ratio_to_cartpole``: medians of the per-round ratios (each
+  crane figure over the anchor measured right after it);
+* ``sim_seconds_per_s``, ``vec_sim_seconds_per_s``: simulated crane time per wall-clock second
+  (environment steps times the 0.1 s control period);
+* ``rhs_evals_per_s``, ``vec_rhs_evals_per_s``: evaluations of the equations of motion per
+  second (4 RK4 stages times each stepped crane's substeps per period, counted per step).
 
 ``--small-batch 1,4,16,64`` adds issue 9's measurement: milliseconds per step of the batched
 environment with few cranes against the same cranes as single environments stepped one by one
@@ -16,43 +32,128 @@ from __future__ import annotations
 import argparse
 import json
 import multiprocessing as mp
+import statistics
 import time
 
 import gymnasium as gym
 import numpy as np
 
 import crane_env  # noqa: F401  (registers the ids)
+from crane_env.envs import core as C
+from crane_env.envs.config import CONTROL_PERIOD
 
 ENV_ID = "TruckCrane/Slew-v0"
 
 
-def bench_single(steps: int, seed: int = 0) -> float:
-    env = gym.make(ENV_ID)
+def _single_env(env_id: str, steps: int, seed: int = 0):
+    """A warmed-up single env and its random actions (compilation happens at make/reset/first step)."""
+    env = gym.make(env_id)
     env.reset(seed=seed)
-    actions = np.random.default_rng(seed).uniform(-1, 1, size=(steps, 4)).astype(np.float32)
-    for a in actions[:200]:  # warm-up (compilation happens at make/reset/first step)
+    shape = env.action_space.shape
+    lo, hi = env.action_space.low, env.action_space.high
+    actions = np.random.default_rng(seed).uniform(lo, hi, size=(steps, *shape)).astype(np.float32)
+    for a in actions[:200]:
         _, _, term, trunc, _ = env.step(a)
         if term or trunc:
             env.reset()
+    return env, actions
+
+
+def time_single(env, actions) -> tuple[float, int]:
+    """(env.step calls per second, RK4 right-hand-side evaluations) over ``actions``."""
+    crane = getattr(env.unwrapped, "_ep", None)
+    rhs = 0
+    per_step = 4 * int(crane[0, C.EP_NSUB]) if crane is not None else 0
     t0 = time.perf_counter()
     for a in actions:
         _, _, term, trunc, _ = env.step(a)
+        rhs += per_step
         if term or trunc:
             env.reset()
-    return steps / (time.perf_counter() - t0)
+            if crane is not None:
+                per_step = 4 * int(crane[0, C.EP_NSUB])
+    return len(actions) / (time.perf_counter() - t0), rhs
+
+
+def bench_single(steps: int, seed: int = 0) -> float:
+    """env.step calls per second of the crane (one round)."""
+    env, actions = _single_env(ENV_ID, steps, seed)
+    return time_single(env, actions)[0]
+
+
+def _vector_env(env_id: str, num_envs: int, seed: int = 0, **kwargs):
+    envs = gym.make_vec(env_id, num_envs=num_envs, **kwargs)
+    envs.reset(seed=seed)
+    rng = np.random.default_rng(seed)
+    space = envs.action_space
+    if hasattr(space, "nvec"):  # CartPole: MultiDiscrete
+        actions = rng.integers(0, space.nvec, size=(8, *space.shape))
+    else:
+        actions = rng.uniform(space.low, space.high, size=(8, *space.shape)).astype(np.float32)
+    for k in range(5):
+        envs.step(actions[k % 8])
+    return envs, actions
+
+
+def time_vector(envs, actions, steps: int) -> tuple[float, int]:
+    """(environment steps per second, RK4 right-hand-side evaluations) over ``steps`` batched steps."""
+    crane = getattr(envs.unwrapped, "_EP", None)
+    rhs = 0
+    t0 = time.perf_counter()
+    for k in range(steps):
+        if crane is not None:  # cranes stepped in this call (those autoreset by it excepted)
+            rhs += 4 * int(crane[~envs.unwrapped._autoreset, C.EP_NSUB].sum())
+        envs.step(actions[k % 8])
+    return steps * envs.num_envs / (time.perf_counter() - t0), rhs
 
 
 def bench_vector(num_envs: int, steps: int, seed: int = 0) -> float:
-    envs = gym.make_vec(ENV_ID, num_envs=num_envs)
-    envs.reset(seed=seed)
-    rng = np.random.default_rng(seed)
-    actions = rng.uniform(-1, 1, size=(8, num_envs, 4)).astype(np.float32)
-    for k in range(5):
-        envs.step(actions[k % 8])
-    t0 = time.perf_counter()
-    for k in range(steps):
-        envs.step(actions[k % 8])
-    return steps * num_envs / (time.perf_counter() - t0)
+    """Environment steps per second of the batched crane (one round)."""
+    envs, actions = _vector_env(ENV_ID, num_envs, seed)
+    return time_vector(envs, actions, steps)[0]
+
+
+def anchored(steps: int, num_envs: int, vec_steps: int, repeats: int, anchor_steps: int,
+             anchor_vec_steps: int) -> dict:
+    """The crane and the anchors, interleaved over ``repeats`` rounds in this process."""
+    dt = CONTROL_PERIOD
+    crane1, a1 = _single_env(ENV_ID, steps)
+    pend, ap = _single_env("Pendulum-v1", anchor_steps)
+    cranes, av = _vector_env(ENV_ID, num_envs)
+    poles, ac = _vector_env("CartPole-v1", num_envs, vectorization_mode="vector_entry_point")
+    t = {k: [] for k in ("env", "pend", "vec", "cart", "rhs", "vec_rhs")}
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        rate, rhs = time_single(crane1, a1)
+        t["env"].append(rate)
+        t["rhs"].append(rhs / (time.perf_counter() - t0))  # evaluations per wall second of the round
+        t["pend"].append(time_single(pend, ap)[0])
+        t0 = time.perf_counter()
+        rate, rhs = time_vector(cranes, av, vec_steps)
+        t["vec"].append(rate)
+        t["vec_rhs"].append(rhs / (time.perf_counter() - t0))
+        t["cart"].append(time_vector(poles, ac, anchor_vec_steps)[0])
+    med = statistics.median
+    r = {
+        "env_steps_per_s": round(med(t["env"])),
+        "vec_env_steps_per_s": round(med(t["vec"])),
+        "pendulum_steps_per_s": round(med(t["pend"])),
+        "cartpole_vec_steps_per_s": round(med(t["cart"])),
+        "env_ratio_to_pendulum": round(med(e / p for e, p in zip(t["env"], t["pend"], strict=True)), 4),
+        "vec_ratio_to_cartpole": round(med(v / c for v, c in zip(t["vec"], t["cart"], strict=True)), 5),
+        "sim_seconds_per_s": round(med(t["env"]) * dt),
+        "vec_sim_seconds_per_s": round(med(t["vec"]) * dt),
+        "rhs_evals_per_s": round(med(t["rhs"])),
+        "vec_rhs_evals_per_s": round(med(t["vec_rhs"])),
+        "repeats": repeats,
+        "num_envs": num_envs,
+    }
+    for key, name in (("env", "env_steps_per_s"), ("vec", "vec_env_steps_per_s"),
+                      ("pend", "pendulum_steps_per_s"), ("cart", "cartpole_vec_steps_per_s")):
+        r[name + "_trials"] = [round(v) for v in t[key]]
+    for e in (crane1, pend, cranes, poles):
+        e.close()
+    return r
 
 
 def _busy(stop) -> None:
@@ -112,14 +213,19 @@ def main(argv=None) -> None:
     ap.add_argument("--steps", type=int, default=20000, help="single-env steps to time")
     ap.add_argument("--num-envs", type=int, default=1024)
     ap.add_argument("--vec-steps", type=int, default=200, help="batched steps to time")
+    ap.add_argument("--repeats", type=int, default=5, help="interleaved rounds of crane and anchors (medians)")
+    ap.add_argument("--anchor-steps", type=int, default=20000, help="Pendulum-v1 env.step calls per round")
+    ap.add_argument("--anchor-vec-steps", type=int, default=2000, help="CartPole-v1 batched steps per round")
     ap.add_argument("--small-batch", default="", help="comma-separated crane counts, e.g. 1,4,16,64: batched "
                     "against one by one (issue 9)")
     ap.add_argument("--small-steps", type=int, default=200, help="steps per small-batch measurement")
     ap.add_argument("--contend", action="store_true", help="small batches beside a process keeping one core busy")
     args = ap.parse_args(argv)
-    single = bench_single(args.steps)
-    vec = bench_vector(args.num_envs, args.vec_steps)
-    result = {"env_steps_per_s": round(single), "vec_env_steps_per_s": round(vec)}
+    for name in ("steps", "num_envs", "vec_steps", "repeats", "anchor_steps", "anchor_vec_steps"):
+        if getattr(args, name) < 1:
+            ap.error(f"--{name.replace('_', '-')} must be >= 1")
+    result = anchored(args.steps, args.num_envs, args.vec_steps, args.repeats, args.anchor_steps,
+                      args.anchor_vec_steps)
     if args.small_batch:
         sizes = [int(n) for n in args.small_batch.split(",") if n.strip()]
         result["small_batch_ms"] = small_batch(sizes, args.small_steps, args.contend)
@@ -127,8 +233,10 @@ def main(argv=None) -> None:
     if args.json:
         print(json.dumps(result))
     else:
-        print(f"{ENV_ID}: {single:,.0f} env.step/s single, {vec:,.0f} env steps/s batched "
-              f"({args.num_envs} cranes)")
+        r = result
+        print(f"{ENV_ID}: {r['env_steps_per_s']:,} env.step/s single ({r['env_ratio_to_pendulum']:.3f} x "
+              f"Pendulum-v1), {r['vec_env_steps_per_s']:,} env steps/s batched, {args.num_envs} cranes "
+              f"({r['vec_ratio_to_cartpole']:.4f} x CartPole-v1 batched); medians of {args.repeats} rounds")
         print(json.dumps(result))
 
 

@@ -6,7 +6,14 @@ prints ``{"steps_per_s": ..., "max_rel_error": ...}`` and more detail:
 
 * ``steps_per_s``: 0.1 s control periods per second that one crane advances with
   ``integrators.step_period`` called from Python once per period (as an environment does), median
-  over ``--repeats`` trials, the operating values slewing with constant acceleration per period.
+  over ``--repeats`` trials, the operating values slewing with constant acceleration per period;
+  ``rhs_evals_per_s``: evaluations of the equations of motion per second (4 RK4 stages per substep);
+  ``sim_seconds_per_s``: simulated seconds per second.
+* ``ratio_to_pendulum``: median over the trials of ``steps_per_s`` over the steps per second of
+  Gymnasium's ``Pendulum-v1`` (``env.unwrapped.step``, no wrappers: one Python call of a few numpy
+  scalar operations, as ``step_period`` is one Python call), timed right after each trial in the
+  same process (``pendulum_steps_per_s``). The absolute figures depend on the machine and its load;
+  the ratio mostly on the code.
 * ``max_rel_error``: over every paper case (``cases.paper_cases()``), the largest of
   ``max |xi - xi_ref| / max |xi_ref|`` for each of xi0..xi3 and xi4, the reference being
   ``solve_ivp`` (DOP853, rtol 1e-10).
@@ -50,7 +57,13 @@ def time_step_period(periods: int, repeats: int) -> dict:
     work = make_work()
     diag = np.zeros(DIAG_SIZE)
     P = model.P
+    import gymnasium as gym
+
+    pend = gym.make("Pendulum-v1").unwrapped
+    pend.reset(seed=0)
+    pend_actions = np.random.default_rng(0).uniform(-2.0, 2.0, size=(periods, 1)).astype(np.float32)
     rates = []
+    pend_rates = []
     for _ in range(repeats + 1):  # the first trial compiles / warms up
         x = np.r_[q, np.zeros(5)]
         u = u0.copy()
@@ -66,9 +79,17 @@ def time_step_period(periods: int, repeats: int) -> dict:
             u += ud * dt + 0.5 * udd * dt * dt
             ud += udd * dt
         rates.append(periods / (time.perf_counter() - t0))
+        t0 = time.perf_counter()
+        for a in pend_actions:
+            pend.step(a)  # Pendulum never ends by itself
+        pend_rates.append(periods / (time.perf_counter() - t0))
     rates = rates[1:]
-    return {"steps_per_s": statistics.median(rates), "steps_per_s_trials": rates, "substep_s": h,
-            "substeps_per_period": n_sub}
+    pend_rates = pend_rates[1:]
+    med = statistics.median(rates)
+    return {"steps_per_s": med, "steps_per_s_trials": rates, "substep_s": h,
+            "substeps_per_period": n_sub, "rhs_evals_per_s": med * 4 * n_sub, "sim_seconds_per_s": med * dt,
+            "pendulum_steps_per_s": statistics.median(pend_rates),
+            "ratio_to_pendulum": statistics.median(r / p for r, p in zip(rates, pend_rates, strict=True))}
 
 
 def accuracy(progress: bool) -> dict:
@@ -104,7 +125,8 @@ def main(argv=None) -> int:
     if args.json:
         print(json.dumps(out))
     else:
-        print(f"steps/s (median of {args.repeats}): {out['steps_per_s']:.0f}")
+        print(f"steps/s (median of {args.repeats}): {out['steps_per_s']:.0f} ({out['ratio_to_pendulum']:.2f} x "
+              f"Pendulum-v1's step, {out['pendulum_steps_per_s']:.0f}/s)")
         if "max_rel_error" in out:
             print(f"max relative error vs solve_ivp over the paper cases: {out['max_rel_error']:.2e}")
             for p in out["cases"]:
