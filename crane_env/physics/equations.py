@@ -481,14 +481,19 @@ def support_forces(q, qd, P, out):
     bil = P[P_BILAT] > 0.5
     beta = P[P_TAU]
     for i in range(4):
-        d = q[i]
-        if bil or d > 0.0:
-            F = P[P_K + i] * (d + beta * qd[i])
-            if not bil and F < 0.0:
-                F = 0.0
-        else:
+        out[i] = _support_force(P, i, q[i], qd[i], bil, beta)
+
+
+@njit(cache=True, inline="always")
+def _support_force(P, i, d, dd, bil, beta):
+    """Force of support i [N] at compression d [m] and its rate dd [m/s] (see support_forces)."""
+    if bil or d > 0.0:
+        F = P[P_K + i] * (d + beta * dd)
+        if not bil and F < 0.0:
             F = 0.0
-        out[i] = F
+    else:
+        F = 0.0
+    return F
 
 
 @njit(cache=True, inline="always")
@@ -525,8 +530,6 @@ S_AX = SCRATCH_LAYOUT.field(9 * 3)  # joint points and axes (see upper_kinematic
 S_VS = SCRATCH_LAYOUT.field(N_Y * 6)  # partial velocities
 S_MY = SCRATCH_LAYOUT.field(N_Y * N_Y)  # upper-assembly mass matrix
 S_FY = SCRATCH_LAYOUT.field(N_Y)  # upper-assembly forces
-S_F = SCRATCH_LAYOUT.field(4)  # support forces [N]
-S_L = SCRATCH_LAYOUT.field(5 * 5)  # 5x5 work matrix (Cholesky factor)
 SCRATCH_SIZE = SCRATCH_LAYOUT.seal(globals(), "S_")
 
 
@@ -541,9 +544,7 @@ def scratch_views(work, o):
             work[o + S_AX : o + S_AX + 27].reshape((9, 3)),
             work[o + S_VS : o + S_VS + N_Y * 6].reshape((N_Y, 6)),
             work[o + S_MY : o + S_MY + N_Y * N_Y].reshape((N_Y, N_Y)),
-            work[o + S_FY : o + S_FY + N_Y],
-            work[o + S_F : o + S_F + 4],
-            work[o + S_L : o + S_L + 25].reshape((5, 5)))
+            work[o + S_FY : o + S_FY + N_Y])
 
 
 @njit(cache=True)
@@ -561,68 +562,108 @@ def mass_matrix_and_forces(q, qd, u, ud, udd, P, M, f, scratch, ncol=4):
     prescribed motions and velocity products (Ek3..Ek6 through the bias accelerations, Ek1/Ek2
     through travel). Returns nothing; ``scratch`` comes from :func:`make_scratch`.
     """
-    pos, vel, omg, ab, alb, ax, Vs, My, fy, F, L = scratch
+    pos, vel, omg, ab, alb, ax, Vs, My, fy = scratch
     upper_kinematics(q, qd, u, ud, udd, P, pos, vel, omg, ab, alb, ax)
     if ncol == 4:
         upper_generalized4(P, pos, omg, ab, alb, ax, My, fy)
     else:
         upper_generalized(P, ncol, pos, omg, ab, alb, ax, Vs, My, fy)
     # map y = (w_B, alpha_B, beta_B, xi4) to q = (d0..d3, xi4): y[0:3] = G d, so
-    # M_dd = MC + G^T My[0:3, 0:3] G, M_d4 = G^T My[0:3, 3], f_d = GC - TC eta'' + G^T fy[0:3]
-    T = scratch[10]  # 5x5 scratch (the Cholesky factor is written later)
-    for a in range(3):
-        for k in range(4):
-            T[a, k] = (My[a, 0] * P[P_G3 + k] + My[a, 1] * P[P_G3 + 4 + k]
-                       + My[a, 2] * P[P_G3 + 8 + k])
+    # M_dd = MC + G^T My[0:3, 0:3] G, M_d4 = G^T My[0:3, 3], f_d = GC - TC eta'' + G^T fy[0:3].
+    # Written with local values (tuples), not scratch arrays: stores into arrays that may share
+    # memory with P and My made the compiler reload them (benchmarks/profile_period.py)
+    G0 = (P[P_G3], P[P_G3 + 1], P[P_G3 + 2], P[P_G3 + 3])
+    G1 = (P[P_G3 + 4], P[P_G3 + 5], P[P_G3 + 6], P[P_G3 + 7])
+    G2 = (P[P_G3 + 8], P[P_G3 + 9], P[P_G3 + 10], P[P_G3 + 11])
+    T0 = _g_row(My[0, 0], My[0, 1], My[0, 2], G0, G1, G2)  # (My[0:3, 0:3] G)[a]
+    T1 = _g_row(My[1, 0], My[1, 1], My[1, 2], G0, G1, G2)
+    T2 = _g_row(My[2, 0], My[2, 1], My[2, 2], G0, G1, G2)
+    my03, my13, my23 = My[0, 3], My[1, 3], My[2, 3]
+    fy0, fy1, fy2 = fy[0], fy[1], fy[2]
+    u4dd, u5dd = udd[4], udd[5]
+    # supports (Ep1, Phi1) and frame twist (Ep2)
+    bil = P[P_BILAT] > 0.5
+    beta = P[P_TAU]
+    tw = P[P_KT] * twist_angle(q, P) / (2.0 * P[P_BS])  # k_t tau dtau/dd_i = +-tw
     for i in range(4):
-        g0, g1, g2 = P[P_G3 + i], P[P_G3 + 4 + i], P[P_G3 + 8 + i]
+        g0, g1, g2 = G0[i], G1[i], G2[i]
         for k in range(i, 4):
-            v = P[P_MC + 4 * i + k] + g0 * T[0, k] + g1 * T[1, k] + g2 * T[2, k]
+            v = P[P_MC + 4 * i + k] + g0 * T0[k] + g1 * T1[k] + g2 * T2[k]
             M[i, k] = v
             M[k, i] = v
-        v = g0 * My[0, 3] + g1 * My[1, 3] + g2 * My[2, 3]
+        v = g0 * my03 + g1 * my13 + g2 * my23
         M[i, 4] = v
         M[4, i] = v
-        f[i] = (P[P_GC + i] - P[P_TC + 2 * i] * udd[4] - P[P_TC + 2 * i + 1] * udd[5]
-                + g0 * fy[0] + g1 * fy[1] + g2 * fy[2])
+        fi = (P[P_GC + i] - P[P_TC + 2 * i] * u4dd - P[P_TC + 2 * i + 1] * u5dd
+              + g0 * fy0 + g1 * fy1 + g2 * fy2)
+        Fi = _support_force(P, i, q[i], qd[i], bil, beta)
+        f[i] = fi + (-Fi + tw if i == 0 or i == 2 else -Fi - tw)
     M[4, 4] = My[3, 3]
     f[4] = fy[3] - P[P_CL] * q[4] - P[P_BL] * qd[4]
-    # supports (Ep1, Phi1) and frame twist (Ep2)
-    support_forces(q, qd, P, F)
-    tw = P[P_KT] * twist_angle(q, P) / (2.0 * P[P_BS])  # k_t tau dtau/dd_i = +-tw
-    f[0] += -F[0] + tw
-    f[1] += -F[1] - tw
-    f[2] += -F[2] + tw
-    f[3] += -F[3] - tw
 
 
 @njit(cache=True, inline="always")
-def solve_spd5(M, f, out, L):
-    """Solve M x = f for a symmetric positive definite 5x5 M by Cholesky (L: 5x5 scratch).
+def _g_row(a0, a1, a2, G0, G1, G2):
+    """(a0, a1, a2) @ G for the 3x4 G given by its rows."""
+    return (a0 * G0[0] + a1 * G1[0] + a2 * G2[0], a0 * G0[1] + a1 * G1[1] + a2 * G2[1],
+            a0 * G0[2] + a1 * G1[2] + a2 * G2[2], a0 * G0[3] + a1 * G1[3] + a2 * G2[3])
 
-    Returns False when M is not positive definite.
+
+@njit(cache=True, inline="always")
+def solve_spd5(M, f, out):
+    """Solve M x = f for a symmetric positive definite 5x5 M by Cholesky (lower triangle of M read).
+
+    Returns False when M is not positive definite. Written out with the factor in local values:
+    the same operations in the same order as the textbook loops (row by row, sums from k = 0), so
+    the same result to the last bit, without the factor's round trips through memory.
     """
-    for i in range(5):
-        for j in range(i + 1):
-            s = M[i, j]
-            for k in range(j):
-                s -= L[i, k] * L[j, k]
-            if i == j:
-                if s <= 0.0:
-                    return False
-                L[i, i] = np.sqrt(s)
-            else:
-                L[i, j] = s / L[j, j]
-    for i in range(5):
-        s = f[i]
-        for k in range(i):
-            s -= L[i, k] * out[k]
-        out[i] = s / L[i, i]
-    for i in range(4, -1, -1):
-        s = out[i]
-        for k in range(i + 1, 5):
-            s -= L[k, i] * out[k]
-        out[i] = s / L[i, i]
+    s = M[0, 0]
+    if s <= 0.0:
+        return False
+    l00 = np.sqrt(s)
+    l10 = M[1, 0] / l00
+    s = M[1, 1] - l10 * l10
+    if s <= 0.0:
+        return False
+    l11 = np.sqrt(s)
+    l20 = M[2, 0] / l00
+    l21 = (M[2, 1] - l20 * l10) / l11
+    s = M[2, 2] - l20 * l20 - l21 * l21
+    if s <= 0.0:
+        return False
+    l22 = np.sqrt(s)
+    l30 = M[3, 0] / l00
+    l31 = (M[3, 1] - l30 * l10) / l11
+    l32 = (M[3, 2] - l30 * l20 - l31 * l21) / l22
+    s = M[3, 3] - l30 * l30 - l31 * l31 - l32 * l32
+    if s <= 0.0:
+        return False
+    l33 = np.sqrt(s)
+    l40 = M[4, 0] / l00
+    l41 = (M[4, 1] - l40 * l10) / l11
+    l42 = (M[4, 2] - l40 * l20 - l41 * l21) / l22
+    l43 = (M[4, 3] - l40 * l30 - l41 * l31 - l42 * l32) / l33
+    s = M[4, 4] - l40 * l40 - l41 * l41 - l42 * l42 - l43 * l43
+    if s <= 0.0:
+        return False
+    l44 = np.sqrt(s)
+    # L y = f
+    y0 = f[0] / l00
+    y1 = (f[1] - l10 * y0) / l11
+    y2 = (f[2] - l20 * y0 - l21 * y1) / l22
+    y3 = (f[3] - l30 * y0 - l31 * y1 - l32 * y2) / l33
+    y4 = (f[4] - l40 * y0 - l41 * y1 - l42 * y2 - l43 * y3) / l44
+    # L^T x = y
+    x4 = y4 / l44
+    x3 = (y3 - l43 * x4) / l33
+    x2 = (y2 - l32 * x3 - l42 * x4) / l22
+    x1 = (y1 - l21 * x2 - l31 * x3 - l41 * x4) / l11
+    x0 = (y0 - l10 * x1 - l20 * x2 - l30 * x3 - l40 * x4) / l00
+    out[0] = x0
+    out[1] = x1
+    out[2] = x2
+    out[3] = x3
+    out[4] = x4
     return True
 
 
@@ -630,7 +671,7 @@ def solve_spd5(M, f, out, L):
 def accelerations(q, qd, u, ud, udd, P, scratch, M, f, qdd):
     """q'' from the equations of motion. Returns False if the mass matrix is not SPD."""
     mass_matrix_and_forces(q, qd, u, ud, udd, P, M, f, scratch)
-    return solve_spd5(M, f, qdd, scratch[10])
+    return solve_spd5(M, f, qdd)
 
 
 # ------------------------------------------------------------------------------------------------
@@ -681,7 +722,7 @@ def energy_terms(q, qd, u, ud, P):
      Ep4 slewing bearing, Ep5 operator's cab, Ep6 counterweight, Ep7 boom, Ep8 load,
      Phi1 outriggers + ground (dissipation function, W), Phi2 boom-elevation cylinder (W)]
     """
-    pos, vel, omg, ab, alb, ax, Vs, My, fy, F, L = make_scratch()
+    pos, vel, omg, ab, alb, ax, Vs, My, fy = make_scratch()
     udd = np.zeros(6)
     upper_kinematics(q, qd, u, ud, udd, P, pos, vel, omg, ab, alb, ax)
     out = np.zeros(16)
@@ -751,7 +792,7 @@ def drive_forces(q, qd, qdd, u, ud, udd, P):
     From Kane's equations for the prescribed coordinates: Q_u = sum_k M_uk y_k'' - f_u, plus the
     chassis' share for travel. Their power sum Q_u u' closes the energy balance with the drives.
     """
-    pos, vel, omg, ab, alb, ax, Vs, My, fy, F, L = make_scratch()
+    pos, vel, omg, ab, alb, ax, Vs, My, fy = make_scratch()
     upper_kinematics(q, qd, u, ud, udd, P, pos, vel, omg, ab, alb, ax)
     upper_generalized(P, N_Y, pos, omg, ab, alb, ax, Vs, My, fy)
     ydd = np.zeros(4)

@@ -29,7 +29,7 @@ MAX_DEFLECTION = 0.5
 MAX_TILT = 0.5
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _rk4_substep(x, U, k, h, P, scratch, M, f, qdd, K, xt):
     """Advance x in place by one RK4 substep using table rows 2k, 2k+1, 2k+2. Returns status.
 
@@ -64,7 +64,7 @@ def _rk4_substep(x, U, k, h, P, scratch, M, f, qdd, K, xt):
     return OK
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def integrate_table(x0, U, P, h, n_steps, X):
     """Integrate n_steps RK4 substeps from x0 with the stage table U (2 n_steps + 1 rows, 18 cols).
 
@@ -142,7 +142,7 @@ def _views(work):
             work[W_XI : W_XI + 4], work[W_FEND : W_FEND + 4])
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def step_period(x, u0, ud0, udd, P, h, n_sub, work, diag):
     """Advance x in place over one control period of ``n_sub`` RK4 substeps of ``h`` [s], the
     operating values moving with constant acceleration ``udd`` from (u0, ud0). The environments'
