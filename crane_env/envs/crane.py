@@ -13,7 +13,7 @@ from crane_env.physics import equations as eq
 from crane_env.physics.integrators import D_FORCE, DIAG_SIZE, make_work, work_size
 from crane_env.physics.params import CraneParams
 from crane_env.physics.stability import STABILITY_NAMES
-from crane_env.physics.validation import InputTypeError, number, number_pair, show
+from crane_env.physics.validation import InputTypeError, float_array, number, number_pair, show
 
 from . import core as C
 from .config import (
@@ -30,6 +30,8 @@ from .tasks import CraneSetup
 
 RENDER_FPS = 10
 _ROW0 = np.zeros(1, dtype=np.int64)
+#: largest observation-noise std (observation units: the entries are scaled to order one)
+MAX_OBSERVATION_NOISE = 100.0
 
 
 def make_setup(task: str = "slew", params: CraneParams | None = None,
@@ -78,6 +80,44 @@ def _range_argument(field: str, value) -> tuple[float, float]:
     """A ``<field>_range`` argument checked as the distribution's field is (TaskDistribution)."""
     lo, hi, unit, lo_open = _distribution_range(field)
     return number_pair(f"{field}_range", value, lo, hi, unit=unit, lo_open=lo_open)
+
+
+def observation_noise_std(value) -> np.ndarray | None:
+    """The ``observation_noise`` argument as a float32 std per observation entry, or None for no noise:
+    a number >= 0 (the same std for every entry) or one number per entry, in observation units."""
+    std = float_array("observation_noise", value, 0.0, MAX_OBSERVATION_NOISE)
+    if std.ndim not in (0, 1) or (std.ndim == 1 and std.shape != (C.OBS_SIZE,)):
+        raise ValueError(f"observation_noise must be a number or {C.OBS_SIZE} numbers (one per observation "
+                         f"entry), got shape {std.shape}")
+    if not std.any():
+        return None
+    return np.broadcast_to(std, (C.OBS_SIZE,)).astype(np.float32)
+
+
+class ObservationNoise:
+    """Sensor noise of an environment: Gaussian noise of ``std`` (observation_noise_std) added to the
+    observations it returns. The numbers come from a generator jumped off the environment's
+    ``np_random`` (``bit_generator.jumped()``, made again whenever ``np_random`` is replaced, i.e. on
+    ``reset(seed=...)``), so the noise is seeded by the environment's seed and never takes a number
+    from ``np_random`` itself: the cranes, loads and goals drawn are the same with and without noise."""
+
+    def __init__(self, value):
+        self.std = observation_noise_std(value)
+        space = observation_space()
+        self._low, self._high = space.low, space.high
+        self._source = None
+        self._rng: np.random.Generator | None = None
+
+    def __call__(self, obs: np.ndarray, np_random: np.random.Generator) -> np.ndarray:
+        """``obs`` (a fresh copy, one row or a batch) with the noise added in place and clipped to the
+        observation space; unchanged without noise."""
+        if self.std is None:
+            return obs
+        if self._rng is None or np_random is not self._source:
+            self._source = np_random
+            self._rng = np.random.Generator(np_random.bit_generator.jumped())
+        obs += self._rng.standard_normal(obs.shape, dtype=np.float32) * self.std
+        return np.clip(obs, self._low, self._high, out=obs)
 
 
 def action_space() -> spaces.Box:
@@ -228,14 +268,21 @@ class TruckCraneEnv(gym.Env):
                    progress_weight=1.0, conditional_stability_cost=10.0, tip_over_cost=200.0,
                    success_bonus=50.0, goal_tolerance=None, time_limit=None, task_distribution=None,
                    load_mass_range=None, utilisation_range=None, bearing_rigidity_range=None,
-                   ground_stiffness_range=None, slew_angle_range=None, render_mode=None)
+                   ground_stiffness_range=None, slew_angle_range=None, render_mode=None,
+                   observation_noise=0.0)
     ```
 
     ``params``: crane data (``CraneParams``, default AD-16-like); ``actuator_limits``,
     ``goal_tolerance``, ``task_distribution`` (a ``TaskDistribution`` or a dict of its fields): see
     :mod:`crane_env.envs.config`; the ``*_range`` arguments replace single fields of the
     distribution; ``render_mode``: ``"rgb_array"`` (top and side view, supports green in contact and
-    red lifted) or ``"human"``.
+    red lifted) or ``"human"``; ``observation_noise`` (default 0): sensor noise, the standard
+    deviation of Gaussian noise added to every returned observation (in observation units, i.e. of
+    the scaled entries: 0.02 on ``xi0`` is 0.1 mm), one number for all entries or one per entry. It
+    is added after the compiled step, from a generator jumped off ``self.np_random``
+    (:class:`ObservationNoise`): the crane itself (draws, state, rewards, ``info``, episode ends
+    for the same actions) is the same with and without it, and with 0 nothing is drawn (rollouts
+    bit for bit as before); noisy entries are clipped to the observation space.
 
     ## Version History
 
@@ -246,10 +293,11 @@ class TruckCraneEnv(gym.Env):
 
     metadata = {"render_modes": ["human", "rgb_array"], "render_fps": RENDER_FPS}
 
-    def __init__(self, task: str = "slew", render_mode: str | None = None, **kwargs: Any):
+    def __init__(self, task: str = "slew", render_mode: str | None = None, observation_noise=0.0, **kwargs: Any):
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(f"render_mode = {render_mode!r}; allowed: {self.metadata['render_modes']}")
         self.setup = make_setup(task=task, **kwargs)
+        self._noise = ObservationNoise(observation_noise)
         self.task = task
         self.render_mode = render_mode
         self.config = self.setup.config
@@ -283,7 +331,7 @@ class TruckCraneEnv(gym.Env):
         info.update(self.episode_parameters)
         if self.render_mode == "human":
             self.render()
-        return self._obs.copy(), info
+        return self._noise(self._obs.copy(), self.np_random), info
 
     def step(self, action):
         if self._draw is None:
@@ -294,8 +342,8 @@ class TruckCraneEnv(gym.Env):
         out = self._out
         if self.render_mode == "human":
             self.render()
-        return (self._obs.copy(), float(out[C.O_REWARD]), bool(out[C.O_TERM]), bool(out[C.O_TRUNC]),
-                self._info())
+        obs = self._noise(self._obs.copy(), self.np_random)
+        return obs, float(out[C.O_REWARD]), bool(out[C.O_TERM]), bool(out[C.O_TRUNC]), self._info()
 
     def _info(self) -> dict[str, Any]:
         out, ep = self._out, self._ep[0]

@@ -15,7 +15,7 @@ from crane_env.physics.validation import InputTypeError, number, show
 
 from . import core as C
 from .config import CONTROL_PERIOD
-from .crane import RENDER_FPS, action_space, check_actions, make_setup
+from .crane import RENDER_FPS, ObservationNoise, action_space, check_actions, make_setup
 from .observation import decode_observation, observation_space
 from .tasks import PARALLEL_MIN_CRANES
 
@@ -38,7 +38,9 @@ class TruckCraneVectorEnv(VectorEnv):
     the ending step; ``info["final_obs"]``/``info["final_info"]`` hold the last observation and info;
     used by the Stable-Baselines3 adapter) or ``DISABLED`` (reset single cranes with
     ``reset(options={"reset_mask": mask})``). ``render_mode="rgb_array"`` renders the first
-    ``render_envs`` cranes.
+    ``render_envs`` cranes. ``observation_noise`` is the single environment's sensor noise
+    (:class:`~crane_env.envs.crane.ObservationNoise`, also on ``info["final_obs"]``); its values
+    differ from those of single environments of the same seed, the cranes drawn do not.
     """
 
     metadata = {"autoreset_mode": AutoresetMode.NEXT_STEP, "render_modes": ["rgb_array"],
@@ -46,7 +48,7 @@ class TruckCraneVectorEnv(VectorEnv):
 
     def __init__(self, num_envs: int = 1, task: str = "slew", render_mode: str | None = None,
                  autoreset_mode: AutoresetMode | str = AutoresetMode.NEXT_STEP, render_envs: int = 1,
-                 max_episode_steps: int | None = None, **kwargs: Any):
+                 max_episode_steps: int | None = None, observation_noise=0.0, **kwargs: Any):
         num_envs = number("num_envs", num_envs, 1, MAX_NUM_ENVS, integer=True)
         render_envs = number("render_envs", render_envs, 0, MAX_NUM_ENVS, integer=True)
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
@@ -58,6 +60,7 @@ class TruckCraneVectorEnv(VectorEnv):
             steps = number("max_episode_steps", max_episode_steps, 1, 1e7, integer=True)
             kwargs["time_limit"] = float(steps) * CONTROL_PERIOD
         self.setup = make_setup(task=task, **kwargs)
+        self._noise = ObservationNoise(observation_noise)
         self.task = task
         self.config = self.setup.config
         self.num_envs = int(num_envs)
@@ -105,7 +108,7 @@ class TruckCraneVectorEnv(VectorEnv):
         self._reset_rows(rows, options)
         self._autoreset[rows] = False
         self._has_reset = True
-        return self._OBS.copy(), self._info()
+        return self._noise(self._OBS.copy(), self.np_random), self._info()
 
     def step(self, actions):
         if not self._has_reset:
@@ -130,7 +133,7 @@ class TruckCraneVectorEnv(VectorEnv):
         if self.autoreset_mode == AutoresetMode.SAME_STEP and done.any():
             final_obs = np.full(n, None, dtype=object)
             for i in np.flatnonzero(done):
-                final_obs[i] = self._OBS[i].copy()
+                final_obs[i] = self._noise(self._OBS[i].copy(), self.np_random)
             final_info = self._info()
             self._reset_rows(np.flatnonzero(done), {})
             info = self._info()
@@ -140,7 +143,8 @@ class TruckCraneVectorEnv(VectorEnv):
             info = self._info()
         if self.autoreset_mode == AutoresetMode.NEXT_STEP:
             self._autoreset = done
-        return self._OBS.copy(), reward, term, trunc, info
+        obs = self._noise(self._OBS.copy(), self.np_random)
+        return obs, reward, term, trunc, info
 
     def _reset_rows(self, rows: np.ndarray, options: dict) -> None:
         k = rows.size
