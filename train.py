@@ -14,12 +14,15 @@ to be reproduced or resumed is written into ``--out``:
     best_model/              the best model of the periodic evaluation (+ its VecNormalize)
     tb/                      TensorBoard logs
     eval/                    evaluation history (evaluations.npz)
-    pretrained/              the policy right after behaviour cloning (when the config has pretrain)
+    pretrained/              the policy right after behaviour cloning (when the config clones)
     pretrain.json            behaviour-cloning statistics (demonstrator and DAgger rounds)
 
-A config may warm-start the policy by behaviour cloning (``pretrain:``, a crane_env extension of the
-Zoo format, see ``agents/pretrain.py``): the policy first copies a demonstrator with DAgger, then
-the algorithm trains it on the environment's reward. The cloning counts as training time.
+A config may warm-start the policy by behaviour cloning: its ``callback:`` entry names
+``agents.callbacks.BehaviourCloning`` (see ``agents/pretrain.py``), an SB3 callback that RL Zoo
+builds the same way (``python -m rl_zoo3.train ... -conf agents/hyperparams/ppo.yml`` runs the same
+file). The policy first copies a demonstrator with DAgger, then the algorithm trains it on the
+environment's reward. The cloning counts as training time. ``--env-kwargs`` sets environment
+arguments in the Zoo's ``key:value`` syntax (recorded in config.yml as env_kwargs).
 
 Bad input (unknown environment or algorithm, unreadable or malformed config, an output folder that
 holds a different run) ends with a one-line error and exit status 2; nothing is overwritten. A run
@@ -56,6 +59,9 @@ def parse_args(argv=None):
     p.add_argument("--out", help="output folder (must be new or empty)")
     p.add_argument("--n-envs", type=int, help="parallel environments (default: n_envs of the config)")
     p.add_argument("--config", help="Zoo-format hyperparameter YAML (default agents/hyperparams/<algo>.yml)")
+    p.add_argument("--env-kwargs", nargs="+", metavar="KEY:VALUE",
+                   help="environment arguments in RL Zoo's syntax, e.g. \"ground_stiffness_range:(3e6, 4e6)\" "
+                        "observation_noise:0.02 (replace the config's env_kwargs, as in rl_zoo3)")
     p.add_argument("--resume", metavar="DIR", help="continue the run in DIR from its latest checkpoint")
     p.add_argument("--eval-freq", type=int, default=100_000, help="steps between evaluations (0: none)")
     p.add_argument("--eval-episodes", type=int, default=1000,
@@ -70,27 +76,6 @@ def parse_args(argv=None):
     if args.threads < 1:
         p.error("--threads must be >= 1")
     return args
-
-
-def pretrain(model, cfg: RunConfig, out: Path, progress: bool) -> float:
-    """Behaviour cloning (``cfg.pretrain``) into a fresh model; saves pretrained/, pretrain.json and a
-    checkpoint at step 0 (so that --resume never repeats it). Returns the seconds it took."""
-    import gymnasium as gym
-
-    from agents.pretrain import PretrainConfig, behaviour_clone
-    from agents.runs import save_checkpoint, save_model
-
-    pc = PretrainConfig.from_mapping(cfg.pretrain)  # validated, demonstrator included, by build_config
-    env = gym.make(cfg.env_id, **cfg.env_kwargs)
-    stats = behaviour_clone(model, pc.make_expert(env), pc, progress=progress)
-    env.close()
-    save_model(model, out / "pretrained")
-    atomic_write_text(out / "pretrain.json", json.dumps(stats, indent=1))
-    save_checkpoint(model, out, 0, stats["seconds"])
-    last = stats["rounds"][-1]
-    print(f"behaviour cloning: {last['samples']} samples in {stats['seconds']:.0f} s; learner before the last "
-          f"refit: success {last['success_rate']:.0%}, tip-over {last['tip_rate']:.0%}", file=sys.stderr)
-    return float(stats["seconds"])
 
 
 def train(args) -> Path:
@@ -108,9 +93,10 @@ def train(args) -> Path:
             raise UserError(f"--resume {out}: the run has finished ({ck['steps']} of {cfg.total_timesteps} steps)")
     else:
         out = Path(args.out)
+        env_kwargs = None if args.env_kwargs is None else runs.parse_key_values(args.env_kwargs, "--env-kwargs")
         cfg = runs.build_config(args.env, args.algo, config=args.config, timesteps=args.timesteps, seed=args.seed,
                                 n_envs=args.n_envs, eval_freq=args.eval_freq, eval_episodes=args.eval_episodes,
-                                checkpoint_freq=args.checkpoint_freq, threads=args.threads)
+                                checkpoint_freq=args.checkpoint_freq, threads=args.threads, env_kwargs=env_kwargs)
         runs.check_new_run_dir(out, cfg)
         ck = None
     # --resume of a run that never reached its first checkpoint starts it afresh from its config
@@ -150,16 +136,19 @@ def _learn(runs, run_callbacks, cfg: RunConfig, out: Path, ck, what: str, progre
             raise UserError(f"{cfg.hyperparams_source}: invalid hyperparameters for {cfg.algo}: {e}") from None
         runs.write_config(out, cfg)  # the run is known to start
         remaining, reset = cfg.total_timesteps, True
-        if cfg.pretrain:
-            prior = pretrain(model, cfg, out, progress=progress)
     else:
         model = runs.load_model(cls, out / "checkpoints" / ck["model"], what, env=venv,
                                 tensorboard_log=str(out / "tb"))
+        if cfg.pretrain:  # every checkpoint of such a run comes after the cloning (also one of an older version)
+            from agents.callbacks import CLONED
+
+            setattr(model, CLONED, True)
         remaining, reset = cfg.total_timesteps - model.num_timesteps, False
         prior = float(ck.get("train_seconds", 0.0))
         print(f"resuming {out} at {model.num_timesteps} of {cfg.total_timesteps} steps", file=sys.stderr)
     t0 = time.perf_counter()
-    model.learn(total_timesteps=remaining, callback=run_callbacks(cfg, out, eval_env, prior),
+    # behaviour cloning (the config's callback entry) runs inside learn, at its start: its time counts
+    model.learn(total_timesteps=remaining, callback=run_callbacks(cfg, out, eval_env, prior, progress),
                 progress_bar=progress, reset_num_timesteps=reset, tb_log_name=cfg.algo)
     elapsed = time.perf_counter() - t0
     runs.save_model(model, out)

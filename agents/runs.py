@@ -28,8 +28,11 @@ from .io import UserError, atomic_save, atomic_write_text, check_out_dir
 ALGOS = ("ppo", "sac", "td3", "tqc")
 HYPERPARAMS_DIR = Path(__file__).resolve().parent / "hyperparams"
 #: Zoo keys understood here; anything else in the config is passed to the algorithm.
-ZOO_KEYS = {"n_timesteps", "policy", "normalize", "n_envs", "policy_kwargs", "env_wrapper",
-            "vec_env", "frame_stack", "callback", "env_kwargs", "pretrain"}
+ZOO_KEYS = {"n_timesteps", "policy", "normalize", "n_envs", "policy_kwargs", "vec_env", "callback", "env_kwargs"}
+#: Zoo keys that train.py does not apply (refused rather than ignored: the run would differ from the Zoo's)
+ZOO_KEYS_NOT_HERE = ("env_wrapper", "vec_env_wrapper", "frame_stack", "monitor_kwargs")
+#: the class behind a config's behaviour-cloning warm start (``callback:`` entry, agents.callbacks)
+BEHAVIOUR_CLONING = "agents.callbacks.BehaviourCloning"
 #: the periodic evaluation's episodes are seeded from the run's seed plus this (evaluate.py uses 0..N)
 EVAL_SEED_OFFSET = 10_000
 #: the most parallel environments a run may ask for (each crane holds a few kB of compiled state)
@@ -65,6 +68,9 @@ class RunConfig:
     versions: dict[str, str] = field(default_factory=dict)
     env_kwargs: dict[str, Any] = field(default_factory=dict)  # Zoo's env_kwargs: the env's arguments
     pretrain: dict[str, Any] | None = None  # behaviour cloning before training (agents.pretrain)
+    #: the config's Zoo ``callback:`` entry as a list of {class name: keyword arguments} (None: none);
+    #: ``pretrain`` holds the checked settings of its BehaviourCloning item
+    callback: list[dict[str, Any]] | None = None
 
     def identity(self) -> dict[str, Any]:
         """The fields that make two runs the same run (not versions or thread counts)."""
@@ -78,40 +84,93 @@ def _identity(d: dict[str, Any]) -> dict[str, Any]:
 # ------------------------------------------------------------------------------------------------
 # Zoo-format hyperparameters
 # ------------------------------------------------------------------------------------------------
+def _literal(node, what: str):
+    """A Zoo-style Python expression without eval: dict(...) calls, literals (tuples become lists),
+    negative numbers and torch.nn classes by name."""
+    if isinstance(node, ast.Call) and isinstance(node.func, ast.Name) and node.func.id == "dict":
+        if node.args:
+            raise UserError(f"{what}: dict() takes keyword arguments only")
+        return {kw.arg: _literal(kw.value, what) for kw in node.keywords}
+    if isinstance(node, ast.Attribute) and isinstance(node.value, ast.Name) and node.value.id == "nn":
+        import torch.nn as nn
+
+        if not hasattr(nn, node.attr):
+            raise UserError(f"{what}: torch.nn has no {node.attr!r}")
+        return getattr(nn, node.attr)
+    if isinstance(node, ast.Dict):
+        return {_literal(k, what): _literal(v, what) for k, v in zip(node.keys, node.values, strict=True)}
+    if isinstance(node, (ast.List, ast.Tuple)):
+        return [_literal(e, what) for e in node.elts]
+    if isinstance(node, ast.Constant):
+        return node.value
+    if isinstance(node, ast.UnaryOp) and isinstance(node.op, (ast.USub, ast.UAdd)):
+        value = _literal(node.operand, what)
+        if isinstance(value, (int, float)) and not isinstance(value, bool):
+            return -value if isinstance(node.op, ast.USub) else value
+    raise UserError(f"{what}: unsupported expression {ast.unparse(node)!r}")
+
+
+def parse_expression(text: str, what: str) -> Any:
+    """One Zoo-style value (see :func:`_literal`), e.g. "(3e6, 4e6)" or "dict(a=1)"."""
+    try:
+        tree = ast.parse(text.strip(), mode="eval")
+    except SyntaxError as e:
+        raise UserError(f"{what}: not a valid expression: {text!r} ({e.msg})") from None
+    return _literal(tree.body, what)
+
+
 def parse_kwargs_string(text: str, what: str) -> dict[str, Any]:
     """Zoo writes policy_kwargs as a Python expression, e.g. "dict(net_arch=[64, 64])".
 
     Parsed without eval: dict(...) calls, literals, and torch.nn activations by name.
     """
-    import torch.nn as nn
-
-    def conv(node):
-        if isinstance(node, ast.Call) and isinstance(node.func, ast.Name) and node.func.id == "dict":
-            if node.args:
-                raise UserError(f"{what}: dict() takes keyword arguments only")
-            return {kw.arg: conv(kw.value) for kw in node.keywords}
-        if isinstance(node, ast.Attribute) and isinstance(node.value, ast.Name) and node.value.id == "nn":
-            if not hasattr(nn, node.attr):
-                raise UserError(f"{what}: torch.nn has no {node.attr!r}")
-            return getattr(nn, node.attr)
-        if isinstance(node, ast.Dict):
-            return {conv(k): conv(v) for k, v in zip(node.keys, node.values, strict=True)}
-        if isinstance(node, (ast.List, ast.Tuple)):
-            return [conv(e) for e in node.elts]
-        if isinstance(node, ast.Constant):
-            return node.value
-        if isinstance(node, ast.UnaryOp) and isinstance(node.op, ast.USub):
-            return -conv(node.operand)
-        raise UserError(f"{what}: unsupported expression {ast.unparse(node)!r}")
-
-    try:
-        tree = ast.parse(text, mode="eval")
-    except SyntaxError as e:
-        raise UserError(f"{what}: not a valid expression: {text!r} ({e.msg})") from None
-    value = conv(tree.body)
+    value = parse_expression(text, what)
     if not isinstance(value, dict):
         raise UserError(f"{what}: expected a dict, got {text!r}")
     return value
+
+
+def parse_key_values(items: list[str] | None, what: str) -> dict[str, Any]:
+    """RL Zoo's ``--env-kwargs`` / ``--hyperparams`` syntax (rl_zoo3.utils.StoreDict): ``key:value``
+    items, the value a Python expression (read here without eval, :func:`parse_expression`)."""
+    out: dict[str, Any] = {}
+    for item in items or []:
+        key, sep, value = item.partition(":")
+        key = key.strip()
+        if not sep or not key.isidentifier():
+            raise UserError(f"{what}: {item!r} is not key:value (e.g. \"ground_stiffness_range:(3e6, 4e6)\")")
+        if key in out:
+            raise UserError(f"{what}: {key} is given twice")
+        out[key] = parse_expression(value, f"{what} {key}")
+    return out
+
+
+def env_arguments(env_id: str) -> list[str]:
+    """The keyword arguments a crane_env id takes (``gym.make(env_id, **kwargs)``), but ``task`` (the
+    id's own) and ``render_mode`` (not a condition of the crane)."""
+    from crane_env.envs.crane import TruckCraneEnv, make_setup
+
+    names = [*inspect.signature(TruckCraneEnv.__init__).parameters, *inspect.signature(make_setup).parameters]
+    return sorted({n for n in names if n not in ("self", "task", "kwargs", "render_mode")})
+
+
+def check_env_kwargs(env_id: str, kwargs: dict[str, Any], what: str) -> dict[str, Any]:
+    """``kwargs`` if ``gym.make(env_id, **kwargs)`` accepts them; an unknown key or a bad value is a
+    one-line UserError naming ``what`` (e.g. "--env-kwargs")."""
+    import gymnasium as gym
+
+    if not isinstance(kwargs, dict):
+        raise UserError(f"{what} must be a mapping of the environment's arguments")
+    allowed = env_arguments(env_id)
+    unknown = sorted(set(map(str, kwargs)) - set(allowed))
+    if unknown:
+        raise UserError(f"{what}: unknown environment argument(s) {', '.join(unknown)} for {env_id}; "
+                        f"allowed: {', '.join(allowed)}")
+    try:
+        gym.make(env_id, **kwargs).close()
+    except (TypeError, ValueError) as e:
+        raise UserError(f"{what}: not accepted by {env_id}: {e}") from None
+    return kwargs
 
 
 def read_yaml(path: Path, what: str) -> Any:
@@ -247,9 +306,11 @@ def _mapping(value, source: str, key: str) -> dict[str, Any]:
 
 def build_config(env_id: str, algo: str, *, config: str | Path | None = None, timesteps: int | None = None,
                  seed: int = 0, n_envs: int | None = None, eval_freq: int = 100_000, eval_episodes: int = 1000,
-                 checkpoint_freq: int = 50_000, threads: int = 1) -> RunConfig:
+                 checkpoint_freq: int = 50_000, threads: int = 1,
+                 env_kwargs: dict[str, Any] | None = None) -> RunConfig:
     """The validated configuration of a new run: the Zoo file's entry for ``env_id`` with the
-    command line's values over it. Everything that can be refused is refused here, before any
+    command line's values over it (``env_kwargs``, from --env-kwargs, replaces the file's
+    ``env_kwargs`` as rl_zoo3's does). Everything that can be refused is refused here, before any
     file is written (the environment and the demonstrator are built once to check them)."""
     import gymnasium as gym
 
@@ -275,15 +336,23 @@ def build_config(env_id: str, algo: str, *, config: str | Path | None = None, ti
     _int(eval_episodes, "--eval-episodes", 1)
     normalize = _normalize(hp.get("normalize", False), source)
     pk = _mapping(hp.get("policy_kwargs"), source, "policy_kwargs")
+    if "pretrain" in hp:
+        raise UserError(f"{source}: 'pretrain' is no longer a hyperparameter (rl_zoo3 would pass it to "
+                        f"{cls.__name__}); write it as callback: [{{{BEHAVIOUR_CLONING}: {{...the same fields}}}}], "
+                        "as agents/hyperparams/ppo.yml does")
+    here = [k for k in ZOO_KEYS_NOT_HERE if k in hp]
+    if here:
+        raise UserError(f"{source}: train.py does not apply {', '.join(here)}; train with python -m rl_zoo3.train")
     kwargs = {k: v for k, v in hp.items() if k not in ZOO_KEYS}
     _check_keys(kwargs, cls, source)
-    env_kwargs = _mapping(hp.get("env_kwargs"), source, "env_kwargs")
+    if env_kwargs is None:
+        env_kwargs = check_env_kwargs(env_id, _mapping(hp.get("env_kwargs"), source, "env_kwargs"),
+                                      f"{source}: env_kwargs")
+    else:
+        env_kwargs = check_env_kwargs(env_id, env_kwargs, "--env-kwargs")
+    env = gym.make(env_id, **env_kwargs)
     try:
-        env = gym.make(env_id, **env_kwargs)
-    except (TypeError, ValueError) as e:
-        raise UserError(f"{source}: env_kwargs not accepted by {env_id}: {e}") from None
-    try:
-        pretrain = _pretrain_config(hp.get("pretrain"), algo, source, env)
+        callback, pretrain = _callback_config(hp.get("callback"), algo, source, env)
     finally:
         env.close()
     vec_env = hp.get("vec_env", "batched")
@@ -296,28 +365,101 @@ def build_config(env_id: str, algo: str, *, config: str | Path | None = None, ti
         policy=str(hp.get("policy", "MlpPolicy")), normalize=normalize, policy_kwargs=_serialisable(pk),
         algo_kwargs=kwargs, env_kwargs=env_kwargs, vec_env=vec_env, eval_freq=int(eval_freq),
         eval_episodes=int(eval_episodes), checkpoint_freq=int(checkpoint_freq), threads=int(threads),
-        hyperparams_source=source, versions=versions(), pretrain=pretrain,
+        hyperparams_source=source, versions=versions(), pretrain=pretrain, callback=callback,
     )
 
 
-def _pretrain_config(value, algo: str, source: str, env) -> dict[str, Any] | None:
-    """The validated ``pretrain`` entry of a config (a mapping or a dict(...) string), or None; the
-    demonstrator is built once on ``env`` so that a bad one fails before anything is written."""
+def _callback_items(value, source: str) -> list[tuple[str, dict[str, Any]]]:
+    """A Zoo ``callback:`` entry as (class name, keyword arguments) pairs, read as
+    rl_zoo3.utils.get_callback_list reads it: a name, a {name: kwargs} mapping, or a list of those."""
+    if value is None:
+        return []
+    items = value if isinstance(value, list) else [value]
+    out = []
+    for item in items:
+        if isinstance(item, str):
+            out.append((item, {}))
+        elif isinstance(item, dict) and len(item) == 1 and isinstance(next(iter(item)), str):
+            name, kwargs = next(iter(item.items()))
+            kwargs = {} if kwargs is None else kwargs
+            if not isinstance(kwargs, dict):
+                raise UserError(f"{source}: callback {name}: its arguments must be a mapping, got {kwargs!r}")
+            out.append((name, dict(kwargs)))
+        else:
+            raise UserError(f"{source}: callback entries are class names or {{class name: arguments}} mappings "
+                            f"(one key each), got {item!r}")
+    return out
+
+
+def _callback_class(name: str, source: str):
+    """The callback class of a dotted name, as rl_zoo3 imports it; a UserError if it is none."""
+    import importlib
+
+    from stable_baselines3.common.callbacks import BaseCallback
+
+    module, _, attr = name.rpartition(".")
+    try:
+        cls = getattr(importlib.import_module(module), attr) if module else None
+    except ImportError as e:
+        raise UserError(f"{source}: callback {name}: cannot import {module} ({e})") from None
+    except AttributeError:
+        cls = None
+    if not (isinstance(cls, type) and issubclass(cls, BaseCallback)):
+        raise UserError(f"{source}: callback {name} is not an SB3 callback class (module.Class)")
+    return cls
+
+
+def _callback_config(value, algo: str, source: str, env) -> tuple[list[dict[str, Any]] | None, dict[str, Any] | None]:
+    """The checked ``callback`` entry (as a list of {name: kwargs}) and the settings of its behaviour
+    cloning, if any. The demonstrator is built once on ``env`` so that a bad one fails before anything
+    is written; any other callback is built once to check its arguments."""
     from .pretrain import SUPPORTED_ALGOS, PretrainConfig
 
-    if value is None or value is False:
-        return None
-    if isinstance(value, str):
-        value = parse_kwargs_string(value, f"{source}: pretrain")
-    if algo not in SUPPORTED_ALGOS:
-        raise UserError(f"{source}: pretrain (behaviour cloning) is supported for {', '.join(SUPPORTED_ALGOS)}, "
-                        f"not {algo}")
-    try:
-        pc = PretrainConfig.from_mapping(value)
-        pc.make_expert(env)
-    except (TypeError, ValueError) as e:
-        raise UserError(f"{source}: {e}") from None
-    return pc.to_dict()
+    items = _callback_items(value, source)
+    pretrain = None
+    for name, kwargs in items:
+        cls = _callback_class(name, source)
+        from .callbacks import BehaviourCloning
+
+        if issubclass(cls, BehaviourCloning):
+            if pretrain is not None:
+                raise UserError(f"{source}: callback lists behaviour cloning twice")
+            if algo not in SUPPORTED_ALGOS:
+                raise UserError(f"{source}: {name} (behaviour cloning) is supported for "
+                                f"{', '.join(SUPPORTED_ALGOS)}, not {algo}")
+            unknown = sorted({"run_dir", "progress"} & set(kwargs))
+            if unknown:
+                raise UserError(f"{source}: callback {name}: {', '.join(unknown)} is set by train.py, not the config")
+            try:
+                pc = PretrainConfig.from_mapping(kwargs)
+                pc.make_expert(env)
+            except (TypeError, ValueError) as e:
+                raise UserError(f"{source}: callback {name}: {e}") from None
+            pretrain = pc.to_dict()
+        else:
+            try:
+                cls(**kwargs)
+            except (TypeError, ValueError) as e:
+                raise UserError(f"{source}: callback {name}: {e}") from None
+    return ([{name: kwargs} for name, kwargs in items] or None), pretrain
+
+
+def zoo_callbacks(cfg: RunConfig, run_dir: Path | None = None, progress: bool = True) -> list:
+    """The callbacks of a run's ``callback`` entry, built as rl_zoo3 builds them; behaviour cloning also
+    writes into ``run_dir`` (a run folder of an earlier version, with ``pretrain`` and no
+    ``callback``, gets its behaviour cloning the same way)."""
+    from .callbacks import BehaviourCloning
+
+    if cfg.callback is None:
+        return [BehaviourCloning(run_dir=run_dir, progress=progress, **cfg.pretrain)] if cfg.pretrain else []
+    out = []
+    for name, kwargs in _callback_items(cfg.callback, cfg.hyperparams_source):
+        cls = _callback_class(name, cfg.hyperparams_source)
+        if issubclass(cls, BehaviourCloning):
+            out.append(cls(run_dir=run_dir, progress=progress, **kwargs))
+        else:
+            out.append(cls(**kwargs))
+    return out
 
 
 def _serialisable(pk: dict[str, Any]) -> dict[str, Any]:
@@ -465,6 +607,8 @@ def wrap_normalize(venv, cfg: RunConfig, training: bool, stats: Path | None = No
         v.norm_reward = v.norm_reward and training
         return v
     kwargs = dict(cfg.normalize)
+    if "gamma" in cfg.algo_kwargs:  # as rl_zoo3: the returns are normalised with the algorithm's discount
+        kwargs["gamma"] = cfg.algo_kwargs["gamma"]
     if not training:
         kwargs["norm_reward"] = False
     try:

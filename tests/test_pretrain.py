@@ -95,15 +95,15 @@ def test_pretrain_config_refuses_bad_values(data, needle):
 
 
 def test_the_shipped_pretrain_entry_survives_the_run_folder_and_rebuilds_its_demonstrator():
-    """ppo.yml's pretrain entry, as train.py stores it in config.yml (YAML) and reads it on
-    --resume: the same settings (copied by hand from the file) and the demonstrator they name, with
-    its argument, on the environment."""
+    """ppo.yml's behaviour-cloning callback entry, as train.py stores it in config.yml (YAML) and
+    reads it on --resume: the same settings (copied by hand from the file) and the demonstrator
+    they name, with its argument, on the environment."""
     import yaml
 
-    from agents.runs import HYPERPARAMS_DIR, parse_kwargs_string
+    from agents.runs import BEHAVIOUR_CLONING, HYPERPARAMS_DIR
 
-    entry = yaml.safe_load((HYPERPARAMS_DIR / "ppo.yml").read_text())[ENV]["pretrain"]
-    stored = yaml.safe_load(yaml.safe_dump(PretrainConfig.from_mapping(parse_kwargs_string(entry, "p")).to_dict()))
+    (entry,) = yaml.safe_load((HYPERPARAMS_DIR / "ppo.yml").read_text())[ENV]["callback"]
+    stored = yaml.safe_load(yaml.safe_dump(PretrainConfig.from_mapping(entry[BEHAVIOUR_CLONING]).to_dict()))
     cfg = PretrainConfig.from_mapping(stored)
     assert (cfg.expert, cfg.expert_kwargs, cfg.episodes, cfg.dagger_rounds, cfg.dagger_episodes, cfg.epochs,
             cfg.value_warmup_rollouts) == ("feedback", {"beta": 0.6}, 512, 3, 256, 30, 10)

@@ -405,6 +405,9 @@ def _other_run_config(cfg_file: Path, seed: int) -> str:
     ("bad pretrain value", "pretrain.episodes"),
     ("bad demonstrator argument", "beta"),
     ("unknown demonstrator argument", "pretrain.expert_kwargs"),
+    ("old pretrain key", "no longer a hyperparameter"),
+    ("unknown callback", "not an SB3 callback class"),
+    ("env_wrapper", "does not apply env_wrapper"),
     # issue 9: each of these wrote a folder that could be neither resumed nor restarted, or a traceback
     ("seed -1", "--seed must be an integer"),
     ("unknown policy", "invalid hyperparameters"),
@@ -442,14 +445,23 @@ def test_train_bad_input_is_one_line_exit_2_and_nothing_changes(tmp_path, capsys
         config.write_text(TINY + "  n_stepz: 64\n")
     elif case == "pretrain with sac":
         config = tmp_path / "sac.yml"
-        config.write_text(f"{ENV}:\n  policy: MlpPolicy\n  pretrain: \"dict(episodes=2)\"\n")
+        config.write_text(f"{ENV}:\n  policy: MlpPolicy\n" + _cloning("episodes: 2"))
         extra = ["--algo", "sac"]
+    elif case == "old pretrain key":
+        config = tmp_path / "old.yml"
+        config.write_text(TINY + '  pretrain: "dict(episodes=2)"\n')
+    elif case == "unknown callback":
+        config = tmp_path / "cb.yml"
+        config.write_text(TINY + "  callback: agents.callbacks.NoSuchCallback\n")
+    elif case == "env_wrapper":
+        config = tmp_path / "wrap.yml"
+        config.write_text(TINY + "  env_wrapper: gymnasium.wrappers.FlattenObservation\n")
     elif "pretrain" in case or "demonstrator" in case:
         config = tmp_path / "pretrain.yml"
-        entry = {"bad pretrain field": "dict(epochz=2)", "bad pretrain value": "dict(episodes=0)",
-                 "bad demonstrator argument": "dict(expert_kwargs=dict(beta=3.0))",
-                 "unknown demonstrator argument": "dict(expert_kwargs=dict(gain=3.0))"}[case]
-        config.write_text(TINY + f"  pretrain: \"{entry}\"\n")
+        entry = {"bad pretrain field": "epochz: 2", "bad pretrain value": "episodes: 0",
+                 "bad demonstrator argument": "expert_kwargs: {beta: 3.0}",
+                 "unknown demonstrator argument": "expert_kwargs: {gain: 3.0}"}[case]
+        config.write_text(TINY + _cloning(entry))
     elif case.startswith("folder holds"):
         out.mkdir()
         if case == "folder holds other files":
@@ -531,8 +543,13 @@ def test_training_on_the_compiled_batch_with_periodic_evaluation(tmp_path):
 # ------------------------------------------------------------------------------------------------
 # a run warm-started by behaviour cloning
 # ------------------------------------------------------------------------------------------------
-PRETRAIN = TINY + ('  pretrain: "dict(episodes=4, dagger_rounds=1, dagger_episodes=2, epochs=2, '
-                   'value_warmup_rollouts=1)"\n')
+def _cloning(*fields: str) -> str:
+    """A config's callback entry for behaviour cloning with these fields (YAML lines)."""
+    return "  callback:\n    - agents.callbacks.BehaviourCloning:\n" + "".join(f"        {f}\n" for f in fields)
+
+
+PRETRAIN = TINY + _cloning("episodes: 4", "dagger_rounds: 1", "dagger_episodes: 2", "epochs: 2",
+                           "value_warmup_rollouts: 1")
 
 
 def test_a_pretrained_run_keeps_the_cloned_policy_and_resumes_after_it(tmp_path, capsys):

@@ -1,16 +1,27 @@
-# PPO hyperparameters for crane_env (RL Baselines3 Zoo format: one entry per environment id).
+# PPO hyperparameters for crane_env (RL Baselines3 Zoo format: one entry per environment id; runs
+# unchanged in train.py and in python -m rl_zoo3.train --gym-packages crane_env -conf this file).
 # Tuned for CPU training on 2 cores: short rollouts over many batched cranes.
 TruckCrane/Slew-v0:
-  # Behaviour cloning first (agents/pretrain.py, about 1 minute): the policy copies the closed-loop
+  # Behaviour cloning first (agents/pretrain.py, about 1 minute), an SB3 callback that train.py and
+  # python -m rl_zoo3.train both build from this entry: the policy copies the closed-loop
   # braking-curve law (agents.baselines.BrakingFeedback) with DAgger. From scratch PPO rarely stops
   # within the goal tolerance and never sees the success bonus (19 % success after 13 M steps).
   # beta=0.6 brakes at 60 % of the slew acceleration limit: the cloned policy's small errors then
   # stay clear of tipping the heaviest loads (with 0.8 one episode in 100 tipped while braking).
   # noise: DART, the luff, telescope and hoist commands executed with noise (std 0.1) so that the
   # data show how to recover from a disturbed radius or height; none on the slew, where noise of
-  # std 0.02 makes the demonstrator tip 5 % of the cranes (the jerk rocks the heavy ones over)
-  pretrain: "dict(expert='feedback', expert_kwargs=dict(beta=0.6), episodes=512, dagger_rounds=3,
-    dagger_episodes=256, epochs=30, value_warmup_rollouts=10, noise=[0.0, 0.1, 0.1, 0.1])"
+  # std 0.02 makes the demonstrator tip 5 % of the cranes (the jerk rocks the heavy ones over).
+  # value_warmup_rollouts: the actor stays frozen while the critic learns the cloned policy's values.
+  callback:
+    - agents.callbacks.BehaviourCloning:
+        expert: feedback
+        expert_kwargs: {beta: 0.6}
+        episodes: 512
+        dagger_rounds: 3
+        dagger_episodes: 256
+        epochs: 30
+        value_warmup_rollouts: 10
+        noise: [0.0, 0.1, 0.1, 0.1]
   # then PPO on the environment's own reward. Exploration is generalised state-dependent noise
   # (gSDE, one noise matrix per crane and rollout): it varies smoothly along the trajectory, whereas
   # white noise jerks the slew and tips cranes (with std 0.018 PPO undid the cloning: 45 % success).
