@@ -20,6 +20,16 @@ Policies (--policy, repeatable, at least one):
              are normalised with the VecNormalize statistics saved beside the model
              (best_model/, pretrained/ or the run folder's vecnormalize.pkl), frozen.
              A baseline name wins over a folder of that name: write ./paper for the folder.
+  ZOO_DIR    a run folder of python -m rl_zoo3.train (e.g. logs/ppo/TruckCrane-Slew-v0_1, with
+             ENV.zip, best_model.zip and ENV/{args.yml, config.yml, vecnormalize.pkl}): the
+             algorithm and env id come from ENV/args.yml; --which auto and final take ENV.zip,
+             best takes best_model.zip. The Zoo keeps one vecnormalize.pkl, written last with the
+             final model, so it also normalises the best model (as rl_zoo3.enjoy --load-best does).
+
+--env-kwargs KEY:VALUE ... sets the environment's arguments in RL Zoo's syntax (the value a Python
+literal; dict(...) allowed), e.g. "ground_stiffness_range:(3e6, 4e6)" "bearing_rigidity_range:(2.5e6,
+2.5e7)" observation_noise:0.05; the keys are TruckCraneEnv's arguments (an unknown key or a bad
+value is a one-line error, exit status 2). They are recorded in report.md and evaluation.json.
 
 The baseline names are the keys of agents.baselines.BASELINES, the same in python -m agents.evaluate.
 Episode i (i = 0 .. N-1) starts from env.reset(seed=S + i) for every policy, so all policies face
@@ -74,6 +84,9 @@ def parse_args(argv=None):
                         "(default %(default)s)")
     p.add_argument("--figure-episode", type=int, metavar="I",
                    help="episode of figures 1-2 (default: the first in which max-rate lifts a support)")
+    p.add_argument("--env-kwargs", nargs="+", metavar="KEY:VALUE",
+                   help="environment arguments in RL Zoo's syntax, e.g. \"ground_stiffness_range:(3e6, 4e6)\" "
+                        "observation_noise:0.02 (every policy runs on this environment; default: none)")
     p.add_argument("--threads", type=int, default=1, help="torch CPU threads (default %(default)s)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     args = p.parse_args(argv)
@@ -95,6 +108,7 @@ def evaluate(args, argv: list[str]) -> dict[str, dict[str, Any]]:
     from agents.io import versions
     from agents.policies import resolve_policies
     from agents.report import check_report_dir, figure_episode, write_report
+    from agents.runs import check_env_kwargs, parse_key_values
     from crane_env.envs import ENV_IDS
 
     if args.seed < 0:
@@ -103,6 +117,7 @@ def evaluate(args, argv: list[str]) -> dict[str, dict[str, Any]]:
         raise UserError(f"--settle must be a number of seconds in (0, {MAX_SETTLE:g}], got {args.settle}")
     if args.env not in ENV_IDS:
         raise UserError(f"unknown environment id {args.env!r}; crane_env provides: {', '.join(ENV_IDS)}")
+    env_kwargs = check_env_kwargs(args.env, parse_key_values(args.env_kwargs, "--env-kwargs"), "--env-kwargs")
     out = Path(args.out) if args.out else None
     if out is not None:
         check_report_dir(out)
@@ -111,7 +126,7 @@ def evaluate(args, argv: list[str]) -> dict[str, dict[str, Any]]:
         import torch
 
         torch.set_num_threads(args.threads)
-    env = gym.make(args.env)
+    env = gym.make(args.env, **env_kwargs)
     policies = [s.make(env) for s in specs]  # loads models: errors before any episode
     t0 = time.perf_counter()
     results = {}
@@ -126,7 +141,7 @@ def evaluate(args, argv: list[str]) -> dict[str, dict[str, Any]]:
     metrics = {s.name: {"source": s.source, **summarize(results[s.name]).to_dict()} for s in specs}
     if out is not None:
         fig_index, why = figure_episode(specs, results, args.figure_episode)
-        meta = {"env_id": args.env, "episodes": args.episodes, "seed": args.seed,
+        meta = {"env_id": args.env, "env_kwargs": env_kwargs, "episodes": args.episodes, "seed": args.seed,
                 "seeds": [args.seed + i for i in range(args.episodes)], "settle_seconds": args.settle,
                 "which": args.which, "policies": {s.name: {"kind": s.kind, "source": s.source, **s.details}
                                                   for s in specs},

@@ -1,5 +1,5 @@
 """Policy resolution for the evaluation: a baseline by its one name (``agents.baselines.BASELINES``),
-or a train.py run folder ``DIR`` (with ``--which`` or ``DIR@WHICH`` choosing its model)."""
+or a train.py or rl_zoo3 run folder ``DIR`` (with ``--which`` or ``DIR@WHICH`` choosing its model)."""
 
 from __future__ import annotations
 
@@ -8,6 +8,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+import yaml
 
 from .io import UserError
 from .runs import CONFIG, algo_class, load_model, load_vecnormalize, read_yaml
@@ -59,7 +60,7 @@ def read_run(run_dir: Path, what: str) -> dict[str, Any]:
     """The config.yml of a train.py run folder, checked for what evaluation needs."""
     cfg_file = run_dir / CONFIG
     if not cfg_file.is_file():
-        raise UserError(f"{what}: no readable config.yml (is this a train.py output folder?)")
+        raise UserError(f"{what}: no readable config.yml (is this a train.py or rl_zoo3 run folder?)")
     cfg = read_yaml(cfg_file, f"{what}: config")
     if not isinstance(cfg, dict) or not isinstance(cfg.get("algo"), str) or not isinstance(cfg.get("env_id"), str):
         raise UserError(f"{what}: config.yml does not describe a train.py run (needs algo and env_id)")
@@ -78,17 +79,64 @@ def run_files(run_dir: Path, which: str) -> tuple[Path, Path, str]:
     return run_dir / "model.zip", run_dir / "vecnormalize.pkl", "final"
 
 
+class _ZooLoader(yaml.SafeLoader):
+    """YAML as rl_zoo3 writes args.yml and config.yml (yaml.dump of OrderedDicts and tuples), read
+    without yaml's unsafe loader."""
+
+
+_ZooLoader.add_constructor("tag:yaml.org,2002:python/object/apply:collections.OrderedDict",
+                           lambda loader, node: dict(loader.construct_sequence(node, deep=True)[0]))
+_ZooLoader.add_constructor("tag:yaml.org,2002:python/tuple",
+                           lambda loader, node: tuple(loader.construct_sequence(node, deep=True)))
+
+
+def zoo_params_folder(run_dir: Path) -> Path | None:
+    """The ``ENV`` folder of an rl_zoo3 run folder (it holds args.yml and config.yml), or None."""
+    found = [d for d in sorted(run_dir.iterdir()) if d.is_dir() and (d / "args.yml").is_file()
+             and (d / "config.yml").is_file()] if run_dir.is_dir() else []
+    return found[0] if len(found) == 1 else None
+
+
+def read_zoo_run(run_dir: Path, params: Path, what: str) -> dict[str, Any]:
+    """algo, env_id and normalize of an rl_zoo3 run folder (from ENV/args.yml and ENV/config.yml)."""
+    try:
+        args = yaml.load((params / "args.yml").read_text(encoding="utf-8"), Loader=_ZooLoader)
+        hp = yaml.load((params / "config.yml").read_text(encoding="utf-8"), Loader=_ZooLoader)
+    except (OSError, UnicodeDecodeError, yaml.YAMLError) as e:
+        raise UserError(f"{what}: cannot read the rl_zoo3 files in {params}: {str(e).splitlines()[0]}") from None
+    if not (isinstance(args, dict) and isinstance(args.get("algo"), str) and isinstance(args.get("env"), str)
+            and isinstance(hp, dict)):
+        raise UserError(f"{what}: {params / 'args.yml'} does not describe an rl_zoo3 run (needs algo and env)")
+    return {"algo": args["algo"], "env_id": args["env"], "normalize": hp.get("normalize") or None}
+
+
+def zoo_run_files(run_dir: Path, params: Path, which: str) -> tuple[Path, Path, str]:
+    """(model file, VecNormalize statistics, which) of an rl_zoo3 run folder: ENV.zip (auto, final) or
+    best_model.zip (best), and the one ENV/vecnormalize.pkl the Zoo keeps."""
+    if which == "pretrained":
+        raise UserError(f"--policy {run_dir}: an rl_zoo3 run folder keeps no pretrained model "
+                        "(the behaviour-cloning callback writes one only in train.py runs)")
+    chosen = "best" if which == "best" else "final"
+    model = run_dir / "best_model.zip" if chosen == "best" else run_dir / f"{params.name}.zip"
+    return model, params / "vecnormalize.pkl", chosen
+
+
 def run_spec(spec: str, run_dir: Path, which: str, env_id: str) -> PolicySpec:
     what = f"--policy {spec}"
-    cfg = read_run(run_dir, what)
+    params = None if (run_dir / CONFIG).is_file() else zoo_params_folder(run_dir)
+    cfg = read_run(run_dir, what) if params is None else read_zoo_run(run_dir, params, what)
     if cfg["env_id"] != env_id:
         raise UserError(f"{what}: the run was trained on {cfg['env_id']}, not {env_id} (pass --env {cfg['env_id']})")
     cls = algo_class(str(cfg["algo"]).lower())
-    model_file, stats_file, chosen = run_files(run_dir, which)
+    if params is None:
+        model_file, stats_file, chosen = run_files(run_dir, which)
+    else:
+        model_file, stats_file, chosen = zoo_run_files(run_dir, params, which)
     if not model_file.is_file():
         hint = {"best": " (no best model: the run had no periodic evaluation; use --which final)",
-                "pretrained": " (the run's config has no pretrain)"}.get(
-            chosen, " (unfinished run? continue it with train.py --resume)")
+                "pretrained": " (the run's config has no behaviour cloning)"}.get(
+            chosen, " (unfinished run? continue it with train.py --resume)" if params is None else
+            " (an unfinished rl_zoo3 run saves its model only at the end)")
         raise UserError(f"{what}: no {model_file}{hint}")
     normalize = cfg.get("normalize") is not None
     if normalize and not stats_file.is_file():
@@ -135,7 +183,7 @@ def resolve_policies(specs: list[str], which: str, env_id: str) -> list[PolicySp
             p.name = f"{Path(folder).name or folder}@{own}"
         else:
             raise UserError(f"unknown policy {spec!r}: not a baseline ({', '.join(BASELINES)}) "
-                            "nor a train.py run folder")
+                            "nor a train.py or rl_zoo3 run folder")
         if any(q.name == p.name for q in out):
             p.name = spec  # two runs with the same folder name: use the paths as given
         if any(q.name == p.name for q in out):

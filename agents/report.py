@@ -186,6 +186,9 @@ def report_md(meta: dict[str, Any], specs: list[PolicySpec], metrics: dict[str, 
         f"episodes for every policy; deterministic actions. Written {meta['written']}, "
         f"evaluation took {meta['seconds']:.0f} s.",
         "",
+        "Environment arguments: " + (", ".join(f"`{k}={v!r}`" for k, v in meta["env_kwargs"].items())
+                                     if meta.get("env_kwargs") else "none (the registered defaults)") + ".",
+        "",
         "## Policies",
         "",
         "| policy | what |",

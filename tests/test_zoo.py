@@ -1,0 +1,175 @@
+"""RL Baselines3 Zoo runs the shipped hyperparameter files as they are (``python -m rl_zoo3.train
+--gym-packages crane_env -conf agents/hyperparams/<algo>.yml``), its run folders evaluate in
+evaluate.py, and two ``-optimize`` workers share one Optuna study.
+
+Budgets are tiny: the files are passed unchanged, and only the run's size is made small on the Zoo's
+own command line (``-n``, ``--hyperparams n_envs:2 ...``, and behaviour cloning's episode counts,
+its demonstrator settings taken from the file; ``--env-kwargs time_limit:5.0`` for short episodes).
+Every training is ``python -m rl_zoo3.train ARGS`` run by ``runpy`` in one process, because each new
+process pays about 15 s to import torch, SB3 and the compiled crane.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+import yaml
+
+pytest.importorskip("rl_zoo3")
+optuna = pytest.importorskip("optuna")
+
+ROOT = Path(__file__).resolve().parents[1]
+if str(ROOT) not in sys.path:
+    sys.path.insert(0, str(ROOT))
+
+import evaluate as ev  # noqa: E402  (top-level script of the repository)
+from agents.runs import BEHAVIOUR_CLONING, HYPERPARAMS_DIR  # noqa: E402
+
+ENV = "TruckCrane/Slew-v0"
+#: every entry of every shipped file
+ENTRIES = [(path.stem, env_id) for path in sorted(HYPERPARAMS_DIR.glob("*.yml"))
+           for env_id in yaml.safe_load(path.read_text())]
+#: the Zoo's -n: a few updates of each algorithm
+STEPS = 64
+#: behaviour cloning's counts for a test (the file's demonstrator, its arguments and noise are kept)
+TINY_CLONING = {"episodes": 2, "dagger_rounds": 1, "dagger_episodes": 1, "epochs": 1, "value_warmup_rollouts": 1}
+#: episodes of at most 5 s (50 steps) for training and evaluation, in the Zoo's --env-kwargs syntax
+SHORT = "time_limit:5.0"
+
+
+def _small(algo: str, env_id: str) -> list[str]:
+    """The Zoo's --hyperparams items that shrink one entry of the shipped files to seconds."""
+    entry = yaml.safe_load((HYPERPARAMS_DIR / f"{algo}.yml").read_text())[env_id]
+    items = ["n_envs:2"]
+    if algo == "ppo":
+        items += ["n_steps:16", "batch_size:32"]
+    else:
+        items += ["buffer_size:1000", "learning_starts:16", "batch_size:16"]
+    for cb in entry.get("callback") or []:
+        if isinstance(cb, dict) and BEHAVIOUR_CLONING in cb:
+            items.append("callback:" + repr([{BEHAVIOUR_CLONING: {**cb[BEHAVIOUR_CLONING], **TINY_CLONING}}]))
+    return items
+
+
+def _zoo_args(algo: str, env_id: str, folder: Path) -> list[str]:
+    return ["--algo", algo, "--env", env_id, "--gym-packages", "crane_env",
+            "-conf", str(HYPERPARAMS_DIR / f"{algo}.yml"), "-n", str(STEPS), "-f", str(folder), "--seed", "0",
+            "--num-threads", "1", "--eval-freq", "32", "--eval-episodes", "1", "--verbose", "0",
+            "--env-kwargs", SHORT, "--hyperparams", *_small(algo, env_id)]
+
+
+def _env() -> dict[str, str]:
+    return {**os.environ, "PYTHONPATH": str(ROOT), "OMP_NUM_THREADS": "1"}
+
+
+def test_the_zoo_builds_the_behaviour_cloning_callback_from_the_unchanged_file():
+    """rl_zoo3's own parser turns ppo.yml's callback entry into our callback with the file's
+    settings (copied by hand here), and leaves nothing the Zoo would pass to PPO unasked."""
+    from rl_zoo3.utils import get_callback_list
+
+    from agents.callbacks import BehaviourCloning
+
+    entry = yaml.safe_load((HYPERPARAMS_DIR / "ppo.yml").read_text())[ENV]
+    (cb,) = get_callback_list(entry)
+    assert isinstance(cb, BehaviourCloning) and cb.run_dir is None
+    c = cb.config
+    assert (c.expert, c.expert_kwargs, c.episodes, c.dagger_rounds, c.dagger_episodes, c.epochs,
+            c.value_warmup_rollouts, c.noise) == ("feedback", {"beta": 0.6}, 512, 3, 256, 30, 10, [0.0, 0.1, 0.1, 0.1])
+    with pytest.raises(ValueError, match="unknown pretrain field"):
+        get_callback_list({"callback": [{BEHAVIOUR_CLONING: {"epizodes": 3}}]})
+
+
+@pytest.fixture(scope="module")
+def zoo_runs(tmp_path_factory):
+    """Every shipped entry trained by the Zoo: {(algo, env id): run folder}."""
+    logs = tmp_path_factory.mktemp("zoo")
+    # each run is `python -m rl_zoo3.train ARGS` (runpy.run_module is what -m does), all in one process
+    script = ("import json, runpy, sys\n"
+              "for argv in json.loads(sys.argv[1]):\n"
+              "    sys.argv = ['rl_zoo3.train', *argv]\n"
+              "    runpy.run_module('rl_zoo3.train', run_name='__main__', alter_sys=True)\n")
+    argvs = [_zoo_args(algo, env_id, logs) for algo, env_id in ENTRIES]
+    done = subprocess.run([sys.executable, "-c", script, json.dumps(argvs)], cwd=ROOT, env=_env(),
+                          capture_output=True, text=True, timeout=900)
+    assert done.returncode == 0, done.stderr[-3000:]
+    assert done.stderr.count("behaviour cloning:") == 1  # ppo.yml's callback ran inside the Zoo's training
+    return {(algo, env_id): logs / algo / f"{env_id.replace('/', '-')}_1" for algo, env_id in ENTRIES}
+
+
+@pytest.mark.parametrize("algo,env_id", ENTRIES, ids=[f"{a}-{e.split('/')[1]}" for a, e in ENTRIES])
+def test_every_shipped_entry_trains_in_the_zoo_and_its_folder_evaluates(zoo_runs, algo, env_id, tmp_path,
+                                                                         capsys):
+    run = zoo_runs[(algo, env_id)]
+    name = env_id.replace("/", "-")
+    assert (run / f"{name}.zip").is_file() and (run / "best_model.zip").is_file()
+    assert (run / name / "vecnormalize.pkl").is_file()  # every shipped entry normalises
+    policies = ["--policy", str(run), "--policy", f"{run}@best"]
+    common = ["--env", env_id, *policies, "--episodes", "1", "--env-kwargs", SHORT, "--no-progress"]
+    if (algo, env_id) != ("ppo", ENV):  # the metrics only (the report's figures take seconds)
+        assert ev.main([*common, "--json"]) == 0
+        metrics = json.loads(capsys.readouterr().out)
+        assert metrics[run.name]["source"] == f"{algo} run {run} (final model {name}.zip)"
+        assert metrics[f"{run.name}@best"]["source"] == f"{algo} run {run} (best model best_model.zip)"
+        return
+    out = tmp_path / "rep"
+    assert ev.main([*common, "--out", str(out)]) == 0
+    capsys.readouterr()
+    doc = json.loads((out / "evaluation.json").read_text())
+    final, best = (doc["policies"][k] for k in (run.name, f"{run.name}@best"))
+    assert (final["algo"], final["which"], Path(final["model"]).name) == (algo, "final", f"{name}.zip")
+    assert (best["which"], Path(best["model"]).name) == ("best", "best_model.zip")
+    assert final["vecnormalize"] == best["vecnormalize"] == str(run / name / "vecnormalize.pkl")
+    assert final["timesteps"] >= STEPS and doc["metrics"][run.name]["episodes"] == 1
+    assert doc["env_kwargs"] == {"time_limit": 5.0} and "`time_limit=5.0`" in (out / "report.md").read_text()
+
+
+def test_a_zoo_folder_of_another_env_or_without_a_pretrained_model_is_refused(zoo_runs, capsys):
+    run = zoo_runs[("ppo", ENV)]
+    assert ev.main(["--env", "TruckCrane/PickAndPlace-v0", "--policy", str(run), "--episodes", "1"]) == 2
+    assert "trained on TruckCrane/Slew-v0" in capsys.readouterr().err
+    assert ev.main(["--policy", f"{run}@pretrained", "--episodes", "1"]) == 2
+    assert "keeps no pretrained model" in capsys.readouterr().err
+
+
+#: a small SAC entry for the sweep: the Zoo's SAC sampler draws learning rate, batch size, train_freq
+#: (= gradient steps), tau, gamma and the network, so a trial of 96 steps costs at most 64 updates
+#: (its PPO sampler may draw 4,096-step rollouts with 20 epochs of batch 4: minutes per trial)
+SWEEP = f"""\
+{ENV}:
+  n_timesteps: 96
+  policy: MlpPolicy
+  n_envs: 1
+  normalize: "dict(norm_obs=True, norm_reward=False)"
+  buffer_size: 1000
+  learning_starts: 32
+"""
+
+
+def test_two_optimize_workers_share_one_study(tmp_path):
+    """Two processes run the Zoo's -optimize against one journal storage, two trials each: the study
+    holds four finished trials (the README's worker command, with tiny budgets; the workers are
+    not seeded, as the README says, so that they draw different trials)."""
+    conf = tmp_path / "sweep.yml"
+    conf.write_text(SWEEP)
+    storage = tmp_path / "study.log"  # a .log storage is Optuna's JournalStorage (file locks)
+    cmd = [sys.executable, "-m", "rl_zoo3.train", "--algo", "sac", "--env", ENV, "--gym-packages", "crane_env",
+           "-conf", str(conf), "-optimize", "--storage", str(storage), "--study-name", "crane-sweep",
+           "--n-trials", "2", "--n-evaluations", "1", "--eval-episodes", "2", "--num-threads", "1",
+           "--no-optim-plots", "-f", str(tmp_path / "logs"), "--verbose", "0", "--env-kwargs", SHORT]
+    workers = [subprocess.Popen(cmd, cwd=ROOT, env=_env(), stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                                text=True) for _ in range(2)]
+    for w in workers:
+        _, err = w.communicate(timeout=900)
+        assert w.returncode == 0, err[-3000:]
+    study = optuna.load_study(study_name="crane-sweep", storage=optuna.storages.JournalStorage(
+        optuna.storages.journal.JournalFileBackend(str(storage))))
+    states = [t.state for t in study.trials]
+    assert len(states) == 4 and all(s == optuna.trial.TrialState.COMPLETE for s in states), states
+    # the objective is the evaluation return of each trial (finite numbers, not a placeholder)
+    assert all(isinstance(t.value, float) and abs(t.value) < 1e4 for t in study.trials)
+    assert len({t.params["learning_rate"] for t in study.trials}) == 4  # four different draws
