@@ -57,6 +57,9 @@ def test_zero_noise_draws_nothing_and_per_entry_noise_touches_only_its_entries()
     part, _ = _rollout(5, observation_noise=std.tolist())
     np.testing.assert_array_equal(part[:, 5:], clean[:, 5:])
     assert np.all(part[:, :5] != clean[:, :5])
+    # by entry name (OBSERVATION_LAYOUT): the same entries, the same numbers
+    named, _ = _rollout(5, observation_noise={"xi": 0.1, "xi4": 0.1})
+    np.testing.assert_array_equal(named, part)
 
 
 def test_the_batched_env_draws_the_same_cranes_with_noise_and_noisy_final_observations():
@@ -85,6 +88,8 @@ def test_the_batched_env_draws_the_same_cranes_with_noise_and_noisy_final_observ
     ("loud", "observation_noise must be a number"),
     ([0.1, 0.2], f"observation_noise must be a number or {OBS_SIZE} numbers"),
     (float("nan"), "not finite"),
+    ({"xi": 0.1, "clock": 0.1}, r"unknown observation entries \['clock'\]"),
+    ({"xi": -1}, r"observation_noise\['xi'\] = -1 is outside"),
 ])
 def test_bad_noise_is_refused_naming_the_argument(value, needle):
     with pytest.raises(ValueError, match=needle):

@@ -25,7 +25,7 @@ from .config import (
     TaskDistribution,
     _distribution_range,
 )
-from .observation import decode_observation, observation_space, observation_table
+from .observation import OBSERVATION_LAYOUT, decode_observation, observation_space, observation_table
 from .tasks import CraneSetup
 
 RENDER_FPS = 10
@@ -84,7 +84,19 @@ def _range_argument(field: str, value) -> tuple[float, float]:
 
 def observation_noise_std(value) -> np.ndarray | None:
     """The ``observation_noise`` argument as a float32 std per observation entry, or None for no noise:
-    a number >= 0 (the same std for every entry) or one number per entry, in observation units."""
+    a number >= 0 (the same std for every entry), one number per entry, or a mapping of entry names
+    of :data:`~crane_env.envs.observation.OBSERVATION_LAYOUT` (``xi``, ``support_force_share``, ...)
+    to a std for the entries of that name (others noise-free); in observation units."""
+    if isinstance(value, Mapping):
+        layout = {e.name: e for e in OBSERVATION_LAYOUT}
+        unknown = sorted(set(map(str, value)) - set(layout))
+        if unknown:
+            raise ValueError(f"observation_noise: unknown observation entries {unknown}; allowed: {', '.join(layout)}")
+        std = np.zeros(C.OBS_SIZE)
+        for name, v in value.items():
+            e = layout[name]
+            std[e.start : e.start + e.length] = number(f"observation_noise[{name!r}]", v, 0.0, MAX_OBSERVATION_NOISE)
+        value = std
     std = float_array("observation_noise", value, 0.0, MAX_OBSERVATION_NOISE)
     if std.ndim not in (0, 1) or (std.ndim == 1 and std.shape != (C.OBS_SIZE,)):
         raise ValueError(f"observation_noise must be a number or {C.OBS_SIZE} numbers (one per observation "
@@ -278,7 +290,9 @@ class TruckCraneEnv(gym.Env):
     distribution; ``render_mode``: ``"rgb_array"`` (top and side view, supports green in contact and
     red lifted) or ``"human"``; ``observation_noise`` (default 0): sensor noise, the standard
     deviation of Gaussian noise added to every returned observation (in observation units, i.e. of
-    the scaled entries: 0.02 on ``xi0`` is 0.1 mm), one number for all entries or one per entry. It
+    the scaled entries: 0.02 on ``xi0`` is 0.1 mm), one number for all entries, one per entry, or a
+    dict of entry names of the table above to a std (e.g. ``{"xi": 0.1, "support_force_share": 0.1}``:
+    noisy stability sensors, everything else exact). It
     is added after the compiled step, from a generator jumped off ``self.np_random``
     (:class:`ObservationNoise`): the crane itself (draws, state, rewards, ``info``, episode ends
     for the same actions) is the same with and without it, and with 0 nothing is drawn (rollouts
