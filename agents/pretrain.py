@@ -20,13 +20,15 @@ How (``behaviour_clone``):
    them to the data set and fit again, so that the policy also knows what to do off the
    demonstrator's path.
 
-Then :class:`ValueWarmup` keeps the actor frozen for the first ``value_warmup_rollouts`` PPO
-rollouts, so that the critic learns the cloned policy's values before its advantages move the
-actor (otherwise the first updates, driven by an untrained critic, undo the cloning).
+Then the value warm-up (in :class:`agents.callbacks.BehaviourCloning`, or ``ValueWarmup`` alone)
+keeps the actor frozen for the first ``value_warmup_rollouts`` PPO rollouts, so that the critic
+learns the cloned policy's values before its advantages move the actor (otherwise the first
+updates, driven by an untrained critic, undo the cloning).
 
-Settings come from the ``pretrain`` entry of the hyperparameter YAML (``agents/hyperparams/ppo.yml``,
-a crane_env extension of the Zoo format), as a mapping or a ``dict(...)`` string of
-:class:`PretrainConfig`'s fields.
+Settings come from the config's ``callback:`` entry (``agents/hyperparams/ppo.yml``), which names
+:class:`agents.callbacks.BehaviourCloning` with :class:`PretrainConfig`'s fields as its arguments;
+train.py and ``python -m rl_zoo3.train`` build that callback alike, and it runs the steps above at
+the start of ``model.learn``.
 """
 
 from __future__ import annotations

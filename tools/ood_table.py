@@ -1,0 +1,111 @@
+"""Out-of-distribution table: the same policies on the same seeded episodes under other conditions.
+
+    .venv/bin/python tools/ood_table.py --policy paper --policy max-rate --policy shaped \\
+        --policy bring-in --policy feedback --policy results/ood/ppo --episodes 100 --seed 0 \\
+        --out results/ood/table
+
+Each condition is one ``evaluate.py`` run with ``--env-kwargs`` (its report folder ``OUT/<condition>/``
+keeps the figures, the episodes and the exact command); ``OUT/ood.md`` is the Markdown table of docs/training.md
+and ``OUT/ood.json`` the numbers. The conditions (:data:`CONDITIONS`) leave the training
+distribution one quantity at a time:
+
+* softer soil: ground stiffness c_T drawn in 3-4 MN/m (training: log-uniform 5-40 MN/m);
+* softer bearing: c_L drawn in half the training range, 0.25e7-2.5e7 N m/rad (0.5e7-5e7);
+* heavier loads within the chart: utilisation 1.0-1.3 of the 360 deg lift-off load at the start pose
+  (training: 0.7-1.3), still subject to the draw's rule that the start and goal poses carry the load
+  with margin, so every load is one the crane may lift there;
+* noisy stability sensors: Gaussian noise (std 0.1 in observation units: 0.5 mm on xi0..xi3,
+  0.002 rad on xi4, 10 % of a quarter of the weight on each support force, and on their rates) on
+  what the policy sees of the crane's own state; the clock, goal and drive readings stay exact;
+* noise on every entry: std 0.01 on all observation entries (0.8 s on the clock, 1.8 deg on the
+  coarse slew error, 1 % of the goal tolerance on the fine errors).
+
+Bad input is evaluate.py's: a one-line error and exit status 2.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+if str(ROOT) not in sys.path:
+    sys.path.insert(0, str(ROOT))
+
+#: (folder name, label, --env-kwargs items)
+CONDITIONS = [
+    ("default", "training distribution", []),
+    ("soft_soil", "softer soil, c_T 3-4 MN/m", ["ground_stiffness_range:(3e6, 4e6)"]),
+    ("soft_bearing", "softer bearing, c_L halved", ["bearing_rigidity_range:(0.25e7, 2.5e7)"]),
+    ("heavy_loads", "heavier loads, utilisation 1.0-1.3", ["utilisation_range:(1.0, 1.3)"]),
+    ("sensor_noise", "noisy stability sensors (std 0.1)",
+     ["observation_noise:dict(xi=0.1, xi4=0.1, xi_rate=0.1, xi4_rate=0.1, support_force_share=0.1)"]),
+    ("all_noise", "noise on every entry (std 0.01)", ["observation_noise:0.01"]),
+]
+
+
+def _pct(x) -> str:
+    return "-" if x is None else f"{100 * x:.0f} %"
+
+
+def _s(x) -> str:
+    return "-" if x is None else f"{x:.1f}"
+
+
+def table(rows: list[dict]) -> str:
+    out = ["| condition | policy | success | tip-over | any lift | completion mean [s] | completion p95 [s] |",
+           "|---|---|---:|---:|---:|---:|---:|"]
+    for r in rows:
+        m = r["metrics"]
+        out.append(f"| {r['label']} | {r['policy']} | {_pct(m['success_rate'])} | {_pct(m['tip_over_rate'])} | "
+                   f"{_pct(m['lift_rate'])} | {_s(m['completion_time_mean'])} | {_s(m['completion_time_p95'])} |")
+    return "\n".join(out)
+
+
+def main(argv=None) -> int:
+    p = argparse.ArgumentParser(prog="tools/ood_table.py", description=__doc__,
+                                formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--env", default="TruckCrane/Slew-v0")
+    p.add_argument("--policy", action="append", required=True, help="as evaluate.py's --policy (repeat)")
+    p.add_argument("--episodes", type=int, default=100)
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--out", required=True, help="folder for the per-condition reports, ood.md and ood.json")
+    p.add_argument("--only", action="append", choices=[c[0] for c in CONDITIONS], help="some conditions only")
+    given = list(sys.argv[1:] if argv is None else argv)
+    args = p.parse_args(given)
+
+    import shlex
+
+    from tqdm import tqdm
+
+    import evaluate
+    from agents.io import atomic_write_text
+
+    out = Path(args.out)
+    conditions = [c for c in CONDITIONS if not args.only or c[0] in args.only]
+    rows = []
+    for name, label, items in tqdm(conditions, desc="conditions", unit="condition", file=sys.stderr):
+        ev_argv = ["--env", args.env, *[a for pol in args.policy for a in ("--policy", pol)],
+                   "--episodes", str(args.episodes), "--seed", str(args.seed), "--out", str(out / name),
+                   "--no-progress"]
+        if items:
+            ev_argv += ["--env-kwargs", *items]
+        status = evaluate.main(ev_argv)
+        if status != 0:
+            return status
+        doc = json.loads((out / name / "evaluation.json").read_text(encoding="utf-8"))
+        for policy, m in doc["metrics"].items():
+            rows.append({"condition": name, "label": label, "env_kwargs": doc["env_kwargs"], "policy": policy,
+                         "metrics": m})
+    command = "python tools/ood_table.py " + shlex.join(given)
+    atomic_write_text(out / "ood.json", json.dumps({"command": command, "episodes": args.episodes,
+                                                     "seed": args.seed, "rows": rows}, indent=1) + "\n")
+    atomic_write_text(out / "ood.md", table(rows) + "\n")
+    print(table(rows))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
