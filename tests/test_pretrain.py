@@ -169,3 +169,51 @@ def test_value_warmup_trains_the_critic_and_leaves_the_actor_alone():
     # past the warm-up the actor learns
     model.learn(rollout, callback=value_warmup_callback(2), reset_num_timesteps=False)
     assert not all(torch.equal(a, p) for a, p in zip(actor, actor_parameters(model.policy), strict=True))
+
+
+# ------------------------------------------------------------------------------------------------
+# the callback of the configs (agents.callbacks.BehaviourCloning, the Zoo's callback: entry)
+# ------------------------------------------------------------------------------------------------
+def test_the_cloning_callback_clones_once_then_freezes_the_actor_for_its_warmup(tmp_path):
+    from stable_baselines3 import PPO
+    from stable_baselines3.common.callbacks import BaseCallback
+    from stable_baselines3.common.vec_env import VecNormalize
+
+    from agents.callbacks import CLONED, BehaviourCloning
+
+    # 10 s episodes: the learner's DAgger episodes, which never stop, end soon
+    venv = VecNormalize(make_sb3_vec_env(ENV, n_envs=4, seed=0, time_limit=10.0), norm_obs=True, norm_reward=True)
+    model = PPO("MlpPolicy", venv, n_steps=32, batch_size=128, n_epochs=1, seed=0, device="cpu",
+                policy_kwargs=dict(net_arch=[32, 32], log_std_init=-3.0))
+    rollout = 32 * 4
+    cloned: dict = {}
+
+    class AfterCloning(BaseCallback):  # listed after it: sees the policy as the cloning left it
+        def _on_training_start(self):
+            cloned["actor"] = [p.detach().clone() for p in actor_parameters(self.model.policy)]
+            cloned["critic"] = self.model.policy.value_net.weight.detach().clone()
+            cloned["steps"] = self.model.get_env().get_attr("_EP")[0][:, C.EP_STEP].copy()
+
+        def _on_step(self):
+            return True
+
+    settings = dict(episodes=4, dagger_rounds=1, dagger_episodes=2, epochs=2, value_warmup_rollouts=1)
+    cb = BehaviourCloning(progress=False, **settings)
+    before = [p.detach().clone() for p in actor_parameters(model.policy)]
+    model.learn(rollout, callback=[cb, AfterCloning()])
+    assert cb.stats["rounds"][0]["episodes"] >= 4 and getattr(model, CLONED) is True
+    assert not all(torch.equal(a, b) for a, b in zip(before, cloned["actor"], strict=True))  # it cloned
+    # the rollouts start from freshly reset cranes, not from where the cloning left them
+    assert np.all(cloned["steps"] == 0)
+    # the first rollout's update trained the critic alone
+    assert all(torch.equal(a, p) for a, p in zip(cloned["actor"], actor_parameters(model.policy), strict=True))
+    assert not torch.equal(cloned["critic"], model.policy.value_net.weight)
+    # saved and loaded (a checkpoint, rl_zoo3 -i): no second cloning
+    model.save(tmp_path / "m.zip")
+    again = PPO.load(tmp_path / "m.zip", env=model.get_env(), device="cpu")
+    cb2 = BehaviourCloning(progress=False, **settings)
+    again.learn(rollout, callback=cb2, reset_num_timesteps=False)
+    assert cb2.stats is None and getattr(again, CLONED) is True
+    assert not all(torch.equal(a, p) for a, p in zip(cloned["actor"], actor_parameters(again.policy), strict=True))
+    with pytest.raises(ValueError, match="unknown pretrain field"):
+        BehaviourCloning(epizodes=3)
