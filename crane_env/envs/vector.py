@@ -15,7 +15,7 @@ from crane_env.physics.validation import InputTypeError, number, show
 
 from . import core as C
 from .config import CONTROL_PERIOD
-from .crane import RENDER_FPS, action_space, check_actions, make_setup
+from .crane import RENDER_FPS, ObservationNoise, action_space, check_actions, make_setup
 from .observation import decode_observation, observation_space
 from .safety import lmi_observation, step_cost
 from .tasks import PARALLEL_MIN_CRANES, CraneSetup
@@ -39,7 +39,9 @@ class TruckCraneVectorEnv(VectorEnv):
     the ending step; ``info["final_obs"]``/``info["final_info"]`` hold the last observation and info;
     used by the Stable-Baselines3 adapter) or ``DISABLED`` (reset single cranes with
     ``reset(options={"reset_mask": mask})``). ``render_mode="rgb_array"`` renders the first
-    ``render_envs`` cranes.
+    ``render_envs`` cranes. ``observation_noise`` is the single environment's sensor noise
+    (:class:`~crane_env.envs.crane.ObservationNoise`, also on ``info["final_obs"]``); its values
+    differ from those of single environments of the same seed, the cranes drawn do not.
     """
 
     metadata = {"autoreset_mode": AutoresetMode.NEXT_STEP, "render_modes": ["rgb_array"],
@@ -47,7 +49,8 @@ class TruckCraneVectorEnv(VectorEnv):
 
     def __init__(self, num_envs: int = 1, task: str = "slew", render_mode: str | None = None,
                  autoreset_mode: AutoresetMode | str = AutoresetMode.NEXT_STEP, render_envs: int = 1,
-                 max_episode_steps: int | None = None, setup: CraneSetup | None = None, **kwargs: Any):
+                 max_episode_steps: int | None = None, observation_noise=0.0, setup: CraneSetup | None = None,
+                 **kwargs: Any):
         num_envs = number("num_envs", num_envs, 1, MAX_NUM_ENVS, integer=True)
         render_envs = number("render_envs", render_envs, 0, MAX_NUM_ENVS, integer=True)
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
@@ -65,6 +68,7 @@ class TruckCraneVectorEnv(VectorEnv):
                 raise InputTypeError(f"setup must be a CraneSetup, got {type(setup).__name__}")
             task = setup.task
         self.setup = setup if setup is not None else make_setup(task=task, **kwargs)
+        self._noise = ObservationNoise(observation_noise)
         self.task = task
         self.config = self.setup.config
         self.num_envs = int(num_envs)
@@ -152,9 +156,11 @@ class TruckCraneVectorEnv(VectorEnv):
         return self._observation(), reward, term, trunc, info
 
     def _observation(self) -> np.ndarray:
+        """The returned observations (TruckCraneEnv._observation)."""
+        obs = self._noise(self._OBS.copy(), self.np_random)
         if self.setup.chart is None:
-            return self._OBS.copy()
-        return np.concatenate([self._OBS, lmi_observation(self.setup.chart, self._U, self._EP)], axis=1)
+            return obs
+        return np.concatenate([obs, lmi_observation(self.setup.chart, self._U, self._EP)], axis=1)
 
     def _reset_rows(self, rows: np.ndarray, options: dict) -> None:
         k = rows.size
