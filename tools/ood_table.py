@@ -55,12 +55,13 @@ def _s(x) -> str:
 
 
 def table(rows: list[dict]) -> str:
-    out = ["| condition | policy | success | tip-over | any lift | completion mean [s] | completion p95 [s] |",
-           "|---|---|---:|---:|---:|---:|---:|"]
+    out = ["| condition | policy | success | tip-over | any lift | time lifted | completion mean [s] | "
+           "completion p95 [s] |", "|---|---|---:|---:|---:|---:|---:|---:|"]
     for r in rows:
         m = r["metrics"]
         out.append(f"| {r['label']} | {r['policy']} | {_pct(m['success_rate'])} | {_pct(m['tip_over_rate'])} | "
-                   f"{_pct(m['lift_rate'])} | {_s(m['completion_time_mean'])} | {_s(m['completion_time_p95'])} |")
+                   f"{_pct(m['lift_rate'])} | {_pct(m['conditionally_stable_share'])} | "
+                   f"{_s(m['completion_time_mean'])} | {_s(m['completion_time_p95'])} |")
     return "\n".join(out)
 
 
