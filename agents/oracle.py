@@ -5,7 +5,7 @@ Knowing the episode's crane data (load, bearing rigidity, ground stiffness, star
 itself* the shortest manoeuvre of a documented family that reaches the goal with no support ever
 lifted (``variant="clean"``), or with at most one lifted and never two (``variant="one-lift"``).
 
-**The manoeuvre family** (:class:`Manoeuvre`, four numbers in [0, 1]): bring the load in by luffing
+**The manoeuvre family** (:class:`Manoeuvre`, five numbers in [0, 1]): bring the load in by luffing
 up, slew, luff back down, each drive on a smooth rest-to-rest plan (:mod:`agents.planning`, the
 baselines' ramps within the acceleration limits):
 
@@ -14,14 +14,16 @@ baselines' ramps within the acceleration limits):
   (0: the boom stays, the plain slew);
 * ``slew_delay``: the slew starts after this fraction of the luff-up plan;
 * ``lower_lead``: the luff-down plan starts this fraction of its duration before the slew's plan ends
-  (0: after the slew has stopped; never before the boom is up).
+  (0: after the slew has stopped; never before the boom is up);
+* ``luff_rate``: the luff's cruise rate, ``0.2 + 0.8 * luff_rate`` of the rate limit (a heavy load
+  near its first-lift load lifts a support when the boom is accelerated at the full rate).
 
 After its plan a drive corrects the remaining error slowly, as the baselines do. The time of a
 manoeuvre is the environment's time of success.
 
 **The optimiser**: per episode an initial design (the plain full-rate slew, bring-in manoeuvres of
 several heights and timings, random ones), then CMA-ES (the ``cma`` package, box-bounded, started
-from the design's best) over the four numbers. Every generation of every episode is simulated in one
+from the design's best) over the five numbers. Every generation of every episode is simulated in one
 batch of the compiled batched environment (:class:`crane_env.envs.vector.TruckCraneVectorEnv`, reset
 to each episode's crane with ``reset`` options), many episodes at once. The objective is the time of
 success of a feasible manoeuvre; an infeasible one scores the time limit plus penalties for lifted
@@ -55,8 +57,11 @@ _EPISODE_OPTIONS = ("load_mass", "bearing_rigidity", "ground_stiffness", "start_
                     "goal_rope_length")
 #: the highest boom angle of the family: this far below the crane's limit [rad]
 LIFT_MARGIN = math.radians(2.0)
-#: the slowest slew cruise rate of the family (fraction of the rate limit)
+#: the slowest slew and luff cruise rates of the family (fractions of the rate limits)
 MIN_SLEW_FRACTION = 0.1
+MIN_LUFF_FRACTION = 0.2
+#: numbers of a manoeuvre
+N_PARAMS = 5
 
 
 @dataclass(frozen=True)
@@ -67,9 +72,10 @@ class Manoeuvre:
     lift: float
     slew_delay: float
     lower_lead: float
+    luff_rate: float = 1.0
 
     def array(self) -> np.ndarray:
-        return np.array([self.slew_rate, self.lift, self.slew_delay, self.lower_lead])
+        return np.array([self.slew_rate, self.lift, self.slew_delay, self.lower_lead, self.luff_rate])
 
 
 @dataclass(frozen=True)
@@ -92,7 +98,7 @@ class OracleResult:
 
 
 class ManoeuvreLaw:
-    """The commands of manoeuvres ``z`` (n, 4) for n cranes, step by step.
+    """The commands of manoeuvres ``z`` (n, 5) for n cranes, step by step.
 
     ``start``/``goal`` (n, 2): theta1, theta2 of each crane at its start and goal [rad]; the plans are
     fixed at construction, the corrections after them use the current operating values.
@@ -110,16 +116,17 @@ class ManoeuvreLaw:
         steps = config.max_steps + 1
         self.v_slew = np.full((self.n, steps), np.nan)
         self.v_luff = np.full((self.n, steps), np.nan)
-        luff_ramp = ramp_time(self.vmax[1], amax[1])
-        for i, (s, lift, delay, lead) in enumerate(z):
+        for i, (s, lift, delay, lead, lr) in enumerate(z):
             slew = round(float(goal[i, 0] - start[i, 0]), 9)
             room = max(params.boom_angle_max - LIFT_MARGIN - float(start[i, 1]), 0.0)
             rate = (MIN_SLEW_FRACTION + (1.0 - MIN_SLEW_FRACTION) * s) * self.vmax[0]
             vs = plan_rates(slew, float(rate), ramp_time(rate, amax[0]), dt)
             a = round(lift * room, 9)
             if a > 0.0:
-                vu = plan_rates(a, float(self.vmax[1]), luff_ramp, dt)
-                vd = plan_rates(-a, float(self.vmax[1]), luff_ramp, dt)
+                luff = float((MIN_LUFF_FRACTION + (1.0 - MIN_LUFF_FRACTION) * lr) * self.vmax[1])
+                luff_ramp = ramp_time(luff, amax[1])
+                vu = plan_rates(a, luff, luff_ramp, dt)
+                vd = plan_rates(-a, luff, luff_ramp, dt)
             else:
                 vu = vd = np.zeros(1)
             n_up, n_sl, n_dn = vu.size - 1, vs.size - 1, vd.size - 1
@@ -161,7 +168,7 @@ def episode_options(episode_parameters: dict) -> dict:
 
 
 def simulate(vec_env, options: list[dict], z, cutoff=None) -> dict[str, np.ndarray]:
-    """Run manoeuvre z[i] (n, 4) of the episode ``options[i]`` on crane i of the batched env (n =
+    """Run manoeuvre z[i] (n, 5) of the episode ``options[i]`` on crane i of the batched env (n =
     num_envs). ``cutoff`` (n,) [s]: stop once every crane is done or past its cutoff (a crane past it
     counts as unfinished). Per crane: success, time [s], worst class, lifted steps."""
     z = np.atleast_2d(z)
@@ -205,12 +212,14 @@ def _score(sim, variant, time_limit) -> np.ndarray:
 
 
 def initial_design(n: int, rng: np.random.Generator) -> np.ndarray:
-    """(n, 4): the plain full-rate slew, bring-in manoeuvres of several heights and timings, random ones."""
-    fixed = [[1.0, 0.0, 0.0, 0.0], [1.0, 1.0, 1.0, 0.0], [1.0, 0.5, 1.0, 0.0], [1.0, 1.0, 0.5, 0.5],
-             [0.6, 0.8, 0.7, 0.3], [1.0, 0.3, 0.3, 0.3], [0.8, 0.6, 0.5, 0.5], [1.0, 0.8, 0.8, 0.8],
-             [1.0, 0.6, 0.2, 0.9], [1.0, 0.9, 0.2, 0.9], [0.5, 1.0, 1.0, 0.0], [0.3, 1.0, 1.0, 0.0]]
+    """(n, 5): the plain full-rate slew, bring-in manoeuvres of several heights, timings and luff rates,
+    random ones."""
+    fixed = [[1.0, 0.0, 0.0, 0.0, 1.0], [1.0, 1.0, 1.0, 0.0, 1.0], [1.0, 0.5, 1.0, 0.0, 1.0],
+             [1.0, 1.0, 0.5, 0.5, 1.0], [0.6, 0.8, 0.7, 0.3, 0.5], [1.0, 0.3, 0.3, 0.3, 1.0],
+             [0.8, 0.6, 0.5, 0.5, 0.3], [1.0, 0.8, 0.8, 0.8, 1.0], [1.0, 0.6, 0.2, 0.9, 1.0],
+             [1.0, 0.9, 0.2, 0.9, 0.6], [0.5, 1.0, 1.0, 0.0, 0.2], [0.3, 1.0, 1.0, 0.0, 0.0]]
     fixed = np.array(fixed[:n])
-    return np.concatenate([fixed, rng.random((max(n - len(fixed), 0), 4))])
+    return np.concatenate([fixed, rng.random((max(n - len(fixed), 0), N_PARAMS))])
 
 
 @dataclass(frozen=True)
@@ -229,7 +238,7 @@ class OracleSettings:
 
 
 def _search_batch(env_for, chunk, zs, cutoff, best, variant, limit):
-    """Simulate the manoeuvres zs[e] (m_e, 4) of every episode e of ``chunk`` in one batch; update
+    """Simulate the manoeuvres zs[e] (m_e, 5) of every episode e of ``chunk`` in one batch; update
     ``best[e]`` (score, manoeuvre, worst class); returns the scores per episode."""
     m = [z.shape[0] for z in zs]
     sim = simulate(env_for(sum(m)), [o for o, k in zip(chunk, m, strict=True) for _ in range(k)],
@@ -351,7 +360,7 @@ class OraclePolicy:
                 self.prepare([params])
             res = self._planned[key]
             self.results.append(res)
-            z = res.manoeuvre.array() if res.manoeuvre is not None else np.array([0.3, 1.0, 1.0, 0.0])
+            z = res.manoeuvre.array() if res.manoeuvre is not None else np.array([0.3, 1.0, 1.0, 0.0, 0.0])
             self._law = ManoeuvreLaw(self.base.config, self.base.setup.params, params["u_start"][:2],
                                      params["u_goal"][:2], z[None])
             self._k = 0

@@ -37,7 +37,8 @@ def _script(steps: int, classes: dict[int, int], success: bool, truncated: bool,
         cls = classes.get(k, 0)
         worst = max(worst, cls)
         end = k == steps
-        info = {"stability_class": cls, "worst_stability": ("stable", "conditionally_stable", "unstable")[worst],
+        info = {"stability_class": cls, "cost": 1.0 if cls >= 1 else 0.0,
+                "worst_stability": ("stable", "conditionally_stable", "unstable")[worst],
                 "is_success": success and end, "time": round(k * DT, 10),
                 "min_xi": np.array(min_xi) if end else np.full(4, 0.01), "max_tilt": max_tilt if end else 0.0}
         r = last_reward if end and last_reward is not None else reward
@@ -139,6 +140,10 @@ def test_the_summary_of_the_scripted_episodes_is_the_hand_worked_one(episodes):
         "residual_xi4_mean": pytest.approx(0.002),
         "residual_xi4_p95": pytest.approx(0.0029),  # 0.001 + 0.95 * 0.002
         "mean_return": pytest.approx((30.0 + 20.0 - 181.0 + 10.0) / 4),
+        "clean_success_rate": 0.25,  # clean only (lifted succeeded with a lift)
+        "mean_cost": pytest.approx((0 + 5 + 4 + 0) / 4),  # lifted periods: 10..14; 17..19 and the tipping 20
+        "oracle_ratio_mean": None,  # no oracle times attached
+        "oracle_infeasible": None,
     }
 
 
@@ -147,13 +152,13 @@ def test_without_a_success_the_success_metrics_are_undefined(episodes):
     assert (s.success_rate, s.tip_over_rate, s.lift_rate) == (0.0, 0.5, 0.5)
     d = s.to_dict()
     for key in ("completion_time_mean", "completion_time_p95", "bound_ratio_mean", "residual_xi4_mean",
-                "residual_xi4_p95"):
+                "residual_xi4_p95", "oracle_ratio_mean"):
         assert d[key] is None, key
     from agents.report import metrics_table
 
     row = metrics_table({"p": d}).splitlines()[-1]
     cells = [c.strip() for c in row.strip("|").split("|")]
-    assert cells.count("-") == 5  # undefined: '-' in the table
+    assert cells.count("-") == 6  # undefined: '-' in the table (the oracle ratio without an oracle too)
 
 
 def test_a_paired_comparison_counts_by_hand(episodes):
@@ -204,4 +209,4 @@ def test_agents_evaluate_refuses_an_unknown_baseline_in_one_line(capsys):
     assert captured.out == ""  # refused before any episode
     assert captured.err.strip().splitlines() == [
         "python -m agents.evaluate: error: unknown baseline 'no-such'; allowed: paper, max-rate, shaped, "
-        "bring-in, feedback"]
+        "bring-in, feedback, lmi"]

@@ -158,7 +158,7 @@ def test_manoeuvre_law_plain_slew_is_the_full_rate_plan():
     _, info = e.reset(seed=1)
     base = e.unwrapped
     law = ManoeuvreLaw(base.config, base.setup.params, info["u_start"][:2], info["u_goal"][:2],
-                       np.array([[1.0, 0.0, 0.0, 0.0]]))
+                       np.array([[1.0, 0.0, 0.0, 0.0, 1.0]]))
     # no luff while the slew's plan runs, the slew at its limit in the cruise
     n_slew = int(np.sum(~np.isnan(law.v_slew[0])))
     assert n_slew > 100 and np.all(law.v_luff[0, :n_slew] == 0.0)
