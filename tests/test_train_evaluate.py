@@ -202,7 +202,7 @@ def test_evaluate_a_run_beside_the_paper_profile_writes_the_report(run, tmp_path
     assert "best model" in metrics[out.name]["source"]
 
     text = (rep / "report.md").read_text()
-    assert "| policy | success | tip-over |" in text
+    assert "| policy | success | clean success | tip-over |" in text
     assert "seeds 3..4" in text and "python evaluate.py --env" in text
     assert "residual oscillation" in text
     for png in (report.FIG_XI, report.FIG_MOTION, report.FIG_TIMES):
@@ -252,7 +252,7 @@ def _fake_run(root: Path, config_text: str | None) -> Path:
     ("unknown algo", "unknown algorithm"),
     ("other env", "was trained on TruckCrane/Luff-v0"),
     ("no model", "model.zip"),
-    ("no pretrained model", "has no pretrain"),
+    ("no pretrained model", "has no behaviour cloning"),
     ("unknown model after @", "allowed after @"),
 ])
 def test_evaluate_refuses_bad_policies(tmp_path, capsys, case, needle):
@@ -281,13 +281,14 @@ def test_a_baseline_has_one_name_everywhere():
     from agents.baselines import BASELINES, FORMER_NAMES
     from agents.policies import resolve_policies
 
-    assert list(BASELINES) == ["paper", "max-rate", "shaped", "bring-in", "feedback"]
+    assert list(BASELINES) == ["paper", "max-rate", "shaped", "bring-in", "feedback", "lmi"]
     env = gym.make(ENV)
     for name, make in BASELINES.items():
         assert make(env).name == name
     assert [p.name for p in resolve_policies(list(BASELINES), "auto", ENV)] == list(BASELINES)
-    assert [p.name for p in resolve_policies(list(FORMER_NAMES), "auto", ENV)] == list(BASELINES)
-    assert {FORMER_NAMES[k]: BASELINES[k] for k in FORMER_NAMES} == dict(BASELINES)
+    # every baseline of the earlier versions (all but lmi) still resolves from its former name
+    assert [p.name for p in resolve_policies(list(FORMER_NAMES), "auto", ENV)] == list(BASELINES)[:5]
+    assert {FORMER_NAMES[k]: BASELINES[k] for k in FORMER_NAMES} == {k: BASELINES[k] for k in list(BASELINES)[:5]}
     assert "limit_profile" in BASELINES and "no-such" not in BASELINES
 
 

@@ -97,7 +97,13 @@ def zoo_runs(tmp_path_factory):
     done = subprocess.run([sys.executable, "-c", script, json.dumps(argvs)], cwd=ROOT, env=_env(),
                           capture_output=True, text=True, timeout=900)
     assert done.returncode == 0, done.stderr[-3000:]
-    assert done.stderr.count("behaviour cloning:") == 1  # ppo.yml's callback ran inside the Zoo's training
+    # ppo.yml's callbacks (Slew-v0, SlewSafe-v0) ran inside the Zoo's training, once each
+    def clones(algo, env_id):
+        entry = yaml.safe_load((HYPERPARAMS_DIR / f"{algo}.yml").read_text())[env_id]
+        return any(isinstance(cb, dict) and BEHAVIOUR_CLONING in cb for cb in entry.get("callback") or [])
+
+    cloned = [e for a, e in ENTRIES if clones(a, e)]
+    assert done.stderr.count("behaviour cloning:") == len(cloned) == 2
     return {(algo, env_id): logs / algo / f"{env_id.replace('/', '-')}_1" for algo, env_id in ENTRIES}
 
 
