@@ -252,7 +252,7 @@ def _fake_run(root: Path, config_text: str | None) -> Path:
     ("unknown algo", "unknown algorithm"),
     ("other env", "was trained on TruckCrane/Luff-v0"),
     ("no model", "model.zip"),
-    ("no pretrained model", "has no pretrain"),
+    ("no pretrained model", "has no behaviour cloning"),
     ("unknown model after @", "allowed after @"),
 ])
 def test_evaluate_refuses_bad_policies(tmp_path, capsys, case, needle):
