@@ -192,7 +192,10 @@ class TruckCraneEnv(gym.Env):
       support lifted (Safety-Gymnasium's convention), ``info["constraint_values"]`` the four lift-off
       heights [m]; two lifted end the episode as in every task. Measured on 100 seeded episodes
       (``python evaluate.py --env TruckCrane/SlewSafe-v0 --policy max-rate --episodes 100 --seed 1000``):
-      <slew_safe properties>
+      slewing at full rate at the start radius (``max-rate``) tips 31 % of them and lifts a support in
+      67 %, while in 33 % it is clean (caution everywhere costs time); the optimal-control reference
+      (``agents/oracle.py``) finds a clean manoeuvre in all 100, in 1.22 x the actuator-limited bound
+      on average (``docs/training.md``).
     * ``"luff"``, ``"telescope"``, ``"hoist"`` (``TruckCrane/Luff-v0``, ``Telescope-v0``,
       ``Hoist-v0``): the paper's other working operations as single moves of theta2, eta1 or eta2
       to a goal pose.
