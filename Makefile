@@ -23,7 +23,9 @@ test: venv
 
 # the main job: the paper reproduction, a short version of the default training (behaviour cloning,
 # then PPO for DEMO_STEPS steps; the full default is 2 M steps) and its evaluation beside the fixed
-# profiles (results/ holds only generated files; each demo run starts it afresh)
+# profiles, and the safety-critical SlewSafe task's baselines beside its per-episode optimal-control
+# reference (no SlewSafe training in the demo yet: docs/training.md) (results/ holds only generated
+# files; each demo run starts it afresh)
 DEMO_STEPS ?= 300000
 demo: venv
 	rm -rf results/paper results/demo
@@ -32,7 +34,9 @@ demo: venv
 	$(PY) evaluate.py --env TruckCrane/Slew-v0 --policy paper --policy max-rate --policy shaped \
 	    --policy feedback --policy results/demo/run --policy results/demo/run@pretrained \
 	    --episodes 20 --seed 1000 --out results/demo/eval
-	@echo "reports: results/paper/report.md results/demo/eval/report.md"
+	$(PY) evaluate.py --env TruckCrane/SlewSafe-v0 --policy max-rate --policy bring-in --policy lmi \
+	    --policy feedback --policy oracle --episodes 20 --seed 1000 --out results/demo/slew_safe
+	@echo "reports: results/paper/report.md results/demo/eval/report.md results/demo/slew_safe/report.md"
 
 paper: venv
 	$(PY) -m crane_env.paper --out results/paper
