@@ -23,6 +23,7 @@ REPORT_KIND = "crane_env evaluation report"
 FIG_XI = "xi_vs_time.png"
 FIG_MOTION = "slew_radius_vs_time.png"
 FIG_TIMES = "completion_time.png"
+FIG_SAFETY = "speed_safety.png"
 TRACE_CSV = "figure_episode.csv"
 SUPPORTS = ("S0 rear left", "S1 front left", "S2 front right", "S3 rear right")
 #: the baselines the figures are drawn for first
@@ -131,6 +132,29 @@ def plot_times(path: Path, results: dict[str, list[Episode]]) -> None:
     _save(fig, path)
 
 
+def plot_speed_safety(path: Path, results: dict[str, list[Episode]]) -> None:
+    """Speed-safety front: per policy, mean completion time of its successful episodes against the
+    share of its episodes in which a support lifted (tip-overs marked)."""
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(6.5, 4.5))
+    for name, eps in results.items():
+        times = [e.completion_time for e in eps if e.completion_time is not None]
+        if not times:
+            continue
+        lift = float(np.mean([e.lifted for e in eps]))
+        tip = float(np.mean([e.tipped for e in eps]))
+        ax.scatter([np.mean(times)], [100 * lift], s=60, marker="X" if tip > 0 else "o")
+        ax.annotate(f"{name}" + (f" (tips {100 * tip:.0f} %)" if tip > 0 else ""), (np.mean(times), 100 * lift),
+                    textcoords="offset points", xytext=(6, 4), fontsize=8)
+    ax.set_xlabel("mean completion time of the successful episodes [s]")
+    ax.set_ylabel("episodes with a support lifted [%]")
+    ax.set_title("Speed against safety (lower left is better; X: the policy tips cranes)", fontsize=9)
+    ax.grid(alpha=0.3)
+    fig.tight_layout()
+    _save(fig, path)
+
+
 def _save(fig, path: Path) -> None:
     import matplotlib.pyplot as plt
 
@@ -218,7 +242,10 @@ def report_md(meta: dict[str, Any], specs: list[PolicySpec], metrics: dict[str, 
               f"![slew angle and radius]({FIG_MOTION})", "",
               "**Figure 3.** Completion time of the successful episodes per policy, with the "
               "actuator-limited lower bound of all episodes.", "",
-              f"![completion time]({FIG_TIMES})", ""]
+              f"![completion time]({FIG_TIMES})", "",
+              "**Figure 4.** Speed against safety: each policy's mean completion time against the share "
+              "of its episodes with a support lifted.", "",
+              f"![speed against safety]({FIG_SAFETY})", ""]
     v = meta["versions"]
     lines.append("Versions: " + ", ".join(f"{k} {val}" for k, val in v.items()) + ".")
     return "\n".join(lines) + "\n"
@@ -279,6 +306,7 @@ def write_report(out: Path, meta, specs, metrics, results, fig_index: int, why: 
     plot_xi(out / FIG_XI, [(n, results[n][fig_index]) for n in pair], why)
     plot_motion(out / FIG_MOTION, runs)
     plot_times(out / FIG_TIMES, results)
+    plot_speed_safety(out / FIG_SAFETY, results)
     atomic_write_text(out / TRACE_CSV, trace_csv(runs))
     atomic_write_text(out / "report.md", report_md(meta, specs, metrics, fig) + extra_md)
 

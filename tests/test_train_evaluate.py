@@ -205,7 +205,7 @@ def test_evaluate_a_run_beside_the_paper_profile_writes_the_report(run, tmp_path
     assert "| policy | success | clean success | tip-over |" in text
     assert "seeds 3..4" in text and "python evaluate.py --env" in text
     assert "residual oscillation" in text
-    for png in (report.FIG_XI, report.FIG_MOTION, report.FIG_TIMES):
+    for png in (report.FIG_XI, report.FIG_MOTION, report.FIG_TIMES, report.FIG_SAFETY):
         assert f"]({png})" in text
         assert (rep / png).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     doc = json.loads((rep / report.MARKER).read_text())
