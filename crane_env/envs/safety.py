@@ -32,15 +32,21 @@ N_LMI = 2
 ARC_SAMPLES = 33
 
 
+def rated_on_the_way(chart: RatedChart, theta1, goal, theta2, eta1) -> np.ndarray:
+    """(n,) the lowest rated load [kg] of the sectors between slew angles theta1 and goal (n,) [rad]
+    at boom angle theta2 and boom length eta1 (n,) (``ARC_SAMPLES`` slew angles on the way)."""
+    s = np.linspace(0.0, 1.0, ARC_SAMPLES)
+    arc = theta1[:, None] + (goal - theta1)[:, None] * s
+    return chart(arc, theta2[:, None], eta1[:, None]).min(axis=1)
+
+
 def lmi_observation(chart: RatedChart, U: np.ndarray, EP: np.ndarray) -> np.ndarray:
     """(n, 2) float32 load-moment-indicator entries of cranes with operating values U (n, 6) and
     episode records EP (n, EP_SIZE), clipped to the observation clip."""
     load = EP[:, C.EP_LOAD]
     th1, th2, e1 = U[:, 0], U[:, 1], U[:, 2]
     now = chart(th1, th2, e1)
-    s = np.linspace(0.0, 1.0, ARC_SAMPLES)
-    arc = th1[:, None] + (EP[:, C.EP_GOAL_TH] - th1)[:, None] * s
-    ahead = chart(arc, th2[:, None], e1[:, None]).min(axis=1)
+    ahead = rated_on_the_way(chart, th1, EP[:, C.EP_GOAL_TH], th2, e1)
     out = np.empty((U.shape[0], N_LMI), dtype=np.float32)
     with np.errstate(divide="ignore"):
         out[:, 0] = np.where(now > 0.0, np.minimum(load / np.maximum(now, 1e-300), C.OBS_CLIP), C.OBS_CLIP)

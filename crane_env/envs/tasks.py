@@ -41,7 +41,7 @@ from .config import (
     TaskDistribution,
     _distribution_range,
 )
-from .safety import ARC_SAMPLES
+from .safety import rated_on_the_way
 
 #: tasks whose observation includes the rated chart's utilisation (the load-moment indicator)
 CHART_TASKS = ("slew_safe",)
@@ -329,9 +329,7 @@ class CraneSetup:
         if self.chart is not None:
             # a utilisation of the lowest-rated sector on the way (at the start boom pose), and legal
             # by the rated chart where the load is lifted and set down
-            s = np.linspace(0.0, 1.0, ARC_SAMPLES)
-            arc = u0[:, :1] + (ug[:, 0] - u0[:, 0])[:, None] * s
-            rated = self.chart(arc, u0[:, 1:2], u0[:, 2:3]).min(axis=1)
+            rated = rated_on_the_way(self.chart, u0[:, 0], ug[:, 0], u0[:, 1], u0[:, 2])
             legal = np.minimum(self.chart(u0[:, 0], u0[:, 1], u0[:, 2]), self.chart(ug[:, 0], ug[:, 1], ug[:, 2]))
         else:
             rated = np.minimum(self.capacity(u0[:, 1], u0[:, 2]), self.capacity(ug[:, 1], ug[:, 2]))
