@@ -21,6 +21,20 @@ from .runs import EVAL_SEED_OFFSET, RunConfig, save_checkpoint, save_model
 CLONED = "behaviour_cloned"
 
 
+def warming_up(model, rollouts: int) -> bool:
+    """The model is within its first ``rollouts`` rollouts (``num_timesteps <= rollouts * n_steps *
+    n_envs``: it depends only on the step count, so a resumed run warms up exactly as long)."""
+    return model.num_timesteps <= rollouts * model.n_steps * model.n_envs
+
+
+def freeze_actor(model, frozen: bool) -> None:
+    """Freeze (or release) the parameters that produce actions; the critic keeps learning."""
+    from .pretrain import actor_parameters
+
+    for p in actor_parameters(model.policy):
+        p.requires_grad_(not frozen)
+
+
 class BehaviourCloning(BaseCallback):
     """Warm start by behaviour cloning with DAgger, then a value warm-up (``agents.pretrain``), as an
     SB3 callback that RL Baselines3 Zoo builds from a config's ``callback:`` entry::
@@ -85,23 +99,14 @@ class BehaviourCloning(BaseCallback):
             save_checkpoint(self.model, self.run_dir, 0, stats["seconds"])  # --resume never repeats it
 
     def _frozen(self) -> bool:
-        rollout_steps = self.model.n_steps * self.model.n_envs
-        return (bool(getattr(self.model, CLONED, False))
-                and self.model.num_timesteps <= self.config.value_warmup_rollouts * rollout_steps)
+        return bool(getattr(self.model, CLONED, False)) and warming_up(self.model, self.config.value_warmup_rollouts)
 
     def _on_rollout_end(self) -> None:
-        from .pretrain import actor_parameters
-
         if self.config.value_warmup_rollouts > 0:
-            frozen = self._frozen()  # the update that follows this rollout trains the critic only
-            for p in actor_parameters(self.model.policy):
-                p.requires_grad_(not frozen)
+            freeze_actor(self.model, self._frozen())  # the update that follows trains the critic only
 
     def _on_training_end(self) -> None:
-        from .pretrain import actor_parameters
-
-        for p in actor_parameters(self.model.policy):
-            p.requires_grad_(True)
+        freeze_actor(self.model, False)
 
     def _on_step(self) -> bool:
         return True
@@ -181,19 +186,11 @@ class ValueWarmup(BaseCallback):
         self.warmup_rollouts = int(warmup_rollouts)
 
     def _on_rollout_end(self) -> None:
-        from .pretrain import actor_parameters
-
         # the update that follows this rollout trains the critic only while warming up
-        rollout_steps = self.model.n_steps * self.model.n_envs
-        frozen = self.model.num_timesteps <= self.warmup_rollouts * rollout_steps
-        for p in actor_parameters(self.model.policy):
-            p.requires_grad_(not frozen)
+        freeze_actor(self.model, warming_up(self.model, self.warmup_rollouts))
 
     def _on_training_end(self) -> None:
-        from .pretrain import actor_parameters
-
-        for p in actor_parameters(self.model.policy):
-            p.requires_grad_(True)
+        freeze_actor(self.model, False)
 
     def _on_step(self) -> bool:
         return True
