@@ -41,20 +41,26 @@ from functools import lru_cache
 import numpy as np
 from scipy.linalg import eigh
 
+from crane_env.control.planning import (
+    CORRECTION_RATE,
+    CORRECTION_TIME,
+    UNSHAPED,
+    Shaper,
+    min_move_time,
+    plan_rates,
+    ramp_time,
+    zv_shaper,
+    zvd_shaper,
+)
 from crane_env.envs.config import SLEW_TASKS
 from crane_env.envs.observation import decode_observation
 from crane_env.physics.cases import SLEW_RATE_PAPER, paper_profile
 from crane_env.physics.model import CraneModel
 from crane_env.physics.params import CraneParams
 
-from .planning import UNSHAPED, Shaper, min_move_time, plan_rates, ramp_time, zv_shaper, zvd_shaper
-
 #: drives each task moves (indices into theta1, theta2, eta1, eta2)
 TASK_DRIVES = {"slew": (0,), "slew_safe": (0,), "luff": (1,), "telescope": (2,), "hoist": (3,),
                "pick_and_place": (0, 1, 3)}
-#: proportional correction after the plan: time constant [s] and rate cap (fraction of the limit)
-CORRECTION_TIME = 1.0
-CORRECTION_RATE = 0.05
 
 
 def _paper_rates() -> tuple[np.ndarray, np.ndarray]:

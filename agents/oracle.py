@@ -5,21 +5,9 @@ Knowing the episode's crane data (load, bearing rigidity, ground stiffness, star
 itself* the shortest manoeuvre of a documented family that reaches the goal with no support ever
 lifted (``variant="clean"``), or with at most one lifted and never two (``variant="one-lift"``).
 
-**The manoeuvre family** (:class:`Manoeuvre`, five numbers in [0, 1]): bring the load in by luffing
-up, slew, luff back down, each drive on a smooth rest-to-rest plan (:mod:`agents.planning`, the
-baselines' ramps within the acceleration limits):
-
-* ``slew_rate``: the slew's cruise rate, ``0.1 + 0.9 * slew_rate`` of the rate limit;
-* ``lift``: the luff-up amplitude, a fraction of the way to 2 deg below the highest boom angle
-  (0: the boom stays, the plain slew);
-* ``slew_delay``: the slew starts after this fraction of the luff-up plan;
-* ``lower_lead``: the luff-down plan starts this fraction of its duration before the slew's plan ends
-  (0: after the slew has stopped; never before the boom is up);
-* ``luff_rate``: the luff's cruise rate, ``0.2 + 0.8 * luff_rate`` of the rate limit (a heavy load
-  near its first-lift load lifts a support when the boom is accelerated at the full rate).
-
-After its plan a drive corrects the remaining error slowly, as the baselines do. The time of a
-manoeuvre is the environment's time of success.
+**The manoeuvre family** is :mod:`crane_env.control.manoeuvre`'s (five numbers in [0, 1]: bring the
+load in by luffing up, slew, luff back down, each drive on a smooth rest-to-rest plan), the same one
+that a policy of the manoeuvre-level environment ``TruckCrane/SlewSafeManoeuvre-v0`` chooses from.
 
 **The optimiser**: per episode an initial design (the plain full-rate slew, bring-in manoeuvres of
 several heights and timings, random ones), then CMA-ES (the ``cma`` package, box-bounded, started
@@ -33,7 +21,7 @@ result says so (``feasible=False``, time NaN), never a time.
 
 :class:`OraclePolicy` (``--policy oracle`` / ``oracle-one-lift`` of ``evaluate.py``) plans at the start
 of every episode and then replays its best manoeuvre in the evaluated environment; because the
-single and the batched environment step bit for bit alike and the command law below is the same
+single and the batched environment step bit for bit alike and the command law (``ManoeuvreLaw``) is the same
 arithmetic for one crane or many, the replay reproduces the planned time exactly (tested).
 """
 
@@ -45,37 +33,14 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from crane_env.control.manoeuvre import N_PARAMS, Manoeuvre, ManoeuvreLaw
 from crane_env.envs.config import SLEW_TASKS
-
-from .baselines import CORRECTION_RATE, CORRECTION_TIME
-from .planning import plan_rates, ramp_time
 
 VARIANTS = ("clean", "one-lift")
 #: reset options that fix an episode's crane (crane_env.envs.tasks.OPTION_KEYS)
 _EPISODE_OPTIONS = ("load_mass", "bearing_rigidity", "ground_stiffness", "start_angle", "goal_angle",
                     "boom_angle", "boom_length", "rope_length", "goal_boom_angle", "goal_boom_length",
                     "goal_rope_length")
-#: the highest boom angle of the family: this far below the crane's limit [rad]
-LIFT_MARGIN = math.radians(2.0)
-#: the slowest slew and luff cruise rates of the family (fractions of the rate limits)
-MIN_SLEW_FRACTION = 0.1
-MIN_LUFF_FRACTION = 0.2
-#: numbers of a manoeuvre
-N_PARAMS = 5
-
-
-@dataclass(frozen=True)
-class Manoeuvre:
-    """One member of the family (module doc); every field in [0, 1]."""
-
-    slew_rate: float
-    lift: float
-    slew_delay: float
-    lower_lead: float
-    luff_rate: float = 1.0
-
-    def array(self) -> np.ndarray:
-        return np.array([self.slew_rate, self.lift, self.slew_delay, self.lower_lead, self.luff_rate])
 
 
 @dataclass(frozen=True)
@@ -95,65 +60,6 @@ class OracleResult:
                 "manoeuvre": None if self.manoeuvre is None else self.manoeuvre.array().tolist(),
                 "worst_stability": self.worst_stability, "evaluations": self.evaluations,
                 "compute_time": self.compute_time, "variant": self.variant}
-
-
-class ManoeuvreLaw:
-    """The commands of manoeuvres ``z`` (n, 5) for n cranes, step by step.
-
-    ``start``/``goal`` (n, 2): theta1, theta2 of each crane at its start and goal [rad]; the plans are
-    fixed at construction, the corrections after them use the current operating values.
-    """
-
-    def __init__(self, config, params, start, goal, z):
-        z = np.clip(np.atleast_2d(np.asarray(z, float)), 0.0, 1.0)
-        start = np.atleast_2d(np.asarray(start, float))
-        goal = np.atleast_2d(np.asarray(goal, float))
-        self.config = config
-        self.n = z.shape[0]
-        lim = config.limits
-        self.vmax, amax, dt = lim.rates, lim.accels, config.dt
-        self.goal = goal[:, :2].copy()
-        steps = config.max_steps + 1
-        self.v_slew = np.full((self.n, steps), np.nan)
-        self.v_luff = np.full((self.n, steps), np.nan)
-        for i, (s, lift, delay, lead, lr) in enumerate(z):
-            slew = round(float(goal[i, 0] - start[i, 0]), 9)
-            room = max(params.boom_angle_max - LIFT_MARGIN - float(start[i, 1]), 0.0)
-            rate = (MIN_SLEW_FRACTION + (1.0 - MIN_SLEW_FRACTION) * s) * self.vmax[0]
-            vs = plan_rates(slew, float(rate), ramp_time(rate, amax[0]), dt)
-            a = round(lift * room, 9)
-            if a > 0.0:
-                luff = float((MIN_LUFF_FRACTION + (1.0 - MIN_LUFF_FRACTION) * lr) * self.vmax[1])
-                luff_ramp = ramp_time(luff, amax[1])
-                vu = plan_rates(a, luff, luff_ramp, dt)
-                vd = plan_rates(-a, luff, luff_ramp, dt)
-            else:
-                vu = vd = np.zeros(1)
-            n_up, n_sl, n_dn = vu.size - 1, vs.size - 1, vd.size - 1
-            k_s = int(round(delay * n_up))
-            k_d = max(n_up, k_s + n_sl - int(round(lead * n_dn)))
-            self.v_slew[i, :k_s] = 0.0
-            self._put(self.v_slew[i], k_s, vs[1:])
-            self._put(self.v_luff[i], 0, vu[1:])
-            self.v_luff[i, n_up:k_d] = 0.0
-            self._put(self.v_luff[i], k_d, vd[1:])
-
-    @staticmethod
-    def _put(row, k0, values):
-        k1 = min(k0 + values.size, row.size)
-        if k1 > k0:
-            row[k0:k1] = values[: k1 - k0]
-
-    def commands(self, k: int, theta1, theta2) -> np.ndarray:
-        """(n, 4) commands at step k for cranes at slew angles theta1 and boom angles theta2 (n,)."""
-        k = min(k, self.v_slew.shape[1] - 1)
-        rates = np.zeros((self.n, 4))
-        for j, now in ((0, theta1), (1, theta2)):
-            v = (self.v_slew if j == 0 else self.v_luff)[:, k]
-            corr = np.clip((self.goal[:, j] - now) / CORRECTION_TIME, -CORRECTION_RATE * self.vmax[j],
-                           CORRECTION_RATE * self.vmax[j])
-            rates[:, j] = np.where(np.isnan(v), corr, v)
-        return self.config.limits.command_for(rates / self.vmax)
 
 
 def episode_options(episode_parameters: dict) -> dict:
@@ -190,7 +96,8 @@ def simulate(vec_env, options: list[dict], z, cutoff=None) -> dict[str, np.ndarr
     dt = vec_env.config.dt
     for k in range(vec_env.config.max_steps):
         u, _ = vec_env.operating_values
-        _, _, term, trunc, info = vec_env.step(law.commands(k, u[:, 0], u[:, 1]))
+        info = vec_env.advance(law.commands(k, u[:, 0], u[:, 1]))
+        term, trunc = info["terminated"], info["truncated"]
         live = ~done
         worst[live] = np.maximum(worst[live], info["stability_class"][live])
         lifted[live] += info["cost"][live]

@@ -18,7 +18,7 @@ from agents.baselines import (
     lower_bound_time,
 )
 from agents.evaluate import evaluate, run_episode
-from agents.planning import min_move_time, plan_rates, ramp_time, zv_shaper, zvd_shaper
+from crane_env.control.planning import min_move_time, plan_rates, ramp_time, zv_shaper, zvd_shaper
 from crane_env.envs import TruckCraneVectorEnv
 from crane_env.physics import CraneModel, CraneParams, Hold, OperatingProfile
 from crane_env.physics.cases import SLEW_RATE_PAPER

@@ -12,7 +12,8 @@ import pytest
 import crane_env  # noqa: F401
 from agents.baselines import BASELINES
 from agents.evaluate import run_episode, summarize
-from agents.oracle import ManoeuvreLaw, OraclePolicy, OracleSettings, plan_episodes
+from agents.oracle import OraclePolicy, OracleSettings, plan_episodes
+from crane_env.control.manoeuvre import ManoeuvreLaw
 from crane_env.envs import core as C
 from crane_env.envs.observation import LMI_LAYOUT, decode_observation
 from crane_env.envs.vector import TruckCraneVectorEnv

@@ -1,4 +1,5 @@
-"""Rate plans for the baselines: smooth ramps, input shapers, and the time-optimal lower bound.
+"""Rate plans: smooth rest-to-rest ramps, input shapers, and the time-optimal lower bound (used by the
+baselines, the manoeuvre family and the optimal-control reference).
 
 A *plan* moves one drive by a distance D from rest to rest. Its rate follows the paper's smooth
 ramp (:class:`crane_env.physics.profiles.SmoothRamp`: half-cosine start, cruise, mirrored stop),
@@ -20,6 +21,9 @@ from crane_env.physics.profiles import SmoothRamp
 
 #: ramps are lengthened by this factor over the acceleration limit (round-off headroom)
 ACCEL_MARGIN = 1.001
+#: proportional correction after a plan: time constant [s] and rate cap (fraction of the limit)
+CORRECTION_TIME = 1.0
+CORRECTION_RATE = 0.05
 
 
 @dataclass(frozen=True)
