@@ -38,8 +38,10 @@ class TruckCraneVectorEnv(VectorEnv):
     after a crane's episode ended resets it, its action ignored, reward 0), ``SAME_STEP`` (reset inside
     the ending step; ``info["final_obs"]``/``info["final_info"]`` hold the last observation and info;
     used by the Stable-Baselines3 adapter) or ``DISABLED`` (reset single cranes with
-    ``reset(options={"reset_mask": mask})``). ``render_mode="rgb_array"`` renders the first
-    ``render_envs`` cranes. ``observation_noise`` is the single environment's sensor noise
+    ``reset(options={"reset_mask": mask})``; a crane whose episode ended is not stepped again until it
+    is reset: its state, observation, done flags, reward and info stay those of its last step).
+    ``render_mode="rgb_array"`` renders the first ``render_envs`` cranes. ``observation_noise`` is the
+    single environment's sensor noise
     (:class:`~crane_env.envs.crane.ObservationNoise`, also on ``info["final_obs"]``); its values
     differ from those of single environments of the same seed, the cranes drawn do not.
     """
@@ -86,6 +88,9 @@ class TruckCraneVectorEnv(VectorEnv):
         self._X = np.zeros((n, 10))
         self._U = np.zeros((n, 6))
         self._UD = np.zeros((n, 6))
+        # what reset drew for each crane (episode_parameters)
+        self._DRAWN = {"load_mass": np.zeros(n), "bearing_rigidity": np.zeros(n), "ground_stiffness": np.zeros(n),
+                       "u_start": np.zeros((n, 6)), "u_goal": np.zeros((n, 6))}
         self._EP = np.zeros((n, C.EP_SIZE))
         self._P = np.zeros((n, eq.P_SIZE))
         self._WORK = np.zeros((n, make_work().size))  # grown at reset for cranes that need more substeps
@@ -128,6 +133,11 @@ class TruckCraneVectorEnv(VectorEnv):
             rows = np.flatnonzero(self._autoreset)
             self._reset_rows(rows, {})
             active = ~self._autoreset
+        elif self.autoreset_mode == AutoresetMode.DISABLED and self._autoreset.any():
+            # a finished crane is not stepped again until it is reset: it keeps its last state and
+            # step outputs (the same done flags, reward and info as at its end)
+            rows = None
+            active = ~self._autoreset
         else:
             rows = None
             active = self._all
@@ -153,7 +163,37 @@ class TruckCraneVectorEnv(VectorEnv):
             info = self._info()
         if self.autoreset_mode == AutoresetMode.NEXT_STEP:
             self._autoreset = done
+        elif self.autoreset_mode == AutoresetMode.DISABLED:
+            self._autoreset |= done
         return self._observation(), reward, term, trunc, info
+
+    def advance(self, actions) -> dict[str, np.ndarray]:
+        """One control period of every unfinished crane (``autoreset_mode="Disabled"`` only), like
+        :meth:`step` but without building observations and the info dict: for callers that need only
+        the outcome of a period (the manoeuvre-level environment, the optimal-control reference).
+        Returns (n,) arrays: terminated, truncated, is_success, stability_class, cost, time [s] and
+        (n, 4) support_forces [N]; :meth:`observations` gives the observations afterwards."""
+        if self.autoreset_mode != AutoresetMode.DISABLED:
+            raise ValueError("advance() needs autoreset_mode='Disabled' (step() resets finished cranes)")
+        if not self._has_reset:
+            raise RuntimeError("call reset() before advance()")
+        a = check_actions(actions, self.num_envs)
+        active = ~self._autoreset if self._autoreset.any() else self._all
+        kernel = C.step_many if self.num_envs >= PARALLEL_MIN_CRANES else C.step_many_serial
+        kernel(self._X, self._U, self._UD, a, self._EP, self._P, self._cfg, self._cap, self._WORK,
+               self._DIAG, self._OBS, self._OUT, active)
+        out = self._OUT
+        term = out[:, C.O_TERM] > 0.5
+        trunc = out[:, C.O_TRUNC] > 0.5
+        self._autoreset |= term | trunc
+        return {"terminated": term, "truncated": trunc, "is_success": out[:, C.O_SUCCESS] > 0.5,
+                "stability_class": out[:, C.O_CLASS].astype(np.int64), "cost": step_cost(out, self._DIAG)[0],
+                "time": self._EP[:, C.EP_STEP] * self.config.dt,
+                "support_forces": self._DIAG[:, D_FORCE : D_FORCE + 4].copy()}
+
+    def observations(self) -> np.ndarray:
+        """(n, obs size) the observations of every crane now (as step() returns them)."""
+        return self._observation()
 
     def _observation(self) -> np.ndarray:
         """The returned observations (TruckCraneEnv._observation)."""
@@ -171,7 +211,10 @@ class TruckCraneVectorEnv(VectorEnv):
         EP = np.empty((k, C.EP_SIZE))
         U = np.empty((k, 6))
         UD = np.empty((k, 6))
-        self.setup.new_episodes(self.np_random, k, options, P, X, EP, U, UD)
+        draws = self.setup.new_episodes(self.np_random, k, options, P, X, EP, U, UD)
+        for key, value in (("load_mass", draws.load), ("bearing_rigidity", draws.c_L),
+                           ("ground_stiffness", draws.c_T), ("u_start", draws.u_start), ("u_goal", draws.u_goal)):
+            self._DRAWN[key][rows] = value
         self._P[rows], self._X[rows], self._EP[rows], self._U[rows], self._UD[rows] = P, X, EP, U, UD
         need = work_size(int(EP[:, C.EP_NSUB].max()))
         if need > self._WORK.shape[1]:
@@ -234,6 +277,19 @@ class TruckCraneVectorEnv(VectorEnv):
     def operating_values(self) -> tuple[np.ndarray, np.ndarray]:
         """(u, u') (n, 6): theta1, theta2, eta1, eta2, eta3, eta4 of every crane and their rates."""
         return self._U.copy(), self._UD.copy()
+
+    @property
+    def goal_operating_values(self) -> np.ndarray:
+        """(n, 6) the operating values of every crane's goal (its task as drawn at reset)."""
+        return self._DRAWN["u_goal"].copy()
+
+    @property
+    def episode_parameters(self) -> dict[str, np.ndarray]:
+        """What reset drew for every crane (TruckCraneEnv.episode_parameters, one row per crane): load
+        mass (n,) [kg], c_L (n,) [N m/rad], c_T (n,) [N/m], start and goal operating values (n, 6)."""
+        if not self._has_reset:
+            raise RuntimeError("call reset() first")
+        return {k: v.copy() for k, v in self._DRAWN.items()}
 
 
 def _rows_of(value, rows, n):
