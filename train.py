@@ -43,7 +43,7 @@ from pathlib import Path
 
 try:  # Ctrl-C while the libraries load (numba, torch): one line, nothing has been written
     from agents.io import UserError, atomic_write_text, run_main
-    from agents.runs import ALGOS, EVAL_SEED_OFFSET, RunConfig
+    from agents.runs import ALGOS, EVAL_SEED_OFFSET, SCHEDULE_DEFAULTS, RunConfig
 except KeyboardInterrupt:
     print("train.py: interrupted while starting; nothing was written", file=sys.stderr)
     sys.exit(130)
@@ -63,10 +63,14 @@ def parse_args(argv=None):
                    help="environment arguments in RL Zoo's syntax, e.g. \"ground_stiffness_range:(3e6, 4e6)\" "
                         "observation_noise:0.02 (replace the config's env_kwargs, as in rl_zoo3)")
     p.add_argument("--resume", metavar="DIR", help="continue the run in DIR from its latest checkpoint")
-    p.add_argument("--eval-freq", type=int, default=100_000, help="steps between evaluations (0: none)")
-    p.add_argument("--eval-episodes", type=int, default=1000,
-                   help="episodes per evaluation, the same ones every time (default %(default)s)")
-    p.add_argument("--checkpoint-freq", type=int, default=50_000, help="steps between checkpoints")
+    step, man = SCHEDULE_DEFAULTS["step"], SCHEDULE_DEFAULTS["manoeuvre"]
+    p.add_argument("--eval-freq", type=int,
+                   help=f"steps between evaluations (0: none; default {step[0]}, {man[0]} on a manoeuvre-level id)")
+    p.add_argument("--eval-episodes", type=int,
+                   help=f"episodes per evaluation, the same ones every time (default {step[1]}, {man[1]} on a "
+                        "manoeuvre-level id)")
+    p.add_argument("--checkpoint-freq", type=int,
+                   help=f"steps between checkpoints (default {step[2]}, {man[2]} on a manoeuvre-level id)")
     p.add_argument("--threads", type=int, default=min(2, os.cpu_count() or 1),
                    help="torch CPU threads (default %(default)s)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")

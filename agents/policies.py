@@ -143,8 +143,13 @@ def run_spec(spec: str, run_dir: Path, which: str, env_id: str) -> PolicySpec:
     what = f"--policy {spec}"
     params = None if (run_dir / CONFIG).is_file() else zoo_params_folder(run_dir)
     cfg = read_run(run_dir, what) if params is None else read_zoo_run(run_dir, params, what)
-    if cfg["env_id"] != env_id:
-        raise UserError(f"{what}: the run was trained on {cfg['env_id']}, not {env_id} (pass --env {cfg['env_id']})")
+    from crane_env.envs.registration import MANOEUVRE_IDS
+
+    trained_on = cfg["env_id"]
+    manoeuvre_level = trained_on in MANOEUVRE_IDS
+    if (MANOEUVRE_IDS[trained_on] if manoeuvre_level else trained_on) != env_id:
+        step_id = MANOEUVRE_IDS.get(trained_on, trained_on)
+        raise UserError(f"{what}: the run was trained on {trained_on}, not {env_id} (pass --env {step_id})")
     cls = algo_class(str(cfg["algo"]).lower())
     if params is None:
         model_file, stats_file, chosen = run_files(run_dir, which)
@@ -169,16 +174,22 @@ def run_spec(spec: str, run_dir: Path, which: str, env_id: str) -> PolicySpec:
         model = load_model(cls, model_file, what)
         vecnorm = None
         if normalize:
-            vecnorm = load_vecnormalize(stats_file, DummyVecEnv([lambda: gym.make(env_id)]), what)
+            vecnorm = load_vecnormalize(stats_file, DummyVecEnv([lambda: gym.make(trained_on)]), what)
             vecnorm.training = False
             vecnorm.norm_reward = False
         if model.observation_space.shape != env.observation_space.shape:
             raise UserError(f"{what}: the model observes {model.observation_space.shape}, "
                             f"{env_id} gives {env.observation_space.shape}")
         details["timesteps"] = int(model.num_timesteps)
+        if manoeuvre_level:
+            from crane_env.envs.manoeuvre_env import ManoeuvrePolicy
+
+            return ManoeuvrePolicy(env, TrainedPolicy(model, vecnorm))
         return TrainedPolicy(model, vecnorm)
 
     source = f"{cfg['algo']} run {run_dir} ({chosen} model {model_file.relative_to(run_dir)})"
+    if manoeuvre_level:
+        source += f", trained on {trained_on}: its manoeuvre flown step by step"
     return PolicySpec(name=run_dir.name or str(run_dir), kind="run", source=source, make=make, details=details)
 
 

@@ -24,6 +24,7 @@ FIG_XI = "xi_vs_time.png"
 FIG_MOTION = "slew_radius_vs_time.png"
 FIG_TIMES = "completion_time.png"
 FIG_SAFETY = "speed_safety.png"
+FIG_LEARNING = "learning_curves.png"
 TRACE_CSV = "figure_episode.csv"
 SUPPORTS = ("S0 rear left", "S1 front left", "S2 front right", "S3 rear right")
 #: the baselines the figures are drawn for first
@@ -155,6 +156,42 @@ def plot_speed_safety(path: Path, results: dict[str, list[Episode]]) -> None:
     _save(fig, path)
 
 
+def plot_learning_curves(path: Path, logs: dict[str, dict[str, np.ndarray]]) -> None:
+    """The periodic evaluations of the evaluated runs (:func:`agents.runs.evaluation_log`) against
+    training steps: the share of successful evaluation episodes (the task's ``is_success``) and the
+    mean return, each run a thin line, and with several runs their mean and min-max band over the
+    evaluation points they share."""
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(2, 1, figsize=(7, 6), sharex=True)
+    series = {"returns": [], "successes": []}
+    for name, log in logs.items():
+        t = log["timesteps"]
+        for ax, key in zip(axes, ("successes", "returns"), strict=True):
+            if log[key] is None:
+                continue
+            y = log[key].mean(axis=1) * (100.0 if key == "successes" else 1.0)
+            ax.plot(t, y, lw=0.9, alpha=0.7, label=name)
+            series[key].append((t, y))
+    for ax, key in zip(axes, ("successes", "returns"), strict=True):
+        runs = series[key]
+        if len(runs) >= 2:
+            common = sorted(set.intersection(*(set(t.tolist()) for t, _ in runs)))
+            if common:
+                ys = np.array([[y[list(t).index(c)] for c in common] for t, y in runs])
+                ax.fill_between(common, ys.min(axis=0), ys.max(axis=0), color="k", alpha=0.12,
+                                label=f"min-max of {len(runs)} runs")
+                ax.plot(common, ys.mean(axis=0), color="k", lw=2, label=f"mean of {len(runs)} runs")
+        ax.grid(alpha=0.3)
+    axes[0].set_ylabel("successful evaluation episodes [%]")
+    axes[1].set_ylabel("mean evaluation return")
+    axes[1].set_xlabel("training steps")
+    axes[0].legend(fontsize=7, loc="lower right")
+    axes[0].set_title("Learning curves: the runs' periodic evaluations (validation seeds)", fontsize=9)
+    fig.tight_layout()
+    _save(fig, path)
+
+
 def _save(fig, path: Path) -> None:
     import matplotlib.pyplot as plt
 
@@ -246,6 +283,11 @@ def report_md(meta: dict[str, Any], specs: list[PolicySpec], metrics: dict[str, 
               "**Figure 4.** Speed against safety: each policy's mean completion time against the share "
               "of its episodes with a support lifted.", "",
               f"![speed against safety]({FIG_SAFETY})", ""]
+    if fig.get("learning"):
+        lines += ["**Figure 5.** Learning curves of the evaluated runs: their periodic evaluations during "
+                  "training (each run's own validation seeds, never these test seeds) against training "
+                  "steps; with several runs, their mean and min-max band.", "",
+                  f"![learning curves]({FIG_LEARNING})", "", learning_table(fig["learning"]), ""]
     v = meta["versions"]
     lines.append("Versions: " + ", ".join(f"{k} {val}" for k, val in v.items()) + ".")
     return "\n".join(lines) + "\n"
@@ -284,10 +326,26 @@ def check_report_dir(out: Path) -> None:
     check_out_dir(out, "--out", refuse)
 
 
+def learning_table(logs: dict[str, dict[str, np.ndarray]]) -> str:
+    """Per run: evaluations, steps of the last one, its success share and mean return, and the best."""
+    rows = ["| run | evaluations | last at step | success (last) | return (last) | best return (at step) |",
+            "|---|---:|---:|---:|---:|---:|"]
+    for name, log in logs.items():
+        ret = log["returns"].mean(axis=1)
+        suc = "-" if log["successes"] is None else f"{100 * log['successes'][-1].mean():.0f} %"
+        b = int(np.argmax(ret))
+        rows.append(f"| {name} | {ret.size} | {int(log['timesteps'][-1])} | {suc} | {ret[-1]:.3f} | "
+                    f"{ret[b]:.3f} ({int(log['timesteps'][b])}) |")
+    return "\n".join(rows)
+
+
 def write_report(out: Path, meta, specs, metrics, results, fig_index: int, why: str, extra_md: str = "") -> None:
     """Everything of the report folder; ``extra_md``: Markdown appended to report.md (the videos'
-    section of :func:`agents.video.video_section`)."""
+    section of :func:`agents.video.video_section`). Runs with a periodic evaluation log add the
+    learning curves (Figure 5)."""
     import matplotlib
+
+    from .runs import evaluation_log
 
     matplotlib.use("Agg")
     out.mkdir(parents=True, exist_ok=True)
@@ -300,6 +358,13 @@ def write_report(out: Path, meta, specs, metrics, results, fig_index: int, why: 
     runs = [(n, results[n][fig_index]) for n in names]
     ep = runs[0][1]
     fig = {"index": fig_index, "seed": ep.seed, "why": why, "pair": pair_text}
+    logs, seen = {}, set()
+    for s in specs:  # one curve per run folder (DIR and DIR@pretrained are one run)
+        if s.kind == "run" and s.details["run"] not in seen:
+            seen.add(s.details["run"])
+            log = evaluation_log(Path(s.details["run"]))
+            if log is not None:
+                logs[s.name.split("@")[0]] = log
     doc = {"kind": REPORT_KIND, **meta, "figure_episode": fig, "metric_definitions": METRIC_DEFINITIONS,
            "metrics": metrics, "episodes_by_policy": {n: [e.record() for e in results[n]] for n in names}}
     atomic_write_text(out / MARKER, json.dumps(doc, indent=1) + "\n")
@@ -307,6 +372,9 @@ def write_report(out: Path, meta, specs, metrics, results, fig_index: int, why: 
     plot_motion(out / FIG_MOTION, runs)
     plot_times(out / FIG_TIMES, results)
     plot_speed_safety(out / FIG_SAFETY, results)
+    if logs:
+        plot_learning_curves(out / FIG_LEARNING, logs)
+        fig["learning"] = logs
     atomic_write_text(out / TRACE_CSV, trace_csv(runs))
     atomic_write_text(out / "report.md", report_md(meta, specs, metrics, fig) + extra_md)
 

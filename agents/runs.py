@@ -149,8 +149,11 @@ def env_arguments(env_id: str) -> list[str]:
     """The keyword arguments a crane_env id takes (``gym.make(env_id, **kwargs)``), but ``task`` (the
     id's own) and ``render_mode`` (not a condition of the crane)."""
     from crane_env.envs.crane import TruckCraneEnv, make_setup
+    from crane_env.envs.manoeuvre_env import MANOEUVRE_IDS, ManoeuvreEnv
 
     names = [*inspect.signature(TruckCraneEnv.__init__).parameters, *inspect.signature(make_setup).parameters]
+    if env_id in MANOEUVRE_IDS:
+        names += list(inspect.signature(ManoeuvreEnv.__init__).parameters)
     return sorted({n for n in names if n not in ("self", "task", "kwargs", "render_mode")})
 
 
@@ -304,23 +307,41 @@ def _mapping(value, source: str, key: str) -> dict[str, Any]:
     return value
 
 
+#: (eval_freq, eval_episodes, checkpoint_freq) by default: a step-level episode is hundreds of steps, a
+#: manoeuvre-level one (TruckCrane/SlewSafeManoeuvre-v0) is one
+SCHEDULE_DEFAULTS = {"step": (100_000, 1000, 50_000), "manoeuvre": (4_096, 256, 8_192)}
+
+
+def schedule_defaults(env_id: str) -> tuple[int, int, int]:
+    """(eval_freq, eval_episodes, checkpoint_freq) of ``env_id`` when the command line gives none."""
+    from crane_env.envs.registration import MANOEUVRE_IDS
+
+    return SCHEDULE_DEFAULTS["manoeuvre" if env_id in MANOEUVRE_IDS else "step"]
+
+
 def build_config(env_id: str, algo: str, *, config: str | Path | None = None, timesteps: int | None = None,
-                 seed: int = 0, n_envs: int | None = None, eval_freq: int = 100_000, eval_episodes: int = 1000,
-                 checkpoint_freq: int = 50_000, threads: int = 1,
+                 seed: int = 0, n_envs: int | None = None, eval_freq: int | None = None,
+                 eval_episodes: int | None = None, checkpoint_freq: int | None = None, threads: int = 1,
                  env_kwargs: dict[str, Any] | None = None) -> RunConfig:
     """The validated configuration of a new run: the Zoo file's entry for ``env_id`` with the
     command line's values over it (``env_kwargs``, from --env-kwargs, replaces the file's
-    ``env_kwargs`` as rl_zoo3's does). Everything that can be refused is refused here, before any
-    file is written (the environment and the demonstrator are built once to check them)."""
+    ``env_kwargs`` as rl_zoo3's does; eval_freq, eval_episodes, checkpoint_freq None:
+    :data:`SCHEDULE_DEFAULTS`). Everything that can be refused is refused here, before any file is
+    written (the environment and the demonstrator are built once to check them)."""
     import gymnasium as gym
 
     from crane_env.envs import ENV_IDS
+    from crane_env.envs.registration import MANOEUVRE_IDS
 
-    if env_id not in ENV_IDS:  # another package's id would not run on the crane's vector env
-        raise UserError(f"unknown environment id {env_id!r}; crane_env provides: {', '.join(ENV_IDS)}")
+    ids = [*ENV_IDS, *MANOEUVRE_IDS]
+    if env_id not in ids:  # another package's id would not run on the crane's vector env
+        raise UserError(f"unknown environment id {env_id!r}; crane_env provides: {', '.join(ids)}")
     algo = algo.lower()
     cls = algo_class(algo)
     seed = _int(seed, "--seed", 0, 2**32 - 1)
+    defaults = schedule_defaults(env_id)
+    given = (eval_freq, eval_episodes, checkpoint_freq)
+    eval_freq, eval_episodes, checkpoint_freq = (d if v is None else v for v, d in zip(given, defaults, strict=True))
     cfg_path = Path(config) if config else HYPERPARAMS_DIR / f"{algo}.yml"
     hp = load_hyperparams(cfg_path, env_id)
     source = str(cfg_path)
@@ -637,3 +658,23 @@ def load_model(cls, path: Path, what: str, **kwargs):
         return cls.load(str(path), device="cpu", **kwargs)
     except Exception as e:  # noqa: BLE001 (a corrupt or foreign zip: one line for the user)
         raise UserError(f"{what}: cannot load {path}: {type(e).__name__}: {e}") from None
+
+
+def evaluation_log(run_dir: Path) -> dict[str, Any] | None:
+    """The periodic evaluation of a run (SB3 EvalCallback's ``evaluations.npz``: train.py writes it in
+    DIR/eval/, rl_zoo3 in DIR/): timesteps (k,), returns and successes (k, episodes); None if the run
+    has none (or it cannot be read)."""
+    import numpy as np
+
+    for path in (run_dir / "eval" / "evaluations.npz", run_dir / "evaluations.npz"):
+        if path.is_file():
+            try:
+                with np.load(path) as data:
+                    log = {"timesteps": data["timesteps"], "returns": data["results"],
+                           "successes": data["successes"] if "successes" in data.files else None}
+            except (OSError, ValueError, KeyError):
+                return None
+            if log["timesteps"].size == 0:
+                return None
+            return log
+    return None

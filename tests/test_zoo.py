@@ -29,6 +29,7 @@ if str(ROOT) not in sys.path:
 
 import evaluate as ev  # noqa: E402  (top-level script of the repository)
 from agents.runs import BEHAVIOUR_CLONING, HYPERPARAMS_DIR  # noqa: E402
+from crane_env.envs.registration import MANOEUVRE_IDS  # noqa: E402
 
 ENV = "TruckCrane/Slew-v0"
 #: every entry of every shipped file
@@ -97,13 +98,13 @@ def zoo_runs(tmp_path_factory):
     done = subprocess.run([sys.executable, "-c", script, json.dumps(argvs)], cwd=ROOT, env=_env(),
                           capture_output=True, text=True, timeout=900)
     assert done.returncode == 0, done.stderr[-3000:]
-    # ppo.yml's callbacks (Slew-v0, SlewSafe-v0) ran inside the Zoo's training, once each
+    # ppo.yml's behaviour-cloning callback (Slew-v0) ran inside the Zoo's training, once
     def clones(algo, env_id):
         entry = yaml.safe_load((HYPERPARAMS_DIR / f"{algo}.yml").read_text())[env_id]
         return any(isinstance(cb, dict) and BEHAVIOUR_CLONING in cb for cb in entry.get("callback") or [])
 
     cloned = [e for a, e in ENTRIES if clones(a, e)]
-    assert done.stderr.count("behaviour cloning:") == len(cloned) == 2
+    assert done.stderr.count("behaviour cloning:") == len(cloned) == 1
     return {(algo, env_id): logs / algo / f"{env_id.replace('/', '-')}_1" for algo, env_id in ENTRIES}
 
 
@@ -115,7 +116,9 @@ def test_every_shipped_entry_trains_in_the_zoo_and_its_folder_evaluates(zoo_runs
     assert (run / f"{name}.zip").is_file() and (run / "best_model.zip").is_file()
     assert (run / name / "vecnormalize.pkl").is_file()  # every shipped entry normalises
     policies = ["--policy", str(run), "--policy", f"{run}@best"]
-    common = ["--env", env_id, *policies, "--episodes", "1", "--env-kwargs", SHORT, "--no-progress"]
+    # a manoeuvre-level run is evaluated on its step-level task
+    common = ["--env", MANOEUVRE_IDS.get(env_id, env_id), *policies, "--episodes", "1", "--env-kwargs", SHORT,
+              "--no-progress"]
     if (algo, env_id) != ("ppo", ENV):  # the metrics only (the report's figures take seconds)
         assert ev.main([*common, "--json"]) == 0
         metrics = json.loads(capsys.readouterr().out)

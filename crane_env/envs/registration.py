@@ -15,6 +15,9 @@ ENV_IDS = {
 }
 #: registered arguments that differ from the environment's defaults, per id
 ENV_KWARGS = {"TruckCrane/SlewSafe-v0": {}}
+#: manoeuvre-level ids (one manoeuvre per episode: crane_env.envs.manoeuvre_env) -> the step-level id
+#: their policies are evaluated on
+MANOEUVRE_IDS = {"TruckCrane/SlewSafeManoeuvre-v0": "TruckCrane/SlewSafe-v0"}
 
 
 def register_envs() -> None:
@@ -32,3 +35,6 @@ def register_envs() -> None:
             vector_entry_point="crane_env.envs.vector:TruckCraneVectorEnv",
             kwargs={"task": task, **ENV_KWARGS.get(env_id, {})},
         )
+    for env_id in MANOEUVRE_IDS:
+        if env_id not in gym.registry:
+            gym.register(id=env_id, entry_point="crane_env.envs.manoeuvre_env:ManoeuvreEnv")

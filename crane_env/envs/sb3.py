@@ -16,7 +16,7 @@ import numpy as np
 from gymnasium.vector import AutoresetMode
 from stable_baselines3.common.vec_env import VecEnv, VecMonitor
 
-from .registration import ENV_IDS
+from .registration import ENV_IDS, MANOEUVRE_IDS
 from .vector import TruckCraneVectorEnv
 
 #: per-crane info keys copied into SB3's info dicts
@@ -87,8 +87,12 @@ def make_sb3_vec_env(env_id: str = "TruckCrane/Slew-v0", n_envs: int = 64, seed:
     With ``monitor`` (default) it is wrapped in SB3's ``VecMonitor`` so that episode returns and
     lengths reach the logger.
     """
+    if env_id in MANOEUVRE_IDS:
+        from .manoeuvre_env import make_manoeuvre_vec_env
+
+        return make_manoeuvre_vec_env(n_envs, seed=seed, monitor=monitor, **kwargs)
     if env_id not in ENV_IDS:
-        raise ValueError(f"env_id = {env_id!r}; registered: {', '.join(ENV_IDS)}")
+        raise ValueError(f"env_id = {env_id!r}; registered: {', '.join([*ENV_IDS, *MANOEUVRE_IDS])}")
     venv = TruckCraneVectorEnv(num_envs=n_envs, task=ENV_IDS[env_id],
                                autoreset_mode=AutoresetMode.SAME_STEP, **kwargs)
     env: VecEnv = SB3VecEnv(venv)

@@ -1,0 +1,337 @@
+"""``TruckCrane/SlewSafeManoeuvre-v0``: SlewSafe with one manoeuvre per episode.
+
+The step-level SlewSafe task (``TruckCrane/SlewSafe-v0``, 10 commands a second) asks a policy for a
+long sequence of rates whose effect on stability shows only seconds later. This environment asks for
+the decision a crane operator takes before slewing: *how* to slew (how fast, how far to bring the
+load in, when to start and finish luffing), as one member of the five-number manoeuvre family of
+:mod:`crane_env.control.manoeuvre`, chosen from what the crane shows at rest before the slew (the
+SlewSafe observation: ground deflections xi0..xi3 and bearing tilt xi4 under the load, support
+forces, pose, goal, the load-moment indicator). The environment then flies the whole manoeuvre in the
+compiled SlewSafe model and returns its outcome. A policy trained here is evaluated on the step-level
+task by :class:`ManoeuvrePolicy` (``evaluate.py --env TruckCrane/SlewSafe-v0 --policy RUN``), which
+replays its manoeuvre step by step: same crane, same physics, same success and cost.
+
+:class:`ManoeuvreEnv` is the Gymnasium environment (one crane); :class:`ManoeuvreVecEnv` is
+Stable-Baselines3's ``VecEnv`` over the compiled batch (every crane's manoeuvre flown together),
+which ``train.py`` uses; both draw the same episodes from a seed as ``TruckCrane/SlewSafe-v0`` does
+and score them with the same arithmetic (:func:`fly`, :func:`manoeuvre_reward`).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+from gymnasium import spaces
+
+from crane_env.control.manoeuvre import PARAM_NAMES, ManoeuvreLaw
+
+from . import core as C
+from .config import number
+from .registration import MANOEUVRE_IDS
+from .vector import TruckCraneVectorEnv
+
+__all__ = ["MANOEUVRE_IDS", "ManoeuvreEnv", "ManoeuvrePolicy", "RewardWeights", "fly", "make_manoeuvre_vec_env",
+           "manoeuvre_reward"]
+#: the step-level task
+TASK = "slew_safe"
+N_ACTIONS = len(PARAM_NAMES)
+
+
+def action_space() -> spaces.Box:
+    """[-1, 1]^5: the manoeuvre numbers z = (a + 1) / 2 in the order of ``PARAM_NAMES``."""
+    return spaces.Box(-1.0, 1.0, shape=(N_ACTIONS,), dtype=np.float32)
+
+
+def manoeuvre_of(action, n: int | None = None) -> np.ndarray:
+    """(n, 5) manoeuvre numbers in [0, 1] of actions in [-1, 1] (clipped); a one-line error for
+    actions of the wrong shape or not finite."""
+    a = np.asarray(action, dtype=float)
+    want = (N_ACTIONS,) if n is None else (n, N_ACTIONS)
+    if a.shape != want:
+        raise ValueError(f"action must have shape {want} (the manoeuvre numbers {', '.join(PARAM_NAMES)} "
+                         f"in [-1, 1]), got {a.shape}")
+    if not np.all(np.isfinite(a)):
+        raise ValueError("action must be finite (the manoeuvre numbers in [-1, 1]), got NaN or inf")
+    return np.atleast_2d((np.clip(a, -1.0, 1.0) + 1.0) / 2.0)
+
+
+@dataclass(frozen=True)
+class RewardWeights:
+    """The reward of one manoeuvre (class docstring of :class:`ManoeuvreEnv`)."""
+
+    time_weight: float = 0.1  # per second of the manoeuvre (the time limit when it fails)
+    lift_penalty: float = 1.0  # once, when any support lifted
+    lifted_time_weight: float = 1.0  # per second with a support lifted
+    tip_penalty: float = 5.0  # two supports lifted (the crane tipped)
+    failure_penalty: float = 2.0  # the goal not reached in the time limit without tipping
+    margin_weight: float = 1.0  # times the shortfall of the smallest support force below the margin
+    support_margin: float = 0.1  # the margin: a share of the mean support force W / 4
+
+    def __post_init__(self):
+        for name in ("time_weight", "lift_penalty", "lifted_time_weight", "tip_penalty", "failure_penalty",
+                     "margin_weight"):
+            number(name, getattr(self, name), 0.0, 1e6)
+        number("support_margin", self.support_margin, 1e-6, 1.0)
+
+
+def fly(vec: TruckCraneVectorEnv, z: np.ndarray) -> dict[str, np.ndarray]:
+    """Fly manoeuvre z[i] (n, 5) on crane i of ``vec`` (autoreset disabled, just reset) until every
+    crane is done. Per crane: success, time [s] (of the end), worst stability class, lifted time [s]
+    (control periods with a support lifted, times the period) and the observation at its end."""
+    n = vec.num_envs
+    u0, _ = vec.operating_values
+    goal = vec.goal_operating_values
+    law = ManoeuvreLaw(vec.config, vec.setup.params, u0[:, :2], goal[:, :2], z)
+    done = np.zeros(n, bool)
+    out = {"success": np.zeros(n, bool), "time": np.zeros(n), "worst": np.zeros(n, np.int64),
+           "lifted_time": np.zeros(n), "min_support_share": np.full(n, np.inf),
+           "obs": np.zeros((n,) + vec.single_observation_space.shape, np.float32)}
+    quarter_weight = vec._EP[:, C.EP_WEIGHT] / 4.0
+    dt = vec.config.dt
+    for k in range(vec.config.max_steps):
+        u, _ = vec.operating_values
+        info = vec.advance(law.commands(k, u[:, 0], u[:, 1]))
+        live = ~done
+        out["worst"][live] = np.maximum(out["worst"][live], info["stability_class"][live])
+        out["lifted_time"][live] += dt * info["cost"][live]
+        share = info["support_forces"].min(axis=1) / quarter_weight
+        out["min_support_share"] = np.where(live, np.minimum(out["min_support_share"], share),
+                                            out["min_support_share"])
+        end = live & (info["terminated"] | info["truncated"])
+        out["success"][end] = info["is_success"][end]
+        out["time"][end] = info["time"][end]
+        done |= end
+        if done.all():
+            break
+    out["obs"] = vec.observations()  # a finished crane keeps its last state (advance)
+    return out
+
+
+def manoeuvre_reward(outcome: dict[str, np.ndarray], w: RewardWeights, time_limit: float):
+    """(reward (n,), terms {name: (n,)}) of flown manoeuvres (:func:`fly`)."""
+    success, worst = outcome["success"], outcome["worst"]
+    tipped = worst >= 2
+    terms = {
+        "reward_time": -w.time_weight * np.where(success, outcome["time"], time_limit),
+        "reward_lift": -w.lift_penalty * (worst >= 1) - w.lifted_time_weight * outcome["lifted_time"],
+        "reward_tip": -w.tip_penalty * tipped,
+        "reward_failure": -w.failure_penalty * (~success & ~tipped),
+        "reward_margin": -w.margin_weight * np.clip(1.0 - outcome["min_support_share"] / w.support_margin, 0.0, 1.0),
+    }
+    return sum(terms.values()), terms
+
+
+def outcome_info(outcome, terms, z, i: int) -> dict[str, Any]:
+    """The info dict of crane i (:class:`ManoeuvreEnv` docstring)."""
+    worst = int(outcome["worst"][i])
+    success = bool(outcome["success"][i])
+    return {"is_success": success and worst == 0, "reached_goal": success, "time": float(outcome["time"][i]),
+            "worst_stability_class": worst, "tipped": worst >= 2, "cost": float(outcome["lifted_time"][i]),
+            "lifted_time": float(outcome["lifted_time"][i]), "manoeuvre": z[i].copy(),
+            "min_support_share": float(outcome["min_support_share"][i]),
+            **{k: float(v[i]) for k, v in terms.items()}}
+
+
+class ManoeuvreEnv(gym.Env):
+    """SlewSafe with one manoeuvre per episode (module doc).
+
+    ## Description
+    The crane, load and task of ``TruckCrane/SlewSafe-v0`` (a load the rated chart allows at the start
+    and the goal, slewed from over one side of the truck to over the other through a sector rated
+    lower). The policy sees the crane at rest and chooses a manoeuvre of the five-number family of
+    :mod:`crane_env.control.manoeuvre`; the environment flies it to the end in the SlewSafe model.
+
+    ## Action Space
+    ``Box(-1, 1, (5,), float32)``: the manoeuvre numbers ``z = (a + 1) / 2`` (clipped), in the order
+    slew_rate, lift, slew_delay, lower_lead, luff_rate. ``a = 0`` is the middle of the family (slew
+    at 55 % of the rate limit, luff half-way up at 60 % of the luff rate limit).
+
+    ## Observation Space
+    The SlewSafe observation (44 entries: ``TruckCrane/SlewSafe-v0``'s table) of the crane at rest
+    before the manoeuvre; the final observation of ``step`` is the crane's at the manoeuvre's end.
+
+    ## Rewards
+    One reward per episode, the sum of ``info``'s terms::
+
+        reward_time    = -time_weight * T                 T: time of success [s] (the time limit if none)
+        reward_lift    = -lift_penalty * [a support lifted] - lifted_time_weight * lifted time [s]
+        reward_tip     = -tip_penalty * [two supports lifted]
+        reward_failure = -failure_penalty * [goal not reached, not tipped]
+
+    With the defaults a lift costs as much as 10 s of slewing, a tip-over 50 s.
+
+    ## Starting State
+    ``TruckCrane/SlewSafe-v0``'s: ``reset(seed=s)`` draws the same crane, load and task as
+    ``gymnasium.make("TruckCrane/SlewSafe-v0").reset(seed=s)``, with the same ``options``.
+
+    ## Episode End
+    Every episode is one step (``terminated=True``).
+
+    ## Info
+    ``is_success`` (goal reached with no support ever lifted: the clean success), ``reached_goal``,
+    ``time`` [s], ``worst_stability_class`` (0, 1, 2), ``tipped``, ``cost`` and ``lifted_time`` (seconds
+    with a support lifted: the episode's Safety-Gymnasium cost), ``manoeuvre`` (the five numbers), the
+    reward terms; at reset the SlewSafe reset info.
+
+    ## Arguments
+    The reward weights of :class:`RewardWeights` (``time_weight``, ``lift_penalty``,
+    ``lifted_time_weight``, ``tip_penalty``, ``failure_penalty``), ``observation_noise`` and every
+    argument of ``TruckCrane/SlewSafe-v0`` (``time_limit`` bounds a manoeuvre too: a shorter one makes
+    slow manoeuvres fail and training faster).
+
+    ## Version History
+    * v0: initial version.
+    """
+
+    metadata = {"render_modes": []}
+
+    def __init__(self, time_weight: float = 0.1, lift_penalty: float = 1.0, lifted_time_weight: float = 1.0,
+                 tip_penalty: float = 5.0, failure_penalty: float = 2.0, margin_weight: float = 1.0,
+                 support_margin: float = 0.1, render_mode: str | None = None, **kwargs: Any):
+        if render_mode is not None:
+            raise ValueError(f"render_mode = {render_mode!r}; allowed: None (render the step-level "
+                             "TruckCrane/SlewSafe-v0 to watch a manoeuvre)")
+        if kwargs.pop("task", TASK) != TASK:
+            raise ValueError(f"the manoeuvre environment's task is {TASK!r} only")
+        self.weights = RewardWeights(time_weight, lift_penalty, lifted_time_weight, tip_penalty, failure_penalty,
+                                     margin_weight, support_margin)
+        self.vec = TruckCraneVectorEnv(num_envs=1, task=TASK, autoreset_mode="Disabled", **kwargs)
+        self.render_mode = None
+        self.action_space = action_space()
+        self.observation_space = self.vec.single_observation_space
+        self._ready = False
+
+    def reset(self, *, seed: int | None = None, options: dict | None = None):
+        super().reset(seed=seed)
+        obs, info = self.vec.reset(seed=seed, options=options)
+        self._np_random = self.vec.np_random  # one generator: the step-level environment's
+        self._ready = True
+        return obs[0], {**{k: v[0] for k, v in info.items() if not k.startswith("_")}, **self.episode_parameters}
+
+    def step(self, action):
+        if not self._ready:
+            raise RuntimeError("call reset() before step() (every episode is one manoeuvre)")
+        z = manoeuvre_of(action)
+        outcome = fly(self.vec, z)
+        reward, terms = manoeuvre_reward(outcome, self.weights, self.vec.config.time_limit)
+        self._ready = False
+        return outcome["obs"][0], float(reward[0]), True, False, outcome_info(outcome, terms, z, 0)
+
+    @property
+    def episode_parameters(self) -> dict[str, Any]:
+        """What reset() drew (``TruckCrane/SlewSafe-v0``'s ``episode_parameters``)."""
+        d = self.vec.episode_parameters
+        return {k: (float(v[0]) if v.ndim == 1 else v[0]) for k, v in d.items()}
+
+    @property
+    def setup(self):
+        return self.vec.setup
+
+    @property
+    def config(self):
+        return self.vec.config
+
+
+def _sb3_vec_env_class():
+    from stable_baselines3.common.vec_env import VecEnv
+
+    class ManoeuvreVecEnv(VecEnv):
+        """Stable-Baselines3 ``VecEnv`` of n :class:`ManoeuvreEnv` cranes flown together in the compiled
+        batch; every step ends every episode (the new episodes' observations are returned, the ended
+        ones' in ``infos[i]["terminal_observation"]``)."""
+
+        def __init__(self, num_envs: int, **kwargs: Any):
+            weights = {k: kwargs.pop(k) for k in list(kwargs) if k in RewardWeights.__dataclass_fields__}
+            self.weights = RewardWeights(**weights)
+            self.vec = TruckCraneVectorEnv(num_envs=num_envs, task=TASK, autoreset_mode="Disabled", **kwargs)
+            super().__init__(num_envs, self.vec.single_observation_space, action_space())
+            self._actions = None
+            self._started = False
+
+        def reset(self):
+            seed = self._seeds[0] if self._seeds and self._seeds[0] is not None else None
+            obs, _ = self.vec.reset(seed=seed)
+            self._reset_seeds()
+            self._started = True
+            return obs
+
+        def step_async(self, actions) -> None:
+            self._actions = np.asarray(actions)
+
+        def step_wait(self):
+            if not self._started:
+                raise RuntimeError("call reset() before step()")
+            z = manoeuvre_of(self._actions, self.num_envs)
+            outcome = fly(self.vec, z)
+            reward, terms = manoeuvre_reward(outcome, self.weights, self.vec.config.time_limit)
+            infos = []
+            for i in range(self.num_envs):
+                item = outcome_info(outcome, terms, z, i)
+                item["terminal_observation"] = outcome["obs"][i]
+                item["TimeLimit.truncated"] = False
+                infos.append(item)
+            obs, _ = self.vec.reset()
+            return obs, reward.astype(np.float32), np.ones(self.num_envs, bool), infos
+
+        def close(self) -> None:
+            self.vec.close()
+
+        def get_attr(self, attr_name, indices=None):
+            return [getattr(self.vec, attr_name) for _ in self._get_indices(indices)]
+
+        def set_attr(self, attr_name, value, indices=None) -> None:
+            setattr(self.vec, attr_name, value)
+
+        def env_method(self, method_name, *method_args, indices=None, **method_kwargs):
+            return [getattr(self.vec, method_name)(*method_args, **method_kwargs) for _ in self._get_indices(indices)]
+
+        def env_is_wrapped(self, wrapper_class, indices=None):
+            return [False for _ in self._get_indices(indices)]
+
+    return ManoeuvreVecEnv
+
+
+def make_manoeuvre_vec_env(n_envs: int = 64, seed: int | None = None, monitor: bool = True, **kwargs: Any):
+    """SB3 ``VecEnv`` of ``n_envs`` manoeuvre-level cranes (kwargs: :class:`ManoeuvreEnv`'s arguments)."""
+    from stable_baselines3.common.vec_env import VecMonitor
+
+    env = _sb3_vec_env_class()(n_envs, **kwargs)
+    if seed is not None:
+        env.seed(seed)
+    return VecMonitor(env) if monitor else env
+
+
+class ManoeuvrePolicy:
+    """A policy of the manoeuvre-level environment flown on the step-level one (SB3's ``predict``):
+    at an episode's first step it asks ``chooser`` (an object with SB3's ``predict``, observations of
+    the crane at rest) for the manoeuvre, then commands it period by period (:class:`ManoeuvreLaw`).
+    It knows the task's goal pose and reads the pose sensors (operating values), nothing else."""
+
+    def __init__(self, env, chooser):
+        base = getattr(env, "unwrapped", env)
+        if getattr(base, "setup", None) is None or base.setup.task != TASK:
+            raise ValueError(f"a manoeuvre-level policy flies the {TASK!r} task, not "
+                             f"{getattr(getattr(base, 'setup', None), 'task', type(base).__name__)!r}")
+        self.base = base
+        self.chooser = chooser
+        self.manoeuvres: list[np.ndarray] = []
+        self._law = None
+        self._k = 0
+
+    def predict(self, observation, state=None, episode_start=None, deterministic: bool = True):
+        start = episode_start is not None and bool(np.asarray(episode_start).any())
+        if start or self._law is None:
+            action, _ = self.chooser.predict(np.asarray(observation, np.float32)[None], deterministic=deterministic)
+            z = manoeuvre_of(np.asarray(action).reshape(-1))[0]
+            params = self.base.episode_parameters
+            u, _ = self.base.operating_values
+            self._law = ManoeuvreLaw(self.base.config, self.base.setup.params, u[:2], params["u_goal"][:2], z[None])
+            self.manoeuvres.append(z)
+            self._k = 0
+        u, _ = self.base.operating_values
+        a = self._law.commands(self._k, np.array([u[0]]), np.array([u[1]]))[0]
+        self._k += 1
+        return a.astype(np.float32), state
