@@ -285,3 +285,78 @@ def test_human_mode_shows_the_rgb_array_picture(monkeypatch):
             frames.append(env.render())
         env.close()
     assert frames[0].shape == R.FRAME_SHAPE and np.array_equal(frames[0], frames[1])
+
+
+def render_state(base) -> tuple:
+    """The arrays a renderer draws one crane from (as TruckCraneEnv.render passes them)."""
+    return (base._x[0], base._u[0], base._ud[0], base._ep[0], base._P[0], base._diag, base._obs, base._out)
+
+
+def test_updated_frames_equal_frames_drawn_from_scratch(monkeypatch):
+    """The renderer moves its artists and blits them over a cached background with cached glyphs;
+    a renderer built anew for the same state (new figure, background and glyph cache) must give
+    the same pixels, through a reset to another load (new scales) and all four drives moving."""
+    env = gym.make(ENV, render_mode="rgb_array")
+    base = env.unwrapped
+    env.reset(seed=4)
+    env.render()
+    moves = [SLEW] * 8 + [np.array([-1.0, 0.8, -0.6, 0.5], np.float32)] * 8 + [TIP_ACTION] * 6
+    checks = {5, 15, 21}
+    compared = 0
+    for episode in range(2):
+        for k, a in enumerate(moves):
+            env.step(a)
+            frame = env.render()
+            if k in checks and episode == 0 or k == 7 and episode == 1:
+                with monkeypatch.context() as m:
+                    m.setattr(R, "_GLYPH_CACHES", {})  # glyphs rasterised anew, too
+                    fresh = R.CraneRenderer(base.setup)
+                    expect = fresh.frame(*render_state(base))
+                    fresh.close()
+                assert frame.shape == expect.shape and frame.dtype == expect.dtype
+                diff = np.abs(frame.astype(int) - expect.astype(int)).max(axis=-1)
+                n = np.count_nonzero(diff)
+                assert n == 0, f"episode {episode}, step {k}: {n} pixels differ"
+                compared += 1
+        env.reset(seed=11, options={"utilisation": 0.3})
+        env.render()
+    assert compared == 4
+    env.close()
+
+
+def test_cached_glyph_text_matches_matplotlibs_own_text():
+    """Text drawn from the glyph cache (GlyphTextRenderer) against Agg's own text drawing of the
+    same artists: the same ink in the same places, to within the rounding of glyph positions
+    (1/GLYPH_SUBPIXEL px across, whole pixels down) and the missing kerning."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    def draw(glyphs: bool) -> np.ndarray:
+        fig = Figure(figsize=(4, 2), dpi=R.DPI)
+        canvas = FigureCanvasAgg(fig)
+        texts = [fig.text(0.03, 0.8, "slew θ1  162.8°   R = 11.66 m", fontsize=9.5, family="monospace"),
+                 fig.text(0.97, 0.55, "centre of pressure: 0.81 m\nfrom tipping line S1-S2", fontsize=9.5,
+                          ha="right", va="center", bbox=dict(boxstyle="round,pad=0.3", fc="lightyellow")),
+                 fig.text(0.03, 0.1, "TruckCrane/slew  t = 14.2 s", fontsize=13, weight="bold", color="C3")]
+        for t in texts:
+            t.set_animated(True)
+        canvas.draw()
+        renderer = canvas.get_renderer()
+        target = R.GlyphTextRenderer(renderer) if glyphs else renderer
+        for t in texts:
+            t.draw(target)
+        return np.asarray(renderer.buffer_rgba())[..., :3].astype(int)
+
+    own, cached = draw(False), draw(True)
+    ink_own, ink_cached = own.min(axis=-1) < 128, cached.min(axis=-1) < 128
+    assert ink_own.sum() > 1500  # the texts are there
+    assert abs(int(ink_cached.sum()) - int(ink_own.sum())) < 0.05 * ink_own.sum()
+    rows_own, rows_cached = np.flatnonzero(ink_own.any(axis=1)), np.flatnonzero(ink_cached.any(axis=1))
+    cols_own, cols_cached = np.flatnonzero(ink_own.any(axis=0)), np.flatnonzero(ink_cached.any(axis=0))
+    for a, b in ((rows_own, rows_cached), (cols_own, cols_cached)):  # the same extent, to a pixel or two
+        assert abs(a[0] - b[0]) <= 2 and abs(a[-1] - b[-1]) <= 2
+    near = ink_cached.copy()  # every inked pixel of Agg's text has ink of ours within a pixel
+    for axis in (0, 1):
+        for shift in (-1, 1):
+            near |= np.roll(ink_cached, shift, axis=axis)
+    assert near[ink_own].mean() > 0.97

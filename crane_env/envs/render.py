@@ -174,6 +174,272 @@ def _nice_ceil(v: float) -> float:
 
 
 # ------------------------------------------------------------------------------------------------
+# text from cached glyph images (what makes a frame cheap; see GlyphTextRenderer)
+# ------------------------------------------------------------------------------------------------
+#: horizontal glyph positions per pixel the glyph images are kept for (a glyph's pen position is
+#: rounded to 1/GLYPH_SUBPIXEL px; vertically, baselines are rounded to whole pixels)
+GLYPH_SUBPIXEL = 4
+
+
+def _font_key(prop) -> tuple:
+    return (tuple(prop.get_family()), prop.get_style(), prop.get_variant(), prop.get_weight(),
+            prop.get_stretch(), prop.get_size_in_points(), prop.get_file())
+
+
+class GlyphCache:
+    """Glyph images, advances and text lines of one dpi, rasterised by matplotlib's Agg renderer.
+
+    A glyph is drawn once per (character, font, 1/GLYPH_SUBPIXEL px position) with Agg's own
+    ``draw_text`` on a transparent scratch canvas (so it is the glyph that Agg would draw: same
+    font files, fallback, hinting, antialiasing); its coverage is kept. A line of text is the
+    glyphs' coverage at their pen positions (advances measured with Agg's text metrics), kept per
+    (string, font, colour, position fraction) as an RGBA image."""
+
+    def __init__(self, dpi: float):
+        from matplotlib.backends.backend_agg import RendererAgg
+
+        self.dpi = dpi
+        self._scratch = RendererAgg(160, 120, dpi)
+        self._glyphs: dict = {}
+        self._adv: dict = {}
+        self._kern: dict = {}
+        self._boxes: dict = {}
+        self._lines: dict = {}
+
+    def advance(self, ch: str, prop, fkey) -> float:
+        """Pen advance [px] of one character: width('l' ch 'l') - width('ll') by Agg's metrics."""
+        key = (ch, fkey)
+        a = self._adv.get(key)
+        if a is None:
+            m = self._scratch.get_text_width_height_descent
+            a = m(f"l{ch}l", prop, False)[0] - m("ll", prop, False)[0]
+            self._adv[key] = a
+        return a
+
+    def glyph(self, ch: str, prop, fkey, q: int):
+        """(coverage (h, w) float32 in 0..1, column, row) of a character whose pen is at
+        x = q / GLYPH_SUBPIXEL on the baseline y = 0 (rows down); None for no ink."""
+        key = (ch, fkey, q)
+        if key in self._glyphs:
+            return self._glyphs[key]
+        r = self._scratch
+        r.clear()
+        gc = r.new_gc()
+        gc.set_foreground((0.0, 0.0, 0.0, 1.0), isRGBA=True)
+        gc.set_antialiased(True)
+        x0, y0 = 40, 80  # pen and baseline on the scratch canvas [px from left, from top]
+        r.draw_text(gc, x0 + q / GLYPH_SUBPIXEL, y0, ch, prop, 0.0)
+        gc.restore()
+        a = np.asarray(r.buffer_rgba())[..., 3]
+        rows, cols = np.nonzero(a.any(axis=1))[0], np.nonzero(a.any(axis=0))[0]
+        g = None
+        if len(rows):
+            r0, r1, c0, c1 = rows[0], rows[-1] + 1, cols[0], cols[-1] + 1
+            g = (a[r0:r1, c0:c1].astype(np.float32) / 255.0, int(c0) - x0, int(r0) - y0)
+        self._glyphs[key] = g
+        return g
+
+    def kerning(self, a: str, b: str, prop, fkey) -> float:
+        """Kerning [px] between two characters (FreeType's, through matplotlib's FT2Font)."""
+        key = (a, b, fkey)
+        k = self._kern.get(key)
+        if k is None:
+            k = 0.0
+            try:
+                from matplotlib import ft2font
+                from matplotlib.font_manager import findfont, get_font
+
+                mode = getattr(getattr(ft2font, "Kerning", None), "DEFAULT", None)
+                if mode is None:
+                    mode = ft2font.KERNING_DEFAULT  # matplotlib < 3.10
+                font = get_font(findfont(prop))
+                font.set_size(prop.get_size_in_points(), self.dpi)
+                ia, ib = font.get_char_index(ord(a)), font.get_char_index(ord(b))
+                if ia and ib:
+                    k = font.get_kerning(ia, ib, mode) / 64.0
+            except (AttributeError, RuntimeError, ValueError):  # no kerning to be had: none applied
+                k = 0.0
+            self._kern[key] = k
+        return k
+
+    def _placed(self, s: str, prop, fkey, frac: float):
+        """The glyphs of a line with its pen starting at ``frac`` px: [(coverage, column, row)]."""
+        out, pen = [], frac
+        for j, ch in enumerate(s):
+            if j:
+                pen += self.kerning(s[j - 1], ch, prop, fkey)
+            i = math.floor(pen)
+            q = round((pen - i) * GLYPH_SUBPIXEL)
+            if q == GLYPH_SUBPIXEL:
+                i, q = i + 1, 0
+            g = self.glyph(ch, prop, fkey, q)
+            if g is not None:
+                out.append((g[0], g[1] + i, g[2]))
+            pen += self.advance(ch, prop, fkey)
+        return out
+
+    def box(self, ch: str, prop, fkey):
+        """(left, right, bottom, top) [px from the pen on the baseline, y up] of a character's
+        outline (FreeType's control box, which Agg's text metrics add up); None for none."""
+        key = (ch, fkey)
+        if key not in self._boxes:
+            from matplotlib.backends.backend_agg import get_hinting_flag
+            from matplotlib.font_manager import findfont, get_font
+
+            font = get_font(findfont(prop))
+            font.set_size(prop.get_size_in_points(), self.dpi)
+            b = None
+            if font.get_char_index(ord(ch)):
+                font.set_text(ch, 0.0, flags=get_hinting_flag())
+                w, h = font.get_width_height()
+                x0 = font.get_bitmap_offset()[0]
+                d = font.get_descent()
+                if w or h:
+                    b = (x0 / 64.0, (x0 + w) / 64.0, -d / 64.0, (h - d) / 64.0)
+            else:  # a glyph of a fallback font: its ink
+                g = self.glyph(ch, prop, fkey, 0)
+                if g is not None:
+                    b = (float(g[1]), float(g[1] + g[0].shape[1]), float(-g[2] - g[0].shape[0]), float(-g[2]))
+            self._boxes[key] = b
+        return self._boxes[key]
+
+    def metrics(self, s: str, prop) -> tuple[float, float, float]:
+        """(width, height, descent) [px] of a line as Agg measures it: the box around the glyphs'
+        outlines at their pen positions."""
+        fkey = _font_key(prop)
+        pen, x0, x1, y0, y1 = 0.0, math.inf, -math.inf, math.inf, -math.inf
+        for j, ch in enumerate(s):
+            if j:
+                pen += self.kerning(s[j - 1], ch, prop, fkey)
+            b = self.box(ch, prop, fkey)
+            if b is not None:
+                x0, x1 = min(x0, pen + b[0]), max(x1, pen + b[1])
+                y0, y1 = min(y0, b[2]), max(y1, b[3])
+            pen += self.advance(ch, prop, fkey)
+        if x0 > x1:
+            return 0.0, 0.0, 0.0
+        return x1 - x0, y1 - y0, max(0.0, -y0)
+
+    def line(self, s: str, prop, rgba: tuple, q: int):
+        """(RGBA image (h, w, 4) uint8, rows bottom up, column, row of its top) of a line in colour
+        ``rgba`` with its pen at q / GLYPH_SUBPIXEL px and its baseline at row 0 (rows down); None
+        for no ink."""
+        fkey = _font_key(prop)
+        key = (s, fkey, rgba, q)
+        if key in self._lines:
+            return self._lines[key]
+        placed = self._placed(s, prop, fkey, q / GLYPH_SUBPIXEL)
+        img = None
+        if placed:
+            c0 = min(c for _, c, _ in placed)
+            r0 = min(r for _, _, r in placed)
+            w = max(c + g.shape[1] for g, c, _ in placed) - c0
+            h = max(r + g.shape[0] for g, _, r in placed) - r0
+            cov = np.zeros((h, w), np.float32)
+            for g, c, r in placed:  # each glyph over the others, as Agg blends glyph after glyph
+                sl = cov[r - r0 : r - r0 + g.shape[0], c - c0 : c - c0 + g.shape[1]]
+                sl += g * (1.0 - sl)
+            im = np.empty((h, w, 4), np.uint8)
+            im[..., :3] = np.round(np.asarray(rgba[:3]) * 255.0).astype(np.uint8)
+            im[..., 3] = np.round(cov * (rgba[3] * 255.0)).astype(np.uint8)
+            img = (im[::-1].copy(), c0, r0)  # draw_image takes the rows bottom up
+        if len(self._lines) > 20000:  # a long run's strings: start afresh rather than grow
+            self._lines.clear()
+        self._lines[key] = img
+        return img
+
+
+class _MemoLayout:
+    """Mixin of a text artist that keeps its layout (matplotlib's ``Text._get_layout``: line
+    metrics, alignment offsets, box) per content: a layout does not depend on the text's position,
+    only on what is written and how, so a frame repeats most of them. Given to the moving texts
+    (see :func:`_memo_layout`)."""
+
+    def _get_layout(self, renderer):
+        if self.get_wrap():
+            return super()._get_layout(renderer)
+        key = (self.get_text(), _font_key(self._fontproperties), self._horizontalalignment,
+               self._verticalalignment, self._multialignment, self.get_rotation(), self.get_rotation_mode(),
+               self._linespacing, self.get_usetex(), self.get_figure(root=True).dpi, id(renderer))
+        memo = self.__dict__.setdefault("_layout_memo", {})
+        out = memo.get(key)
+        if out is None:
+            if len(memo) > 256:
+                memo.clear()
+            out = memo[key] = super()._get_layout(renderer)
+        return out
+
+
+_MEMO_CLASSES: dict[type, type] = {}
+
+
+def _memo_layout(text) -> None:
+    """Turn a Text (or Annotation) into its :class:`_MemoLayout` subclass, in place."""
+    cls = type(text)
+    if cls not in _MEMO_CLASSES:
+        _MEMO_CLASSES[cls] = type(f"MemoLayout{cls.__name__}", (_MemoLayout, cls), {})
+    text.__class__ = _MEMO_CLASSES[cls]
+
+
+_GLYPH_CACHES: dict[float, GlyphCache] = {}
+
+
+def glyph_cache(dpi: float) -> GlyphCache:
+    """The process's :class:`GlyphCache` of a dpi (shared by the renderers: glyphs are drawn once)."""
+    if dpi not in _GLYPH_CACHES:
+        _GLYPH_CACHES[dpi] = GlyphCache(dpi)
+    return _GLYPH_CACHES[dpi]
+
+
+class GlyphTextRenderer:
+    """An Agg renderer whose plain text (horizontal, no mathtext, no TeX) comes from a
+    :class:`GlyphCache`: a text artist drawn through it keeps matplotlib's layout (alignment, line
+    spacing, boxes: ``Text.draw`` runs unchanged) but pays for its glyphs' rasterisation and
+    shaping only the first time a character is drawn, and for a line only the first time it is
+    shown; everything else is the wrapped renderer's. Why: matplotlib rasterises every glyph of a
+    text anew on each draw (about 0.1-0.5 ms a glyph here), and a frame shows some 650 glyphs, most
+    of them changing from frame to frame.
+
+    What differs from Agg's own text: glyph positions are rounded to 1/GLYPH_SUBPIXEL px
+    horizontally and baselines to whole pixels, and the pen advances by each character's own advance
+    and the pair's kerning (no shaping beyond that: no ligatures)."""
+
+    def __init__(self, renderer):
+        self._r = renderer
+        self._cache = glyph_cache(renderer.dpi)
+
+    def __getattr__(self, name):
+        return getattr(self._r, name)
+
+    def get_text_width_height_descent(self, s, prop, ismath):
+        if ismath:
+            return self._r.get_text_width_height_descent(s, prop, ismath)
+        return self._cache.metrics(s, prop)
+
+    def draw_text(self, gc, x, y, s, prop, angle, ismath=False, mtext=None):
+        if ismath or angle % 360.0 != 0.0:
+            return self._r.draw_text(gc, x, y, s, prop, angle, ismath=ismath, mtext=mtext)
+        if not s:
+            return None
+        i = math.floor(x)
+        q = round((x - i) * GLYPH_SUBPIXEL)
+        if q == GLYPH_SUBPIXEL:
+            i, q = i + 1, 0
+        rgba = tuple(float(v) for v in gc.get_rgb())
+        line = self._cache.line(s, prop, rgba, q)
+        if line is None:
+            return None
+        im, col, row = line
+        top = round(y) + row  # rows from the top of the canvas
+        gc2 = self._r.new_gc()
+        gc2.copy_properties(gc)
+        gc2.set_alpha(1.0)  # the colour's alpha is in the image
+        self._r.draw_image(gc2, i + col, self._r.height - top - im.shape[0], im)
+        gc2.restore()
+        return None
+
+
+# ------------------------------------------------------------------------------------------------
 # the renderer
 # ------------------------------------------------------------------------------------------------
 class CraneRenderer:
@@ -200,11 +466,13 @@ class CraneRenderer:
             FigureCanvasAgg(figure)
         self.fig = figure
         self._scales = None
+        self._text_renderer = None
         self._build()
 
     # --- building the figure once ---------------------------------------------------------------
     def _build(self) -> None:
         from matplotlib.patches import Arc, Circle, FancyArrowPatch, Polygon, Rectangle
+        from matplotlib.text import Text
 
         fig, p, pts = self.fig, self.params, self.points
         fig.patch.set_facecolor("white")
@@ -396,6 +664,8 @@ class CraneRenderer:
         self._moving = sorted(moving, key=lambda a: (rank.get(a.axes, len(rank)), a.get_zorder()))
         for a in self._moving:
             a.set_animated(True)
+            if isinstance(a, Text):
+                _memo_layout(a)
         self._background = None
 
     # --- scales that follow the crane of the episode --------------------------------------------
@@ -600,6 +870,8 @@ class CraneRenderer:
             self.panel2[k].set_text(right[k])
 
     def frame(self, x, u, ud, ep, P, diag, obs, out) -> np.ndarray:
+        from PIL import Image
+
         """The (720, 1280, 3) uint8 RGB frame of one crane (see :data:`FRAME_SHAPE`)."""
         self.update(x, u, ud, ep, P, diag, obs, out)
         canvas = self.fig.canvas
@@ -608,10 +880,14 @@ class CraneRenderer:
             self._background = canvas.copy_from_bbox(self.fig.bbox)
         else:
             canvas.restore_region(self._background)
+        renderer = canvas.get_renderer()
+        if self._text_renderer is None or self._text_renderer._r is not renderer:
+            self._text_renderer = GlyphTextRenderer(renderer)
         for a in self._moving:
-            self.fig.draw_artist(a)
-        buf = np.asarray(canvas.buffer_rgba())
-        return np.ascontiguousarray(buf[..., :3])
+            a.draw(self._text_renderer)
+        h, w, _ = FRAME_SHAPE
+        rgba = Image.frombuffer("RGBA", (w, h), canvas.buffer_rgba(), "raw", "RGBA", 0, 1)
+        return np.array(rgba.convert("RGB"))  # (a third of numpy's strided copy of the RGB planes)
 
     def close(self) -> None:
         self.fig.clear()
