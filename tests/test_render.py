@@ -265,8 +265,9 @@ def test_gymnasium_record_video_takes_the_frames(tmp_path, monkeypatch):
 
 
 def test_human_mode_shows_the_rgb_array_picture(monkeypatch):
-    """The window's image is the rgb_array frame of the same state (a display stood in for by
-    matplotlib's Agg backend, which has no window: the pacing is not checked here)."""
+    """The window's canvas holds the rgb_array frame of the same state (a display stood in for by
+    matplotlib's Agg backend, which has no window: the pacing is not checked here, see
+    benchmarks/bench_render.py)."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -280,7 +281,7 @@ def test_human_mode_shows_the_rgb_array_picture(monkeypatch):
         if mode == "human":
             viewer = env.unwrapped._viewer
             assert viewer.period == pytest.approx(1.0 / env.metadata["render_fps"])
-            frames.append(np.asarray(viewer.image.get_array()).copy())
+            frames.append(viewer.pixels())
         else:
             frames.append(env.render())
         env.close()
@@ -360,3 +361,20 @@ def test_cached_glyph_text_matches_matplotlibs_own_text():
         for shift in (-1, 1):
             near |= np.roll(ink_cached, shift, axis=axis)
     assert near[ink_own].mean() > 0.97
+
+
+def test_a_redraw_of_the_whole_figure_keeps_the_moving_artists():
+    """A window resized or uncovered draws the whole figure, which leaves out the blitted artists;
+    the renderer draws them again over it (draw_event), so the canvas still shows the frame."""
+    env = gym.make(ENV, render_mode="rgb_array")
+    env.reset(seed=0)
+    for _ in range(3):
+        env.step(SLEW)
+    frame = env.render()
+    rend = env.unwrapped._renderer
+    rend.fig.canvas.draw()  # as a window's expose event would
+    assert np.array_equal(rend.pixels(), frame)
+    for _ in range(3):
+        env.step(SLEW)
+    assert not np.array_equal(env.render(), frame)  # and the next frame moves on from there
+    env.close()

@@ -63,6 +63,9 @@ EDGE_NAMES = ("S0-S1 (left)", "S1-S2 (front)", "S2-S3 (right)", "S3-S0 (rear)")
 UTILISATION_ENTRY = "utilisation"
 UTILISATION_LABEL = "LMI utilisation\n(load / 360° lift-off load)"
 
+#: an RGBA pixel seen as its first three bytes (what CraneRenderer.pixels copies out)
+_RGB_OF_RGBA = np.dtype({"names": ["rgb"], "formats": ["V3"], "offsets": [0], "itemsize": 4})
+
 #: colours as RGB bytes (the tests look for LIFTED_RGB in the frame)
 CONTACT_RGB = (44, 160, 44)
 LIFTED_RGB = (214, 39, 40)
@@ -467,12 +470,16 @@ class CraneRenderer:
         self.fig = figure
         self._scales = None
         self._text_renderer = None
+        self._own_draw = False
+        self._drawn = False  # the moving artists have been placed (update) at least once
         self._build()
+        self.fig.canvas.mpl_connect("draw_event", self._on_draw)
 
     # --- building the figure once ---------------------------------------------------------------
     def _build(self) -> None:
         from matplotlib.patches import Arc, Circle, FancyArrowPatch, Polygon, Rectangle
         from matplotlib.text import Text
+        from matplotlib.transforms import IdentityTransform
 
         fig, p, pts = self.fig, self.params, self.points
         fig.patch.set_facecolor("white")
@@ -536,7 +543,8 @@ class CraneRenderer:
                                   clip_on=True, bbox=dict(boxstyle="round,pad=0.2", fc=_c(BOOM_RGB) + (0.35,),
                                                           ec="none"))
         self.slew_arrow = FancyArrowPatch((0, 0), (1, 1), arrowstyle="-|>,head_length=8,head_width=5",
-                                          connectionstyle="arc3,rad=0.4", color="0.1", lw=1.8, zorder=9)
+                                          connectionstyle="arc3,rad=0.4", color="0.1", lw=1.8, zorder=9,
+                                          shrinkA=0, shrinkB=0)  # (shrinking bisects the path at each draw)
         ax.add_patch(self.slew_arrow)
         self.slew_text = ax.text(0.985, 0.015, "", transform=ax.transAxes, fontsize=9, ha="right", va="bottom",
                                  zorder=12, bbox=dict(boxstyle="round,pad=0.25", fc="white", ec="0.8", alpha=0.9))
@@ -544,10 +552,13 @@ class CraneRenderer:
         (self.cop_link,) = ax.plot([], [], color=_c(COP_RGB), lw=1.0, zorder=10)
         (self.cop_mark,) = ax.plot([], [], marker="X", ms=13, mfc="yellow", mec="black", mew=1.2, ls="none",
                                    zorder=11)
-        self.cop_text = ax.annotate("", xy=(0, 0), xytext=(0.985, 0.985), textcoords="axes fraction", fontsize=9.5,
-                                    ha="right", va="top", zorder=12,
-                                    bbox=dict(boxstyle="round,pad=0.3", fc="lightyellow", ec="0.3", alpha=0.95),
-                                    arrowprops=dict(arrowstyle="->", color="0.2", lw=1.0, shrinkB=8))
+        self.cop_text = ax.text(0.985, 0.985, "", transform=ax.transAxes, fontsize=9.5, ha="right", va="top",
+                                zorder=12, bbox=dict(boxstyle="round,pad=0.3", fc="lightyellow", ec="0.3", alpha=0.95))
+        # its arrow to the centre of pressure, from the box's edge (placed in pixels by update(): an
+        # annotation's arrow would be clipped to the box and shortened by bisection, at each draw)
+        self.cop_arrow = FancyArrowPatch((0, 0), (1, 1), arrowstyle="->", mutation_scale=9.5, color="0.2", lw=1.0,
+                                         shrinkA=0, shrinkB=0, transform=IdentityTransform(), zorder=11.9)
+        ax.add_patch(self.cop_arrow)
         legend = "X  centre of pressure\n- -  tipping lines\nshaded: supports in contact"
         self.legend_text = ax.text(0.015, 0.985, legend,
                                    transform=ax.transAxes, fontsize=8, va="top", color="0.25", zorder=12,
@@ -587,8 +598,9 @@ class CraneRenderer:
         (self.side_rope,) = sv.plot([], [], color="0.1", lw=1)
         (self.side_load,) = sv.plot([], [], "s", color=_c(LOAD_RGB), ms=11)
         (self.side_goal,) = sv.plot([], [], "x", color=_c(GOAL_RGB), ms=10, mew=2.5)
-        self.side_r = FancyArrowPatch((0, 0), (1, 0), arrowstyle="<->", mutation_scale=10, color="0.2", lw=1)
-        self.side_h = FancyArrowPatch((0, 0), (0, 1), arrowstyle="<->", mutation_scale=10, color="0.2", lw=1)
+        dim = dict(arrowstyle="<->", mutation_scale=10, color="0.2", lw=1, shrinkA=0, shrinkB=0)  # end to end
+        self.side_r = FancyArrowPatch((0, 0), (1, 0), **dim)
+        self.side_h = FancyArrowPatch((0, 0), (0, 1), **dim)
         sv.add_patch(self.side_r)
         sv.add_patch(self.side_h)
         self.side_r_text = sv.text(0, 0, "", fontsize=9, ha="center", va="top")
@@ -651,7 +663,8 @@ class CraneRenderer:
         # what moves: drawn over a cached picture of the rest (blitting), axes by axes in z-order
         moving = [self.header, self.class_text, self.worst_text, self.contact_poly, *self.edges, *self.pads,
                   *self.pad_text, self.cw_line, self.boom_line, self.goal_ray, self.goal_label, self.top_load,
-                  self.boom_label, self.slew_arrow, self.slew_text, self.cop_link, self.cop_mark, self.cop_text,
+                  self.boom_label, self.slew_arrow, self.slew_text, self.cop_link, self.cop_mark, self.cop_arrow,
+                  self.cop_text,
                   self.legend_text, *self.side_pads, self.side_tip, self.side_tip_text, self.side_boom,
                   self.side_rope, self.side_load, self.side_goal, self.side_r, self.side_h, self.side_r_text,
                   self.side_h_text, self.side_angle_text, self.side_arc, self.ov_boom, self.ov_load, self.ov_goal,
@@ -774,6 +787,7 @@ class CraneRenderer:
             self.cop_mark.set_data([], [])
             self.cop_link.set_data([], [])
             self.cop_text.set_visible(False)
+            self.cop_arrow.set_visible(False)
             margin_text = "no load on the supports"
             nearest = -1
         else:
@@ -785,8 +799,8 @@ class CraneRenderer:
             self.cop_mark.set_data([cop[0]], [cop[1]])
             self.cop_link.set_data([cop[0], foot[0]], [cop[1], foot[1]])
             self.cop_text.set_visible(True)
-            self.cop_text.xy = (float(cop[0]), float(cop[1]))
             self.cop_text.set_text(f"centre of pressure: {d[nearest]:.2f} m\nfrom tipping line {EDGE_NAMES[nearest]}")
+            self._point_cop_arrow(cop)
             margin_text = f"{d[nearest]:5.2f} m inside {EDGE_NAMES[nearest]}"
         for k, ln in enumerate(self.edges):
             ln.set_linewidth(3.0 if k == nearest else 1.3)
@@ -869,25 +883,78 @@ class CraneRenderer:
             self.panel[k].set_text(left[k])
             self.panel2[k].set_text(right[k])
 
-    def frame(self, x, u, ud, ep, P, diag, obs, out) -> np.ndarray:
-        from PIL import Image
-
-        """The (720, 1280, 3) uint8 RGB frame of one crane (see :data:`FRAME_SHAPE`)."""
+    def draw(self, x, u, ud, ep, P, diag, obs, out) -> None:
+        """Draw one crane's state into the figure's canvas: the moving artists over the cached
+        picture of the rest (drawn again only when the scales or the canvas changed)."""
         self.update(x, u, ud, ep, P, diag, obs, out)
         canvas = self.fig.canvas
         if self._background is None:
-            canvas.draw()  # everything but the moving artists
+            self._own_draw = True
+            try:
+                canvas.draw()  # everything but the moving artists
+            finally:
+                self._own_draw = False
             self._background = canvas.copy_from_bbox(self.fig.bbox)
         else:
             canvas.restore_region(self._background)
-        renderer = canvas.get_renderer()
+        self._draw_moving(canvas.get_renderer())
+        self._drawn = True
+
+    def _draw_moving(self, renderer) -> None:
         if self._text_renderer is None or self._text_renderer._r is not renderer:
             self._text_renderer = GlyphTextRenderer(renderer)
         for a in self._moving:
             a.draw(self._text_renderer)
-        h, w, _ = FRAME_SHAPE
-        rgba = Image.frombuffer("RGBA", (w, h), canvas.buffer_rgba(), "raw", "RGBA", 0, 1)
-        return np.array(rgba.convert("RGB"))  # (a third of numpy's strided copy of the RGB planes)
+
+    def _on_draw(self, event) -> None:
+        """A draw of the whole figure not asked for by :meth:`draw` (a window resized or
+        uncovered): it left out the moving artists, so keep it as the new background and draw
+        them over it again."""
+        if self._own_draw or not self._drawn:
+            return
+        self._background = event.canvas.copy_from_bbox(self.fig.bbox)
+        self._draw_moving(event.renderer)
+
+    def _point_cop_arrow(self, cop) -> None:
+        """The arrow from the centre of pressure's text box to the point, in pixels: from where the
+        line from the box's centre leaves the box (2 pt out) to 8 pt short of the point."""
+        ppt = self.fig.dpi / 72.0  # pixels per point
+        box = self.cop_text.get_window_extent(self._layout_renderer())
+        pad = 0.3 * self.cop_text.get_fontsize() * ppt  # the box style's pad
+        centre = np.array([(box.x0 + box.x1) / 2, (box.y0 + box.y1) / 2])
+        half = np.array([box.width / 2 + pad, box.height / 2 + pad])
+        tip = self.ax_top.transData.transform(cop)
+        d = tip - centre
+        length = float(np.hypot(*d))
+        with np.errstate(divide="ignore"):
+            out = float(np.min(half / np.abs(d))) * length + 2.0 * ppt  # [px] from the centre
+        end = length - 8.0 * ppt
+        self.cop_arrow.set_visible(end > out)
+        if end > out:
+            u = d / length
+            self.cop_arrow.set_positions(tuple(centre + out * u), tuple(centre + end * u))
+
+    def _layout_renderer(self):
+        """The renderer texts are measured with (the one they are drawn through)."""
+        renderer = self.fig.canvas.get_renderer()
+        if self._text_renderer is None or self._text_renderer._r is not renderer:
+            self._text_renderer = GlyphTextRenderer(renderer)
+        return self._text_renderer
+
+    def frame(self, x, u, ud, ep, P, diag, obs, out) -> np.ndarray:
+        """The (720, 1280, 3) uint8 RGB frame of one crane (see :data:`FRAME_SHAPE`)."""
+        self.draw(x, u, ud, ep, P, diag, obs, out)
+        return self.pixels()
+
+    def pixels(self) -> np.ndarray:
+        """The canvas as it is: (height, width, 3) uint8 RGB (:data:`FRAME_SHAPE` unless a window
+        was resized)."""
+        rgba = np.asarray(self.fig.canvas.buffer_rgba())
+        h, w, _ = rgba.shape
+        # the first three bytes of each pixel as one 3-byte item: one copy loop over the pixels
+        # (half the time of numpy's copy of rgba[..., :3], which loops over the channels too)
+        rgb = np.ascontiguousarray(rgba.reshape(-1).view(_RGB_OF_RGBA)["rgb"])
+        return rgb.view(np.uint8).reshape(h, w, 3)
 
     def close(self) -> None:
         self.fig.clear()
@@ -919,34 +986,41 @@ def check_display() -> None:
 class HumanViewer:
     """The crane in a matplotlib window, at most ``fps`` frames a second (render_mode="human").
 
-    The window shows the Agg frames of a :class:`CraneRenderer` (the same pixels as
-    ``rgb_array``); between frames it handles the window's events and waits out the rest of
-    ``1 / fps`` (when drawing takes longer, it runs as fast as it can draw)."""
+    The :class:`CraneRenderer` draws into the window's own (Agg) canvas, the same pixels as
+    ``rgb_array``, and the window is updated with ``canvas.blit`` (matplotlib's blitting: only
+    the buffer is handed to the window, no figure is drawn again); between frames the window's
+    events are handled and the rest of ``1 / fps`` is waited out, as Gymnasium's classic-control
+    environments do with ``clock.tick(fps)`` (when a frame takes longer, it runs as fast as it
+    can draw). Any interactive Agg backend works (TkAgg when tkinter is there, QtAgg, GTK...)."""
 
     def __init__(self, setup, fps: float):
         check_display()
         import matplotlib.pyplot as plt
 
         self._plt = plt
-        self.renderer = CraneRenderer(setup)
         h, w, _ = FRAME_SHAPE
         self.fig = plt.figure(figsize=(w / DPI, h / DPI), dpi=DPI)
-        ax = self.fig.add_axes((0.0, 0.0, 1.0, 1.0))
-        ax.set_axis_off()
-        self.image = ax.imshow(np.full(FRAME_SHAPE, 255, dtype=np.uint8))
+        self.renderer = CraneRenderer(setup, figure=self.fig)
         self.period = 1.0 / fps
-        self._last = None
+        self.idle = 0.0  # [s] waited after the last frame (the pace's slack; 0 when behind)
+        self._due = None  # perf_counter time the next frame is due
         plt.show(block=False)
 
     def show(self, x, u, ud, ep, P, diag, obs, out) -> None:
-        self.image.set_data(self.renderer.frame(x, u, ud, ep, P, diag, obs, out))
+        self.renderer.draw(x, u, ud, ep, P, diag, obs, out)
         canvas = self.fig.canvas
-        canvas.draw_idle()
+        canvas.blit(self.fig.bbox)
+        self.idle = 0.0 if self._due is None else max(self._due - time.perf_counter(), 0.0)
+        canvas.start_event_loop(max(self.idle, 1e-3))  # handles the window's events, keeps the pace
         now = time.perf_counter()
-        wait = 0.0 if self._last is None else self.period - (now - self._last)
-        canvas.start_event_loop(max(wait, 1e-3))  # draws, handles the window's events, keeps the pace
-        self._last = time.perf_counter()
+        # the next frame is due a period after this one was: a late wake-up of the event loop is
+        # taken off the next wait (the pace holds on average); when behind by a period, start anew
+        behind = self._due is None or now > self._due + self.period
+        self._due = now + self.period if behind else self._due + self.period
+
+    def pixels(self) -> np.ndarray:
+        """What the window shows: (height, width, 3) uint8 RGB."""
+        return self.renderer.pixels()
 
     def close(self) -> None:
-        self._plt.close(self.fig)
-        self.renderer.close()
+        self._plt.close(self.fig)  # (the figure is the window's: not cleared, closed)
