@@ -6,7 +6,20 @@ Drawn with matplotlib (an Agg canvas for ``rgb_array``, the interactive backend'
 depends on it, Agg draws headless with no display and no extra package, and what this frame needs
 most is text (support names, forces in kN, deflections in mm, the stability class in words, reward
 terms) and axes with metric scales, which matplotlib lays out and antialiases and pygame leaves to
-the caller. The figure and its artists are built once per renderer; a frame only moves them.
+the caller.
+
+What a frame costs (``benchmarks/bench_render.py``; issue 13 asks for at most 1 / ``render_fps`` =
+0.1 s): the figure, its axes, scales, labels and everything else that does not move are built and
+drawn once per renderer (again only when an episode's scales change) and kept as the background;
+a frame sets the data of the existing moving artists (``set_data``, ``set_xy``, ``set_text``...),
+restores the background and draws only them over it (matplotlib's blitting: ``copy_from_bbox``,
+``restore_region``, ``draw_artist``). Their text, about 650 glyphs in 50 texts, was still 80 % of a
+frame: matplotlib rasterises every glyph anew on each draw. The moving texts therefore keep
+matplotlib's layout (``Text.draw`` unchanged, each layout kept per content: :class:`_MemoLayout`)
+but are drawn through :class:`GlyphTextRenderer`, which puts each line together from glyph images
+that Agg drew once (:class:`GlyphCache`): within a pixel of Agg's own text
+(``tests/test_render.py``). The window of ``human`` is drawn the same way into its own canvas and
+handed over with ``canvas.blit``.
 
 Frame (:data:`FRAME_SHAPE`): ``(720, 1280, 3)`` ``uint8`` RGB, 720p (16:9, both sides multiples of
 16 as H.264 encoders want).
