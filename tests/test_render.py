@@ -155,6 +155,8 @@ def test_the_batched_env_renders_its_first_cranes():
     assert len(frames) == 2
     assert all(f.shape == R.FRAME_SHAPE and f.dtype == np.uint8 for f in frames)
     assert not np.array_equal(frames[0], frames[1])  # two cranes with their own loads and goals
+    again = vec.render()  # each crane's scales again: its kept background, the same pixels
+    assert all(np.array_equal(a, b) for a, b in zip(frames, again, strict=True))
     vec.close()
 
 

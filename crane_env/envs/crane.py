@@ -309,7 +309,9 @@ class TruckCraneEnv(gym.Env):
     distribution; ``render_mode``: ``"rgb_array"`` (720 x 1280 x 3 uint8 frames: top view of the
     support base with the tipping lines and the centre of pressure, side view of the boom plane,
     gauges of support forces, ground deflections, xi4 and the LMI; :mod:`crane_env.envs.render`) or
-    ``"human"`` (the same picture in a matplotlib window at ``render_fps``; needs a display);
+    ``"human"`` (the same picture in a matplotlib window paced to ``render_fps``; needs a display;
+    a frame costs about 0.06-0.12 s on the shared 2-core development machine, median 0.108 s at a
+    load average of 4.8: ``benchmarks/bench_render.py``);
     ``observation_noise`` (default 0): sensor noise, the standard
     deviation of Gaussian noise added to every returned observation (in observation units, i.e. of
     the scaled entries: 0.02 on ``xi0`` is 0.1 mm), one number for all entries, one per entry, or a

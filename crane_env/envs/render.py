@@ -693,6 +693,7 @@ class CraneRenderer:
             if isinstance(a, Text):
                 _memo_layout(a)
         self._background = None
+        self._backgrounds: dict = {}  # scales -> picture drawn with them
 
     # --- scales that follow the crane of the episode --------------------------------------------
     def _set_scales(self, ep, P, max_tilt) -> None:
@@ -708,7 +709,9 @@ class CraneRenderer:
         if key == self._scales:
             return
         self._scales = key
-        self._background = None  # the axes' scales changed: the cached picture with them
+        # the axes' scales changed: the picture drawn with these scales, if kept (the batched
+        # environment draws cranes of several loads in turn), else none yet
+        self._background = self._backgrounds.get(key)
         fmax = _nice_ceil(2.6 * 0.25 * weight / 1e3)
         self.ax_force.set_xlim(0, fmax)
         self.force_mean.set_xdata([0.25 * weight / 1e3] * 2)
@@ -908,6 +911,9 @@ class CraneRenderer:
             finally:
                 self._own_draw = False
             self._background = canvas.copy_from_bbox(self.fig.bbox)
+            if len(self._backgrounds) >= 8:
+                self._backgrounds.clear()
+            self._backgrounds[self._scales] = self._background
         else:
             canvas.restore_region(self._background)
         self._draw_moving(canvas.get_renderer())
@@ -925,7 +931,8 @@ class CraneRenderer:
         them over it again."""
         if self._own_draw or not self._drawn:
             return
-        self._background = event.canvas.copy_from_bbox(self.fig.bbox)
+        self._backgrounds.clear()  # (a resized window: the kept pictures are of another size)
+        self._background = self._backgrounds[self._scales] = event.canvas.copy_from_bbox(self.fig.bbox)
         self._draw_moving(event.renderer)
 
     def _point_cop_arrow(self, cop) -> None:
