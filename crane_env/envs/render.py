@@ -6,7 +6,20 @@ Drawn with matplotlib (an Agg canvas for ``rgb_array``, the interactive backend'
 depends on it, Agg draws headless with no display and no extra package, and what this frame needs
 most is text (support names, forces in kN, deflections in mm, the stability class in words, reward
 terms) and axes with metric scales, which matplotlib lays out and antialiases and pygame leaves to
-the caller. The figure and its artists are built once per renderer; a frame only moves them.
+the caller.
+
+What a frame costs (``benchmarks/bench_render.py``; issue 13 asks for at most 1 / ``render_fps`` =
+0.1 s): the figure, its axes, scales, labels and everything else that does not move are built and
+drawn once per renderer (again only when an episode's scales change) and kept as the background;
+a frame sets the data of the existing moving artists (``set_data``, ``set_xy``, ``set_text``...),
+restores the background and draws only them over it (matplotlib's blitting: ``copy_from_bbox``,
+``restore_region``, ``draw_artist``). Their text, about 650 glyphs in 50 texts, was still 80 % of a
+frame: matplotlib rasterises every glyph anew on each draw. The moving texts therefore keep
+matplotlib's layout (``Text.draw`` unchanged, each layout kept per content: :class:`_MemoLayout`)
+but are drawn through :class:`GlyphTextRenderer`, which puts each line together from glyph images
+that Agg drew once (:class:`GlyphCache`): within a pixel of Agg's own text
+(``tests/test_render.py``). The window of ``human`` is drawn the same way into its own canvas and
+handed over with ``canvas.blit``.
 
 Frame (:data:`FRAME_SHAPE`): ``(720, 1280, 3)`` ``uint8`` RGB, 720p (16:9, both sides multiples of
 16 as H.264 encoders want).
@@ -62,6 +75,9 @@ EDGE_NAMES = ("S0-S1 (left)", "S1-S2 (front)", "S2-S3 (right)", "S3-S0 (rear)")
 #: OBSERVATION_LAYOUT): the one place to change when the environment exposes another reading
 UTILISATION_ENTRY = "utilisation"
 UTILISATION_LABEL = "LMI utilisation\n(load / 360° lift-off load)"
+
+#: an RGBA pixel seen as its first three bytes (what CraneRenderer.pixels copies out)
+_RGB_OF_RGBA = np.dtype({"names": ["rgb"], "formats": ["V3"], "offsets": [0], "itemsize": 4})
 
 #: colours as RGB bytes (the tests look for LIFTED_RGB in the frame)
 CONTACT_RGB = (44, 160, 44)
@@ -174,6 +190,272 @@ def _nice_ceil(v: float) -> float:
 
 
 # ------------------------------------------------------------------------------------------------
+# text from cached glyph images (what makes a frame cheap; see GlyphTextRenderer)
+# ------------------------------------------------------------------------------------------------
+#: horizontal glyph positions per pixel the glyph images are kept for (a glyph's pen position is
+#: rounded to 1/GLYPH_SUBPIXEL px; vertically, baselines are rounded to whole pixels)
+GLYPH_SUBPIXEL = 4
+
+
+def _font_key(prop) -> tuple:
+    return (tuple(prop.get_family()), prop.get_style(), prop.get_variant(), prop.get_weight(),
+            prop.get_stretch(), prop.get_size_in_points(), prop.get_file())
+
+
+class GlyphCache:
+    """Glyph images, advances and text lines of one dpi, rasterised by matplotlib's Agg renderer.
+
+    A glyph is drawn once per (character, font, 1/GLYPH_SUBPIXEL px position) with Agg's own
+    ``draw_text`` on a transparent scratch canvas (so it is the glyph that Agg would draw: same
+    font files, fallback, hinting, antialiasing); its coverage is kept. A line of text is the
+    glyphs' coverage at their pen positions (advances measured with Agg's text metrics), kept per
+    (string, font, colour, position fraction) as an RGBA image."""
+
+    def __init__(self, dpi: float):
+        from matplotlib.backends.backend_agg import RendererAgg
+
+        self.dpi = dpi
+        self._scratch = RendererAgg(160, 120, dpi)
+        self._glyphs: dict = {}
+        self._adv: dict = {}
+        self._kern: dict = {}
+        self._boxes: dict = {}
+        self._lines: dict = {}
+
+    def advance(self, ch: str, prop, fkey) -> float:
+        """Pen advance [px] of one character: width('l' ch 'l') - width('ll') by Agg's metrics."""
+        key = (ch, fkey)
+        a = self._adv.get(key)
+        if a is None:
+            m = self._scratch.get_text_width_height_descent
+            a = m(f"l{ch}l", prop, False)[0] - m("ll", prop, False)[0]
+            self._adv[key] = a
+        return a
+
+    def glyph(self, ch: str, prop, fkey, q: int):
+        """(coverage (h, w) float32 in 0..1, column, row) of a character whose pen is at
+        x = q / GLYPH_SUBPIXEL on the baseline y = 0 (rows down); None for no ink."""
+        key = (ch, fkey, q)
+        if key in self._glyphs:
+            return self._glyphs[key]
+        r = self._scratch
+        r.clear()
+        gc = r.new_gc()
+        gc.set_foreground((0.0, 0.0, 0.0, 1.0), isRGBA=True)
+        gc.set_antialiased(True)
+        x0, y0 = 40, 80  # pen and baseline on the scratch canvas [px from left, from top]
+        r.draw_text(gc, x0 + q / GLYPH_SUBPIXEL, y0, ch, prop, 0.0)
+        gc.restore()
+        a = np.asarray(r.buffer_rgba())[..., 3]
+        rows, cols = np.nonzero(a.any(axis=1))[0], np.nonzero(a.any(axis=0))[0]
+        g = None
+        if len(rows):
+            r0, r1, c0, c1 = rows[0], rows[-1] + 1, cols[0], cols[-1] + 1
+            g = (a[r0:r1, c0:c1].astype(np.float32) / 255.0, int(c0) - x0, int(r0) - y0)
+        self._glyphs[key] = g
+        return g
+
+    def kerning(self, a: str, b: str, prop, fkey) -> float:
+        """Kerning [px] between two characters (FreeType's, through matplotlib's FT2Font)."""
+        key = (a, b, fkey)
+        k = self._kern.get(key)
+        if k is None:
+            k = 0.0
+            try:
+                from matplotlib import ft2font
+                from matplotlib.font_manager import findfont, get_font
+
+                mode = getattr(getattr(ft2font, "Kerning", None), "DEFAULT", None)
+                if mode is None:
+                    mode = ft2font.KERNING_DEFAULT  # matplotlib < 3.10
+                font = get_font(findfont(prop))
+                font.set_size(prop.get_size_in_points(), self.dpi)
+                ia, ib = font.get_char_index(ord(a)), font.get_char_index(ord(b))
+                if ia and ib:
+                    k = font.get_kerning(ia, ib, mode) / 64.0
+            except (AttributeError, RuntimeError, ValueError):  # no kerning to be had: none applied
+                k = 0.0
+            self._kern[key] = k
+        return k
+
+    def _placed(self, s: str, prop, fkey, frac: float):
+        """The glyphs of a line with its pen starting at ``frac`` px: [(coverage, column, row)]."""
+        out, pen = [], frac
+        for j, ch in enumerate(s):
+            if j:
+                pen += self.kerning(s[j - 1], ch, prop, fkey)
+            i = math.floor(pen)
+            q = round((pen - i) * GLYPH_SUBPIXEL)
+            if q == GLYPH_SUBPIXEL:
+                i, q = i + 1, 0
+            g = self.glyph(ch, prop, fkey, q)
+            if g is not None:
+                out.append((g[0], g[1] + i, g[2]))
+            pen += self.advance(ch, prop, fkey)
+        return out
+
+    def box(self, ch: str, prop, fkey):
+        """(left, right, bottom, top) [px from the pen on the baseline, y up] of a character's
+        outline (FreeType's control box, which Agg's text metrics add up); None for none."""
+        key = (ch, fkey)
+        if key not in self._boxes:
+            from matplotlib.backends.backend_agg import get_hinting_flag
+            from matplotlib.font_manager import findfont, get_font
+
+            font = get_font(findfont(prop))
+            font.set_size(prop.get_size_in_points(), self.dpi)
+            b = None
+            if font.get_char_index(ord(ch)):
+                font.set_text(ch, 0.0, flags=get_hinting_flag())
+                w, h = font.get_width_height()
+                x0 = font.get_bitmap_offset()[0]
+                d = font.get_descent()
+                if w or h:
+                    b = (x0 / 64.0, (x0 + w) / 64.0, -d / 64.0, (h - d) / 64.0)
+            else:  # a glyph of a fallback font: its ink
+                g = self.glyph(ch, prop, fkey, 0)
+                if g is not None:
+                    b = (float(g[1]), float(g[1] + g[0].shape[1]), float(-g[2] - g[0].shape[0]), float(-g[2]))
+            self._boxes[key] = b
+        return self._boxes[key]
+
+    def metrics(self, s: str, prop) -> tuple[float, float, float]:
+        """(width, height, descent) [px] of a line as Agg measures it: the box around the glyphs'
+        outlines at their pen positions."""
+        fkey = _font_key(prop)
+        pen, x0, x1, y0, y1 = 0.0, math.inf, -math.inf, math.inf, -math.inf
+        for j, ch in enumerate(s):
+            if j:
+                pen += self.kerning(s[j - 1], ch, prop, fkey)
+            b = self.box(ch, prop, fkey)
+            if b is not None:
+                x0, x1 = min(x0, pen + b[0]), max(x1, pen + b[1])
+                y0, y1 = min(y0, b[2]), max(y1, b[3])
+            pen += self.advance(ch, prop, fkey)
+        if x0 > x1:
+            return 0.0, 0.0, 0.0
+        return x1 - x0, y1 - y0, max(0.0, -y0)
+
+    def line(self, s: str, prop, rgba: tuple, q: int):
+        """(RGBA image (h, w, 4) uint8, rows bottom up, column, row of its top) of a line in colour
+        ``rgba`` with its pen at q / GLYPH_SUBPIXEL px and its baseline at row 0 (rows down); None
+        for no ink."""
+        fkey = _font_key(prop)
+        key = (s, fkey, rgba, q)
+        if key in self._lines:
+            return self._lines[key]
+        placed = self._placed(s, prop, fkey, q / GLYPH_SUBPIXEL)
+        img = None
+        if placed:
+            c0 = min(c for _, c, _ in placed)
+            r0 = min(r for _, _, r in placed)
+            w = max(c + g.shape[1] for g, c, _ in placed) - c0
+            h = max(r + g.shape[0] for g, _, r in placed) - r0
+            cov = np.zeros((h, w), np.float32)
+            for g, c, r in placed:  # each glyph over the others, as Agg blends glyph after glyph
+                sl = cov[r - r0 : r - r0 + g.shape[0], c - c0 : c - c0 + g.shape[1]]
+                sl += g * (1.0 - sl)
+            im = np.empty((h, w, 4), np.uint8)
+            im[..., :3] = np.round(np.asarray(rgba[:3]) * 255.0).astype(np.uint8)
+            im[..., 3] = np.round(cov * (rgba[3] * 255.0)).astype(np.uint8)
+            img = (im[::-1].copy(), c0, r0)  # draw_image takes the rows bottom up
+        if len(self._lines) > 20000:  # a long run's strings: start afresh rather than grow
+            self._lines.clear()
+        self._lines[key] = img
+        return img
+
+
+class _MemoLayout:
+    """Mixin of a text artist that keeps its layout (matplotlib's ``Text._get_layout``: line
+    metrics, alignment offsets, box) per content: a layout does not depend on the text's position,
+    only on what is written and how, so a frame repeats most of them. Given to the moving texts
+    (see :func:`_memo_layout`)."""
+
+    def _get_layout(self, renderer):
+        if self.get_wrap():
+            return super()._get_layout(renderer)
+        key = (self.get_text(), _font_key(self._fontproperties), self._horizontalalignment,
+               self._verticalalignment, self._multialignment, self.get_rotation(), self.get_rotation_mode(),
+               self._linespacing, self.get_usetex(), self.get_figure(root=True).dpi, id(renderer))
+        memo = self.__dict__.setdefault("_layout_memo", {})
+        out = memo.get(key)
+        if out is None:
+            if len(memo) > 256:
+                memo.clear()
+            out = memo[key] = super()._get_layout(renderer)
+        return out
+
+
+_MEMO_CLASSES: dict[type, type] = {}
+
+
+def _memo_layout(text) -> None:
+    """Turn a Text (or Annotation) into its :class:`_MemoLayout` subclass, in place."""
+    cls = type(text)
+    if cls not in _MEMO_CLASSES:
+        _MEMO_CLASSES[cls] = type(f"MemoLayout{cls.__name__}", (_MemoLayout, cls), {})
+    text.__class__ = _MEMO_CLASSES[cls]
+
+
+_GLYPH_CACHES: dict[float, GlyphCache] = {}
+
+
+def glyph_cache(dpi: float) -> GlyphCache:
+    """The process's :class:`GlyphCache` of a dpi (shared by the renderers: glyphs are drawn once)."""
+    if dpi not in _GLYPH_CACHES:
+        _GLYPH_CACHES[dpi] = GlyphCache(dpi)
+    return _GLYPH_CACHES[dpi]
+
+
+class GlyphTextRenderer:
+    """An Agg renderer whose plain text (horizontal, no mathtext, no TeX) comes from a
+    :class:`GlyphCache`: a text artist drawn through it keeps matplotlib's layout (alignment, line
+    spacing, boxes: ``Text.draw`` runs unchanged) but pays for its glyphs' rasterisation and
+    shaping only the first time a character is drawn, and for a line only the first time it is
+    shown; everything else is the wrapped renderer's. Why: matplotlib rasterises every glyph of a
+    text anew on each draw (about 0.1-0.5 ms a glyph here), and a frame shows some 650 glyphs, most
+    of them changing from frame to frame.
+
+    What differs from Agg's own text: glyph positions are rounded to 1/GLYPH_SUBPIXEL px
+    horizontally and baselines to whole pixels, and the pen advances by each character's own advance
+    and the pair's kerning (no shaping beyond that: no ligatures)."""
+
+    def __init__(self, renderer):
+        self._r = renderer
+        self._cache = glyph_cache(renderer.dpi)
+
+    def __getattr__(self, name):
+        return getattr(self._r, name)
+
+    def get_text_width_height_descent(self, s, prop, ismath):
+        if ismath:
+            return self._r.get_text_width_height_descent(s, prop, ismath)
+        return self._cache.metrics(s, prop)
+
+    def draw_text(self, gc, x, y, s, prop, angle, ismath=False, mtext=None):
+        if ismath or angle % 360.0 != 0.0:
+            return self._r.draw_text(gc, x, y, s, prop, angle, ismath=ismath, mtext=mtext)
+        if not s:
+            return None
+        i = math.floor(x)
+        q = round((x - i) * GLYPH_SUBPIXEL)
+        if q == GLYPH_SUBPIXEL:
+            i, q = i + 1, 0
+        rgba = tuple(float(v) for v in gc.get_rgb())
+        line = self._cache.line(s, prop, rgba, q)
+        if line is None:
+            return None
+        im, col, row = line
+        top = round(y) + row  # rows from the top of the canvas
+        gc2 = self._r.new_gc()
+        gc2.copy_properties(gc)
+        gc2.set_alpha(1.0)  # the colour's alpha is in the image
+        self._r.draw_image(gc2, i + col, self._r.height - top - im.shape[0], im)
+        gc2.restore()
+        return None
+
+
+# ------------------------------------------------------------------------------------------------
 # the renderer
 # ------------------------------------------------------------------------------------------------
 class CraneRenderer:
@@ -200,11 +482,17 @@ class CraneRenderer:
             FigureCanvasAgg(figure)
         self.fig = figure
         self._scales = None
+        self._text_renderer = None
+        self._own_draw = False
+        self._drawn = False  # the moving artists have been placed (update) at least once
         self._build()
+        self.fig.canvas.mpl_connect("draw_event", self._on_draw)
 
     # --- building the figure once ---------------------------------------------------------------
     def _build(self) -> None:
         from matplotlib.patches import Arc, Circle, FancyArrowPatch, Polygon, Rectangle
+        from matplotlib.text import Text
+        from matplotlib.transforms import IdentityTransform
 
         fig, p, pts = self.fig, self.params, self.points
         fig.patch.set_facecolor("white")
@@ -268,7 +556,8 @@ class CraneRenderer:
                                   clip_on=True, bbox=dict(boxstyle="round,pad=0.2", fc=_c(BOOM_RGB) + (0.35,),
                                                           ec="none"))
         self.slew_arrow = FancyArrowPatch((0, 0), (1, 1), arrowstyle="-|>,head_length=8,head_width=5",
-                                          connectionstyle="arc3,rad=0.4", color="0.1", lw=1.8, zorder=9)
+                                          connectionstyle="arc3,rad=0.4", color="0.1", lw=1.8, zorder=9,
+                                          shrinkA=0, shrinkB=0)  # (shrinking bisects the path at each draw)
         ax.add_patch(self.slew_arrow)
         self.slew_text = ax.text(0.985, 0.015, "", transform=ax.transAxes, fontsize=9, ha="right", va="bottom",
                                  zorder=12, bbox=dict(boxstyle="round,pad=0.25", fc="white", ec="0.8", alpha=0.9))
@@ -276,10 +565,13 @@ class CraneRenderer:
         (self.cop_link,) = ax.plot([], [], color=_c(COP_RGB), lw=1.0, zorder=10)
         (self.cop_mark,) = ax.plot([], [], marker="X", ms=13, mfc="yellow", mec="black", mew=1.2, ls="none",
                                    zorder=11)
-        self.cop_text = ax.annotate("", xy=(0, 0), xytext=(0.985, 0.985), textcoords="axes fraction", fontsize=9.5,
-                                    ha="right", va="top", zorder=12,
-                                    bbox=dict(boxstyle="round,pad=0.3", fc="lightyellow", ec="0.3", alpha=0.95),
-                                    arrowprops=dict(arrowstyle="->", color="0.2", lw=1.0, shrinkB=8))
+        self.cop_text = ax.text(0.985, 0.985, "", transform=ax.transAxes, fontsize=9.5, ha="right", va="top",
+                                zorder=12, bbox=dict(boxstyle="round,pad=0.3", fc="lightyellow", ec="0.3", alpha=0.95))
+        # its arrow to the centre of pressure, from the box's edge (placed in pixels by update(): an
+        # annotation's arrow would be clipped to the box and shortened by bisection, at each draw)
+        self.cop_arrow = FancyArrowPatch((0, 0), (1, 1), arrowstyle="->", mutation_scale=9.5, color="0.2", lw=1.0,
+                                         shrinkA=0, shrinkB=0, transform=IdentityTransform(), zorder=11.9)
+        ax.add_patch(self.cop_arrow)
         legend = "X  centre of pressure\n- -  tipping lines\nshaded: supports in contact"
         self.legend_text = ax.text(0.015, 0.985, legend,
                                    transform=ax.transAxes, fontsize=8, va="top", color="0.25", zorder=12,
@@ -319,8 +611,9 @@ class CraneRenderer:
         (self.side_rope,) = sv.plot([], [], color="0.1", lw=1)
         (self.side_load,) = sv.plot([], [], "s", color=_c(LOAD_RGB), ms=11)
         (self.side_goal,) = sv.plot([], [], "x", color=_c(GOAL_RGB), ms=10, mew=2.5)
-        self.side_r = FancyArrowPatch((0, 0), (1, 0), arrowstyle="<->", mutation_scale=10, color="0.2", lw=1)
-        self.side_h = FancyArrowPatch((0, 0), (0, 1), arrowstyle="<->", mutation_scale=10, color="0.2", lw=1)
+        dim = dict(arrowstyle="<->", mutation_scale=10, color="0.2", lw=1, shrinkA=0, shrinkB=0)  # end to end
+        self.side_r = FancyArrowPatch((0, 0), (1, 0), **dim)
+        self.side_h = FancyArrowPatch((0, 0), (0, 1), **dim)
         sv.add_patch(self.side_r)
         sv.add_patch(self.side_h)
         self.side_r_text = sv.text(0, 0, "", fontsize=9, ha="center", va="top")
@@ -383,7 +676,8 @@ class CraneRenderer:
         # what moves: drawn over a cached picture of the rest (blitting), axes by axes in z-order
         moving = [self.header, self.class_text, self.worst_text, self.contact_poly, *self.edges, *self.pads,
                   *self.pad_text, self.cw_line, self.boom_line, self.goal_ray, self.goal_label, self.top_load,
-                  self.boom_label, self.slew_arrow, self.slew_text, self.cop_link, self.cop_mark, self.cop_text,
+                  self.boom_label, self.slew_arrow, self.slew_text, self.cop_link, self.cop_mark, self.cop_arrow,
+                  self.cop_text,
                   self.legend_text, *self.side_pads, self.side_tip, self.side_tip_text, self.side_boom,
                   self.side_rope, self.side_load, self.side_goal, self.side_r, self.side_h, self.side_r_text,
                   self.side_h_text, self.side_angle_text, self.side_arc, self.ov_boom, self.ov_load, self.ov_goal,
@@ -396,7 +690,10 @@ class CraneRenderer:
         self._moving = sorted(moving, key=lambda a: (rank.get(a.axes, len(rank)), a.get_zorder()))
         for a in self._moving:
             a.set_animated(True)
+            if isinstance(a, Text):
+                _memo_layout(a)
         self._background = None
+        self._backgrounds: dict = {}  # scales -> picture drawn with them
 
     # --- scales that follow the crane of the episode --------------------------------------------
     def _set_scales(self, ep, P, max_tilt) -> None:
@@ -412,7 +709,9 @@ class CraneRenderer:
         if key == self._scales:
             return
         self._scales = key
-        self._background = None  # the axes' scales changed: the cached picture with them
+        # the axes' scales changed: the picture drawn with these scales, if kept (the batched
+        # environment draws cranes of several loads in turn), else none yet
+        self._background = self._backgrounds.get(key)
         fmax = _nice_ceil(2.6 * 0.25 * weight / 1e3)
         self.ax_force.set_xlim(0, fmax)
         self.force_mean.set_xdata([0.25 * weight / 1e3] * 2)
@@ -504,6 +803,7 @@ class CraneRenderer:
             self.cop_mark.set_data([], [])
             self.cop_link.set_data([], [])
             self.cop_text.set_visible(False)
+            self.cop_arrow.set_visible(False)
             margin_text = "no load on the supports"
             nearest = -1
         else:
@@ -515,8 +815,8 @@ class CraneRenderer:
             self.cop_mark.set_data([cop[0]], [cop[1]])
             self.cop_link.set_data([cop[0], foot[0]], [cop[1], foot[1]])
             self.cop_text.set_visible(True)
-            self.cop_text.xy = (float(cop[0]), float(cop[1]))
             self.cop_text.set_text(f"centre of pressure: {d[nearest]:.2f} m\nfrom tipping line {EDGE_NAMES[nearest]}")
+            self._point_cop_arrow(cop)
             margin_text = f"{d[nearest]:5.2f} m inside {EDGE_NAMES[nearest]}"
         for k, ln in enumerate(self.edges):
             ln.set_linewidth(3.0 if k == nearest else 1.3)
@@ -599,19 +899,82 @@ class CraneRenderer:
             self.panel[k].set_text(left[k])
             self.panel2[k].set_text(right[k])
 
-    def frame(self, x, u, ud, ep, P, diag, obs, out) -> np.ndarray:
-        """The (720, 1280, 3) uint8 RGB frame of one crane (see :data:`FRAME_SHAPE`)."""
+    def draw(self, x, u, ud, ep, P, diag, obs, out) -> None:
+        """Draw one crane's state into the figure's canvas: the moving artists over the cached
+        picture of the rest (drawn again only when the scales or the canvas changed)."""
         self.update(x, u, ud, ep, P, diag, obs, out)
         canvas = self.fig.canvas
         if self._background is None:
-            canvas.draw()  # everything but the moving artists
+            self._own_draw = True
+            try:
+                canvas.draw()  # everything but the moving artists
+            finally:
+                self._own_draw = False
             self._background = canvas.copy_from_bbox(self.fig.bbox)
+            if len(self._backgrounds) >= 8:
+                self._backgrounds.clear()
+            self._backgrounds[self._scales] = self._background
         else:
             canvas.restore_region(self._background)
+        self._draw_moving(canvas.get_renderer())
+        self._drawn = True
+
+    def _draw_moving(self, renderer) -> None:
+        if self._text_renderer is None or self._text_renderer._r is not renderer:
+            self._text_renderer = GlyphTextRenderer(renderer)
         for a in self._moving:
-            self.fig.draw_artist(a)
-        buf = np.asarray(canvas.buffer_rgba())
-        return np.ascontiguousarray(buf[..., :3])
+            a.draw(self._text_renderer)
+
+    def _on_draw(self, event) -> None:
+        """A draw of the whole figure not asked for by :meth:`draw` (a window resized or
+        uncovered): it left out the moving artists, so keep it as the new background and draw
+        them over it again."""
+        if self._own_draw or not self._drawn:
+            return
+        self._backgrounds.clear()  # (a resized window: the kept pictures are of another size)
+        self._background = self._backgrounds[self._scales] = event.canvas.copy_from_bbox(self.fig.bbox)
+        self._draw_moving(event.renderer)
+
+    def _point_cop_arrow(self, cop) -> None:
+        """The arrow from the centre of pressure's text box to the point, in pixels: from where the
+        line from the box's centre leaves the box (2 pt out) to 8 pt short of the point."""
+        ppt = self.fig.dpi / 72.0  # pixels per point
+        box = self.cop_text.get_window_extent(self._layout_renderer())
+        pad = 0.3 * self.cop_text.get_fontsize() * ppt  # the box style's pad
+        centre = np.array([(box.x0 + box.x1) / 2, (box.y0 + box.y1) / 2])
+        half = np.array([box.width / 2 + pad, box.height / 2 + pad])
+        tip = self.ax_top.transData.transform(cop)
+        d = tip - centre
+        length = float(np.hypot(*d))
+        with np.errstate(divide="ignore"):
+            out = float(np.min(half / np.abs(d))) * length + 2.0 * ppt  # [px] from the centre
+        end = length - 8.0 * ppt
+        self.cop_arrow.set_visible(end > out)
+        if end > out:
+            u = d / length
+            self.cop_arrow.set_positions(tuple(centre + out * u), tuple(centre + end * u))
+
+    def _layout_renderer(self):
+        """The renderer texts are measured with (the one they are drawn through)."""
+        renderer = self.fig.canvas.get_renderer()
+        if self._text_renderer is None or self._text_renderer._r is not renderer:
+            self._text_renderer = GlyphTextRenderer(renderer)
+        return self._text_renderer
+
+    def frame(self, x, u, ud, ep, P, diag, obs, out) -> np.ndarray:
+        """The (720, 1280, 3) uint8 RGB frame of one crane (see :data:`FRAME_SHAPE`)."""
+        self.draw(x, u, ud, ep, P, diag, obs, out)
+        return self.pixels()
+
+    def pixels(self) -> np.ndarray:
+        """The canvas as it is: (height, width, 3) uint8 RGB (:data:`FRAME_SHAPE` unless a window
+        was resized)."""
+        rgba = np.asarray(self.fig.canvas.buffer_rgba())
+        h, w, _ = rgba.shape
+        # the first three bytes of each pixel as one 3-byte item: one copy loop over the pixels
+        # (half the time of numpy's copy of rgba[..., :3], which loops over the channels too)
+        rgb = np.ascontiguousarray(rgba.reshape(-1).view(_RGB_OF_RGBA)["rgb"])
+        return rgb.view(np.uint8).reshape(h, w, 3)
 
     def close(self) -> None:
         self.fig.clear()
@@ -643,34 +1006,41 @@ def check_display() -> None:
 class HumanViewer:
     """The crane in a matplotlib window, at most ``fps`` frames a second (render_mode="human").
 
-    The window shows the Agg frames of a :class:`CraneRenderer` (the same pixels as
-    ``rgb_array``); between frames it handles the window's events and waits out the rest of
-    ``1 / fps`` (when drawing takes longer, it runs as fast as it can draw)."""
+    The :class:`CraneRenderer` draws into the window's own (Agg) canvas, the same pixels as
+    ``rgb_array``, and the window is updated with ``canvas.blit`` (matplotlib's blitting: only
+    the buffer is handed to the window, no figure is drawn again); between frames the window's
+    events are handled and the rest of ``1 / fps`` is waited out, as Gymnasium's classic-control
+    environments do with ``clock.tick(fps)`` (when a frame takes longer, it runs as fast as it
+    can draw). Any interactive Agg backend works (TkAgg when tkinter is there, QtAgg, GTK...)."""
 
     def __init__(self, setup, fps: float):
         check_display()
         import matplotlib.pyplot as plt
 
         self._plt = plt
-        self.renderer = CraneRenderer(setup)
         h, w, _ = FRAME_SHAPE
         self.fig = plt.figure(figsize=(w / DPI, h / DPI), dpi=DPI)
-        ax = self.fig.add_axes((0.0, 0.0, 1.0, 1.0))
-        ax.set_axis_off()
-        self.image = ax.imshow(np.full(FRAME_SHAPE, 255, dtype=np.uint8))
+        self.renderer = CraneRenderer(setup, figure=self.fig)
         self.period = 1.0 / fps
-        self._last = None
+        self.idle = 0.0  # [s] waited after the last frame (the pace's slack; 0 when behind)
+        self._due = None  # perf_counter time the next frame is due
         plt.show(block=False)
 
     def show(self, x, u, ud, ep, P, diag, obs, out) -> None:
-        self.image.set_data(self.renderer.frame(x, u, ud, ep, P, diag, obs, out))
+        self.renderer.draw(x, u, ud, ep, P, diag, obs, out)
         canvas = self.fig.canvas
-        canvas.draw_idle()
+        canvas.blit(self.fig.bbox)
+        self.idle = 0.0 if self._due is None else max(self._due - time.perf_counter(), 0.0)
+        canvas.start_event_loop(max(self.idle, 1e-3))  # handles the window's events, keeps the pace
         now = time.perf_counter()
-        wait = 0.0 if self._last is None else self.period - (now - self._last)
-        canvas.start_event_loop(max(wait, 1e-3))  # draws, handles the window's events, keeps the pace
-        self._last = time.perf_counter()
+        # the next frame is due a period after this one was: a late wake-up of the event loop is
+        # taken off the next wait (the pace holds on average); when behind by a period, start anew
+        behind = self._due is None or now > self._due + self.period
+        self._due = now + self.period if behind else self._due + self.period
+
+    def pixels(self) -> np.ndarray:
+        """What the window shows: (height, width, 3) uint8 RGB."""
+        return self.renderer.pixels()
 
     def close(self) -> None:
-        self._plt.close(self.fig)
-        self.renderer.close()
+        self._plt.close(self.fig)  # (the figure is the window's: not cleared, closed)
