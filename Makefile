@@ -6,7 +6,7 @@ PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.installed
 TORCH  := torch==2.13.0
 
-.PHONY: venv test demo lint bench paper render-png clean
+.PHONY: venv test demo lint bench paper render-png slew-safe clean
 
 venv: $(STAMP)
 
@@ -23,10 +23,11 @@ test: venv
 
 # the main job: the paper reproduction, a short version of the default training (behaviour cloning,
 # then PPO for DEMO_STEPS steps; the full default is 2 M steps) and its evaluation beside the fixed
-# profiles, and the safety-critical SlewSafe task's baselines beside its per-episode optimal-control
-# reference (no SlewSafe training in the demo yet: docs/training.md) (results/ holds only generated
-# files; each demo run starts it afresh)
+# profiles, and the safety-critical SlewSafe task: a short training of its default config
+# (DEMO_MANOEUVRES of the 12,288 manoeuvres) evaluated beside the baselines and the per-episode
+# optimal-control reference (results/ holds only generated files; each demo run starts it afresh)
 DEMO_STEPS ?= 300000
+DEMO_MANOEUVRES ?= 4096
 demo: venv
 	rm -rf results/paper results/demo
 	$(PY) -m crane_env.paper --out results/paper
@@ -34,9 +35,22 @@ demo: venv
 	$(PY) evaluate.py --env TruckCrane/Slew-v0 --policy paper --policy max-rate --policy shaped \
 	    --policy feedback --policy results/demo/run --policy results/demo/run@pretrained \
 	    --episodes 20 --seed 1000 --out results/demo/eval
-	$(PY) evaluate.py --env TruckCrane/SlewSafe-v0 --policy max-rate --policy bring-in --policy lmi \
-	    --policy feedback --policy oracle --episodes 20 --seed 1000 --out results/demo/slew_safe
+	$(PY) train.py --env TruckCrane/SlewSafeManoeuvre-v0 --algo sac --timesteps $(DEMO_MANOEUVRES) --seed 0 \
+	    --out results/demo/slew_safe_run
+	$(PY) evaluate.py --env TruckCrane/SlewSafe-v0 --policy results/demo/slew_safe_run --policy max-rate \
+	    --policy bring-in --policy lmi --policy feedback --policy oracle --episodes 20 --seed 1000 \
+	    --out results/demo/slew_safe
 	@echo "reports: results/paper/report.md results/demo/eval/report.md results/demo/slew_safe/report.md"
+
+# SlewSafe's result (docs/training.md): the default config trained on three seeds, evaluated on the
+# 100 test episodes (seeds 1000-1099) beside the baselines and the oracle (about an hour on 2 cores)
+slew-safe: venv
+	for s in 0 1 2; do $(PY) train.py --env TruckCrane/SlewSafeManoeuvre-v0 --algo sac --seed $$s \
+	    --out results/slew_safe/sac_s$$s || exit 1; done
+	$(PY) evaluate.py --env TruckCrane/SlewSafe-v0 --policy results/slew_safe/sac_s0 \
+	    --policy results/slew_safe/sac_s1 --policy results/slew_safe/sac_s2 --policy max-rate \
+	    --policy bring-in --policy lmi --policy feedback --policy oracle --episodes 100 --seed 1000 \
+	    --out results/slew_safe/eval
 
 paper: venv
 	$(PY) -m crane_env.paper --out results/paper

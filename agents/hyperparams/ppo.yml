@@ -43,39 +43,6 @@ TruckCrane/Slew-v0:
   sde_sample_freq: -1
   policy_kwargs: "dict(net_arch=dict(pi=[128, 128], vf=[128, 128]), log_std_init=-5.5, activation_fn=nn.Tanh)"
 
-TruckCrane/SlewSafe-v0:
-  # The safety-critical task (a legal load slewed through a lower-rated sector; a lifted support is
-  # the constraint, info["cost"]). Warm start: behaviour cloning of the bring-in profile
-  # (agents.baselines.BringInProfile: luff up for the slew, 89 % clean on 100 test episodes but slow)
-  # with DAgger, then PPO on the environment's reward with a lift penalty 5 x Slew-v0's (every second
-  # with a support lifted costs 50, a tip 200): PPO may shorten the manoeuvre only where it stays clean.
-  # Budget: 600 k steps, about 15 minutes on 2 cores (docs/training.md).
-  env_kwargs: {conditional_stability_cost: 50.0}
-  callback:
-    - agents.callbacks.BehaviourCloning:
-        expert: bring-in
-        episodes: 512
-        dagger_rounds: 2
-        dagger_episodes: 256
-        epochs: 30
-        value_warmup_rollouts: 10
-  n_timesteps: 600000
-  policy: MlpPolicy
-  n_envs: 64
-  normalize: "dict(norm_obs=True, norm_reward=True, clip_obs=10.0)"
-  n_steps: 128
-  batch_size: 2048
-  n_epochs: 5
-  gamma: 0.99
-  gae_lambda: 0.95
-  ent_coef: 0.0
-  learning_rate: lin_3e-5
-  clip_range: 0.2
-  max_grad_norm: 0.5
-  use_sde: true
-  sde_sample_freq: -1
-  policy_kwargs: "dict(net_arch=dict(pi=[128, 128], vf=[128, 128]), log_std_init=-5.5, activation_fn=nn.Tanh)"
-
 TruckCrane/PickAndPlace-v0:
   n_timesteps: 1000000
   policy: MlpPolicy
