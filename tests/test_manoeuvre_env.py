@@ -244,3 +244,30 @@ def test_a_manoeuvre_level_run_trains_and_is_evaluated_on_the_step_level_task(tm
     assert "evaluate its runs on the step-level task, --env TruckCrane/SlewSafe-v0" in capsys.readouterr().err
     assert ev.main(["--env", "TruckCrane/Slew-v0", "--policy", str(out), "--episodes", "1"]) == 2
     assert f"trained on {ID}" in capsys.readouterr().err
+
+
+def test_the_seed_table_reports_each_run_and_the_spread(tmp_path, capsys):
+    """tools/seed_table.py: one row per run, the mean and min-max over them, ratios to bring-in."""
+    import json
+    import sys
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parents[1]
+    if str(root / "tools") not in sys.path:
+        sys.path.insert(0, str(root / "tools"))
+    import seed_table
+
+    def m(clean, time):
+        return {"clean_success_rate": clean, "success_rate": 1.0, "tip_over_rate": 0.0, "lift_rate": 1 - clean,
+                "completion_time_mean": time, "oracle_ratio_mean": time / 20.0}
+
+    doc = {"metrics": {"a": m(0.9, 20.0), "b": m(0.96, 22.0), "bring-in": m(0.8, 25.0)}}
+    (tmp_path / "evaluation.json").write_text(json.dumps(doc))
+    assert seed_table.main([str(tmp_path), "--runs", "a", "b"]) == 0
+    out = capsys.readouterr().out.splitlines()
+    assert out[2] == "| a | 90 % | 100 % | 0 % | 10 % | 20.0 | 1.00 | 0.80 |"
+    assert out[4] == ("| mean of 2 (min-max) | 93 % (90 %-96 %) | 100 % (100 %-100 %) | 0 % (0 %-0 %) | "
+                      "7 % (4 %-10 %) | 21.0 (20.0-22.0) | 1.05 (1.00-1.10) | 0.84 (0.80-0.88) |")
+    assert seed_table.main([str(tmp_path), "--runs", "c"]) == 2
+    err = capsys.readouterr().err
+    assert "no policy c in the report" in err and err.count("\n") == 1

@@ -373,11 +373,12 @@ def test_every_shipped_hyperparameter_file_reaches_the_algorithm(path):
                 assert (got.frequency, got.unit.value) == (value, "step")
             else:
                 assert got == value, key
-        # the hidden layers are the file's sizes (outputs: 4 actions, 1 value or Q, 25 quantiles of TQC)
+        # the hidden layers are the file's sizes (outputs: the actions (4, or 5 manoeuvre numbers), 1 value
+        # or Q, 25 quantiles of TQC)
         sizes = {m.out_features for m in model.policy.modules() if isinstance(m, torch.nn.Linear)}
         arch = rc.policy_kwargs.get("net_arch", [64, 64])
         hidden = {n for v in (arch.values() if isinstance(arch, dict) else [arch]) for n in v}
-        assert sizes - {1, 4, 25} == hidden, (sizes, arch)
+        assert sizes - {1, venv.action_space.shape[0], 25} == hidden, (sizes, arch)
         if path.stem == "ppo" and env_id == ENV:
             assert {k: entry[k] for k in PPO_SLEW} == PPO_SLEW
             assert rc.normalize == {"norm_obs": True, "norm_reward": True, "clip_obs": 10.0}

@@ -195,7 +195,9 @@ class TruckCraneEnv(gym.Env):
       slewing at full rate at the start radius (``max-rate``) tips 31 % of them and lifts a support in
       67 %, while in 33 % it is clean (caution everywhere costs time); the optimal-control reference
       (``agents/oracle.py``) finds a clean manoeuvre in all 100, in 1.22 x the actuator-limited bound
-      on average (``docs/training.md``).
+      on average (``docs/training.md``). ``TruckCrane/SlewSafeManoeuvre-v0``
+      (:mod:`crane_env.envs.manoeuvre_env`) is the same task with one manoeuvre per episode, chosen
+      from the crane at rest; its default training config is ``agents/hyperparams/sac.yml``.
     * ``"luff"``, ``"telescope"``, ``"hoist"`` (``TruckCrane/Luff-v0``, ``Telescope-v0``,
       ``Hoist-v0``): the paper's other working operations as single moves of theta2, eta1 or eta2
       to a goal pose.
