@@ -122,8 +122,9 @@ def test_every_shipped_entry_trains_in_the_zoo_and_its_folder_evaluates(zoo_runs
     if (algo, env_id) != ("ppo", ENV):  # the metrics only (the report's figures take seconds)
         assert ev.main([*common, "--json"]) == 0
         metrics = json.loads(capsys.readouterr().out)
-        assert metrics[run.name]["source"] == f"{algo} run {run} (final model {name}.zip)"
-        assert metrics[f"{run.name}@best"]["source"] == f"{algo} run {run} (best model best_model.zip)"
+        flown = f", trained on {env_id}: its manoeuvre flown step by step" if env_id in MANOEUVRE_IDS else ""
+        assert metrics[run.name]["source"] == f"{algo} run {run} (final model {name}.zip){flown}"
+        assert metrics[f"{run.name}@best"]["source"] == f"{algo} run {run} (best model best_model.zip){flown}"
         return
     out = tmp_path / "rep"
     assert ev.main([*common, "--out", str(out)]) == 0
