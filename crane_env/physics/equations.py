@@ -602,6 +602,16 @@ def mass_matrix_and_forces(q, qd, u, ud, udd, P, M, f, scratch, ncol=4):
     f[4] = fy[3] - P[P_CL] * q[4] - P[P_BL] * qd[4]
 
 
+@njit(cache=True)
+def mass_matrix_and_forces_call(q, qd, u, ud, udd, P, M, f, scratch):
+    """:func:`mass_matrix_and_forces` (four free columns) as a compiled function of its own, for
+    every caller off the integrator's hot path (statics, damping, the Python model): the equations
+    of motion are compiled once for all of them instead of inlined into each, which cost numba's
+    cold compile ~30 s per caller and signature. The same operations in the same order: the same
+    result to the last bit."""
+    mass_matrix_and_forces(q, qd, u, ud, udd, P, M, f, scratch)
+
+
 @njit(cache=True, inline="always")
 def _g_row(a0, a1, a2, G0, G1, G2):
     """(a0, a1, a2) @ G for the 3x4 G given by its rows."""
@@ -671,6 +681,14 @@ def solve_spd5(M, f, out):
 def accelerations(q, qd, u, ud, udd, P, scratch, M, f, qdd):
     """q'' from the equations of motion. Returns False if the mass matrix is not SPD."""
     mass_matrix_and_forces(q, qd, u, ud, udd, P, M, f, scratch)
+    return solve_spd5(M, f, qdd)
+
+
+@njit(cache=True)
+def accelerations_call(q, qd, u, ud, udd, P, scratch, M, f, qdd):
+    """:func:`accelerations` for callers from Python (the reference solver's right-hand side),
+    through :func:`mass_matrix_and_forces_call` (nothing inlined twice; the same result)."""
+    mass_matrix_and_forces_call(q, qd, u, ud, udd, P, M, f, scratch)
     return solve_spd5(M, f, qdd)
 
 

@@ -172,9 +172,9 @@ class CraneModel:
         """(M, f) with M q'' = f at one state (q = d0..d3, xi4)."""
         M = np.zeros((5, 5))
         f = np.zeros(5)
-        eq.mass_matrix_and_forces(np.asarray(q, float), np.asarray(qd, float), np.asarray(u, float),
-                                  np.asarray(ud, float), np.asarray(udd, float), self.P, M, f,
-                                  self._scratch)
+        eq.mass_matrix_and_forces_call(np.asarray(q, float), np.asarray(qd, float), np.asarray(u, float),
+                                       np.asarray(ud, float), np.asarray(udd, float), self.P, M, f,
+                                       self._scratch)
         return M, f
 
     def accelerations(self, q, qd, u, ud, udd) -> np.ndarray:
@@ -328,7 +328,7 @@ class CraneModel:
 
         def rhs(tt, x):
             u, ud, udd = profile.evaluate(tt)
-            if not eq.accelerations(x[:5], x[5:], u, ud, udd, P, scratch, M, f, qdd):
+            if not eq.accelerations_call(x[:5], x[5:], u, ud, udd, P, scratch, M, f, qdd):
                 raise SimulationDiverged(f"mass matrix not positive definite at t = {tt:.4f} s")
             return np.r_[x[5:], qdd]
 

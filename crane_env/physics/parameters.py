@@ -180,7 +180,7 @@ def set_damping(P, total_mass, zeta_s, zeta_L, ref_u):
     f = np.zeros(5)
     z5 = np.zeros(5)
     z6 = np.zeros(6)
-    eq.mass_matrix_and_forces(z5, z5, ref_u, z6, z6, P, M, f, scratch)
+    eq.mass_matrix_and_forces_call(z5, z5, ref_u, z6, z6, P, M, f, scratch)
     P[eq.P_BL] = 2.0 * zeta_L * math.sqrt(P[eq.P_CL] * M[4, 4])
 
 

@@ -20,7 +20,7 @@ from . import equations as eq
 
 @njit(cache=True)
 def _static_residual(q, u, P, scratch, M, f, zq, zu, res):
-    eq.mass_matrix_and_forces(q, zq, u, zu, zu, P, M, f, scratch)
+    eq.mass_matrix_and_forces_call(q, zq, u, zu, zu, P, M, f, scratch)
     for i in range(4):
         res[i] = f[i] / P[eq.P_K + i]
     res[4] = f[4] / P[eq.P_CL]
@@ -49,7 +49,7 @@ def static_state(P, u, q, require_contact=True, tol=1e-12, max_iter=40):
     for i in range(4):
         w += P[eq.P_K + i]
     mass_guess = 0.0
-    eq.mass_matrix_and_forces(zq, zq, u, zu, zu, P, M, f, scratch)
+    eq.mass_matrix_and_forces_call(zq, zq, u, zu, zu, P, M, f, scratch)
     for i in range(4):
         mass_guess += f[i]
     for i in range(4):
