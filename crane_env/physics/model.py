@@ -332,12 +332,24 @@ class CraneModel:
                 raise SimulationDiverged(f"mass matrix not positive definite at t = {tt:.4f} s")
             return np.r_[x[5:], qdd]
 
+        # stop where the state leaves the model's range, as the fixed step does (integrating a
+        # tipped-over crane on to t_end took the solver thousands of tiny steps); the event adds
+        # no step, so a run that stays in range is the same as without it
+        def leaves_range(tt, x):
+            if not np.all(np.isfinite(x[:5])):
+                return -1.0
+            return min(MAX_DEFLECTION - np.abs(x[:4]).max(), MAX_TILT - abs(x[4]))
+
+        leaves_range.terminal = True
+        leaves_range.direction = -1.0
         # the profiles switch smoothly but the contact law kinks at lift-off: let the solver find
         # its own steps (max_step bounds it below the support period)
         sol = integrate.solve_ivp(rhs, (t[0], t[-1]), x0, method=ref_method, t_eval=t, rtol=rtol,
-                                  atol=atol, max_step=0.02)
+                                  atol=atol, max_step=0.02, events=leaves_range)
         if not sol.success:
             raise SimulationDiverged(f"reference solver failed: {sol.message}")
+        if sol.status == 1:  # the event: out of range at t_events
+            self._raise_diverged(DIVERGED, sol.t_events[0][0], sol.y_events[0][0])
         X = sol.y.T
         bad = (~np.isfinite(X).all(axis=1) | (np.abs(X[:, :4]) > MAX_DEFLECTION).any(axis=1)
                | (np.abs(X[:, 4]) > MAX_TILT))
