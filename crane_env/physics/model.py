@@ -330,7 +330,7 @@ class CraneModel:
             u, ud, udd = profile.evaluate(tt)
             if not eq.accelerations_call(x[:5], x[5:], u, ud, udd, P, scratch, M, f, qdd):
                 raise SimulationDiverged(f"mass matrix not positive definite at t = {tt:.4f} s")
-            return np.r_[x[5:], qdd]
+            return np.concatenate((x[5:], qdd))
 
         # stop where the state leaves the model's range, as the fixed step does (integrating a
         # tipped-over crane on to t_end took the solver thousands of tiny steps); the event adds

@@ -74,6 +74,8 @@ class SmoothRamp:
 
     def __call__(self, t):
         """(value, rate, acceleration) at time(s) ``t``."""
+        if np.ndim(t) == 0:
+            return self._at(float(t))
         t = np.asarray(t, dtype=float)
         sgn = 1.0 if self.end >= self.start else -1.0
         V, T, tc = self.peak_rate, self.t_ramp, self.t_cruise
@@ -99,6 +101,31 @@ class SmoothRamp:
             x[after] = self.distance
         return self.start + sgn * x, sgn * v, sgn * a
 
+    def _at(self, t: float):
+        """:meth:`__call__` at one time, without the arrays (the reference solver asks for one time
+        per right-hand side): the same operations in the same order, so the same values."""
+        sgn = 1.0 if self.end >= self.start else -1.0
+        V, T, tc = self.peak_rate, self.t_ramp, self.t_cruise
+        tau = t - self.t_start
+        w = math.pi / T
+        x = v = a = 0.0
+        if V > 0.0:
+            if 0 < tau <= T:
+                x = 0.5 * V * (tau - np.sin(w * tau) / w)
+                v = 0.5 * V * (1.0 - np.cos(w * tau))
+                a = 0.5 * V * w * np.sin(w * tau)
+            elif T < tau <= T + tc:
+                x = 0.5 * V * T + V * (tau - T)
+                v = V
+            elif T + tc < tau < 2 * T + tc:
+                s = tau - T - tc
+                x = 0.5 * V * T + V * tc + V * s - 0.5 * V * (s - np.sin(w * s) / w)
+                v = V - 0.5 * V * (1.0 - np.cos(w * s))
+                a = -0.5 * V * w * np.sin(w * s)
+            elif tau >= 2 * T + tc:
+                x = self.distance
+        return np.float64(self.start + sgn * x), np.float64(sgn * v), np.float64(sgn * a)
+
 
 @dataclass(frozen=True)
 class Hold:
@@ -112,8 +139,13 @@ class Hold:
     t_end = 0.0
 
     def __call__(self, t):
+        if np.ndim(t) == 0:
+            return self._at(float(t))
         t = np.asarray(t, dtype=float)
         return np.full_like(t, self.value), np.zeros_like(t), np.zeros_like(t)
+
+    def _at(self, t: float):
+        return np.float64(self.value), np.float64(0.0), np.float64(0.0)
 
 
 @dataclass(frozen=True)
@@ -147,6 +179,11 @@ class OperatingProfile:
         return max(float(c.t_end) for c in self.components())
 
     def evaluate(self, t):
+        if np.ndim(t) == 0:  # one time: three vectors of six, built without stacking
+            tt = float(t)
+            parts = [c._at(tt) for c in self.components()]
+            return (np.array([p[0] for p in parts]), np.array([p[1] for p in parts]),
+                    np.array([p[2] for p in parts]))
         t = np.asarray(t, dtype=float)
         parts = [c(t) for c in self.components()]
         u = np.stack([p[0] for p in parts], axis=-1)
