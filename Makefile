@@ -17,9 +17,14 @@ $(STAMP): pyproject.toml
 	$(PY) -m pip install -e ".[dev]"
 	touch $(STAMP)
 
+# the suite in TEST_JOBS pytest-xdist workers, each test file in one worker (its module fixtures
+# built once), after tools/compile_kernels.py has filled numba's cache in two processes (on a fresh
+# clone the kernels' first compile is minutes of CPU; a failure there is left to the tests to show)
+TEST_JOBS ?= 2
 test: venv
 	$(VENV)/bin/ruff check .
-	$(PY) -m pytest -q
+	-$(PY) tools/compile_kernels.py
+	$(PY) -m pytest -q -n $(TEST_JOBS) --dist loadfile
 
 # the main job: the paper reproduction, a short version of the default training (behaviour cloning,
 # then PPO for DEMO_STEPS steps; the full default is 2 M steps) and its evaluation beside the fixed
