@@ -24,7 +24,7 @@ TEST_JOBS ?= 2
 test: venv
 	$(VENV)/bin/ruff check .
 	-$(PY) tools/compile_kernels.py
-	$(PY) -m pytest -q -n $(TEST_JOBS) --dist loadfile
+	$(PY) -m pytest -q -n $(TEST_JOBS) --dist loadfile --durations=15
 
 # the main job: the paper reproduction, a short version of the default training (behaviour cloning,
 # then PPO for DEMO_STEPS steps; the full default is 2 M steps) and its evaluation beside the fixed
