@@ -33,7 +33,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from crane_env.control.manoeuvre import N_PARAMS, Manoeuvre, ManoeuvreLaw
+from crane_env.control.manoeuvre import N_PARAMS, Manoeuvre, ManoeuvreReplay
 from crane_env.envs.config import SLEW_TASKS
 
 VARIANTS = ("clean", "one-lift")
@@ -75,39 +75,19 @@ def episode_options(episode_parameters: dict) -> dict:
 
 def simulate(vec_env, options: list[dict], z, cutoff=None) -> dict[str, np.ndarray]:
     """Run manoeuvre z[i] (n, 5) of the episode ``options[i]`` on crane i of the batched env (n =
-    num_envs). ``cutoff`` (n,) [s]: stop once every crane is done or past its cutoff (a crane past it
-    counts as unfinished). Per crane: success, time [s], worst class, lifted steps."""
+    num_envs), :func:`crane_env.envs.manoeuvre_env.fly` from a reset to those episodes. ``cutoff``
+    (n,) [s]: stop once every crane is done or past its cutoff (a crane past it counts as unfinished).
+    Per crane: success, time [s], worst class, lifted periods (``lifted``)."""
+    from crane_env.envs.manoeuvre_env import fly
+
     z = np.atleast_2d(z)
     N = vec_env.num_envs
     if z.shape[0] != N or len(options) != N:
         raise ValueError(f"simulate needs one manoeuvre and one episode per crane ({N}), got {z.shape[0]}, "
                          f"{len(options)}")
-    opts = {key: np.array([o[key] for o in options]) for key in _EPISODE_OPTIONS}
-    vec_env.reset(options=opts)
-    law = ManoeuvreLaw(vec_env.config, vec_env.setup.params,
-                       np.stack([opts["start_angle"], opts["boom_angle"]], 1),
-                       np.stack([opts["goal_angle"], opts["goal_boom_angle"]], 1), z)
-    cutoff = np.full(N, np.inf) if cutoff is None else np.asarray(cutoff, float)
-    done = np.zeros(N, bool)
-    success = np.zeros(N, bool)
-    worst = np.zeros(N, np.int64)
-    t_end = np.full(N, np.nan)
-    lifted = np.zeros(N)
-    dt = vec_env.config.dt
-    for k in range(vec_env.config.max_steps):
-        u, _ = vec_env.operating_values
-        info = vec_env.advance(law.commands(k, u[:, 0], u[:, 1]))
-        term, trunc = info["terminated"], info["truncated"]
-        live = ~done
-        worst[live] = np.maximum(worst[live], info["stability_class"][live])
-        lifted[live] += info["cost"][live]
-        end = live & (term | trunc)
-        success[end] = info["is_success"][end]
-        t_end[end] = info["time"][end]
-        done |= term | trunc
-        if np.all(done | ((k + 1) * dt > cutoff)):
-            break
-    return {"success": success, "time": t_end, "worst": worst, "lifted": lifted}
+    vec_env.reset(options={key: np.array([o[key] for o in options]) for key in _EPISODE_OPTIONS})
+    out = fly(vec_env, z, cutoff)
+    return {"success": out["success"], "time": out["time"], "worst": out["worst"], "lifted": out["lifted_periods"]}
 
 
 def _score(sim, variant, time_limit) -> np.ndarray:
@@ -239,8 +219,7 @@ class OraclePolicy:
         self.settings = settings or OracleSettings()
         self.results: list[OracleResult] = []
         self._planned: dict[tuple, OracleResult] = {}
-        self._law = None
-        self._k = 0
+        self._replay: ManoeuvreReplay | None = None
 
     @staticmethod
     def _key(params: dict) -> tuple:
@@ -260,7 +239,7 @@ class OraclePolicy:
 
     def predict(self, observation, state=None, episode_start=None, deterministic: bool = True):
         start = episode_start is not None and bool(np.asarray(episode_start).any())
-        if start or self._law is None:
+        if start or self._replay is None:
             params = self.base.episode_parameters
             key = self._key(params)
             if key not in self._planned:
@@ -268,10 +247,5 @@ class OraclePolicy:
             res = self._planned[key]
             self.results.append(res)
             z = res.manoeuvre.array() if res.manoeuvre is not None else np.array([0.3, 1.0, 1.0, 0.0, 0.0])
-            self._law = ManoeuvreLaw(self.base.config, self.base.setup.params, params["u_start"][:2],
-                                     params["u_goal"][:2], z[None])
-            self._k = 0
-        u, _ = self.base.operating_values
-        a = self._law.commands(self._k, np.array([u[0]]), np.array([u[1]]))[0]
-        self._k += 1
-        return a.astype(np.float32), state
+            self._replay = ManoeuvreReplay(self.base, z)
+        return self._replay.command(), state

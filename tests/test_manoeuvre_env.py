@@ -15,10 +15,10 @@ from crane_env.envs.manoeuvre_env import (
     ManoeuvrePolicy,
     RewardWeights,
     fly,
-    make_manoeuvre_vec_env,
     manoeuvre_reward,
 )
 from crane_env.envs.registration import MANOEUVRE_IDS
+from crane_env.envs.sb3 import make_sb3_vec_env
 from crane_env.envs.vector import TruckCraneVectorEnv
 
 ID = "TruckCrane/SlewSafeManoeuvre-v0"
@@ -135,7 +135,7 @@ def test_the_batched_path_flies_exactly_what_single_environments_fly():
 
 
 def test_the_sb3_vec_env_ends_every_episode_and_draws_new_ones():
-    venv = make_manoeuvre_vec_env(n_envs=3, seed=7, monitor=False)
+    venv = make_sb3_vec_env(ID, n_envs=3, seed=7, monitor=False)
     obs = venv.reset()
     venv.step_async(np.zeros((3, 5)))
     new_obs, rewards, dones, infos = venv.step_wait()

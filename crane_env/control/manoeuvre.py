@@ -109,3 +109,23 @@ class ManoeuvreLaw:
                            CORRECTION_RATE * self.vmax[j])
             rates[:, j] = np.where(np.isnan(v), corr, v)
         return self.config.limits.command_for(rates / self.vmax)
+
+
+class ManoeuvreReplay:
+    """One manoeuvre ``z`` (5,) commanded period by period on a single crane_env environment ``base``
+    (unwrapped, just reset): the plan from the episode's start to its goal pose
+    (``episode_parameters``), the corrections from the pose sensors (``operating_values``)."""
+
+    def __init__(self, base, z):
+        params = base.episode_parameters
+        self.base = base
+        self.law = ManoeuvreLaw(base.config, base.setup.params, params["u_start"][:2], params["u_goal"][:2],
+                                np.asarray(z, float)[None])
+        self.k = 0
+
+    def command(self) -> np.ndarray:
+        """(4,) float32 commands of the next control period."""
+        u, _ = self.base.operating_values
+        a = self.law.commands(self.k, np.array([u[0]]), np.array([u[1]]))[0]
+        self.k += 1
+        return a.astype(np.float32)

@@ -11,10 +11,12 @@ compiled SlewSafe model and returns its outcome. A policy trained here is evalua
 task by :class:`ManoeuvrePolicy` (``evaluate.py --env TruckCrane/SlewSafe-v0 --policy RUN``), which
 replays its manoeuvre step by step: same crane, same physics, same success and cost.
 
-:class:`ManoeuvreEnv` is the Gymnasium environment (one crane); :class:`ManoeuvreVecEnv` is
-Stable-Baselines3's ``VecEnv`` over the compiled batch (every crane's manoeuvre flown together),
-which ``train.py`` uses; both draw the same episodes from a seed as ``TruckCrane/SlewSafe-v0`` does
-and score them with the same arithmetic (:func:`fly`, :func:`manoeuvre_reward`).
+:class:`ManoeuvreEnv` is the Gymnasium environment (one crane);
+:class:`crane_env.envs.sb3.ManoeuvreVecEnv` is Stable-Baselines3's ``VecEnv`` over the compiled batch
+(every crane's manoeuvre flown together), which ``train.py`` uses. Both draw their episodes as
+``TruckCrane/SlewSafe-v0`` does and score them with the same arithmetic (:func:`fly`,
+:func:`manoeuvre_reward`); the optimal-control reference (``agents.oracle``) flies its candidate
+manoeuvres with :func:`fly` too.
 """
 
 from __future__ import annotations
@@ -26,15 +28,14 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
-from crane_env.control.manoeuvre import PARAM_NAMES, ManoeuvreLaw
+from crane_env.control.manoeuvre import PARAM_NAMES, ManoeuvreLaw, ManoeuvreReplay
 
 from . import core as C
 from .config import number
 from .registration import MANOEUVRE_IDS
 from .vector import TruckCraneVectorEnv
 
-__all__ = ["MANOEUVRE_IDS", "ManoeuvreEnv", "ManoeuvrePolicy", "RewardWeights", "fly", "make_manoeuvre_vec_env",
-           "manoeuvre_reward"]
+__all__ = ["MANOEUVRE_IDS", "ManoeuvreEnv", "ManoeuvrePolicy", "RewardWeights", "fly", "manoeuvre_reward"]
 #: the step-level task
 TASK = "slew_safe"
 N_ACTIONS = len(PARAM_NAMES)
@@ -77,18 +78,19 @@ class RewardWeights:
         number("support_margin", self.support_margin, 1e-6, 1.0)
 
 
-def fly(vec: TruckCraneVectorEnv, z: np.ndarray) -> dict[str, np.ndarray]:
+def fly(vec: TruckCraneVectorEnv, z: np.ndarray, cutoff=None) -> dict[str, np.ndarray]:
     """Fly manoeuvre z[i] (n, 5) on crane i of ``vec`` (autoreset disabled, just reset) until every
-    crane is done. Per crane: success, time [s] (of the end), worst stability class, lifted time [s]
-    (control periods with a support lifted, times the period) and the observation at its end."""
+    crane is done, or past its ``cutoff`` (n,) [s] (a crane past it counts as unfinished: time NaN).
+    Per crane: success, time [s] (of the end), worst stability class, lifted periods (control periods
+    with a support lifted) and lifted time [s], the smallest support force over the manoeuvre as a
+    share of W / 4, and the observation at its end."""
     n = vec.num_envs
-    u0, _ = vec.operating_values
-    goal = vec.goal_operating_values
-    law = ManoeuvreLaw(vec.config, vec.setup.params, u0[:, :2], goal[:, :2], z)
+    drawn = vec.episode_parameters
+    law = ManoeuvreLaw(vec.config, vec.setup.params, drawn["u_start"][:, :2], drawn["u_goal"][:, :2], z)
+    cutoff = np.full(n, np.inf) if cutoff is None else np.asarray(cutoff, float)
     done = np.zeros(n, bool)
-    out = {"success": np.zeros(n, bool), "time": np.zeros(n), "worst": np.zeros(n, np.int64),
-           "lifted_time": np.zeros(n), "min_support_share": np.full(n, np.inf),
-           "obs": np.zeros((n,) + vec.single_observation_space.shape, np.float32)}
+    out = {"success": np.zeros(n, bool), "time": np.full(n, np.nan), "worst": np.zeros(n, np.int64),
+           "lifted_periods": np.zeros(n), "min_support_share": np.full(n, np.inf)}
     quarter_weight = vec._EP[:, C.EP_WEIGHT] / 4.0
     dt = vec.config.dt
     for k in range(vec.config.max_steps):
@@ -96,7 +98,7 @@ def fly(vec: TruckCraneVectorEnv, z: np.ndarray) -> dict[str, np.ndarray]:
         info = vec.advance(law.commands(k, u[:, 0], u[:, 1]))
         live = ~done
         out["worst"][live] = np.maximum(out["worst"][live], info["stability_class"][live])
-        out["lifted_time"][live] += dt * info["cost"][live]
+        out["lifted_periods"][live] += info["cost"][live]
         share = info["support_forces"].min(axis=1) / quarter_weight
         out["min_support_share"] = np.where(live, np.minimum(out["min_support_share"], share),
                                             out["min_support_share"])
@@ -104,8 +106,9 @@ def fly(vec: TruckCraneVectorEnv, z: np.ndarray) -> dict[str, np.ndarray]:
         out["success"][end] = info["is_success"][end]
         out["time"][end] = info["time"][end]
         done |= end
-        if done.all():
+        if np.all(done | ((k + 1) * dt > cutoff)):
             break
+    out["lifted_time"] = out["lifted_periods"] * dt
     out["obs"] = vec.observations()  # a finished crane keeps its last state (advance)
     return out
 
@@ -235,80 +238,12 @@ class ManoeuvreEnv(gym.Env):
         return self.vec.config
 
 
-def _sb3_vec_env_class():
-    from stable_baselines3.common.vec_env import VecEnv
-
-    class ManoeuvreVecEnv(VecEnv):
-        """Stable-Baselines3 ``VecEnv`` of n :class:`ManoeuvreEnv` cranes flown together in the compiled
-        batch; every step ends every episode (the new episodes' observations are returned, the ended
-        ones' in ``infos[i]["terminal_observation"]``)."""
-
-        def __init__(self, num_envs: int, **kwargs: Any):
-            weights = {k: kwargs.pop(k) for k in list(kwargs) if k in RewardWeights.__dataclass_fields__}
-            self.weights = RewardWeights(**weights)
-            self.vec = TruckCraneVectorEnv(num_envs=num_envs, task=TASK, autoreset_mode="Disabled", **kwargs)
-            super().__init__(num_envs, self.vec.single_observation_space, action_space())
-            self._actions = None
-            self._started = False
-
-        def reset(self):
-            seed = self._seeds[0] if self._seeds and self._seeds[0] is not None else None
-            obs, _ = self.vec.reset(seed=seed)
-            self._reset_seeds()
-            self._started = True
-            return obs
-
-        def step_async(self, actions) -> None:
-            self._actions = np.asarray(actions)
-
-        def step_wait(self):
-            if not self._started:
-                raise RuntimeError("call reset() before step()")
-            z = manoeuvre_of(self._actions, self.num_envs)
-            outcome = fly(self.vec, z)
-            reward, terms = manoeuvre_reward(outcome, self.weights, self.vec.config.time_limit)
-            infos = []
-            for i in range(self.num_envs):
-                item = outcome_info(outcome, terms, z, i)
-                item["terminal_observation"] = outcome["obs"][i]
-                item["TimeLimit.truncated"] = False
-                infos.append(item)
-            obs, _ = self.vec.reset()
-            return obs, reward.astype(np.float32), np.ones(self.num_envs, bool), infos
-
-        def close(self) -> None:
-            self.vec.close()
-
-        def get_attr(self, attr_name, indices=None):
-            return [getattr(self.vec, attr_name) for _ in self._get_indices(indices)]
-
-        def set_attr(self, attr_name, value, indices=None) -> None:
-            setattr(self.vec, attr_name, value)
-
-        def env_method(self, method_name, *method_args, indices=None, **method_kwargs):
-            return [getattr(self.vec, method_name)(*method_args, **method_kwargs) for _ in self._get_indices(indices)]
-
-        def env_is_wrapped(self, wrapper_class, indices=None):
-            return [False for _ in self._get_indices(indices)]
-
-    return ManoeuvreVecEnv
-
-
-def make_manoeuvre_vec_env(n_envs: int = 64, seed: int | None = None, monitor: bool = True, **kwargs: Any):
-    """SB3 ``VecEnv`` of ``n_envs`` manoeuvre-level cranes (kwargs: :class:`ManoeuvreEnv`'s arguments)."""
-    from stable_baselines3.common.vec_env import VecMonitor
-
-    env = _sb3_vec_env_class()(n_envs, **kwargs)
-    if seed is not None:
-        env.seed(seed)
-    return VecMonitor(env) if monitor else env
-
-
 class ManoeuvrePolicy:
     """A policy of the manoeuvre-level environment flown on the step-level one (SB3's ``predict``):
     at an episode's first step it asks ``chooser`` (an object with SB3's ``predict``, observations of
-    the crane at rest) for the manoeuvre, then commands it period by period (:class:`ManoeuvreLaw`).
-    It knows the task's goal pose and reads the pose sensors (operating values), nothing else."""
+    the crane at rest) for the manoeuvre, then commands it period by period.
+    It knows the task's start and goal poses and reads the pose sensors (operating values), nothing
+    else (:class:`~crane_env.control.manoeuvre.ManoeuvreReplay`)."""
 
     def __init__(self, env, chooser):
         base = getattr(env, "unwrapped", env)
@@ -318,20 +253,13 @@ class ManoeuvrePolicy:
         self.base = base
         self.chooser = chooser
         self.manoeuvres: list[np.ndarray] = []
-        self._law = None
-        self._k = 0
+        self._replay: ManoeuvreReplay | None = None
 
     def predict(self, observation, state=None, episode_start=None, deterministic: bool = True):
         start = episode_start is not None and bool(np.asarray(episode_start).any())
-        if start or self._law is None:
+        if start or self._replay is None:
             action, _ = self.chooser.predict(np.asarray(observation, np.float32)[None], deterministic=deterministic)
             z = manoeuvre_of(np.asarray(action).reshape(-1))[0]
-            params = self.base.episode_parameters
-            u, _ = self.base.operating_values
-            self._law = ManoeuvreLaw(self.base.config, self.base.setup.params, u[:2], params["u_goal"][:2], z[None])
+            self._replay = ManoeuvreReplay(self.base, z)
             self.manoeuvres.append(z)
-            self._k = 0
-        u, _ = self.base.operating_values
-        a = self._law.commands(self._k, np.array([u[0]]), np.array([u[1]]))[0]
-        self._k += 1
-        return a.astype(np.float32), state
+        return self._replay.command(), state

@@ -4,7 +4,8 @@
 ``SAME_STEP`` autoreset mode and wraps it in :class:`SB3VecEnv`, which speaks SB3's protocol: ``reset()``
 returns observations only, ``step_wait()`` returns ``(obs, rewards, dones, infos)`` with a list of
 per-crane info dicts, the reset observation in ``obs`` and the last one in
-``infos[i]["terminal_observation"]``, and ``infos[i]["TimeLimit.truncated"]`` on time-outs.
+``infos[i]["terminal_observation"]``, and ``infos[i]["TimeLimit.truncated"]`` on time-outs. For the
+manoeuvre-level id (``TruckCrane/SlewSafeManoeuvre-v0``) it builds a :class:`ManoeuvreVecEnv`.
 """
 
 from __future__ import annotations
@@ -80,6 +81,69 @@ class SB3VecEnv(VecEnv):
         return list(frames) if frames is not None else [None] * self.num_envs
 
 
+class ManoeuvreVecEnv(VecEnv):
+    """SB3 ``VecEnv`` of n :class:`~crane_env.envs.manoeuvre_env.ManoeuvreEnv` cranes flown together in
+    the compiled batch (:func:`~crane_env.envs.manoeuvre_env.fly`); every step ends every episode (the
+    new episodes' observations are returned, the ended ones' in ``infos[i]["terminal_observation"]``).
+    kwargs: ManoeuvreEnv's arguments."""
+
+    def __init__(self, num_envs: int, **kwargs: Any):
+        from .manoeuvre_env import TASK, RewardWeights, action_space
+
+        weights = {k: kwargs.pop(k) for k in list(kwargs) if k in RewardWeights.__dataclass_fields__}
+        self.weights = RewardWeights(**weights)
+        if kwargs.pop("task", TASK) != TASK:
+            raise ValueError(f"the manoeuvre environment's task is {TASK!r} only")
+        self.vec = TruckCraneVectorEnv(num_envs=num_envs, task=TASK, autoreset_mode=AutoresetMode.DISABLED,
+                                       **kwargs)
+        super().__init__(num_envs, self.vec.single_observation_space, action_space())
+        self._actions: np.ndarray | None = None
+        self._started = False
+
+    def reset(self):
+        seed = self._seeds[0] if self._seeds and self._seeds[0] is not None else None
+        obs, _ = self.vec.reset(seed=seed)
+        self._reset_seeds()
+        self._started = True
+        return obs
+
+    def step_async(self, actions: np.ndarray) -> None:
+        self._actions = np.asarray(actions)
+
+    def step_wait(self):
+        from .manoeuvre_env import fly, manoeuvre_of, manoeuvre_reward, outcome_info
+
+        if not self._started:
+            raise RuntimeError("call reset() before step()")
+        z = manoeuvre_of(self._actions, self.num_envs)
+        outcome = fly(self.vec, z)
+        reward, terms = manoeuvre_reward(outcome, self.weights, self.vec.config.time_limit)
+        infos = []
+        for i in range(self.num_envs):
+            item = outcome_info(outcome, terms, z, i)
+            item["terminal_observation"] = outcome["obs"][i]
+            item["TimeLimit.truncated"] = False
+            infos.append(item)
+        obs, _ = self.vec.reset()
+        return obs, reward.astype(np.float32), np.ones(self.num_envs, bool), infos
+
+    def close(self) -> None:
+        self.vec.close()
+
+    def get_attr(self, attr_name: str, indices=None) -> list[Any]:
+        return [getattr(self.vec, attr_name) for _ in self._get_indices(indices)]
+
+    def set_attr(self, attr_name: str, value: Any, indices=None) -> None:
+        setattr(self.vec, attr_name, value)
+
+    def env_method(self, method_name: str, *method_args, indices=None, **method_kwargs) -> list[Any]:
+        method = getattr(self.vec, method_name)
+        return [method(*method_args, **method_kwargs) for _ in self._get_indices(indices)]
+
+    def env_is_wrapped(self, wrapper_class: type[gym.Wrapper], indices=None) -> list[bool]:
+        return [False for _ in self._get_indices(indices)]
+
+
 def make_sb3_vec_env(env_id: str = "TruckCrane/Slew-v0", n_envs: int = 64, seed: int | None = None,
                      monitor: bool = True, **kwargs: Any) -> VecEnv:
     """An SB3 ``VecEnv`` of ``n_envs`` cranes of a registered id (kwargs: the env's arguments).
@@ -87,15 +151,13 @@ def make_sb3_vec_env(env_id: str = "TruckCrane/Slew-v0", n_envs: int = 64, seed:
     With ``monitor`` (default) it is wrapped in SB3's ``VecMonitor`` so that episode returns and
     lengths reach the logger.
     """
-    if env_id in MANOEUVRE_IDS:
-        from .manoeuvre_env import make_manoeuvre_vec_env
-
-        return make_manoeuvre_vec_env(n_envs, seed=seed, monitor=monitor, **kwargs)
-    if env_id not in ENV_IDS:
+    if env_id not in ENV_IDS and env_id not in MANOEUVRE_IDS:
         raise ValueError(f"env_id = {env_id!r}; registered: {', '.join([*ENV_IDS, *MANOEUVRE_IDS])}")
-    venv = TruckCraneVectorEnv(num_envs=n_envs, task=ENV_IDS[env_id],
-                               autoreset_mode=AutoresetMode.SAME_STEP, **kwargs)
-    env: VecEnv = SB3VecEnv(venv)
+    if env_id in MANOEUVRE_IDS:  # one manoeuvre per episode, every crane's flown together
+        env: VecEnv = ManoeuvreVecEnv(n_envs, **kwargs)
+    else:
+        env = SB3VecEnv(TruckCraneVectorEnv(num_envs=n_envs, task=ENV_IDS[env_id],
+                                            autoreset_mode=AutoresetMode.SAME_STEP, **kwargs))
     if seed is not None:
         env.seed(seed)
     if monitor:

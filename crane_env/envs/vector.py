@@ -141,9 +141,7 @@ class TruckCraneVectorEnv(VectorEnv):
         else:
             rows = None
             active = self._all
-        kernel = C.step_many if n >= PARALLEL_MIN_CRANES else C.step_many_serial
-        kernel(self._X, self._U, self._UD, a, self._EP, self._P, self._cfg, self._cap, self._WORK,
-                    self._DIAG, self._OBS, self._OUT, active)
+        self._run_kernel(a, active)
         out = self._OUT  # rows reset above: zeroed by observe_start (reward 0, not done)
         term = out[:, C.O_TERM] > 0.5
         trunc = out[:, C.O_TRUNC] > 0.5
@@ -178,10 +176,7 @@ class TruckCraneVectorEnv(VectorEnv):
         if not self._has_reset:
             raise RuntimeError("call reset() before advance()")
         a = check_actions(actions, self.num_envs)
-        active = ~self._autoreset if self._autoreset.any() else self._all
-        kernel = C.step_many if self.num_envs >= PARALLEL_MIN_CRANES else C.step_many_serial
-        kernel(self._X, self._U, self._UD, a, self._EP, self._P, self._cfg, self._cap, self._WORK,
-               self._DIAG, self._OBS, self._OUT, active)
+        self._run_kernel(a, ~self._autoreset if self._autoreset.any() else self._all)
         out = self._OUT
         term = out[:, C.O_TERM] > 0.5
         trunc = out[:, C.O_TRUNC] > 0.5
@@ -190,6 +185,12 @@ class TruckCraneVectorEnv(VectorEnv):
                 "stability_class": out[:, C.O_CLASS].astype(np.int64), "cost": step_cost(out, self._DIAG)[0],
                 "time": self._EP[:, C.EP_STEP] * self.config.dt,
                 "support_forces": self._DIAG[:, D_FORCE : D_FORCE + 4].copy()}
+
+    def _run_kernel(self, a: np.ndarray, active: np.ndarray) -> None:
+        """One control period of the cranes with ``active`` (compiled; in parallel for large batches)."""
+        kernel = C.step_many if self.num_envs >= PARALLEL_MIN_CRANES else C.step_many_serial
+        kernel(self._X, self._U, self._UD, a, self._EP, self._P, self._cfg, self._cap, self._WORK,
+               self._DIAG, self._OBS, self._OUT, active)
 
     def observations(self) -> np.ndarray:
         """(n, obs size) the observations of every crane now (as step() returns them)."""
