@@ -48,7 +48,8 @@ demo: venv
 	@echo "reports: results/paper/report.md results/demo/eval/report.md results/demo/slew_safe/report.md"
 
 # SlewSafe's result (docs/training.md): the default config trained on three seeds, evaluated on the
-# 100 test episodes (seeds 1000-1099) beside the baselines and the oracle (about an hour on 2 cores)
+# 100 test episodes (seeds 1000-1099) beside the baselines and the oracle (32-59 min per seed here
+# under load, docs/training.md)
 slew-safe: venv
 	for s in 0 1 2; do $(PY) train.py --env TruckCrane/SlewSafeManoeuvre-v0 --algo sac --seed $$s \
 	    --out results/slew_safe/sac_s$$s || exit 1; done
