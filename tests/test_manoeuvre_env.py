@@ -83,6 +83,7 @@ def test_the_manoeuvre_replayed_on_the_step_level_task_has_the_same_outcome(acti
     assert step_info["time"] == info["time"]
     assert bool(step_info["is_success"]) == info["reached_goal"]
     assert worst == info["worst_stability_class"]
+    assert cost == info["cost"]
     assert cost * step_env.unwrapped.config.dt == pytest.approx(info["lifted_time"], abs=1e-12)
     np.testing.assert_allclose(policy.manoeuvres[0], (np.clip(action, -1, 1) + 1) / 2)
 
@@ -98,7 +99,7 @@ def test_the_full_rate_slew_lifts_and_pays_for_it_and_the_terms_add_up():
         assert reward == pytest.approx(sum(terms.values()), abs=1e-12)
         lifted = info["worst_stability_class"] >= 1
         assert info["is_success"] == (info["reached_goal"] and not lifted)
-        assert info["cost"] == info["lifted_time"]
+        assert info["cost"] == round(info["cost"]) and info["cost"] * env.config.dt == info["lifted_time"]
         if lifted:
             seen_lift = True
             assert info["lifted_time"] > 0 and info["min_support_share"] <= 0.0

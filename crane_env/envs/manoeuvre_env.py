@@ -132,7 +132,7 @@ def outcome_info(outcome, terms, z, i: int) -> dict[str, Any]:
     worst = int(outcome["worst"][i])
     success = bool(outcome["success"][i])
     return {"is_success": success and worst == 0, "reached_goal": success, "time": float(outcome["time"][i]),
-            "worst_stability_class": worst, "tipped": worst >= 2, "cost": float(outcome["lifted_time"][i]),
+            "worst_stability_class": worst, "tipped": worst >= 2, "cost": float(outcome["lifted_periods"][i]),
             "lifted_time": float(outcome["lifted_time"][i]), "manoeuvre": z[i].copy(),
             "min_support_share": float(outcome["min_support_share"][i]),
             **{k: float(v[i]) for k, v in terms.items()}}
@@ -163,8 +163,11 @@ class ManoeuvreEnv(gym.Env):
         reward_lift    = -lift_penalty * [a support lifted] - lifted_time_weight * lifted time [s]
         reward_tip     = -tip_penalty * [two supports lifted]
         reward_failure = -failure_penalty * [goal not reached, not tipped]
+        reward_margin  = -margin_weight * clip(1 - F_min / (support_margin W / 4), 0, 1)
+                         F_min: the smallest support force over the manoeuvre [N], W: the weight [N]
 
-    With the defaults a lift costs as much as 10 s of slewing, a tip-over 50 s.
+    With the defaults a lift costs at least as much as 20 s of slewing (the lift and the full margin
+    term), a tip-over 50 s more.
 
     ## Starting State
     ``TruckCrane/SlewSafe-v0``'s: ``reset(seed=s)`` draws the same crane, load and task as
@@ -175,13 +178,15 @@ class ManoeuvreEnv(gym.Env):
 
     ## Info
     ``is_success`` (goal reached with no support ever lifted: the clean success), ``reached_goal``,
-    ``time`` [s], ``worst_stability_class`` (0, 1, 2), ``tipped``, ``cost`` and ``lifted_time`` (seconds
-    with a support lifted: the episode's Safety-Gymnasium cost), ``manoeuvre`` (the five numbers), the
-    reward terms; at reset the SlewSafe reset info.
+    ``time`` [s], ``worst_stability_class`` (0, 1, 2), ``tipped``, ``cost`` (control periods with a
+    support lifted: the sum of SlewSafe-v0's per-step Safety-Gymnasium cost over the manoeuvre),
+    ``lifted_time`` (the same in seconds), ``min_support_share`` (F_min / (W / 4)), ``manoeuvre`` (the
+    five numbers), the reward terms; at reset the SlewSafe reset info.
 
     ## Arguments
     The reward weights of :class:`RewardWeights` (``time_weight``, ``lift_penalty``,
-    ``lifted_time_weight``, ``tip_penalty``, ``failure_penalty``), ``observation_noise`` and every
+    ``lifted_time_weight``, ``tip_penalty``, ``failure_penalty``, ``margin_weight``, ``support_margin``),
+    ``observation_noise`` and every
     argument of ``TruckCrane/SlewSafe-v0`` (``time_limit`` bounds a manoeuvre too: a shorter one makes
     slow manoeuvres fail and training faster).
 
