@@ -24,7 +24,30 @@ from .vector import TruckCraneVectorEnv
 _INFO_KEYS = ("stability", "stability_class", "support_forces", "min_xi", "time", "is_success")
 
 
-class SB3VecEnv(VecEnv):
+class _BatchVecEnv(VecEnv):
+    """What SB3's ``VecEnv`` asks of a batch held as one :class:`TruckCraneVectorEnv` ``self.venv``:
+    attributes and methods are the batch's (one object for every index), nothing is wrapped."""
+
+    venv: TruckCraneVectorEnv
+
+    def close(self) -> None:
+        self.venv.close()
+
+    def get_attr(self, attr_name: str, indices=None) -> list[Any]:
+        return [getattr(self.venv, attr_name) for _ in self._get_indices(indices)]
+
+    def set_attr(self, attr_name: str, value: Any, indices=None) -> None:
+        setattr(self.venv, attr_name, value)
+
+    def env_method(self, method_name: str, *method_args, indices=None, **method_kwargs) -> list[Any]:
+        method = getattr(self.venv, method_name)
+        return [method(*method_args, **method_kwargs) for _ in self._get_indices(indices)]
+
+    def env_is_wrapped(self, wrapper_class: type[gym.Wrapper], indices=None) -> list[bool]:
+        return [False for _ in self._get_indices(indices)]
+
+
+class SB3VecEnv(_BatchVecEnv):
     """SB3 ``VecEnv`` over a :class:`TruckCraneVectorEnv` (which must use ``SAME_STEP`` autoreset)."""
 
     def __init__(self, venv: TruckCraneVectorEnv):
@@ -60,28 +83,13 @@ class SB3VecEnv(VecEnv):
             infos.append(item)
         return obs, rewards.astype(np.float32), dones, infos
 
-    def close(self) -> None:
-        self.venv.close()
-
-    def get_attr(self, attr_name: str, indices=None) -> list[Any]:
-        return [getattr(self.venv, attr_name) for _ in self._get_indices(indices)]
-
-    def set_attr(self, attr_name: str, value: Any, indices=None) -> None:
-        setattr(self.venv, attr_name, value)
-
-    def env_method(self, method_name: str, *method_args, indices=None, **method_kwargs) -> list[Any]:
-        method = getattr(self.venv, method_name)
-        return [method(*method_args, **method_kwargs) for _ in self._get_indices(indices)]
-
-    def env_is_wrapped(self, wrapper_class: type[gym.Wrapper], indices=None) -> list[bool]:
-        return [False for _ in self._get_indices(indices)]
 
     def get_images(self):
         frames = self.venv.render()
         return list(frames) if frames is not None else [None] * self.num_envs
 
 
-class ManoeuvreVecEnv(VecEnv):
+class ManoeuvreVecEnv(_BatchVecEnv):
     """SB3 ``VecEnv`` of n :class:`~crane_env.envs.manoeuvre_env.ManoeuvreEnv` cranes flown together in
     the compiled batch (:func:`~crane_env.envs.manoeuvre_env.fly`); every step ends every episode (the
     new episodes' observations are returned, the ended ones' in ``infos[i]["terminal_observation"]``).
@@ -94,15 +102,15 @@ class ManoeuvreVecEnv(VecEnv):
         self.weights = RewardWeights(**weights)
         if kwargs.pop("task", TASK) != TASK:
             raise ValueError(f"the manoeuvre environment's task is {TASK!r} only")
-        self.vec = TruckCraneVectorEnv(num_envs=num_envs, task=TASK, autoreset_mode=AutoresetMode.DISABLED,
+        self.venv = TruckCraneVectorEnv(num_envs=num_envs, task=TASK, autoreset_mode=AutoresetMode.DISABLED,
                                        **kwargs)
-        super().__init__(num_envs, self.vec.single_observation_space, action_space())
+        super().__init__(num_envs, self.venv.single_observation_space, action_space())
         self._actions: np.ndarray | None = None
         self._started = False
 
     def reset(self):
         seed = self._seeds[0] if self._seeds and self._seeds[0] is not None else None
-        obs, _ = self.vec.reset(seed=seed)
+        obs, _ = self.venv.reset(seed=seed)
         self._reset_seeds()
         self._started = True
         return obs
@@ -116,32 +124,16 @@ class ManoeuvreVecEnv(VecEnv):
         if not self._started:
             raise RuntimeError("call reset() before step()")
         z = manoeuvre_of(self._actions, self.num_envs)
-        outcome = fly(self.vec, z)
-        reward, terms = manoeuvre_reward(outcome, self.weights, self.vec.config.time_limit)
+        outcome = fly(self.venv, z)
+        reward, terms = manoeuvre_reward(outcome, self.weights, self.venv.config.time_limit)
         infos = []
         for i in range(self.num_envs):
             item = outcome_info(outcome, terms, z, i)
             item["terminal_observation"] = outcome["obs"][i]
             item["TimeLimit.truncated"] = False
             infos.append(item)
-        obs, _ = self.vec.reset()
+        obs, _ = self.venv.reset()
         return obs, reward.astype(np.float32), np.ones(self.num_envs, bool), infos
-
-    def close(self) -> None:
-        self.vec.close()
-
-    def get_attr(self, attr_name: str, indices=None) -> list[Any]:
-        return [getattr(self.vec, attr_name) for _ in self._get_indices(indices)]
-
-    def set_attr(self, attr_name: str, value: Any, indices=None) -> None:
-        setattr(self.vec, attr_name, value)
-
-    def env_method(self, method_name: str, *method_args, indices=None, **method_kwargs) -> list[Any]:
-        method = getattr(self.vec, method_name)
-        return [method(*method_args, **method_kwargs) for _ in self._get_indices(indices)]
-
-    def env_is_wrapped(self, wrapper_class: type[gym.Wrapper], indices=None) -> list[bool]:
-        return [False for _ in self._get_indices(indices)]
 
 
 def make_sb3_vec_env(env_id: str = "TruckCrane/Slew-v0", n_envs: int = 64, seed: int | None = None,
