@@ -185,6 +185,8 @@ def test_bad_arguments_and_order_get_one_line_errors():
         ManoeuvreEnv(render_mode="human")
     with pytest.raises(ValueError, match="slew_safe"):
         ManoeuvreEnv(task="slew")
+    with pytest.raises(ValueError, match="slew_safe"):
+        make_sb3_vec_env(ID, n_envs=2, task="slew")
     env = ManoeuvreEnv()
     env.reset(seed=0)
     env.step(np.zeros(5))

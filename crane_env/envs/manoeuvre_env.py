@@ -78,6 +78,14 @@ class RewardWeights:
         number("support_margin", self.support_margin, 1e-6, 1.0)
 
 
+def batch_of_the_task(num_envs: int, kwargs: dict[str, Any]) -> TruckCraneVectorEnv:
+    """The compiled SlewSafe batch (autoreset disabled) a manoeuvre-level environment flies on; a
+    ``task`` argument other than SlewSafe's is refused."""
+    if kwargs.pop("task", TASK) != TASK:
+        raise ValueError(f"the manoeuvre environment's task is {TASK!r} only")
+    return TruckCraneVectorEnv(num_envs=num_envs, task=TASK, autoreset_mode="Disabled", **kwargs)
+
+
 def fly(vec: TruckCraneVectorEnv, z: np.ndarray, cutoff=None) -> dict[str, np.ndarray]:
     """Fly manoeuvre z[i] (n, 5) on crane i of ``vec`` (autoreset disabled, just reset) until every
     crane is done, or past its ``cutoff`` (n,) [s] (a crane past it counts as unfinished: time NaN).
@@ -202,11 +210,9 @@ class ManoeuvreEnv(gym.Env):
         if render_mode is not None:
             raise ValueError(f"render_mode = {render_mode!r}; allowed: None (render the step-level "
                              "TruckCrane/SlewSafe-v0 to watch a manoeuvre)")
-        if kwargs.pop("task", TASK) != TASK:
-            raise ValueError(f"the manoeuvre environment's task is {TASK!r} only")
         self.weights = RewardWeights(time_weight, lift_penalty, lifted_time_weight, tip_penalty, failure_penalty,
                                      margin_weight, support_margin)
-        self.vec = TruckCraneVectorEnv(num_envs=1, task=TASK, autoreset_mode="Disabled", **kwargs)
+        self.vec = batch_of_the_task(1, kwargs)
         self.render_mode = None
         self.action_space = action_space()
         self.observation_space = self.vec.single_observation_space

@@ -96,14 +96,11 @@ class ManoeuvreVecEnv(_BatchVecEnv):
     kwargs: ManoeuvreEnv's arguments."""
 
     def __init__(self, num_envs: int, **kwargs: Any):
-        from .manoeuvre_env import TASK, RewardWeights, action_space
+        from .manoeuvre_env import RewardWeights, action_space, batch_of_the_task
 
         weights = {k: kwargs.pop(k) for k in list(kwargs) if k in RewardWeights.__dataclass_fields__}
         self.weights = RewardWeights(**weights)
-        if kwargs.pop("task", TASK) != TASK:
-            raise ValueError(f"the manoeuvre environment's task is {TASK!r} only")
-        self.venv = TruckCraneVectorEnv(num_envs=num_envs, task=TASK, autoreset_mode=AutoresetMode.DISABLED,
-                                       **kwargs)
+        self.venv = batch_of_the_task(num_envs, kwargs)
         super().__init__(num_envs, self.venv.single_observation_space, action_space())
         self._actions: np.ndarray | None = None
         self._started = False
