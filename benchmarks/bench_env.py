@@ -23,8 +23,10 @@ load as about the code; the ratio to an anchor measured beside it says mostly ab
 
 ``--small-batch 1,4,16,64`` adds issue 9's measurement: milliseconds per step of the batched
 environment with few cranes against the same cranes as single environments stepped one by one
-(``small_batch_ms``), with ``--contend`` while a competing process keeps one core busy. Batches
-below ``crane_env.envs.tasks.PARALLEL_MIN_CRANES`` use the serial kernels.
+(``small_batch_ms``: medians of ``--repeats`` interleaved rounds, and ``ratio``, the median of the
+per-round ratios batched / one by one; the single environments replay the batched cranes' episodes,
+so both do the same physics), with ``--contend`` while a competing process keeps one core
+busy. Batches below ``crane_env.envs.tasks.PARALLEL_MIN_CRANES`` use the serial kernels.
 """
 
 from __future__ import annotations
@@ -164,43 +166,71 @@ def _busy(stop) -> None:
             x += 1
 
 
-def bench_small_batch(num_envs: int, steps: int, seed: int = 0) -> dict[str, float]:
-    """ms per step: one batched env of ``num_envs`` cranes, and ``num_envs`` single envs one by one."""
+def _episode_options(drawn: dict[str, np.ndarray], i: int) -> dict[str, float]:
+    """reset options that give a single environment crane i's episode of a batched one."""
+    us, ug = drawn["u_start"][i], drawn["u_goal"][i]
+    return {"load_mass": drawn["load_mass"][i], "bearing_rigidity": drawn["bearing_rigidity"][i],
+            "ground_stiffness": drawn["ground_stiffness"][i], "start_angle": us[0], "boom_angle": us[1],
+            "boom_length": us[2], "rope_length": us[3], "goal_angle": ug[0], "goal_boom_angle": ug[1],
+            "goal_boom_length": ug[2], "goal_rope_length": ug[3]}
+
+
+def bench_small_batch(num_envs: int, steps: int, repeats: int, seed: int = 0) -> dict[str, float]:
+    """ms per step of one batched env of ``num_envs`` cranes and of ``num_envs`` single envs stepped
+    one by one through the same episodes (each single env is reset with the options of the batched
+    crane's episode, at reset and at every autoreset, so both do the same physics bit for bit: the
+    substeps a crane needs vary 7-13 between episodes): medians over ``repeats`` interleaved rounds
+    (batched, then one by one), and the median of the per-round ratios batched / one by one (below
+    1: the batch is faster)."""
     from crane_env.envs.crane import TruckCraneEnv
     from crane_env.envs.vector import TruckCraneVectorEnv
 
     rng = np.random.default_rng(seed)
     actions = rng.uniform(-1, 1, size=(8, num_envs, 4)).astype(np.float32)
-    vec = TruckCraneVectorEnv(num_envs=num_envs)
-    vec.reset(seed=seed)
+    vec = TruckCraneVectorEnv(num_envs=num_envs, autoreset_mode="SameStep")
+    obs, _ = vec.reset(seed=seed)
+    drawn = vec.episode_parameters
     singles = [TruckCraneEnv() for _ in range(num_envs)]
     for i, env in enumerate(singles):
-        env.reset(seed=seed + i)
-    for k in range(5):  # warm-up
-        vec.step(actions[k % 8])
-    t0 = time.perf_counter()
-    for k in range(steps):
-        vec.step(actions[k % 8])
-    t_vec = (time.perf_counter() - t0) / steps
-    t0 = time.perf_counter()
-    for k in range(steps):
-        a = actions[k % 8]
-        for i, env in enumerate(singles):
-            _, _, term, trunc, _ = env.step(a[i])
-            if term or trunc:
-                env.reset()
-    t_one = (time.perf_counter() - t0) / steps
-    return {"batched_ms": round(1e3 * t_vec, 4), "one_by_one_ms": round(1e3 * t_one, 4)}
+        o, _ = env.reset(seed=seed, options=_episode_options(drawn, i))
+        if not np.array_equal(o, obs[i]):
+            raise RuntimeError(f"crane {i}: the single environment did not reproduce the batched episode")
+    t_vec, t_one = [], []
+    for r in range(repeats + 1):  # round 0 warms up
+        new_episodes = {}  # (step, crane) -> options of the episode the batched env reset it to
+        t0 = time.perf_counter()
+        for k in range(steps):
+            _, _, _, _, info = vec.step(actions[k % 8])
+            if "final_obs" in info:
+                drawn = vec.episode_parameters
+                for i in np.flatnonzero(info["_final_obs"]):
+                    new_episodes[k, i] = _episode_options(drawn, i)
+        t = (time.perf_counter() - t0) / steps
+        t0 = time.perf_counter()
+        for k in range(steps):
+            a = actions[k % 8]
+            for i, env in enumerate(singles):
+                _, _, term, trunc, _ = env.step(a[i])
+                if term or trunc:
+                    env.reset(options=new_episodes.pop((k, i)))
+        if r:
+            t_vec.append(t)
+            t_one.append((time.perf_counter() - t0) / steps)
+        if new_episodes:
+            raise RuntimeError("the single environments' episodes ended elsewhere than the batched ones")
+    return {"batched_ms": round(1e3 * statistics.median(t_vec), 4),
+            "one_by_one_ms": round(1e3 * statistics.median(t_one), 4),
+            "ratio": round(statistics.median(v / o for v, o in zip(t_vec, t_one, strict=True)), 3)}
 
 
-def small_batch(sizes: list[int], steps: int, contend: bool) -> dict[str, dict[str, float]]:
+def small_batch(sizes: list[int], steps: int, repeats: int, contend: bool) -> dict[str, dict[str, float]]:
     stop = proc = None
     if contend:
         stop = mp.Event()
         proc = mp.Process(target=_busy, args=(stop,), daemon=True)
         proc.start()
     try:
-        return {str(n): bench_small_batch(n, steps) for n in sizes}
+        return {str(n): bench_small_batch(n, max(10, steps // n), repeats) for n in sizes}
     finally:
         if proc is not None:
             stop.set()
@@ -218,7 +248,8 @@ def main(argv=None) -> None:
     ap.add_argument("--anchor-vec-steps", type=int, default=2000, help="CartPole-v1 batched steps per round")
     ap.add_argument("--small-batch", default="", help="comma-separated crane counts, e.g. 1,4,16,64: batched "
                     "against one by one (issue 9)")
-    ap.add_argument("--small-steps", type=int, default=200, help="steps per small-batch measurement")
+    ap.add_argument("--small-steps", type=int, default=400, help="crane periods per small-batch round "
+                    "(divided by the batch size: 400 steps of 1 crane, 25 of 16)")
     ap.add_argument("--contend", action="store_true", help="small batches beside a process keeping one core busy")
     args = ap.parse_args(argv)
     for name in ("steps", "num_envs", "vec_steps", "repeats", "anchor_steps", "anchor_vec_steps"):
@@ -227,8 +258,13 @@ def main(argv=None) -> None:
     result = anchored(args.steps, args.num_envs, args.vec_steps, args.repeats, args.anchor_steps,
                       args.anchor_vec_steps)
     if args.small_batch:
-        sizes = [int(n) for n in args.small_batch.split(",") if n.strip()]
-        result["small_batch_ms"] = small_batch(sizes, args.small_steps, args.contend)
+        try:
+            sizes = [int(n) for n in args.small_batch.split(",") if n.strip()]
+        except ValueError:
+            ap.error(f"--small-batch must be comma-separated crane counts such as 1,4,16,64, got {args.small_batch!r}")
+        if not sizes or min(sizes) < 1:
+            ap.error(f"--small-batch crane counts must be >= 1, got {args.small_batch!r}")
+        result["small_batch_ms"] = small_batch(sizes, args.small_steps, args.repeats, args.contend)
         result["small_batch_contended"] = bool(args.contend)
     if args.json:
         print(json.dumps(result))

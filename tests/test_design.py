@@ -3,6 +3,7 @@ by design (a stiff crane gets as many substeps as it needs and nothing writes pa
 
 from __future__ import annotations
 
+import os
 import subprocess
 import sys
 from pathlib import Path
@@ -100,6 +101,18 @@ def test_envs_import_without_torch_sb3():
              "from crane_env.envs import TruckCraneEnv, TruckCraneVectorEnv  # noqa: F401\n"
              "assert 'TruckCrane/Slew-v0' in gym.registry\n")
     assert r.returncode == 0, r.stderr
+
+
+def test_import_makes_idle_openmp_threads_sleep_unless_the_caller_chose():
+    """Spinning OpenMP workers collapsed small batches under CPU contention (issue 9): importing
+    crane_env sets OMP_WAIT_POLICY=PASSIVE before numba starts its threads, and keeps a caller's value."""
+    code = "import os, crane_env\nprint(os.environ['OMP_WAIT_POLICY'])\n"
+    env = {k: v for k, v in os.environ.items() if k != "OMP_WAIT_POLICY"}
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=600, env=env)
+    assert r.returncode == 0 and r.stdout.strip() == "PASSIVE", r.stderr
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=600,
+                       env={**env, "OMP_WAIT_POLICY": "ACTIVE"})
+    assert r.returncode == 0 and r.stdout.strip() == "ACTIVE", r.stderr
 
 
 # --- issue 9 item 1: substep counts bounded by design ---------------------------------------------------

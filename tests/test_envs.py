@@ -398,6 +398,40 @@ def test_batched_env_steps_like_the_single_env_and_autoresets_next_step():
     assert done_at is not None
 
 
+def test_batched_env_returns_the_single_envs_info_in_fresh_arrays():
+    """Every info entry of a batched step equals the single env's for the same crane (values, dtype
+    kind), and nothing returned is overwritten by later steps (the arrays are the caller's)."""
+    single = gym.make("TruckCrane/Slew-v0").unwrapped
+    venv = TruckCraneVectorEnv(num_envs=2)
+    venv.reset(seed=0, options={k: np.array([v, v]) for k, v in TIP_OPTIONS.items()})
+    single.reset(seed=0, options=TIP_OPTIONS)
+    for name in ("_P", "_x", "_u", "_ud", "_ep"):
+        getattr(single, name)[0] = getattr(venv, name.upper())[0]
+    kept = []  # (what a step returned, a deep copy taken right then)
+    for _ in range(400):
+        step = venv.step(np.stack([TIP_ACTION, np.zeros(4, np.float32)]))
+        s_obs, s_reward, s_term, s_trunc, s_info = single.step(TIP_ACTION)
+        obs, reward, term, trunc, info = step
+        assert set(info) == set(s_info) | {"_" + key for key in s_info}
+        for key, value in s_info.items():
+            np.testing.assert_array_equal(np.asarray(info[key])[0], value, err_msg=key)
+            assert np.asarray(info[key]).dtype.kind == np.asarray(value).dtype.kind or key in ("stability",
+                                                                                            "worst_stability")
+            assert info["_" + key].all()
+        kept.append((step, (obs.copy(), reward.copy(), term.copy(), trunc.copy(),
+                            {k: np.array(v, copy=True) for k, v in info.items()})))
+        if s_term:
+            break
+    assert s_term and s_info["stability"] == "unstable", "the tipping action should tip crane 0"
+    for (obs, reward, term, trunc, info), (obs0, reward0, term0, trunc0, info0) in kept:
+        np.testing.assert_array_equal(obs, obs0)
+        np.testing.assert_array_equal(reward, reward0)
+        np.testing.assert_array_equal(term, term0)
+        np.testing.assert_array_equal(trunc, trunc0)
+        for key in info0:
+            np.testing.assert_array_equal(info[key], info0[key], err_msg=key)
+
+
 def test_batched_env_same_step_autoreset_reports_final_observation():
     venv = TruckCraneVectorEnv(num_envs=2, autoreset_mode="SameStep")
     venv.reset(seed=0, options={k: np.array([v, v]) for k, v in TIP_OPTIONS.items()})

@@ -353,12 +353,65 @@ def crane_step(x, u, ud, action, ep, P, cfg, cap, work, diag, obs, out):
     observe(x, u, ud, ep, P, cfg, cap, diag[D_FORCE : D_FORCE + 4], obs)
 
 
+#: rows of step_returns' float record F: reward, cost, lift-off heights (4) [m], support forces (4) [N],
+#: min xi since reset (4) [m], max |xi4| since reset [rad], time since reset [s], the four reward terms
+R_REWARD, R_COST, R_LIFTED, R_FORCE, R_MINXI, R_MAXTILT, R_TIME, R_TERMS = 0, 1, 2, 6, 10, 14, 15, 16
+R_SIZE = 20
+
+
+@njit(cache=True)
+def step_returns(OUT, DIAG, EP, dt):
+    """What the batched environment returns of one control period of n cranes, read from the
+    kernels' records into three fresh arrays (one compiled call where numpy would need some twenty
+    small operations per step, the overhead a batch of one crane would pay; three arrays because
+    each array handed back to Python costs about a microsecond):
+
+    * F (R_SIZE, n) float64, rows ``R_*``: reward, cost (1.0 for a period whose class is conditionally
+      stable or worse), lift-off heights ``max(0, -min xi_i)`` over the period, support forces, min xi
+      and max |xi4| since reset, time since reset (control periods times ``dt``), the reward terms;
+    * B (5, n) bool: terminated, truncated, is_success, diverged, done (terminated or truncated);
+    * K (2, n) int64: stability class of the period, worst class since reset;
+
+    and the number of cranes done. Cost and lift-off heights are
+    :func:`crane_env.envs.safety.step_cost`'s."""
+    n = OUT.shape[0]
+    F = np.empty((R_SIZE, n))
+    B = np.empty((5, n), np.bool_)
+    K = np.empty((2, n), np.int64)
+    n_done = 0
+    for i in range(n):
+        F[R_REWARD, i] = OUT[i, O_REWARD]
+        F[R_COST, i] = 1.0 if OUT[i, O_CLASS] >= 1.0 else 0.0
+        for j in range(4):
+            v = -DIAG[i, D_MIN_XI + j]
+            F[R_LIFTED + j, i] = 0.0 if v < 0.0 else v  # np.maximum(v, 0.0), NaN kept
+            F[R_FORCE + j, i] = DIAG[i, D_FORCE + j]
+            F[R_MINXI + j, i] = EP[i, EP_MINXI + j]
+        F[R_MAXTILT, i] = EP[i, EP_MAXTILT]
+        F[R_TIME, i] = EP[i, EP_STEP] * dt
+        F[R_TERMS, i] = OUT[i, O_R_TIME]
+        F[R_TERMS + 1, i] = OUT[i, O_R_PROG]
+        F[R_TERMS + 2, i] = OUT[i, O_R_STAB]
+        F[R_TERMS + 3, i] = OUT[i, O_R_SUCC]
+        B[0, i] = OUT[i, O_TERM] > 0.5
+        B[1, i] = OUT[i, O_TRUNC] > 0.5
+        B[2, i] = OUT[i, O_SUCCESS] > 0.5
+        B[3, i] = OUT[i, O_DIVERGED] > 0.5
+        B[4, i] = B[0, i] or B[1, i]
+        n_done += B[4, i]
+        K[0, i] = np.int64(OUT[i, O_CLASS])
+        K[1, i] = np.int64(EP[i, EP_WORST])
+    return F, B, K, n_done
+
+
 @njit(cache=True, parallel=True)
 def step_many(X, U, UD, A, EP, P, cfg, cap, WORK, DIAG, OBS, OUT, active):
-    """:func:`crane_step` for every crane i with ``active[i]`` (in parallel, one row per crane)."""
+    """:func:`crane_step` for every crane i with ``active[i]`` (in parallel, one row per crane), then
+    :func:`step_returns` of every crane (in the same call: one dispatch from Python per step)."""
     for i in prange(X.shape[0]):
         if active[i]:
             crane_step(X[i], U[i], UD[i], A[i], EP[i], P[i], cfg, cap, WORK[i], DIAG[i], OBS[i], OUT[i])
+    return step_returns(OUT, DIAG, EP, cfg[C_DT])
 
 
 @njit(cache=True)
@@ -367,6 +420,7 @@ def step_many_serial(X, U, UD, A, EP, P, cfg, cap, WORK, DIAG, OBS, OUT, active)
     for i in range(X.shape[0]):
         if active[i]:
             crane_step(X[i], U[i], UD[i], A[i], EP[i], P[i], cfg, cap, WORK[i], DIAG[i], OBS[i], OUT[i])
+    return step_returns(OUT, DIAG, EP, cfg[C_DT])
 
 
 @njit(cache=True)

@@ -140,6 +140,10 @@ def action_space() -> spaces.Box:
 def check_actions(action, n: int | None = None) -> np.ndarray:
     """float64 copy of the action(s); raises ValueError on a wrong shape, NaN or inf."""
     shape = (4,) if n is None else (n, 4)
+    if type(action) is np.ndarray and action.dtype.kind == "f" and action.shape == shape:  # the usual case
+        a = action.astype(np.float64, order="C")  # a copy
+        if np.isfinite(a).all():
+            return a
     try:
         raw = np.asarray(action)
     except (ValueError, TypeError):  # ragged

@@ -53,8 +53,10 @@ OPTION_KEYS = (
 )
 MAX_DRAW_ROUNDS = 200
 #: batches of fewer cranes than this are reset and stepped by the serial kernels (same results bit
-#: for bit): a few cranes cannot use a thread pool, and waking one costs milliseconds when another
-#: process keeps the cores busy (issue 9). Not tuned: the machine it was written on was shared.
+#: for bit): a few cranes gain little from a thread pool and pay for waking it. Measured on 2 cores
+#: (sleeping idle threads, OMP_WAIT_POLICY=PASSIVE, see crane_env/__init__.py), ms per step serial /
+#: parallel: 4 cranes 0.32 / 0.26 idle, 0.37 / 0.51 with another process busy; 16 cranes 1.13 / 0.93
+#: idle, 1.51 / 1.45 busy (issue 9).
 PARALLEL_MIN_CRANES = 16
 
 

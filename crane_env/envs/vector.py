@@ -9,7 +9,7 @@ from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
 from crane_env.physics import equations as eq
-from crane_env.physics.integrators import D_FORCE, DIAG_SIZE, make_work, work_size
+from crane_env.physics.integrators import DIAG_SIZE, make_work, work_size
 from crane_env.physics.stability import STABILITY_NAMES
 from crane_env.physics.validation import InputTypeError, number, show
 
@@ -17,10 +17,15 @@ from . import core as C
 from .config import CONTROL_PERIOD
 from .crane import RENDER_FPS, ObservationNoise, action_space, check_actions, make_setup
 from .observation import decode_observation, observation_space
-from .safety import lmi_observation, step_cost
+from .safety import lmi_observation
 from .tasks import PARALLEL_MIN_CRANES, CraneSetup
 
 _NAMES = np.array(STABILITY_NAMES, dtype=object)
+#: Gymnasium's "_key" masks of a step's info entries (TruckCraneEnv._info's keys)
+_INFO_MASKS = tuple("_" + key for key in (
+    "cost", "constraint_values", "stability", "stability_class", "worst_stability", "support_forces", "min_xi",
+    "max_tilt", "time", "is_success", "diverged", "reward_time", "reward_progress", "reward_stability",
+    "reward_success"))
 #: most cranes of one batched environment (about 1 kB of state each)
 MAX_NUM_ENVS = 10**6
 
@@ -98,7 +103,12 @@ class TruckCraneVectorEnv(VectorEnv):
         self._OBS = np.zeros((n, C.OBS_SIZE), dtype=np.float32)
         self._OUT = np.zeros((n, C.O_SIZE))
         self._autoreset = np.zeros(n, dtype=np.bool_)
+        self._ended = False  # self._autoreset.any(), kept without a reduction per step
+        # parallel for large batches; a small one would wait for threads more than it gains
+        self._kernel = C.step_many if n >= PARALLEL_MIN_CRANES else C.step_many_serial
         self._all = np.ones(n, dtype=np.bool_)
+        self._every = np.ones(n, dtype=np.bool_)
+        self._every.flags.writeable = False
         self._has_reset = False
         self._renderer = None  # built at the first render() (render_mode None: never)
 
@@ -121,6 +131,7 @@ class TruckCraneVectorEnv(VectorEnv):
         options = {k: _rows_of(v, rows, self.num_envs) for k, v in options.items()}
         self._reset_rows(rows, options)
         self._autoreset[rows] = False
+        self._ended = bool(self._autoreset.any())
         self._has_reset = True
         return self._observation(), self._info()
 
@@ -129,11 +140,11 @@ class TruckCraneVectorEnv(VectorEnv):
             raise RuntimeError("call reset() before step()")
         a = check_actions(actions, self.num_envs)
         n = self.num_envs
-        if self.autoreset_mode == AutoresetMode.NEXT_STEP and self._autoreset.any():
+        if self.autoreset_mode == AutoresetMode.NEXT_STEP and self._ended:
             rows = np.flatnonzero(self._autoreset)
             self._reset_rows(rows, {})
             active = ~self._autoreset
-        elif self.autoreset_mode == AutoresetMode.DISABLED and self._autoreset.any():
+        elif self.autoreset_mode == AutoresetMode.DISABLED and self._ended:
             # a finished crane is not stepped again until it is reset: it keeps its last state and
             # step outputs (the same done flags, reward and info as at its end)
             rows = None
@@ -141,28 +152,27 @@ class TruckCraneVectorEnv(VectorEnv):
         else:
             rows = None
             active = self._all
-        self._run_kernel(a, active)
-        out = self._OUT  # rows reset above: zeroed by observe_start (reward 0, not done)
-        term = out[:, C.O_TERM] > 0.5
-        trunc = out[:, C.O_TRUNC] > 0.5
-        done = term | trunc
-        reward = out[:, C.O_REWARD].copy()
-        if self.autoreset_mode == AutoresetMode.SAME_STEP and done.any():
+        # rows reset above: zeroed by observe_start (reward 0, not done)
+        ret = self._run_kernel(a, active)
+        F, B, _, n_done = ret
+        reward, term, trunc, done = F[C.R_REWARD], B[0], B[1], B[4]
+        if self.autoreset_mode == AutoresetMode.SAME_STEP and n_done:
             final_obs = np.full(n, None, dtype=object)
             ended = self._observation()
             for i in np.flatnonzero(done):
                 final_obs[i] = ended[i]
-            final_info = self._info()
+            final_info = self._info(ret)
             self._reset_rows(np.flatnonzero(done), {})
             info = self._info()
             info["final_obs"], info["_final_obs"] = final_obs, done.copy()
             info["final_info"], info["_final_info"] = final_info, done.copy()
         else:
-            info = self._info()
+            info = self._info(ret)
         if self.autoreset_mode == AutoresetMode.NEXT_STEP:
-            self._autoreset = done
+            self._autoreset, self._ended = done, n_done > 0
         elif self.autoreset_mode == AutoresetMode.DISABLED:
             self._autoreset |= done
+            self._ended = self._ended or n_done > 0
         return self._observation(), reward, term, trunc, info
 
     def advance(self, actions) -> dict[str, np.ndarray]:
@@ -176,21 +186,17 @@ class TruckCraneVectorEnv(VectorEnv):
         if not self._has_reset:
             raise RuntimeError("call reset() before advance()")
         a = check_actions(actions, self.num_envs)
-        self._run_kernel(a, ~self._autoreset if self._autoreset.any() else self._all)
-        out = self._OUT
-        term = out[:, C.O_TERM] > 0.5
-        trunc = out[:, C.O_TRUNC] > 0.5
-        self._autoreset |= term | trunc
-        return {"terminated": term, "truncated": trunc, "is_success": out[:, C.O_SUCCESS] > 0.5,
-                "stability_class": out[:, C.O_CLASS].astype(np.int64), "cost": step_cost(out, self._DIAG)[0],
-                "time": self._EP[:, C.EP_STEP] * self.config.dt,
-                "support_forces": self._DIAG[:, D_FORCE : D_FORCE + 4].copy()}
+        F, B, K, n_done = self._run_kernel(a, ~self._autoreset if self._ended else self._all)
+        self._autoreset |= B[4]
+        self._ended = self._ended or n_done > 0
+        return {"terminated": B[0], "truncated": B[1], "is_success": B[2], "stability_class": K[0],
+                "cost": F[C.R_COST], "time": F[C.R_TIME], "support_forces": F[C.R_FORCE : C.R_FORCE + 4].T}
 
-    def _run_kernel(self, a: np.ndarray, active: np.ndarray) -> None:
-        """One control period of the cranes with ``active`` (compiled; in parallel for large batches)."""
-        kernel = C.step_many if self.num_envs >= PARALLEL_MIN_CRANES else C.step_many_serial
-        kernel(self._X, self._U, self._UD, a, self._EP, self._P, self._cfg, self._cap, self._WORK,
-               self._DIAG, self._OBS, self._OUT, active)
+    def _run_kernel(self, a: np.ndarray, active: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, int]:
+        """One control period of the cranes with ``active`` (compiled; in parallel for large batches);
+        returns :func:`~crane_env.envs.core.step_returns` of every crane."""
+        return self._kernel(self._X, self._U, self._UD, a, self._EP, self._P, self._cfg, self._cap, self._WORK,
+                            self._DIAG, self._OBS, self._OUT, active)
 
     def observations(self) -> np.ndarray:
         """(n, obs size) the observations of every crane now (as step() returns them)."""
@@ -223,30 +229,30 @@ class TruckCraneVectorEnv(VectorEnv):
         C.observe_start(self._X, self._U, self._UD, self._EP, self._P, self._cfg, self._cap, self._DIAG,
                         self._OBS, self._OUT, rows.astype(np.int64))
 
-    def _info(self) -> dict[str, Any]:
-        out, ep = self._OUT, self._EP
-        cls = out[:, C.O_CLASS].astype(np.int64)
-        cost, lifted = step_cost(out, self._DIAG)
+    def _info(self, returns: tuple | None = None) -> dict[str, Any]:
+        """The info dict of the cranes now, from :func:`~crane_env.envs.core.step_returns` (given by
+        step(), which has computed them already, else computed here); every entry is a fresh array
+        (or a view of one)."""
+        F, B, K, _ = C.step_returns(self._OUT, self._DIAG, self._EP, self.config.dt) if returns is None else returns
         info = {
-            "cost": cost,
-            "constraint_values": lifted,
-            "stability": _NAMES[cls],
-            "stability_class": cls,
-            "worst_stability": _NAMES[ep[:, C.EP_WORST].astype(np.int64)],
-            "support_forces": self._DIAG[:, D_FORCE : D_FORCE + 4].copy(),
-            "min_xi": ep[:, C.EP_MINXI : C.EP_MINXI + 4].copy(),
-            "max_tilt": ep[:, C.EP_MAXTILT].copy(),
-            "time": ep[:, C.EP_STEP] * self.config.dt,
-            "is_success": out[:, C.O_SUCCESS] > 0.5,
-            "diverged": out[:, C.O_DIVERGED] > 0.5,
-            "reward_time": out[:, C.O_R_TIME].copy(),
-            "reward_progress": out[:, C.O_R_PROG].copy(),
-            "reward_stability": out[:, C.O_R_STAB].copy(),
-            "reward_success": out[:, C.O_R_SUCC].copy(),
+            "cost": F[C.R_COST],
+            "constraint_values": F[C.R_LIFTED : C.R_LIFTED + 4].T,
+            "stability": _NAMES[K[0]],
+            "stability_class": K[0],
+            "worst_stability": _NAMES[K[1]],
+            "support_forces": F[C.R_FORCE : C.R_FORCE + 4].T,
+            "min_xi": F[C.R_MINXI : C.R_MINXI + 4].T,
+            "max_tilt": F[C.R_MAXTILT],
+            "time": F[C.R_TIME],
+            "is_success": B[2],
+            "diverged": B[3],
+            "reward_time": F[C.R_TERMS],
+            "reward_progress": F[C.R_TERMS + 1],
+            "reward_stability": F[C.R_TERMS + 2],
+            "reward_success": F[C.R_TERMS + 3],
         }
-        mask = np.ones(self.num_envs, dtype=np.bool_)
-        for key in list(info):
-            info["_" + key] = mask
+        for key in _INFO_MASKS:
+            info[key] = self._every  # read-only: every crane has every entry
         return info
 
     def render(self):
