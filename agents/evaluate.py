@@ -248,13 +248,23 @@ def settle(base, seconds: float, on_step=None) -> float:
     return float(np.max(np.abs(np.array(x4) - ref)))
 
 
+def episode_outcome(info: dict[str, Any]) -> tuple[bool, bool, bool]:
+    """(success, tipped, lifted) of an episode from the info of its last step: success is
+    ``info["is_success"]``; tipped and lifted read the worst stability class since reset (2: two
+    supports lifted, the paper's "unstable"; 1 or more: a support lifted at some time). The one
+    definition of :class:`Episode`'s outcome, also used by the demonstrator's data collection."""
+    from crane_env.physics.stability import STABILITY_NAMES
+
+    worst = STABILITY_NAMES.index(info["worst_stability"])
+    return bool(info["is_success"]), worst == 2, worst >= 1
+
+
 def run_episode(env, policy, seed: int, index: int = 0, settle_s: float | None = DEFAULT_SETTLE,
                 record: bool = False) -> Episode:
     """One episode from ``env.reset(seed=seed)`` with deterministic actions of ``policy`` (SB3's
     ``predict``); after a success the crane is held for ``settle_s`` seconds with zero commands
     (residual oscillation; None: not measured). ``record``: keep the per-period trace (figures)."""
     from crane_env.envs.observation import decode_observation
-    from crane_env.physics.stability import STABILITY_NAMES
 
     from .baselines import lower_bound_time
 
@@ -276,11 +286,10 @@ def run_episode(env, policy, seed: int, index: int = 0, settle_s: float | None =
         if terminated or truncated:
             break
     n = len(rec.obs) - 1  # control periods of the episode (the first entry is the reset)
-    worst = STABILITY_NAMES.index(info["worst_stability"])
-    success = bool(info["is_success"])
+    success, tipped, lifted = episode_outcome(info)
     end = float(info["time"])
     residual = settle(base, settle_s, rec if record else None) if success and settle_s is not None else None
-    return Episode(index=index, seed=seed, success=success, tipped=worst == 2, lifted=worst >= 1,
+    return Episode(index=index, seed=seed, success=success, tipped=tipped, lifted=lifted,
                    end_time=end, completion_time=end if success else None, lower_bound=float(bound),
                    min_xi=float(min(info["min_xi"])), max_abs_xi4=float(info["max_tilt"]), steps=n,
                    cond_steps=int(np.sum(np.array(rec.cls[1:n + 1]) == 1)), residual_xi4=residual,

@@ -126,6 +126,8 @@ def collect(venv, expert, episodes: int, learner=None, progress=None, noise=None
     or, if given, with ``learner(obs) -> actions``, plus Gaussian ``noise`` (std per drive, from
     ``rng``) on the executed commands; return (observations, demonstrator actions, stats).
     """
+    from .evaluate import episode_outcome
+
     obs_list, act_list = [], []
     done_eps = successes = tips = 0
     obs = venv.reset()
@@ -139,9 +141,10 @@ def collect(venv, expert, episodes: int, learner=None, progress=None, noise=None
             executed = np.clip(executed + rng.normal(size=executed.shape) * noise, -1.0, 1.0).astype(np.float32)
         obs, _, dones, infos = venv.step(executed)
         for i in np.flatnonzero(dones):
+            success, tipped, _ = episode_outcome(infos[i])
             done_eps += 1
-            successes += bool(infos[i].get("is_success", False))
-            tips += int(infos[i].get("stability_class", 0)) == 2
+            successes += success
+            tips += tipped
             if progress is not None:
                 progress.update(1)
     stats = {"episodes": done_eps, "success_rate": successes / done_eps, "tip_rate": tips / done_eps}

@@ -72,6 +72,26 @@ def check_out_dir(out: Path, flag: str = "--out", refuse: Callable[[Path], str |
         raise UserError(f"{flag} {out}: cannot create it ({parent} is not writable)")
 
 
+def check_report_folder(out: Path, files, index: str, marker: str, what: str = "report", flag: str = "--out") -> None:
+    """:func:`check_out_dir` for a command that writes the fixed set of file names ``files`` into a
+    folder: a non-empty folder is accepted only when it holds nothing else and its ``index`` file
+    carries ``marker`` (a previous ``what`` of the same command, which is then overwritten)."""
+    files = set(files)
+
+    def refuse(out: Path) -> str | None:
+        entries = sorted(os.listdir(out))
+        foreign = [e for e in entries if e not in files]
+        index_file = out / index
+        is_report = index_file.is_file() and marker in index_file.read_text(encoding="utf-8", errors="replace")
+        if foreign or not is_report:
+            detail = f"e.g. {foreign[0]!r}" if foreign else f"no {index} written by this command"
+            return (f"{flag} {out}: refusing to overwrite a non-empty directory that is not a previous {what} "
+                    f"({detail}); choose an empty or new directory")
+        return None
+
+    check_out_dir(out, flag, refuse)
+
+
 def run_main(prog: str, body: Callable[[], object], interrupted: str | Callable[[], str] = "interrupted") -> int:
     """Run a command's ``body``: a UserError is one line on stderr and exit status 2, Ctrl-C one
     line (``interrupted``, or what it returns when it is a function) and exit status 130; any

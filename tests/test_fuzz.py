@@ -120,46 +120,34 @@ def refused(err, strict) -> None:
         assert "no feasible episode" in str(err), str(err)
 
 
-def check_single(env, options, actions, seed, strict):
+def _or_refused(call, strict):
+    """``call()``, or None when it refuses clearly (a draw with no feasible episode, a bad action)."""
     try:
-        obs, info = env.reset(seed=seed, options=options)
+        return call()
     except CLEAR as err:
         refused(err, strict)
+        return None
+
+
+def check_rollout(env, options, actions, seed, strict):
+    """Reset ``env`` (single or batched) with ``options`` and step it through ``actions`` (one crane's
+    action is given to every crane of a batch): every output in its space and finite, or a clear
+    refusal, which ends the rollout."""
+    batched = isinstance(env, TruckCraneVectorEnv)
+    if _or_refused(lambda: env.reset(seed=seed, options=options), strict) is None:
         return
-    assert env.observation_space.contains(obs), obs
     for a in actions:
-        try:
-            obs, reward, term, trunc, info = env.step(a)
-        except CLEAR as err:  # an autoreset's draw, or a bad action
-            refused(err, strict)
+        if batched and isinstance(a, np.ndarray) and a.shape == (4,) and a.dtype.kind == "f":
+            a = np.broadcast_to(a, (env.num_envs, 4))
+        out = _or_refused(lambda a=a: env.step(a), strict)  # an autoreset's draw, or a bad action
+        if out is None:
             return
+        obs, reward, term, trunc, info = out
         assert env.observation_space.contains(obs), obs
-        assert math.isfinite(reward), reward
-        assert np.all(np.isfinite(info["support_forces"])) and np.all(np.isfinite(info["min_xi"]))
-        if term or trunc:
-            try:
-                obs, info = env.reset()
-            except CLEAR as err:
-                refused(err, strict)
-                return
-
-
-def check_vector(vec, options, actions, seed, strict):
-    try:
-        obs, info = vec.reset(seed=seed, options=options)
-    except CLEAR as err:
-        refused(err, strict)
-        return
-    for a in actions:
-        one = isinstance(a, np.ndarray) and a.shape == (4,) and a.dtype.kind == "f"
-        batch = np.broadcast_to(a, (vec.num_envs, 4)) if one else a
-        try:
-            obs, reward, term, trunc, info = vec.step(batch)
-        except CLEAR as err:  # an autoreset's draw, or a bad action
-            refused(err, strict)
-            return
-        assert vec.observation_space.contains(obs), obs
         assert np.all(np.isfinite(reward)), reward
+        assert np.all(np.isfinite(info["support_forces"])) and np.all(np.isfinite(info["min_xi"]))
+        if not batched and (term or trunc) and _or_refused(env.reset, strict) is None:
+            return
 
 
 actions_valid = st.lists(st.lists(st.floats(-1.5, 1.5), min_size=4, max_size=4).map(np.array),
@@ -182,10 +170,10 @@ def test_valid_inputs_keep_observations_in_space_and_rewards_finite(crane, kwarg
         assert_clear(err)
         assume(False)
     options = data.draw(reset_options(params))
-    check_single(env, options, actions, seed, strict=True)
+    check_rollout(env, options, actions, seed, strict=True)
     vec = TruckCraneVectorEnv(num_envs=num_envs, params=params, **kwargs)
     per_crane = {k: np.full(num_envs, v) for k, v in options.items()}
-    check_vector(vec, per_crane, actions, seed, strict=True)
+    check_rollout(vec, per_crane, actions, seed, strict=True)
 
 
 @pytest.mark.filterwarnings("ignore")
@@ -214,15 +202,15 @@ def test_fuzz_inputs_give_finite_outputs_or_clear_errors(data, seed):
         st.lists(st.floats(-1, 1), min_size=4, max_size=4).map(np.array),
         JUNK), min_size=1, max_size=5))
     num_envs = data.draw(st.one_of(st.integers(1, 3), JUNK))
-    for make, check in ((lambda: TruckCraneEnv(params=params, **kwargs), check_single),
-                        (lambda: TruckCraneVectorEnv(num_envs=num_envs, params=params, **kwargs), check_vector)):
+    for make in (lambda: TruckCraneEnv(params=params, **kwargs),
+                 lambda: TruckCraneVectorEnv(num_envs=num_envs, params=params, **kwargs)):
         try:
             env = make()
         except BaseException as err:  # noqa: B036
             assert_clear(err)
             continue
         try:
-            check(env, options, actions, seed, strict=False)
+            check_rollout(env, options, actions, seed, strict=False)
         except AssertionError:
             raise
         except BaseException as err:  # noqa: B036

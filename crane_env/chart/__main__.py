@@ -12,14 +12,13 @@ from __future__ import annotations
 
 import argparse
 import math
-import os
 import shlex
 import sys
 import time
 from collections.abc import Iterable
 from pathlib import Path
 
-from .._io import UserError, check_out_dir, run_main
+from .._io import UserError, check_report_folder, run_main
 from ..physics.params import CraneParams
 from ..physics.rating import SECTORS
 
@@ -63,18 +62,7 @@ def check_report_dir(out: Path) -> None:
     """Refuse a DIR that is a file or holds anything but a previous report of this command."""
     from .report import REPORT_FILES, REPORT_MARKER, SUMMARY
 
-    def refuse(out: Path) -> str | None:
-        entries = sorted(os.listdir(out))
-        foreign = [e for e in entries if e not in REPORT_FILES]
-        summary = out / SUMMARY
-        is_report = summary.is_file() and REPORT_MARKER in summary.read_text(encoding="utf-8", errors="replace")
-        if foreign or not is_report:
-            what = f"e.g. {foreign[0]!r}" if foreign else f"no {SUMMARY} written by this command"
-            return (f"--out {out}: refusing to overwrite a non-empty directory that is not a previous chart "
-                    f"report ({what}); choose an empty or new directory")
-        return None
-
-    check_out_dir(out, "--out", refuse)
+    check_report_folder(out, REPORT_FILES, SUMMARY, REPORT_MARKER, what="chart report")
 
 
 def _parser() -> argparse.ArgumentParser:

@@ -372,8 +372,7 @@ def step_returns(OUT, DIAG, EP, dt):
     * B (5, n) bool: terminated, truncated, is_success, diverged, done (terminated or truncated);
     * K (2, n) int64: stability class of the period, worst class since reset;
 
-    and the number of cranes done. Cost and lift-off heights are
-    :func:`crane_env.envs.safety.step_cost`'s."""
+    and the number of cranes done. Cost and lift-off heights are those of :mod:`crane_env.envs.safety`."""
     n = OUT.shape[0]
     F = np.empty((R_SIZE, n))
     B = np.empty((5, n), np.bool_)

@@ -10,7 +10,7 @@ import numpy as np
 from gymnasium import spaces
 
 from crane_env.physics import equations as eq
-from crane_env.physics.integrators import D_FORCE, DIAG_SIZE, make_work, work_size
+from crane_env.physics.integrators import D_FORCE, D_MIN_XI, DIAG_SIZE, make_work, work_size
 from crane_env.physics.params import CraneParams
 from crane_env.physics.stability import STABILITY_NAMES
 from crane_env.physics.validation import InputTypeError, float_array, number, number_pair, show
@@ -26,7 +26,7 @@ from .config import (
     _distribution_range,
 )
 from .observation import OBSERVATION_LAYOUT, decode_observation, observation_space, observation_table
-from .safety import lmi_observation, step_cost
+from .safety import lmi_observation
 from .tasks import CraneSetup
 
 RENDER_FPS = 10
@@ -403,10 +403,9 @@ class TruckCraneEnv(gym.Env):
     def _info(self) -> dict[str, Any]:
         out, ep = self._out, self._ep[0]
         cls = int(out[C.O_CLASS])
-        cost, lifted = step_cost(out[None], self._diag[None])
-        return {
-            "cost": float(cost[0]),
-            "constraint_values": lifted[0],
+        return {  # cost and constraint values: crane_env.envs.safety's definitions
+            "cost": 1.0 if out[C.O_CLASS] >= 1.0 else 0.0,
+            "constraint_values": np.maximum(-self._diag[D_MIN_XI : D_MIN_XI + 4], 0.0),
             "stability": STABILITY_NAMES[cls],
             "stability_class": cls,
             "worst_stability": STABILITY_NAMES[int(ep[C.EP_WORST])],

@@ -19,7 +19,6 @@ from __future__ import annotations
 
 import numpy as np
 
-from crane_env.physics.integrators import D_MIN_XI
 from crane_env.physics.rating import RatedChart
 
 from . import core as C
@@ -52,11 +51,3 @@ def lmi_observation(chart: RatedChart, U: np.ndarray, EP: np.ndarray) -> np.ndar
         out[:, 0] = np.where(now > 0.0, np.minimum(load / np.maximum(now, 1e-300), C.OBS_CLIP), C.OBS_CLIP)
         out[:, 1] = np.where(ahead > 0.0, np.minimum(load / np.maximum(ahead, 1e-300), C.OBS_CLIP), C.OBS_CLIP)
     return out
-
-
-def step_cost(out: np.ndarray, diag: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """(cost (n,), constraint values (n, 4)) of one control period from the step outputs (n, O_SIZE)
-    and diagnostics (n, DIAG_SIZE)."""
-    lifted = np.maximum(-diag[:, D_MIN_XI : D_MIN_XI + 4], 0.0)
-    cost = (out[:, C.O_CLASS] >= 1.0).astype(np.float64)
-    return cost, lifted

@@ -21,7 +21,8 @@ from .registration import ENV_IDS, MANOEUVRE_IDS
 from .vector import TruckCraneVectorEnv
 
 #: per-crane info keys copied into SB3's info dicts
-_INFO_KEYS = ("stability", "stability_class", "support_forces", "min_xi", "time", "is_success")
+_INFO_KEYS = ("stability", "stability_class", "worst_stability", "cost", "support_forces", "min_xi", "time",
+              "is_success")
 
 
 class _BatchVecEnv(VecEnv):

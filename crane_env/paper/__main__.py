@@ -16,13 +16,12 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
 import sys
 import time
 from collections.abc import Iterable
 from pathlib import Path
 
-from .._io import UserError, atomic_write_text, check_out_dir, run_main
+from .._io import UserError, atomic_write_text, check_report_folder, run_main
 from ..physics.cases import paper_cases
 from ..physics.model import SimulationDiverged
 from .cases import PAPER_FIGURES, REPORT_FILES, REPORT_MARKER
@@ -34,19 +33,7 @@ PROG = "python -m crane_env.paper"
 
 def check_report_dir(out: Path) -> None:
     """Refuse a DIR that is a file or holds anything but a previous report of this command."""
-
-    def refuse(out: Path) -> str | None:
-        entries = sorted(os.listdir(out))
-        foreign = [e for e in entries if e not in REPORT_FILES]
-        report = out / "report.md"
-        is_report = report.is_file() and REPORT_MARKER in report.read_text(encoding="utf-8", errors="replace")
-        if foreign or not is_report:
-            what = f"e.g. {foreign[0]!r}" if foreign else "no report.md written by this command"
-            return (f"--out {out}: refusing to overwrite a non-empty directory that is not a previous report "
-                    f"({what}); choose an empty or new directory")
-        return None
-
-    check_out_dir(out, "--out", refuse)
+    check_report_folder(out, REPORT_FILES, "report.md", REPORT_MARKER)
 
 
 def _parser() -> argparse.ArgumentParser:

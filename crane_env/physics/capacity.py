@@ -24,6 +24,7 @@ import numpy as np
 from numba import njit
 
 from . import equations as eq
+from .grid import bilinear
 from .layout import Layout
 from .model import CraneModel
 from .params import CraneParams
@@ -51,33 +52,18 @@ CAP_HEADER = CAP_LAYOUT.seal(globals(), "CAP_")
 def capacity_lookup(cap, th2, e1):
     """Lift-off load [kg] at boom angle th2 [rad] and boom length e1 [m]: bilinear in the table
     (clamped to its ranges)."""
-    n1 = int(cap[CAP_N_THETA2])
-    n2 = int(cap[CAP_N_ETA1])
-    s = (th2 - cap[CAP_THETA2_LO]) / (cap[CAP_THETA2_HI] - cap[CAP_THETA2_LO]) * (n1 - 1)
-    # a boom that does not telescope (base length = longest length) has one column of lengths
-    if cap[CAP_ETA1_HI] > cap[CAP_ETA1_LO]:
-        t = (e1 - cap[CAP_ETA1_LO]) / (cap[CAP_ETA1_HI] - cap[CAP_ETA1_LO]) * (n2 - 1)
-    else:
-        t = 0.0
-    s = min(max(s, 0.0), n1 - 1.0)
-    t = min(max(t, 0.0), n2 - 1.0)
-    i = min(int(s), n1 - 2)
-    j = min(int(t), n2 - 2)
-    fs = s - i
-    ft = t - j
-    b = CAP_HEADER
-    v00 = cap[b + i * n2 + j]
-    v01 = cap[b + i * n2 + j + 1]
-    v10 = cap[b + (i + 1) * n2 + j]
-    v11 = cap[b + (i + 1) * n2 + j + 1]
-    return (1 - fs) * ((1 - ft) * v00 + ft * v01) + fs * ((1 - ft) * v10 + ft * v11)
+    return bilinear(cap, CAP_HEADER, int(cap[CAP_N_THETA2]), int(cap[CAP_N_ETA1]), cap[CAP_THETA2_LO],
+                    cap[CAP_THETA2_HI], cap[CAP_ETA1_LO], cap[CAP_ETA1_HI], th2, e1)
 
 
 @njit(cache=True)
-def min_force_360(P, th2, e1, rope, load):
-    """Smallest static support force over all slew angles [N] at one boom pose and load.
+def force_harmonics(P, th2, e1, rope, load, out):
+    """Static support forces [N] as first harmonics of the slew angle at one boom pose and load:
+    ``F_i(theta1) = out[0, i] + out[1, i] cos theta1 + out[2, i] sin theta1`` (exact for the
+    bilateral model, whose forces are affine in cos and sin of the slew angle: fitted at three slew
+    angles 120 deg apart).
 
-    ``P`` must be a bilateral parameter vector; its load entry is overwritten. Returns nan when a
+    ``P`` must be a bilateral parameter vector; its load entry is overwritten. Returns False when a
     static solution is not found.
     """
     P[eq.P_MQ] = load
@@ -88,22 +74,35 @@ def min_force_360(P, th2, e1, rope, load):
     u[3] = rope
     F = np.zeros(4)
     zero = np.zeros(5)
-    a = np.zeros(4)
-    b = np.zeros(4)
-    c = np.zeros(4)
+    for k in range(3):
+        for i in range(4):
+            out[k, i] = 0.0
     for k in range(3):
         th1 = 2.0 * math.pi * k / 3.0
         u[0] = th1
         if not static_state(P, u, q, False):
-            return np.nan
+            return False
         eq.support_forces(q, zero, P, F)
         for i in range(4):
-            a[i] += F[i] / 3.0
-            b[i] += 2.0 / 3.0 * F[i] * math.cos(th1)
-            c[i] += 2.0 / 3.0 * F[i] * math.sin(th1)
+            out[0, i] += F[i] / 3.0
+            out[1, i] += 2.0 / 3.0 * F[i] * math.cos(th1)
+            out[2, i] += 2.0 / 3.0 * F[i] * math.sin(th1)
+    return True
+
+
+@njit(cache=True)
+def min_force_360(P, th2, e1, rope, load):
+    """Smallest static support force over all slew angles [N] at one boom pose and load.
+
+    ``P`` must be a bilateral parameter vector; its load entry is overwritten. Returns nan when a
+    static solution is not found.
+    """
+    H = np.empty((3, 4))
+    if not force_harmonics(P, th2, e1, rope, load, H):
+        return np.nan
     worst = np.inf
     for i in range(4):
-        worst = min(worst, a[i] - math.sqrt(b[i] * b[i] + c[i] * c[i]))
+        worst = min(worst, H[0, i] - math.sqrt(H[1, i] * H[1, i] + H[2, i] * H[2, i]))
     return worst
 
 

@@ -39,6 +39,7 @@ from functools import lru_cache
 
 import numpy as np
 
+from .capacity import force_harmonics
 from .kinematics import radius as _radius
 from .lmi import (
     RC_ALPHA_FRONT,
@@ -50,7 +51,6 @@ from .lmi import (
     RC_N_THETA2,
     RC_THETA2_HI,
     RC_THETA2_LO,
-    force_harmonics,
     rated_many,
 )
 from .model import CraneModel
@@ -211,7 +211,7 @@ class _Statics:
             H = np.zeros((len(chunk), 3, 4))
             ok = np.ones(len(chunk), bool)
             for k, (th2, e1, load) in enumerate(chunk):
-                ok[k] = force_harmonics(self.P, th2, e1, load, H[k])
+                ok[k] = force_harmonics(self.P, th2, e1, 1.0, load, H[k])  # rope length: no static effect
             # F = h0 + h1 cos + h2 sin, in that order (as a single pose's); then tipping_margin's steps
             F = H[:, 1, None, :] * self._cos
             np.add(H[:, 0, None, :], F, out=F)
