@@ -107,8 +107,9 @@ class TruckCraneVectorEnv(VectorEnv):
         # parallel for large batches; a small one would wait for threads more than it gains
         self._kernel = C.step_many if n >= PARALLEL_MIN_CRANES else C.step_many_serial
         self._all = np.ones(n, dtype=np.bool_)
-        self._every = np.ones(n, dtype=np.bool_)
-        self._every.flags.writeable = False
+        every = np.ones(n, dtype=np.bool_)
+        every.flags.writeable = False
+        self._masks = dict.fromkeys(_INFO_MASKS, every)
         self._has_reset = False
         self._renderer = None  # built at the first render() (render_mode None: never)
 
@@ -251,8 +252,7 @@ class TruckCraneVectorEnv(VectorEnv):
             "reward_stability": F[C.R_TERMS + 2],
             "reward_success": F[C.R_TERMS + 3],
         }
-        for key in _INFO_MASKS:
-            info[key] = self._every  # read-only: every crane has every entry
+        info.update(self._masks)  # read-only: every crane has every entry
         return info
 
     def render(self):

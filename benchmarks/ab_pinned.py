@@ -1,0 +1,144 @@
+"""Throughput of two checkouts of crane_env measured at the same time, one pinned to each core.
+
+    python benchmarks/ab_pinned.py --a ../old-checkout --b . --sessions 6 --json
+
+On a shared 2-core machine the load moves within seconds, so runs one after the other (even
+interleaved) differ by 1.5x between rounds. Here both checkouts run simultaneously, ``--a`` on one
+core and ``--b`` on the other (``taskset``), so they see the same moment of the machine; the cores
+are swapped every session, since the two cores of a virtual machine differ too, and the ratio of a
+pair of sessions (geometric mean of B/A with A on core 0 and with A on core 1) cancels that. Each
+checkout runs with its own ``.venv/bin/python`` and one numba thread (``NUMBA_NUM_THREADS=1``: code
+efficiency per core):
+
+* ``single``: ``env.step`` calls per second of ``TruckCrane/Slew-v0`` through ``gymnasium.make``
+  (random actions in [-1, 1], resets included);
+* ``vec``: environment steps per second of the batched environment, 256 cranes, ``gymnasium.make_vec``;
+* ``model``: control periods per second of one crane in ``integrators.step_period``, as each
+  checkout's own ``benchmarks/bench_model.py --skip-accuracy`` measures it (``steps_per_s_trials``).
+
+Only the public API (``gymnasium.make`` of the registered id) is used for ``single`` and ``vec``, so
+any commit since the environments were registered can be compared. The JSON has, per quantity, the
+medians of A and B over all rounds, B/A per session and per core-swapped pair, and the geometric
+mean of the pairs (``ratio``: above 1, B is faster). Needs Linux ``taskset`` and 2 cores.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import statistics
+import subprocess
+import sys
+from pathlib import Path
+
+#: the code each checkout runs for ``single`` and ``vec`` (its own crane_env, its own Python)
+PROBE = r"""
+import json, sys, time
+import numpy as np, gymnasium as gym
+import crane_env  # noqa: F401  (registers the ids)
+rounds = int(sys.argv[1])
+env = gym.make("TruckCrane/Slew-v0"); env.reset(seed=0)
+acts = np.random.default_rng(0).uniform(-1, 1, (3000, 4)).astype(np.float32)
+vec = gym.make_vec("TruckCrane/Slew-v0", num_envs=256, vectorization_mode="vector_entry_point")
+vec.reset(seed=0)
+vacts = np.random.default_rng(1).uniform(-1, 1, (8, 256, 4)).astype(np.float32)
+def single(n):
+    t0 = time.perf_counter()
+    for a in acts[:n]:
+        _, _, te, tr, _ = env.step(a)
+        if te or tr:
+            env.reset()
+    return n / (time.perf_counter() - t0)
+def batched(n):
+    t0 = time.perf_counter()
+    for k in range(n):
+        vec.step(vacts[k % 8])
+    return n * 256 / (time.perf_counter() - t0)
+single(300); batched(5)  # compile / load from the cache, warm up
+out = {"single": [], "vec": []}
+for _ in range(rounds):
+    out["single"].append(single(3000))
+    out["vec"].append(batched(40))
+print(json.dumps(out))
+"""
+
+
+def _launch(checkout: Path, core: int, args: list[str]) -> subprocess.Popen:
+    env = {**os.environ, "NUMBA_NUM_THREADS": "1"}
+    return subprocess.Popen(["taskset", "-c", str(core), str(checkout / ".venv" / "bin" / "python"), *args],
+                            cwd=checkout, env=env, stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True)
+
+
+def _both(a: Path, b: Path, a_core: int, args: list[str]) -> tuple[dict, dict]:
+    """Run ``args`` in both checkouts at once, A on ``a_core``, B on the other; their last JSON lines."""
+    pa, pb = _launch(a, a_core, args), _launch(b, 1 - a_core, args)
+    out = []
+    for p, who in ((pa, a), (pb, b)):
+        stdout, _ = p.communicate()
+        lines = [line for line in stdout.splitlines() if line.startswith("{")]
+        if p.returncode != 0 or not lines:
+            sys.exit(f"ab_pinned.py: {' '.join(args[:2])} failed in {who} (exit {p.returncode})")
+        out.append(json.loads(lines[-1]))
+    return out[0], out[1]
+
+
+def compare(a: Path, b: Path, sessions: int, rounds: int, progress=None) -> dict:
+    series = {"single": ([], []), "vec": ([], []), "model": ([], [])}  # per session: (A trials, B trials)
+    for s in range(sessions):
+        a_core = s % 2
+        ra, rb = _both(a, b, a_core, ["-c", PROBE, str(rounds)])
+        for key in ("single", "vec"):
+            series[key][0].append(ra[key])
+            series[key][1].append(rb[key])
+        ma, mb = _both(a, b, a_core, ["benchmarks/bench_model.py", "--json", "--skip-accuracy", "--repeats",
+                                      str(rounds)])
+        series["model"][0].append(ma["steps_per_s_trials"])
+        series["model"][1].append(mb["steps_per_s_trials"])
+        if progress is not None:
+            progress(s + 1)
+    result = {"a": str(a), "b": str(b), "sessions": sessions, "rounds": rounds}
+    for key, (sa, sb) in series.items():
+        per_session = [statistics.median(y) / statistics.median(x) for x, y in zip(sa, sb, strict=True)]
+        pairs = [math.sqrt(per_session[i] * per_session[i + 1]) for i in range(0, len(per_session) - 1, 2)]
+        result[key] = {
+            "a_median": statistics.median(v for x in sa for v in x),
+            "b_median": statistics.median(v for y in sb for v in y),
+            "ratio_per_session": [round(r, 4) for r in per_session],
+            "ratio_per_pair": [round(r, 4) for r in pairs],
+            "ratio": round(math.exp(statistics.fmean(math.log(r) for r in pairs)), 4) if pairs else None,
+        }
+    return result
+
+
+def main(argv=None) -> None:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--a", type=Path, required=True, help="checkout A (with its own .venv), e.g. the old code")
+    ap.add_argument("--b", type=Path, required=True, help="checkout B, e.g. this one")
+    ap.add_argument("--sessions", type=int, default=6, help="sessions, cores swapped each (even; default 6)")
+    ap.add_argument("--rounds", type=int, default=10, help="timing rounds per session and quantity")
+    ap.add_argument("--json", action="store_true", help="print only the JSON object")
+    args = ap.parse_args(argv)
+    if args.sessions < 2 or args.sessions % 2:
+        ap.error(f"--sessions must be an even number >= 2 (core-swapped pairs), got {args.sessions}")
+    if args.rounds < 1:
+        ap.error(f"--rounds must be >= 1, got {args.rounds}")
+    for flag, path in (("--a", args.a), ("--b", args.b)):
+        if not (path / ".venv" / "bin" / "python").is_file() or not (path / "benchmarks" / "bench_model.py").is_file():
+            ap.error(f"{flag} {path}: not a crane_env checkout with its own .venv (need .venv/bin/python and "
+                     "benchmarks/bench_model.py)")
+    if (os.cpu_count() or 1) < 2:
+        ap.error("needs 2 cores (one per checkout)")
+    done = None if args.json else (lambda s: print(f"session {s}/{args.sessions} done", file=sys.stderr))
+    result = compare(args.a.resolve(), args.b.resolve(), args.sessions, args.rounds, done)
+    if not args.json:
+        for key in ("single", "vec", "model"):
+            r = result[key]
+            print(f"{key}: A {r['a_median']:,.0f}/s, B {r['b_median']:,.0f}/s, B/A {r['ratio']} "
+                  f"(core-swapped pairs {r['ratio_per_pair']})")
+    print(json.dumps(result))
+
+
+if __name__ == "__main__":
+    main()
