@@ -221,6 +221,7 @@ class GlyphCache:
         self._kern: dict = {}
         self._boxes: dict = {}
         self._lines: dict = {}
+        self._heights: dict = {}
 
     def advance(self, ch: str, prop, fkey) -> float:
         """Pen advance [px] of one character: width('l' ch 'l') - width('ll') by Agg's metrics."""
@@ -281,17 +282,28 @@ class GlyphCache:
     def _placed(self, s: str, prop, fkey, frac: float):
         """The glyphs of a line with its pen starting at ``frac`` px: [(coverage, column, row)]."""
         out, pen = [], frac
-        for j, ch in enumerate(s):
-            if j:
-                pen += self.kerning(s[j - 1], ch, prop, fkey)
-            i = math.floor(pen)
+        # the kept values looked up inline (a line not seen before is put together at every frame);
+        # ``missing``: a marker no kept value is (a glyph without ink is kept as None)
+        glyphs, adv, kern = self._glyphs, self._adv, self._kern
+        missing = glyphs
+        floor = math.floor
+        prev = None
+        for ch in s:
+            if prev is not None:
+                k = kern.get((prev, ch, fkey))
+                pen += self.kerning(prev, ch, prop, fkey) if k is None else k
+            i = floor(pen)
             q = round((pen - i) * GLYPH_SUBPIXEL)
             if q == GLYPH_SUBPIXEL:
                 i, q = i + 1, 0
-            g = self.glyph(ch, prop, fkey, q)
+            g = glyphs.get((ch, fkey, q), missing)
+            if g is missing:
+                g = self.glyph(ch, prop, fkey, q)
             if g is not None:
                 out.append((g[0], g[1] + i, g[2]))
-            pen += self.advance(ch, prop, fkey)
+            a = adv.get((ch, fkey))
+            pen += self.advance(ch, prop, fkey) if a is None else a
+            prev = ch
         return out
 
     def box(self, ch: str, prop, fkey):
@@ -319,19 +331,56 @@ class GlyphCache:
             self._boxes[key] = b
         return self._boxes[key]
 
+    def font_height_metrics(self, prop) -> tuple:
+        """(ascent, descent, line gap) [px] of a font from its OS/2 or hhea table, as matplotlib's
+        ``Text._get_layout`` reads them (``(None, None, None)`` when the font has neither): kept
+        per font."""
+        fkey = _font_key(prop)
+        out = self._heights.get(fkey)
+        if out is None:
+            from matplotlib.font_manager import fontManager, get_font
+
+            out = (None, None, None)
+            font = get_font(fontManager._find_fonts_by_props(prop))
+            for table_name, gap_key, ascent_key, descent_key in (
+                    ("OS/2", "sTypoLineGap", "sTypoAscender", "sTypoDescender"),
+                    ("hhea", "lineGap", "ascent", "descent")):
+                table = font.get_sfnt_table(table_name)
+                if table is None:
+                    continue
+                scale = 1 / font.get_sfnt_table("head")["unitsPerEm"] * prop.get_size_in_points() * self.dpi / 72
+                out = (table[ascent_key] * scale, -table[descent_key] * scale, table[gap_key] * scale)
+                break
+            self._heights[fkey] = out
+        return out
+
     def metrics(self, s: str, prop) -> tuple[float, float, float]:
         """(width, height, descent) [px] of a line as Agg measures it: the box around the glyphs'
         outlines at their pen positions."""
         fkey = _font_key(prop)
         pen, x0, x1, y0, y1 = 0.0, math.inf, -math.inf, math.inf, -math.inf
-        for j, ch in enumerate(s):
-            if j:
-                pen += self.kerning(s[j - 1], ch, prop, fkey)
-            b = self.box(ch, prop, fkey)
+        boxes, adv, kern = self._boxes, self._adv, self._kern  # (inline look-ups, as in _placed)
+        missing = boxes
+        prev = None
+        for ch in s:
+            if prev is not None:
+                k = kern.get((prev, ch, fkey))
+                pen += self.kerning(prev, ch, prop, fkey) if k is None else k
+            b = boxes.get((ch, fkey), missing)
+            if b is missing:
+                b = self.box(ch, prop, fkey)
             if b is not None:
-                x0, x1 = min(x0, pen + b[0]), max(x1, pen + b[1])
-                y0, y1 = min(y0, b[2]), max(y1, b[3])
-            pen += self.advance(ch, prop, fkey)
+                if pen + b[0] < x0:
+                    x0 = pen + b[0]
+                if pen + b[1] > x1:
+                    x1 = pen + b[1]
+                if b[2] < y0:
+                    y0 = b[2]
+                if b[3] > y1:
+                    y1 = b[3]
+            a = adv.get((ch, fkey))
+            pen += self.advance(ch, prop, fkey) if a is None else a
+            prev = ch
         if x0 > x1:
             return 0.0, 0.0, 0.0
         return x1 - x0, y1 - y0, max(0.0, -y0)
@@ -426,6 +475,11 @@ class GlyphTextRenderer:
 
     def __getattr__(self, name):
         return getattr(self._r, name)
+
+    def _get_font_height_metrics(self, prop):
+        # the hook Text._get_layout asks a renderer for before it reads the font's tables itself
+        # (matplotlib >= 3.10): the same figures, read once per font instead of at each layout
+        return self._cache.font_height_metrics(prop)
 
     def get_text_width_height_descent(self, s, prop, ismath):
         if ismath:
