@@ -365,6 +365,39 @@ def test_cached_glyph_text_matches_matplotlibs_own_text():
     assert near[ink_own].mean() > 0.97
 
 
+def test_plain_text_layout_is_matplotlibs_layout():
+    """The moving texts are laid out by _MemoLayout._plain_layout (matplotlib's Text._get_layout
+    arithmetic with the glyph cache's metrics): the same box, lines, offsets and corner as
+    matplotlib's own, number for number, for every moving text of a frame and for alignments and
+    line spacings the frame does not use."""
+    from matplotlib.text import Text
+
+    env = gym.make(ENV, render_mode="rgb_array")
+    env.reset(seed=0)
+    for _ in range(3):
+        env.step(SLEW)
+    env.render()
+    rend = env.unwrapped._renderer
+    renderer = rend._layout_renderer()
+    texts = [a for a in rend._moving if isinstance(a, Text) and a.get_text()]
+    fig = rend.fig
+    for ha, va, ma, spacing in (("left", "baseline", "right", 1.2), ("center", "center_baseline", "center", 1.0),
+                                ("right", "bottom", "left", "normal"), ("center", "top", "left", 1.5)):
+        t = fig.text(0.5, 0.5, "two lines,\nthe second longer: 12.5 kN", ha=ha, va=va, ma=ma, linespacing=spacing,
+                     fontsize=9.5, weight="bold" if spacing == 1.0 else "normal")
+        R._memo_layout(t)
+        texts.append(t)
+    assert len(texts) > 30
+    for t in texts:
+        key = t._layout_key(renderer)
+        assert t._plain(key), t.get_text()
+        bbox, info, (corner, size) = t._plain_layout(renderer, key[1])
+        bbox_m, info_m, (corner_m, size_m) = Text._get_layout(t, renderer)
+        assert bbox.bounds == bbox_m.bounds and info == info_m, t.get_text()
+        assert corner == corner_m and size == size_m, t.get_text()
+    env.close()
+
+
 def test_a_redraw_of_the_whole_figure_keeps_the_moving_artists():
     """A window resized or uncovered draws the whole figure, which leaves out the blitted artists;
     the renderer draws them again over it (draw_event), so the canvas still shows the frame."""

@@ -222,6 +222,7 @@ class GlyphCache:
         self._boxes: dict = {}
         self._lines: dict = {}
         self._heights: dict = {}
+        self._line_metrics: dict = {}
 
     def advance(self, ch: str, prop, fkey) -> float:
         """Pen advance [px] of one character: width('l' ch 'l') - width('ll') by Agg's metrics."""
@@ -385,14 +386,26 @@ class GlyphCache:
             return 0.0, 0.0, 0.0
         return x1 - x0, y1 - y0, max(0.0, -y0)
 
-    def line(self, s: str, prop, rgba: tuple, q: int):
+    def line_metrics(self, s: str, prop, fkey) -> tuple[float, float, float]:
+        """:meth:`metrics` of a line in the font of key ``fkey``, kept per line."""
+        key = (s, fkey)
+        m = self._line_metrics.get(key)
+        if m is None:
+            if len(self._line_metrics) > 20000:
+                self._line_metrics.clear()
+            m = self._line_metrics[key] = self.metrics(s, prop)
+        return m
+
+    def line(self, s: str, prop, rgba: tuple, q: int, fkey=None):
         """(RGBA image (h, w, 4) uint8, rows bottom up, column, row of its top) of a line in colour
         ``rgba`` with its pen at q / GLYPH_SUBPIXEL px and its baseline at row 0 (rows down); None
-        for no ink."""
-        fkey = _font_key(prop)
+        for no ink. ``fkey``: the font's key (:func:`_font_key`), if known."""
+        if fkey is None:
+            fkey = _font_key(prop)
         key = (s, fkey, rgba, q)
-        if key in self._lines:
-            return self._lines[key]
+        img = self._lines.get(key, self._lines)
+        if img is not self._lines:
+            return img
         placed = self._placed(s, prop, fkey, q / GLYPH_SUBPIXEL)
         img = None
         if placed:
@@ -401,9 +414,14 @@ class GlyphCache:
             w = max(c + g.shape[1] for g, c, _ in placed) - c0
             h = max(r + g.shape[0] for g, _, r in placed) - r0
             cov = np.zeros((h, w), np.float32)
+            end = c0  # the glyphs so far have ink left of this column only
             for g, c, r in placed:  # each glyph over the others, as Agg blends glyph after glyph
                 sl = cov[r - r0 : r - r0 + g.shape[0], c - c0 : c - c0 + g.shape[1]]
-                sl += g * (1.0 - sl)
+                if c >= end:  # over nothing yet: the blend below gives g itself
+                    sl[...] = g
+                else:
+                    sl += g * (1.0 - sl)
+                end = max(end, c + g.shape[1])
             im = np.empty((h, w, 4), np.uint8)
             im[..., :3] = np.round(np.asarray(rgba[:3]) * 255.0).astype(np.uint8)
             im[..., 3] = np.round(cov * (rgba[3] * 255.0)).astype(np.uint8)
@@ -418,21 +436,151 @@ class _MemoLayout:
     """Mixin of a text artist that keeps its layout (matplotlib's ``Text._get_layout``: line
     metrics, alignment offsets, box) per content: a layout does not depend on the text's position,
     only on what is written and how, so a frame repeats most of them. Given to the moving texts
-    (see :func:`_memo_layout`)."""
+    (see :func:`_memo_layout`). A plain text (horizontal, no mathtext, TeX, wrapping, path effects
+    or box) drawn through a :class:`GlyphTextRenderer` takes a shorter way: its layout is
+    :meth:`_plain_layout` (``Text._get_layout``'s arithmetic with the glyph cache's metrics) and
+    :meth:`draw` hands its lines straight to the glyph cache (``Text.draw``'s steps, those that
+    apply to such a text, in the same order with the same numbers: the same pixels)."""
 
     def _get_layout(self, renderer):
         if self.get_wrap():
             return super()._get_layout(renderer)
-        key = (self.get_text(), _font_key(self._fontproperties), self._horizontalalignment,
-               self._verticalalignment, self._multialignment, self.get_rotation(), self.get_rotation_mode(),
-               self._linespacing, self.get_usetex(), self.get_figure(root=True).dpi, id(renderer))
+        return self._kept_layout(self._layout_key(renderer), renderer)
+
+    def _layout_key(self, renderer) -> tuple:
+        """What a layout depends on: (text, font key, alignments, rotation, rotation mode, line
+        spacing, TeX, dpi, renderer)."""
+        return (self.get_text(), _font_key(self._fontproperties), self._horizontalalignment,
+                self._verticalalignment, self._multialignment, self.get_rotation(), self.get_rotation_mode(),
+                self._linespacing, self.get_usetex(), self.get_figure(root=True).dpi, id(renderer))
+
+    def _kept_layout(self, key, renderer):
         memo = self.__dict__.setdefault("_layout_memo", {})
         out = memo.get(key)
         if out is None:
             if len(memo) > 256:
                 memo.clear()
-            out = memo[key] = super()._get_layout(renderer)
+            if isinstance(renderer, GlyphTextRenderer) and self._plain(key):
+                out = self._plain_layout(renderer, key[1])
+            if out is None:
+                out = super()._get_layout(renderer)
+            memo[key] = out
         return out
+
+    def _plain(self, key) -> bool:
+        """A layout key (see _get_layout) of a text _plain_layout lays out as matplotlib would."""
+        text, _, _, _, _, rotation, rotation_mode, _, usetex, _, _ = key
+        return (rotation == 0.0 and rotation_mode != "anchor" and not usetex and "$" not in text
+                and self._horizontalalignment in ("left", "center", "right"))
+
+    def _plain_layout(self, renderer, fkey):
+        """``Text._get_layout`` (matplotlib 3.10-3.11) of a horizontal text without mathtext or TeX,
+        its line metrics from the glyph cache (what ``get_text_width_height_descent`` of the
+        GlyphTextRenderer answers) kept per line; None when the font gives no height metrics (then
+        matplotlib measures "lp" instead)."""
+        from matplotlib.transforms import Bbox
+
+        min_ascent, min_descent, line_gap = renderer._get_font_height_metrics(self._fontproperties)
+        if min_ascent is None or min_descent is None:
+            return None
+        lines = self.get_text().split("\n")
+        if len(lines) == 1:
+            line_gap = 0
+        metrics = renderer._cache.line_metrics
+        prop = self._fontproperties
+        wads, ys = [], []
+        thisy = 0.0
+        baseline = d = 0.0
+        for line in lines:
+            if line:
+                w, h, d = metrics(line, prop, fkey)
+            else:
+                w = h = d = 0
+            a = h - d
+            if self._linespacing == "normal":
+                a = max(a, min_ascent) + line_gap / 2
+                d = max(d, min_descent) + line_gap / 2
+            else:
+                line_height = self._linespacing * (min_ascent + min_descent)
+                leading = line_height - (a + d)
+                a += leading / 2
+                d += leading / 2
+            baseline = a - thisy
+            thisy -= a
+            wads.append((w, a, d))
+            ys.append(thisy)
+            thisy -= d
+        descent = d
+        ws = [w for w, a, d in wads]
+        width = max(ws)
+        xmin, xmax, ymax = 0, width, 0
+        ymin = ys[-1] - descent
+        malign = self._get_multialignment()
+        if malign == "left":
+            offset_layout = [(0.0, y) for y in ys]
+        elif malign == "center":
+            offset_layout = [(0.0 + width / 2 - w / 2, y) for y, w in zip(ys, ws, strict=True)]
+        else:  # right
+            offset_layout = [(0.0 + width - w, y) for y, w in zip(ys, ws, strict=True)]
+        size_horiz = (xmax - xmin, ymax - ymin)
+        width_rot, height_rot = xmax - xmin, ymax - ymin
+        halign, valign = self._horizontalalignment, self._verticalalignment
+        if self.get_rotation_mode() == "xtick":
+            halign = self._ha_for_angle(0.0)
+        elif self.get_rotation_mode() == "ytick":
+            valign = self._va_for_angle(0.0)
+        offsetx = xmin if halign == "left" else xmax if halign == "right" else (xmin + xmax) / 2
+        offsety = (ymin if valign == "bottom" else
+                   ymax if valign == "top" else
+                   (ymin + ymax) / 2 if valign == "center" else
+                   ymin + descent if valign == "baseline" else
+                   ymin + height_rot - baseline / 2)
+        bbox_rot = Bbox.from_bounds(xmin - offsetx, ymin - offsety, width_rot, height_rot)
+        xys = [(x - offsetx, y - offsety) for x, y in offset_layout]
+        xy_corner = (xmin - offsetx, ymin - offsety)
+        return bbox_rot, list(zip(lines, wads, xys, strict=True)), (xy_corner, size_horiz)
+
+    def draw(self, renderer):
+        if (not isinstance(renderer, GlyphTextRenderer) or self._bbox_patch is not None or self.get_wrap()
+                or self.get_path_effects() or self.get_rasterized() or self.get_agg_filter() is not None
+                or not isinstance(self._x, (float, int)) or not isinstance(self._y, (float, int))):
+            return super().draw(renderer)
+        self._renderer = renderer
+        if not self.get_visible():
+            return None
+        text = self.get_text()
+        if text == "":
+            return None
+        key = self._layout_key(renderer)
+        if not self._plain(key):
+            return super().draw(renderer)
+        _, info, _ = self._kept_layout(key, renderer)
+        posx, posy = self.get_transform().transform((float(self.convert_xunits(self._x)),
+                                                     float(self.convert_yunits(self._y))))
+        if not (math.isfinite(posx) and math.isfinite(posy)):
+            return super().draw(renderer)  # (which says why it draws nothing)
+        canvash = renderer.height
+        gc = renderer.new_gc()
+        gc.set_foreground(mcolors_to_rgba(self.get_color()), isRGBA=True)
+        gc.set_alpha(self.get_alpha())
+        gc.set_url(self._url)
+        gc.set_antialiased(self._antialiased)
+        gc.set_snap(self.get_snap())
+        self._set_gc_clip(gc)
+        rgba = tuple(float(v) for v in gc.get_rgb())
+        gc.set_alpha(1.0)  # the colour's alpha is in the line's image
+        fkey = key[1]
+        for line, _, (x, y) in info:
+            renderer.draw_line(gc, x + posx, canvash - (y + posy), line, self._fontproperties, rgba, fkey)
+        gc.restore()
+        self.stale = False
+        return None
+
+
+def mcolors_to_rgba(c):
+    from matplotlib.colors import to_rgba
+
+    return to_rgba(c)
 
 
 _MEMO_CLASSES: dict[type, type] = {}
@@ -491,22 +639,27 @@ class GlyphTextRenderer:
             return self._r.draw_text(gc, x, y, s, prop, angle, ismath=ismath, mtext=mtext)
         if not s:
             return None
+        rgba = tuple(float(v) for v in gc.get_rgb())
+        gc2 = self._r.new_gc()
+        gc2.copy_properties(gc)
+        gc2.set_alpha(1.0)  # the colour's alpha is in the image
+        self.draw_line(gc2, x, y, s, prop, rgba)
+        gc2.restore()
+        return None
+
+    def draw_line(self, gc, x, y, s, prop, rgba, fkey=None) -> None:
+        """One line of text in colour ``rgba`` with its pen at x and its baseline at y [px from the
+        top], through a ``gc`` whose alpha is 1 (``fkey``: the font's key, if known)."""
         i = math.floor(x)
         q = round((x - i) * GLYPH_SUBPIXEL)
         if q == GLYPH_SUBPIXEL:
             i, q = i + 1, 0
-        rgba = tuple(float(v) for v in gc.get_rgb())
-        line = self._cache.line(s, prop, rgba, q)
+        line = self._cache.line(s, prop, rgba, q, fkey)
         if line is None:
-            return None
+            return
         im, col, row = line
         top = round(y) + row  # rows from the top of the canvas
-        gc2 = self._r.new_gc()
-        gc2.copy_properties(gc)
-        gc2.set_alpha(1.0)  # the colour's alpha is in the image
-        self._r.draw_image(gc2, i + col, self._r.height - top - im.shape[0], im)
-        gc2.restore()
-        return None
+        self._r.draw_image(gc, i + col, self._r.height - top - im.shape[0], im)
 
 
 # ------------------------------------------------------------------------------------------------
