@@ -436,8 +436,8 @@ class _MemoLayout:
     """Mixin of a text artist that keeps its layout (matplotlib's ``Text._get_layout``: line
     metrics, alignment offsets, box) per content: a layout does not depend on the text's position,
     only on what is written and how, so a frame repeats most of them. Given to the moving texts
-    (see :func:`_memo_layout`). A plain text (horizontal, no mathtext, TeX, wrapping, path effects
-    or box) drawn through a :class:`GlyphTextRenderer` takes a shorter way: its layout is
+    (see :func:`_memo_layout`). A plain text (horizontal, no mathtext, TeX, wrapping or path
+    effects) drawn through a :class:`GlyphTextRenderer` takes a shorter way: its layout is
     :meth:`_plain_layout` (``Text._get_layout``'s arithmetic with the glyph cache's metrics) and
     :meth:`draw` hands its lines straight to the glyph cache (``Text.draw``'s steps, those that
     apply to such a text, in the same order with the same numbers: the same pixels)."""
@@ -541,7 +541,7 @@ class _MemoLayout:
         return bbox_rot, list(zip(lines, wads, xys, strict=True)), (xy_corner, size_horiz)
 
     def draw(self, renderer):
-        if (not isinstance(renderer, GlyphTextRenderer) or self._bbox_patch is not None or self.get_wrap()
+        if (not isinstance(renderer, GlyphTextRenderer) or self.get_wrap()
                 or self.get_path_effects() or self.get_rasterized() or self.get_agg_filter() is not None
                 or not isinstance(self._x, (float, int)) or not isinstance(self._y, (float, int))):
             return super().draw(renderer)
@@ -560,6 +560,9 @@ class _MemoLayout:
         if not (math.isfinite(posx) and math.isfinite(posy)):
             return super().draw(renderer)  # (which says why it draws nothing)
         canvash = renderer.height
+        if self._bbox_patch:
+            self.update_bbox_position_size(renderer)
+            self._bbox_patch.draw(renderer)
         gc = renderer.new_gc()
         gc.set_foreground(mcolors_to_rgba(self.get_color()), isRGBA=True)
         gc.set_alpha(self.get_alpha())
