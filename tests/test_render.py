@@ -398,6 +398,32 @@ def test_plain_text_layout_is_matplotlibs_layout():
     env.close()
 
 
+def test_merged_text_lines_give_the_pixels_of_lines_drawn_one_by_one(monkeypatch):
+    """Consecutive plain texts' lines are drawn as one merged image where they do not overlap
+    (_draw_images); with no merging (each line its own draw_image) the frame is the same, pixel
+    for pixel, and merging did save draws."""
+    env = gym.make(ENV, render_mode="rgb_array")
+    base = env.unwrapped
+    env.reset(seed=2)
+    for _ in range(6):
+        env.step(np.array([1.0, 0.8, -0.6, 0.5], np.float32))
+    env.render()
+    rend = base._renderer
+    renderer = rend.fig.canvas.get_renderer()
+    calls = []
+    draw_image = renderer.draw_image  # (RendererAgg's own: an attribute of the instance)
+    monkeypatch.setattr(renderer, "draw_image", lambda *a: (calls.append(1), draw_image(*a))[1])
+    frames, draws = [], []
+    for spread in (R._MERGE_SPREAD, 0.0):
+        monkeypatch.setattr(R, "_MERGE_SPREAD", spread)
+        calls.clear()
+        frames.append(rend.frame(*render_state(base)))
+        draws.append(len(calls))
+    assert np.array_equal(frames[0], frames[1])
+    assert draws[0] < draws[1] - 10, draws
+    env.close()
+
+
 def test_a_redraw_of_the_whole_figure_keeps_the_moving_artists():
     """A window resized or uncovered draws the whole figure, which leaves out the blitted artists;
     the renderer draws them again over it (draw_event), so the canvas still shows the frame."""

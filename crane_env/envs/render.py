@@ -541,43 +541,58 @@ class _MemoLayout:
         return bbox_rot, list(zip(lines, wads, xys, strict=True)), (xy_corner, size_horiz)
 
     def draw(self, renderer):
-        if (not isinstance(renderer, GlyphTextRenderer) or self.get_wrap()
-                or self.get_path_effects() or self.get_rasterized() or self.get_agg_filter() is not None
-                or not isinstance(self._x, (float, int)) or not isinstance(self._y, (float, int))):
+        placed = self._glyph_images(renderer)
+        if placed is None:
             return super().draw(renderer)
-        self._renderer = renderer
-        if not self.get_visible():
+        images, drawn = placed
+        if not drawn:
             return None
-        text = self.get_text()
-        if text == "":
-            return None
-        key = self._layout_key(renderer)
-        if not self._plain(key):
-            return super().draw(renderer)
-        _, info, _ = self._kept_layout(key, renderer)
-        posx, posy = self.get_transform().transform((float(self.convert_xunits(self._x)),
-                                                     float(self.convert_yunits(self._y))))
-        if not (math.isfinite(posx) and math.isfinite(posy)):
-            return super().draw(renderer)  # (which says why it draws nothing)
-        canvash = renderer.height
         if self._bbox_patch:
             self.update_bbox_position_size(renderer)
             self._bbox_patch.draw(renderer)
         gc = renderer.new_gc()
-        gc.set_foreground(mcolors_to_rgba(self.get_color()), isRGBA=True)
-        gc.set_alpha(self.get_alpha())
-        gc.set_url(self._url)
-        gc.set_antialiased(self._antialiased)
-        gc.set_snap(self.get_snap())
         self._set_gc_clip(gc)
-        rgba = tuple(float(v) for v in gc.get_rgb())
-        gc.set_alpha(1.0)  # the colour's alpha is in the line's image
-        fkey = key[1]
-        for line, _, (x, y) in info:
-            renderer.draw_line(gc, x + posx, canvash - (y + posy), line, self._fontproperties, rgba, fkey)
+        gc.set_alpha(1.0)  # the colour's alpha is in the lines' images
+        for im, x, y in images:
+            renderer.draw_image(gc, x, y, im)
         gc.restore()
-        self.stale = False
         return None
+
+    def _glyph_images(self, renderer):
+        """What :meth:`draw` draws of a plain text through a GlyphTextRenderer, box aside:
+        ([(RGBA image, left, bottom) [px] of each line as ``draw_image`` takes it], whether it
+        is drawn at all, box included); None for a text that is not plain (matplotlib draws it)."""
+        if (not isinstance(renderer, GlyphTextRenderer) or self.get_wrap()
+                or self.get_path_effects() or self.get_rasterized() or self.get_agg_filter() is not None
+                or not isinstance(self._x, (float, int)) or not isinstance(self._y, (float, int))):
+            return None
+        if not self.get_visible() or self.get_text() == "":
+            self._renderer = renderer
+            return [], False
+        key = self._layout_key(renderer)
+        if not self._plain(key):
+            return None
+        self._renderer = renderer
+        _, info, _ = self._kept_layout(key, renderer)
+        posx, posy = self.get_transform().transform((float(self.convert_xunits(self._x)),
+                                                     float(self.convert_yunits(self._y))))
+        if not (math.isfinite(posx) and math.isfinite(posy)):
+            return None  # (matplotlib says why it draws nothing)
+        canvash = renderer.height
+        # the colour as the graphics context of Text.draw would give it (its alpha, if set, forced)
+        rgba = mcolors_to_rgba(self.get_color())
+        alpha = self.get_alpha()
+        if alpha is not None:
+            rgba = (*rgba[:3], alpha)
+        rgba = tuple(float(v) for v in rgba)
+        fkey, prop = key[1], self._fontproperties
+        images = []
+        for line, _, (x, y) in info:
+            im = renderer.line_image(x + posx, canvash - (y + posy), line, prop, rgba, fkey)
+            if im is not None:
+                images.append(im)
+        self.stale = False
+        return images, True
 
 
 def mcolors_to_rgba(c):
@@ -646,23 +661,77 @@ class GlyphTextRenderer:
         gc2 = self._r.new_gc()
         gc2.copy_properties(gc)
         gc2.set_alpha(1.0)  # the colour's alpha is in the image
-        self.draw_line(gc2, x, y, s, prop, rgba)
+        line = self.line_image(x, y, s, prop, rgba)
+        if line is not None:
+            self._r.draw_image(gc2, *line[1:], line[0])
         gc2.restore()
         return None
 
-    def draw_line(self, gc, x, y, s, prop, rgba, fkey=None) -> None:
-        """One line of text in colour ``rgba`` with its pen at x and its baseline at y [px from the
-        top], through a ``gc`` whose alpha is 1 (``fkey``: the font's key, if known)."""
+    def line_image(self, x, y, s, prop, rgba, fkey=None):
+        """(RGBA image, left, bottom) [px, as ``draw_image`` takes them] of one line of text in
+        colour ``rgba`` with its pen at x and its baseline at y [px from the top]; None for no ink
+        (``fkey``: the font's key, if known)."""
         i = math.floor(x)
         q = round((x - i) * GLYPH_SUBPIXEL)
         if q == GLYPH_SUBPIXEL:
             i, q = i + 1, 0
         line = self._cache.line(s, prop, rgba, q, fkey)
         if line is None:
-            return
+            return None
         im, col, row = line
         top = round(y) + row  # rows from the top of the canvas
-        self._r.draw_image(gc, i + col, self._r.height - top - im.shape[0], im)
+        return im, i + col, self._r.height - top - im.shape[0]
+
+
+#: the most pixels an image merged from several lines' images may have per pixel of theirs
+#: (merging lines far apart would blend more transparent pixels than it saves calls)
+_MERGE_SPREAD = 3.0
+
+
+def _draw_images(renderer, images, clip_of) -> None:
+    """Draw lines' images [(RGBA image, left, bottom)] one after the other, clipped as the artist
+    ``clip_of``: lines that overlap none of the others in a group are merged into one image of
+    the group's box and drawn with one ``draw_image`` (the same pixels: where no line has ink the
+    merged image is transparent, which leaves the canvas as it is; where one has, it is that
+    line's pixel); a line that overlaps one of its group starts the next group."""
+    gc = renderer.new_gc()
+    clip_of._set_gc_clip(gc)
+    gc.set_alpha(1.0)  # the colours' alpha is in the images
+    group: list = []
+    box = None  # (left, bottom, right, top) of the group
+    area = 0
+    for im in images:
+        h, w = im[0].shape[:2]
+        x0, y0 = im[1], im[2]
+        x1, y1 = x0 + w, y0 + h
+        if group:
+            overlaps = any(x0 < g[1] + g[0].shape[1] and g[1] < x1 and y0 < g[2] + g[0].shape[0] and g[2] < y1
+                           for g in group)
+            bx0, by0, bx1, by1 = min(box[0], x0), min(box[1], y0), max(box[2], x1), max(box[3], y1)
+            if overlaps or (bx1 - bx0) * (by1 - by0) > _MERGE_SPREAD * (area + w * h):
+                _draw_group(renderer, gc, group, box)
+                group, area = [], 0
+            else:
+                box = (bx0, by0, bx1, by1)
+        if not group:
+            box = (x0, y0, x1, y1)
+        group.append(im)
+        area += w * h
+    if group:
+        _draw_group(renderer, gc, group, box)
+    gc.restore()
+
+
+def _draw_group(renderer, gc, group, box) -> None:
+    if len(group) == 1:
+        im, x, y = group[0]
+        renderer.draw_image(gc, x, y, im)
+        return
+    x0, y0, x1, y1 = box
+    merged = np.zeros((y1 - y0, x1 - x0, 4), np.uint8)  # rows bottom up, as the lines'
+    for im, x, y in group:
+        merged[y - y0 : y - y0 + im.shape[0], x - x0 : x - x0 + im.shape[1]] = im
+    renderer.draw_image(gc, x0, y0, merged)
 
 
 # ------------------------------------------------------------------------------------------------
@@ -1132,8 +1201,25 @@ class CraneRenderer:
     def _draw_moving(self, renderer) -> None:
         if self._text_renderer is None or self._text_renderer._r is not renderer:
             self._text_renderer = GlyphTextRenderer(renderer)
+        tr = self._text_renderer
+        run, clip, clip_of = [], None, None  # the lines of consecutive plain texts without a box, one clip
         for a in self._moving:
-            a.draw(self._text_renderer)
+            if isinstance(a, _MemoLayout) and a._bbox_patch is None:
+                placed = a._glyph_images(tr)
+                if placed is not None:
+                    c = (id(a.clipbox), id(a._clippath)) if a.get_clip_on() else None
+                    if run and c != clip:
+                        _draw_images(renderer, run, clip_of)
+                        run = []
+                    run.extend(placed[0])
+                    clip, clip_of = c, a
+                    continue
+            if run:
+                _draw_images(renderer, run, clip_of)
+                run = []
+            a.draw(tr)
+        if run:
+            _draw_images(renderer, run, clip_of)
 
     def _on_draw(self, event) -> None:
         """A draw of the whole figure not asked for by :meth:`draw` (a window resized or
