@@ -20,7 +20,7 @@ compare), ``--repeats`` of each, on a shared machine: the figures are medians wi
   (``human_skipped`` says why). The backend is TkAgg when tkinter is there (``human_backend``).
 * ``--compare PATH``: another ``render.py`` (e.g. ``git show REV:crane_env/envs/render.py >
   old.py``) timed the same way in the same rounds (``compare_rgb_array_s_per_frame``,
-  ``compare_runs``) for a before/after in one process.
+  ``compare_rgb_array_cpu_s_per_frame``, ``compare_runs``) for a before/after in one process.
 
 ``python benchmarks/bench_render.py --json [--xvfb] [--compare old.py]`` prints one JSON line.
 """
@@ -162,7 +162,7 @@ def main(argv=None) -> None:
     import crane_env  # noqa: F401  (registers the ids; compiles or loads the kernels)
 
     compare = _load_renderer_module(args.compare) if args.compare else None
-    runs = {"rgb": [], "cpu": [], "first": [], "period": [], "busy": [], "compare": []}
+    runs = {"rgb": [], "cpu": [], "first": [], "period": [], "busy": [], "compare": [], "compare_cpu": []}
     try:
         from tqdm import tqdm
 
@@ -177,7 +177,9 @@ def main(argv=None) -> None:
                 runs["period"].append(round(period, 5))
                 runs["busy"].append(round(busy, 5))
             if compare is not None:
-                runs["compare"].append(round(rgb_round(args.frames, seed=r, renderer_module=compare)[0], 5))
+                wall, cpu, _ = rgb_round(args.frames, seed=r, renderer_module=compare)
+                runs["compare"].append(round(wall, 5))
+                runs["compare_cpu"].append(round(cpu, 5))
     finally:
         if xvfb is not None:
             xvfb.terminate()
@@ -198,7 +200,7 @@ def main(argv=None) -> None:
     }
     if compare is not None:
         result.update(compare=args.compare, compare_rgb_array_s_per_frame=med(runs["compare"]),
-                      compare_runs=runs["compare"])
+                      compare_rgb_array_cpu_s_per_frame=med(runs["compare_cpu"]), compare_runs=runs["compare"])
     if not args.json:
         lo, hi = min(runs["rgb"]), max(runs["rgb"])
         print(f"rgb_array: median {result['rgb_array_s_per_frame']:.3f} s/frame (rounds {lo:.3f}-{hi:.3f}), "
@@ -210,7 +212,8 @@ def main(argv=None) -> None:
             print(f"human: skipped ({human_skipped})")
         if compare is not None:
             print(f"compare {args.compare}: median {result['compare_rgb_array_s_per_frame']:.3f} s/frame "
-                  f"(rounds {min(runs['compare']):.3f}-{max(runs['compare']):.3f})")
+                  f"(rounds {min(runs['compare']):.3f}-{max(runs['compare']):.3f}), "
+                  f"CPU {result['compare_rgb_array_cpu_s_per_frame']:.3f} s")
     print(json.dumps(result))
 
 

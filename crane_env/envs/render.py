@@ -14,11 +14,13 @@ drawn once per renderer (again only when an episode's scales change) and kept as
 a frame sets the data of the existing moving artists (``set_data``, ``set_xy``, ``set_text``...),
 restores the background and draws only them over it (matplotlib's blitting: ``copy_from_bbox``,
 ``restore_region``, ``draw_artist``). Their text, about 650 glyphs in 50 texts, was still 80 % of a
-frame: matplotlib rasterises every glyph anew on each draw. The moving texts therefore keep
-matplotlib's layout (``Text.draw`` unchanged, each layout kept per content: :class:`_MemoLayout`)
-but are drawn through :class:`GlyphTextRenderer`, which puts each line together from glyph images
-that Agg drew once (:class:`GlyphCache`): within a pixel of Agg's own text
-(``tests/test_render.py``). The window of ``human`` is drawn the same way into its own canvas and
+frame: matplotlib rasterises every glyph anew on each draw. The moving texts are therefore drawn
+through :class:`GlyphTextRenderer`, which puts each line together from glyph images that Agg drew
+once (:class:`GlyphCache`): within a pixel of Agg's own text (``tests/test_render.py``). Their
+layout is matplotlib's (``Text._get_layout``'s arithmetic on the glyph cache's metrics, kept per
+content: :class:`_MemoLayout`), and what ``Text.draw`` would do with it is done in fewer steps: the
+lines of consecutive texts that do not overlap go to the canvas as one image
+(:func:`_draw_images`). The window of ``human`` is drawn the same way into its own canvas and
 handed over with ``canvas.blit``.
 
 Frame (:data:`FRAME_SHAPE`): ``(720, 1280, 3)`` ``uint8`` RGB, 720p (16:9, both sides multiples of
