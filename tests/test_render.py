@@ -370,8 +370,12 @@ def test_plain_text_layout_is_matplotlibs_layout():
     arithmetic with the glyph cache's metrics): the same box, lines, offsets and corner as
     matplotlib's own, number for number, for every moving text of a frame and for alignments and
     line spacings the frame does not use."""
+    import matplotlib
     from matplotlib.text import Text
 
+    if not R._plain_layout_supported():
+        pytest.skip(f"matplotlib {matplotlib.__version__}: texts keep matplotlib's own layout "
+                    f"(render.PLAIN_LAYOUT_VERSIONS {sorted(R.PLAIN_LAYOUT_VERSIONS)})")
     env = gym.make(ENV, render_mode="rgb_array")
     env.reset(seed=0)
     for _ in range(3):
@@ -379,6 +383,7 @@ def test_plain_text_layout_is_matplotlibs_layout():
     env.render()
     rend = env.unwrapped._renderer
     renderer = rend._layout_renderer()
+    assert renderer.plain_layout
     texts = [a for a in rend._moving if isinstance(a, Text) and a.get_text()]
     fig = rend.fig
     for ha, va, ma, spacing in (("left", "baseline", "right", 1.2), ("center", "center_baseline", "center", 1.0),

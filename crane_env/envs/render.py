@@ -434,6 +434,22 @@ class GlyphCache:
         return img
 
 
+#: matplotlib versions (major, minor) whose ``Text._get_layout`` :meth:`_MemoLayout._plain_layout`
+#: reproduces (``tests/test_render.py`` compares them); with another version texts keep
+#: matplotlib's own layout (the same frame, a little slower)
+PLAIN_LAYOUT_VERSIONS = frozenset({(3, 11)})
+
+
+def _plain_layout_supported() -> bool:
+    import matplotlib
+
+    parts = matplotlib.__version__.split(".")
+    try:
+        return (int(parts[0]), int(parts[1])) in PLAIN_LAYOUT_VERSIONS
+    except (IndexError, ValueError):
+        return False
+
+
 class _MemoLayout:
     """Mixin of a text artist that keeps its layout (matplotlib's ``Text._get_layout``: line
     metrics, alignment offsets, box) per content: a layout does not depend on the text's position,
@@ -462,7 +478,7 @@ class _MemoLayout:
         if out is None:
             if len(memo) > 256:
                 memo.clear()
-            if isinstance(renderer, GlyphTextRenderer) and self._plain(key):
+            if isinstance(renderer, GlyphTextRenderer) and renderer.plain_layout and self._plain(key):
                 out = self._plain_layout(renderer, key[1])
             if out is None:
                 out = super()._get_layout(renderer)
@@ -476,10 +492,10 @@ class _MemoLayout:
                 and self._horizontalalignment in ("left", "center", "right"))
 
     def _plain_layout(self, renderer, fkey):
-        """``Text._get_layout`` (matplotlib 3.10-3.11) of a horizontal text without mathtext or TeX,
-        its line metrics from the glyph cache (what ``get_text_width_height_descent`` of the
-        GlyphTextRenderer answers) kept per line; None when the font gives no height metrics (then
-        matplotlib measures "lp" instead)."""
+        """``Text._get_layout`` (matplotlib 3.11: :data:`PLAIN_LAYOUT_VERSIONS`) of a horizontal
+        text without mathtext or TeX, its line metrics from the glyph cache (what
+        ``get_text_width_height_descent`` of the GlyphTextRenderer answers) kept per line; None
+        when the font gives no height metrics (then matplotlib measures "lp" instead)."""
         from matplotlib.transforms import Bbox
 
         min_ascent, min_descent, line_gap = renderer._get_font_height_metrics(self._fontproperties)
@@ -640,6 +656,7 @@ class GlyphTextRenderer:
     def __init__(self, renderer):
         self._r = renderer
         self._cache = glyph_cache(renderer.dpi)
+        self.plain_layout = _plain_layout_supported()  # (see _MemoLayout._plain_layout)
 
     def __getattr__(self, name):
         return getattr(self._r, name)
