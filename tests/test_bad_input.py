@@ -635,9 +635,13 @@ def test_serial_and_parallel_kernels_agree_bit_for_bit():
     active[3] = False
     for _ in range(30):
         a = rng.uniform(-1, 1, (n, 4))
+        returns = []
         for kernel, s in ((C.step_many, state), (C.step_many_serial, twin)):
             X, U, UD, EP, P, W, D, O, OUT = s
-            kernel(X, U, UD, a, EP, P, vec._cfg, vec._cap, W, D, O, OUT, active)
+            returns.append(kernel(X, U, UD, a, EP, P, vec._cfg, vec._cap, W, D, O, OUT, active))
+        (F1, B1, K1, d1), (F2, B2, K2, d2) = returns
+        assert np.array_equal(F1, F2, equal_nan=True) and np.array_equal(B1, B2) and np.array_equal(K1, K2)
+        assert d1 == d2 == int(B1[4].sum())
     for a, b in zip(state, twin, strict=True):
         assert np.array_equal(a, b, equal_nan=True)
     # the reset kernels
