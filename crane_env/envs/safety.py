@@ -11,8 +11,10 @@ Safety-Gymnasium cost of the paper's stability criterion.
   episode sum is constrained); ``info["constraint_values"]`` (4,) the lift-off height of each support
   in that period [m] (``max(0, -min xi_i)``, 0 in contact).
 
-Both are computed from what the compiled step leaves (operating values, episode record, diagnostics),
-so the kernels of the other tasks are untouched.
+Both are computed from what the compiled step leaves (operating values, episode record, diagnostics):
+the indicator here, the cost by ``TruckCraneEnv._info`` for a single crane and by
+:func:`crane_env.envs.core.step_returns` for a batch (the same definition; a test compares the two
+entry by entry).
 """
 
 from __future__ import annotations
