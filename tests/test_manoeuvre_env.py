@@ -58,7 +58,7 @@ def test_reset_draws_the_step_level_episode_of_the_same_seed():
             assert i1[key] == i2[key] == env.episode_parameters[key]
         for key in ("u_start", "u_goal"):
             np.testing.assert_array_equal(i1[key], i2[key])
-        np.testing.assert_array_equal(i1["u_goal"], env.vec.goal_operating_values[0])
+        np.testing.assert_array_equal(i1["u_goal"], env.vec.episode_parameters["u_goal"][0])
 
 
 @pytest.mark.parametrize("action", [FULL_RATE, CAREFUL], ids=["full-rate", "careful"])

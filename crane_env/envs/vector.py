@@ -286,11 +286,6 @@ class TruckCraneVectorEnv(VectorEnv):
         return self._U.copy(), self._UD.copy()
 
     @property
-    def goal_operating_values(self) -> np.ndarray:
-        """(n, 6) the operating values of every crane's goal (its task as drawn at reset)."""
-        return self._DRAWN["u_goal"].copy()
-
-    @property
     def episode_parameters(self) -> dict[str, np.ndarray]:
         """What reset drew for every crane (TruckCraneEnv.episode_parameters, one row per crane): load
         mass (n,) [kg], c_L (n,) [N m/rad], c_T (n,) [N/m], start and goal operating values (n, 6)."""
