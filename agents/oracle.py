@@ -35,12 +35,9 @@ import numpy as np
 
 from crane_env.control.manoeuvre import N_PARAMS, Manoeuvre, ManoeuvreReplay
 from crane_env.envs.config import SLEW_TASKS
+from crane_env.envs.tasks import episode_options
 
 VARIANTS = ("clean", "one-lift")
-#: reset options that fix an episode's crane (crane_env.envs.tasks.OPTION_KEYS)
-_EPISODE_OPTIONS = ("load_mass", "bearing_rigidity", "ground_stiffness", "start_angle", "goal_angle",
-                    "boom_angle", "boom_length", "rope_length", "goal_boom_angle", "goal_boom_length",
-                    "goal_rope_length")
 
 
 @dataclass(frozen=True)
@@ -62,17 +59,6 @@ class OracleResult:
                 "compute_time": self.compute_time, "variant": self.variant}
 
 
-def episode_options(episode_parameters: dict) -> dict:
-    """reset options that rebuild the episode of ``episode_parameters`` (an env's)."""
-    p = episode_parameters
-    u0, ug = np.asarray(p["u_start"], float), np.asarray(p["u_goal"], float)
-    return {"load_mass": float(p["load_mass"]), "bearing_rigidity": float(p["bearing_rigidity"]),
-            "ground_stiffness": float(p["ground_stiffness"]), "start_angle": float(u0[0]),
-            "goal_angle": float(ug[0]), "boom_angle": float(u0[1]), "boom_length": float(u0[2]),
-            "rope_length": float(u0[3]), "goal_boom_angle": float(ug[1]), "goal_boom_length": float(ug[2]),
-            "goal_rope_length": float(ug[3])}
-
-
 def simulate(vec_env, options: list[dict], z, cutoff=None) -> dict[str, np.ndarray]:
     """Run manoeuvre z[i] (n, 5) of the episode ``options[i]`` on crane i of the batched env (n =
     num_envs), :func:`crane_env.envs.manoeuvre_env.fly` from a reset to those episodes. ``cutoff``
@@ -85,7 +71,7 @@ def simulate(vec_env, options: list[dict], z, cutoff=None) -> dict[str, np.ndarr
     if z.shape[0] != N or len(options) != N:
         raise ValueError(f"simulate needs one manoeuvre and one episode per crane ({N}), got {z.shape[0]}, "
                          f"{len(options)}")
-    vec_env.reset(options={key: np.array([o[key] for o in options]) for key in _EPISODE_OPTIONS})
+    vec_env.reset(options={key: np.array([o[key] for o in options]) for key in options[0]})
     out = fly(vec_env, z, cutoff)
     return {"success": out["success"], "time": out["time"], "worst": out["worst"], "lifted": out["lifted_periods"]}
 

@@ -43,6 +43,7 @@ import numpy as np
 import crane_env  # noqa: F401  (registers the ids)
 from crane_env.envs import core as C
 from crane_env.envs.config import CONTROL_PERIOD
+from crane_env.envs.tasks import episode_options
 
 ENV_ID = "TruckCrane/Slew-v0"
 
@@ -168,11 +169,7 @@ def _busy(stop) -> None:
 
 def _episode_options(drawn: dict[str, np.ndarray], i: int) -> dict[str, float]:
     """reset options that give a single environment crane i's episode of a batched one."""
-    us, ug = drawn["u_start"][i], drawn["u_goal"][i]
-    return {"load_mass": drawn["load_mass"][i], "bearing_rigidity": drawn["bearing_rigidity"][i],
-            "ground_stiffness": drawn["ground_stiffness"][i], "start_angle": us[0], "boom_angle": us[1],
-            "boom_length": us[2], "rope_length": us[3], "goal_angle": ug[0], "goal_boom_angle": ug[1],
-            "goal_boom_length": ug[2], "goal_rope_length": ug[3]}
+    return episode_options({key: value[i] for key, value in drawn.items()})
 
 
 def bench_small_batch(num_envs: int, steps: int, repeats: int, seed: int = 0) -> dict[str, float]:

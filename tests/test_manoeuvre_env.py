@@ -9,7 +9,6 @@ import numpy as np
 import pytest
 
 import crane_env  # noqa: F401  (registers the ids)
-from agents.oracle import episode_options
 from crane_env.envs.manoeuvre_env import (
     ManoeuvreEnv,
     ManoeuvrePolicy,
@@ -19,6 +18,7 @@ from crane_env.envs.manoeuvre_env import (
 )
 from crane_env.envs.registration import MANOEUVRE_IDS
 from crane_env.envs.sb3 import make_sb3_vec_env
+from crane_env.envs.tasks import episode_options
 from crane_env.envs.vector import TruckCraneVectorEnv
 
 ID = "TruckCrane/SlewSafeManoeuvre-v0"

@@ -379,6 +379,18 @@ class CraneSetup:
         return draws
 
 
+def episode_options(episode_parameters: dict) -> dict[str, float]:
+    """reset options (``OPTION_KEYS``) that rebuild the episode of ``episode_parameters`` (a single
+    env's, or one crane's row of a batched env's): the load, c_L, c_T and the start and goal poses."""
+    p = episode_parameters
+    u0, ug = np.asarray(p["u_start"], float), np.asarray(p["u_goal"], float)
+    return {"load_mass": float(p["load_mass"]), "bearing_rigidity": float(p["bearing_rigidity"]),
+            "ground_stiffness": float(p["ground_stiffness"]), "start_angle": float(u0[0]),
+            "goal_angle": float(ug[0]), "boom_angle": float(u0[1]), "boom_length": float(u0[2]),
+            "rope_length": float(u0[3]), "goal_boom_angle": float(ug[1]), "goal_boom_length": float(ug[2]),
+            "goal_rope_length": float(ug[3])}
+
+
 def _option_rows(options, rows, k):
     """The options of the episodes ``rows`` (per-episode arrays of length k are indexed)."""
     out = {}
