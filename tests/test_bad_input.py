@@ -658,3 +658,39 @@ def test_serial_and_parallel_kernels_agree_bit_for_bit():
         outs.append((P, X, E, ok))
     for a, b in zip(*outs, strict=True):
         assert np.array_equal(a, b)
+
+
+@pytest.mark.parametrize("mode", ["NextStep", "SameStep", "Disabled"])
+def test_batched_nan_or_inf_actions_refused_and_nothing_changes(mode):
+    """The batched env leaves the finiteness check of float actions to its kernel (no crane is
+    stepped then): the error is the single environment's, and neither the cranes, the autoreset
+    bookkeeping nor the random generator have moved; a step pending a NEXT_STEP autoreset is refused
+    before the reset."""
+    venv = TruckCraneVectorEnv(num_envs=2, autoreset_mode=mode, max_episode_steps=3)
+    venv.reset(seed=3)
+    single = TruckCraneEnv()
+    single.reset(seed=3)
+    for k in range(4):  # the last one is the step after the time limit: NEXT_STEP would reset both
+        names = ("_X", "_U", "_UD", "_EP", "_OBS", "_OUT", "_DIAG", "_autoreset")
+        before = {name: getattr(venv, name).copy() for name in names}
+        rng_state = venv.np_random.bit_generator.state
+        if k == 3:
+            assert venv._ended == (mode != "SameStep")  # NEXT_STEP: this step would reset both cranes
+        for bad in (np.array([[0.0, np.nan, 0, 0], [0, 0, 0, 0]]),
+                    np.array([[0, 0, 0, 0], [0, 0, 0, np.inf]], np.float32),
+                    [[0.0, 0, 0, 0], [float("-inf"), 0, 0, 0]]):
+            with pytest.raises(ValueError) as err:
+                venv.step(bad)
+            msg = one_line_error(err, "NaN or inf")
+            with pytest.raises(ValueError) as single_err:
+                single.step(np.asarray(bad)[1 if np.isfinite(np.asarray(bad)[0]).all() else 0])
+            assert msg.split(":")[0] == str(single_err.value).split(":")[0]
+        for name, value in before.items():
+            np.testing.assert_array_equal(getattr(venv, name), value, err_msg=name)
+        assert venv.np_random.bit_generator.state == rng_state
+        _, _, _, trunc, _ = venv.step(np.zeros((2, 4), np.float32))
+        assert trunc.all() == (k == 2 or (k == 3 and mode == "Disabled"))
+    if mode == "Disabled":
+        with pytest.raises(ValueError) as err:
+            venv.advance(np.full((2, 4), np.nan))
+        one_line_error(err, "NaN or inf")

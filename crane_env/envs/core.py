@@ -403,10 +403,27 @@ def step_returns(OUT, DIAG, EP, dt):
     return F, B, K, n_done
 
 
+@njit(cache=True)
+def finite_actions(A):
+    """Every action entry finite (no NaN, no inf): the check numpy's ``isfinite(A).all()`` makes, at
+    a few nanoseconds instead of some three microseconds of a batch of one crane."""
+    for i in range(A.shape[0]):
+        for j in range(A.shape[1]):
+            if not math.isfinite(A[i, j]):
+                return False
+    return True
+
+
 @njit(cache=True, parallel=True)
 def step_many(X, U, UD, A, EP, P, cfg, cap, WORK, DIAG, OBS, OUT, active):
     """:func:`crane_step` for every crane i with ``active[i]`` (in parallel, one row per crane), then
-    :func:`step_returns` of every crane (in the same call: one dispatch from Python per step)."""
+    :func:`step_returns` of every crane (in the same call: one dispatch from Python per step).
+
+    An action with NaN or inf steps no crane: the returned number of cranes done is then -1 (the
+    caller raises its error; nothing has changed)."""
+    if not finite_actions(A):
+        F, B, K, _ = step_returns(OUT, DIAG, EP, cfg[C_DT])
+        return F, B, K, -1
     for i in prange(X.shape[0]):
         if active[i]:
             crane_step(X[i], U[i], UD[i], A[i], EP[i], P[i], cfg, cap, WORK[i], DIAG[i], OBS[i], OUT[i])
@@ -416,6 +433,9 @@ def step_many(X, U, UD, A, EP, P, cfg, cap, WORK, DIAG, OBS, OUT, active):
 @njit(cache=True)
 def step_many_serial(X, U, UD, A, EP, P, cfg, cap, WORK, DIAG, OBS, OUT, active):
     """:func:`step_many` in one thread (for small batches: no thread pool to wake; same results)."""
+    if not finite_actions(A):
+        F, B, K, _ = step_returns(OUT, DIAG, EP, cfg[C_DT])
+        return F, B, K, -1
     for i in range(X.shape[0]):
         if active[i]:
             crane_step(X[i], U[i], UD[i], A[i], EP[i], P[i], cfg, cap, WORK[i], DIAG[i], OBS[i], OUT[i])

@@ -107,6 +107,7 @@ class TruckCraneVectorEnv(VectorEnv):
         # parallel for large batches; a small one would wait for threads more than it gains
         self._kernel = C.step_many if n >= PARALLEL_MIN_CRANES else C.step_many_serial
         self._all = np.ones(n, dtype=np.bool_)
+        self._action_shape = (n, 4)
         every = np.ones(n, dtype=np.bool_)
         every.flags.writeable = False
         self._masks = dict.fromkeys(_INFO_MASKS, every)
@@ -139,25 +140,26 @@ class TruckCraneVectorEnv(VectorEnv):
     def step(self, actions):
         if not self._has_reset:
             raise RuntimeError("call reset() before step()")
-        a = check_actions(actions, self.num_envs)
         n = self.num_envs
-        if self.autoreset_mode == AutoresetMode.NEXT_STEP and self._ended:
-            rows = np.flatnonzero(self._autoreset)
-            self._reset_rows(rows, {})
-            active = ~self._autoreset
-        elif self.autoreset_mode == AutoresetMode.DISABLED and self._ended:
-            # a finished crane is not stepped again until it is reset: it keeps its last state and
-            # step outputs (the same done flags, reward and info as at its end)
-            rows = None
+        mode = self.autoreset_mode
+        if self._ended and mode is not AutoresetMode.SAME_STEP:
+            a = check_actions(actions, n)  # before the resets below: a refused step changes nothing
+            if mode is AutoresetMode.NEXT_STEP:
+                self._reset_rows(np.flatnonzero(self._autoreset), {})
+            # DISABLED: a finished crane is not stepped again until it is reset: it keeps its last
+            # state and step outputs (the same done flags, reward and info as at its end)
             active = ~self._autoreset
         else:
-            rows = None
+            a = self._actions(actions)
             active = self._all
         # rows reset above: zeroed by observe_start (reward 0, not done)
-        ret = self._run_kernel(a, active)
+        ret = self._kernel(self._X, self._U, self._UD, a, self._EP, self._P, self._cfg, self._cap, self._WORK,
+                           self._DIAG, self._OBS, self._OUT, active)
         F, B, _, n_done = ret
-        reward, term, trunc, done = F[C.R_REWARD], B[0], B[1], B[4]
-        if self.autoreset_mode == AutoresetMode.SAME_STEP and n_done:
+        if n_done < 0:  # NaN or inf in the actions: the kernel has stepped no crane
+            raise ValueError(f"action contains NaN or inf: {show(actions)}")
+        if mode is AutoresetMode.SAME_STEP and n_done:
+            done = B[4]
             final_obs = np.full(n, None, dtype=object)
             ended = self._observation()
             for i in np.flatnonzero(done):
@@ -169,12 +171,12 @@ class TruckCraneVectorEnv(VectorEnv):
             info["final_info"], info["_final_info"] = final_info, done.copy()
         else:
             info = self._info(ret)
-        if self.autoreset_mode == AutoresetMode.NEXT_STEP:
-            self._autoreset, self._ended = done, n_done > 0
-        elif self.autoreset_mode == AutoresetMode.DISABLED:
-            self._autoreset |= done
+        if mode is AutoresetMode.NEXT_STEP:
+            self._autoreset, self._ended = B[4], n_done > 0
+        elif mode is AutoresetMode.DISABLED:
+            self._autoreset |= B[4]
             self._ended = self._ended or n_done > 0
-        return self._observation(), reward, term, trunc, info
+        return self._observation(), F[C.R_REWARD], B[0], B[1], info
 
     def advance(self, actions) -> dict[str, np.ndarray]:
         """One control period of every unfinished crane (``autoreset_mode="Disabled"`` only), like
@@ -186,18 +188,29 @@ class TruckCraneVectorEnv(VectorEnv):
             raise ValueError("advance() needs autoreset_mode='Disabled' (step() resets finished cranes)")
         if not self._has_reset:
             raise RuntimeError("call reset() before advance()")
-        a = check_actions(actions, self.num_envs)
-        F, B, K, n_done = self._run_kernel(a, ~self._autoreset if self._ended else self._all)
+        F, B, K, n_done = self._run_kernel(actions, ~self._autoreset if self._ended else self._all)
         self._autoreset |= B[4]
         self._ended = self._ended or n_done > 0
         return {"terminated": B[0], "truncated": B[1], "is_success": B[2], "stability_class": K[0],
                 "cost": F[C.R_COST], "time": F[C.R_TIME], "support_forces": F[C.R_FORCE : C.R_FORCE + 4].T}
 
-    def _run_kernel(self, a: np.ndarray, active: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, int]:
+    def _actions(self, actions) -> np.ndarray:
+        """float64 copy of the actions for the kernel, which checks them for NaN and inf (numpy's check
+        would cost about as much as the rest of a one-crane step's Python); anything but a float array
+        of shape (n, 4) is checked and converted by crane_env.envs.crane.check_actions."""
+        if type(actions) is np.ndarray and actions.dtype.kind == "f" and actions.shape == self._action_shape:
+            return actions.astype(np.float64, order="C")  # a copy
+        return check_actions(actions, self.num_envs)
+
+    def _run_kernel(self, actions, active: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, int]:
         """One control period of the cranes with ``active`` (compiled; in parallel for large batches);
-        returns :func:`~crane_env.envs.core.step_returns` of every crane."""
-        return self._kernel(self._X, self._U, self._UD, a, self._EP, self._P, self._cfg, self._cap, self._WORK,
-                            self._DIAG, self._OBS, self._OUT, active)
+        returns :func:`~crane_env.envs.core.step_returns` of every crane (step() makes the same call
+        inline). Actions with NaN or inf raise ValueError, and no crane is stepped."""
+        ret = self._kernel(self._X, self._U, self._UD, self._actions(actions), self._EP, self._P, self._cfg,
+                           self._cap, self._WORK, self._DIAG, self._OBS, self._OUT, active)
+        if ret[3] < 0:
+            raise ValueError(f"action contains NaN or inf: {show(actions)}")
+        return ret
 
     def observations(self) -> np.ndarray:
         """(n, obs size) the observations of every crane now (as step() returns them)."""
@@ -205,7 +218,10 @@ class TruckCraneVectorEnv(VectorEnv):
 
     def _observation(self) -> np.ndarray:
         """The returned observations (TruckCraneEnv._observation)."""
-        obs = self._noise(self._OBS.copy(), self.np_random)
+        if self._noise.std is None:  # (no call into the noise, no np_random property per step)
+            obs = self._OBS.copy()
+        else:
+            obs = self._noise(self._OBS.copy(), self.np_random)
         if self.setup.chart is None:
             return obs
         return np.concatenate([obs, lmi_observation(self.setup.chart, self._U, self._EP)], axis=1)
