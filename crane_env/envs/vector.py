@@ -26,6 +26,8 @@ _INFO_MASKS = tuple("_" + key for key in (
     "cost", "constraint_values", "stability", "stability_class", "worst_stability", "support_forces", "min_xi",
     "max_tilt", "time", "is_success", "diverged", "reward_time", "reward_progress", "reward_stability",
     "reward_success"))
+#: rows of step_returns' F of the (n, 4) info entries
+_LIFTED, _FORCE, _MINXI = (slice(row, row + 4) for row in (C.R_LIFTED, C.R_FORCE, C.R_MINXI))
 #: most cranes of one batched environment (about 1 kB of state each)
 MAX_NUM_ENVS = 10**6
 
@@ -149,8 +151,11 @@ class TruckCraneVectorEnv(VectorEnv):
             # DISABLED: a finished crane is not stepped again until it is reset: it keeps its last
             # state and step outputs (the same done flags, reward and info as at its end)
             active = ~self._autoreset
+        elif type(actions) is np.ndarray and actions.dtype.kind == "f" and actions.shape == self._action_shape:
+            a = actions.astype(np.float64, order="C")  # self._actions inline: NaN and inf checked by the kernel
+            active = self._all
         else:
-            a = self._actions(actions)
+            a = check_actions(actions, n)
             active = self._all
         # rows reset above: zeroed by observe_start (reward 0, not done)
         ret = self._kernel(self._X, self._U, self._UD, a, self._EP, self._P, self._cfg, self._cap, self._WORK,
@@ -251,14 +256,15 @@ class TruckCraneVectorEnv(VectorEnv):
         step(), which has computed them already, else computed here); every entry is a fresh array
         (or a view of one)."""
         F, B, K, _ = C.step_returns(self._OUT, self._DIAG, self._EP, self.config.dt) if returns is None else returns
+        names = _NAMES[K]  # the class names of both rows of K in one lookup (each numpy call costs)
         info = {
             "cost": F[C.R_COST],
-            "constraint_values": F[C.R_LIFTED : C.R_LIFTED + 4].T,
-            "stability": _NAMES[K[0]],
+            "constraint_values": F[_LIFTED].T,
+            "stability": names[0],
             "stability_class": K[0],
-            "worst_stability": _NAMES[K[1]],
-            "support_forces": F[C.R_FORCE : C.R_FORCE + 4].T,
-            "min_xi": F[C.R_MINXI : C.R_MINXI + 4].T,
+            "worst_stability": names[1],
+            "support_forces": F[_FORCE].T,
+            "min_xi": F[_MINXI].T,
             "max_tilt": F[C.R_MAXTILT],
             "time": F[C.R_TIME],
             "is_success": B[2],
