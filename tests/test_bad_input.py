@@ -629,16 +629,15 @@ def test_serial_and_parallel_kernels_agree_bit_for_bit():
     vec = TruckCraneVectorEnv(num_envs=n, task="pick_and_place")
     vec.reset(seed=5)
     rng = np.random.default_rng(0)
-    state = [a.copy() for a in (vec._X, vec._U, vec._UD, vec._EP, vec._P, vec._WORK, vec._DIAG, vec._OBS, vec._OUT)]
+    state = [vec._S.copy(), vec._OBS.copy()]
     twin = [a.copy() for a in state]
     active = np.ones(n, dtype=np.bool_)
     active[3] = False
     for _ in range(30):
         a = rng.uniform(-1, 1, (n, 4))
         returns = []
-        for kernel, s in ((C.step_many, state), (C.step_many_serial, twin)):
-            X, U, UD, EP, P, W, D, O, OUT = s
-            returns.append(kernel(X, U, UD, a, EP, P, vec._cfg, vec._cap, W, D, O, OUT, active))
+        for kernel, (S, O) in ((C.step_many, state), (C.step_many_serial, twin)):
+            returns.append(kernel(S, a, vec._cfg, vec._cap, O, active))
         (F1, B1, K1, d1), (F2, B2, K2, d2) = returns
         assert np.array_equal(F1, F2, equal_nan=True) and np.array_equal(B1, B2) and np.array_equal(K1, K2)
         assert d1 == d2 == int(B1[4].sum())

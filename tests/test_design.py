@@ -20,7 +20,7 @@ from crane_env.physics.layout import Layout
 from crane_env.physics.substeps import substeps_per_period
 
 LAYOUTS = [equations.P_LAYOUT, equations.SCRATCH_LAYOUT, integrators.WORK_LAYOUT, integrators.DIAG_LAYOUT,
-           capacity.CAP_LAYOUT, C.CFG_LAYOUT, C.EP_LAYOUT, C.OUT_LAYOUT, C.OBS_LAYOUT]
+           capacity.CAP_LAYOUT, C.CFG_LAYOUT, C.EP_LAYOUT, C.OUT_LAYOUT, C.OBS_LAYOUT, C.ROW_LAYOUT]
 
 
 @pytest.mark.parametrize("layout", LAYOUTS, ids=lambda lay: lay.name)

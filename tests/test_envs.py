@@ -457,6 +457,37 @@ def test_batched_env_partial_reset_when_autoreset_is_disabled():
     assert pickle.loads(pickle.dumps(venv)).num_envs == 3
 
 
+def test_batched_env_state_rows_survive_pickling_and_a_longer_work_array():
+    """The cranes' state is one array (core.S_*) with _X, _U, ... as views of it: a pickled copy steps
+    as the original, and a partial reset that needs a longer work array (a stiffer crane: more
+    substeps) keeps the other cranes' state bit for bit."""
+    params = CraneParams(chassis_torsional_stiffness=1e12, outrigger_stiffness=1e10, ground_stiffness=1e10,
+                         bearing_rigidity=1e11)
+    soft = {"bearing_rigidity": 1e7, "ground_stiffness": 1e8}
+    venvs = [TruckCraneVectorEnv(num_envs=2, params=params) for _ in range(2)]
+    for venv in venvs:
+        venv.reset(seed=1, options=soft)
+    action = np.array([[0.5, 0.2, -0.3, 0.1], [-0.4, 0.0, 0.6, 0.0]], np.float32)
+    for venv in venvs:
+        venv.step(action)
+    clone = pickle.loads(pickle.dumps(venvs[0]))
+    a, b = venvs[0].step(action), clone.step(action)
+    for x, y in zip(a[:4], b[:4], strict=True):
+        np.testing.assert_array_equal(x, y)
+    np.testing.assert_array_equal(clone._X, venvs[0]._X)
+    assert not np.shares_memory(clone._S, venvs[0]._S) and np.shares_memory(clone._X, clone._S)
+    venvs[1].step(action)
+    work = venvs[0]._WORK.shape[1]
+    venvs[0].reset(options={"reset_mask": np.array([False, True]), "bearing_rigidity": 1e11,
+                            "ground_stiffness": 1e10})
+    assert venvs[0]._WORK.shape[1] > work  # the work array has grown
+    for _ in range(2):
+        (obs0, r0, _, _, info0), (obs1, r1, _, _, info1) = (venv.step(action) for venv in venvs)
+        np.testing.assert_array_equal(obs0[0], obs1[0])
+        assert r0[0] == r1[0] and info0["time"][0] == info1["time"][0]
+        np.testing.assert_array_equal(info0["min_xi"][0], info1["min_xi"][0])
+
+
 def test_sb3_vec_env_adapter_trains_ppo():
     import torch
     from stable_baselines3 import PPO

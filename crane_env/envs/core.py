@@ -11,7 +11,10 @@ Per-crane data live in flat float64 arrays so that a batch is a 2-D array with o
 * ``x`` (10): the physics state (d0..d3, xi4 and their rates);
 * ``u``, ``ud`` (6): operating values theta1, theta2, eta1, eta2, eta3, eta4 and their rates;
 * ``ep`` (``EP_SIZE``): the episode record (goal, task, counters, minimum xi so far), layout below;
-* ``P`` (``P_SIZE``): the crane's parameter vector (:mod:`crane_env.physics.equations`).
+* ``P`` (``P_SIZE``): the crane's parameter vector (:mod:`crane_env.physics.equations`);
+
+the batched environment keeps them, with the diagnostics, step output and work array, side by side in
+one row per crane of one array (layout ``S_*``).
 
 The environment-wide constants (control period, actuator limits, reward weights, tolerances) are one
 float64 vector ``cfg`` (layout ``C_*`` below), built by :func:`crane_env.envs.config.EnvConfig.vector`.
@@ -26,7 +29,7 @@ from numba import njit, prange
 
 from crane_env.physics import equations as eq
 from crane_env.physics.capacity import capacity_lookup
-from crane_env.physics.integrators import D_FORCE, D_LIFTED, D_MAX_TILT, D_MIN_XI, OK, step_period
+from crane_env.physics.integrators import D_FORCE, D_LIFTED, D_MAX_TILT, D_MIN_XI, DIAG_SIZE, OK, step_period
 from crane_env.physics.kinematics import hook_height, radius
 from crane_env.physics.layout import Layout
 
@@ -125,6 +128,21 @@ OB_ERR_FINE = OBS_LAYOUT.field(3)  # 3 goal errors (slew, radius, height) / thei
 OB_STOP_TH = OBS_LAYOUT.field()  # slew error left after braking at the slew accel. limit / slew tolerance, clipped
 OB_RATE_FINE = OBS_LAYOUT.field(4)  # 4 rates / (tolerance rate fraction * limit): |value| <= 1 is stopped, clipped
 OBS_SIZE = OBS_LAYOUT.seal(globals(), "OB_")
+
+# ------------------------------------------------------------------------------------------------
+# one crane's row of the batched environment's state (float64): the per-crane records above side by
+# side, then the integrator's work array (as long as the crane needing most substeps wants), so that a
+# batch goes to the step kernel as one 2-D array (each array argument costs a compiled call time)
+# ------------------------------------------------------------------------------------------------
+ROW_LAYOUT = Layout("crane row")
+S_X = ROW_LAYOUT.field(10)  # x: physics state
+S_U = ROW_LAYOUT.field(6)  # u: operating values
+S_UD = ROW_LAYOUT.field(6)  # u': their rates
+S_EP = ROW_LAYOUT.field(EP_SIZE)  # episode record (EP_*)
+S_P = ROW_LAYOUT.field(eq.P_SIZE)  # parameter vector
+S_DIAG = ROW_LAYOUT.field(DIAG_SIZE)  # step_period's diagnostics (D_*)
+S_OUT = ROW_LAYOUT.field(O_SIZE)  # step output (O_*)
+S_SIZE = ROW_LAYOUT.seal(globals(), "S_")  # the work array follows: S[:, S_SIZE:]
 
 
 @njit(cache=True)
@@ -414,44 +432,74 @@ def finite_actions(A):
     return True
 
 
+@njit(cache=True)
+def _crane_step_row(s, a, cfg, cap, obs):
+    """:func:`crane_step` of the crane with row ``s`` (layout ``S_*``) of the batched state."""
+    crane_step(s[S_X:S_U], s[S_U:S_UD], s[S_UD:S_EP], a, s[S_EP:S_P], s[S_P:S_DIAG], cfg, cap, s[S_SIZE:],
+               s[S_DIAG:S_OUT], obs, s[S_OUT:S_SIZE])
+
+
+@njit(cache=True)
+def returns_of(S, dt):
+    """:func:`step_returns` of the cranes of the batched state ``S`` (one row per crane, layout ``S_*``)."""
+    return step_returns(S[:, S_OUT:S_SIZE], S[:, S_DIAG:S_OUT], S[:, S_EP:S_P], dt)
+
+
 @njit(cache=True, parallel=True)
-def step_many(X, U, UD, A, EP, P, cfg, cap, WORK, DIAG, OBS, OUT, active):
-    """:func:`crane_step` for every crane i with ``active[i]`` (in parallel, one row per crane), then
-    :func:`step_returns` of every crane (in the same call: one dispatch from Python per step).
+def step_many(S, A, cfg, cap, OBS, active):
+    """:func:`crane_step` for every crane i with ``active[i]`` (in parallel, one row of ``S`` per crane,
+    layout ``S_*``), then :func:`step_returns` of every crane (in the same call: one dispatch from
+    Python per step).
 
     An action with NaN or inf steps no crane: the returned number of cranes done is then -1 (the
     caller raises its error; nothing has changed)."""
     if not finite_actions(A):
-        F, B, K, _ = step_returns(OUT, DIAG, EP, cfg[C_DT])
+        F, B, K, _ = returns_of(S, cfg[C_DT])
         return F, B, K, -1
-    for i in prange(X.shape[0]):
+    for i in prange(S.shape[0]):
         if active[i]:
-            crane_step(X[i], U[i], UD[i], A[i], EP[i], P[i], cfg, cap, WORK[i], DIAG[i], OBS[i], OUT[i])
-    return step_returns(OUT, DIAG, EP, cfg[C_DT])
+            _crane_step_row(S[i], A[i], cfg, cap, OBS[i])
+    return returns_of(S, cfg[C_DT])
 
 
 @njit(cache=True)
-def step_many_serial(X, U, UD, A, EP, P, cfg, cap, WORK, DIAG, OBS, OUT, active):
+def step_many_serial(S, A, cfg, cap, OBS, active):
     """:func:`step_many` in one thread (for small batches: no thread pool to wake; same results)."""
     if not finite_actions(A):
-        F, B, K, _ = step_returns(OUT, DIAG, EP, cfg[C_DT])
+        F, B, K, _ = returns_of(S, cfg[C_DT])
         return F, B, K, -1
-    for i in range(X.shape[0]):
+    for i in range(S.shape[0]):
         if active[i]:
-            crane_step(X[i], U[i], UD[i], A[i], EP[i], P[i], cfg, cap, WORK[i], DIAG[i], OBS[i], OUT[i])
-    return step_returns(OUT, DIAG, EP, cfg[C_DT])
+            _crane_step_row(S[i], A[i], cfg, cap, OBS[i])
+    return returns_of(S, cfg[C_DT])
+
+
+@njit(cache=True)
+def _observe_start_one(x, u, ud, ep, P, cfg, cap, diag, obs, out):
+    """Observation, diagnostics and a zero step output of one freshly reset crane."""
+    zero = np.zeros(5)
+    eq.support_forces(x[:5], zero, P, diag[D_FORCE : D_FORCE + 4])
+    for j in range(4):
+        diag[D_MIN_XI + j] = ep[EP_MINXI + j]
+    diag[D_MAX_TILT] = ep[EP_MAXTILT]
+    for j in range(O_SIZE):
+        out[j] = 0.0
+    observe(x, u, ud, ep, P, cfg, cap, diag[D_FORCE : D_FORCE + 4], obs)
 
 
 @njit(cache=True)
 def observe_start(X, U, UD, EP, P, cfg, cap, DIAG, OBS, OUT, rows):
     """Observation, diagnostics and a zero step output of freshly reset cranes ``rows``."""
-    zero = np.zeros(5)
     for r in range(rows.shape[0]):
         i = rows[r]
-        eq.support_forces(X[i, :5], zero, P[i], DIAG[i, D_FORCE : D_FORCE + 4])
-        for j in range(4):
-            DIAG[i, D_MIN_XI + j] = EP[i, EP_MINXI + j]
-        DIAG[i, D_MAX_TILT] = EP[i, EP_MAXTILT]
-        for j in range(O_SIZE):
-            OUT[i, j] = 0.0
-        observe(X[i], U[i], UD[i], EP[i], P[i], cfg, cap, DIAG[i, D_FORCE : D_FORCE + 4], OBS[i])
+        _observe_start_one(X[i], U[i], UD[i], EP[i], P[i], cfg, cap, DIAG[i], OBS[i], OUT[i])
+
+
+@njit(cache=True)
+def observe_start_rows(S, cfg, cap, OBS, rows):
+    """:func:`observe_start` of the batched state ``S`` (layout ``S_*``)."""
+    for r in range(rows.shape[0]):
+        i = rows[r]
+        s = S[i]
+        _observe_start_one(s[S_X:S_U], s[S_U:S_UD], s[S_UD:S_EP], s[S_EP:S_P], s[S_P:S_DIAG], cfg, cap,
+                           s[S_DIAG:S_OUT], OBS[i], s[S_OUT:S_SIZE])

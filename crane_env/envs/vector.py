@@ -9,7 +9,7 @@ from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
 from crane_env.physics import equations as eq
-from crane_env.physics.integrators import DIAG_SIZE, make_work, work_size
+from crane_env.physics.integrators import make_work, work_size
 from crane_env.physics.stability import STABILITY_NAMES
 from crane_env.physics.validation import InputTypeError, number, show
 
@@ -36,8 +36,9 @@ class TruckCraneVectorEnv(VectorEnv):
     """``num_envs`` independent cranes of :class:`~crane_env.envs.crane.TruckCraneEnv` (same arguments,
     same transitions), stepped by a numba ``prange`` loop over ``crane_env.physics`` ``step_period``.
 
-    State is held in arrays with one row per crane (physics state (n, 10), operating values (n, 6),
-    parameter vectors (n, P_SIZE): each crane has its own load, c_L and ground stiffness). Episodes
+    State is held in one array with one row per crane (layout ``core.S_*``: physics state, operating
+    values, episode record, parameter vector, diagnostics, step output, work array; each crane has its
+    own load, c_L and ground stiffness), handed to the compiled step as one argument. Episodes
     are drawn from ``self.np_random`` by one vectorised draw and a parallel compiled reset (static
     equilibrium by Newton's method), so autoresets cost about 0.1 ms per crane.
 
@@ -92,18 +93,13 @@ class TruckCraneVectorEnv(VectorEnv):
         n = self.num_envs
         self._cfg = self.setup.cfg
         self._cap = self.setup.cap
-        self._X = np.zeros((n, 10))
-        self._U = np.zeros((n, 6))
-        self._UD = np.zeros((n, 6))
+        # every crane's x, u, u', episode record, parameters, diagnostics, step output and work array
+        # (one row, layout core.S_*; the kernels take the batch as this one array); _X, _U, ... are views
+        self._S = np.zeros((n, C.S_SIZE + make_work().size))  # work grown at reset if cranes need more substeps
         # what reset drew for each crane (episode_parameters)
         self._DRAWN = {"load_mass": np.zeros(n), "bearing_rigidity": np.zeros(n), "ground_stiffness": np.zeros(n),
                        "u_start": np.zeros((n, 6)), "u_goal": np.zeros((n, 6))}
-        self._EP = np.zeros((n, C.EP_SIZE))
-        self._P = np.zeros((n, eq.P_SIZE))
-        self._WORK = np.zeros((n, make_work().size))  # grown at reset for cranes that need more substeps
-        self._DIAG = np.zeros((n, DIAG_SIZE))
         self._OBS = np.zeros((n, C.OBS_SIZE), dtype=np.float32)
-        self._OUT = np.zeros((n, C.O_SIZE))
         self._autoreset = np.zeros(n, dtype=np.bool_)
         self._ended = False  # self._autoreset.any(), kept without a reduction per step
         # parallel for large batches; a small one would wait for threads more than it gains
@@ -158,8 +154,7 @@ class TruckCraneVectorEnv(VectorEnv):
             a = check_actions(actions, n)
             active = self._all
         # rows reset above: zeroed by observe_start (reward 0, not done)
-        ret = self._kernel(self._X, self._U, self._UD, a, self._EP, self._P, self._cfg, self._cap, self._WORK,
-                           self._DIAG, self._OBS, self._OUT, active)
+        ret = self._kernel(self._S, a, self._cfg, self._cap, self._OBS, active)
         F, B, _, n_done = ret
         if n_done < 0:  # NaN or inf in the actions: the kernel has stepped no crane
             raise ValueError(f"action contains NaN or inf: {show(actions)}")
@@ -211,8 +206,7 @@ class TruckCraneVectorEnv(VectorEnv):
         """One control period of the cranes with ``active`` (compiled; in parallel for large batches);
         returns :func:`~crane_env.envs.core.step_returns` of every crane (step() makes the same call
         inline). Actions with NaN or inf raise ValueError, and no crane is stepped."""
-        ret = self._kernel(self._X, self._U, self._UD, self._actions(actions), self._EP, self._P, self._cfg,
-                           self._cap, self._WORK, self._DIAG, self._OBS, self._OUT, active)
+        ret = self._kernel(self._S, self._actions(actions), self._cfg, self._cap, self._OBS, active)
         if ret[3] < 0:
             raise ValueError(f"action contains NaN or inf: {show(actions)}")
         return ret
@@ -246,16 +240,17 @@ class TruckCraneVectorEnv(VectorEnv):
             self._DRAWN[key][rows] = value
         self._P[rows], self._X[rows], self._EP[rows], self._U[rows], self._UD[rows] = P, X, EP, U, UD
         need = work_size(int(EP[:, C.EP_NSUB].max()))
-        if need > self._WORK.shape[1]:
-            self._WORK = np.zeros((self.num_envs, need))
-        C.observe_start(self._X, self._U, self._UD, self._EP, self._P, self._cfg, self._cap, self._DIAG,
-                        self._OBS, self._OUT, rows.astype(np.int64))
+        if need > self._S.shape[1] - C.S_SIZE:  # a longer work array (zeroed, as a new one was before)
+            S = np.zeros((self.num_envs, C.S_SIZE + need))
+            S[:, : C.S_SIZE] = self._S[:, : C.S_SIZE]
+            self._S = S
+        C.observe_start_rows(self._S, self._cfg, self._cap, self._OBS, rows.astype(np.int64))
 
     def _info(self, returns: tuple | None = None) -> dict[str, Any]:
         """The info dict of the cranes now, from :func:`~crane_env.envs.core.step_returns` (given by
         step(), which has computed them already, else computed here); every entry is a fresh array
         (or a view of one)."""
-        F, B, K, _ = C.step_returns(self._OUT, self._DIAG, self._EP, self.config.dt) if returns is None else returns
+        F, B, K, _ = C.returns_of(self._S, self.config.dt) if returns is None else returns
         names = _NAMES[K]  # the class names of both rows of K in one lookup (each numpy call costs)
         info = {
             "cost": F[C.R_COST],
@@ -296,6 +291,39 @@ class TruckCraneVectorEnv(VectorEnv):
         state = self.__dict__.copy()
         state["_renderer"] = None
         return state
+
+    # --- views of the state rows (layout core.S_*: what the kernels read and write) --------------
+    @property
+    def _X(self) -> np.ndarray:
+        return self._S[:, C.S_X : C.S_U]
+
+    @property
+    def _U(self) -> np.ndarray:
+        return self._S[:, C.S_U : C.S_UD]
+
+    @property
+    def _UD(self) -> np.ndarray:
+        return self._S[:, C.S_UD : C.S_EP]
+
+    @property
+    def _EP(self) -> np.ndarray:
+        return self._S[:, C.S_EP : C.S_P]
+
+    @property
+    def _P(self) -> np.ndarray:
+        return self._S[:, C.S_P : C.S_DIAG]
+
+    @property
+    def _DIAG(self) -> np.ndarray:
+        return self._S[:, C.S_DIAG : C.S_OUT]
+
+    @property
+    def _OUT(self) -> np.ndarray:
+        return self._S[:, C.S_OUT : C.S_SIZE]
+
+    @property
+    def _WORK(self) -> np.ndarray:
+        return self._S[:, C.S_SIZE :]
 
     # --- helpers ---------------------------------------------------------------------------------
     def decode_observation(self, obs) -> dict[str, np.ndarray]:
