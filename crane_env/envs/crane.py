@@ -137,12 +137,15 @@ def action_space() -> spaces.Box:
     return spaces.Box(-1.0, 1.0, shape=(4,), dtype=np.float32)
 
 
-def check_actions(action, n: int | None = None) -> np.ndarray:
-    """float64 copy of the action(s); raises ValueError on a wrong shape, NaN or inf."""
+def check_actions(action, n: int | None = None, *, finite: bool = True) -> np.ndarray:
+    """float64 copy of the action(s); raises ValueError on a wrong shape, NaN or inf.
+
+    ``finite=False`` leaves NaN and inf to the caller: the batched environment's step kernels check
+    them themselves (numpy's check costs about as much as the rest of a one-crane step's Python)."""
     shape = (4,) if n is None else (n, 4)
     if type(action) is np.ndarray and action.dtype.kind == "f" and action.shape == shape:  # the usual case
         a = action.astype(np.float64, order="C")  # a copy
-        if np.isfinite(a).all():
+        if not finite or np.isfinite(a).all():
             return a
     try:
         raw = np.asarray(action)
@@ -154,7 +157,7 @@ def check_actions(action, n: int | None = None) -> np.ndarray:
     a = np.array(raw, dtype=np.float64, order="C")  # one memory layout: one compiled kernel
     if a.shape != shape:
         raise ValueError(f"action must have shape {shape}, got {a.shape}")
-    if not np.isfinite(a).all():
+    if finite and not np.isfinite(a).all():
         raise ValueError(f"action contains NaN or inf: {show(action)}")
     return a
 

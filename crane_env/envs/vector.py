@@ -105,7 +105,6 @@ class TruckCraneVectorEnv(VectorEnv):
         # parallel for large batches; a small one would wait for threads more than it gains
         self._kernel = C.step_many if n >= PARALLEL_MIN_CRANES else C.step_many_serial
         self._all = np.ones(n, dtype=np.bool_)
-        self._action_shape = (n, 4)
         every = np.ones(n, dtype=np.bool_)
         every.flags.writeable = False
         self._masks = dict.fromkeys(_INFO_MASKS, every)
@@ -147,17 +146,12 @@ class TruckCraneVectorEnv(VectorEnv):
             # DISABLED: a finished crane is not stepped again until it is reset: it keeps its last
             # state and step outputs (the same done flags, reward and info as at its end)
             active = ~self._autoreset
-        elif type(actions) is np.ndarray and actions.dtype.kind == "f" and actions.shape == self._action_shape:
-            a = actions.astype(np.float64, order="C")  # self._actions inline: NaN and inf checked by the kernel
-            active = self._all
         else:
-            a = check_actions(actions, n)
+            a = check_actions(actions, n, finite=False)  # NaN and inf: checked by the kernel
             active = self._all
         # rows reset above: zeroed by observe_start (reward 0, not done)
-        ret = self._kernel(self._S, a, self._cfg, self._cap, self._OBS, active)
+        ret = self._run_kernel(a, active, actions)
         F, B, _, n_done = ret
-        if n_done < 0:  # NaN or inf in the actions: the kernel has stepped no crane
-            raise ValueError(f"action contains NaN or inf: {show(actions)}")
         if mode is AutoresetMode.SAME_STEP and n_done:
             done = B[4]
             final_obs = np.full(n, None, dtype=object)
@@ -188,25 +182,19 @@ class TruckCraneVectorEnv(VectorEnv):
             raise ValueError("advance() needs autoreset_mode='Disabled' (step() resets finished cranes)")
         if not self._has_reset:
             raise RuntimeError("call reset() before advance()")
-        F, B, K, n_done = self._run_kernel(actions, ~self._autoreset if self._ended else self._all)
+        F, B, K, n_done = self._run_kernel(check_actions(actions, self.num_envs, finite=False),
+                                           ~self._autoreset if self._ended else self._all, actions)
         self._autoreset |= B[4]
         self._ended = self._ended or n_done > 0
         return {"terminated": B[0], "truncated": B[1], "is_success": B[2], "stability_class": K[0],
                 "cost": F[C.R_COST], "time": F[C.R_TIME], "support_forces": F[C.R_FORCE : C.R_FORCE + 4].T}
 
-    def _actions(self, actions) -> np.ndarray:
-        """float64 copy of the actions for the kernel, which checks them for NaN and inf (numpy's check
-        would cost about as much as the rest of a one-crane step's Python); anything but a float array
-        of shape (n, 4) is checked and converted by crane_env.envs.crane.check_actions."""
-        if type(actions) is np.ndarray and actions.dtype.kind == "f" and actions.shape == self._action_shape:
-            return actions.astype(np.float64, order="C")  # a copy
-        return check_actions(actions, self.num_envs)
-
-    def _run_kernel(self, actions, active: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, int]:
-        """One control period of the cranes with ``active`` (compiled; in parallel for large batches);
-        returns :func:`~crane_env.envs.core.step_returns` of every crane (step() makes the same call
-        inline). Actions with NaN or inf raise ValueError, and no crane is stepped."""
-        ret = self._kernel(self._S, self._actions(actions), self._cfg, self._cap, self._OBS, active)
+    def _run_kernel(self, a: np.ndarray, active: np.ndarray, actions) -> tuple[np.ndarray, np.ndarray, np.ndarray, int]:
+        """One control period of the cranes with ``active`` (compiled; in parallel for large batches) for
+        the float64 actions ``a`` (``actions`` as given, for the error message); returns
+        :func:`~crane_env.envs.core.step_returns` of every crane. Actions with NaN or inf raise
+        ValueError, and no crane is stepped (the kernel checks them)."""
+        ret = self._kernel(self._S, a, self._cfg, self._cap, self._OBS, active)
         if ret[3] < 0:
             raise ValueError(f"action contains NaN or inf: {show(actions)}")
         return ret
