@@ -475,7 +475,7 @@ def step_many_serial(S, A, cfg, cap, OBS, active):
 
 
 @njit(cache=True)
-def _observe_start_one(x, u, ud, ep, P, cfg, cap, diag, obs, out):
+def observe_start(x, u, ud, ep, P, cfg, cap, diag, obs, out):
     """Observation, diagnostics and a zero step output of one freshly reset crane."""
     zero = np.zeros(5)
     eq.support_forces(x[:5], zero, P, diag[D_FORCE : D_FORCE + 4])
@@ -488,18 +488,10 @@ def _observe_start_one(x, u, ud, ep, P, cfg, cap, diag, obs, out):
 
 
 @njit(cache=True)
-def observe_start(X, U, UD, EP, P, cfg, cap, DIAG, OBS, OUT, rows):
-    """Observation, diagnostics and a zero step output of freshly reset cranes ``rows``."""
-    for r in range(rows.shape[0]):
-        i = rows[r]
-        _observe_start_one(X[i], U[i], UD[i], EP[i], P[i], cfg, cap, DIAG[i], OBS[i], OUT[i])
-
-
-@njit(cache=True)
 def observe_start_rows(S, cfg, cap, OBS, rows):
-    """:func:`observe_start` of the batched state ``S`` (layout ``S_*``)."""
+    """:func:`observe_start` of the freshly reset cranes ``rows`` of the batched state ``S`` (layout ``S_*``)."""
     for r in range(rows.shape[0]):
         i = rows[r]
         s = S[i]
-        _observe_start_one(s[S_X:S_U], s[S_U:S_UD], s[S_UD:S_EP], s[S_EP:S_P], s[S_P:S_DIAG], cfg, cap,
-                           s[S_DIAG:S_OUT], OBS[i], s[S_OUT:S_SIZE])
+        observe_start(s[S_X:S_U], s[S_U:S_UD], s[S_UD:S_EP], s[S_EP:S_P], s[S_P:S_DIAG], cfg, cap,
+                      s[S_DIAG:S_OUT], OBS[i], s[S_OUT:S_SIZE])

@@ -30,7 +30,6 @@ from .safety import lmi_observation
 from .tasks import CraneSetup
 
 RENDER_FPS = 10
-_ROW0 = np.zeros(1, dtype=np.int64)
 #: largest observation-noise std (observation units: the entries are scaled to order one)
 MAX_OBSERVATION_NOISE = 100.0
 
@@ -375,8 +374,8 @@ class TruckCraneEnv(gym.Env):
         n_sub = int(self._ep[0, C.EP_NSUB])
         if work_size(n_sub) > self._work.size:
             self._work = make_work(n_sub)
-        C.observe_start(self._x, self._u, self._ud, self._ep, self._P, self._cfg, self._cap,
-                        self._diag[None], self._obs[None], self._out[None], _ROW0)
+        C.observe_start(self._x[0], self._u[0], self._ud[0], self._ep[0], self._P[0], self._cfg, self._cap,
+                        self._diag, self._obs, self._out)
         info = self._info()
         info.update(self.episode_parameters)
         if self.render_mode == "human":

@@ -187,7 +187,7 @@ class TruckCraneVectorEnv(VectorEnv):
         self._autoreset |= B[4]
         self._ended = self._ended or n_done > 0
         return {"terminated": B[0], "truncated": B[1], "is_success": B[2], "stability_class": K[0],
-                "cost": F[C.R_COST], "time": F[C.R_TIME], "support_forces": F[C.R_FORCE : C.R_FORCE + 4].T}
+                "cost": F[C.R_COST], "time": F[C.R_TIME], "support_forces": F[_FORCE].T}
 
     def _run_kernel(self, a: np.ndarray, active: np.ndarray, actions) -> tuple[np.ndarray, np.ndarray, np.ndarray, int]:
         """One control period of the cranes with ``active`` (compiled; in parallel for large batches) for
