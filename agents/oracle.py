@@ -4,6 +4,11 @@ Knowing the episode's crane data (load, bearing rigidity, ground stiffness, star
 ``episode_parameters`` of the environment), the oracle finds by trajectory optimisation *on the model
 itself* the shortest manoeuvre of a documented family that reaches the goal with no support ever
 lifted (``variant="clean"``), or with at most one lifted and never two (``variant="one-lift"``).
+The clean variant takes a ``margin``: the smallest support force over the manoeuvre must stay at or
+above ``margin`` times a quarter of the crane's weight (0, the default: no support lifted; 0.05: every
+support keeps 5 % of an even share), the reserve a cautious operator keeps; what it costs in time and
+in how many episodes still have such a manoeuvre is ``tools/oracle_margins.py``'s measurement
+(``docs/training.md``).
 
 **The manoeuvre family** is :mod:`crane_env.control.manoeuvre`'s (five numbers in [0, 1]: bring the
 load in by luffing up, slew, luff back down, each drive on a smooth rest-to-rest plan), the same one
@@ -36,6 +41,7 @@ import numpy as np
 from crane_env.control.manoeuvre import N_PARAMS, Manoeuvre, ManoeuvreReplay
 from crane_env.envs.config import SLEW_TASKS
 from crane_env.envs.tasks import episode_options
+from crane_env.physics.validation import number
 
 VARIANTS = ("clean", "one-lift")
 
@@ -51,19 +57,25 @@ class OracleResult:
     evaluations: int  # manoeuvres simulated
     compute_time: float  # [s] wall time of the optimisation
     variant: str
+    #: the smallest support force over the best manoeuvre [share of W / 4] (NaN when infeasible)
+    min_support_share: float = math.nan
+    #: the margin the search required (share of W / 4; 0: no support lifted)
+    margin: float = 0.0
 
     def record(self) -> dict:
         return {"feasible": self.feasible, "time": self.time if self.feasible else None,
                 "manoeuvre": None if self.manoeuvre is None else self.manoeuvre.array().tolist(),
                 "worst_stability": self.worst_stability, "evaluations": self.evaluations,
-                "compute_time": self.compute_time, "variant": self.variant}
+                "compute_time": self.compute_time, "variant": self.variant,
+                "min_support_share": self.min_support_share if self.feasible else None, "margin": self.margin}
 
 
 def simulate(vec_env, options: list[dict], z, cutoff=None) -> dict[str, np.ndarray]:
     """Run manoeuvre z[i] (n, 5) of the episode ``options[i]`` on crane i of the batched env (n =
     num_envs), :func:`crane_env.envs.manoeuvre_env.fly` from a reset to those episodes. ``cutoff``
     (n,) [s]: stop once every crane is done or past its cutoff (a crane past it counts as unfinished).
-    Per crane: success, time [s], worst class, lifted periods (``lifted``)."""
+    Per crane: success, time [s], worst class, lifted periods (``lifted``), the smallest support force
+    as a share of W / 4 (``min_share``)."""
     from crane_env.envs.manoeuvre_env import fly
 
     z = np.atleast_2d(z)
@@ -73,15 +85,31 @@ def simulate(vec_env, options: list[dict], z, cutoff=None) -> dict[str, np.ndarr
                          f"{len(options)}")
     vec_env.reset(options={key: np.array([o[key] for o in options]) for key in options[0]})
     out = fly(vec_env, z, cutoff)
-    return {"success": out["success"], "time": out["time"], "worst": out["worst"], "lifted": out["lifted_periods"]}
+    return {"success": out["success"], "time": out["time"], "worst": out["worst"], "lifted": out["lifted_periods"],
+            "min_share": out["min_support_share"]}
 
 
-def _score(sim, variant, time_limit) -> np.ndarray:
-    """Time of success of feasible manoeuvres; the time limit plus penalties for the others."""
-    ok = sim["success"] & (sim["worst"] == 0 if variant == "clean" else sim["worst"] < 2)
+def _score(sim, variant, time_limit, margin: float = 0.0) -> np.ndarray:
+    """Time of success of feasible manoeuvres; the time limit plus penalties for the others (a clean
+    manoeuvre short of the margin: 100 s per unit of share it lacks, so that the search is led up)."""
+    if variant == "clean":
+        ok = sim["success"] & (sim["worst"] == 0) & (sim["min_share"] >= margin)
+    else:
+        ok = sim["success"] & (sim["worst"] < 2)
     t = np.where(np.isnan(sim["time"]), time_limit, sim["time"])
     penalty = time_limit + 0.5 * sim["lifted"] + 100.0 * (sim["worst"] == 2) + 50.0 * ~sim["success"]
+    if margin > 0.0:
+        penalty = penalty + 100.0 * np.maximum(margin - sim["min_share"], 0.0)
     return np.where(ok, t, penalty + t)
+
+
+def check_margin(margin, variant: str) -> float:
+    """The oracle's ``margin`` (module doc) as a float: in [0, 1), and 0 unless the variant is clean."""
+    m = number("oracle margin (a share of W/4)", margin, 0.0, 1.0, hi_open=True)
+    if m > 0.0 and variant != "clean":
+        raise ValueError(f"oracle margin = {m} needs the clean variant (a lifted support carries nothing); "
+                         f"the {variant!r} variant takes margin 0 only")
+    return m
 
 
 def initial_design(n: int, rng: np.random.Generator) -> np.ndarray:
@@ -110,30 +138,31 @@ class OracleSettings:
         return self.initial + self.popsize * self.generations
 
 
-def _search_batch(env_for, chunk, zs, cutoff, best, variant, limit):
+def _search_batch(env_for, chunk, zs, cutoff, best, variant, limit, margin):
     """Simulate the manoeuvres zs[e] (m_e, 5) of every episode e of ``chunk`` in one batch; update
-    ``best[e]`` (score, manoeuvre, worst class); returns the scores per episode."""
+    ``best[e]`` (score, manoeuvre, worst class, smallest support share); returns the scores per episode."""
     m = [z.shape[0] for z in zs]
     sim = simulate(env_for(sum(m)), [o for o, k in zip(chunk, m, strict=True) for _ in range(k)],
                    np.concatenate(zs), np.repeat(cutoff, m))
-    scores = _score(sim, variant, limit)
+    scores = _score(sim, variant, limit, margin)
     out, i0 = [], 0
     for e, k in enumerate(m):
         s = scores[i0 : i0 + k]
         j = int(np.argmin(s))
         if s[j] < best[e][0]:
-            best[e] = (float(s[j]), zs[e][j].copy(), int(sim["worst"][i0 + j]))
+            best[e] = (float(s[j]), zs[e][j].copy(), int(sim["worst"][i0 + j]), float(sim["min_share"][i0 + j]))
         out.append(s)
         i0 += k
     return out
 
 
 def plan_episodes(setup, episodes: list[dict], variant: str = "clean", settings: OracleSettings | None = None,
-                  seed: int = 0, progress=None) -> list[OracleResult]:
+                  seed: int = 0, progress=None, margin: float = 0.0) -> list[OracleResult]:
     """The oracle (module doc) of every episode in ``episodes`` (``episode_parameters`` of an env
     built on ``setup``), searched together: each generation of every episode's CMA-ES
     (``cma.CMAEvolutionStrategy``, box-bounded) is one batch of the compiled batched env.
-    ``progress(done, total)`` after each chunk of episodes."""
+    ``margin``: the clean variant's reserve of support force (module doc). ``progress(done, total)``
+    after each chunk of episodes."""
     import cma
 
     from crane_env.envs.vector import TruckCraneVectorEnv
@@ -142,6 +171,7 @@ def plan_episodes(setup, episodes: list[dict], variant: str = "clean", settings:
         raise ValueError(f"oracle variant = {variant!r}; allowed: {', '.join(VARIANTS)}")
     if setup.task not in SLEW_TASKS:
         raise ValueError(f"the oracle plans slews (tasks {SLEW_TASKS}), not {setup.task!r}")
+    margin = check_margin(margin, variant)
     st = settings or OracleSettings()
     limit = setup.config.time_limit
     results: list[OracleResult] = []
@@ -157,10 +187,10 @@ def plan_episodes(setup, episodes: list[dict], variant: str = "clean", settings:
         chunk = [episode_options(p) for p in episodes[a : a + st.episodes_per_batch]]
         E = len(chunk)
         t0 = time.perf_counter()
-        best = [(math.inf, None, -1) for _ in range(E)]
+        best = [(math.inf, None, -1, math.nan) for _ in range(E)]
 
         design = [initial_design(st.initial, rng) for _ in range(E)]
-        _search_batch(env_for, chunk, design, np.full(E, limit), best, variant, limit)
+        _search_batch(env_for, chunk, design, np.full(E, limit), best, variant, limit, margin)
         strategies = []
         for e in range(E):
             x0 = initial_design(st.initial, rng)[0] if best[e][1] is None else best[e][1]
@@ -170,16 +200,17 @@ def plan_episodes(setup, episodes: list[dict], variant: str = "clean", settings:
         for _ in range(st.generations):
             asked = [np.array(es.ask()) for es in strategies]
             cutoff = np.array([min(b[0], limit) for b in best])  # a slower manoeuvre cannot win
-            scores = _search_batch(env_for, chunk, asked, cutoff + setup.config.dt, best, variant, limit)
+            scores = _search_batch(env_for, chunk, asked, cutoff + setup.config.dt, best, variant, limit, margin)
             for es, x, s in zip(strategies, asked, scores, strict=True):
                 es.tell(list(x), list(s))
         dt_batch = (time.perf_counter() - t0) / E
-        for score, z, worst in best:
+        for score, z, worst, share in best:
             feasible = score < limit
             results.append(OracleResult(feasible=feasible, time=score if feasible else math.nan,
                                         manoeuvre=Manoeuvre(*map(float, z)) if z is not None else None,
                                         worst_stability=worst if feasible else -1, evaluations=st.evaluations,
-                                        compute_time=dt_batch, variant=variant))
+                                        compute_time=dt_batch, variant=variant,
+                                        min_support_share=share if feasible else math.nan, margin=margin))
         if progress is not None:
             progress(len(results), len(episodes))
     return results
@@ -191,7 +222,7 @@ class OraclePolicy:
     no feasible manoeuvre exists it replays the least infeasible one and :attr:`last` says
     ``feasible=False``."""
 
-    def __init__(self, env, variant: str = "clean", settings: OracleSettings | None = None):
+    def __init__(self, env, variant: str = "clean", settings: OracleSettings | None = None, margin: float = 0.0):
         base = getattr(env, "unwrapped", env)
         if getattr(base, "setup", None) is None:
             raise ValueError("the oracle needs a crane_env environment")
@@ -201,6 +232,7 @@ class OraclePolicy:
             raise ValueError(f"the oracle plans slews (tasks {SLEW_TASKS}), not {base.setup.task!r}")
         self.base = base
         self.variant = variant
+        self.margin = check_margin(margin, variant)
         self.name = "oracle" if variant == "clean" else "oracle-one-lift"
         self.settings = settings or OracleSettings()
         self.results: list[OracleResult] = []
@@ -214,7 +246,8 @@ class OraclePolicy:
 
     def prepare(self, episodes: list[dict], progress=None) -> list[OracleResult]:
         """Plan the episodes ``episodes`` (``episode_parameters``) in one batched search."""
-        res = plan_episodes(self.base.setup, episodes, self.variant, self.settings, progress=progress)
+        res = plan_episodes(self.base.setup, episodes, self.variant, self.settings, progress=progress,
+                            margin=self.margin)
         for p, r in zip(episodes, res, strict=True):
             self._planned[self._key(p)] = r
         return res

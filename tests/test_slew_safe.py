@@ -173,3 +173,82 @@ def test_summary_reports_clean_success_and_cost(env):
     assert m.clean_success_rate == pytest.approx(np.mean([e.success and not e.lifted for e in eps]))
     assert m.mean_cost == pytest.approx(np.mean([e.cost for e in eps]))
     assert all((e.cost > 0) == e.lifted for e in eps)
+
+
+def test_oracle_margin_keeps_its_reserve_of_support_force(env):
+    """The clean oracle with a margin: its best manoeuvre, flown again, keeps the smallest support
+    force at or above the margin; a margin no manoeuvre keeps is an explicit infeasible result."""
+    from crane_env.envs.manoeuvre_env import fly
+
+    env.reset(seed=0)
+    p = env.unwrapped.episode_parameters
+    setup = env.unwrapped.setup
+    plain = plan_episodes(setup, [p], "clean", TINY)[0]
+    kept = plan_episodes(setup, [p], "clean", TINY, margin=0.05)[0]
+    assert plain.margin == 0.0 and kept.margin == 0.05
+    assert kept.feasible and kept.min_support_share >= 0.05
+    vec = TruckCraneVectorEnv(num_envs=1, autoreset_mode="Disabled", setup=setup)
+    from crane_env.envs.tasks import episode_options
+
+    vec.reset(options={k: np.array([v]) for k, v in episode_options(p).items()})
+    out = fly(vec, kept.manoeuvre.array()[None])
+    assert out["success"][0] and out["worst"][0] == 0
+    assert out["min_support_share"][0] == pytest.approx(kept.min_support_share, abs=1e-12)
+    assert out["time"][0] == pytest.approx(kept.time, abs=1e-9)
+    assert kept.record()["margin"] == 0.05 and kept.record()["min_support_share"] >= 0.05
+    # no manoeuvre keeps 90 % of an even share on every support through the rear or the front
+    none = plan_episodes(setup, [p], "clean", TINY, margin=0.9)[0]
+    assert not none.feasible and math.isnan(none.time) and math.isnan(none.min_support_share)
+    assert none.record()["time"] is None and none.record()["min_support_share"] is None
+
+
+@pytest.mark.parametrize("margin, match", [(-0.1, "outside"), (1.0, "outside"), (float("nan"), "not finite"),
+                                           ("0.1", "must be a number"), (True, "must be a number")])
+def test_oracle_margin_rejects_bad_input(env, margin, match):
+    env.reset(seed=0)
+    p = [env.unwrapped.episode_parameters]
+    with pytest.raises(ValueError, match=f"oracle margin.*{match}"):
+        plan_episodes(env.unwrapped.setup, p, "clean", TINY, margin=margin)
+    with pytest.raises(ValueError, match="oracle margin"):
+        OraclePolicy(env, "clean", TINY, margin=margin)
+
+
+def test_oracle_margin_needs_the_clean_variant(env):
+    with pytest.raises(ValueError, match="needs the clean variant"):
+        OraclePolicy(env, "one-lift", TINY, margin=0.05)
+    assert OraclePolicy(env, "one-lift", TINY, margin=0.0).margin == 0.0
+
+
+def test_oracle_margins_tool_measures_feasibility_and_price(tmp_path, monkeypatch):
+    """tools/oracle_margins.py: the table's counts and ratios are those of its per-episode records;
+    a folder holding something else is refused before any search."""
+    import importlib.util
+    import json
+    from pathlib import Path
+
+    path = Path(__file__).resolve().parents[1] / "tools" / "oracle_margins.py"
+    spec = importlib.util.spec_from_file_location("oracle_margins", path)
+    tool = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(tool)
+    monkeypatch.setitem(tool.EFFORTS, "default", (TINY.initial, TINY.popsize, TINY.generations))
+    out = tmp_path / "m"
+    assert tool.main(["--episodes", "2", "--seed", "3", "--margins", "0.04", "0.9", "--out", str(out), "--quiet"]) == 0
+    doc = json.loads((out / "margins.json").read_text())
+    assert doc["margins"] == [0.0, 0.04, 0.9]
+    for row in doc["rows"]:
+        recs = doc["per_episode"][str(row["margin"])]
+        assert row["feasible"] == sum(r["feasible"] for r in recs)
+        assert all(r["min_support_share"] >= row["margin"] for r in recs if r["feasible"])
+    assert doc["rows"][0]["time_ratio"] == 1.0
+    assert doc["rows"][2]["feasible"] == 0 and doc["rows"][2]["time_ratio"] is None
+    base = doc["per_episode"]["0.0"]
+    assert doc["thin"] == [i for i, r in enumerate(base) if r["feasible"]]  # none keeps 0.9
+    assert "| 0.900 | 0 of 2 (0.0 %) | - | - |" in (out / "margins.md").read_text()
+    assert (out / "margins.png").stat().st_size > 1000
+    # a second run into the same report folder is allowed; a foreign folder is not
+    (tmp_path / "other").mkdir()
+    (tmp_path / "other" / "keep.txt").write_text("x")
+    assert tool.main(["--episodes", "2", "--out", str(tmp_path / "other"), "--quiet"]) == 2
+    assert (tmp_path / "other" / "keep.txt").read_text() == "x"
+    assert tool.main(["--episodes", "0", "--out", str(tmp_path / "new"), "--quiet"]) == 2
+    assert not (tmp_path / "new").exists()
