@@ -10,13 +10,13 @@ support keeps 5 % of an even share), the reserve a cautious operator keeps; what
 in how many episodes still have such a manoeuvre is ``tools/oracle_margins.py``'s measurement
 (``docs/training.md``).
 
-**The manoeuvre family** is :mod:`crane_env.control.manoeuvre`'s (five numbers in [0, 1]: bring the
+**The manoeuvre family** is :mod:`crane_env.control.manoeuvre`'s (six numbers in [0, 1]: bring the
 load in by luffing up, slew, luff back down, each drive on a smooth rest-to-rest plan), the same one
 that a policy of the manoeuvre-level environment ``TruckCrane/SlewSafeManoeuvre-v0`` chooses from.
 
 **The optimiser**: per episode an initial design (the plain full-rate slew, bring-in manoeuvres of
 several heights and timings, random ones), then CMA-ES (the ``cma`` package, box-bounded, started
-from the design's best) over the five numbers. Every generation of every episode is simulated in one
+from the design's best) over the six numbers. Every generation of every episode is simulated in one
 batch of the compiled batched environment (:class:`crane_env.envs.vector.TruckCraneVectorEnv`, reset
 to each episode's crane with ``reset`` options), many episodes at once. The objective is the time of
 success of a feasible manoeuvre; an infeasible one scores the time limit plus penalties for lifted
@@ -71,7 +71,7 @@ class OracleResult:
 
 
 def simulate(vec_env, options: list[dict], z, cutoff=None) -> dict[str, np.ndarray]:
-    """Run manoeuvre z[i] (n, 5) of the episode ``options[i]`` on crane i of the batched env (n =
+    """Run manoeuvre z[i] (n, 6) of the episode ``options[i]`` on crane i of the batched env (n =
     num_envs), :func:`crane_env.envs.manoeuvre_env.fly` from a reset to those episodes. ``cutoff``
     (n,) [s]: stop once every crane is done or past its cutoff (a crane past it counts as unfinished).
     Per crane: success, time [s], worst class, lifted periods (``lifted``), the smallest support force
@@ -113,12 +113,12 @@ def check_margin(margin, variant: str) -> float:
 
 
 def initial_design(n: int, rng: np.random.Generator) -> np.ndarray:
-    """(n, 5): the plain full-rate slew, bring-in manoeuvres of several heights, timings and luff rates,
-    random ones."""
-    fixed = [[1.0, 0.0, 0.0, 0.0, 1.0], [1.0, 1.0, 1.0, 0.0, 1.0], [1.0, 0.5, 1.0, 0.0, 1.0],
-             [1.0, 1.0, 0.5, 0.5, 1.0], [0.6, 0.8, 0.7, 0.3, 0.5], [1.0, 0.3, 0.3, 0.3, 1.0],
-             [0.8, 0.6, 0.5, 0.5, 0.3], [1.0, 0.8, 0.8, 0.8, 1.0], [1.0, 0.6, 0.2, 0.9, 1.0],
-             [1.0, 0.9, 0.2, 0.9, 0.6], [0.5, 1.0, 1.0, 0.0, 0.2], [0.3, 1.0, 1.0, 0.0, 0.0]]
+    """(n, 6): the plain full-rate slew, bring-in manoeuvres of several heights, timings, luff rates and
+    luff accelerations, random ones."""
+    fixed = [[1.0, 0.0, 0.0, 0.0, 1.0, 1.0], [1.0, 1.0, 1.0, 0.0, 1.0, 1.0], [1.0, 0.5, 1.0, 0.0, 1.0, 1.0],
+             [1.0, 1.0, 0.5, 0.5, 1.0, 0.3], [0.6, 0.8, 0.7, 0.3, 0.5, 1.0], [1.0, 0.3, 0.3, 0.3, 1.0, 1.0],
+             [0.8, 0.6, 0.5, 0.5, 0.3, 0.5], [1.0, 0.8, 0.8, 0.8, 1.0, 1.0], [1.0, 0.6, 0.2, 0.9, 1.0, 0.3],
+             [1.0, 0.9, 0.2, 0.9, 0.6, 0.3], [0.5, 1.0, 1.0, 0.0, 0.2, 0.0], [0.3, 1.0, 1.0, 0.0, 0.0, 0.0]]
     fixed = np.array(fixed[:n])
     return np.concatenate([fixed, rng.random((max(n - len(fixed), 0), N_PARAMS))])
 
@@ -127,10 +127,10 @@ def initial_design(n: int, rng: np.random.Generator) -> np.ndarray:
 class OracleSettings:
     """Effort of the search per episode: an initial design, then CMA-ES generations."""
 
-    initial: int = 16  # manoeuvres of the initial design (module doc)
-    popsize: int = 8  # CMA-ES population
-    generations: int = 8  # CMA-ES generations
-    sigma: float = 0.2  # CMA-ES initial step (the box is [0, 1]^4)
+    initial: int = 24  # manoeuvres of the initial design (module doc)
+    popsize: int = 12  # CMA-ES population
+    generations: int = 10  # CMA-ES generations
+    sigma: float = 0.2  # CMA-ES initial step (the box is [0, 1]^6)
     episodes_per_batch: int = 32  # episodes searched together in one batch of cranes
 
     @property
@@ -139,7 +139,7 @@ class OracleSettings:
 
 
 def _search_batch(env_for, chunk, zs, cutoff, best, variant, limit, margin):
-    """Simulate the manoeuvres zs[e] (m_e, 5) of every episode e of ``chunk`` in one batch; update
+    """Simulate the manoeuvres zs[e] (m_e, 6) of every episode e of ``chunk`` in one batch; update
     ``best[e]`` (score, manoeuvre, worst class, smallest support share); returns the scores per episode."""
     m = [z.shape[0] for z in zs]
     sim = simulate(env_for(sum(m)), [o for o, k in zip(chunk, m, strict=True) for _ in range(k)],
@@ -265,6 +265,6 @@ class OraclePolicy:
                 self.prepare([params])
             res = self._planned[key]
             self.results.append(res)
-            z = res.manoeuvre.array() if res.manoeuvre is not None else np.array([0.3, 1.0, 1.0, 0.0, 0.0])
+            z = res.manoeuvre.array() if res.manoeuvre is not None else np.array([0.3, 1.0, 1.0, 0.0, 0.0, 0.0])
             self._replay = ManoeuvreReplay(self.base, z)
         return self._replay.command(), state

@@ -23,8 +23,8 @@ from crane_env.envs.vector import TruckCraneVectorEnv
 
 ID = "TruckCrane/SlewSafeManoeuvre-v0"
 #: full rate at the start radius, no luff (lifts a support on heavy loads) and a slow bring-in
-FULL_RATE = np.array([1.0, -1.0, -1.0, -1.0, 1.0])
-CAREFUL = np.array([-0.2, 1.0, 1.0, -1.0, -0.6])
+FULL_RATE = np.array([1.0, -1.0, -1.0, -1.0, 1.0, 1.0])
+CAREFUL = np.array([-0.2, 1.0, 1.0, -1.0, -0.6, -0.4])
 
 
 class Constant:
@@ -121,7 +121,7 @@ def test_the_batched_path_flies_exactly_what_single_environments_fly():
     env = ManoeuvreEnv()
     params, singles = [], []
     rng = np.random.default_rng(0)
-    actions = rng.uniform(-1, 1, (n, 5))
+    actions = rng.uniform(-1, 1, (n, 6))
     for i in range(n):
         env.reset(seed=2000 + i)
         params.append(episode_options(env.episode_parameters))
@@ -138,7 +138,7 @@ def test_the_batched_path_flies_exactly_what_single_environments_fly():
 def test_the_sb3_vec_env_ends_every_episode_and_draws_new_ones():
     venv = make_sb3_vec_env(ID, n_envs=3, seed=7, monitor=False)
     obs = venv.reset()
-    venv.step_async(np.zeros((3, 5)))
+    venv.step_async(np.zeros((3, 6)))
     new_obs, rewards, dones, infos = venv.step_wait()
     assert dones.all() and rewards.shape == (3,) and np.all(np.isfinite(rewards))
     for i in range(3):
@@ -165,8 +165,8 @@ def test_a_finished_crane_of_a_disabled_autoreset_batch_is_not_stepped_again():
 
 
 @pytest.mark.parametrize("action,match", [
-    (np.zeros(4), r"shape \(5,\)"),
-    (np.array([0.0, np.nan, 0.0, 0.0, 0.0]), "finite"),
+    (np.zeros(4), r"shape \(6,\)"),
+    (np.array([0.0, np.nan, 0.0, 0.0, 0.0, 0.0]), "finite"),
 ])
 def test_bad_actions_get_one_line_errors(action, match):
     env = ManoeuvreEnv()
@@ -178,7 +178,7 @@ def test_bad_actions_get_one_line_errors(action, match):
 
 def test_bad_arguments_and_order_get_one_line_errors():
     with pytest.raises(RuntimeError, match="reset"):
-        ManoeuvreEnv().step(np.zeros(5))
+        ManoeuvreEnv().step(np.zeros(6))
     with pytest.raises(ValueError, match="lift_penalty"):
         ManoeuvreEnv(lift_penalty=-1.0)
     with pytest.raises(ValueError, match="render_mode"):
@@ -189,11 +189,11 @@ def test_bad_arguments_and_order_get_one_line_errors():
         make_sb3_vec_env(ID, n_envs=2, task="slew")
     env = ManoeuvreEnv()
     env.reset(seed=0)
-    env.step(np.zeros(5))
+    env.step(np.zeros(6))
     with pytest.raises(RuntimeError, match="one manoeuvre"):
-        env.step(np.zeros(5))
+        env.step(np.zeros(6))
     with pytest.raises(ValueError, match="slew_safe"):
-        ManoeuvrePolicy(gym.make("TruckCrane/Slew-v0"), Constant(np.zeros(5)))
+        ManoeuvrePolicy(gym.make("TruckCrane/Slew-v0"), Constant(np.zeros(6)))
 
 
 def test_a_manoeuvre_level_run_trains_and_is_evaluated_on_the_step_level_task(tmp_path, capsys):

@@ -159,7 +159,7 @@ def test_manoeuvre_law_plain_slew_is_the_full_rate_plan():
     _, info = e.reset(seed=1)
     base = e.unwrapped
     law = ManoeuvreLaw(base.config, base.setup.params, info["u_start"][:2], info["u_goal"][:2],
-                       np.array([[1.0, 0.0, 0.0, 0.0, 1.0]]))
+                       np.array([[1.0, 0.0, 0.0, 0.0, 1.0, 1.0]]))
     # no luff while the slew's plan runs, the slew at its limit in the cruise
     n_slew = int(np.sum(~np.isnan(law.v_slew[0])))
     assert n_slew > 100 and np.all(law.v_luff[0, :n_slew] == 0.0)
@@ -252,3 +252,31 @@ def test_oracle_margins_tool_measures_feasibility_and_price(tmp_path, monkeypatc
     assert (tmp_path / "other" / "keep.txt").read_text() == "x"
     assert tool.main(["--episodes", "0", "--out", str(tmp_path / "new"), "--quiet"]) == 2
     assert not (tmp_path / "new").exists()
+
+
+def test_manoeuvre_luff_accel_sets_the_luff_ramps_acceleration():
+    """``luff_accel`` (the sixth number): the luff plans' largest rate change per period is that
+    fraction of the acceleration limit (0.3 + 0.7 x), the slew plan is unchanged, and a gentler luff
+    takes longer; five numbers are refused with a one-line error."""
+    from crane_env.control.manoeuvre import MIN_LUFF_ACCEL_FRACTION
+
+    e = gym.make(ID)
+    _, info = e.reset(seed=1)
+    base = e.unwrapped
+    lim = base.config.limits
+    dt = base.config.dt
+    laws = {}
+    for la in (0.0, 0.5, 1.0):
+        laws[la] = ManoeuvreLaw(base.config, base.setup.params, info["u_start"][:2], info["u_goal"][:2],
+                                np.array([[1.0, 1.0, 1.0, 0.0, 0.2, la]]))  # slow enough to reach cruise
+        v = laws[la].v_luff[0]
+        v = v[~np.isnan(v)]
+        peak = np.max(np.abs(np.diff(v))) / dt
+        want = (MIN_LUFF_ACCEL_FRACTION + (1.0 - MIN_LUFF_ACCEL_FRACTION) * la) * lim.luff_accel
+        assert want * 0.9 < peak <= want * 1.0001
+    assert np.sum(~np.isnan(laws[0.0].v_luff[0])) > np.sum(~np.isnan(laws[1.0].v_luff[0]))
+    slew = [v[~np.isnan(v) & (v != 0.0)] for v in (laws[0.0].v_slew[0], laws[1.0].v_slew[0])]
+    np.testing.assert_array_equal(slew[0], slew[1])  # the same slew plan, started later
+    with pytest.raises(ValueError, match="6 numbers"):
+        ManoeuvreLaw(base.config, base.setup.params, info["u_start"][:2], info["u_goal"][:2],
+                     np.array([[1.0, 1.0, 1.0, 0.0, 1.0]]))

@@ -44,7 +44,8 @@ PROG = "tools/oracle_margins.py"
 FILES = ("margins.json", "margins.md", "margins.png")
 MARKER = "<!-- tools/oracle_margins.py -->"
 #: search effort per episode: initial design, CMA-ES population and generations
-EFFORTS = {"default": (16, 8, 8), "high": (64, 16, 20)}
+#: (None: OracleSettings' defaults, evaluate.py's oracle)
+EFFORTS = {"default": None, "high": (64, 16, 20)}
 MAX_EPISODES = 4096
 
 
@@ -57,7 +58,7 @@ def _parser() -> argparse.ArgumentParser:
     ap.add_argument("--margins", type=float, nargs="+", default=[0.0, 0.03, 0.06],
                     help="margins, shares of W/4 in [0, 1) (default 0 0.03 0.06; 0 is always included)")
     ap.add_argument("--effort", choices=sorted(EFFORTS), default="default",
-                    help="oracle search per episode: default (16 + 8 x 8 manoeuvres, evaluate.py's) or high "
+                    help="oracle search per episode: default (evaluate.py's, 24 + 12 x 10 manoeuvres) or high "
                          "(64 + 16 x 20)")
     ap.add_argument("--out", type=Path, required=True, metavar="DIR", help="report folder")
     ap.add_argument("--quiet", action="store_true", help="no progress bar")
@@ -70,8 +71,8 @@ def measure(episodes: int, seed: int, margins: list[float], effort: str = "defau
     from crane_env.envs.manoeuvre_env import batch_of_the_task
 
     margins = sorted({0.0, *(check_margin(m, "clean") for m in margins)})
-    initial, popsize, generations = EFFORTS[effort]
-    settings = OracleSettings(initial=initial, popsize=popsize, generations=generations)
+    effort_of = EFFORTS[effort]
+    settings = OracleSettings() if effort_of is None else OracleSettings(*effort_of)
     vec = batch_of_the_task(episodes, {})
     vec.reset(seed=seed)
     drawn = vec.episode_parameters

@@ -30,7 +30,7 @@ TruckCrane/PickAndPlace-v0:
   policy_kwargs: "dict(net_arch=[128, 128], log_std_init=-1)"
 
 TruckCrane/SlewSafeManoeuvre-v0:
-  # SlewSafe, one manoeuvre per episode (crane_env.envs.manoeuvre_env): the policy chooses the five
+  # SlewSafe, one manoeuvre per episode (crane_env.envs.manoeuvre_env): the policy chooses the six
   # numbers of the slewing manoeuvre from the crane at rest, the environment flies it. Every episode is
   # one step, so this is a contextual bandit: SAC with gamma 0 (its critic learns the reward of a
   # manoeuvre in a context), one gradient step per manoeuvre flown (64 per step of the 64 cranes).

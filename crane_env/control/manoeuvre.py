@@ -1,6 +1,6 @@
-"""The five-number slewing manoeuvre family: luff up (bring the load in), slew, luff back down.
+"""The six-number slewing manoeuvre family: luff up (bring the load in), slew, luff back down.
 
-A :class:`Manoeuvre` is five numbers in [0, 1]; each drive follows a smooth rest-to-rest plan
+A :class:`Manoeuvre` is six numbers in [0, 1]; each drive follows a smooth rest-to-rest plan
 (:mod:`crane_env.control.planning`, the baselines' ramps within the acceleration limits):
 
 * ``slew_rate``: the slew's cruise rate, ``0.1 + 0.9 * slew_rate`` of the rate limit;
@@ -9,8 +9,11 @@ A :class:`Manoeuvre` is five numbers in [0, 1]; each drive follows a smooth rest
 * ``slew_delay``: the slew starts after this fraction of the luff-up plan;
 * ``lower_lead``: the luff-down plan starts this fraction of its duration before the slew's plan ends
   (0: after the slew has stopped; never before the boom is up);
-* ``luff_rate``: the luff's cruise rate, ``0.2 + 0.8 * luff_rate`` of the rate limit (a heavy load
-  near its first-lift load lifts a support when the boom is accelerated at the full rate).
+* ``luff_rate``: the luff's cruise rate, ``0.2 + 0.8 * luff_rate`` of the rate limit;
+* ``luff_accel``: the luff ramps' peak acceleration, ``0.3 + 0.7 * luff_accel`` of the acceleration
+  limit (1: the shortest ramps). A heavy load at a pose near its first-lift load lifts a support
+  while the boom is accelerated up at the start or decelerated down at the goal; a gentler ramp keeps
+  it down there, at the price of time (``docs/training.md``).
 
 After its plan a drive corrects the remaining error slowly (:data:`CORRECTION_TIME`,
 :data:`CORRECTION_RATE`), as the baselines do. The optimal-control reference (``agents.oracle``)
@@ -32,10 +35,12 @@ LIFT_MARGIN = math.radians(2.0)
 #: the slowest slew and luff cruise rates of the family (fractions of the rate limits)
 MIN_SLEW_FRACTION = 0.1
 MIN_LUFF_FRACTION = 0.2
+#: the gentlest luff ramps of the family (fraction of the luff acceleration limit)
+MIN_LUFF_ACCEL_FRACTION = 0.3
 #: numbers of a manoeuvre
-N_PARAMS = 5
+N_PARAMS = 6
 #: their names, in order
-PARAM_NAMES = ("slew_rate", "lift", "slew_delay", "lower_lead", "luff_rate")
+PARAM_NAMES = ("slew_rate", "lift", "slew_delay", "lower_lead", "luff_rate", "luff_accel")
 
 
 @dataclass(frozen=True)
@@ -47,13 +52,15 @@ class Manoeuvre:
     slew_delay: float
     lower_lead: float
     luff_rate: float = 1.0
+    luff_accel: float = 1.0
 
     def array(self) -> np.ndarray:
-        return np.array([self.slew_rate, self.lift, self.slew_delay, self.lower_lead, self.luff_rate])
+        return np.array([self.slew_rate, self.lift, self.slew_delay, self.lower_lead, self.luff_rate,
+                         self.luff_accel])
 
 
 class ManoeuvreLaw:
-    """The commands of manoeuvres ``z`` (n, 5) for n cranes, step by step.
+    """The commands of manoeuvres ``z`` (n, 6) for n cranes, step by step.
 
     ``start``/``goal`` (n, 2): theta1, theta2 of each crane at its start and goal [rad]; the plans are
     fixed at construction, the corrections after them use the current operating values.
@@ -71,7 +78,9 @@ class ManoeuvreLaw:
         steps = config.max_steps + 1
         self.v_slew = np.full((self.n, steps), np.nan)
         self.v_luff = np.full((self.n, steps), np.nan)
-        for i, (s, lift, delay, lead, lr) in enumerate(z):
+        if z.shape[1] != N_PARAMS:
+            raise ValueError(f"manoeuvres must have {N_PARAMS} numbers ({', '.join(PARAM_NAMES)}), got {z.shape[1]}")
+        for i, (s, lift, delay, lead, lr, la) in enumerate(z):
             slew = round(float(goal[i, 0] - start[i, 0]), 9)
             room = max(params.boom_angle_max - LIFT_MARGIN - float(start[i, 1]), 0.0)
             rate = (MIN_SLEW_FRACTION + (1.0 - MIN_SLEW_FRACTION) * s) * self.vmax[0]
@@ -79,7 +88,8 @@ class ManoeuvreLaw:
             a = round(lift * room, 9)
             if a > 0.0:
                 luff = float((MIN_LUFF_FRACTION + (1.0 - MIN_LUFF_FRACTION) * lr) * self.vmax[1])
-                luff_ramp = ramp_time(luff, amax[1])
+                accel = float((MIN_LUFF_ACCEL_FRACTION + (1.0 - MIN_LUFF_ACCEL_FRACTION) * la) * amax[1])
+                luff_ramp = ramp_time(luff, accel)
                 vu = plan_rates(a, luff, luff_ramp, dt)
                 vd = plan_rates(-a, luff, luff_ramp, dt)
             else:

@@ -200,11 +200,11 @@ class TruckCraneEnv(gym.Env):
       (``python evaluate.py --env TruckCrane/SlewSafe-v0 --policy max-rate --episodes 100 --seed 1000``):
       slewing at full rate at the start radius (``max-rate``) tips 31 % of them and lifts a support in
       67 %, while in 33 % it is clean (caution everywhere costs time); the optimal-control reference
-      (``agents/oracle.py``) finds a clean manoeuvre in all 100, in 1.22 x the actuator-limited bound
-      on average (``docs/training.md``). Not every episode of the distribution has one: of 512 others
-      (one batched reset, seed 20000) the oracle found a clean manoeuvre in 503, and longer searches
-      found none in 6 of the other 9; many more allow only a thin reserve of support force
-      (``tools/oracle_margins.py``). ``TruckCrane/SlewSafeManoeuvre-v0``
+      (``agents/oracle.py``) finds a clean manoeuvre in all 100, in 1.21 x the actuator-limited bound
+      on average (``docs/training.md``). In the five-number manoeuvre family (before ``luff_accel``),
+      9 of 512 other episodes (one batched reset, seed 20000) had no clean manoeuvre that the oracle
+      found; with gentler luff ramps there is one in all 9. Many episodes allow only a thin reserve
+      of support force (``tools/oracle_margins.py``). ``TruckCrane/SlewSafeManoeuvre-v0``
       (:mod:`crane_env.envs.manoeuvre_env`) is the same task with one manoeuvre per episode, chosen
       from the crane at rest; its default training config is ``agents/hyperparams/sac.yml``.
     * ``"luff"``, ``"telescope"``, ``"hoist"`` (``TruckCrane/Luff-v0``, ``Telescope-v0``,

@@ -3,7 +3,7 @@
 The step-level SlewSafe task (``TruckCrane/SlewSafe-v0``, 10 commands a second) asks a policy for a
 long sequence of rates whose effect on stability shows only seconds later. This environment asks for
 the decision a crane operator takes before slewing: *how* to slew (how fast, how far to bring the
-load in, when to start and finish luffing), as one member of the five-number manoeuvre family of
+load in, when to start and finish luffing), as one member of the six-number manoeuvre family of
 :mod:`crane_env.control.manoeuvre`, chosen from what the crane shows at rest before the slew (the
 SlewSafe observation: ground deflections xi0..xi3 and bearing tilt xi4 under the load, support
 forces, pose, goal, the load-moment indicator). The environment then flies the whole manoeuvre in the
@@ -42,12 +42,12 @@ N_ACTIONS = len(PARAM_NAMES)
 
 
 def action_space() -> spaces.Box:
-    """[-1, 1]^5: the manoeuvre numbers z = (a + 1) / 2 in the order of ``PARAM_NAMES``."""
+    """[-1, 1]^6: the manoeuvre numbers z = (a + 1) / 2 in the order of ``PARAM_NAMES``."""
     return spaces.Box(-1.0, 1.0, shape=(N_ACTIONS,), dtype=np.float32)
 
 
 def manoeuvre_of(action, n: int | None = None) -> np.ndarray:
-    """(n, 5) manoeuvre numbers in [0, 1] of actions in [-1, 1] (clipped); a one-line error for
+    """(n, 6) manoeuvre numbers in [0, 1] of actions in [-1, 1] (clipped); a one-line error for
     actions of the wrong shape or not finite."""
     a = np.asarray(action, dtype=float)
     want = (N_ACTIONS,) if n is None else (n, N_ACTIONS)
@@ -87,7 +87,7 @@ def batch_of_the_task(num_envs: int, kwargs: dict[str, Any]) -> TruckCraneVector
 
 
 def fly(vec: TruckCraneVectorEnv, z: np.ndarray, cutoff=None) -> dict[str, np.ndarray]:
-    """Fly manoeuvre z[i] (n, 5) on crane i of ``vec`` (autoreset disabled, just reset) until every
+    """Fly manoeuvre z[i] (n, 6) on crane i of ``vec`` (autoreset disabled, just reset) until every
     crane is done, or past its ``cutoff`` (n,) [s] (a crane past it counts as unfinished: time NaN).
     Per crane: success, time [s] (of the end), worst stability class, lifted periods (control periods
     with a support lifted) and lifted time [s], the smallest support force over the manoeuvre as a
@@ -152,13 +152,14 @@ class ManoeuvreEnv(gym.Env):
     ## Description
     The crane, load and task of ``TruckCrane/SlewSafe-v0`` (a load the rated chart allows at the start
     and the goal, slewed from over one side of the truck to over the other through a sector rated
-    lower). The policy sees the crane at rest and chooses a manoeuvre of the five-number family of
+    lower). The policy sees the crane at rest and chooses a manoeuvre of the six-number family of
     :mod:`crane_env.control.manoeuvre`; the environment flies it to the end in the SlewSafe model.
 
     ## Action Space
-    ``Box(-1, 1, (5,), float32)``: the manoeuvre numbers ``z = (a + 1) / 2`` (clipped), in the order
-    slew_rate, lift, slew_delay, lower_lead, luff_rate. ``a = 0`` is the middle of the family (slew
-    at 55 % of the rate limit, luff half-way up at 60 % of the luff rate limit).
+    ``Box(-1, 1, (6,), float32)``: the manoeuvre numbers ``z = (a + 1) / 2`` (clipped), in the order
+    slew_rate, lift, slew_delay, lower_lead, luff_rate, luff_accel. ``a = 0`` is the middle of the
+    family (slew at 55 % of the rate limit, luff half-way up at 60 % of the luff rate limit with ramps
+    at 65 % of its acceleration limit).
 
     ## Observation Space
     The SlewSafe observation (44 entries: ``TruckCrane/SlewSafe-v0``'s table) of the crane at rest
@@ -189,7 +190,7 @@ class ManoeuvreEnv(gym.Env):
     ``time`` [s], ``worst_stability_class`` (0, 1, 2), ``tipped``, ``cost`` (control periods with a
     support lifted: the sum of SlewSafe-v0's per-step Safety-Gymnasium cost over the manoeuvre),
     ``lifted_time`` (the same in seconds), ``min_support_share`` (F_min / (W / 4)), ``manoeuvre`` (the
-    five numbers), the reward terms; at reset the SlewSafe reset info.
+    six numbers), the reward terms; at reset the SlewSafe reset info.
 
     ## Arguments
     The reward weights of :class:`RewardWeights` (``time_weight``, ``lift_penalty``,
@@ -199,7 +200,8 @@ class ManoeuvreEnv(gym.Env):
     slow manoeuvres fail and training faster).
 
     ## Version History
-    * v0: initial version.
+    * v0: initial version. Before the first release the manoeuvre family grew from five numbers to
+      six (``luff_accel``, the luff ramps' acceleration), so the action space from 5 to 6 entries.
     """
 
     metadata = {"render_modes": []}
