@@ -14,8 +14,21 @@ result is summed so that nothing is optimised away. Parts (nanoseconds per call,
   support forces (contact) and the frame twist;
 * ``solve_spd5``: the 5x5 Cholesky solve alone;
 * ``accelerations``: one evaluation of the equations of motion (the two above);
+* ``period_evaluations``: the ``4 n_sub`` evaluations of one period alone, at the very stage
+  states and operating values the integrator hands to them (recorded by :func:`_record_stages`),
+  compiled with numba's reference counting of arrays (as the other parts above);
+* ``period_evaluations_norc``: the same compiled without it (``integrators.NO_REFCOUNT``, as the
+  integrator is);
+* ``table``: the stage table of the operating values of one period (``constant_acceleration_table``);
+* ``rk4_substeps``: the table and the ``n_sub`` RK4 substeps of one period (``_rk4_substep``), without
+  the diagnostics;
+* ``diagnostics``: the diagnostics of one period alone (ground deflections, minima, maxima and lifted
+  supports at the ``n_sub`` substep ends, the support forces at the end), on recorded substep ends;
 * ``step_period``: one control period (``n_sub`` RK4 substeps of 4 evaluations, the stage table,
-  diagnostics);
+  diagnostics); minus ``period_evaluations_norc``, the integrator's own work;
+* ``step_period_refcounted``: the same source compiled with reference counting (``step_period``,
+  ``_rk4_substep`` and ``constant_acceleration_table`` as they were before ``NO_REFCOUNT``): the
+  previous code, timed in the same rounds;
 * ``actuators``: ``actuate`` + ``advance_operating``;
 * ``observation``: ``observe`` (42 entries, capacity lookup);
 * ``reward``: two progress potentials and the goal test;
@@ -32,6 +45,7 @@ import json
 import statistics
 import sys
 import time
+import types
 
 import numpy as np
 from numba import njit
@@ -111,6 +125,139 @@ def _period(XP, UP, UDP, UDDP, P, h, n_sub, calls, work, diag):
         x[:] = XP[r]
         it.step_period(x, UP[r], UDP[r], UDDP[r], P, h, n_sub, work, diag)
         acc += x[0]
+    return acc
+
+
+@njit(cache=False)
+def _record_stages(XP, UP, UDP, UDDP, P, h, n_sub, XT, UT, XE, work):
+    """The inputs of every evaluation of every period (stage state XT, operating values UT, one row
+    per evaluation) and the state at every substep end (XE), integrating as ``_rk4_substep`` does."""
+    U = work[it.W_TABLE : it.W_TABLE + (2 * n_sub + 1) * it.TABLE_COLS].reshape((2 * n_sub + 1, it.TABLE_COLS))
+    scratch, M, f, qdd, K, xt, xi, F = it._views(work)
+    x = np.empty(10)
+    e = 0
+    for r in range(XP.shape[0]):
+        it.constant_acceleration_table(UP[r], UDP[r], UDDP[r], h, n_sub, U)
+        x[:] = XP[r]
+        for k in range(n_sub):
+            for st in range(4):
+                if st == 0:
+                    for i in range(10):
+                        xt[i] = x[i]
+                else:
+                    c = h if st == 3 else 0.5 * h
+                    for i in range(10):
+                        xt[i] = x[i] + c * K[st - 1, i]
+                row = 2 * k + (0 if st == 0 else (2 if st == 3 else 1))
+                XT[e] = xt
+                UT[e] = U[row]
+                e += 1
+                eq.accelerations(xt[:5], xt[5:], U[row, 0:6], U[row, 6:12], U[row, 12:18], P, scratch, M, f, qdd)
+                for i in range(5):
+                    K[st, i] = xt[5 + i]
+                    K[st, 5 + i] = qdd[i]
+            for i in range(10):
+                x[i] += h / 6.0 * (K[0, i] + 2.0 * K[1, i] + 2.0 * K[2, i] + K[3, i])
+            XE[r * n_sub + k] = x
+
+
+@njit(cache=False)
+def _period_evals(XT, UT, P, n_eval, calls, scratch, M, f, qdd):
+    acc = 0.0
+    n = XT.shape[0] // n_eval
+    for c in range(calls):
+        r = c % n
+        for e in range(r * n_eval, (r + 1) * n_eval):
+            eq.accelerations(XT[e, :5], XT[e, 5:], UT[e, 0:6], UT[e, 6:12], UT[e, 12:18], P, scratch, M, f, qdd)
+            acc += qdd[0]
+    return acc
+
+
+_period_evals_norc = njit(cache=False, **it.NO_REFCOUNT)(_period_evals.py_func)
+
+
+def _refcounted(fn, name, **callees):
+    """``fn``'s source compiled again with reference counting, its callees replaced by ``callees``."""
+    py = fn.py_func
+    g = dict(py.__globals__, **callees)
+    return njit(cache=False, error_model="numpy")(types.FunctionType(py.__code__, g, name, py.__defaults__))
+
+
+_rk4_substep_rc = _refcounted(it._rk4_substep, "_rk4_substep_rc")
+_table_rc = _refcounted(it.constant_acceleration_table, "_table_rc")
+step_period_rc = _refcounted(it.step_period, "step_period_rc", _rk4_substep=_rk4_substep_rc,
+                             constant_acceleration_table=_table_rc)
+
+
+@njit(cache=False)
+def _period_rc(XP, UP, UDP, UDDP, P, h, n_sub, calls, work, diag):
+    acc = 0.0
+    n = XP.shape[0]
+    x = np.empty(10)
+    for c in range(calls):
+        r = c % n
+        x[:] = XP[r]
+        step_period_rc(x, UP[r], UDP[r], UDDP[r], P, h, n_sub, work, diag)
+        acc += x[0]
+    return acc
+
+
+@njit(cache=False)
+def _table(UP, UDP, UDDP, h, n_sub, calls, U):
+    acc = 0.0
+    n = UP.shape[0]
+    for c in range(calls):
+        r = c % n
+        it.constant_acceleration_table(UP[r], UDP[r], UDDP[r], h, n_sub, U)
+        acc += U[2 * n_sub, 0]
+    return acc
+
+
+@njit(cache=False)
+def _rk4(XP, UP, UDP, UDDP, P, h, n_sub, calls, work):
+    acc = 0.0
+    n = XP.shape[0]
+    x = np.empty(10)
+    U = work[it.W_TABLE : it.W_TABLE + (2 * n_sub + 1) * it.TABLE_COLS].reshape((2 * n_sub + 1, it.TABLE_COLS))
+    scratch, M, f, qdd, K, xt, xi, F = it._views(work)
+    for c in range(calls):
+        r = c % n
+        x[:] = XP[r]
+        it.constant_acceleration_table(UP[r], UDP[r], UDDP[r], h, n_sub, U)
+        for k in range(n_sub):
+            it._rk4_substep(x, U, k, h, P, scratch, M, f, qdd, K, xt)
+        acc += x[0]
+    return acc
+
+
+@njit(cache=False)
+def _diagnostics(XE, P, n_sub, calls, xi, F, diag):
+    acc = 0.0
+    n = XE.shape[0] // n_sub
+    for c in range(calls):
+        r = c % n
+        for i in range(4):
+            diag[it.D_MIN_XI + i] = np.inf
+        diag[it.D_MAX_TILT] = 0.0
+        diag[it.D_LIFTED] = 0.0
+        for k in range(r * n_sub, (r + 1) * n_sub):
+            x = XE[k]
+            eq.ground_deflection(x[:5], P, xi)
+            lifted = 0
+            for i in range(4):
+                if xi[i] < diag[it.D_MIN_XI + i]:
+                    diag[it.D_MIN_XI + i] = xi[i]
+                if xi[i] <= 0.0:
+                    lifted += 1
+            if lifted > diag[it.D_LIFTED]:
+                diag[it.D_LIFTED] = lifted
+            if abs(x[4]) > diag[it.D_MAX_TILT]:
+                diag[it.D_MAX_TILT] = abs(x[4])
+        x = XE[(r + 1) * n_sub - 1]
+        eq.support_forces(x[:5], x[5:], P, F)
+        for i in range(4):
+            diag[it.D_FORCE + i] = F[i]
+        acc += diag[it.D_MIN_XI] + diag[it.D_FORCE]
     return acc
 
 
@@ -230,14 +377,36 @@ def profile(calls: int, repeats: int, periods: int) -> dict:
     out = np.zeros(C.O_SIZE)
     forces = np.ones(4) * 1e4
     n_period = max(1, calls // (4 * d["n_sub"]))
+    n_sub, h = d["n_sub"], d["h"]
+    n_eval = 4 * n_sub
+    XT = np.empty((len(d["XP"]) * n_eval, 10))
+    UT = np.empty((len(d["XP"]) * n_eval, it.TABLE_COLS))
+    XE = np.empty((len(d["XP"]) * n_sub, 10))
+    _record_stages(d["XP"], d["UP"], d["UDP"], d["UDDP"], P, h, n_sub, XT, UT, XE, it.make_work(n_sub))
+    U_tab = np.empty((2 * n_sub + 1, it.TABLE_COLS))
+    for r in range(len(d["XP"])):  # what is timed is what the integrator computes, to the last bit
+        x_new, x_rc, diag_rc = d["XP"][r].copy(), d["XP"][r].copy(), np.zeros(it.DIAG_SIZE)
+        it.step_period(x_new, d["UP"][r], d["UDP"][r], d["UDDP"][r], P, h, n_sub, work, diag)
+        step_period_rc(x_rc, d["UP"][r], d["UDP"][r], d["UDDP"][r], P, h, n_sub, it.make_work(n_sub), diag_rc)
+        if not (np.array_equal(x_new, XE[(r + 1) * n_sub - 1]) and np.array_equal(x_new, x_rc)
+                and np.array_equal(diag, diag_rc)):
+            raise RuntimeError(f"period {r}: step_period, its refcounted compile and _record_stages disagree")
     parts = {
         "kinematics": (lambda k: _kin(XS, US, P, k, scratch), calls),
         "kin+assembly": (lambda k: _kin_assembly(XS, US, P, k, scratch), calls),
         "mass_matrix_and_forces": (lambda k: _mass_forces(XS, US, P, k, scratch, M, f), calls),
         "solve_spd5": (lambda k: _solve(MS, FS, k, np.empty(5)), calls),
         "accelerations": (lambda k: _accel(XS, US, P, k, scratch, M, f, qdd), calls),
+        "period_evaluations": (lambda k: _period_evals(XT, UT, P, n_eval, k, scratch, M, f, qdd), n_period),
+        "period_evaluations_norc": (lambda k: _period_evals_norc(XT, UT, P, n_eval, k, scratch, M, f, qdd),
+                                    n_period),
+        "table": (lambda k: _table(d["UP"], d["UDP"], d["UDDP"], h, n_sub, k, U_tab), n_period),
+        "rk4_substeps": (lambda k: _rk4(d["XP"], d["UP"], d["UDP"], d["UDDP"], P, h, n_sub, k, work), n_period),
+        "diagnostics": (lambda k: _diagnostics(XE, P, n_sub, k, np.empty(4), np.empty(4), diag), n_period),
         "step_period": (lambda k: _period(d["XP"], d["UP"], d["UDP"], d["UDDP"], P, d["h"], d["n_sub"], k, work,
                                           diag), n_period),
+        "step_period_refcounted": (lambda k: _period_rc(d["XP"], d["UP"], d["UDP"], d["UDDP"], P, d["h"], d["n_sub"], k,
+                                                        work, diag), n_period),
         "actuators": (lambda k: _actuators(d["UP"], d["UDP"], d["AP"], cfg, k), calls),
         "observation": (lambda k: _observation(d["XP"], d["UP"], d["UDP"], ep, P, cfg, cap, forces, obs, k), calls),
         "reward": (lambda k: _reward(d["UP"], d["UDP"], ep, P, cfg, k), calls),

@@ -28,8 +28,17 @@ WORK_TOO_SMALL = 3
 MAX_DEFLECTION = 0.5
 MAX_TILT = 0.5
 
+#: numba options of the hot-path kernels that take arrays but neither allocate nor return one: no
+#: reference counting. With it, numba's runtime (NRT) increments and decrements an atomic counter
+#: of the work array for every view and every array argument of an inlined call that its pruning
+#: pass cannot pair up, a few dozen per evaluation of the equations of motion: about a third of a
+#: control period (benchmarks/README.md "Where a control period goes"). Arithmetic is untouched,
+#: so results are the same to the last bit. A kernel compiled so cannot allocate (numba refuses to
+#: compile ``np.empty`` there), and must never return an array to a caller that counts references.
+NO_REFCOUNT = {"_nrt": False}
 
-@njit(cache=True, error_model="numpy")
+
+@njit(cache=True, error_model="numpy", **NO_REFCOUNT)
 def _rk4_substep(x, U, k, h, P, scratch, M, f, qdd, K, xt):
     """Advance x in place by one RK4 substep using table rows 2k, 2k+1, 2k+2. Returns status.
 
@@ -87,7 +96,7 @@ def integrate_table(x0, U, P, h, n_steps, X):
     return OK, -1
 
 
-@njit(cache=True)
+@njit(cache=True, **NO_REFCOUNT)
 def constant_acceleration_table(u0, ud0, udd, h, n_sub, U):
     """Stage table for operating values moving with constant acceleration ``udd`` over the period."""
     for r in range(2 * n_sub + 1):
@@ -142,7 +151,7 @@ def _views(work):
             work[W_XI : W_XI + 4], work[W_FEND : W_FEND + 4])
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", **NO_REFCOUNT)
 def step_period(x, u0, ud0, udd, P, h, n_sub, work, diag):
     """Advance x in place over one control period of ``n_sub`` RK4 substeps of ``h`` [s], the
     operating values moving with constant acceleration ``udd`` from (u0, ud0). The environments'
