@@ -85,7 +85,23 @@ def test_the_manoeuvre_replayed_on_the_step_level_task_has_the_same_outcome(acti
     assert worst == info["worst_stability_class"]
     assert cost == info["cost"]
     assert cost * step_env.unwrapped.config.dt == pytest.approx(info["lifted_time"], abs=1e-12)
-    np.testing.assert_allclose(policy.manoeuvres[0], (np.clip(action, -1, 1) + 1) / 2)
+    np.testing.assert_allclose(policy.manoeuvres[0], np.clip(0.5 + np.asarray(action) / 1.8, 0, 1))
+
+
+def test_actions_near_the_bounds_give_the_family_bounds_and_the_middle_stays_the_middle():
+    from crane_env.envs.manoeuvre_env import ACTION_SATURATION, manoeuvre_of
+
+    assert ACTION_SATURATION == pytest.approx(0.1)
+    a = np.array([[-1.0, -0.95, -0.9, 0.0, 0.9, 1.0], [-0.45, 0.45, 0.5, -0.5, 0.89, -0.89]])
+    z = manoeuvre_of(a, 2)
+    np.testing.assert_array_equal(z[0], [0.0, 0.0, 0.0, 0.5, 1.0, 1.0])
+    np.testing.assert_allclose(z[1], [0.25, 0.75, 0.5 + 0.5 / 1.8, 0.5 - 0.5 / 1.8, 0.5 + 0.89 / 1.8,
+                                      0.5 - 0.89 / 1.8], rtol=0, atol=1e-15)
+    assert 0.0 < z[1, 5] and z[1, 4] < 1.0
+    # monotone and inside [0, 1] over the whole action space
+    grid = np.linspace(-1, 1, 401)
+    zz = manoeuvre_of(np.repeat(grid[:, None], 6, axis=1), len(grid))[:, 0]
+    assert np.all(np.diff(zz) >= 0) and zz.min() == 0.0 and zz.max() == 1.0
 
 
 def test_the_full_rate_slew_lifts_and_pays_for_it_and_the_terms_add_up():

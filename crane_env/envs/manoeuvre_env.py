@@ -39,16 +39,22 @@ __all__ = ["MANOEUVRE_IDS", "ManoeuvreEnv", "ManoeuvrePolicy", "RewardWeights", 
 #: the step-level task
 TASK = "slew_safe"
 N_ACTIONS = len(PARAM_NAMES)
+#: actions within this distance of -1 or 1 give the family's bound (z = 0 or 1). A tanh-squashed
+#: policy (SAC's) reaches +-1 only in the limit, and the fastest manoeuvre is often at a bound (the
+#: slew at the rate limit, no luff-up where the load is light): with z = (a + 1) / 2 a trained SAC
+#: chose a small luff-up and 97 % of the slew rate where the oracle chose none and 100 %.
+ACTION_SATURATION = 0.1
 
 
 def action_space() -> spaces.Box:
-    """[-1, 1]^6: the manoeuvre numbers z = (a + 1) / 2 in the order of ``PARAM_NAMES``."""
+    """[-1, 1]^6: the manoeuvre numbers in the order of ``PARAM_NAMES`` (:func:`manoeuvre_of`)."""
     return spaces.Box(-1.0, 1.0, shape=(N_ACTIONS,), dtype=np.float32)
 
 
 def manoeuvre_of(action, n: int | None = None) -> np.ndarray:
-    """(n, 6) manoeuvre numbers in [0, 1] of actions in [-1, 1] (clipped); a one-line error for
-    actions of the wrong shape or not finite."""
+    """(n, 6) manoeuvre numbers z = clip(1/2 + a / (2 (1 - ACTION_SATURATION)), 0, 1) of actions a in
+    [-1, 1] (a = 0 is the middle of the family, |a| >= 0.9 a bound); a one-line error for actions of
+    the wrong shape or not finite."""
     a = np.asarray(action, dtype=float)
     want = (N_ACTIONS,) if n is None else (n, N_ACTIONS)
     if a.shape != want:
@@ -56,7 +62,7 @@ def manoeuvre_of(action, n: int | None = None) -> np.ndarray:
                          f"in [-1, 1]), got {a.shape}")
     if not np.all(np.isfinite(a)):
         raise ValueError("action must be finite (the manoeuvre numbers in [-1, 1]), got NaN or inf")
-    return np.atleast_2d((np.clip(a, -1.0, 1.0) + 1.0) / 2.0)
+    return np.atleast_2d(np.clip(0.5 + a / (2.0 * (1.0 - ACTION_SATURATION)), 0.0, 1.0))
 
 
 @dataclass(frozen=True)
@@ -156,7 +162,8 @@ class ManoeuvreEnv(gym.Env):
     :mod:`crane_env.control.manoeuvre`; the environment flies it to the end in the SlewSafe model.
 
     ## Action Space
-    ``Box(-1, 1, (6,), float32)``: the manoeuvre numbers ``z = (a + 1) / 2`` (clipped), in the order
+    ``Box(-1, 1, (6,), float32)``: the manoeuvre numbers ``z = clip(1/2 + a / 1.8, 0, 1)``
+    (``a = +-0.9`` and beyond are the family's bounds, which a tanh-squashed policy reaches), in the order
     slew_rate, lift, slew_delay, lower_lead, luff_rate, luff_accel. ``a = 0`` is the middle of the
     family (slew at 55 % of the rate limit, luff half-way up at 60 % of the luff rate limit with ramps
     at 65 % of its acceleration limit).
