@@ -208,7 +208,9 @@ class ManoeuvreEnv(gym.Env):
 
     ## Version History
     * v0: initial version. Before the first release the manoeuvre family grew from five numbers to
-      six (``luff_accel``, the luff ramps' acceleration), so the action space from 5 to 6 entries.
+      six (``luff_accel``, the luff ramps' acceleration), so the action space from 5 to 6 entries,
+      and actions within 0.1 of -1 or 1 came to give the family's bounds (``ACTION_SATURATION``;
+      before, ``z = (a + 1) / 2``).
     """
 
     metadata = {"render_modes": []}
