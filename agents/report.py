@@ -145,12 +145,14 @@ def plot_speed_safety(path: Path, results: dict[str, list[Episode]]) -> None:
             continue
         lift = float(np.mean([e.lifted for e in eps]))
         tip = float(np.mean([e.tipped for e in eps]))
-        ax.scatter([np.mean(times)], [100 * lift], s=60, marker="X" if tip > 0 else "o")
-        ax.annotate(f"{name}" + (f" (tips {100 * tip:.0f} %)" if tip > 0 else ""), (np.mean(times), 100 * lift),
-                    textcoords="offset points", xytext=(6, 4), fontsize=8)
+        # a legend, not labels beside the points: policies of one config (training seeds) sit on top
+        # of each other
+        ax.scatter([np.mean(times)], [100 * lift], s=60, marker="X" if tip > 0 else "o", alpha=0.8,
+                   label=f"{name}" + (f" (tips {100 * tip:.0f} %)" if tip > 0 else ""))
     ax.set_xlabel("mean completion time of the successful episodes [s]")
     ax.set_ylabel("episodes with a support lifted [%]")
     ax.set_title("Speed against safety (lower left is better; X: the policy tips cranes)", fontsize=9)
+    ax.legend(fontsize=8, loc="best")
     ax.grid(alpha=0.3)
     fig.tight_layout()
     _save(fig, path)
