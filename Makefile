@@ -29,7 +29,7 @@ test: venv
 # the main job: the paper reproduction, a short version of the default training (behaviour cloning,
 # then PPO for DEMO_STEPS steps; the full default is 2 M steps) and its evaluation beside the fixed
 # profiles, and the safety-critical SlewSafe task: a short training of its default config
-# (DEMO_MANOEUVRES of the 12,288 manoeuvres) evaluated beside the baselines and the per-episode
+# (DEMO_MANOEUVRES of the 20,480 manoeuvres) evaluated beside the baselines and the per-episode
 # optimal-control reference (results/ holds only generated files; each demo run starts it afresh)
 DEMO_STEPS ?= 300000
 DEMO_MANOEUVRES ?= 4096
@@ -48,8 +48,8 @@ demo: venv
 	@echo "reports: results/paper/report.md results/demo/eval/report.md results/demo/slew_safe/report.md"
 
 # SlewSafe's result (docs/training.md): the default config trained on three seeds, evaluated on the
-# 100 test episodes (seeds 1000-1099) beside the baselines and the oracle (32-59 min per seed here
-# under load, docs/training.md)
+# 100 test episodes (seeds 1000-1099) beside the baselines and the oracle (about 12 min per seed
+# here, docs/training.md, and 5 min for the evaluation)
 slew-safe: venv
 	for s in 0 1 2; do $(PY) train.py --env TruckCrane/SlewSafeManoeuvre-v0 --algo sac --seed $$s \
 	    --out results/slew_safe/sac_s$$s || exit 1; done

@@ -14,6 +14,7 @@ from crane_env.envs.manoeuvre_env import (
     ManoeuvrePolicy,
     RewardWeights,
     fly,
+    manoeuvre_of,
     manoeuvre_reward,
 )
 from crane_env.envs.registration import MANOEUVRE_IDS
@@ -89,7 +90,7 @@ def test_the_manoeuvre_replayed_on_the_step_level_task_has_the_same_outcome(acti
 
 
 def test_actions_near_the_bounds_give_the_family_bounds_and_the_middle_stays_the_middle():
-    from crane_env.envs.manoeuvre_env import ACTION_SATURATION, manoeuvre_of
+    from crane_env.envs.manoeuvre_env import ACTION_SATURATION
 
     assert ACTION_SATURATION == pytest.approx(0.1)
     a = np.array([[-1.0, -0.95, -0.9, 0.0, 0.9, 1.0], [-0.45, 0.45, 0.5, -0.5, 0.89, -0.89]])
@@ -144,7 +145,7 @@ def test_the_batched_path_flies_exactly_what_single_environments_fly():
         singles.append(env.step(actions[i]))
     vec = TruckCraneVectorEnv(num_envs=n, task="slew_safe", autoreset_mode="Disabled")
     vec.reset(options={k: np.array([p[k] for p in params]) for k in params[0]})
-    outcome = fly(vec, (actions + 1) / 2)
+    outcome = fly(vec, manoeuvre_of(actions, n))
     reward, _ = manoeuvre_reward(outcome, RewardWeights(), vec.config.time_limit)
     for i, (_, r, _, _, info) in enumerate(singles):
         assert reward[i] == r

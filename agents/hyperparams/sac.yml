@@ -35,10 +35,10 @@ TruckCrane/SlewSafeManoeuvre-v0:
   # one step, so this is a contextual bandit: SAC with gamma 0 (its critic learns the reward of a
   # manoeuvre in a context), one gradient step per manoeuvre flown (64 per step of the 64 cranes).
   # Manoeuvres slower than 35 s fail in training (time_limit), which keeps a batch short. Budget:
-  # 12,288 manoeuvres, about 15 minutes on 2 cores (docs/training.md); evaluated on
+  # 20,480 manoeuvres, about 14 minutes on an idle machine (docs/training.md); evaluated on
   # TruckCrane/SlewSafe-v0 (evaluate.py --env TruckCrane/SlewSafe-v0 --policy RUN).
   env_kwargs: {time_limit: 35.0}
-  n_timesteps: 12288
+  n_timesteps: 20480
   policy: MlpPolicy
   n_envs: 64
   normalize: "dict(norm_obs=True, norm_reward=False)"
