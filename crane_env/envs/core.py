@@ -25,11 +25,12 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit, prange
+from numba import get_thread_id, njit, prange
 
+from crane_env.physics import batch as BT
 from crane_env.physics import equations as eq
 from crane_env.physics.capacity import capacity_lookup
-from crane_env.physics.integrators import D_FORCE, D_LIFTED, D_MAX_TILT, D_MIN_XI, DIAG_SIZE, OK, step_period
+from crane_env.physics.integrators import D_FORCE, D_LIFTED, D_MAX_TILT, D_MIN_XI, DIAG_SIZE, OK, step_period, work_size
 from crane_env.physics.kinematics import hook_height, radius
 from crane_env.physics.layout import Layout
 
@@ -323,6 +324,14 @@ def crane_step(x, u, ud, action, ep, P, cfg, cap, work, diag, obs, out):
     x_prev = x.copy()
     n_sub = int(ep[EP_NSUB])
     status, _ = step_period(x, u, ud, udd, P, cfg[C_DT] / n_sub, n_sub, work, diag)
+    _after_period(x, u, ud, udd, ep, P, cfg, cap, diag, obs, out, phi0, x_prev, status)
+
+
+@njit(cache=True, inline="always")
+def _after_period(x, u, ud, udd, ep, P, cfg, cap, diag, obs, out, phi0, x_prev, status):
+    """The end of :func:`crane_step` after the period's integration (``status`` of
+    :func:`step_period`, ``phi0`` the potential before it, ``x_prev`` the state before it):
+    operating values, episode record, stability class, reward, observation."""
     advance_operating(u, ud, udd, cfg)
     ep[EP_STEP] += 1.0
     diverged = status != OK
@@ -471,6 +480,136 @@ def step_many_serial(S, A, cfg, cap, OBS, active):
     for i in range(S.shape[0]):
         if active[i]:
             _crane_step_row(S[i], A[i], cfg, cap, OBS[i])
+    return returns_of(S, cfg[C_DT])
+
+
+# ------------------------------------------------------------------------------------------------
+# the batch in blocks of cranes (issue 12): crane_physics.batch.step_period_block
+# ------------------------------------------------------------------------------------------------
+#: per crane of a block, beside the block work array: u'' of the period (6), the state before it (10), the
+#: potential before it (1)
+_EX_UDD, _EX_XPREV, _EX_PHI0, _EX_SIZE = 0, 6, 16, 17
+#: length of one thread's scratch of :func:`step_many_blocks` (the block work array, then the above)
+BLOCK_SCRATCH_SIZE = BT.BLOCK_WORK_SIZE + BT.BLOCK * _EX_SIZE
+
+
+def make_block_scratch() -> np.ndarray:
+    """Scratch of :func:`step_many_blocks`: one row per numba thread. Compiles the block kernel first
+    (:func:`crane_env.physics.batch.compile_block_kernel`)."""
+    from numba import config
+
+    BT.compile_block_kernel()
+    return np.zeros((config.NUMBA_NUM_THREADS, BLOCK_SCRATCH_SIZE))
+
+
+@njit(cache=True)
+def blocks_of(S, active):
+    """The cranes with ``active`` ordered by their substep count and cut into blocks of at most
+    ``batch.BLOCK`` cranes of one count: block b is ``order[starts[b] : starts[b + 1]]``."""
+    n = S.shape[0]
+    top = 0
+    for i in range(n):
+        if active[i]:
+            top = max(top, int(S[i, S_EP + EP_NSUB]))
+    count = np.zeros(top + 1, np.int64)
+    for i in range(n):
+        if active[i]:
+            count[int(S[i, S_EP + EP_NSUB])] += 1
+    first = np.zeros(top + 1, np.int64)
+    n_blocks = 0
+    m = 0
+    for ns in range(top + 1):
+        first[ns] = m
+        m += count[ns]
+        n_blocks += (count[ns] + BT.BLOCK - 1) // BT.BLOCK
+    order = np.empty(m, np.int64)
+    for i in range(n):
+        if active[i]:
+            ns = int(S[i, S_EP + EP_NSUB])
+            order[first[ns]] = i
+            first[ns] += 1
+    starts = np.empty(n_blocks + 1, np.int64)
+    b = 0
+    m = 0
+    for ns in range(top + 1):
+        for j in range(0, count[ns], BT.BLOCK):
+            starts[b] = m + j
+            b += 1
+        m += count[ns]
+    starts[n_blocks] = m
+    return order, starts
+
+
+@njit(cache=True)
+def _step_block(S, A, cfg, cap, OBS, cranes, scratch):
+    """:func:`crane_step` of the cranes ``cranes`` (at most ``batch.BLOCK``, one substep count), their
+    periods integrated together by :func:`~crane_env.physics.batch.step_period_block`: the same
+    results to the last bit. A crane whose period failed there is integrated again by
+    :func:`step_period` (its status, failing substep and partial diagnostics)."""
+    nb = cranes.shape[0]
+    n_sub = int(S[cranes[0], S_EP + EP_NSUB])
+    h = cfg[C_DT] / n_sub
+    bw = scratch[: BT.BLOCK_WORK_SIZE]
+    EX = scratch[BT.BLOCK_WORK_SIZE :].reshape((BT.BLOCK, _EX_SIZE))
+    if S.shape[1] - S_SIZE < work_size(n_sub):  # step_period refuses: crane_step reports it
+        for c in range(nb):
+            i = cranes[c]
+            _crane_step_row(S[i], A[i], cfg, cap, OBS[i])
+        return
+    X = BT.block_rows(bw, BT.B_X, 10)
+    U0 = BT.block_rows(bw, BT.B_U0, 6)
+    UD0 = BT.block_rows(bw, BT.B_UD0, 6)
+    UDD = BT.block_rows(bw, BT.B_UDD, 6)
+    PB = BT.block_rows(bw, BT.B_P, eq.P_CP)
+    DG = BT.block_rows(bw, BT.B_DIAG, DIAG_SIZE)
+    FAIL = BT.block_rows(bw, BT.B_FAIL, 1)
+    for c in range(nb):
+        s = S[cranes[c]]
+        u, ud, ep, P = s[S_U:S_UD], s[S_UD:S_EP], s[S_EP:S_P], s[S_P:S_DIAG]
+        udd = EX[c, _EX_UDD : _EX_UDD + 6]
+        EX[c, _EX_PHI0] = potential(u, ep, P, cfg)
+        actuate(u, ud, A[cranes[c]], cfg, udd)
+        for j in range(10):
+            X[j, c] = s[S_X + j]
+        for j in range(6):
+            U0[j, c] = u[j]
+            UD0[j, c] = ud[j]
+            UDD[j, c] = udd[j]
+        for j in range(eq.P_CP):
+            PB[j, c] = P[j]
+    BT.step_period_block(bw, nb, n_sub, h)
+    for c in range(nb):
+        i = cranes[c]
+        s = S[i]
+        x, u, ud, ep, P = s[S_X:S_U], s[S_U:S_UD], s[S_UD:S_EP], s[S_EP:S_P], s[S_P:S_DIAG]
+        diag = s[S_DIAG:S_OUT]
+        udd = EX[c, _EX_UDD : _EX_UDD + 6]
+        x_prev = EX[c, _EX_XPREV : _EX_XPREV + 10]
+        for j in range(10):
+            x_prev[j] = x[j]
+        if FAIL[0, c] != 0.0:
+            status, _ = step_period(x, u, ud, udd, P, h, n_sub, s[S_SIZE:], diag)
+        else:
+            status = OK
+            for j in range(10):
+                x[j] = X[j, c]
+            for j in range(DIAG_SIZE):
+                diag[j] = DG[j, c]
+        _after_period(x, u, ud, udd, ep, P, cfg, cap, diag, OBS[i], s[S_OUT:S_SIZE], EX[c, _EX_PHI0], x_prev,
+                      status)
+
+
+@njit(cache=True, parallel=True)
+def step_many_blocks(S, A, cfg, cap, OBS, active, scratch):
+    """:func:`step_many` with the cranes' periods integrated in blocks of ``batch.BLOCK`` cranes of one
+    substep count (:func:`blocks_of`; structure of arrays, vectorised by the compiler), the blocks in
+    parallel: the same results to the last bit. ``scratch``: :func:`make_block_scratch`."""
+    if not finite_actions(A):
+        F, B, K, _ = returns_of(S, cfg[C_DT])
+        return F, B, K, -1
+    order, starts = blocks_of(S, active)
+    for b in prange(starts.shape[0] - 1):
+        _step_block(S, A, cfg, cap, OBS, order[starts[b] : starts[b + 1]], scratch[get_thread_id()])
     return returns_of(S, cfg[C_DT])
 
 

@@ -58,6 +58,10 @@ MAX_DRAW_ROUNDS = 200
 #: parallel: 4 cranes 0.32 / 0.26 idle, 0.37 / 0.51 with another process busy; 16 cranes 1.13 / 0.93
 #: idle, 1.51 / 1.45 busy (issue 9).
 PARALLEL_MIN_CRANES = 16
+#: batches of at least this many cranes step in blocks of cranes of one substep count, integrated
+#: together (structure of arrays, vectorised: crane_env.physics.batch, core.step_many_blocks; same
+#: results bit for bit); smaller ones crane by crane (benchmarks/README.md, issue 12)
+BLOCK_MIN_CRANES = 64
 
 
 @dataclass

@@ -18,7 +18,7 @@ from .config import CONTROL_PERIOD
 from .crane import RENDER_FPS, ObservationNoise, action_space, check_actions, make_setup
 from .observation import decode_observation, observation_space
 from .safety import lmi_observation
-from .tasks import PARALLEL_MIN_CRANES, CraneSetup
+from .tasks import BLOCK_MIN_CRANES, PARALLEL_MIN_CRANES, CraneSetup
 
 _NAMES = np.array(STABILITY_NAMES, dtype=object)
 #: Gymnasium's "_key" masks of a step's info entries (TruckCraneEnv._info's keys)
@@ -104,6 +104,8 @@ class TruckCraneVectorEnv(VectorEnv):
         self._ended = False  # self._autoreset.any(), kept without a reduction per step
         # parallel for large batches; a small one would wait for threads more than it gains
         self._kernel = C.step_many if n >= PARALLEL_MIN_CRANES else C.step_many_serial
+        # large batches: the periods of blocks of cranes integrated together (one scratch per thread)
+        self._block_scratch = C.make_block_scratch() if n >= BLOCK_MIN_CRANES else None
         self._all = np.ones(n, dtype=np.bool_)
         every = np.ones(n, dtype=np.bool_)
         every.flags.writeable = False
@@ -194,7 +196,10 @@ class TruckCraneVectorEnv(VectorEnv):
         the float64 actions ``a`` (``actions`` as given, for the error message); returns
         :func:`~crane_env.envs.core.step_returns` of every crane. Actions with NaN or inf raise
         ValueError, and no crane is stepped (the kernel checks them)."""
-        ret = self._kernel(self._S, a, self._cfg, self._cap, self._OBS, active)
+        if self._block_scratch is None:
+            ret = self._kernel(self._S, a, self._cfg, self._cap, self._OBS, active)
+        else:
+            ret = C.step_many_blocks(self._S, a, self._cfg, self._cap, self._OBS, active, self._block_scratch)
         if ret[3] < 0:
             raise ValueError(f"action contains NaN or inf: {show(actions)}")
         return ret

@@ -96,8 +96,38 @@ def _cross(ax, ay, az, bx, by, bz):
 
 
 @njit(cache=True, inline="always")
+def chassis_angles(q, P):
+    """Roll alpha_B and pitch beta_B [rad] of the chassis at the bearing (rows 1, 2 of G d), summed
+    as in :func:`upper_kinematics`."""
+    aB = 0.0
+    bB = 0.0
+    for i in range(4):
+        aB += P[P_G3 + 4 + i] * q[i]
+        bB += P[P_G3 + 8 + i] * q[i]
+    return aB, bB
+
+
+@njit(cache=True, inline="always")
+def kinematics_trig(q, u, P):
+    """The cosines and sines :func:`upper_kinematics` needs, (cos, sin) of alpha_B, beta_B, theta1,
+    xi4 and theta2 in this order: the only calls into libm of an evaluation of the equations of
+    motion (the batched integrator makes them in a loop of their own so that the rest vectorises)."""
+    aB, bB = chassis_angles(q, P)
+    return (np.cos(aB), np.sin(aB), np.cos(bB), np.sin(bB), np.cos(u[0]), np.sin(u[0]), np.cos(q[4]),
+            np.sin(q[4]), np.cos(u[1]), np.sin(u[1]))
+
+
+@njit(cache=True, inline="always")
 def upper_kinematics(q, qd, u, ud, udd, P, pos, vel, omg, abias, albias, ax):
-    """Positions, velocities and bias accelerations of the upper bodies and their joint axes.
+    """Positions, velocities and bias accelerations of the upper bodies and their joint axes
+    (:func:`upper_kinematics_trig` with the cosines and sines of :func:`kinematics_trig`)."""
+    upper_kinematics_trig(q, qd, u, ud, udd, P, kinematics_trig(q, u, P), pos, vel, omg, abias, albias, ax)
+
+
+@njit(cache=True, inline="always")
+def upper_kinematics_trig(q, qd, u, ud, udd, P, trig, pos, vel, omg, abias, albias, ax):
+    """Positions, velocities and bias accelerations of the upper bodies and their joint axes, given
+    ``trig`` of :func:`kinematics_trig`.
 
     Fills, for body b in (0 operator's cab + drive, 1 counterweight, 2 boom base, 3 boom telescope,
     4 load): ``pos[b]`` [m], ``vel[b]`` [m/s], ``omg[b]`` [rad/s], ``abias[b]`` [m/s^2] and
@@ -107,43 +137,34 @@ def upper_kinematics(q, qd, u, ud, udd, P, pos, vel, omg, abias, albias, ax):
     8 boom axis e_b. :func:`_partial` turns them into partial velocities.
     """
     wB = 0.0
-    aB = 0.0
-    bB = 0.0
     wBd = 0.0
     aBd = 0.0
     bBd = 0.0
     for i in range(4):
         wB += P[P_G3 + i] * q[i]
-        aB += P[P_G3 + 4 + i] * q[i]
-        bB += P[P_G3 + 8 + i] * q[i]
         wBd += P[P_G3 + i] * qd[i]
         aBd += P[P_G3 + 4 + i] * qd[i]
         bBd += P[P_G3 + 8 + i] * qd[i]
-    xi4 = q[4]
     xi4d = qd[4]
-    th1, th2, e1, e2, e3, e4 = u[0], u[1], u[2], u[3], u[4], u[5]
+    e1, e2, e3, e4 = u[2], u[3], u[4], u[5]
     th1d, th2d, e1d, e2d, e3d, e4d = ud[0], ud[1], ud[2], ud[3], ud[4], ud[5]
     th1dd, th2dd, e1dd, e2dd, e3dd, e4dd = udd[0], udd[1], udd[2], udd[3], udd[4], udd[5]
     hB = P[P_HB]
 
-    ca, sa = np.cos(aB), np.sin(aB)
-    cb, sb = np.cos(bB), np.sin(bB)
+    ca, sa, cb, sb, c1, s1, c4_, s4_, c2_, s2_ = trig
     # R1 = Rx(alpha_B) Ry(beta_B): its columns
     c1x = (cb, sa * sb, -ca * sb)
     c1y = (0.0, ca, sa)
     c1z = (sb, -sa * cb, ca * cb)
     # R2 = R1 Rz(theta1)
-    c1, s1 = np.cos(th1), np.sin(th1)
     c2x = (c1x[0] * c1 + c1y[0] * s1, c1x[1] * c1 + c1y[1] * s1, c1x[2] * c1 + c1y[2] * s1)
     c2y = (-c1x[0] * s1 + c1y[0] * c1, -c1x[1] * s1 + c1y[1] * c1, -c1x[2] * s1 + c1y[2] * c1)
     c2z = c1z
     # R3 = R2 Ry(xi4): positive xi4 lowers the boom side
-    c4_, s4_ = np.cos(xi4), np.sin(xi4)
     c3x = (c2x[0] * c4_ - c2z[0] * s4_, c2x[1] * c4_ - c2z[1] * s4_, c2x[2] * c4_ - c2z[2] * s4_)
     c3y = c2y
     c3z = (c2x[0] * s4_ + c2z[0] * c4_, c2x[1] * s4_ + c2z[1] * c4_, c2x[2] * s4_ + c2z[2] * c4_)
     # boom axis: R4 = R3 Ry(-theta2)
-    c2_, s2_ = np.cos(th2), np.sin(th2)
     e_b = (c3x[0] * c2_ + c3z[0] * s2_, c3x[1] * c2_ + c3z[1] * s2_, c3x[2] * c2_ + c3z[2] * s2_)
 
     # angular velocities and bias angular accelerations (axis k fixed in the parent: k' = w_p x k)
@@ -568,6 +589,24 @@ def mass_matrix_and_forces(q, qd, u, ud, udd, P, M, f, scratch, ncol=4):
         upper_generalized4(P, pos, omg, ab, alb, ax, My, fy)
     else:
         upper_generalized(P, ncol, pos, omg, ab, alb, ax, Vs, My, fy)
+    _to_free_coordinates(q, qd, udd, P, My, fy, M, f)
+
+
+@njit(cache=True, inline="always")
+def mass_matrix_and_forces_trig(q, qd, u, ud, udd, P, M, f, scratch, trig):
+    """:func:`mass_matrix_and_forces` (four free columns) given the cosines and sines of
+    :func:`kinematics_trig`: the same operations in the same order, without a call into libm (the
+    batched integrator, :mod:`crane_env.physics.batch`)."""
+    pos, vel, omg, ab, alb, ax, Vs, My, fy = scratch
+    upper_kinematics_trig(q, qd, u, ud, udd, P, trig, pos, vel, omg, ab, alb, ax)
+    upper_generalized4(P, pos, omg, ab, alb, ax, My, fy)
+    _to_free_coordinates(q, qd, udd, P, My, fy, M, f)
+
+
+@njit(cache=True, inline="always")
+def _to_free_coordinates(q, qd, udd, P, My, fy, M, f):
+    """M and f of the five free coordinates from the upper assembly's My, fy (the end of
+    :func:`mass_matrix_and_forces`)."""
     # map y = (w_B, alpha_B, beta_B, xi4) to q = (d0..d3, xi4): y[0:3] = G d, so
     # M_dd = MC + G^T My[0:3, 0:3] G, M_d4 = G^T My[0:3, 3], f_d = GC - TC eta'' + G^T fy[0:3].
     # Written with local values (tuples), not scratch arrays: stores into arrays that may share

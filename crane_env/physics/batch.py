@@ -1,0 +1,252 @@
+"""One control period of a block of cranes at once, structure of arrays (issue 12).
+
+:func:`~crane_env.physics.integrators.step_period` advances one crane; a batch of cranes runs it
+crane after crane. Here a block of up to ``BLOCK`` cranes sharing their substep count is advanced
+together: every quantity of the RK4 substeps (state, stage states, stage derivatives, operating
+values of the stage, parameters, the equations' scratch) is a row of ``BLOCK`` values, one per crane,
+in one flat block work array, and every step of the integration is a loop over the cranes with the
+crane index innermost. The compiler turns those loops into SIMD instructions (several cranes per
+instruction), except the cosines and sines, which stay calls into libm in a loop of their own
+(:func:`~crane_env.physics.equations.kinematics_trig`): no fast-math, no vector math library.
+
+The arithmetic of a crane is the scalar code itself: the loop over the cranes calls the same inlined
+functions of :mod:`crane_env.physics.equations` on views of the block's rows (the crane's column), so
+the operations and their order are the same and the results the same to the last bit
+(``tests/test_batch.py`` checks it against :func:`step_period`). A crane whose period fails (mass
+matrix not positive definite, divergence) is flagged; the caller runs that crane's period again with
+:func:`step_period`, which gives its status, its failing substep and its partial diagnostics exactly.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit, types
+from numba.core import cgutils
+from numba.core.imputils import impl_ret_borrowed
+from numba.extending import intrinsic
+from numba.np.arrayobj import make_array, populate_array
+
+from .equations import (
+    N_BODY,
+    N_Y,
+    P_CP,
+    SCRATCH_SIZE,
+    ground_deflection,
+    kinematics_trig,
+    mass_matrix_and_forces_trig,
+    solve_spd5,
+    support_forces,
+)
+from .integrators import D_FORCE, D_LIFTED, D_MAX_TILT, D_MIN_XI, DIAG_SIZE, MAX_DEFLECTION, MAX_TILT, NO_REFCOUNT
+from .layout import Layout
+
+#: cranes per block (the rows' length): a few SIMD vectors' worth, small enough that a block's work
+#: array stays in the core's caches
+BLOCK = 16
+
+#: Rows of a block work array (each ``BLOCK`` values long, crane index innermost)
+BLOCK_LAYOUT = Layout("block rows")
+B_X = BLOCK_LAYOUT.field(10)  # the state x (in: at the start of the period; out: at its end)
+B_U0 = BLOCK_LAYOUT.field(6)  # in: operating values at the start of the period
+B_UD0 = BLOCK_LAYOUT.field(6)  # in: their rates
+B_UDD = BLOCK_LAYOUT.field(6)  # in: their (constant) accelerations over the period
+B_P = BLOCK_LAYOUT.field(P_CP)  # in: the parameter vector up to the chassis mass points (all the equations read)
+B_DIAG = BLOCK_LAYOUT.field(DIAG_SIZE)  # out: the diagnostics of step_period (D_*)
+B_FAIL = BLOCK_LAYOUT.field()  # out: 1.0 where the period failed (run it again with step_period)
+B_XT = BLOCK_LAYOUT.field(10)  # stage state
+B_K = BLOCK_LAYOUT.field(40)  # stage derivatives (4 x 10)
+B_UR = BLOCK_LAYOUT.field(18)  # the stage's row of the table: u, u', u''
+B_TRIG = BLOCK_LAYOUT.field(10)  # kinematics_trig of the stage
+B_SCR = BLOCK_LAYOUT.field(SCRATCH_SIZE)  # the equations' scratch (equations.scratch_views)
+B_M = BLOCK_LAYOUT.field(25)  # mass matrix (5x5)
+B_F = BLOCK_LAYOUT.field(5)  # generalized forces
+B_QDD = BLOCK_LAYOUT.field(5)  # accelerations
+B_XI = BLOCK_LAYOUT.field(4)  # ground deflections
+B_ROWS = BLOCK_LAYOUT.seal(globals(), "B_")
+#: length of a block work array
+BLOCK_WORK_SIZE = B_ROWS * BLOCK
+
+
+def make_block_work(n: int = 1) -> np.ndarray:
+    """``n`` block work arrays (one row each), e.g. one per thread."""
+    return np.zeros((int(n), BLOCK_WORK_SIZE))
+
+
+@intrinsic
+def _view(typingctx, bw, offset, shape):
+    """A C-contiguous float64 view of ``shape`` on the 1-D array ``bw`` starting at element ``offset``,
+    without numba's clamping of slice bounds to the array's length: every view of a block work array
+    is then the same base pointer plus a constant, so the compiler can tell that the rows do not
+    overlap (with clamped slices it cannot, and gives up vectorising). The caller keeps the view
+    inside ``bw`` (the layouts below are sized so)."""
+    if not (isinstance(bw, types.Array) and bw.dtype == types.float64 and bw.ndim == 1
+            and isinstance(offset, types.Integer) and isinstance(shape, types.BaseTuple)):
+        return None
+    ndim = len(shape)
+    retty = types.Array(types.float64, ndim, "C")
+
+    def codegen(context, builder, sig, args):
+        src = make_array(sig.args[0])(context, builder, args[0])
+        data = builder.gep(src.data, [args[1]])
+        shapes = [context.cast(builder, v, t, types.intp)
+                  for v, t in zip(cgutils.unpack_tuple(builder, args[2], ndim), sig.args[2], strict=True)]
+        strides = [None] * ndim
+        acc = context.get_constant(types.intp, 8)
+        for d in range(ndim - 1, -1, -1):
+            strides[d] = acc
+            acc = builder.mul(acc, shapes[d])
+        out = make_array(retty)(context, builder)
+        populate_array(out, data=data, shape=shapes, strides=strides,
+                       itemsize=context.get_constant(types.intp, 8), meminfo=src.meminfo, parent=None)
+        return impl_ret_borrowed(context, builder, retty, out._getvalue())
+
+    return retty(bw, offset, shape), codegen
+
+
+@njit(cache=True, inline="always")
+def block_rows(bw, row, n):
+    """Rows ``row .. row + n`` of the block work array ``bw`` as an (n, BLOCK) array."""
+    return _view(bw, row * BLOCK, (n, BLOCK))
+
+
+@njit(cache=True, inline="always")
+def _block3(bw, row, n, m):
+    return _view(bw, row * BLOCK, (n, m, BLOCK))
+
+
+@njit(cache=True, error_model="numpy", **NO_REFCOUNT)
+def step_period_block(bw, nb, n_sub, h):
+    """Advance the first ``nb`` cranes of the block work array ``bw`` (layout ``B_*``) over one control
+    period of ``n_sub`` RK4 substeps of ``h`` [s], as :func:`~crane_env.physics.integrators.step_period`
+    does each of them (the same operations: the same results to the last bit). The caller fills the
+    rows marked "in" and reads those marked "out"; where ``B_FAIL`` is set the crane's period failed
+    and the other outputs of that crane are meaningless. Returns the number of failed cranes."""
+    X = block_rows(bw, B_X, 10)
+    U0 = block_rows(bw, B_U0, 6)
+    UD0 = block_rows(bw, B_UD0, 6)
+    UDD = block_rows(bw, B_UDD, 6)
+    PB = block_rows(bw, B_P, P_CP)
+    DG = block_rows(bw, B_DIAG, DIAG_SIZE)
+    FAIL = _view(bw, B_FAIL * BLOCK, (BLOCK,))
+    XT = block_rows(bw, B_XT, 10)
+    K = _block3(bw, B_K, 4, 10)
+    UR = block_rows(bw, B_UR, 18)
+    TR = block_rows(bw, B_TRIG, 10)
+    o = B_SCR
+    POS = _block3(bw, o, N_BODY, 3)
+    VEL = _block3(bw, o + 3 * N_BODY, N_BODY, 3)
+    OMG = _block3(bw, o + 6 * N_BODY, N_BODY, 3)
+    AB = _block3(bw, o + 9 * N_BODY, N_BODY, 3)
+    ALB = _block3(bw, o + 12 * N_BODY, N_BODY, 3)
+    AX = _block3(bw, o + 15 * N_BODY, 9, 3)
+    VS = _block3(bw, o + 15 * N_BODY + 27, N_Y, 6)
+    MY = _block3(bw, o + 15 * N_BODY + 27 + 6 * N_Y, N_Y, N_Y)
+    FY = block_rows(bw, o + 15 * N_BODY + 27 + 6 * N_Y + N_Y * N_Y, N_Y)
+    MM = _block3(bw, B_M, 5, 5)
+    FF = block_rows(bw, B_F, 5)
+    QDD = block_rows(bw, B_QDD, 5)
+    XI = block_rows(bw, B_XI, 4)
+    for c in range(nb):
+        for i in range(4):
+            DG[D_MIN_XI + i, c] = np.inf
+        DG[D_MAX_TILT, c] = 0.0
+        DG[D_LIFTED, c] = 0.0
+        FAIL[c] = 0.0
+    for k in range(n_sub):
+        for st in range(4):
+            # the stage state and the stage's row of the operating values' table, as _rk4_substep and
+            # constant_acceleration_table compute them
+            cst = h if st == 3 else 0.5 * h
+            row = 2 * k + (0 if st == 0 else (2 if st == 3 else 1))
+            t = 0.5 * h * row
+            if st == 0:
+                for c in range(nb):
+                    for i in range(10):
+                        XT[i, c] = X[i, c]
+            else:
+                KP = K[st - 1]
+                for c in range(nb):
+                    for i in range(10):
+                        XT[i, c] = X[i, c] + cst * KP[i, c]
+            for c in range(nb):
+                for j in range(6):
+                    UR[j, c] = U0[j, c] + UD0[j, c] * t + 0.5 * UDD[j, c] * t * t
+                    UR[6 + j, c] = UD0[j, c] + UDD[j, c] * t
+                    UR[12 + j, c] = UDD[j, c]
+            # the calls into libm, crane after crane
+            for c in range(nb):
+                tr = kinematics_trig(XT[0:5, c], UR[0:6, c], PB[:, c])
+                for i in range(10):
+                    TR[i, c] = tr[i]
+            # the equations of motion: the loop the compiler vectorises
+            for c in range(nb):
+                trig = (TR[0, c], TR[1, c], TR[2, c], TR[3, c], TR[4, c], TR[5, c], TR[6, c], TR[7, c],
+                        TR[8, c], TR[9, c])
+                scratch = (POS[:, :, c], VEL[:, :, c], OMG[:, :, c], AB[:, :, c], ALB[:, :, c], AX[:, :, c],
+                           VS[:, :, c], MY[:, :, c], FY[:, c])
+                mass_matrix_and_forces_trig(XT[0:5, c], XT[5:10, c], UR[0:6, c], UR[6:12, c], UR[12:18, c],
+                                            PB[:, c], MM[:, :, c], FF[:, c], scratch, trig)
+                if not solve_spd5(MM[:, :, c], FF[:, c], QDD[:, c]):
+                    FAIL[c] = 1.0
+            KS = K[st]
+            for c in range(nb):
+                for i in range(5):
+                    KS[i, c] = XT[5 + i, c]
+                    KS[5 + i, c] = QDD[i, c]
+        # the substep's combination, its divergence test and the diagnostics at its end
+        for c in range(nb):
+            for i in range(10):
+                X[i, c] += h / 6.0 * (K[0, i, c] + 2.0 * K[1, i, c] + 2.0 * K[2, i, c] + K[3, i, c])
+            bad = False
+            for i in range(10):
+                if not np.isfinite(X[i, c]):
+                    bad = True
+            for i in range(4):
+                if abs(X[i, c]) > MAX_DEFLECTION:
+                    bad = True
+            if abs(X[4, c]) > MAX_TILT:
+                bad = True
+            if bad:
+                FAIL[c] = 1.0
+            ground_deflection(X[0:5, c], PB[:, c], XI[:, c])
+            lifted = 0
+            for i in range(4):
+                if XI[i, c] < DG[D_MIN_XI + i, c]:
+                    DG[D_MIN_XI + i, c] = XI[i, c]
+                if XI[i, c] <= 0.0:
+                    lifted += 1
+            if lifted > DG[D_LIFTED, c]:
+                DG[D_LIFTED, c] = lifted
+            if abs(X[4, c]) > DG[D_MAX_TILT, c]:
+                DG[D_MAX_TILT, c] = abs(X[4, c])
+    n_fail = 0
+    for c in range(nb):
+        support_forces(X[0:5, c], X[5:10, c], PB[:, c], DG[D_FORCE : D_FORCE + 4, c])
+        if FAIL[c] != 0.0:
+            n_fail += 1
+    return n_fail
+
+
+#: LLVM's threshold for unrolling a loop, numba's default at -O3 and the one used to compile
+#: :func:`step_period_block`: the equations' small loops (over bodies, axes, support pairs) must be
+#: unrolled for the loop over the cranes around them to be innermost, the only kind LLVM vectorises;
+#: at the default some stay loops (their unrolled size exceeds it) and nothing is vectorised
+#: (``benchmarks/README.md``, issue 12). Unrolling changes no operation: the results stay the same.
+DEFAULT_UNROLL_THRESHOLD = 300
+BLOCK_UNROLL_THRESHOLD = 5000
+
+
+def compile_block_kernel() -> None:
+    """Compile :func:`step_period_block` (or load it from numba's cache) with LLVM's unrolling
+    threshold raised to ``BLOCK_UNROLL_THRESHOLD`` for this one compilation, then set back. Call it
+    before the first call of a kernel that calls :func:`step_period_block` (which would otherwise
+    compile it unvectorised); :func:`crane_env.envs.core.make_block_scratch` does."""
+    if step_period_block.signatures:
+        return
+    import llvmlite.binding as llvm
+
+    llvm.set_option("", f"-unroll-threshold={BLOCK_UNROLL_THRESHOLD}")
+    try:
+        step_period_block.compile((types.float64[::1], types.int64, types.int64, types.float64))
+    finally:
+        llvm.set_option("", f"-unroll-threshold={DEFAULT_UNROLL_THRESHOLD}")

@@ -1,0 +1,83 @@
+"""The batch in blocks of cranes (crane_env.physics.batch, core.step_many_blocks; issue 12) gives the
+crane-by-crane kernel's results bit for bit: cranes of different substep counts and parameters, supports
+lifted, periods that fail (integrated again crane by crane), cranes not stepped."""
+
+from __future__ import annotations
+
+import gymnasium as gym
+import numpy as np
+
+import crane_env  # noqa: F401  (registers the ids)
+from crane_env.envs import core as C
+from crane_env.envs.tasks import BLOCK_MIN_CRANES
+from crane_env.physics import batch as BT
+from crane_env.physics.integrators import D_LIFTED
+
+
+def _bits(a) -> np.ndarray:
+    return np.ascontiguousarray(a).view(np.uint8)
+
+
+def _same(a, b) -> bool:
+    """Equal to the last bit (object arrays, e.g. the info's stability names: equal items)."""
+    a, b = np.asarray(a), np.asarray(b)
+    if a.dtype != b.dtype or a.shape != b.shape:
+        return False
+    if a.dtype == object:
+        return all(x == y for x, y in zip(a.ravel(), b.ravel(), strict=True))
+    return np.array_equal(_bits(a), _bits(b))
+
+
+def test_blocks_equal_the_crane_by_crane_kernel_bit_for_bit():
+    n = BLOCK_MIN_CRANES
+    env = gym.make_vec("TruckCrane/Slew-v0", num_envs=n, vectorization_mode="vector_entry_point")
+    ve = env.unwrapped
+    env.reset(seed=5)
+    S, OBS = ve._S, ve._OBS
+    # two cranes with a support lifted at the start, two tipping beyond the model's range (their
+    # periods fail: mass matrix or divergence), the rest as drawn
+    S[:2, C.S_X + 0] = -0.002
+    S[2:4, C.S_X + 4] = 0.45
+    S[2:4, C.S_X + 9] = 5.0
+    S2, OBS2 = S.copy(), OBS.copy()
+    order, starts = C.blocks_of(S, np.ones(n, np.bool_))
+    n_sub = S[order, C.S_EP + C.EP_NSUB]
+    assert np.unique(n_sub).size >= 3  # blocks of several substep counts
+    assert np.all(np.diff(n_sub) >= 0) and np.array_equal(np.sort(order), np.arange(n))
+    assert (np.diff(starts) <= BT.BLOCK).all() and starts[-1] == n
+    scratch = C.make_block_scratch()
+    cfg = ve._cfg
+    rng = np.random.default_rng(0)
+    lifted = failed = 0
+    for _ in range(12):
+        A = rng.uniform(-1.0, 1.0, (n, 4))
+        active = rng.uniform(size=n) < 0.9
+        r1 = C.step_many_blocks(S, A, cfg, ve._cap, OBS, active, scratch)
+        r2 = C.step_many_serial(S2, A, cfg, ve._cap, OBS2, active)
+        for x, y in zip(r1[:3], r2[:3], strict=True):
+            assert _same(x, y)
+        assert r1[3] == r2[3]
+        assert _same(S[:, : C.S_SIZE], S2[:, : C.S_SIZE]) and _same(OBS, OBS2)
+        lifted += int((S[:, C.S_DIAG + D_LIFTED] >= 1.0).sum())
+        failed += int(r1[1][3].sum())
+    assert lifted > 0 and failed >= 2  # the cases above were exercised
+
+
+def test_batched_env_in_blocks_steps_as_crane_by_crane():
+    n = BLOCK_MIN_CRANES
+    envs = [gym.make_vec("TruckCrane/Slew-v0", num_envs=n, vectorization_mode="vector_entry_point") for _ in "ab"]
+    assert envs[0].unwrapped._block_scratch is not None
+    envs[1].unwrapped._block_scratch = None  # the crane-by-crane kernel
+    outs = [env.reset(seed=11) for env in envs]
+    assert _same(outs[0][0], outs[1][0])
+    rng = np.random.default_rng(1)
+    ended = 0
+    for _ in range(60):  # through ends of episodes and their next-step resets
+        a = rng.uniform(-1.0, 1.0, (n, 4)).astype(np.float32)
+        (o1, r1, t1, u1, i1), (o2, r2, t2, u2, i2) = (env.step(a) for env in envs)
+        ended += int((t1 | u1).sum())
+        assert _same(o1, o2) and _same(r1, r2) and _same(t1, t2) and _same(u1, u2)
+        assert i1.keys() == i2.keys()
+        for key in i1:
+            assert _same(np.asarray(i1[key]), np.asarray(i2[key])), key
+    assert ended > 0
