@@ -21,6 +21,11 @@ load as about the code; the ratio to an anchor measured beside it says mostly ab
 * ``rhs_evals_per_s``, ``vec_rhs_evals_per_s``: evaluations of the equations of motion per
   second (4 RK4 stages times each stepped crane's substeps per period, counted per step).
 
+``--compare-cranes`` adds, in the same rounds right after the batched crane, the same batch stepped
+crane by crane (the kernel before issue 12's blocks: ``TruckCraneVectorEnv._block_scratch = None``,
+the same episodes and the same results bit for bit): ``vec_cranes_env_steps_per_s``,
+``vec_cranes_ratio_to_cartpole`` and ``vec_blocks_ratio_to_cranes`` (median of the per-round ratios).
+
 ``--small-batch 1,4,16,64`` adds issue 9's measurement: milliseconds per step of the batched
 environment with few cranes against the same cranes as single environments stepped one by one
 (``small_batch_ms``: medians of ``--repeats`` interleaved rounds, and ``ratio``, the median of the
@@ -117,14 +122,21 @@ def bench_vector(num_envs: int, steps: int, seed: int = 0) -> float:
 
 
 def anchored(steps: int, num_envs: int, vec_steps: int, repeats: int, anchor_steps: int,
-             anchor_vec_steps: int) -> dict:
+             anchor_vec_steps: int, compare_cranes: bool = False) -> dict:
     """The crane and the anchors, interleaved over ``repeats`` rounds in this process."""
     dt = CONTROL_PERIOD
     crane1, a1 = _single_env(ENV_ID, steps)
     pend, ap = _single_env("Pendulum-v1", anchor_steps)
     cranes, av = _vector_env(ENV_ID, num_envs)
     poles, ac = _vector_env("CartPole-v1", num_envs, vectorization_mode="vector_entry_point")
-    t = {k: [] for k in ("env", "pend", "vec", "cart", "rhs", "vec_rhs")}
+    one_by_one = None
+    if compare_cranes:
+        one_by_one = gym.make_vec(ENV_ID, num_envs=num_envs)
+        one_by_one.unwrapped._block_scratch = None  # the crane-by-crane kernel
+        one_by_one.reset(seed=0)
+        for k in range(5):
+            one_by_one.step(av[k % 8])
+    t = {k: [] for k in ("env", "pend", "vec", "cart", "rhs", "vec_rhs", "vec_cranes")}
     for _ in range(repeats):
         t0 = time.perf_counter()
         rate, rhs = time_single(crane1, a1)
@@ -135,6 +147,8 @@ def anchored(steps: int, num_envs: int, vec_steps: int, repeats: int, anchor_ste
         rate, rhs = time_vector(cranes, av, vec_steps)
         t["vec"].append(rate)
         t["vec_rhs"].append(rhs / (time.perf_counter() - t0))
+        if one_by_one is not None:
+            t["vec_cranes"].append(time_vector(one_by_one, av, vec_steps)[0])
         t["cart"].append(time_vector(poles, ac, anchor_vec_steps)[0])
     med = statistics.median
     r = {
@@ -154,6 +168,14 @@ def anchored(steps: int, num_envs: int, vec_steps: int, repeats: int, anchor_ste
     for key, name in (("env", "env_steps_per_s"), ("vec", "vec_env_steps_per_s"),
                       ("pend", "pendulum_steps_per_s"), ("cart", "cartpole_vec_steps_per_s")):
         r[name + "_trials"] = [round(v) for v in t[key]]
+    if one_by_one is not None:
+        r["vec_cranes_env_steps_per_s"] = round(med(t["vec_cranes"]))
+        r["vec_cranes_env_steps_per_s_trials"] = [round(v) for v in t["vec_cranes"]]
+        r["vec_cranes_ratio_to_cartpole"] = round(
+            med(v / c for v, c in zip(t["vec_cranes"], t["cart"], strict=True)), 5)
+        r["vec_blocks_ratio_to_cranes"] = round(
+            med(v / c for v, c in zip(t["vec"], t["vec_cranes"], strict=True)), 3)
+        one_by_one.close()
     for e in (crane1, pend, cranes, poles):
         e.close()
     return r
@@ -243,6 +265,8 @@ def main(argv=None) -> None:
     ap.add_argument("--repeats", type=int, default=5, help="interleaved rounds of crane and anchors (medians)")
     ap.add_argument("--anchor-steps", type=int, default=20000, help="Pendulum-v1 env.step calls per round")
     ap.add_argument("--anchor-vec-steps", type=int, default=2000, help="CartPole-v1 batched steps per round")
+    ap.add_argument("--compare-cranes", action="store_true", help="also time the batch stepped crane by crane "
+                    "(the kernel before issue 12's blocks) in the same rounds")
     ap.add_argument("--small-batch", default="", help="comma-separated crane counts, e.g. 1,4,16,64: batched "
                     "against one by one (issue 9)")
     ap.add_argument("--small-steps", type=int, default=400, help="crane periods per small-batch round "
@@ -253,7 +277,7 @@ def main(argv=None) -> None:
         if getattr(args, name) < 1:
             ap.error(f"--{name.replace('_', '-')} must be >= 1")
     result = anchored(args.steps, args.num_envs, args.vec_steps, args.repeats, args.anchor_steps,
-                      args.anchor_vec_steps)
+                      args.anchor_vec_steps, args.compare_cranes)
     if args.small_batch:
         try:
             sizes = [int(n) for n in args.small_batch.split(",") if n.strip()]

@@ -1,8 +1,10 @@
 """Compiled kernels of the crane environments: actuators, one control period, rewards, observations.
 
 One crane's step is :func:`crane_step`; the single environment calls it once, the batched
-environment in a ``prange`` loop (:func:`step_many`). Both therefore produce the same transitions
-bit for bit. Everything physical is a call into :mod:`crane_env.physics`: the period's integration
+environment in a ``prange`` loop (:func:`step_many`), or, for large batches, in blocks of cranes whose
+periods are integrated together (:func:`step_many_blocks`, :mod:`crane_env.physics.batch`: the same
+operations crane by crane). All therefore produce the same transitions bit for bit. Everything
+physical is a call into :mod:`crane_env.physics`: the period's integration
 (:func:`~crane_env.physics.integrators.step_period`), kinematics (radius, hook height), the
 capacity lookup; nothing mechanical is derived here.
 
@@ -608,7 +610,18 @@ def step_many_blocks(S, A, cfg, cap, OBS, active, scratch):
         F, B, K, _ = returns_of(S, cfg[C_DT])
         return F, B, K, -1
     order, starts = blocks_of(S, active)
-    for b in prange(starts.shape[0] - 1):
+    n_blocks = starts.shape[0] - 1
+    # the blocks come by substep count, and prange hands each thread a contiguous range: dealt out
+    # (every n_threads-th block to one range), each thread gets its share of the expensive ones
+    deal = np.empty(n_blocks, np.int64)
+    n_threads = scratch.shape[0]  # numba's most threads (get_num_threads() would keep numba from caching)
+    m = 0
+    for t in range(n_threads):
+        for b in range(t, n_blocks, n_threads):
+            deal[m] = b
+            m += 1
+    for j in prange(n_blocks):
+        b = deal[j]
         _step_block(S, A, cfg, cap, OBS, order[starts[b] : starts[b + 1]], scratch[get_thread_id()])
     return returns_of(S, cfg[C_DT])
 

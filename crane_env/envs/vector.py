@@ -34,7 +34,9 @@ MAX_NUM_ENVS = 10**6
 
 class TruckCraneVectorEnv(VectorEnv):
     """``num_envs`` independent cranes of :class:`~crane_env.envs.crane.TruckCraneEnv` (same arguments,
-    same transitions), stepped by a numba ``prange`` loop over ``crane_env.physics`` ``step_period``.
+    same transitions), stepped by a numba ``prange`` loop over ``crane_env.physics`` ``step_period``;
+    from ``tasks.BLOCK_MIN_CRANES`` cranes on, by a ``prange`` loop over blocks of cranes of one substep
+    count integrated together (``crane_env.physics.batch``, vectorised; the same results bit for bit).
 
     State is held in one array with one row per crane (layout ``core.S_*``: physics state, operating
     values, episode record, parameter vector, diagnostics, step output, work array; each crane has its

@@ -6,8 +6,12 @@ together: every quantity of the RK4 substeps (state, stage states, stage derivat
 values of the stage, parameters, the equations' scratch) is a row of ``BLOCK`` values, one per crane,
 in one flat block work array, and every step of the integration is a loop over the cranes with the
 crane index innermost. The compiler turns those loops into SIMD instructions (several cranes per
-instruction), except the cosines and sines, which stay calls into libm in a loop of their own
-(:func:`~crane_env.physics.equations.kinematics_trig`): no fast-math, no vector math library.
+instruction), except the cosines and sines, which stay calls into libm in a loop of their own (the
+values of :func:`~crane_env.physics.equations.kinematics_trig`; those of the slew and luffing angles
+once per row of the operating values' table, not once per stage): no fast-math, no vector math
+library, no contraction into fused multiply-adds. A block of fewer than ``BLOCK`` cranes computes
+copies of its first crane in the other lanes: the loops then run over whole SIMD vectors (a crane in
+a loop's scalar remainder cost some 2.5 times one in a vector lane).
 
 The arithmetic of a crane is the scalar code itself: the loop over the cranes calls the same inlined
 functions of :mod:`crane_env.physics.equations` on views of the block's rows (the crane's column), so
@@ -31,8 +35,8 @@ from .equations import (
     N_Y,
     P_CP,
     SCRATCH_SIZE,
+    chassis_angles,
     ground_deflection,
-    kinematics_trig,
     mass_matrix_and_forces_trig,
     solve_spd5,
     support_forces,
@@ -42,7 +46,7 @@ from .layout import Layout
 
 #: cranes per block (the rows' length): a few SIMD vectors' worth, small enough that a block's work
 #: array stays in the core's caches
-BLOCK = 16
+BLOCK = 8
 
 #: Rows of a block work array (each ``BLOCK`` values long, crane index innermost)
 BLOCK_LAYOUT = Layout("block rows")
@@ -57,6 +61,7 @@ B_XT = BLOCK_LAYOUT.field(10)  # stage state
 B_K = BLOCK_LAYOUT.field(40)  # stage derivatives (4 x 10)
 B_UR = BLOCK_LAYOUT.field(18)  # the stage's row of the table: u, u', u''
 B_TRIG = BLOCK_LAYOUT.field(10)  # kinematics_trig of the stage
+B_TH = BLOCK_LAYOUT.field(12)  # cos, sin of theta1 and of theta2 at the substep's three table rows
 B_SCR = BLOCK_LAYOUT.field(SCRATCH_SIZE)  # the equations' scratch (equations.scratch_views)
 B_M = BLOCK_LAYOUT.field(25)  # mass matrix (5x5)
 B_F = BLOCK_LAYOUT.field(5)  # generalized forces
@@ -116,11 +121,12 @@ def _block3(bw, row, n, m):
 
 @njit(cache=True, error_model="numpy", **NO_REFCOUNT)
 def step_period_block(bw, nb, n_sub, h):
-    """Advance the first ``nb`` cranes of the block work array ``bw`` (layout ``B_*``) over one control
-    period of ``n_sub`` RK4 substeps of ``h`` [s], as :func:`~crane_env.physics.integrators.step_period`
-    does each of them (the same operations: the same results to the last bit). The caller fills the
-    rows marked "in" and reads those marked "out"; where ``B_FAIL`` is set the crane's period failed
-    and the other outputs of that crane are meaningless. Returns the number of failed cranes."""
+    """Advance the first ``nb`` (1 to ``BLOCK``) cranes of the block work array ``bw`` (layout ``B_*``)
+    over one control period of ``n_sub`` RK4 substeps of ``h`` [s], as
+    :func:`~crane_env.physics.integrators.step_period` does each of them (the same operations: the
+    same results to the last bit). The caller fills the rows marked "in" and reads those marked
+    "out"; where ``B_FAIL`` is set the crane's period failed and the other outputs of that crane are
+    meaningless. Returns the number of failed cranes."""
     X = block_rows(bw, B_X, 10)
     U0 = block_rows(bw, B_U0, 6)
     UD0 = block_rows(bw, B_UD0, 6)
@@ -132,6 +138,7 @@ def step_period_block(bw, nb, n_sub, h):
     K = _block3(bw, B_K, 4, 10)
     UR = block_rows(bw, B_UR, 18)
     TR = block_rows(bw, B_TRIG, 10)
+    TH = block_rows(bw, B_TH, 12)
     o = B_SCR
     POS = _block3(bw, o, N_BODY, 3)
     VEL = _block3(bw, o + 3 * N_BODY, N_BODY, 3)
@@ -146,13 +153,40 @@ def step_period_block(bw, nb, n_sub, h):
     FF = block_rows(bw, B_F, 5)
     QDD = block_rows(bw, B_QDD, 5)
     XI = block_rows(bw, B_XI, 4)
-    for c in range(nb):
+    # the lanes beyond nb compute a copy of the first crane (discarded): every loop below runs over
+    # the whole block, whole SIMD vectors, no scalar remainder (which costs some 2.5 times a lane)
+    for c in range(nb, BLOCK):
+        for i in range(10):
+            X[i, c] = X[i, 0]
+        for j in range(6):
+            U0[j, c] = U0[j, 0]
+            UD0[j, c] = UD0[j, 0]
+            UDD[j, c] = UDD[j, 0]
+        for j in range(P_CP):
+            PB[j, c] = PB[j, 0]
+    for c in range(BLOCK):
         for i in range(4):
             DG[D_MIN_XI + i, c] = np.inf
         DG[D_MAX_TILT, c] = 0.0
         DG[D_LIFTED, c] = 0.0
         FAIL[c] = 0.0
     for k in range(n_sub):
+        # cos and sin of the slew and luffing angles at the table rows 2k, 2k+1, 2k+2 (the stages
+        # use rows 2k, 2k+1, 2k+1, 2k+2; row 2k is the previous substep's last): the values
+        # kinematics_trig takes of the stage's u, computed as the stage loop below computes u
+        for c in range(BLOCK):
+            for r in range(3):
+                if r == 0 and k > 0:
+                    for j in range(4):
+                        TH[j, c] = TH[8 + j, c]
+                    continue
+                t = 0.5 * h * (2 * k + r)
+                th1 = U0[0, c] + UD0[0, c] * t + 0.5 * UDD[0, c] * t * t
+                th2 = U0[1, c] + UD0[1, c] * t + 0.5 * UDD[1, c] * t * t
+                TH[4 * r, c] = np.cos(th1)
+                TH[4 * r + 1, c] = np.sin(th1)
+                TH[4 * r + 2, c] = np.cos(th2)
+                TH[4 * r + 3, c] = np.sin(th2)
         for st in range(4):
             # the stage state and the stage's row of the operating values' table, as _rk4_substep and
             # constant_acceleration_table compute them
@@ -160,26 +194,35 @@ def step_period_block(bw, nb, n_sub, h):
             row = 2 * k + (0 if st == 0 else (2 if st == 3 else 1))
             t = 0.5 * h * row
             if st == 0:
-                for c in range(nb):
+                for c in range(BLOCK):
                     for i in range(10):
                         XT[i, c] = X[i, c]
             else:
                 KP = K[st - 1]
-                for c in range(nb):
+                for c in range(BLOCK):
                     for i in range(10):
                         XT[i, c] = X[i, c] + cst * KP[i, c]
-            for c in range(nb):
+            for c in range(BLOCK):
                 for j in range(6):
                     UR[j, c] = U0[j, c] + UD0[j, c] * t + 0.5 * UDD[j, c] * t * t
                     UR[6 + j, c] = UD0[j, c] + UDD[j, c] * t
                     UR[12 + j, c] = UDD[j, c]
-            # the calls into libm, crane after crane
-            for c in range(nb):
-                tr = kinematics_trig(XT[0:5, c], UR[0:6, c], PB[:, c])
-                for i in range(10):
-                    TR[i, c] = tr[i]
+            # the calls into libm, crane after crane: kinematics_trig of the stage
+            o = 4 * (0 if st == 0 else (2 if st == 3 else 1))
+            for c in range(BLOCK):
+                aB, bB = chassis_angles(XT[0:5, c], PB[:, c])
+                TR[0, c] = np.cos(aB)
+                TR[1, c] = np.sin(aB)
+                TR[2, c] = np.cos(bB)
+                TR[3, c] = np.sin(bB)
+                TR[4, c] = TH[o, c]
+                TR[5, c] = TH[o + 1, c]
+                TR[6, c] = np.cos(XT[4, c])
+                TR[7, c] = np.sin(XT[4, c])
+                TR[8, c] = TH[o + 2, c]
+                TR[9, c] = TH[o + 3, c]
             # the equations of motion: the loop the compiler vectorises
-            for c in range(nb):
+            for c in range(BLOCK):
                 trig = (TR[0, c], TR[1, c], TR[2, c], TR[3, c], TR[4, c], TR[5, c], TR[6, c], TR[7, c],
                         TR[8, c], TR[9, c])
                 scratch = (POS[:, :, c], VEL[:, :, c], OMG[:, :, c], AB[:, :, c], ALB[:, :, c], AX[:, :, c],
@@ -189,12 +232,12 @@ def step_period_block(bw, nb, n_sub, h):
                 if not solve_spd5(MM[:, :, c], FF[:, c], QDD[:, c]):
                     FAIL[c] = 1.0
             KS = K[st]
-            for c in range(nb):
+            for c in range(BLOCK):
                 for i in range(5):
                     KS[i, c] = XT[5 + i, c]
                     KS[5 + i, c] = QDD[i, c]
         # the substep's combination, its divergence test and the diagnostics at its end
-        for c in range(nb):
+        for c in range(BLOCK):
             for i in range(10):
                 X[i, c] += h / 6.0 * (K[0, i, c] + 2.0 * K[1, i, c] + 2.0 * K[2, i, c] + K[3, i, c])
             bad = False
@@ -220,8 +263,9 @@ def step_period_block(bw, nb, n_sub, h):
             if abs(X[4, c]) > DG[D_MAX_TILT, c]:
                 DG[D_MAX_TILT, c] = abs(X[4, c])
     n_fail = 0
-    for c in range(nb):
+    for c in range(BLOCK):
         support_forces(X[0:5, c], X[5:10, c], PB[:, c], DG[D_FORCE : D_FORCE + 4, c])
+    for c in range(nb):
         if FAIL[c] != 0.0:
             n_fail += 1
     return n_fail
