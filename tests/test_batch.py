@@ -4,6 +4,8 @@ lifted, periods that fail (integrated again crane by crane), cranes not stepped.
 
 from __future__ import annotations
 
+import pickle
+
 import gymnasium as gym
 import numpy as np
 
@@ -81,3 +83,10 @@ def test_batched_env_in_blocks_steps_as_crane_by_crane():
         for key in i1:
             assert _same(np.asarray(i1[key]), np.asarray(i2[key])), key
     assert ended > 0
+    # a pickled copy (a new process would compile the block kernel at unpickling) steps the same
+    clone = pickle.loads(pickle.dumps(envs[0].unwrapped))
+    assert clone._block_scratch is not None
+    for _ in range(3):
+        a = rng.uniform(-1.0, 1.0, (n, 4)).astype(np.float32)
+        (o1, r1, *_), (o2, r2, *_) = envs[0].step(a), clone.step(a)
+        assert _same(o1, o2) and _same(r1, r2)

@@ -8,6 +8,7 @@ import numpy as np
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
+from crane_env.physics import batch as BT
 from crane_env.physics import equations as eq
 from crane_env.physics.integrators import make_work, work_size
 from crane_env.physics.stability import STABILITY_NAMES
@@ -286,6 +287,11 @@ class TruckCraneVectorEnv(VectorEnv):
         state = self.__dict__.copy()
         state["_renderer"] = None
         return state
+
+    def __setstate__(self, state):
+        self.__dict__.update(state)
+        if self._block_scratch is not None:  # in a new process: the block kernel compiled vectorised first
+            BT.compile_block_kernel()
 
     # --- views of the state rows (layout core.S_*: what the kernels read and write) --------------
     @property
