@@ -152,7 +152,8 @@ def plot_speed_safety(path: Path, results: dict[str, list[Episode]]) -> None:
     ax.set_xlabel("mean completion time of the successful episodes [s]")
     ax.set_ylabel("episodes with a support lifted [%]")
     ax.set_title("Speed against safety (lower left is better; X: the policy tips cranes)", fontsize=9)
-    ax.legend(fontsize=8, loc="best")
+    if ax.collections:  # no point where no policy succeeded
+        ax.legend(fontsize=8, loc="best")
     ax.grid(alpha=0.3)
     fig.tight_layout()
     _save(fig, path)

@@ -99,10 +99,13 @@ def _batch(n: int):
 
 
 def batch_serial():
-    """The batched environment below the parallel threshold (serial kernels)."""
-    from crane_env.envs.tasks import PARALLEL_MIN_CRANES
+    """The batched environment below the parallel threshold (serial kernels), then at the block
+    threshold (the block kernel: about 75 s of compile alone, which two test workers would otherwise
+    both spend)."""
+    from crane_env.envs.tasks import BLOCK_MIN_CRANES, PARALLEL_MIN_CRANES
 
     _batch(max(2, PARALLEL_MIN_CRANES // 2))
+    _batch(BLOCK_MIN_CRANES)
 
 
 def batch_parallel():
