@@ -152,7 +152,7 @@ def plot_speed_safety(path: Path, results: dict[str, list[Episode]]) -> None:
     ax.set_xlabel("mean completion time of the successful episodes [s]")
     ax.set_ylabel("episodes with a support lifted [%]")
     ax.set_title("Speed against safety (lower left is better; X: the policy tips cranes)", fontsize=9)
-    if ax.collections:  # no point where no policy succeeded
+    if ax.collections:  # a legend only when some policy has a point (a successful episode)
         ax.legend(fontsize=8, loc="best")
     ax.grid(alpha=0.3)
     fig.tight_layout()

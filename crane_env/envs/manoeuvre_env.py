@@ -42,7 +42,7 @@ N_ACTIONS = len(PARAM_NAMES)
 #: actions within this distance of -1 or 1 give the family's bound (z = 0 or 1). A tanh-squashed
 #: policy (SAC's) reaches +-1 only in the limit, and the fastest manoeuvre is often at a bound (the
 #: slew at the rate limit, no luff-up where the load is light): with z = (a + 1) / 2 a trained SAC
-#: chose a small luff-up and 97 % of the slew rate where the oracle chose none and 100 %.
+#: chose a small luff-up and slew_rate 0.94-0.98 where the oracle chose no luff-up and 1.
 ACTION_SATURATION = 0.1
 
 
