@@ -87,12 +87,12 @@ def model_physics():
     model.support_forces(q, z5)
 
 
-def _batch(n: int):
+def _batch(n: int, env_id: str = "TruckCrane/Slew-v0"):
     import gymnasium as gym
 
     import crane_env  # noqa: F401
 
-    vec = gym.make_vec("TruckCrane/Slew-v0", num_envs=n, vectorization_mode="vector_entry_point")
+    vec = gym.make_vec(env_id, num_envs=n, vectorization_mode="vector_entry_point")
     vec.reset(seed=0)
     vec.step(vec.action_space.sample())
     vec.close()
@@ -109,10 +109,13 @@ def batch_serial():
 
 
 def batch_parallel():
-    """The batched environment at the parallel threshold (the ``prange`` kernels)."""
-    from crane_env.envs.tasks import PARALLEL_MIN_CRANES
+    """The batched environment at the parallel threshold (the ``prange`` kernels), then SlewSafe's
+    at the block threshold (the tests' manoeuvre-level batches of 64 cranes compiled its kernels in a
+    test worker, some 2 minutes, while this job waited for the other's block kernel)."""
+    from crane_env.envs.tasks import BLOCK_MIN_CRANES, PARALLEL_MIN_CRANES
 
     _batch(PARALLEL_MIN_CRANES)
+    _batch(BLOCK_MIN_CRANES, "TruckCrane/SlewSafe-v0")
 
 
 #: two jobs, one stage after another; a stage of one job shares no compiled callee with the same
