@@ -132,6 +132,35 @@ def test_pickled_env_continues_identically():
     clone.reset(seed=2)  # its np_random came along too
 
 
+def _kernel_argument_types(obj, seen=None) -> dict[str, str]:
+    """numba's type (dtype, layout, read-only flag) of every array an env holds, through its setup."""
+    import numba
+
+    seen = set() if seen is None else seen
+    types = {}
+    for name, value in vars(obj).items():
+        if isinstance(value, np.ndarray):
+            types[name] = str(numba.typeof(value))
+        elif hasattr(value, "__dict__") and id(value) not in seen and type(value).__module__.startswith("crane_env"):
+            seen.add(id(value))
+            types.update({f"{name}.{k}": v for k, v in _kernel_argument_types(value, seen).items()})
+    return types
+
+
+@pytest.mark.parametrize("make", [lambda: gym.make("TruckCrane/SlewSafe-v0").unwrapped,
+                                  lambda: TruckCraneVectorEnv(num_envs=3, task="slew_safe")],
+                         ids=["single", "batched"])
+def test_pickled_env_hands_the_kernels_the_same_argument_types(make):
+    """A pickled copy (what subprocess vector envs get) must not compile the kernels again: pickle
+    drops the read-only flag, and a read-only table is a different numba signature (it once cost
+    every pickled batched env a minute of compiling)."""
+    env = make()
+    env.reset(seed=0)
+    before = _kernel_argument_types(env)
+    assert any("readonly" in t for t in before.values())  # the capacity table, at least
+    assert _kernel_argument_types(pickle.loads(pickle.dumps(env))) == before
+
+
 def test_actions_are_clipped_and_nan_raises():
     env = gym.make("TruckCrane/Slew-v0")
     env.reset(seed=5)

@@ -458,11 +458,6 @@ class TruckCraneEnv(gym.Env):
         state["_renderer"] = None
         return state
 
-    def __setstate__(self, state):
-        self.__dict__.update(state)
-        # pickle drops the read-only flag of the shared capacity table; restoring it keeps the
-        # kernels' argument types (and so their compiled code) the same as before pickling
-        self._cap.flags.writeable = False
 
     # --- helpers ---------------------------------------------------------------------------------
     def decode_observation(self, obs) -> dict[str, np.ndarray]:

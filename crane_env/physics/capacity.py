@@ -173,6 +173,13 @@ class CapacityTable:
         cap.flags.writeable = False
         self.array = cap
 
+    def __setstate__(self, state):
+        # pickle drops the read-only flag: restored, a pickled copy (subprocess vector envs, a
+        # pickled batched env) hands the kernels the same argument types, so their cached machine
+        # code, instead of compiling every kernel from the table lookup up again (about a minute)
+        self.__dict__.update(state)
+        self.array.flags.writeable = False
+
     @property
     def theta2(self) -> np.ndarray:
         return np.linspace(self.array[CAP_THETA2_LO], self.array[CAP_THETA2_HI], int(self.array[CAP_N_THETA2]))
