@@ -12,7 +12,7 @@ result is summed so that nothing is optimised away. Parts (nanoseconds per call,
 * ``kin+assembly``: the above plus ``upper_generalized4`` (Kane sums of the upper assembly);
 * ``mass_matrix_and_forces``: the above plus the map to the five coordinates through G, the
   support forces (contact) and the frame twist;
-* ``solve_spd5``: the 5x5 Cholesky solve alone;
+* ``solve_spd5``: the 5x5 LDL^T solve alone;
 * ``accelerations``: one evaluation of the equations of motion (the two above);
 * ``period_evaluations``: the ``4 n_sub`` evaluations of one period alone, at the very stage
   states and operating values the integrator hands to them (recorded by :func:`_record_stages`),
@@ -133,7 +133,7 @@ def _record_stages(XP, UP, UDP, UDDP, P, h, n_sub, XT, UT, XE, work):
     """The inputs of every evaluation of every period (stage state XT, operating values UT, one row
     per evaluation) and the state at every substep end (XE), integrating as ``_rk4_substep`` does."""
     U = work[it.W_TABLE : it.W_TABLE + (2 * n_sub + 1) * it.TABLE_COLS].reshape((2 * n_sub + 1, it.TABLE_COLS))
-    scratch, M, f, qdd, K, xt, xi, F = it._views(work)
+    scratch, M, f, qdd, K, xt, xi, F, th = it._views(work)
     x = np.empty(10)
     e = 0
     for r in range(XP.shape[0]):
@@ -219,13 +219,13 @@ def _rk4(XP, UP, UDP, UDDP, P, h, n_sub, calls, work):
     n = XP.shape[0]
     x = np.empty(10)
     U = work[it.W_TABLE : it.W_TABLE + (2 * n_sub + 1) * it.TABLE_COLS].reshape((2 * n_sub + 1, it.TABLE_COLS))
-    scratch, M, f, qdd, K, xt, xi, F = it._views(work)
+    scratch, M, f, qdd, K, xt, xi, F, th = it._views(work)
     for c in range(calls):
         r = c % n
         x[:] = XP[r]
         it.constant_acceleration_table(UP[r], UDP[r], UDDP[r], h, n_sub, U)
         for k in range(n_sub):
-            it._rk4_substep(x, U, k, h, P, scratch, M, f, qdd, K, xt)
+            it._rk4_substep(x, U, k, h, P, scratch, M, f, qdd, K, xt, th)
         acc += x[0]
     return acc
 

@@ -458,7 +458,6 @@ class TruckCraneEnv(gym.Env):
         state["_renderer"] = None
         return state
 
-
     # --- helpers ---------------------------------------------------------------------------------
     def decode_observation(self, obs) -> dict[str, np.ndarray]:
         """Physical quantities (SI) from an observation or a batch of them (see the class docstring)."""

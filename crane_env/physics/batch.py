@@ -6,10 +6,12 @@ together: every quantity of the RK4 substeps (state, stage states, stage derivat
 values of the stage, parameters, the equations' scratch) is a row of ``BLOCK`` values, one per crane,
 in one flat block work array, and every step of the integration is a loop over the cranes with the
 crane index innermost. The compiler turns those loops into SIMD instructions (several cranes per
-instruction), except the cosines and sines, which stay calls into libm in a loop of their own (the
-values of :func:`~crane_env.physics.equations.kinematics_trig`; those of the slew and luffing angles
-once per row of the operating values' table, not once per stage): no fast-math, no vector math
-library, no contraction into fused multiply-adds. A block of fewer than ``BLOCK`` cranes computes
+instruction): the cosines and sines of the small angles (chassis roll and pitch, bearing tilt) are
+the Taylor series of :func:`~crane_env.physics.equations.small_cos_sin`, arithmetic like the rest,
+with libm only for a lane whose angle is beyond ``SMALL_ANGLE`` (as ``cos_sin`` decides); those of
+the slew and luffing angles are libm calls once per row of the operating values' table, as in
+:func:`~crane_env.physics.integrators.step_period`. No fast-math, no vector math library, no
+contraction into fused multiply-adds. A block of fewer than ``BLOCK`` cranes computes
 copies of its first crane in the other lanes: the loops then run over whole SIMD vectors (a crane in
 a loop's scalar remainder cost some 2.5 times one in a vector lane).
 
@@ -35,9 +37,11 @@ from .equations import (
     N_Y,
     P_CP,
     SCRATCH_SIZE,
+    SMALL_ANGLE,
     chassis_angles,
     ground_deflection,
     mass_matrix_and_forces_trig,
+    small_cos_sin,
     solve_spd5,
     support_forces,
 )
@@ -61,6 +65,7 @@ B_XT = BLOCK_LAYOUT.field(10)  # stage state
 B_K = BLOCK_LAYOUT.field(40)  # stage derivatives (4 x 10)
 B_UR = BLOCK_LAYOUT.field(18)  # the stage's row of the table: u, u', u''
 B_TRIG = BLOCK_LAYOUT.field(10)  # kinematics_trig of the stage
+B_ANG = BLOCK_LAYOUT.field(2)  # the stage's chassis roll and pitch alpha_B, beta_B [rad]
 B_TH = BLOCK_LAYOUT.field(12)  # cos, sin of theta1 and of theta2 at the substep's three table rows
 B_SCR = BLOCK_LAYOUT.field(SCRATCH_SIZE)  # the equations' scratch (equations.scratch_views)
 B_M = BLOCK_LAYOUT.field(25)  # mass matrix (5x5)
@@ -138,6 +143,7 @@ def step_period_block(bw, nb, n_sub, h):
     K = _block3(bw, B_K, 4, 10)
     UR = block_rows(bw, B_UR, 18)
     TR = block_rows(bw, B_TRIG, 10)
+    ANG = block_rows(bw, B_ANG, 2)
     TH = block_rows(bw, B_TH, 12)
     o = B_SCR
     POS = _block3(bw, o, N_BODY, 3)
@@ -207,20 +213,28 @@ def step_period_block(bw, nb, n_sub, h):
                     UR[j, c] = U0[j, c] + UD0[j, c] * t + 0.5 * UDD[j, c] * t * t
                     UR[6 + j, c] = UD0[j, c] + UDD[j, c] * t
                     UR[12 + j, c] = UDD[j, c]
-            # the calls into libm, crane after crane: kinematics_trig of the stage
+            # kinematics_trig of the stage: the small angles' series for every lane (vectorised),
+            # then libm for the lanes where an angle is beyond SMALL_ANGLE, as cos_sin decides
             o = 4 * (0 if st == 0 else (2 if st == 3 else 1))
             for c in range(BLOCK):
                 aB, bB = chassis_angles(XT[0:5, c], PB[:, c])
-                TR[0, c] = np.cos(aB)
-                TR[1, c] = np.sin(aB)
-                TR[2, c] = np.cos(bB)
-                TR[3, c] = np.sin(bB)
+                ANG[0, c] = aB
+                ANG[1, c] = bB
+                TR[0, c], TR[1, c] = small_cos_sin(aB)
+                TR[2, c], TR[3, c] = small_cos_sin(bB)
                 TR[4, c] = TH[o, c]
                 TR[5, c] = TH[o + 1, c]
-                TR[6, c] = np.cos(XT[4, c])
-                TR[7, c] = np.sin(XT[4, c])
+                TR[6, c], TR[7, c] = small_cos_sin(XT[4, c])
                 TR[8, c] = TH[o + 2, c]
                 TR[9, c] = TH[o + 3, c]
+            for c in range(BLOCK):
+                for a in range(2):
+                    if not abs(ANG[a, c]) <= SMALL_ANGLE:
+                        TR[2 * a, c] = np.cos(ANG[a, c])
+                        TR[2 * a + 1, c] = np.sin(ANG[a, c])
+                if not abs(XT[4, c]) <= SMALL_ANGLE:
+                    TR[6, c] = np.cos(XT[4, c])
+                    TR[7, c] = np.sin(XT[4, c])
             # the equations of motion: the loop the compiler vectorises
             for c in range(BLOCK):
                 trig = (TR[0, c], TR[1, c], TR[2, c], TR[3, c], TR[4, c], TR[5, c], TR[6, c], TR[7, c],

@@ -107,14 +107,51 @@ def chassis_angles(q, P):
     return aB, bB
 
 
+#: |angle| [rad] up to which :func:`cos_sin` sums the Taylor series instead of calling libm: the
+#: chassis roll and pitch and the bearing tilt stay within a few milliradians while the crane stands
+SMALL_ANGLE = 0.0625
+
+
+@njit(cache=True, inline="always")
+def small_cos_sin(x):
+    """(cos x, sin x) of an angle |x| <= SMALL_ANGLE [rad] by their Taylor series, to the x^10 and
+    x^11 terms. The remainders (x^12/12!, x^13/13!) are below 1e-23 of the values there, so the
+    result is as exact as libm's (within an ulp: rounding, not truncation) but plain arithmetic,
+    which the batched integrator vectorises; no branch, no call."""
+    x2 = x * x
+    c = 1.0 + x2 * (-1.0 / 2.0 + x2 * (1.0 / 24.0 + x2 * (-1.0 / 720.0 + x2 * (1.0 / 40320.0 + x2 * (
+        -1.0 / 3628800.0)))))
+    s = x * (1.0 + x2 * (-1.0 / 6.0 + x2 * (1.0 / 120.0 + x2 * (-1.0 / 5040.0 + x2 * (1.0 / 362880.0 + x2 * (
+        -1.0 / 39916800.0))))))
+    return c, s
+
+
+@njit(cache=True, inline="always")
+def cos_sin(x):
+    """(cos x, sin x) of a small angle [rad]: :func:`small_cos_sin` for |x| <= SMALL_ANGLE, libm
+    beyond (and for NaN)."""
+    if abs(x) <= SMALL_ANGLE:
+        return small_cos_sin(x)
+    return np.cos(x), np.sin(x)
+
+
 @njit(cache=True, inline="always")
 def kinematics_trig(q, u, P):
     """The cosines and sines :func:`upper_kinematics` needs, (cos, sin) of alpha_B, beta_B, theta1,
-    xi4 and theta2 in this order: the only calls into libm of an evaluation of the equations of
-    motion (the batched integrator makes them in a loop of their own so that the rest vectorises)."""
+    xi4 and theta2 in this order. Those of the small angles alpha_B, beta_B and xi4 come from
+    :func:`cos_sin`, those of the operating values theta1 and theta2 from libm."""
+    return kinematics_trig_th(q, P, np.cos(u[0]), np.sin(u[0]), np.cos(u[1]), np.sin(u[1]))
+
+
+@njit(cache=True, inline="always")
+def kinematics_trig_th(q, P, c1, s1, c2, s2):
+    """:func:`kinematics_trig` given the cosines and sines of theta1 (c1, s1) and theta2 (c2, s2):
+    the integrators take those once per row of the operating values' table, not once per stage."""
     aB, bB = chassis_angles(q, P)
-    return (np.cos(aB), np.sin(aB), np.cos(bB), np.sin(bB), np.cos(u[0]), np.sin(u[0]), np.cos(q[4]),
-            np.sin(q[4]), np.cos(u[1]), np.sin(u[1]))
+    ca, sa = cos_sin(aB)
+    cb, sb = cos_sin(bB)
+    c4, s4 = cos_sin(q[4])
+    return (ca, sa, cb, sb, c1, s1, c4, s4, c2, s2)
 
 
 @njit(cache=True, inline="always")
@@ -595,8 +632,8 @@ def mass_matrix_and_forces(q, qd, u, ud, udd, P, M, f, scratch, ncol=4):
 @njit(cache=True, inline="always")
 def mass_matrix_and_forces_trig(q, qd, u, ud, udd, P, M, f, scratch, trig):
     """:func:`mass_matrix_and_forces` (four free columns) given the cosines and sines of
-    :func:`kinematics_trig`: the same operations in the same order, without a call into libm (the
-    batched integrator, :mod:`crane_env.physics.batch`)."""
+    :func:`kinematics_trig`: the same operations in the same order (the integrators, which take the
+    cosines and sines of the operating values once per table row)."""
     pos, vel, omg, ab, alb, ax, Vs, My, fy = scratch
     upper_kinematics_trig(q, qd, u, ud, udd, P, trig, pos, vel, omg, ab, alb, ax)
     upper_generalized4(P, pos, omg, ab, alb, ax, My, fy)
@@ -660,54 +697,65 @@ def _g_row(a0, a1, a2, G0, G1, G2):
 
 @njit(cache=True, inline="always")
 def solve_spd5(M, f, out):
-    """Solve M x = f for a symmetric positive definite 5x5 M by Cholesky (lower triangle of M read).
-
-    Returns False when M is not positive definite. Written out with the factor in local values:
-    the same operations in the same order as the textbook loops (row by row, sums from k = 0), so
-    the same result to the last bit, without the factor's round trips through memory.
+    """Solve M x = f for a symmetric positive definite 5x5 M by its LDL^T factorisation (lower
+    triangle of M read): L unit lower triangular, D = diag(d0..d4), no square roots and five
+    divisions (the pivots' reciprocals; the Cholesky factor this replaced took five square roots and
+    twenty divisions, most of them waiting for the one before). Returns False when M is not positive
+    definite (a pivot d_i <= 0, the same test as Cholesky's). Written out with the factor in local
+    values, row by row: w_ij = M_ij - sum_k<j w_ik l_jk, l_ij = w_ij / d_j, d_i = M_ii - sum_j<i l_ij w_ij.
     """
-    s = M[0, 0]
-    if s <= 0.0:
+    d0 = M[0, 0]
+    if d0 <= 0.0:
         return False
-    l00 = np.sqrt(s)
-    l10 = M[1, 0] / l00
-    s = M[1, 1] - l10 * l10
-    if s <= 0.0:
+    r0 = 1.0 / d0
+    w10 = M[1, 0]
+    l10 = w10 * r0
+    d1 = M[1, 1] - l10 * w10
+    if d1 <= 0.0:
         return False
-    l11 = np.sqrt(s)
-    l20 = M[2, 0] / l00
-    l21 = (M[2, 1] - l20 * l10) / l11
-    s = M[2, 2] - l20 * l20 - l21 * l21
-    if s <= 0.0:
+    r1 = 1.0 / d1
+    w20 = M[2, 0]
+    l20 = w20 * r0
+    w21 = M[2, 1] - w20 * l10
+    l21 = w21 * r1
+    d2 = M[2, 2] - l20 * w20 - l21 * w21
+    if d2 <= 0.0:
         return False
-    l22 = np.sqrt(s)
-    l30 = M[3, 0] / l00
-    l31 = (M[3, 1] - l30 * l10) / l11
-    l32 = (M[3, 2] - l30 * l20 - l31 * l21) / l22
-    s = M[3, 3] - l30 * l30 - l31 * l31 - l32 * l32
-    if s <= 0.0:
+    r2 = 1.0 / d2
+    w30 = M[3, 0]
+    l30 = w30 * r0
+    w31 = M[3, 1] - w30 * l10
+    l31 = w31 * r1
+    w32 = M[3, 2] - w30 * l20 - w31 * l21
+    l32 = w32 * r2
+    d3 = M[3, 3] - l30 * w30 - l31 * w31 - l32 * w32
+    if d3 <= 0.0:
         return False
-    l33 = np.sqrt(s)
-    l40 = M[4, 0] / l00
-    l41 = (M[4, 1] - l40 * l10) / l11
-    l42 = (M[4, 2] - l40 * l20 - l41 * l21) / l22
-    l43 = (M[4, 3] - l40 * l30 - l41 * l31 - l42 * l32) / l33
-    s = M[4, 4] - l40 * l40 - l41 * l41 - l42 * l42 - l43 * l43
-    if s <= 0.0:
+    r3 = 1.0 / d3
+    w40 = M[4, 0]
+    l40 = w40 * r0
+    w41 = M[4, 1] - w40 * l10
+    l41 = w41 * r1
+    w42 = M[4, 2] - w40 * l20 - w41 * l21
+    l42 = w42 * r2
+    w43 = M[4, 3] - w40 * l30 - w41 * l31 - w42 * l32
+    l43 = w43 * r3
+    d4 = M[4, 4] - l40 * w40 - l41 * w41 - l42 * w42 - l43 * w43
+    if d4 <= 0.0:
         return False
-    l44 = np.sqrt(s)
-    # L y = f
-    y0 = f[0] / l00
-    y1 = (f[1] - l10 * y0) / l11
-    y2 = (f[2] - l20 * y0 - l21 * y1) / l22
-    y3 = (f[3] - l30 * y0 - l31 * y1 - l32 * y2) / l33
-    y4 = (f[4] - l40 * y0 - l41 * y1 - l42 * y2 - l43 * y3) / l44
-    # L^T x = y
-    x4 = y4 / l44
-    x3 = (y3 - l43 * x4) / l33
-    x2 = (y2 - l32 * x3 - l42 * x4) / l22
-    x1 = (y1 - l21 * x2 - l31 * x3 - l41 * x4) / l11
-    x0 = (y0 - l10 * x1 - l20 * x2 - l30 * x3 - l40 * x4) / l00
+    r4 = 1.0 / d4
+    # L y = f, then D z = y
+    y0 = f[0]
+    y1 = f[1] - l10 * y0
+    y2 = f[2] - l20 * y0 - l21 * y1
+    y3 = f[3] - l30 * y0 - l31 * y1 - l32 * y2
+    y4 = f[4] - l40 * y0 - l41 * y1 - l42 * y2 - l43 * y3
+    # L^T x = z
+    x4 = y4 * r4
+    x3 = y3 * r3 - l43 * x4
+    x2 = y2 * r2 - l32 * x3 - l42 * x4
+    x1 = y1 * r1 - l21 * x2 - l31 * x3 - l41 * x4
+    x0 = y0 * r0 - l10 * x1 - l20 * x2 - l30 * x3 - l40 * x4
     out[0] = x0
     out[1] = x1
     out[2] = x2
@@ -720,6 +768,14 @@ def solve_spd5(M, f, out):
 def accelerations(q, qd, u, ud, udd, P, scratch, M, f, qdd):
     """q'' from the equations of motion. Returns False if the mass matrix is not SPD."""
     mass_matrix_and_forces(q, qd, u, ud, udd, P, M, f, scratch)
+    return solve_spd5(M, f, qdd)
+
+
+@njit(cache=True, inline="always")
+def accelerations_trig(q, qd, u, ud, udd, P, scratch, M, f, qdd, trig):
+    """:func:`accelerations` given the cosines and sines of :func:`kinematics_trig` (the
+    integrators' hot path; the same operations in the same order)."""
+    mass_matrix_and_forces_trig(q, qd, u, ud, udd, P, M, f, scratch, trig)
     return solve_spd5(M, f, qdd)
 
 

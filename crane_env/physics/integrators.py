@@ -16,7 +16,15 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from .equations import SCRATCH_SIZE, accelerations, ground_deflection, make_scratch, scratch_views, support_forces
+from .equations import (
+    SCRATCH_SIZE,
+    accelerations_trig,
+    ground_deflection,
+    kinematics_trig_th,
+    make_scratch,
+    scratch_views,
+    support_forces,
+)
 from .layout import Layout
 
 OK = 0
@@ -39,12 +47,25 @@ NO_REFCOUNT = {"_nrt": False}
 
 
 @njit(cache=True, error_model="numpy", **NO_REFCOUNT)
-def _rk4_substep(x, U, k, h, P, scratch, M, f, qdd, K, xt):
+def _rk4_substep(x, U, k, h, P, scratch, M, f, qdd, K, xt, th):
     """Advance x in place by one RK4 substep using table rows 2k, 2k+1, 2k+2. Returns status.
 
     The four stages run in one loop so that the (inlined) equations of motion are compiled once
-    and no array arguments are passed per evaluation.
+    and no array arguments are passed per evaluation. ``th`` (12 values) holds cos, sin of theta1 and
+    of theta2 at the substep's three rows, computed once per row (rows 2k + 1 and 2k + 2 here; row 2k
+    is the previous substep's last, so the substeps of one table must come in order k = 0, 1, ...
+    with the same ``th``).
     """
+    for r in range(3):
+        if r == 0 and k > 0:
+            for j in range(4):
+                th[j] = th[8 + j]
+            continue
+        row = 2 * k + r
+        th[4 * r] = np.cos(U[row, 0])
+        th[4 * r + 1] = np.sin(U[row, 0])
+        th[4 * r + 2] = np.cos(U[row, 1])
+        th[4 * r + 3] = np.sin(U[row, 1])
     for st in range(4):
         if st == 0:
             for i in range(10):
@@ -53,9 +74,11 @@ def _rk4_substep(x, U, k, h, P, scratch, M, f, qdd, K, xt):
             c = h if st == 3 else 0.5 * h
             for i in range(10):
                 xt[i] = x[i] + c * K[st - 1, i]
-        row = 2 * k + (0 if st == 0 else (2 if st == 3 else 1))
-        if not accelerations(xt[:5], xt[5:], U[row, 0:6], U[row, 6:12], U[row, 12:18], P,
-                             scratch, M, f, qdd):
+        r = 0 if st == 0 else (2 if st == 3 else 1)
+        row = 2 * k + r
+        trig = kinematics_trig_th(xt[:5], P, th[4 * r], th[4 * r + 1], th[4 * r + 2], th[4 * r + 3])
+        if not accelerations_trig(xt[:5], xt[5:], U[row, 0:6], U[row, 6:12], U[row, 12:18], P,
+                                  scratch, M, f, qdd, trig):
             return NOT_SPD
         for i in range(5):
             K[st, i] = xt[5 + i]
@@ -86,10 +109,11 @@ def integrate_table(x0, U, P, h, n_steps, X):
     qdd = np.empty(5)
     K = np.empty((4, 10))
     xt = np.empty(10)
+    th = np.empty(12)
     x = x0.copy()
     X[0, :] = x
     for k in range(n_steps):
-        st = _rk4_substep(x, U, k, h, P, scratch, M, f, qdd, K, xt)
+        st = _rk4_substep(x, U, k, h, P, scratch, M, f, qdd, K, xt, th)
         X[k + 1, :] = x
         if st != OK:
             return st, k
@@ -120,6 +144,7 @@ W_K = WORK_LAYOUT.field(40)  # RK4 stage derivatives (4x10)
 W_XT = WORK_LAYOUT.field(10)  # stage state
 W_XI = WORK_LAYOUT.field(4)  # ground deflections [m]
 W_FEND = WORK_LAYOUT.field(4)  # support forces at the end of the period [N]
+W_TH = WORK_LAYOUT.field(12)  # cos, sin of theta1 and theta2 at a substep's three table rows
 #: offset of the stage table ((2 n_sub + 1) rows of 18: u, u', u'')
 W_TABLE = WORK_LAYOUT.seal(globals(), "W_")
 TABLE_COLS = 18
@@ -148,7 +173,7 @@ def make_work(n_sub: int = 64) -> np.ndarray:
 def _views(work):
     return (scratch_views(work, W_SCRATCH), work[W_M : W_M + 25].reshape((5, 5)), work[W_F : W_F + 5],
             work[W_QDD : W_QDD + 5], work[W_K : W_K + 40].reshape((4, 10)), work[W_XT : W_XT + 10],
-            work[W_XI : W_XI + 4], work[W_FEND : W_FEND + 4])
+            work[W_XI : W_XI + 4], work[W_FEND : W_FEND + 4], work[W_TH : W_TH + 12])
 
 
 @njit(cache=True, error_model="numpy", **NO_REFCOUNT)
@@ -168,13 +193,13 @@ def step_period(x, u0, ud0, udd, P, h, n_sub, work, diag):
         return WORK_TOO_SMALL, -1
     U = work[W_TABLE : W_TABLE + (2 * n_sub + 1) * TABLE_COLS].reshape((2 * n_sub + 1, TABLE_COLS))
     constant_acceleration_table(u0, ud0, udd, h, n_sub, U)
-    scratch, M, f, qdd, K, xt, xi, F = _views(work)
+    scratch, M, f, qdd, K, xt, xi, F, th = _views(work)
     for i in range(4):
         diag[D_MIN_XI + i] = np.inf
     diag[D_MAX_TILT] = 0.0
     diag[D_LIFTED] = 0.0
     for k in range(n_sub):
-        st = _rk4_substep(x, U, k, h, P, scratch, M, f, qdd, K, xt)
+        st = _rk4_substep(x, U, k, h, P, scratch, M, f, qdd, K, xt, th)
         if st != OK:
             return st, k
         ground_deflection(x[:5], P, xi)
