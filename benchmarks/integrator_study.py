@@ -34,8 +34,11 @@ Measured, per scheme and substep count n (the count for the default crane; a ran
    hoist at their acceleration limits, then a burst of u'' flipping sign every period, as a policy
    does) on the corners of what the environments randomise (ground stiffness 5e6/4e7 N/m, bearing
    rigidity 5e6/5e7 N m/rad, load 200 kg / the 360 deg lift-off load of the pose) and the default
-   crane, at boom angle 30/60 deg and boom length 8.5/15.4 m (the distribution's extremes); the
-   reference integrates each period separately (u'' jumps at the boundaries);
+   crane, at boom angle 30/60 deg and boom length 8.5/15.4 m (the distribution's extremes) and the
+   crane's steepest boom (73 deg, luffing to 80); the reference integrates each period separately
+   (u'' jumps at the boundaries). A run whose reference lifts two supports (tips over) is compared
+   up to that period end, where an environment ends its episode; a run counts unstable when it
+   leaves the model's range or its error exceeds :data:`UNSTABLE_ERROR`;
 3. omega_max over poses: the highest frequency of ``CraneModel._highest_frequency`` (the mass
    matrix at zero deflection, the support, twist and bearing stiffness) at every pose of a grid
    over the crane's whole range, not only the reference pose; the largest omega h a row reaches;
@@ -44,7 +47,7 @@ Measured, per scheme and substep count n (the count for the default crane; a ran
    each row's period map (above 1: a growing mode).
 
 The ``solve_ivp`` references are cached in ``OUT/cache`` (keyed by the physics sources and the run),
-so a rerun takes a minute or two instead of ten. Writes ``study.json``, ``table.md`` and
+so a rerun takes under a minute instead of about three. Writes ``study.json``, ``table.md`` and
 ``study.png`` to ``--out``; ``--json`` prints the same JSON on stdout; progress on stderr.
 """
 
