@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import copy
 import math
 import pickle
 import warnings
@@ -151,7 +152,7 @@ def _kernel_argument_types(obj, seen=None) -> dict[str, str]:
                                   lambda: TruckCraneVectorEnv(num_envs=3, task="slew_safe")],
                          ids=["single", "batched"])
 def test_pickled_env_hands_the_kernels_the_same_argument_types(make):
-    """A pickled copy (what subprocess vector envs get) must not compile the kernels again: pickle
+    """A pickled or deep-copied env must not compile the kernels again: pickle
     drops the read-only flag, and a read-only table is a different numba signature (it once cost
     every pickled batched env a minute of compiling)."""
     env = make()
@@ -159,6 +160,7 @@ def test_pickled_env_hands_the_kernels_the_same_argument_types(make):
     before = _kernel_argument_types(env)
     assert any("readonly" in t for t in before.values())  # the capacity table, at least
     assert _kernel_argument_types(pickle.loads(pickle.dumps(env))) == before
+    assert _kernel_argument_types(copy.deepcopy(env)) == before
 
 
 def test_actions_are_clipped_and_nan_raises():

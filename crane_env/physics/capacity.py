@@ -174,9 +174,9 @@ class CapacityTable:
         self.array = cap
 
     def __setstate__(self, state):
-        # pickle drops the read-only flag: restored, a pickled copy (subprocess vector envs, a
-        # pickled batched env) hands the kernels the same argument types, so their cached machine
-        # code, instead of compiling every kernel from the table lookup up again (about a minute)
+        # pickle and copy.deepcopy drop the read-only flag: restored, a copied environment hands
+        # the kernels the same argument types, so it runs their cached machine code instead of
+        # compiling every kernel from the table lookup up again (about a minute)
         self.__dict__.update(state)
         self.array.flags.writeable = False
 

@@ -369,7 +369,7 @@ class RatedChart:
         self.array = a
 
     def __setstate__(self, state):
-        # a pickled copy (subprocess vector envs) is read-only again: one compiled kernel signature
+        # a pickled or deep-copied chart is read-only again: one compiled kernel signature
         self.__dict__.update(state)
         self.array.flags.writeable = False
 
