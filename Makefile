@@ -1,5 +1,7 @@
 # Set-up from nothing: `make test` and `make demo` create .venv, install the CPU build of torch
-# first (so the resolver never pulls a multi-GB CUDA build), then the package with its dev extras.
+# first (so the resolver never pulls a multi-GB CUDA build), then the package with its dev extras;
+# --no-compile: Python byte-compiles the modules it imports when it imports them, instead of pip
+# compiling every module of torch and the rest at install (about 30 s of torch's install alone)
 PYTHON ?= python3
 VENV   := .venv
 PY     := $(VENV)/bin/python
@@ -13,8 +15,8 @@ venv: $(STAMP)
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install --upgrade pip
-	$(PY) -m pip install "$(TORCH)"
-	$(PY) -m pip install -e ".[dev]"
+	$(PY) -m pip install --no-compile "$(TORCH)"
+	$(PY) -m pip install --no-compile -e ".[dev]"
 	touch $(STAMP)
 
 # the suite in TEST_JOBS pytest-xdist workers, each test file in one worker (its module fixtures

@@ -333,6 +333,14 @@ class TruckCraneEnv(gym.Env):
     for the same actions) is the same with and without it, and with 0 nothing is drawn (rollouts
     bit for bit as before); noisy entries are clipped to the observation space.
 
+    ## Performance
+
+    One ``env.step`` through ``gymnasium.make`` is one 0.1 s control period: 7-13 RK4 substeps of the
+    five equations of motion (8 for the default crane), compiled. Measured 2026-12-17 on a 2-vCPU
+    Xeon @ 2.00 GHz virtual machine (``benchmarks/bench_env.py``, five runs): 13,200 steps per second,
+    0.52 x ``Pendulum-v1`` measured in the same process (README "Speed"). A batch of cranes is faster
+    per crane: :class:`~crane_env.envs.vector.TruckCraneVectorEnv`.
+
     ## Version History
 
     * SlewSafe-v0: initial version (observation 44 entries: the 42 of every task and the two of the
