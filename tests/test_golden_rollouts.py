@@ -3,10 +3,23 @@
 ``tests/data/golden_rollouts.npz`` was recorded before the redesign of issue 8 (one home for the
 physics); any refactoring must reproduce it exactly. A change that is *meant* to change behaviour
 regenerates it with ``python tests/test_golden_rollouts.py --regenerate`` and says why in its commit.
+
+Bit for bit holds where numpy runs the same code as on the recording machine. numpy picks its
+float64 ``exp``, ``log``, ``sin``, ``cos`` and ``arctan2`` loops by the CPU (``X86_V4``, AVX-512,
+has loops of its own that round some results differently in the last bit from the ``X86_V3`` ones
+and libm); the episode draws use them (the log-uniform stiffnesses, the rated chart's sectors), so
+the same seed gives episode parameters one ulp apart on an AVX-512 and on an AVX2 machine, and
+rollouts some 1e-11 apart. The recording stores the dispatch of those functions
+(``numpy_dispatch``, from ``numpy.lib.introspect.opt_func_info``): where this machine's is the same,
+the rollouts must equal the recording to the last bit; elsewhere to ``CROSS_MACHINE_RTOL`` (episode
+lengths, done flags and stability classes still exactly). The compiled physics itself gives the same
+bits on both (the episodes whose draws do not touch those functions' differing results match
+exactly).
 """
 
 from __future__ import annotations
 
+import json
 import math
 import sys
 from pathlib import Path
@@ -20,6 +33,12 @@ from crane_env.envs import ENV_IDS
 from crane_env.physics import STABILITY_NAMES
 
 GOLDEN = Path(__file__).parent / "data" / "golden_rollouts.npz"
+#: the key of the recording's numpy dispatch (not a rollout)
+DISPATCH_KEY = "numpy_dispatch"
+#: numpy's CPU-dispatched float64 loops the episode draws and observations go through
+DISPATCHED = ("exp", "log", "sin", "cos", "arctan2")
+#: relative tolerance against a recording made where numpy dispatches differently (seen: 3.6e-11)
+CROSS_MACHINE_RTOL = 1e-8
 N_STEPS = 120
 N_BATCH = 4
 SCALAR_INFO = ("stability_class", "max_tilt", "time", "is_success", "diverged", "reward_time",
@@ -81,34 +100,69 @@ def record() -> dict[str, np.ndarray]:
     return out
 
 
+def numpy_dispatch() -> str:
+    """Which of numpy's CPU-specific loops run ``DISPATCHED`` on float64 here (JSON)."""
+    from numpy.lib.introspect import opt_func_info
+
+    info = opt_func_info(func_name="^(" + "|".join(DISPATCHED) + ")$", signature="float64")
+    return json.dumps({name: {sig: v["current"] for sig, v in sigs.items()} for name, sigs in sorted(info.items())},
+                      sort_keys=True)
+
+
+def load_golden() -> tuple[dict[str, np.ndarray], str]:
+    """The recorded rollouts and the numpy dispatch they were recorded with."""
+    with np.load(GOLDEN) as f:
+        golden = {k: f[k] for k in f.files}
+    return golden, str(golden.pop(DISPATCH_KEY))
+
+
 @pytest.fixture(scope="module")
 def recorded():
     return record()
 
 
 def test_golden_file_covers_every_registered_id():
-    golden = np.load(GOLDEN)
+    golden, dispatch = load_golden()
+    assert set(json.loads(dispatch)) == set(DISPATCHED)
     for env_id in ENV_IDS:
-        assert f"vector|{env_id}" in golden.files and f"single|{env_id}|s0|steps" in golden.files
+        assert f"vector|{env_id}" in golden and f"single|{env_id}|s0|steps" in golden
 
 
 def test_the_recording_lifts_and_tips_supports():
     # the pinned rollouts exercise the stability classes, not only quiet holds
-    golden = np.load(GOLDEN)
-    classes = np.concatenate([golden[k][:, 42 + 4] for k in golden.files if k.endswith("steps")])
+    golden, _ = load_golden()
+    classes = np.concatenate([golden[k][:, 42 + 4] for k in golden if k.endswith("steps")])
     assert {0.0, 1.0, 2.0} <= set(np.unique(classes))
 
 
 def test_rollouts_are_bit_identical_to_the_recording(recorded):
-    golden = np.load(GOLDEN)
-    assert sorted(golden.files) == sorted(recorded)
-    for key in golden.files:
-        np.testing.assert_array_equal(recorded[key], golden[key], err_msg=key)
+    golden, dispatch = load_golden()
+    assert sorted(golden) == sorted(recorded)
+    same_machine = dispatch == numpy_dispatch()
+    for key, want in golden.items():
+        got = recorded[key]
+        assert got.shape == want.shape, f"{key}: episode of {got.shape} rows, recorded {want.shape}"
+        if same_machine:
+            np.testing.assert_array_equal(got, want, err_msg=key)
+        else:  # 0/1 flags and 0/1/2 classes are compared exactly by this tolerance too
+            np.testing.assert_allclose(got, want, rtol=CROSS_MACHINE_RTOL, atol=1e-12,
+                                       err_msg=f"{key} (numpy dispatch here {numpy_dispatch()}, recorded {dispatch})")
+
+
+def test_cross_machine_tolerance_catches_a_changed_rollout(recorded):
+    # the tolerated comparison is not vacuous: a change of a few parts in 1e7 (far below anything a
+    # physics change gives) fails it
+    golden, _ = load_golden()
+    key = "single|TruckCrane/Slew-v0|s0|steps"
+    changed = golden[key].copy()
+    changed[-1, 55] *= 1.0 + 3e-7  # a support force at the last step
+    with pytest.raises(AssertionError):
+        np.testing.assert_allclose(changed, recorded[key], rtol=CROSS_MACHINE_RTOL, atol=1e-12)
 
 
 if __name__ == "__main__":
     if sys.argv[1:] != ["--regenerate"]:
         sys.exit("usage: python tests/test_golden_rollouts.py --regenerate")
     GOLDEN.parent.mkdir(exist_ok=True)
-    np.savez_compressed(GOLDEN, **record())
+    np.savez_compressed(GOLDEN, **record(), **{DISPATCH_KEY: np.array(numpy_dispatch())})
     print(f"wrote {GOLDEN}")
