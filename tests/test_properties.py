@@ -130,7 +130,12 @@ def test_mass_matrix_symmetric_positive_definite(params, seed):
 @SETTINGS
 @given(crane_data(), pose(), st.floats(0.005, 0.03))
 def test_undamped_frozen_run_conserves_energy(params, u, kick):
-    model = CraneModel(params, contact="bilateral", substep=0.001).without_damping()
+    # RK4 loses about (h w)^6 / 72 of a mode's energy per substep: the substep resolves the highest
+    # mode (h w <= 0.15: 5e-4 of its energy over the run). A fixed 1 ms, as before, lost 1e-3 of the
+    # kinetic energy on stiff cranes inside the design ranges (top mode 43 Hz: h w = 0.27; the loss
+    # fell 32x when h halved, the integrator's, not the model's)
+    w_max = 2.0 * math.pi * CraneModel(params, contact="bilateral").natural_frequencies(u)[0].max()
+    model = CraneModel(params, contact="bilateral", substep=min(0.001, 0.15 / w_max)).without_damping()
     q = model.static_equilibrium(u)
     x0 = np.r_[q, kick, -kick, 0.5 * kick, 0.0, 0.3 * kick]
     prof = OperatingProfile(**{n: Hold(float(v)) for n, v in zip(OPERATING_NAMES, u, strict=True)})
