@@ -120,3 +120,57 @@ def test_ldlt_on_the_crane_mass_matrix(theta1_deg):
     ok, x = _solve(M, f)
     assert ok
     np.testing.assert_allclose(x, np.linalg.solve(M, f), rtol=1e-11, atol=1e-11 * np.max(np.abs(x)))
+
+
+# --- the equations of motion by values (the integrators' path) and by arrays -----------------------
+@njit(cache=False)
+def _by_values(q, qd, u, ud, udd, P):
+    M = np.zeros((5, 5))
+    f = np.zeros(5)
+    eq.mass_matrix_and_forces_trig(q, qd, u, ud, udd, P, M, f, eq.make_scratch(), eq.kinematics_trig(q, u, P))
+    return M, f
+
+
+@njit(cache=False)
+def _by_arrays(q, qd, u, ud, udd, P, ncol):
+    """upper_kinematics into arrays, then the fast (ncol 4) or the general Kane assembly on them."""
+    pos, vel, omg, ab, alb, ax, Vs, My, fy = eq.make_scratch()
+    eq.upper_kinematics(q, qd, u, ud, udd, P, pos, vel, omg, ab, alb, ax)
+    if ncol == 4:
+        eq.upper_generalized4(P, pos, omg, ab, alb, ax, My, fy)
+    else:
+        eq.upper_generalized(P, 4, pos, omg, ab, alb, ax, Vs, My, fy)
+    M = np.zeros((5, 5))
+    f = np.zeros(5)
+    eq._to_free_coordinates(q, qd, udd, P, My, fy, M, f)
+    return M, f
+
+
+_STATE = st.tuples(
+    st.lists(st.floats(-0.02, 0.02), min_size=4, max_size=4),  # support compressions d [m]
+    st.floats(-0.08, 0.08),  # bearing tilt xi4 [rad] (beyond SMALL_ANGLE too)
+    st.lists(st.floats(-0.5, 0.5), min_size=5, max_size=5),  # their rates
+    st.floats(-7.0, 7.0), st.floats(0.1, 1.4), st.floats(9.0, 28.0), st.floats(1.0, 20.0),  # theta1, theta2, eta1, eta2
+    st.lists(st.floats(-0.3, 0.3), min_size=12, max_size=12),  # operating rates and accelerations
+)
+
+
+@SETTINGS
+@given(_STATE)
+def test_equations_by_values_equal_the_array_path_to_the_last_bit(state):
+    # the integrators keep the bodies' kinematics in values (registers); the callers that keep them
+    # (energies, drive forces) write them into arrays: the same operations, the same bits
+    d, xi4, rates, th1, th2, e1, e2, ud_udd = state
+    P = CraneModel(CraneParams()).P
+    q = np.array([*d, xi4])
+    qd = np.array(rates)
+    u = np.array([th1, th2, e1, e2, 0.0, 0.0])
+    ud, udd = np.array(ud_udd[:6]), np.array(ud_udd[6:])
+    M, f = _by_values(q, qd, u, ud, udd, P)
+    Ma, fa = _by_arrays(q, qd, u, ud, udd, P, 4)
+    assert np.array_equal(M, Ma) and np.array_equal(f, fa)
+    # and the fast assembly (moments about O1) is the general Kane sum over the bodies' partial
+    # velocities, to rounding
+    Mg, fg = _by_arrays(q, qd, u, ud, udd, P, 0)
+    np.testing.assert_allclose(M, Mg, rtol=1e-10, atol=1e-10 * np.abs(M).max())
+    np.testing.assert_allclose(f, fg, rtol=1e-10, atol=1e-10 * np.abs(f).max())

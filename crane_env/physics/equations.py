@@ -162,16 +162,22 @@ def upper_kinematics(q, qd, u, ud, udd, P, pos, vel, omg, abias, albias, ax):
 
 
 @njit(cache=True, inline="always")
-def upper_kinematics_trig(q, qd, u, ud, udd, P, trig, pos, vel, omg, abias, albias, ax):
+def upper_kinematics_values(q, qd, u, ud, udd, P, trig):
     """Positions, velocities and bias accelerations of the upper bodies and their joint axes, given
-    ``trig`` of :func:`kinematics_trig`.
+    ``trig`` of :func:`kinematics_trig`, as values: ``(pos, vel, omg, abias, albias, ax)``, each a
+    tuple of (x, y, z) tuples (world frame).
 
-    Fills, for body b in (0 operator's cab + drive, 1 counterweight, 2 boom base, 3 boom telescope,
+    For body b in (0 operator's cab + drive, 1 counterweight, 2 boom base, 3 boom telescope,
     4 load): ``pos[b]`` [m], ``vel[b]`` [m/s], ``omg[b]`` [rad/s], ``abias[b]`` [m/s^2] and
     ``albias[b]`` [rad/s^2] (accelerations with xi'' = 0; prescribed accelerations included).
     ``ax`` rows: 0 O1 (chassis at the bearing, support plane), 1 O2 (bearing centre), 2 boom pivot
     A, 3 boom tip, 4 beta_B axis, 5 xi4 axis, 6 slewing axis, 7 boom-plane normal (frame 3 y),
-    8 boom axis e_b. :func:`_partial` turns them into partial velocities.
+    8 boom axis e_b. :func:`_partial_at` turns them into partial velocities.
+
+    Values, not arrays: inlined into the integrators, the compiler keeps them in registers, and
+    what the equations of motion do not read (the velocities) it does not compute; written into
+    arrays (:func:`upper_kinematics_trig`), every value was a store and a load again, and the
+    stores kept the compiler from keeping ``P`` in registers.
     """
     wB = 0.0
     wBd = 0.0
@@ -230,65 +236,67 @@ def upper_kinematics_trig(q, qd, u, ud, udd, P, trig, pos, vel, omg, abias, albi
     t3 = _cross(al1[0], al1[1], al1[2], s12[0], s12[1], s12[2])
     a2 = (e3dd + t3[0] + t2[0], e4dd + t3[1] + t2[1], t3[2] + t2[2])
 
-    # points fixed in frame 3: operator's cab + drive (0), counterweight (1), pivot A (row 2 of ax)
-    pA = (0.0, 0.0, 0.0)
-    vA = (0.0, 0.0, 0.0)
-    aA = (0.0, 0.0, 0.0)
-    for k in range(3):
-        if k == 0:
-            rx, rz = P[P_UX], P[P_UZ]
-        elif k == 1:
-            rx, rz = P[P_CWX], P[P_CWZ]
-        else:
-            rx, rz = P[P_AX], P[P_AZ]
-        s = (rx * c3x[0] + rz * c3z[0], rx * c3x[1] + rz * c3z[1], rx * c3x[2] + rz * c3z[2])
-        t = _cross(w3[0], w3[1], w3[2], s[0], s[1], s[2])
-        t2 = _cross(w3[0], w3[1], w3[2], t[0], t[1], t[2])
-        t3 = _cross(al3[0], al3[1], al3[2], s[0], s[1], s[2])
-        pk = (o2[0] + s[0], o2[1] + s[1], o2[2] + s[2])
-        vk = (v2[0] + t[0], v2[1] + t[1], v2[2] + t[2])
-        ak = (a2[0] + t3[0] + t2[0], a2[1] + t3[1] + t2[1], a2[2] + t3[2] + t2[2])
-        if k < 2:
-            for i in range(3):
-                pos[k, i] = pk[i]
-                vel[k, i] = vk[i]
-                abias[k, i] = ak[i]
-                omg[k, i] = w3[i]
-                albias[k, i] = al3[i]
-        else:
-            pA, vA, aA = pk, vk, ak
+    # points fixed in frame 3: operator's cab + drive (0), counterweight (1), pivot A
+    p0, v0, a0 = _frame3_point(P[P_UX], P[P_UZ], c3x, c3z, o2, v2, a2, w3, al3)
+    p1, v1, a1 = _frame3_point(P[P_CWX], P[P_CWZ], c3x, c3z, o2, v2, a2, w3, al3)
+    pA, vA, aA = _frame3_point(P[P_AX], P[P_AZ], c3x, c3z, o2, v2, a2, w3, al3)
 
     # boom points: base CoM (2), telescope CoM (3), tip (4, the load's slot, then shifted)
     wxe = _cross(w4[0], w4[1], w4[2], e_b[0], e_b[1], e_b[2])
     t2 = _cross(w4[0], w4[1], w4[2], wxe[0], wxe[1], wxe[2])
     t3 = _cross(al4[0], al4[1], al4[2], e_b[0], e_b[1], e_b[2])
-    for k in range(2, 5):
-        if k == 2:
-            c, cd, cdd = 0.5 * P[P_LB0], 0.0, 0.0
-        elif k == 3:
-            c, cd, cdd = e1 - 0.5 * P[P_LB1], e1d, e1dd
-        else:
-            c, cd, cdd = e1, e1d, e1dd
-        for i in range(3):
-            pos[k, i] = pA[i] + c * e_b[i]
-            vel[k, i] = vA[i] + c * wxe[i] + cd * e_b[i]
-            abias[k, i] = aA[i] + c * (t3[i] + t2[i]) + 2.0 * cd * wxe[i] + cdd * e_b[i]
-            omg[k, i] = w4[i]
-            albias[k, i] = al4[i]
-    for i in range(3):
-        ax[0, i] = o1[i]
-        ax[1, i] = o2[i]
-        ax[2, i] = pA[i]
-        ax[3, i] = pos[4, i]
-        ax[4, i] = c1y[i]
-        ax[5, i] = c2y[i]
-        ax[6, i] = c1z[i]
-        ax[7, i] = c3y[i]
-        ax[8, i] = e_b[i]
+    p2, v2b, a2b = _boom_point(0.5 * P[P_LB0], 0.0, 0.0, pA, vA, aA, e_b, wxe, t2, t3)
+    p3, v3, a3 = _boom_point(e1 - 0.5 * P[P_LB1], e1d, e1dd, pA, vA, aA, e_b, wxe, t2, t3)
+    tip, vt, at = _boom_point(e1, e1d, e1dd, pA, vA, aA, e_b, wxe, t2, t3)
     # the load hangs eta2 below the tip along the world vertical
-    pos[4, 2] -= e2
-    vel[4, 2] -= e2d
-    abias[4, 2] -= e2dd
+    p4 = (tip[0], tip[1], tip[2] - e2)
+    v4 = (vt[0], vt[1], vt[2] - e2d)
+    a4 = (at[0], at[1], at[2] - e2dd)
+    return ((p0, p1, p2, p3, p4), (v0, v1, v2b, v3, v4), (w3, w3, w4, w4, w4), (a0, a1, a2b, a3, a4),
+            (al3, al3, al4, al4, al4), (o1, o2, pA, tip, c1y, c2y, c1z, c3y, e_b))
+
+
+@njit(cache=True, inline="always")
+def _frame3_point(rx, rz, c3x, c3z, o2, v2, a2, w3, al3):
+    """Position, velocity and bias acceleration of the point (rx, 0, rz) of frame 3 (about O2)."""
+    s = (rx * c3x[0] + rz * c3z[0], rx * c3x[1] + rz * c3z[1], rx * c3x[2] + rz * c3z[2])
+    t = _cross(w3[0], w3[1], w3[2], s[0], s[1], s[2])
+    t2 = _cross(w3[0], w3[1], w3[2], t[0], t[1], t[2])
+    t3 = _cross(al3[0], al3[1], al3[2], s[0], s[1], s[2])
+    pk = (o2[0] + s[0], o2[1] + s[1], o2[2] + s[2])
+    vk = (v2[0] + t[0], v2[1] + t[1], v2[2] + t[2])
+    ak = (a2[0] + t3[0] + t2[0], a2[1] + t3[1] + t2[1], a2[2] + t3[2] + t2[2])
+    return pk, vk, ak
+
+
+@njit(cache=True, inline="always")
+def _boom_point(c, cd, cdd, pA, vA, aA, e_b, wxe, t2, t3):
+    """Position, velocity and bias acceleration of the boom point ``c`` [m] from the pivot A along
+    e_b, moving along the boom at cd [m/s] and cdd [m/s^2]."""
+    p = (pA[0] + c * e_b[0], pA[1] + c * e_b[1], pA[2] + c * e_b[2])
+    v = (vA[0] + c * wxe[0] + cd * e_b[0], vA[1] + c * wxe[1] + cd * e_b[1], vA[2] + c * wxe[2] + cd * e_b[2])
+    a = (aA[0] + c * (t3[0] + t2[0]) + 2.0 * cd * wxe[0] + cdd * e_b[0],
+         aA[1] + c * (t3[1] + t2[1]) + 2.0 * cd * wxe[1] + cdd * e_b[1],
+         aA[2] + c * (t3[2] + t2[2]) + 2.0 * cd * wxe[2] + cdd * e_b[2])
+    return p, v, a
+
+
+@njit(cache=True, inline="always")
+def upper_kinematics_trig(q, qd, u, ud, udd, P, trig, pos, vel, omg, abias, albias, ax):
+    """:func:`upper_kinematics_values` written into the arrays ``pos``, ``vel``, ``omg``,
+    ``abias``, ``albias`` (5 x 3) and ``ax`` (9 x 3), for the callers that keep them (energies,
+    drive forces, the general Kane assembly)."""
+    vals = upper_kinematics_values(q, qd, u, ud, udd, P, trig)
+    for b in range(N_BODY):
+        for i in range(3):
+            pos[b, i] = vals[0][b][i]
+            vel[b, i] = vals[1][b][i]
+            omg[b, i] = vals[2][b][i]
+            abias[b, i] = vals[3][b][i]
+            albias[b, i] = vals[4][b][i]
+    for r in range(9):
+        for i in range(3):
+            ax[r, i] = vals[5][r][i]
 
 
 @njit(cache=True, inline="always")
@@ -422,11 +430,14 @@ def upper_generalized4(P, pos, omg, abias, albias, ax, My, fy):
     velocities are k x r. The Kane sums then reduce to the assembly's mass, first and second
     moments about O1, summed inertia tensor, resultant force and moment: O(bodies) work instead
     of O(bodies x columns^2). The tests check it against the general assembly.
+
+    ``pos``, ``omg``, ``abias``, ``albias`` and ``ax`` are those of :func:`upper_kinematics_values`
+    (tuples) or of :func:`upper_kinematics_trig` (arrays), row by row.
     """
     g = P[P_G]
-    eb0, eb1, eb2 = ax[8, 0], ax[8, 1], ax[8, 2]
-    o1 = (ax[0, 0], ax[0, 1], ax[0, 2])
-    s = (ax[1, 0] - o1[0], ax[1, 1] - o1[1], ax[1, 2] - o1[2])  # O2 - O1
+    eb0, eb1, eb2 = ax[8][0], ax[8][1], ax[8][2]
+    o1 = (ax[0][0], ax[0][1], ax[0][2])
+    s = (ax[1][0] - o1[0], ax[1][1] - o1[1], ax[1][2] - o1[2])  # O2 - O1
     mt = 0.0
     S0 = S1 = S2 = 0.0
     J00 = J01 = J02 = J11 = J12 = J22 = 0.0
@@ -440,9 +451,9 @@ def upper_generalized4(P, pos, omg, abias, albias, ax, My, fy):
         # the body's wrench is written out here as in upper_generalized: a shared helper taking
         # the arrays cost 40 % of the RK4 throughput (benchmarks/bench_model.py)
         if b == 4:  # the load's partial velocities are the tip's (it hangs plumb, no sway)
-            rx, ry, rz = ax[3, 0] - o1[0], ax[3, 1] - o1[1], ax[3, 2] - o1[2]
+            rx, ry, rz = ax[3][0] - o1[0], ax[3][1] - o1[1], ax[3][2] - o1[2]
         else:
-            rx, ry, rz = pos[b, 0] - o1[0], pos[b, 1] - o1[1], pos[b, 2] - o1[2]
+            rx, ry, rz = pos[b][0] - o1[0], pos[b][1] - o1[1], pos[b][2] - o1[2]
         mt += m
         S0 += m * rx
         S1 += m * ry
@@ -453,13 +464,13 @@ def upper_generalized4(P, pos, omg, abias, albias, ax, My, fy):
         J11 += m * ry * ry
         J12 += m * ry * rz
         J22 += m * rz * rz
-        wx, wy, wz = omg[b, 0], omg[b, 1], omg[b, 2]
+        wx, wy, wz = omg[b][0], omg[b][1], omg[b][2]
         Iw = _inertia_times(b, P, eb0, eb1, eb2, wx, wy, wz)
         gyro = _cross(wx, wy, wz, Iw[0], Iw[1], Iw[2])
-        Ia = _inertia_times(b, P, eb0, eb1, eb2, albias[b, 0], albias[b, 1], albias[b, 2])
-        Fx = -m * abias[b, 0]
-        Fy = -m * abias[b, 1]
-        Fz = -m * (g + abias[b, 2])
+        Ia = _inertia_times(b, P, eb0, eb1, eb2, albias[b][0], albias[b][1], albias[b][2])
+        Fx = -m * abias[b][0]
+        Fy = -m * abias[b][1]
+        Fz = -m * (g + abias[b][2])
         F0 += Fx
         F1 += Fy
         F2 += Fz
@@ -483,7 +494,7 @@ def upper_generalized4(P, pos, omg, abias, albias, ax, My, fy):
     trJ = J00 + J11 + J22
     # axes of columns 1..3 and their points: e_x and the beta axis through O1, the xi4 axis
     # through O2 = O1 + s
-    ks = ((1.0, 0.0, 0.0), (ax[4, 0], ax[4, 1], ax[4, 2]), (ax[5, 0], ax[5, 1], ax[5, 2]))
+    ks = ((1.0, 0.0, 0.0), (ax[4][0], ax[4][1], ax[4][2]), (ax[5][0], ax[5][1], ax[5][2]))
     # f: column 0 (heave) takes the vertical resultant, the rotations the moment about their point
     fy[0] = F2
     sxF = _cross(s[0], s[1], s[2], F0, F1, F2)
@@ -621,10 +632,11 @@ def mass_matrix_and_forces(q, qd, u, ud, udd, P, M, f, scratch, ncol=4):
     through travel). Returns nothing; ``scratch`` comes from :func:`make_scratch`.
     """
     pos, vel, omg, ab, alb, ax, Vs, My, fy = scratch
-    upper_kinematics(q, qd, u, ud, udd, P, pos, vel, omg, ab, alb, ax)
     if ncol == 4:
-        upper_generalized4(P, pos, omg, ab, alb, ax, My, fy)
+        kin = upper_kinematics_values(q, qd, u, ud, udd, P, kinematics_trig(q, u, P))
+        upper_generalized4(P, kin[0], kin[2], kin[3], kin[4], kin[5], My, fy)
     else:
+        upper_kinematics(q, qd, u, ud, udd, P, pos, vel, omg, ab, alb, ax)
         upper_generalized(P, ncol, pos, omg, ab, alb, ax, Vs, My, fy)
     _to_free_coordinates(q, qd, udd, P, My, fy, M, f)
 
@@ -634,9 +646,9 @@ def mass_matrix_and_forces_trig(q, qd, u, ud, udd, P, M, f, scratch, trig):
     """:func:`mass_matrix_and_forces` (four free columns) given the cosines and sines of
     :func:`kinematics_trig`: the same operations in the same order (the integrators, which take the
     cosines and sines of the operating values once per table row)."""
-    pos, vel, omg, ab, alb, ax, Vs, My, fy = scratch
-    upper_kinematics_trig(q, qd, u, ud, udd, P, trig, pos, vel, omg, ab, alb, ax)
-    upper_generalized4(P, pos, omg, ab, alb, ax, My, fy)
+    My, fy = scratch[7], scratch[8]
+    kin = upper_kinematics_values(q, qd, u, ud, udd, P, trig)
+    upper_generalized4(P, kin[0], kin[2], kin[3], kin[4], kin[5], My, fy)
     _to_free_coordinates(q, qd, udd, P, My, fy, M, f)
 
 
