@@ -337,9 +337,10 @@ class TruckCraneEnv(gym.Env):
 
     One ``env.step`` through ``gymnasium.make`` is one 0.1 s control period: 7-13 RK4 substeps of the
     five equations of motion (8 for the default crane), compiled. Measured 2026-12-17 on a 2-vCPU
-    Xeon @ 2.00 GHz virtual machine (``benchmarks/bench_env.py``, five runs): 13,200 steps per second,
-    0.52 x ``Pendulum-v1`` measured in the same process (README "Speed"). A batch of cranes is faster
-    per crane: :class:`~crane_env.envs.vector.TruckCraneVectorEnv`.
+    AMD EPYC virtual machine (``benchmarks/bench_env.py``, five runs): 17,400 steps per second,
+    0.58 x ``Pendulum-v1`` measured in the same process (README "Speed"); a third to a half of a step
+    is Python (the action's check, the info dict, the wrappers). A batch of cranes
+    is faster per crane: :class:`~crane_env.envs.vector.TruckCraneVectorEnv`.
 
     ## Version History
 

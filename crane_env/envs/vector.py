@@ -56,9 +56,9 @@ class TruckCraneVectorEnv(VectorEnv):
     (:class:`~crane_env.envs.crane.ObservationNoise`, also on ``info["final_obs"]``); its values
     differ from those of single environments of the same seed, the cranes drawn do not.
 
-    Throughput, measured 2026-12-17 on a 2-vCPU Xeon @ 2.00 GHz virtual machine
+    Throughput, measured 2026-12-17 on a 2-vCPU AMD EPYC virtual machine
     (``benchmarks/bench_env.py``, five runs, 1,024 cranes, random actions, autoresets included):
-    69,000 environment steps per second, 0.026 x Gymnasium's batched ``CartPole-v1`` measured in the
+    109,500 environment steps per second, 0.023 x Gymnasium's batched ``CartPole-v1`` measured in the
     same process (README "Speed").
     """
 
