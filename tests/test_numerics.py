@@ -123,11 +123,12 @@ def test_ldlt_on_the_crane_mass_matrix(theta1_deg):
 
 
 # --- the equations of motion by values (the integrators' path) and by arrays -----------------------
-@njit(cache=False)
 def _by_values(q, qd, u, ud, udd, P):
+    """The equations of motion as the integrators and the Python model compute them (the kinematics
+    as values; ``mass_matrix_and_forces_call`` is in the kernels' cache)."""
     M = np.zeros((5, 5))
     f = np.zeros(5)
-    eq.mass_matrix_and_forces_trig(q, qd, u, ud, udd, P, M, f, eq.make_scratch(), eq.kinematics_trig(q, u, P))
+    eq.mass_matrix_and_forces_call(q, qd, u, ud, udd, P, M, f, eq.make_scratch())
     return M, f
 
 
@@ -146,6 +147,7 @@ def _by_arrays(q, qd, u, ud, udd, P, ncol):
     return M, f
 
 
+_DEFAULT_P = CraneModel(CraneParams()).P
 _STATE = st.tuples(
     st.lists(st.floats(-0.02, 0.02), min_size=4, max_size=4),  # support compressions d [m]
     st.floats(-0.08, 0.08),  # bearing tilt xi4 [rad] (beyond SMALL_ANGLE too)
@@ -155,13 +157,13 @@ _STATE = st.tuples(
 )
 
 
-@SETTINGS
+@settings(max_examples=100, deadline=None, derandomize=True)
 @given(_STATE)
 def test_equations_by_values_equal_the_array_path_to_the_last_bit(state):
     # the integrators keep the bodies' kinematics in values (registers); the callers that keep them
     # (energies, drive forces) write them into arrays: the same operations, the same bits
     d, xi4, rates, th1, th2, e1, e2, ud_udd = state
-    P = CraneModel(CraneParams()).P
+    P = _DEFAULT_P
     q = np.array([*d, xi4])
     qd = np.array(rates)
     u = np.array([th1, th2, e1, e2, 0.0, 0.0])
