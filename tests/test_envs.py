@@ -170,9 +170,16 @@ def test_actions_are_clipped_and_nan_raises():
     env.reset(seed=5)
     unit = env.step(np.array([1.0, -1.0, 1.0, -1.0]))
     np.testing.assert_array_equal(big[0], unit[0])
-    for bad in (np.array([np.nan, 0, 0, 0]), np.array([0, np.inf, 0, 0]), np.zeros(3)):
+    for bad in (np.array([np.nan, 0, 0, 0]), np.array([0, np.inf, 0, 0]), np.zeros(3),
+                np.array([0, 0, -np.inf, 0], np.float32), np.array([1e308, 1e308, np.nan, 0])):
         with pytest.raises(ValueError):
             env.step(bad)
+    # huge finite actions whose sum overflows to inf (the fast check's sum) are still actions: clipped
+    env.reset(seed=5)
+    huge = env.step(np.array([1e308, 1e308, 1e308, 1e308]))
+    env.reset(seed=5)
+    ones = env.step(np.ones(4))
+    np.testing.assert_array_equal(huge[0], ones[0])
 
 
 def test_position_limits_are_never_passed_and_rates_follow_the_acceleration_limit():

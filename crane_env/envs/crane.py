@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from collections.abc import Mapping
 from typing import Any
 
@@ -144,7 +145,15 @@ def check_actions(action, n: int | None = None, *, finite: bool = True) -> np.nd
     shape = (4,) if n is None else (n, 4)
     if type(action) is np.ndarray and action.dtype.kind == "f" and action.shape == shape:  # the usual case
         a = action.astype(np.float64, order="C")  # a copy
-        if not finite or np.isfinite(a).all():
+        if not finite:
+            return a
+        if n is None:
+            # NaN or inf make the sum NaN or inf (one Python sum of four floats: a third of what
+            # numpy's isfinite().all() costs); a sum of finite values that overflows goes the long way
+            x0, x1, x2, x3 = a.tolist()
+            if math.isfinite(x0 + x1 + x2 + x3):
+                return a
+        elif np.isfinite(a).all():
             return a
     try:
         raw = np.asarray(action)
@@ -415,24 +424,28 @@ class TruckCraneEnv(gym.Env):
         return np.concatenate([obs, lmi_observation(self.setup.chart, self._u, self._ep)[0]])
 
     def _info(self) -> dict[str, Any]:
-        out, ep = self._out, self._ep[0]
+        # the kernel's outputs and the episode record as Python floats at once (indexing numpy arrays
+        # one value at a time and converting each cost a third of the dict)
+        out = self._out.tolist()
+        ep = self._ep[0].tolist()
+        diag = self._diag
         cls = int(out[C.O_CLASS])
         return {  # cost and constraint values: crane_env.envs.safety's definitions
             "cost": 1.0 if out[C.O_CLASS] >= 1.0 else 0.0,
-            "constraint_values": np.maximum(-self._diag[D_MIN_XI : D_MIN_XI + 4], 0.0),
+            "constraint_values": np.maximum(-diag[D_MIN_XI : D_MIN_XI + 4], 0.0),
             "stability": STABILITY_NAMES[cls],
             "stability_class": cls,
             "worst_stability": STABILITY_NAMES[int(ep[C.EP_WORST])],
-            "support_forces": self._diag[D_FORCE : D_FORCE + 4].copy(),
-            "min_xi": ep[C.EP_MINXI : C.EP_MINXI + 4].copy(),
-            "max_tilt": float(ep[C.EP_MAXTILT]),
-            "time": float(ep[C.EP_STEP]) * self.config.dt,
+            "support_forces": diag[D_FORCE : D_FORCE + 4].copy(),
+            "min_xi": self._ep[0, C.EP_MINXI : C.EP_MINXI + 4].copy(),
+            "max_tilt": ep[C.EP_MAXTILT],
+            "time": ep[C.EP_STEP] * self.config.dt,
             "is_success": bool(out[C.O_SUCCESS]),
             "diverged": bool(out[C.O_DIVERGED]),
-            "reward_time": float(out[C.O_R_TIME]),
-            "reward_progress": float(out[C.O_R_PROG]),
-            "reward_stability": float(out[C.O_R_STAB]),
-            "reward_success": float(out[C.O_R_SUCC]),
+            "reward_time": out[C.O_R_TIME],
+            "reward_progress": out[C.O_R_PROG],
+            "reward_stability": out[C.O_R_STAB],
+            "reward_success": out[C.O_R_SUCC],
         }
 
     def render(self):
