@@ -11,10 +11,10 @@ and libm); the episode draws use them (the log-uniform stiffnesses, the rated ch
 the same seed gives episode parameters one ulp apart on an AVX-512 and on an AVX2 machine, and
 rollouts some 1e-11 apart. The recording stores the dispatch of those functions
 (``numpy_dispatch``, from ``numpy.lib.introspect.opt_func_info``): where this machine's is the same,
-the rollouts must equal the recording to the last bit; elsewhere to ``CROSS_MACHINE_RTOL`` (episode
-lengths, done flags and stability classes still exactly). The compiled physics itself gives the same
-bits on both (the episodes whose draws do not touch those functions' differing results match
-exactly).
+the rollouts must equal the recording to the last bit; elsewhere the single-env episodes whose
+drawn parameters came out bit-equal still must (the compiled physics gives the same bits on both
+CPUs), and the others equal it to ``CROSS_MACHINE_RTOL`` (episode lengths, done flags and stability
+classes still exactly), with a warning that says how many were compared which way.
 """
 
 from __future__ import annotations
@@ -22,6 +22,7 @@ from __future__ import annotations
 import json
 import math
 import sys
+import warnings
 from pathlib import Path
 
 import gymnasium as gym
@@ -102,8 +103,10 @@ def record() -> dict[str, np.ndarray]:
 
 def numpy_dispatch() -> str:
     """Which of numpy's CPU-specific loops run ``DISPATCHED`` on float64 here (JSON)."""
-    from numpy.lib.introspect import opt_func_info
-
+    try:
+        from numpy.lib.introspect import opt_func_info  # numpy >= 2.1
+    except ImportError:
+        return "unknown (numpy < 2.1)"
     info = opt_func_info(func_name="^(" + "|".join(DISPATCHED) + ")$", signature="float64")
     return json.dumps({name: {sig: v["current"] for sig, v in sigs.items()} for name, sigs in sorted(info.items())},
                       sort_keys=True)
@@ -135,29 +138,60 @@ def test_the_recording_lifts_and_tips_supports():
     assert {0.0, 1.0, 2.0} <= set(np.unique(classes))
 
 
+def exact_keys(golden: dict, recorded: dict, same_machine: bool) -> set[str]:
+    """The rollouts that must equal the recording to the last bit: all of them where numpy dispatches
+    as on the recording machine; elsewhere every single-env episode whose drawn parameters (its
+    reset row: observation, load, stiffnesses, start and goal) came out bit-equal, since the
+    compiled physics gives the same bits on every CPU. The batched rollouts record no draws."""
+    if same_machine:
+        return set(golden)
+    keys = set()
+    for key in golden:
+        if key.startswith("single|") and key.endswith("|reset") and np.array_equal(recorded[key], golden[key]):
+            keys |= {key, key[: -len("reset")] + "steps"}
+    return keys
+
+
+def compare(key: str, got: np.ndarray, want: np.ndarray, exact: bool) -> None:
+    """``got`` equals the recording ``want``: to the last bit, or to ``CROSS_MACHINE_RTOL`` (which
+    compares the 0/1 flags and 0/1/2 classes exactly too)."""
+    assert got.shape == want.shape, f"{key}: episode of {got.shape} rows, recorded {want.shape}"
+    if exact:
+        np.testing.assert_array_equal(got, want, err_msg=key)
+    else:
+        np.testing.assert_allclose(got, want, rtol=CROSS_MACHINE_RTOL, atol=1e-12, err_msg=key)
+
+
 def test_rollouts_are_bit_identical_to_the_recording(recorded):
     golden, dispatch = load_golden()
     assert sorted(golden) == sorted(recorded)
-    same_machine = dispatch == numpy_dispatch()
+    here = numpy_dispatch()
+    exact = exact_keys(golden, recorded, dispatch == here)
     for key, want in golden.items():
-        got = recorded[key]
-        assert got.shape == want.shape, f"{key}: episode of {got.shape} rows, recorded {want.shape}"
-        if same_machine:
-            np.testing.assert_array_equal(got, want, err_msg=key)
-        else:  # 0/1 flags and 0/1/2 classes are compared exactly by this tolerance too
-            np.testing.assert_allclose(got, want, rtol=CROSS_MACHINE_RTOL, atol=1e-12,
-                                       err_msg=f"{key} (numpy dispatch here {numpy_dispatch()}, recorded {dispatch})")
+        compare(key, recorded[key], want, key in exact)
+    if len(exact) < len(golden):
+        warnings.warn(f"golden rollouts: {len(exact)} of {len(golden)} compared bit for bit, the others to "
+                      f"rtol {CROSS_MACHINE_RTOL} (numpy dispatch here {here}, recorded {dispatch})", stacklevel=1)
 
 
-def test_cross_machine_tolerance_catches_a_changed_rollout(recorded):
-    # the tolerated comparison is not vacuous: a change of a few parts in 1e7 (far below anything a
-    # physics change gives) fails it
+def test_both_comparisons_catch_a_changed_rollout(recorded):
+    # neither branch is vacuous: the exact one fails a change of one ulp, the tolerated one a change
+    # of 3e-7 (and lets the cross-machine rounding, 3.6e-11 at most, through)
     golden, _ = load_golden()
     key = "single|TruckCrane/Slew-v0|s0|steps"
-    changed = golden[key].copy()
-    changed[-1, 55] *= 1.0 + 3e-7  # a support force at the last step
+    want = golden[key]
+    one_ulp = want.copy()
+    one_ulp[-1, 55] = np.nextafter(one_ulp[-1, 55], np.inf)  # a support force at the last step
     with pytest.raises(AssertionError):
-        np.testing.assert_allclose(changed, recorded[key], rtol=CROSS_MACHINE_RTOL, atol=1e-12)
+        compare(key, one_ulp, want, exact=True)
+    compare(key, want * (1.0 + 1e-10), want, exact=False)
+    changed = want.copy()
+    changed[-1, 55] *= 1.0 + 3e-7
+    with pytest.raises(AssertionError):
+        compare(key, changed, want, exact=False)
+    shorter = want[:-1]
+    with pytest.raises(AssertionError):
+        compare(key, shorter, want, exact=False)
 
 
 if __name__ == "__main__":

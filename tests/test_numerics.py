@@ -161,7 +161,9 @@ _STATE = st.tuples(
 @given(_STATE)
 def test_equations_by_values_equal_the_array_path_to_the_last_bit(state):
     # the integrators keep the bodies' kinematics in values (registers); the callers that keep them
-    # (energies, drive forces) write them into arrays: the same operations, the same bits
+    # (energies, drive forces) write them into arrays: the Kane sums and the map to the five
+    # coordinates must give the same bits from either (that the values are the previous code's, the
+    # golden rollouts check)
     d, xi4, rates, th1, th2, e1, e2, ud_udd = state
     P = _DEFAULT_P
     q = np.array([*d, xi4])

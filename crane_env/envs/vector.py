@@ -58,7 +58,7 @@ class TruckCraneVectorEnv(VectorEnv):
 
     Throughput, measured 2026-12-17 on a 2-vCPU AMD EPYC virtual machine
     (``benchmarks/bench_env.py``, five runs, 1,024 cranes, random actions, autoresets included):
-    68,800-109,500 environment steps per second in two sets of five runs an hour apart (the same
+    68,800-109,500 environment steps per second in two sets of five runs 40 minutes apart (the same
     code; the second core's share moves with the host), 0.017-0.023 x Gymnasium's batched
     ``CartPole-v1`` measured in the same process (README "Speed").
     """
