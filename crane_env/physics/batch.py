@@ -33,10 +33,7 @@ from numba.extending import intrinsic
 from numba.np.arrayobj import make_array, populate_array
 
 from .equations import (
-    N_BODY,
-    N_Y,
     P_CP,
-    SCRATCH_SIZE,
     SMALL_ANGLE,
     chassis_angles,
     ground_deflection,
@@ -67,7 +64,8 @@ B_UR = BLOCK_LAYOUT.field(18)  # the stage's row of the table: u, u', u''
 B_TRIG = BLOCK_LAYOUT.field(10)  # kinematics_trig of the stage
 B_ANG = BLOCK_LAYOUT.field(2)  # the stage's chassis roll and pitch alpha_B, beta_B [rad]
 B_TH = BLOCK_LAYOUT.field(12)  # cos, sin of theta1 and of theta2 at the substep's three table rows
-B_SCR = BLOCK_LAYOUT.field(SCRATCH_SIZE)  # the equations' scratch (equations.scratch_views)
+B_MY = BLOCK_LAYOUT.field(16)  # the Kane sums of the upper assembly, My (4 x 4): the equations' only scratch
+B_FY = BLOCK_LAYOUT.field(4)  # and fy (4)
 B_M = BLOCK_LAYOUT.field(25)  # mass matrix (5x5)
 B_F = BLOCK_LAYOUT.field(5)  # generalized forces
 B_QDD = BLOCK_LAYOUT.field(5)  # accelerations
@@ -145,16 +143,8 @@ def step_period_block(bw, nb, n_sub, h):
     TR = block_rows(bw, B_TRIG, 10)
     ANG = block_rows(bw, B_ANG, 2)
     TH = block_rows(bw, B_TH, 12)
-    o = B_SCR
-    POS = _block3(bw, o, N_BODY, 3)
-    VEL = _block3(bw, o + 3 * N_BODY, N_BODY, 3)
-    OMG = _block3(bw, o + 6 * N_BODY, N_BODY, 3)
-    AB = _block3(bw, o + 9 * N_BODY, N_BODY, 3)
-    ALB = _block3(bw, o + 12 * N_BODY, N_BODY, 3)
-    AX = _block3(bw, o + 15 * N_BODY, 9, 3)
-    VS = _block3(bw, o + 15 * N_BODY + 27, N_Y, 6)
-    MY = _block3(bw, o + 15 * N_BODY + 27 + 6 * N_Y, N_Y, N_Y)
-    FY = block_rows(bw, o + 15 * N_BODY + 27 + 6 * N_Y + N_Y * N_Y, N_Y)
+    MY = _block3(bw, B_MY, 4, 4)
+    FY = block_rows(bw, B_FY, 4)
     MM = _block3(bw, B_M, 5, 5)
     FF = block_rows(bw, B_F, 5)
     QDD = block_rows(bw, B_QDD, 5)
@@ -239,10 +229,8 @@ def step_period_block(bw, nb, n_sub, h):
             for c in range(BLOCK):
                 trig = (TR[0, c], TR[1, c], TR[2, c], TR[3, c], TR[4, c], TR[5, c], TR[6, c], TR[7, c],
                         TR[8, c], TR[9, c])
-                scratch = (POS[:, :, c], VEL[:, :, c], OMG[:, :, c], AB[:, :, c], ALB[:, :, c], AX[:, :, c],
-                           VS[:, :, c], MY[:, :, c], FY[:, c])
                 mass_matrix_and_forces_trig(XT[0:5, c], XT[5:10, c], UR[0:6, c], UR[6:12, c], UR[12:18, c],
-                                            PB[:, c], MM[:, :, c], FF[:, c], scratch, trig)
+                                            PB[:, c], MM[:, :, c], FF[:, c], MY[:, :, c], FY[:, c], trig)
                 if not solve_spd5(MM[:, :, c], FF[:, c], QDD[:, c]):
                     FAIL[c] = 1.0
             KS = K[st]

@@ -642,11 +642,11 @@ def mass_matrix_and_forces(q, qd, u, ud, udd, P, M, f, scratch, ncol=4):
 
 
 @njit(cache=True, inline="always")
-def mass_matrix_and_forces_trig(q, qd, u, ud, udd, P, M, f, scratch, trig):
+def mass_matrix_and_forces_trig(q, qd, u, ud, udd, P, M, f, My, fy, trig):
     """:func:`mass_matrix_and_forces` (four free columns) given the cosines and sines of
     :func:`kinematics_trig`: the same operations in the same order (the integrators, which take the
-    cosines and sines of the operating values once per table row)."""
-    My, fy = scratch[7], scratch[8]
+    cosines and sines of the operating values once per table row). ``My`` (>= 4 x 4) and ``fy``
+    (>= 4) are the only scratch it needs: the kinematics stay values."""
     kin = upper_kinematics_values(q, qd, u, ud, udd, P, trig)
     upper_generalized4(P, kin[0], kin[2], kin[3], kin[4], kin[5], My, fy)
     _to_free_coordinates(q, qd, udd, P, My, fy, M, f)
@@ -784,10 +784,10 @@ def accelerations(q, qd, u, ud, udd, P, scratch, M, f, qdd):
 
 
 @njit(cache=True, inline="always")
-def accelerations_trig(q, qd, u, ud, udd, P, scratch, M, f, qdd, trig):
+def accelerations_trig(q, qd, u, ud, udd, P, My, fy, M, f, qdd, trig):
     """:func:`accelerations` given the cosines and sines of :func:`kinematics_trig` (the
     integrators' hot path; the same operations in the same order)."""
-    mass_matrix_and_forces_trig(q, qd, u, ud, udd, P, M, f, scratch, trig)
+    mass_matrix_and_forces_trig(q, qd, u, ud, udd, P, M, f, My, fy, trig)
     return solve_spd5(M, f, qdd)
 
 

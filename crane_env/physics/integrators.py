@@ -78,7 +78,7 @@ def _rk4_substep(x, U, k, h, P, scratch, M, f, qdd, K, xt, th):
         row = 2 * k + r
         trig = kinematics_trig_th(xt[:5], P, th[4 * r], th[4 * r + 1], th[4 * r + 2], th[4 * r + 3])
         if not accelerations_trig(xt[:5], xt[5:], U[row, 0:6], U[row, 6:12], U[row, 12:18], P,
-                                  scratch, M, f, qdd, trig):
+                                  scratch[7], scratch[8], M, f, qdd, trig):
             return NOT_SPD
         for i in range(5):
             K[st, i] = xt[5 + i]
