@@ -633,12 +633,11 @@ def mass_matrix_and_forces(q, qd, u, ud, udd, P, M, f, scratch, ncol=4):
     """
     pos, vel, omg, ab, alb, ax, Vs, My, fy = scratch
     if ncol == 4:
-        kin = upper_kinematics_values(q, qd, u, ud, udd, P, kinematics_trig(q, u, P))
-        upper_generalized4(P, kin[0], kin[2], kin[3], kin[4], kin[5], My, fy)
+        mass_matrix_and_forces_trig(q, qd, u, ud, udd, P, M, f, My, fy, kinematics_trig(q, u, P))
     else:
         upper_kinematics(q, qd, u, ud, udd, P, pos, vel, omg, ab, alb, ax)
         upper_generalized(P, ncol, pos, omg, ab, alb, ax, Vs, My, fy)
-    _to_free_coordinates(q, qd, udd, P, My, fy, M, f)
+        _to_free_coordinates(q, qd, udd, P, My, fy, M, f)
 
 
 @njit(cache=True, inline="always")
