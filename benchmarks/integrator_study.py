@@ -18,7 +18,15 @@ in those evaluations per period, the schemes of :data:`SCHEMES`:
   (the last acceleration is reused), plus one at the start of every period, where the operating
   accelerations jump (the environments' actuators change u'' each period);
 * ``vv_carry``: the same, carrying the last acceleration over the period boundary instead (n
-  evaluations per period; the first step of a period then uses the previous period's u'').
+  evaluations per period; the first step of a period then uses the previous period's u'');
+* ``nm``: Newmark's average-acceleration rule (beta 1/4, gamma 1/2), linearly implicit in the stiff
+  forces: the springs and dampers of the supports in contact, the frame twist and the bearing's
+  spring and damper (:func:`stiff_parts`; linear in q, q' while the contact does not change) are
+  taken at the end of the step, everything else (inertia of the prescribed motion, gravity through
+  the moving geometry, gyroscopic terms) at the predicted state: one evaluation and one solve of
+  ``(M + h/2 C_s + h^2/4 K_s) q'' = f(predicted)`` per step, plus one evaluation at the start of
+  every period (as ``vv``); unconditionally stable for the linear stiff part, second order;
+* ``nm_carry``: the same, carrying the last acceleration over the period boundary.
 
 Every scheme's order and linear stability limit (omega h on an undamped oscillator, and at the
 damping ratio of the default crane's highest mode) are computed here from its amplification
@@ -66,6 +74,7 @@ import numpy as np
 from numba import njit
 
 from crane_env._io import atomic_save, atomic_write_text, check_out_dir, run_main
+from crane_env.physics import equations as EQ
 from crane_env.physics.equations import accelerations_call, make_scratch
 from crane_env.physics.integrators import DIVERGED, MAX_DEFLECTION, MAX_TILT, NOT_SPD, OK
 
@@ -78,7 +87,7 @@ PHYSICS_SOURCES = ("equations.py", "parameters.py", "params.py", "model.py", "st
 FILES = ("table.md", "study.json", "study.png", "cache")
 MARKER = "<!-- integrator_study -->"
 
-RK4, SSPRK3, VV, VV_CARRY = 0, 1, 2, 3
+RK4, SSPRK3, VV, VV_CARRY, NM, NM_CARRY = 0, 1, 2, 3, 4, 5
 
 
 @dataclass(frozen=True)
@@ -98,17 +107,50 @@ SCHEMES = {
     "ssprk3": Scheme(SSPRK3, "ssprk3", "SSP RK3 (Shu-Osher), 3 stages", 3, 0),
     "vv": Scheme(VV, "vv", "velocity Verlet + velocity predictor, fresh q'' each period", 1, 1),
     "vv_carry": Scheme(VV_CARRY, "vv_carry", "velocity Verlet + velocity predictor, q'' carried over", 1, 0),
+    "nm": Scheme(NM, "nm", "Newmark average acceleration, stiff forces implicit, fresh q'' each period", 1, 1),
+    "nm_carry": Scheme(NM_CARRY, "nm_carry", "Newmark average acceleration, stiff forces implicit, q'' carried over",
+                       1, 0),
 }
 #: (scheme, substeps per period of the default crane); "auto" = the package's automatic count
 ROWS = ([("rk4", "auto")] + [("rk4", n) for n in (8, 7, 6, 5, 4)]
         + [("ssprk3", n) for n in (12, 10, 8, 7)]
         + [("vv", n) for n in (23, 19, 15, 13, 11, 9)]
-        + [("vv_carry", n) for n in (24, 20, 16, 14, 12, 10)])
+        + [("vv_carry", n) for n in (24, 20, 16, 14, 12, 10)]
+        + [("nm", n) for n in (16, 12, 8, 6, 4, 3)]
+        + [("nm_carry", n) for n in (12, 8, 6, 4)])
 
 
 # ------------------------------------------------------------------------------------------------
 # the schemes, compiled
 # ------------------------------------------------------------------------------------------------
+@njit(cache=True)
+def stiff_parts(q, qd, P, Ks, Cs):
+    """The stiff forces' stiffness ``Ks`` [N/m, N m/rad] and damping ``Cs`` [N s/m, N m s/rad] (5 x 5,
+    f_stiff = -Ks q - Cs q' in the free coordinates d0..d3, xi4) at the state (q, q'): the springs
+    and dampers of the supports in contact (those pushing, as ``equations._support_force`` decides;
+    all of them in bilateral mode), the frame twist and the bearing's spring and damper (Ep1, Phi1,
+    Ep2, Ep4, Phi2). What ``nm`` takes implicitly."""
+    for i in range(5):
+        for j in range(5):
+            Ks[i, j] = 0.0
+            Cs[i, j] = 0.0
+    bil = P[EQ.P_BILAT] > 0.5
+    beta = P[EQ.P_TAU]
+    for i in range(4):
+        k = P[EQ.P_K + i]
+        if (bil or q[i] > 0.0) and (bil or k * (q[i] + beta * qd[i]) > 0.0):
+            Ks[i, i] += k
+            Cs[i, i] += beta * k
+    # twist tau = (d1 - d2 - d0 + d3) / (2 b): d tau / d d = s / (2 b), s = (-1, 1, -1, 1)
+    kt = P[EQ.P_KT] / (2.0 * P[EQ.P_BS]) ** 2
+    s = (-1.0, 1.0, -1.0, 1.0)
+    for i in range(4):
+        for j in range(4):
+            Ks[i, j] += kt * s[i] * s[j]
+    Ks[4, 4] += P[EQ.P_CL]
+    Cs[4, 4] += P[EQ.P_BL]
+
+
 @njit(cache=True, error_model="numpy")
 def run_periods(scheme, x0, U, P, h, X):
     """Integrate ``U.shape[0]`` periods of ``n = (U.shape[1] - 1) // 2`` substeps of ``h`` from x0.
@@ -127,13 +169,16 @@ def run_periods(scheme, x0, U, P, h, X):
     xt = np.empty(10)
     a = np.empty(5)
     vp = np.empty(5)
+    qp = np.empty(5)
+    Ks = np.empty((5, 5))
+    Cs = np.empty((5, 5))
     x = x0.copy()
     X[0, :] = x
     evals = 0
     have_a = False
     for p in range(U.shape[0]):
         T = U[p]
-        if scheme == VV or (scheme == VV_CARRY and not have_a):
+        if scheme == VV or scheme == NM or ((scheme == VV_CARRY or scheme == NM_CARRY) and not have_a):
             if not accelerations_call(x[:5], x[5:], T[0, 0:6], T[0, 6:12], T[0, 12:18], P, scratch, M, f, qdd):
                 return NOT_SPD, p, evals
             evals += 1
@@ -174,6 +219,23 @@ def run_periods(scheme, x0, U, P, h, X):
                 else:
                     for i in range(10):
                         x[i] += h / 6.0 * (K[0, i] + K[1, i] + 4.0 * K[2, i])
+            elif scheme == NM or scheme == NM_CARRY:  # Newmark, the stiff forces implicit
+                for i in range(5):
+                    qp[i] = x[i] + h * x[5 + i] + 0.25 * h * h * a[i]
+                    vp[i] = x[5 + i] + 0.5 * h * a[i]
+                row = 2 * k + 2
+                EQ.mass_matrix_and_forces_call(qp, vp, T[row, 0:6], T[row, 6:12], T[row, 12:18], P, M, f, scratch)
+                stiff_parts(qp, vp, P, Ks, Cs)
+                for i in range(5):
+                    for j in range(5):
+                        M[i, j] += 0.5 * h * Cs[i, j] + 0.25 * h * h * Ks[i, j]
+                if not EQ.solve_spd5(M, f, qdd):
+                    return NOT_SPD, p, evals
+                evals += 1
+                for i in range(5):
+                    x[i] = qp[i] + 0.25 * h * h * qdd[i]
+                    x[5 + i] = vp[i] + 0.5 * h * qdd[i]
+                    a[i] = qdd[i]
             else:  # velocity Verlet with a velocity predictor
                 for i in range(5):
                     x[i] += h * x[5 + i] + 0.5 * h * h * a[i]
@@ -201,12 +263,29 @@ def run_periods(scheme, x0, U, P, h, X):
 # ------------------------------------------------------------------------------------------------
 # linear analysis of the schemes: amplification (period) matrices of x' = F x, q'' = Aq q + Av q'
 # ------------------------------------------------------------------------------------------------
-def period_map(scheme: int, n: int, h: float, Aq: np.ndarray, Av: np.ndarray, theta: float = 1.0) -> np.ndarray:
+def period_map(scheme: int, n: int, h: float, Aq: np.ndarray, Av: np.ndarray, theta: float = 1.0,
+               implicit=None) -> np.ndarray:
     """The matrix that maps the state at a period start to the next one for the linear system
-    q'' = Aq q + Av q' (m coordinates): 2m x 2m, or 3m x 3m (q, q', the carried q'') for vv_carry.
-    ``theta``: vv's velocity predictor v + theta h q'' (the scheme's is 1)."""
+    q'' = Aq q + Av q' (m coordinates): 2m x 2m, or 3m x 3m (q, q', the carried q'') for vv_carry
+    and nm_carry. ``theta``: vv's velocity predictor v + theta h q'' (the scheme's is 1).
+    ``implicit``: for nm, the part (Aq_s, Av_s) of (Aq, Av) that it takes implicitly (M^-1 times the
+    stiff forces' -K_s, -C_s); all of it when None."""
     m = Aq.shape[0]
     eye, zero = np.eye(m), np.zeros((m, m))
+    if scheme in (NM, NM_CARRY):
+        # q_p = q + h v + h^2/4 a, v_p = v + h/2 a; (I - h/2 Av_s - h^2/4 Aq_s) a+ = Aq q_p + Av v_p;
+        # q+ = q_p + h^2/4 a+, v+ = v_p + h/2 a+
+        Aqs, Avs = (Aq, Av) if implicit is None else implicit
+        W = eye - 0.5 * h * Avs - 0.25 * h * h * Aqs
+        Qp = np.block([[eye, h * eye, 0.25 * h * h * eye]])
+        Vp = np.block([[zero, eye, 0.5 * h * eye]])
+        Anew = np.linalg.solve(W, Aq @ Qp + Av @ Vp)
+        S = np.vstack([Qp + 0.25 * h * h * Anew, Vp + 0.5 * h * Anew, Anew])
+        Sn = np.linalg.matrix_power(S, n)
+        if scheme == NM_CARRY:
+            return Sn
+        E = np.vstack([np.eye(2 * m), np.hstack([Aq, Av])])  # a fresh q'' at the period start
+        return (Sn @ E)[: 2 * m]
     if scheme in (RK4, SSPRK3):
         Z = h * np.block([[zero, eye], [Aq, Av]])
         R = np.eye(2 * m) + Z + Z @ Z / 2 + Z @ Z @ Z / 6
@@ -227,16 +306,17 @@ def period_map(scheme: int, n: int, h: float, Aq: np.ndarray, Av: np.ndarray, th
     return (Sn @ E)[: 2 * m]
 
 
-def spectral_radius_per_step(scheme: int, n: int, h: float, Aq, Av) -> float:
-    rho = float(np.max(np.abs(np.linalg.eigvals(period_map(scheme, n, h, Aq, Av)))))
+def spectral_radius_per_step(scheme: int, n: int, h: float, Aq, Av, implicit=None) -> float:
+    rho = float(np.max(np.abs(np.linalg.eigvals(period_map(scheme, n, h, Aq, Av, implicit=implicit)))))
     return rho ** (1.0 / n)
 
 
 def stability_limit(scheme: int, zeta: float, theta: float = 1.0) -> float:
     """Largest omega h [-] (on a grid of 0.001) up to which the scheme is stable for
     q'' = -omega^2 q - 2 zeta omega q' (one step per period; for vv its fresh start every step
-    would change the scheme, so vv's limit is that of its steps, i.e. vv_carry's)."""
-    code = VV_CARRY if scheme == VV else scheme
+    would change the scheme, so vv's limit is that of its steps, i.e. vv_carry's; the same for nm,
+    whose stiffness is all implicit here: stable on the whole grid, up to 4.5)."""
+    code = {VV: VV_CARRY, NM: NM_CARRY}.get(scheme, scheme)
     grid = np.arange(0.001, 4.5, 0.001)
     for wh in grid:
         Aq, Av = np.array([[-wh * wh]]), np.array([[-2 * zeta * wh]])
@@ -247,8 +327,8 @@ def stability_limit(scheme: int, zeta: float, theta: float = 1.0) -> float:
 
 def observed_order(scheme: int) -> float:
     """Order of the global error on a damped oscillator (omega 1, zeta 0.05, 1 s) from steps h and
-    h/2 (vv from its steps alone, i.e. vv_carry): log2 of the error ratio."""
-    code = VV_CARRY if scheme == VV else scheme
+    h/2 (vv and nm from their steps alone, i.e. vv_carry and nm_carry): log2 of the error ratio."""
+    code = {VV: VV_CARRY, NM: NM_CARRY}.get(scheme, scheme)
     w, z = 1.0, 0.05
     lam = complex(-z * w, w * math.sqrt(1 - z * z))
     # exact: q(0) = 1, v(0) = 0
@@ -258,7 +338,7 @@ def observed_order(scheme: int) -> float:
     for n in (64, 128):
         h = 1.0 / n
         Mp = period_map(code, n, h, np.array([[-w * w]]), np.array([[-2 * z * w]]))
-        s0 = np.array([1.0, 0.0, -w * w]) if code == VV_CARRY else np.array([1.0, 0.0])
+        s0 = np.array([1.0, 0.0, -w * w]) if code in (VV_CARRY, NM_CARRY) else np.array([1.0, 0.0])
         errs.append(abs((Mp @ s0)[0] - exact))
     return float(math.log2(errs[0] / errs[1]))
 
@@ -562,9 +642,12 @@ def study(args) -> dict:
                 continue
             M, C, K = m.linearize(q, u)
             Aq, Av = -np.linalg.solve(M, K), -np.linalg.solve(M, C)
+            Ks, Cs = np.zeros((5, 5)), np.zeros((5, 5))
+            stiff_parts(q, np.zeros(5), m.P, Ks, Cs)
+            implicit = (-np.linalg.solve(M, Ks), -np.linalg.solve(M, Cs))
             lam = np.linalg.eigvals(np.block([[np.zeros((5, 5)), np.eye(5)], [Aq, Av]]))
             linear.append({"crane": label, "pose": [round(float(v), 3) for v in u[:4]], "Aq": Aq, "Av": Av,
-                           "zeta_max": float(np.max(-lam.real / np.abs(lam)))})
+                           "implicit": implicit, "zeta_max": float(np.max(-lam.real / np.abs(lam)))})
     zeta_max = max(lin["zeta_max"] for lin in linear)
 
     # ---- the manoeuvre runs: (ground stiffness, bearing rigidity) corners and the default crane,
@@ -698,7 +781,7 @@ def study(args) -> dict:
         radii = []
         for lin in linear:
             n = row_n((scheme, n_def), models[lin["crane"]], omega_default)
-            radii.append(spectral_radius_per_step(s.code, n, PERIOD / n, lin["Aq"], lin["Av"]))
+            radii.append(spectral_radius_per_step(s.code, n, PERIOD / n, lin["Aq"], lin["Av"], lin["implicit"]))
         k = int(np.argmax(radii))
         rho = radii[k]
         r["linear_max_spectral_radius_per_substep"] = rho
@@ -776,7 +859,7 @@ def figure(res: dict, path: Path) -> None:
     import matplotlib.pyplot as plt
 
     fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(12, 4.8))
-    colors = {"rk4": "C0", "ssprk3": "C1", "vv": "C2", "vv_carry": "C3"}
+    colors = {"rk4": "C0", "ssprk3": "C1", "vv": "C2", "vv_carry": "C3", "nm": "C4", "nm_carry": "C5"}
     ceiling = 1.0
     for name in SCHEMES:
         rs = [r for r in res["rows"] if r["scheme"] == name and r["n_default"] != "auto"]
