@@ -90,3 +90,42 @@ def test_batched_env_in_blocks_steps_as_crane_by_crane():
         a = rng.uniform(-1.0, 1.0, (n, 4)).astype(np.float32)
         (o1, r1, *_), (o2, r2, *_) = envs[0].step(a), clone.step(a)
         assert _same(o1, o2) and _same(r1, r2)
+
+
+def test_lanes_beyond_the_small_angles_series_step_as_the_scalar_path():
+    # a bearing tilted beyond SMALL_ANGLE (where cos_sin takes libm's cosine and sine, and the block
+    # evaluates the stage again crane by crane) in some lanes, not in the others, in one block; none
+    # of the periods fails, so the block's own results are what is compared
+    from crane_env.physics.equations import P_CP, SMALL_ANGLE
+    from crane_env.physics.integrators import DIAG_SIZE, make_work, step_period
+
+    env = gym.make_vec("TruckCrane/Slew-v0", num_envs=BT.BLOCK, vectorization_mode="vector_entry_point")
+    ve = env.unwrapped
+    env.reset(seed=2)
+    S = ve._S
+    n_sub = int(S[:, C.S_EP + C.EP_NSUB].max())
+    h = 0.1 / n_sub
+    tilt = np.array([0.0, 0.08, 0.0, -0.07, 0.0, 0.0, 0.1, 0.0])
+    rng = np.random.default_rng(3)
+    bw = BT.make_block_work(1)[0]
+    rows = {name: BT.block_rows(bw, getattr(BT, name), n) for name, n in
+            (("B_X", 10), ("B_U0", 6), ("B_UD0", 6), ("B_UDD", 6), ("B_P", P_CP), ("B_DIAG", DIAG_SIZE))}
+    X0 = S[:, C.S_X : C.S_X + 10].T.copy()
+    X0[4] = np.where(tilt != 0.0, tilt, X0[4])  # beyond SMALL_ANGLE in three lanes
+    UD0 = rng.uniform(-0.05, 0.05, (6, BT.BLOCK))
+    UDD = rng.uniform(-0.1, 0.1, (6, BT.BLOCK))
+    rows["B_X"][:] = X0
+    rows["B_U0"][:] = S[:, C.S_U : C.S_U + 6].T
+    rows["B_UD0"][:] = UD0
+    rows["B_UDD"][:] = UDD
+    rows["B_P"][:] = S[:, C.S_P : C.S_P + P_CP].T
+    assert BT.step_period_block(bw, BT.BLOCK, n_sub, h) == 0
+    assert (np.abs(X0[4]) > SMALL_ANGLE).sum() == 3
+    work, diag = make_work(n_sub), np.zeros(DIAG_SIZE)
+    for c in range(BT.BLOCK):
+        x = X0[:, c].copy()
+        status, _ = step_period(x, S[c, C.S_U : C.S_U + 6].copy(), UD0[:, c].copy(), UDD[:, c].copy(),
+                                S[c, C.S_P : C.S_DIAG].copy(), h, n_sub, work, diag)
+        assert status == 0
+        assert _same(rows["B_X"][:, c], x), c
+        assert _same(rows["B_DIAG"][:, c], diag), c

@@ -7,13 +7,24 @@ values of the stage, parameters, the equations' scratch) is a row of ``BLOCK`` v
 in one flat block work array, and every step of the integration is a loop over the cranes with the
 crane index innermost. The compiler turns those loops into SIMD instructions (several cranes per
 instruction): the cosines and sines of the small angles (chassis roll and pitch, bearing tilt) are
-the Taylor series of :func:`~crane_env.physics.equations.small_cos_sin`, arithmetic like the rest,
-with libm only for a lane whose angle is beyond ``SMALL_ANGLE`` (as ``cos_sin`` decides); those of
-the slew and luffing angles are libm calls once per row of the operating values' table, as in
+the Taylor series of :func:`~crane_env.physics.equations.small_cos_sin`, arithmetic like the rest;
+a lane where one of them is beyond ``SMALL_ANGLE`` (a crane far out of level, where ``cos_sin``
+takes libm's) has that stage evaluated again by the scalar code. Those of the slew and luffing
+angles are libm calls once per row of the operating values' table, as in
 :func:`~crane_env.physics.integrators.step_period`. No fast-math, no vector math library, no
-contraction into fused multiply-adds. A block of fewer than ``BLOCK`` cranes computes
-copies of its first crane in the other lanes: the loops then run over whole SIMD vectors (a crane in
-a loop's scalar remainder cost some 2.5 times one in a vector lane).
+contraction into fused multiply-adds.
+
+LLVM vectorises only a loop it has not unrolled, and it unrolls every small loop over the block's
+8 cranes into scalar code: so everything a stage computes per crane (stage state, the operating
+values' row, the small angles' series, the equations, the solve, RK4's running sum of the stage
+derivatives) is in one loop over the cranes, with no branch that reads memory (the compiler will
+not vectorise those): the first stage's state is ``x + c k`` with ``k = -0.0``, which leaves every
+``x`` as it is, and RK4's combination ``k1 + 2 k2 + 2 k3 + k4`` is summed stage by stage in the same
+order (from -0.0), so the bits are those of ``_rk4_substep`` (``benchmarks/README.md``).
+
+A block of fewer than ``BLOCK`` cranes computes copies of its first crane in the other lanes: the
+loops then run over whole SIMD vectors (a crane in a loop's scalar remainder cost some 2.5 times one
+in a vector lane).
 
 The arithmetic of a crane is the scalar code itself: the loop over the cranes calls the same inlined
 functions of :mod:`crane_env.physics.equations` on views of the block's rows (the crane's column), so
@@ -34,10 +45,13 @@ from numba.np.arrayobj import make_array, populate_array
 
 from .equations import (
     P_CP,
+    SCRATCH_SIZE,
     SMALL_ANGLE,
+    accelerations_call,
     chassis_angles,
     ground_deflection,
     mass_matrix_and_forces_trig,
+    scratch_views,
     small_cos_sin,
     solve_spd5,
     support_forces,
@@ -59,10 +73,10 @@ B_P = BLOCK_LAYOUT.field(P_CP)  # in: the parameter vector up to the chassis mas
 B_DIAG = BLOCK_LAYOUT.field(DIAG_SIZE)  # out: the diagnostics of step_period (D_*)
 B_FAIL = BLOCK_LAYOUT.field()  # out: 1.0 where the period failed (run it again with step_period)
 B_XT = BLOCK_LAYOUT.field(10)  # stage state
-B_K = BLOCK_LAYOUT.field(40)  # stage derivatives (4 x 10)
+B_KL = BLOCK_LAYOUT.field(10)  # the last stage's derivatives (-0.0 before a substep's first stage)
+B_KA = BLOCK_LAYOUT.field(10)  # RK4's sum k1 + 2 k2 + 2 k3 + k4 of the stages so far (from -0.0)
+B_KAP = BLOCK_LAYOUT.field(10)  # the sum before the stage
 B_UR = BLOCK_LAYOUT.field(18)  # the stage's row of the table: u, u', u''
-B_TRIG = BLOCK_LAYOUT.field(10)  # kinematics_trig of the stage
-B_ANG = BLOCK_LAYOUT.field(2)  # the stage's chassis roll and pitch alpha_B, beta_B [rad]
 B_TH = BLOCK_LAYOUT.field(12)  # cos, sin of theta1 and of theta2 at the substep's three table rows
 B_MY = BLOCK_LAYOUT.field(16)  # the Kane sums of the upper assembly, My (4 x 4): the equations' only scratch
 B_FY = BLOCK_LAYOUT.field(4)  # and fy (4)
@@ -70,6 +84,12 @@ B_M = BLOCK_LAYOUT.field(25)  # mass matrix (5x5)
 B_F = BLOCK_LAYOUT.field(5)  # generalized forces
 B_QDD = BLOCK_LAYOUT.field(5)  # accelerations
 B_XI = BLOCK_LAYOUT.field(4)  # ground deflections
+B_STF = BLOCK_LAYOUT.field()  # 1.0 where the stage's mass matrix was not positive definite
+B_BIG = BLOCK_LAYOUT.field()  # 1.0 where one of the stage's small angles is beyond SMALL_ANGLE
+#: one crane's contiguous arrays for :func:`_stage_with_libm`: q, q', u, u', u'', P (the equations'
+#: part), M, f, q'' and the equations' scratch
+LANE_SIZE = 5 + 5 + 18 + P_CP + 25 + 5 + 5 + SCRATCH_SIZE
+B_LANE = BLOCK_LAYOUT.field(-(-LANE_SIZE // BLOCK))
 B_ROWS = BLOCK_LAYOUT.seal(globals(), "B_")
 #: length of a block work array
 BLOCK_WORK_SIZE = B_ROWS * BLOCK
@@ -122,6 +142,42 @@ def _block3(bw, row, n, m):
     return _view(bw, row * BLOCK, (n, m, BLOCK))
 
 
+@njit(cache=True, inline="always")
+def _stage_with_libm(bw, c, XT, UR, PB, MM, FF, QDD):
+    """The stage's evaluation of crane ``c`` of the block as the scalar path does it, for a lane with a
+    small angle beyond ``SMALL_ANGLE``, whose cosine and sine :func:`~crane_env.physics.equations.cos_sin`
+    takes from libm: the crane's stage state, operating values and parameters copied into contiguous
+    arrays (rows ``B_LANE``), :func:`~crane_env.physics.equations.accelerations_call` (compiled on its
+    own, not inlined a second time), M, f and q'' written back to the lane. Returns whether the mass
+    matrix was positive definite."""
+    o = B_LANE * BLOCK
+    q = _view(bw, o, (5,))
+    qd = _view(bw, o + 5, (5,))
+    u = _view(bw, o + 10, (6,))
+    ud = _view(bw, o + 16, (6,))
+    udd = _view(bw, o + 22, (6,))
+    P = _view(bw, o + 28, (P_CP,))
+    M = _view(bw, o + 28 + P_CP, (5, 5))
+    f = _view(bw, o + 53 + P_CP, (5,))
+    qdd = _view(bw, o + 58 + P_CP, (5,))
+    for i in range(5):
+        q[i] = XT[i, c]
+        qd[i] = XT[5 + i, c]
+    for j in range(6):
+        u[j] = UR[j, c]
+        ud[j] = UR[6 + j, c]
+        udd[j] = UR[12 + j, c]
+    for j in range(P_CP):
+        P[j] = PB[j, c]
+    ok = accelerations_call(q, qd, u, ud, udd, P, scratch_views(bw, o + 63 + P_CP), M, f, qdd)
+    for i in range(5):
+        for j in range(5):
+            MM[i, j, c] = M[i, j]
+        FF[i, c] = f[i]
+        QDD[i, c] = qdd[i]
+    return ok
+
+
 @njit(cache=True, error_model="numpy", **NO_REFCOUNT)
 def step_period_block(bw, nb, n_sub, h):
     """Advance the first ``nb`` (1 to ``BLOCK``) cranes of the block work array ``bw`` (layout ``B_*``)
@@ -138,10 +194,10 @@ def step_period_block(bw, nb, n_sub, h):
     DG = block_rows(bw, B_DIAG, DIAG_SIZE)
     FAIL = _view(bw, B_FAIL * BLOCK, (BLOCK,))
     XT = block_rows(bw, B_XT, 10)
-    K = _block3(bw, B_K, 4, 10)
+    KL = block_rows(bw, B_KL, 10)
+    KA = block_rows(bw, B_KA, 10)
+    KAP = block_rows(bw, B_KAP, 10)
     UR = block_rows(bw, B_UR, 18)
-    TR = block_rows(bw, B_TRIG, 10)
-    ANG = block_rows(bw, B_ANG, 2)
     TH = block_rows(bw, B_TH, 12)
     MY = _block3(bw, B_MY, 4, 4)
     FY = block_rows(bw, B_FY, 4)
@@ -149,6 +205,8 @@ def step_period_block(bw, nb, n_sub, h):
     FF = block_rows(bw, B_F, 5)
     QDD = block_rows(bw, B_QDD, 5)
     XI = block_rows(bw, B_XI, 4)
+    STF = _view(bw, B_STF * BLOCK, (BLOCK,))
+    BIG = _view(bw, B_BIG * BLOCK, (BLOCK,))
     # the lanes beyond nb compute a copy of the first crane (discarded): every loop below runs over
     # the whole block, whole SIMD vectors, no scalar remainder (which costs some 2.5 times a lane)
     for c in range(nb, BLOCK):
@@ -183,65 +241,58 @@ def step_period_block(bw, nb, n_sub, h):
                 TH[4 * r + 1, c] = np.sin(th1)
                 TH[4 * r + 2, c] = np.cos(th2)
                 TH[4 * r + 3, c] = np.sin(th2)
+        for i in range(10):
+            for c in range(BLOCK):
+                KL[i, c] = -0.0
+                KA[i, c] = -0.0
         for st in range(4):
-            # the stage state and the stage's row of the operating values' table, as _rk4_substep and
-            # constant_acceleration_table compute them
             cst = h if st == 3 else 0.5 * h
+            w = 2.0 if st == 1 or st == 2 else 1.0  # the stage's weight in RK4's combination
             row = 2 * k + (0 if st == 0 else (2 if st == 3 else 1))
             t = 0.5 * h * row
-            if st == 0:
-                for c in range(BLOCK):
-                    for i in range(10):
-                        XT[i, c] = X[i, c]
-            else:
-                KP = K[st - 1]
-                for c in range(BLOCK):
-                    for i in range(10):
-                        XT[i, c] = X[i, c] + cst * KP[i, c]
+            o = 4 * (0 if st == 0 else (2 if st == 3 else 1))
+            # the stage, every lane: the loop the compiler vectorises
             for c in range(BLOCK):
+                # the stage state, as _rk4_substep computes it (x + (-0.0) = x at the first stage)
+                for i in range(10):
+                    XT[i, c] = X[i, c] + cst * KL[i, c]
+                    KAP[i, c] = KA[i, c]
+                # the stage's row of the operating values' table, as constant_acceleration_table
                 for j in range(6):
                     UR[j, c] = U0[j, c] + UD0[j, c] * t + 0.5 * UDD[j, c] * t * t
                     UR[6 + j, c] = UD0[j, c] + UDD[j, c] * t
                     UR[12 + j, c] = UDD[j, c]
-            # kinematics_trig of the stage: the small angles' series for every lane (vectorised),
-            # then libm for the lanes where an angle is beyond SMALL_ANGLE, as cos_sin decides
-            o = 4 * (0 if st == 0 else (2 if st == 3 else 1))
-            for c in range(BLOCK):
+                # kinematics_trig: the small angles' series (a lane beyond SMALL_ANGLE is redone below)
                 aB, bB = chassis_angles(XT[0:5, c], PB[:, c])
-                ANG[0, c] = aB
-                ANG[1, c] = bB
-                TR[0, c], TR[1, c] = small_cos_sin(aB)
-                TR[2, c], TR[3, c] = small_cos_sin(bB)
-                TR[4, c] = TH[o, c]
-                TR[5, c] = TH[o + 1, c]
-                TR[6, c], TR[7, c] = small_cos_sin(XT[4, c])
-                TR[8, c] = TH[o + 2, c]
-                TR[9, c] = TH[o + 3, c]
-            for c in range(BLOCK):
-                for a in range(2):
-                    if not abs(ANG[a, c]) <= SMALL_ANGLE:
-                        TR[2 * a, c] = np.cos(ANG[a, c])
-                        TR[2 * a + 1, c] = np.sin(ANG[a, c])
-                if not abs(XT[4, c]) <= SMALL_ANGLE:
-                    TR[6, c] = np.cos(XT[4, c])
-                    TR[7, c] = np.sin(XT[4, c])
-            # the equations of motion: the loop the compiler vectorises
-            for c in range(BLOCK):
-                trig = (TR[0, c], TR[1, c], TR[2, c], TR[3, c], TR[4, c], TR[5, c], TR[6, c], TR[7, c],
-                        TR[8, c], TR[9, c])
+                x4 = XT[4, c]
+                ca, sa = small_cos_sin(aB)
+                cb, sb = small_cos_sin(bB)
+                c4, s4 = small_cos_sin(x4)
+                small = (abs(aB) <= SMALL_ANGLE) & (abs(bB) <= SMALL_ANGLE) & (abs(x4) <= SMALL_ANGLE)
+                BIG[c] = 0.0 if small else 1.0
+                trig = (ca, sa, cb, sb, TH[o, c], TH[o + 1, c], c4, s4, TH[o + 2, c], TH[o + 3, c])
                 mass_matrix_and_forces_trig(XT[0:5, c], XT[5:10, c], UR[0:6, c], UR[6:12, c], UR[12:18, c],
                                             PB[:, c], MM[:, :, c], FF[:, c], MY[:, :, c], FY[:, c], trig)
-                if not solve_spd5(MM[:, :, c], FF[:, c], QDD[:, c]):
-                    FAIL[c] = 1.0
-            KS = K[st]
-            for c in range(BLOCK):
+                STF[c] = 0.0 if solve_spd5(MM[:, :, c], FF[:, c], QDD[:, c]) else 1.0
+                # the stage derivative and RK4's running sum (k1 + 2 k2 + 2 k3 + k4, in this order)
                 for i in range(5):
-                    KS[i, c] = XT[5 + i, c]
-                    KS[5 + i, c] = QDD[i, c]
+                    KL[i, c] = XT[5 + i, c]
+                    KL[5 + i, c] = QDD[i, c]
+                for i in range(10):
+                    KA[i, c] = KA[i, c] + w * KL[i, c]
+            # the lanes the series did not cover, evaluated again as the scalar path does
+            for c in range(BLOCK):
+                if BIG[c] != 0.0:
+                    STF[c] = 0.0 if _stage_with_libm(bw, c, XT, UR, PB, MM, FF, QDD) else 1.0
+                    for i in range(5):
+                        KL[5 + i, c] = QDD[i, c]
+                        KA[5 + i, c] = KAP[5 + i, c] + w * QDD[i, c]
+                if STF[c] != 0.0:
+                    FAIL[c] = 1.0
         # the substep's combination, its divergence test and the diagnostics at its end
         for c in range(BLOCK):
             for i in range(10):
-                X[i, c] += h / 6.0 * (K[0, i, c] + 2.0 * K[1, i, c] + 2.0 * K[2, i, c] + K[3, i, c])
+                X[i, c] += h / 6.0 * KA[i, c]
             bad = False
             for i in range(10):
                 if not np.isfinite(X[i, c]):
