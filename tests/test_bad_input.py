@@ -693,3 +693,19 @@ def test_batched_nan_or_inf_actions_refused_and_nothing_changes(mode):
         with pytest.raises(ValueError) as err:
             venv.advance(np.full((2, 4), np.nan))
         one_line_error(err, "NaN or inf")
+
+
+def test_draws_outside_the_cranes_range_are_refused_by_name(monkeypatch):
+    """The draw's last guard (not reachable through reset options, which are checked first): a
+    drawn pose outside the crane's range is refused, naming the quantity and the range."""
+    from crane_env.envs.config import EnvConfig
+
+    env = TruckCraneEnv()
+    env.reset(seed=0)
+    setup = env.setup
+    lo, hi = setup.config.position_limits
+    hi = hi.copy()
+    hi[2] = lo[2] + 0.01  # boom lengths are drawn from the distribution's fractions of the full range
+    monkeypatch.setattr(EnvConfig, "position_limits", property(lambda self: (lo, hi)))
+    with pytest.raises(ValueError, match=r"^start boom length outside the crane's range \[.*\]$"):
+        setup.draw(np.random.default_rng(0), 16)

@@ -262,7 +262,7 @@ class CraneSetup:
         def loguni(rng_range):
             # exp(log(x)) may round past the range's ends (a range (1e10, 1e10) would leave the crane's)
             draw = np.exp(rng.uniform(math.log(rng_range[0]), math.log(rng_range[1]), size=k))
-            return np.clip(draw, rng_range[0], rng_range[1])
+            return np.minimum(np.maximum(draw, rng_range[0]), rng_range[1])  # np.clip's values, cheaper
 
         def opt(name, value):
             if name in options:
@@ -326,11 +326,15 @@ class CraneSetup:
         ug[:, 1] = opt("goal_boom_angle", ug[:, 1])
         ug[:, 2] = opt("goal_boom_length", ug[:, 2])
         ug[:, 3] = opt("goal_rope_length", ug[:, 3])
-        for j, name in ((1, "boom angle"), (2, "boom length"), (3, "rope length")):
-            for arr, which in ((u0, "start"), (ug, "goal")):
-                if np.any(arr[:, j] < lim_lo[j]) or np.any(arr[:, j] > lim_hi[j]):
-                    raise ValueError(f"{which} {name} outside the crane's range "
-                                     f"[{lim_lo[j]:.4g}, {lim_hi[j]:.4g}]")
+        # one test of both poses (a draw is redrawn in rounds: twelve tests of small arrays cost as
+        # much as the draw), then the first quantity outside its range named
+        lo3, hi3 = lim_lo[1:4], lim_hi[1:4]
+        if ((u0[:, 1:4] < lo3) | (u0[:, 1:4] > hi3) | (ug[:, 1:4] < lo3) | (ug[:, 1:4] > hi3)).any():
+            for j, name in ((1, "boom angle"), (2, "boom length"), (3, "rope length")):
+                for arr, which in ((u0, "start"), (ug, "goal")):
+                    if np.any(arr[:, j] < lim_lo[j]) or np.any(arr[:, j] > lim_hi[j]):
+                        raise ValueError(f"{which} {name} outside the crane's range "
+                                         f"[{lim_lo[j]:.4g}, {lim_hi[j]:.4g}]")
         legal = np.inf
         if self.chart is not None:
             # a utilisation of the lowest-rated sector on the way (at the start boom pose), and legal
@@ -340,7 +344,7 @@ class CraneSetup:
         else:
             rated = np.minimum(self.capacity(u0[:, 1], u0[:, 2]), self.capacity(ug[:, 1], ug[:, 2]))
         load = np.minimum(rho * rated, legal) if load_uniform is None else load_uniform
-        load = np.clip(load, d.load_mass_limits[0], d.load_mass_limits[1])
+        load = np.minimum(np.maximum(load, d.load_mass_limits[0]), d.load_mass_limits[1])
         load = opt("load_mass", load)
         return TaskDraws(load, c_L, c_T, u0, ug)
 

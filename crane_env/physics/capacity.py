@@ -195,6 +195,12 @@ class CapacityTable:
 
     def __call__(self, theta2, eta1):
         """Lift-off load [kg] (bilinear interpolation), scalar or array."""
+        if (type(theta2) is np.ndarray and type(eta1) is np.ndarray and theta2.ndim == 1
+                and theta2.shape == eta1.shape and theta2.dtype == eta1.dtype == np.float64):
+            # the resets' case (columns of the drawn poses), without the broadcasting's overhead
+            out = np.empty(theta2.size)
+            _lookup_many(self.array, np.ascontiguousarray(theta2), np.ascontiguousarray(eta1), out)
+            return out
         shape = np.broadcast(theta2, eta1).shape
         th = np.ascontiguousarray(np.broadcast_to(np.asarray(theta2, float), shape).ravel())
         e = np.ascontiguousarray(np.broadcast_to(np.asarray(eta1, float), shape).ravel())
