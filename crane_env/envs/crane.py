@@ -346,7 +346,7 @@ class TruckCraneEnv(gym.Env):
 
     One ``env.step`` through ``gymnasium.make`` is one 0.1 s control period: 7-13 RK4 substeps of the
     five equations of motion (8 for the default crane), compiled. Measured 2026-12-17 on a 2-vCPU
-    AMD EPYC virtual machine (``benchmarks/bench_env.py``, five runs): 20,000 steps per second,
+    AMD EPYC virtual machine (``benchmarks/bench_env.py``, five runs): 28,500 steps per second,
     0.61 x ``Pendulum-v1`` measured in the same process (README "Speed"); a third to two fifths of a
     step is Python (the info dict, the wrappers, the action's check). A batch of cranes
     is faster per crane: :class:`~crane_env.envs.vector.TruckCraneVectorEnv`.

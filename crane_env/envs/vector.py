@@ -58,10 +58,10 @@ class TruckCraneVectorEnv(VectorEnv):
 
     Throughput, measured 2026-12-17 on a 2-vCPU AMD EPYC virtual machine
     (``benchmarks/bench_env.py``, five runs, 1,024 cranes, random actions, autoresets included):
-    114,700 environment steps per second (rounds 97,600-126,800), 0.027 x Gymnasium's batched
+    144,400 environment steps per second (rounds 124,400-194,100), 0.028 x Gymnasium's batched
     ``CartPole-v1`` measured in the same process (README "Speed"; the second core's share moves with
-    the host: the same ratio was 0.017-0.023 this morning on the code before the block kernel's
-    last change, 1.27 x slower measured side by side).
+    the host: the ratio was 0.017-0.023 this morning on the code before the block kernel's last
+    change, 1.27 x slower measured side by side).
     """
 
     metadata = {"autoreset_mode": AutoresetMode.NEXT_STEP, "render_modes": ["rgb_array"],
