@@ -86,9 +86,19 @@ B_QDD = BLOCK_LAYOUT.field(5)  # accelerations
 B_XI = BLOCK_LAYOUT.field(4)  # ground deflections
 B_STF = BLOCK_LAYOUT.field()  # 1.0 where the stage's mass matrix was not positive definite
 B_BIG = BLOCK_LAYOUT.field()  # 1.0 where one of the stage's small angles is beyond SMALL_ANGLE
-#: one crane's contiguous arrays for :func:`_stage_with_libm`: q, q', u, u', u'', P (the equations'
-#: part), M, f, q'' and the equations' scratch
-LANE_SIZE = 5 + 5 + 18 + P_CP + 25 + 5 + 5 + SCRATCH_SIZE
+#: Layout of one crane's contiguous arrays for :func:`_stage_with_libm` (rows ``B_LANE``)
+LANE_LAYOUT = Layout("lane")
+L_Q = LANE_LAYOUT.field(5)  # stage state q
+L_QD = LANE_LAYOUT.field(5)  # and q'
+L_U = LANE_LAYOUT.field(6)  # the stage's operating values u
+L_UD = LANE_LAYOUT.field(6)  # u'
+L_UDD = LANE_LAYOUT.field(6)  # u''
+L_P = LANE_LAYOUT.field(P_CP)  # the parameter vector's part the equations read
+L_M = LANE_LAYOUT.field(25)  # mass matrix (5x5)
+L_F = LANE_LAYOUT.field(5)  # generalized forces
+L_QDD = LANE_LAYOUT.field(5)  # accelerations
+L_SCRATCH = LANE_LAYOUT.field(SCRATCH_SIZE)  # equations.scratch_views
+LANE_SIZE = LANE_LAYOUT.seal(globals(), "L_")
 B_LANE = BLOCK_LAYOUT.field(-(-LANE_SIZE // BLOCK))
 B_ROWS = BLOCK_LAYOUT.seal(globals(), "B_")
 #: length of a block work array
@@ -151,15 +161,15 @@ def _stage_with_libm(bw, c, XT, UR, PB, MM, FF, QDD):
     own, not inlined a second time), M, f and q'' written back to the lane. Returns whether the mass
     matrix was positive definite."""
     o = B_LANE * BLOCK
-    q = _view(bw, o, (5,))
-    qd = _view(bw, o + 5, (5,))
-    u = _view(bw, o + 10, (6,))
-    ud = _view(bw, o + 16, (6,))
-    udd = _view(bw, o + 22, (6,))
-    P = _view(bw, o + 28, (P_CP,))
-    M = _view(bw, o + 28 + P_CP, (5, 5))
-    f = _view(bw, o + 53 + P_CP, (5,))
-    qdd = _view(bw, o + 58 + P_CP, (5,))
+    q = _view(bw, o + L_Q, (5,))
+    qd = _view(bw, o + L_QD, (5,))
+    u = _view(bw, o + L_U, (6,))
+    ud = _view(bw, o + L_UD, (6,))
+    udd = _view(bw, o + L_UDD, (6,))
+    P = _view(bw, o + L_P, (P_CP,))
+    M = _view(bw, o + L_M, (5, 5))
+    f = _view(bw, o + L_F, (5,))
+    qdd = _view(bw, o + L_QDD, (5,))
     for i in range(5):
         q[i] = XT[i, c]
         qd[i] = XT[5 + i, c]
@@ -169,7 +179,7 @@ def _stage_with_libm(bw, c, XT, UR, PB, MM, FF, QDD):
         udd[j] = UR[12 + j, c]
     for j in range(P_CP):
         P[j] = PB[j, c]
-    ok = accelerations_call(q, qd, u, ud, udd, P, scratch_views(bw, o + 63 + P_CP), M, f, qdd)
+    ok = accelerations_call(q, qd, u, ud, udd, P, scratch_views(bw, o + L_SCRATCH), M, f, qdd)
     for i in range(5):
         for j in range(5):
             MM[i, j, c] = M[i, j]
