@@ -1,13 +1,18 @@
 """Throughput of two checkouts of crane_env measured at the same time, one pinned to each core.
 
-    python benchmarks/ab_pinned.py --a ../old-checkout --b . --sessions 6 --json
+    python benchmarks/ab_pinned.py --a ../old-checkout --b . --sessions 8 --json
 
 On a shared 2-core machine the load moves within seconds, so runs one after the other (even
 interleaved) differ by 1.5x between rounds. Here both checkouts run simultaneously, ``--a`` on one
 core and ``--b`` on the other (``taskset``), so they see the same moment of the machine; the cores
 are swapped every session, since the two cores of a virtual machine differ too, and the ratio of a
-pair of sessions (geometric mean of B/A with A on core 0 and with A on core 1) cancels that. Each
-checkout runs with its own ``.venv/bin/python`` and one numba thread (``NUMBA_NUM_THREADS=1``: code
+pair of sessions (geometric mean of B/A with A on core 0 and with A on core 1) cancels that. Which
+checkout is launched first alternates every pair of sessions (A first, then B first), and in
+``single`` and ``vec`` both processes wait after their warm-up until the other is ready too, so
+their timed rounds start at the same moment. (Two runs with ``--a`` and ``--b`` swapped once both
+found the ``--b`` checkout 14 % slower, in quantities whose code was the same in both checkouts as
+well; A was then always launched first, and its timed rounds began before B's.) Each checkout
+runs with its own ``.venv/bin/python`` and one numba thread (``NUMBA_NUM_THREADS=1``: code
 efficiency per core):
 
 * ``single``: ``env.step`` calls per second of ``TruckCrane/Slew-v0`` through ``gymnasium.make``
@@ -57,6 +62,8 @@ def batched(n):
         vec.step(vacts[k % 8])
     return n * 256 / (time.perf_counter() - t0)
 single(300); batched(5)  # compile / load from the cache, warm up
+print("ready", flush=True)
+sys.stdin.readline()  # until the other checkout is warm too (ab_pinned's "go")
 out = {"single": [], "vec": []}
 for _ in range(rounds):
     out["single"].append(single(3000))
@@ -68,32 +75,53 @@ print(json.dumps(out))
 def _launch(checkout: Path, core: int, args: list[str]) -> subprocess.Popen:
     env = {**os.environ, "NUMBA_NUM_THREADS": "1"}
     return subprocess.Popen(["taskset", "-c", str(core), str(checkout / ".venv" / "bin" / "python"), *args],
-                            cwd=checkout, env=env, stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True)
+                            cwd=checkout, env=env, stdin=subprocess.PIPE, stdout=subprocess.PIPE,
+                            stderr=subprocess.DEVNULL, text=True)
 
 
-def _both(a: Path, b: Path, a_core: int, args: list[str]) -> tuple[dict, dict]:
-    """Run ``args`` in both checkouts at once, A on ``a_core``, B on the other; their last JSON lines."""
-    pa, pb = _launch(a, a_core, args), _launch(b, 1 - a_core, args)
-    out = []
-    for p, who in ((pa, a), (pb, b)):
+def _both(a: Path, b: Path, a_core: int, a_first: bool, args: list[str], barrier: bool) -> tuple[dict, dict]:
+    """Run ``args`` in both checkouts at once, A on ``a_core``, B on the other, the one launched
+    first A if ``a_first``; their last JSON lines. With ``barrier``, ``args`` is a program that
+    prints ``ready`` once warm and then waits for a line on its stdin: both get it when both are
+    ready."""
+    order = [("A", a, a_core), ("B", b, 1 - a_core)]
+    if not a_first:
+        order.reverse()
+    procs = [(name, who, _launch(who, core, args)) for name, who, core in order]
+
+    def failed(p, who):
+        for _, _, q in procs:  # the other one may be waiting at the barrier
+            q.kill()
+        what = "the env probe" if args[0] == "-c" else args[0]
+        sys.exit(f"ab_pinned.py: {what} failed in {who} (exit {p.wait()})")
+
+    if barrier:
+        for _, who, p in procs:
+            if p.stdout.readline().strip() != "ready":
+                failed(p, who)
+        for _, _, p in procs:
+            p.stdin.write("go\n")
+            p.stdin.flush()
+    out = {}
+    for name, who, p in procs:
         stdout, _ = p.communicate()
         lines = [line for line in stdout.splitlines() if line.startswith("{")]
         if p.returncode != 0 or not lines:
-            sys.exit(f"ab_pinned.py: {' '.join(args[:2])} failed in {who} (exit {p.returncode})")
-        out.append(json.loads(lines[-1]))
-    return out[0], out[1]
+            failed(p, who)
+        out[name] = json.loads(lines[-1])
+    return out["A"], out["B"]
 
 
 def compare(a: Path, b: Path, sessions: int, rounds: int, progress=None) -> dict:
     series = {"single": ([], []), "vec": ([], []), "model": ([], [])}  # per session: (A trials, B trials)
     for s in range(sessions):
-        a_core = s % 2
-        ra, rb = _both(a, b, a_core, ["-c", PROBE, str(rounds)])
+        a_core, a_first = s % 2, s % 4 < 2  # cores swapped every session, launch order every pair
+        ra, rb = _both(a, b, a_core, a_first, ["-c", PROBE, str(rounds)], barrier=True)
         for key in ("single", "vec"):
             series[key][0].append(ra[key])
             series[key][1].append(rb[key])
-        ma, mb = _both(a, b, a_core, ["benchmarks/bench_model.py", "--json", "--skip-accuracy", "--repeats",
-                                      str(rounds)])
+        ma, mb = _both(a, b, a_core, a_first, ["benchmarks/bench_model.py", "--json", "--skip-accuracy",
+                                               "--repeats", str(rounds)], barrier=False)
         series["model"][0].append(ma["steps_per_s_trials"])
         series["model"][1].append(mb["steps_per_s_trials"])
         if progress is not None:
@@ -116,12 +144,14 @@ def main(argv=None) -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--a", type=Path, required=True, help="checkout A (with its own .venv), e.g. the old code")
     ap.add_argument("--b", type=Path, required=True, help="checkout B, e.g. this one")
-    ap.add_argument("--sessions", type=int, default=6, help="sessions, cores swapped each (even; default 6)")
+    ap.add_argument("--sessions", type=int, default=8,
+                    help="sessions, cores swapped each, launch order each pair (a multiple of 4; default 8)")
     ap.add_argument("--rounds", type=int, default=10, help="timing rounds per session and quantity")
     ap.add_argument("--json", action="store_true", help="print only the JSON object")
     args = ap.parse_args(argv)
-    if args.sessions < 2 or args.sessions % 2:
-        ap.error(f"--sessions must be an even number >= 2 (core-swapped pairs), got {args.sessions}")
+    if args.sessions < 4 or args.sessions % 4:
+        ap.error(f"--sessions must be a multiple of 4 (core-swapped pairs, each launch order once), got "
+                 f"{args.sessions}")
     if args.rounds < 1:
         ap.error(f"--rounds must be >= 1, got {args.rounds}")
     for flag, path in (("--a", args.a), ("--b", args.b)):
