@@ -345,11 +345,12 @@ class TruckCraneEnv(gym.Env):
     ## Performance
 
     One ``env.step`` through ``gymnasium.make`` is one 0.1 s control period: 7-13 RK4 substeps of the
-    five equations of motion (8 for the default crane), compiled. Measured 2026-12-17 on a 2-vCPU
-    AMD EPYC virtual machine (``benchmarks/bench_env.py``, five runs): 28,500 steps per second,
-    0.61 x ``Pendulum-v1`` measured in the same process (README "Speed"); a third to two fifths of a
-    step is Python (the info dict, the wrappers, the action's check). A batch of cranes
-    is faster per crane: :class:`~crane_env.envs.vector.TruckCraneVectorEnv`.
+    five equations of motion (8 for the default crane), compiled. Measured 2026-12-21 on a 2-vCPU
+    AMD EPYC virtual machine (``benchmarks/bench_env.py``, ten runs): 54,000 steps per second (runs
+    39,900-63,200), 0.60 x ``Pendulum-v1`` measured in the same process (README "Speed"; the same
+    ratio came with 28,500 steps per second on the slower host of 2026-12-17); about two fifths of a
+    step is Python (the info dict, the wrappers, the action's check). A batch of cranes is faster
+    per crane: :class:`~crane_env.envs.vector.TruckCraneVectorEnv`.
 
     ## Version History
 

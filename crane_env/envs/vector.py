@@ -56,12 +56,12 @@ class TruckCraneVectorEnv(VectorEnv):
     (:class:`~crane_env.envs.crane.ObservationNoise`, also on ``info["final_obs"]``); its values
     differ from those of single environments of the same seed, the cranes drawn do not.
 
-    Throughput, measured 2026-12-17 on a 2-vCPU AMD EPYC virtual machine
-    (``benchmarks/bench_env.py``, five runs, 1,024 cranes, random actions, autoresets included):
-    144,400 environment steps per second (rounds 124,400-194,100), 0.028 x Gymnasium's batched
-    ``CartPole-v1`` measured in the same process (README "Speed"; the second core's share moves with
-    the host: the ratio was 0.017-0.023 this morning on the code before the block kernel's last
-    change, 1.27 x slower measured side by side).
+    Throughput, measured 2026-12-21 on a 2-vCPU AMD EPYC virtual machine
+    (``benchmarks/bench_env.py``, ten runs, 1,024 cranes, random actions, autoresets included):
+    297,000 environment steps per second (runs 240,000-417,000), 0.028 x Gymnasium's batched
+    ``CartPole-v1`` measured in the same process (README "Speed"; the same ratio came with 144,400
+    steps per second on the slower host of 2026-12-17, and the second core's share moves with the
+    host).
     """
 
     metadata = {"autoreset_mode": AutoresetMode.NEXT_STEP, "render_modes": ["rgb_array"],
