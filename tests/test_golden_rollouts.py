@@ -4,19 +4,30 @@
 physics); any refactoring must reproduce it exactly. A change that is *meant* to change behaviour
 regenerates it with ``python tests/test_golden_rollouts.py --regenerate`` and says why in its commit.
 
-Bit for bit holds where numpy runs the same code as on the recording machine. numpy picks its
-float64 ``exp``, ``log``, ``sin``, ``cos`` and ``arctan2`` loops by the CPU (``X86_V4``, AVX-512,
-has loops of its own that round some results differently in the last bit from the ``X86_V3`` ones
-and libm); the episode draws use them (the log-uniform stiffnesses, the rated chart's sectors), so
-the same seed gives episode parameters one ulp apart on an AVX-512 and on an AVX2 machine, and
-rollouts some 1e-11 apart. The recording stores the dispatch of those functions
-(``numpy_dispatch``, from ``numpy.lib.introspect.opt_func_info``): where this machine's is the same,
-the rollouts must equal the recording to the last bit; elsewhere the single-env episodes whose
-drawn parameters came out bit-equal still must (the compiled physics gives the same bits on both
-CPUs), and the others equal it to ``CROSS_MACHINE_RTOL`` (episode lengths, done flags and stability
-classes still exactly), with a warning that says how many were compared which way.
-"""
+Bit for bit holds where the libraries that pick their code by the CPU pick what they picked on the
+recording machine (a 2-vCPU Xeon, Skylake-AVX512). Two such choices are in the results:
 
+* numpy's float64 ``exp``, ``log``, ``sin``, ``cos`` and ``arctan2`` loops (``X86_V4``, AVX-512,
+  has loops of its own that round some results differently in the last bit from the ``X86_V3``
+  ones and libm); the episode draws use them (the log-uniform stiffnesses, the rated chart's
+  sectors), so the same seed gives episode parameters one ulp apart on an AVX-512 and on an AVX2
+  machine, and rollouts some 1e-11 apart;
+* OpenBLAS's kernels (numpy's and scipy's copies each choose theirs by the CPU: ``SkylakeX`` on the
+  recording machine, ``Haswell`` on an AVX-512 AMD EPYC): the static equilibrium an episode starts
+  from is found by Newton steps with ``np.linalg.solve`` in compiled code (LAPACK through scipy's
+  OpenBLAS), and so is the capacity table behind the drawn loads; other kernels sum in another
+  order, so the start state differs in the last bits and the rollouts by some 1e-13 (seen on
+  2026-12-21: the same numpy dispatch as the recording, 16 of the 32 rollouts not bit-equal; all
+  32 bit-equal with ``OPENBLAS_CORETYPE=SkylakeX``).
+
+The recording stores both choices (``numpy_dispatch``, from ``numpy.lib.introspect.opt_func_info``;
+``blas_cores``, from ``threadpoolctl``). Where this machine's are the same, the rollouts must equal
+the recording to the last bit. Where only numpy's differ, the single-env episodes whose drawn
+parameters came out bit-equal still must (the compiled physics gives the same bits on every CPU);
+where OpenBLAS's differ, none must. The others equal it to ``CROSS_MACHINE_RTOL`` (episode lengths,
+done flags and stability classes still exactly), with a warning that says how many were compared
+which way.
+"""
 from __future__ import annotations
 
 import json
@@ -34,8 +45,9 @@ from crane_env.envs import ENV_IDS
 from crane_env.physics import STABILITY_NAMES
 
 GOLDEN = Path(__file__).parent / "data" / "golden_rollouts.npz"
-#: the key of the recording's numpy dispatch (not a rollout)
+#: the keys of the recording's numpy dispatch and OpenBLAS kernels (not rollouts)
 DISPATCH_KEY = "numpy_dispatch"
+BLAS_KEY = "blas_cores"
 #: numpy's CPU-dispatched float64 loops the episode draws and observations go through
 DISPATCHED = ("exp", "log", "sin", "cos", "arctan2")
 #: relative tolerance against a recording made where numpy dispatches differently (seen: 3.6e-11)
@@ -112,11 +124,28 @@ def numpy_dispatch() -> str:
                       sort_keys=True)
 
 
-def load_golden() -> tuple[dict[str, np.ndarray], str]:
-    """The recorded rollouts and the numpy dispatch they were recorded with."""
+def blas_cores() -> str:
+    """The kernels (``architecture``) each loaded OpenBLAS runs here, numpy's and scipy's (JSON)."""
+    import scipy.linalg  # noqa: F401  (loads scipy's OpenBLAS, the one numba's LAPACK calls go to)
+
+    try:
+        from threadpoolctl import threadpool_info
+    except ImportError:
+        return "unknown (no threadpoolctl)"
+    cores = {}
+    for lib in threadpool_info():
+        if lib.get("internal_api") == "openblas":
+            path = Path(lib.get("filepath", "")).as_posix()
+            owner = next((name for name in ("numpy", "scipy") if f"/{name}.libs/" in path), path)
+            cores[owner] = lib.get("architecture")
+    return json.dumps(cores, sort_keys=True)
+
+
+def load_golden() -> tuple[dict[str, np.ndarray], str, str]:
+    """The recorded rollouts, the numpy dispatch and the OpenBLAS kernels they were recorded with."""
     with np.load(GOLDEN) as f:
         golden = {k: f[k] for k in f.files}
-    return golden, str(golden.pop(DISPATCH_KEY))
+    return golden, str(golden.pop(DISPATCH_KEY)), str(golden.pop(BLAS_KEY, "unknown"))
 
 
 @pytest.fixture(scope="module")
@@ -125,27 +154,32 @@ def recorded():
 
 
 def test_golden_file_covers_every_registered_id():
-    golden, dispatch = load_golden()
+    golden, dispatch, blas = load_golden()
     assert set(json.loads(dispatch)) == set(DISPATCHED)
+    assert set(json.loads(blas)) == {"numpy", "scipy"}
     for env_id in ENV_IDS:
         assert f"vector|{env_id}" in golden and f"single|{env_id}|s0|steps" in golden
 
 
 def test_the_recording_lifts_and_tips_supports():
     # the pinned rollouts exercise the stability classes, not only quiet holds
-    golden, _ = load_golden()
+    golden, _, _ = load_golden()
     classes = np.concatenate([golden[k][:, 42 + 4] for k in golden if k.endswith("steps")])
     assert {0.0, 1.0, 2.0} <= set(np.unique(classes))
 
 
-def exact_keys(golden: dict, recorded: dict, same_machine: bool) -> set[str]:
+def exact_keys(golden: dict, recorded: dict, same_numpy: bool, same_blas: bool) -> set[str]:
     """The rollouts that must equal the recording to the last bit: all of them where numpy dispatches
-    as on the recording machine; elsewhere every single-env episode whose drawn parameters (its
-    reset row: observation, load, stiffnesses, start and goal) came out bit-equal, since the
-    compiled physics gives the same bits on every CPU. The batched rollouts record no draws."""
-    if same_machine:
+    and OpenBLAS runs as on the recording machine; where only numpy dispatches otherwise, every
+    single-env episode whose drawn parameters (its reset row: observation, load, stiffnesses, start
+    and goal) came out bit-equal, since the compiled physics gives the same bits on every CPU (the
+    batched rollouts record no draws); where OpenBLAS runs other kernels, none (the start state is
+    solved through it, and it is not in the reset row)."""
+    if same_numpy and same_blas:
         return set(golden)
     keys = set()
+    if not same_blas:
+        return keys
     for key in golden:
         if key.startswith("single|") and key.endswith("|reset") and np.array_equal(recorded[key], golden[key]):
             keys |= {key, key[: -len("reset")] + "steps"}
@@ -163,21 +197,42 @@ def compare(key: str, got: np.ndarray, want: np.ndarray, exact: bool) -> None:
 
 
 def test_rollouts_are_bit_identical_to_the_recording(recorded):
-    golden, dispatch = load_golden()
+    golden, dispatch, blas = load_golden()
     assert sorted(golden) == sorted(recorded)
-    here = numpy_dispatch()
-    exact = exact_keys(golden, recorded, dispatch == here)
+    here, blas_here = numpy_dispatch(), blas_cores()
+    exact = exact_keys(golden, recorded, dispatch == here, blas == blas_here)
     for key, want in golden.items():
         compare(key, recorded[key], want, key in exact)
     if len(exact) < len(golden):
         warnings.warn(f"golden rollouts: {len(exact)} of {len(golden)} compared bit for bit, the others to "
-                      f"rtol {CROSS_MACHINE_RTOL} (numpy dispatch here {here}, recorded {dispatch})", stacklevel=1)
+                      f"rtol {CROSS_MACHINE_RTOL} (numpy dispatch here {here}, recorded {dispatch}; OpenBLAS "
+                      f"kernels here {blas_here}, recorded {blas})", stacklevel=1)
+
+
+def test_which_rollouts_must_be_bit_equal_follows_both_fingerprints():
+    # a toy recording: one single-env episode whose draws came out equal, one whose did not
+    same, other = np.zeros(3), np.ones(3)
+    golden = {"single|A|s0|reset": same, "single|A|s0|steps": same, "single|B|s0|reset": same,
+              "single|B|s0|steps": same, "vector|A": same}
+    recorded = dict(golden, **{"single|B|s0|reset": other})
+    assert exact_keys(golden, recorded, True, True) == set(golden)
+    assert exact_keys(golden, recorded, False, True) == {"single|A|s0|reset", "single|A|s0|steps"}
+    assert exact_keys(golden, recorded, True, False) == set()
+    assert exact_keys(golden, recorded, False, False) == set()
+
+
+def test_this_machines_openblas_kernels_are_known():
+    # the fingerprint names the kernels of both OpenBLAS copies (else every machine would look unlike
+    # the recording and nothing would be compared bit for bit)
+    pytest.importorskip("threadpoolctl")
+    cores = json.loads(blas_cores())
+    assert set(cores) == {"numpy", "scipy"} and all(isinstance(v, str) and v for v in cores.values())
 
 
 def test_both_comparisons_catch_a_changed_rollout(recorded):
     # neither branch is vacuous: the exact one fails a change of one ulp, the tolerated one a change
     # of 3e-7 (and lets the cross-machine rounding, 3.6e-11 at most, through)
-    golden, _ = load_golden()
+    golden, _, _ = load_golden()
     key = "single|TruckCrane/Slew-v0|s0|steps"
     want = golden[key]
     one_ulp = want.copy()
@@ -198,5 +253,6 @@ if __name__ == "__main__":
     if sys.argv[1:] != ["--regenerate"]:
         sys.exit("usage: python tests/test_golden_rollouts.py --regenerate")
     GOLDEN.parent.mkdir(exist_ok=True)
-    np.savez_compressed(GOLDEN, **record(), **{DISPATCH_KEY: np.array(numpy_dispatch())})
+    np.savez_compressed(GOLDEN, **record(), **{DISPATCH_KEY: np.array(numpy_dispatch()),
+                                               BLAS_KEY: np.array(blas_cores())})
     print(f"wrote {GOLDEN}")
