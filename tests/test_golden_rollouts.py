@@ -22,16 +22,21 @@ recording machine (a 2-vCPU Xeon, Skylake-AVX512). Two such choices are in the r
 
 The recording stores both choices (``numpy_dispatch``, from ``numpy.lib.introspect.opt_func_info``;
 ``blas_cores``, from ``threadpoolctl``). Where this machine's are the same, the rollouts must equal
-the recording to the last bit. Where only numpy's differ, the single-env episodes whose drawn
-parameters came out bit-equal still must (the compiled physics gives the same bits on every CPU);
-where OpenBLAS's differ, none must. The others equal it to ``CROSS_MACHINE_RTOL`` (episode lengths,
-done flags and stability classes still exactly), with a warning that says how many were compared
-which way.
+the recording to the last bit. Where only OpenBLAS's differ and this CPU can run the recording's
+kernels, a second test records the rollouts again in a new process with ``OPENBLAS_CORETYPE`` set to
+them, and those must equal the recording to the last bit. Where only numpy's differ, the single-env
+episodes whose drawn parameters came out bit-equal still must (the compiled physics gives the same
+bits on every CPU); where OpenBLAS's differ, none must. The others equal it to
+``CROSS_MACHINE_RTOL`` (episode lengths, done flags and stability classes still exactly), with a
+warning that says how many were compared which way.
 """
+
 from __future__ import annotations
 
 import json
 import math
+import os
+import subprocess
 import sys
 import warnings
 from pathlib import Path
@@ -141,6 +146,41 @@ def blas_cores() -> str:
     return json.dumps(cores, sort_keys=True)
 
 
+#: CPU flags (/proc/cpuinfo) that OpenBLAS's kernel sets need, to run the recording's kernels on
+#: another CPU (``OPENBLAS_CORETYPE``)
+CORE_FLAGS = {"SkylakeX": {"avx512f", "avx512cd", "avx512bw", "avx512dq", "avx512vl"},
+              "Haswell": {"avx2", "fma"}}
+
+
+def cpu_flags() -> set[str]:
+    """This CPU's feature flags (Linux), else an empty set."""
+    try:
+        text = Path("/proc/cpuinfo").read_text()
+    except OSError:
+        return set()
+    line = next((line for line in text.splitlines() if line.startswith("flags")), "flags :")
+    return set(line.split(":", 1)[1].split())
+
+
+def record_with_kernels(blas: str, out: Path) -> dict[str, np.ndarray] | None:
+    """The rollouts recorded in a new process whose OpenBLAS copies run the kernels ``blas`` (a
+    recording's fingerprint) through ``OPENBLAS_CORETYPE``; None where the copies ran different
+    kernels, this CPU lacks what they need, or OpenBLAS did not take the variable."""
+    try:
+        cores = set(json.loads(blas).values())
+    except ValueError:
+        return None
+    core = cores.pop() if len(cores) == 1 else None
+    if core not in CORE_FLAGS or not CORE_FLAGS[core] <= cpu_flags():
+        return None
+    subprocess.run([sys.executable, str(Path(__file__).resolve()), "--record", str(out)], check=True,
+                   env={**os.environ, "OPENBLAS_CORETYPE": core}, timeout=900)
+    with np.load(out) as f:
+        again = {k: f[k] for k in f.files}
+    again.pop(DISPATCH_KEY)
+    return again if str(again.pop(BLAS_KEY)) == blas else None
+
+
 def load_golden() -> tuple[dict[str, np.ndarray], str, str]:
     """The recorded rollouts, the numpy dispatch and the OpenBLAS kernels they were recorded with."""
     with np.load(GOLDEN) as f:
@@ -209,6 +249,23 @@ def test_rollouts_are_bit_identical_to_the_recording(recorded):
                       f"kernels here {blas_here}, recorded {blas})", stacklevel=1)
 
 
+def test_rollouts_with_the_recordings_openblas_kernels_are_bit_identical(tmp_path):
+    # where only OpenBLAS's kernels differ from the recording's (numpy dispatching alike), the same
+    # rollouts in a process that runs the recording's kernels must be the recording to the last bit
+    # (the compiled physics, compiled for this CPU, included)
+    golden, dispatch, blas = load_golden()
+    if blas == blas_cores():
+        pytest.skip("OpenBLAS runs the recording's kernels here: the test above compares bit for bit")
+    if dispatch != numpy_dispatch():
+        pytest.skip("numpy dispatches unlike the recording here: the draws differ in the last bit anyway")
+    again = record_with_kernels(blas, tmp_path / "rollouts.npz")
+    if again is None:
+        pytest.skip(f"cannot run OpenBLAS's recorded kernels {blas} on this CPU")
+    assert sorted(again) == sorted(golden)
+    for key, want in golden.items():
+        compare(key, again[key], want, exact=True)
+
+
 def test_which_rollouts_must_be_bit_equal_follows_both_fingerprints():
     # a toy recording: one single-env episode whose draws came out equal, one whose did not
     same, other = np.zeros(3), np.ones(3)
@@ -249,10 +306,19 @@ def test_both_comparisons_catch_a_changed_rollout(recorded):
         compare(key, shorter, want, exact=False)
 
 
+def _write(path: Path) -> None:
+    np.savez_compressed(path, **record(), **{DISPATCH_KEY: np.array(numpy_dispatch()),
+                                             BLAS_KEY: np.array(blas_cores())})
+
+
 if __name__ == "__main__":
-    if sys.argv[1:] != ["--regenerate"]:
-        sys.exit("usage: python tests/test_golden_rollouts.py --regenerate")
-    GOLDEN.parent.mkdir(exist_ok=True)
-    np.savez_compressed(GOLDEN, **record(), **{DISPATCH_KEY: np.array(numpy_dispatch()),
-                                               BLAS_KEY: np.array(blas_cores())})
-    print(f"wrote {GOLDEN}")
+    # --regenerate: the recording itself; --record PATH: the same rollouts and fingerprints to PATH
+    # (record_with_kernels' new process)
+    if sys.argv[1:] == ["--regenerate"]:
+        GOLDEN.parent.mkdir(exist_ok=True)
+        _write(GOLDEN)
+        print(f"wrote {GOLDEN}")
+    elif len(sys.argv) == 3 and sys.argv[1] == "--record":
+        _write(Path(sys.argv[2]))
+    else:
+        sys.exit("usage: python tests/test_golden_rollouts.py --regenerate | --record PATH")
