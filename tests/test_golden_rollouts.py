@@ -217,9 +217,9 @@ def exact_keys(golden: dict, recorded: dict, same_numpy: bool, same_blas: bool) 
     solved through it, and it is not in the reset row)."""
     if same_numpy and same_blas:
         return set(golden)
-    keys = set()
     if not same_blas:
-        return keys
+        return set()
+    keys = set()
     for key in golden:
         if key.startswith("single|") and key.endswith("|reset") and np.array_equal(recorded[key], golden[key]):
             keys |= {key, key[: -len("reset")] + "steps"}
