@@ -50,9 +50,9 @@ def test_sessions_swap_cores_every_session_and_the_launch_order_every_pair(monke
     result = AB.compare(Path("A"), Path("B"), sessions=8, rounds=2)
     probe = [(c, f) for c, f, is_probe, barrier in calls if is_probe and barrier]
     model = [(c, f) for c, f, is_probe, barrier in calls if not is_probe and not barrier]
+    # each core-swapped pair has one launch order, and both orders are there equally often
     expected = [(0, True), (1, True), (0, False), (1, False)] * 2
     assert probe == expected and model == expected and len(calls) == 16
-    # each core-swapped pair has one launch order, and both orders are there equally often
     assert result["single"]["ratio"] == 2.0 and result["vec"]["ratio"] == 4.0 and result["model"]["ratio"] == 3.0
     assert len(result["vec"]["ratio_per_pair"]) == 4
 
