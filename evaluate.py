@@ -116,18 +116,17 @@ def evaluate(args, argv: list[str]) -> dict[str, dict[str, Any]]:
     from agents.report import check_report_dir, figure_episode, write_report
     from agents.runs import check_env_kwargs, parse_key_values
     from agents.video import video_report
-    from crane_env.envs import ENV_IDS
-    from crane_env.envs.registration import MANOEUVRE_IDS
+    from crane_env.envs.registry import ENVIRONMENTS
 
     if args.seed < 0:
         raise UserError(f"--seed must be >= 0, got {args.seed}")
     if not (math.isfinite(args.settle) and 0 < args.settle <= MAX_SETTLE):
         raise UserError(f"--settle must be a number of seconds in (0, {MAX_SETTLE:g}], got {args.settle}")
-    if args.env in MANOEUVRE_IDS:
+    if args.env not in ENVIRONMENTS:
+        raise UserError(f"unknown environment id {args.env!r}; crane_env provides: {', '.join(ENVIRONMENTS)}")
+    if ENVIRONMENTS[args.env].level == "manoeuvre":
         raise UserError(f"{args.env} is manoeuvre-level (one manoeuvre per episode): evaluate its runs on the "
-                        f"step-level task, --env {MANOEUVRE_IDS[args.env]}")
-    if args.env not in ENV_IDS:
-        raise UserError(f"unknown environment id {args.env!r}; crane_env provides: {', '.join(ENV_IDS)}")
+                        f"step-level task, --env {ENVIRONMENTS[args.env].step_id}")
     env_kwargs = check_env_kwargs(args.env, parse_key_values(args.env_kwargs, "--env-kwargs"), "--env-kwargs")
     out = Path(args.out) if args.out else None
     if out is not None:

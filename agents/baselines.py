@@ -52,15 +52,10 @@ from crane_env.control.planning import (
     zv_shaper,
     zvd_shaper,
 )
-from crane_env.envs.config import SLEW_TASKS
 from crane_env.envs.observation import decode_observation
 from crane_env.physics.cases import SLEW_RATE_PAPER, paper_profile
 from crane_env.physics.model import CraneModel
 from crane_env.physics.params import CraneParams
-
-#: drives each task moves (indices into theta1, theta2, eta1, eta2)
-TASK_DRIVES = {"slew": (0,), "slew_safe": (0,), "luff": (1,), "telescope": (2,), "hoist": (3,),
-               "pick_and_place": (0, 1, 3)}
 
 
 def _paper_rates() -> tuple[np.ndarray, np.ndarray]:
@@ -86,6 +81,8 @@ class _EnvView:
         self.setup = setup
         self.config = setup.config
         self.task = setup.task
+        #: the task's type (crane_env.envs.tasks): its drives, whether it slews
+        self.task_type = setup.task_type
         self.params: CraneParams = setup.params
         self.dt = self.config.dt
         self.vmax = self.config.limits.rates
@@ -129,7 +126,7 @@ class ProfilePolicy:
         shaper = self.shaper(obs)
         current = current_drives(obs)
         action = np.zeros(4)
-        for j in TASK_DRIVES[self.env.task]:
+        for j in self.env.task_type.drives:
             action[j] = self._drive_command(j, goal[j] - start[j], goal[j] - current[j], k, shaper)
         return action
 
@@ -172,7 +169,7 @@ class BrakingFeedback:
         self.beta = float(beta)
         self.approach_time = float(approach_time)
         # the slew task: slew, and hold radius and height with luff and hoist (see above)
-        self.drives = (0, 1, 3) if self.env.task in SLEW_TASKS else TASK_DRIVES[self.env.task]
+        self.drives = (0, 1, 3) if self.env.task_type.slews else self.env.task_type.drives
         tol = self.env.config.tolerance
         # goal tolerance per drive in its own unit (radius and height tolerances for the lengths,
         # through the boom length for the boom angle)
@@ -185,7 +182,7 @@ class BrakingFeedback:
         single = obs.ndim == 1
         batch = obs.reshape(-1, obs.shape[-1])
         err = np.zeros((batch.shape[0], 4))
-        if self.env.task in SLEW_TASKS:
+        if self.env.task_type.slews:
             # errors straight from the observation (vectorised: the demonstrator of behaviour cloning)
             d = decode_observation(batch, self.env.config)
             err[:, 0] = d["goal_error"][:, 0]
@@ -236,7 +233,7 @@ def drive_moves(env: _EnvView, obs) -> tuple[np.ndarray, np.ndarray]:
     error. Drives a task does not move keep their current values.
     """
     setup = env.setup
-    task = env.task
+    drives = env.task_type.drives
     th2, e1, e2 = float(obs["theta2"]), float(obs["eta1"]), float(obs["eta2"])
     th1_now = float(obs["theta1"])
     e_th, e_r, e_h = (float(v) for v in obs["goal_error"])
@@ -248,13 +245,13 @@ def drive_moves(env: _EnvView, obs) -> tuple[np.ndarray, np.ndarray]:
     start = np.array([th1_goal - d_th, th2, e1, e2])
     goal = np.array([th1_goal, th2, e1, e2])
     lo, hi = env.config.position_limits
-    if task in ("luff", "pick_and_place"):
+    if 1 in drives:
         start[1] = setup.boom_angle_for_radius(r_start, e1)
         goal[1] = setup.boom_angle_for_radius(r_goal, e1)
-    if task == "telescope":
+    if 2 in drives:
         start[2] = setup.boom_length_for_radius(r_start, th2)
         goal[2] = setup.boom_length_for_radius(r_goal, th2)
-    if task in ("hoist", "pick_and_place"):
+    if 3 in drives:
         for arr, h in ((start, h_start), (goal, h_goal)):
             u = np.array([0.0, arr[1], arr[2], 0.0])
             arr[3] = setup.hook_height(u) - h  # tip height minus hook height
@@ -320,8 +317,8 @@ class BringInProfile(ProfilePolicy):
 
     def __init__(self, env, target_utilisation: float = 0.65, overlap: float = math.radians(60.0)):
         super().__init__(env)
-        if self.env.task not in SLEW_TASKS:
-            raise ValueError(f"BringInProfile is defined for the slew tasks {SLEW_TASKS}, not {self.env.task!r}")
+        if not self.env.task_type.slews:
+            raise ValueError(f"BringInProfile is defined for the slewing tasks, not {self.env.task!r}")
         self.target = float(target_utilisation)
         self.overlap = float(overlap)
 
@@ -379,8 +376,8 @@ class LoadMomentIndicator(BrakingFeedback):
     def __init__(self, env, u_target: float = 0.6, u_stop: float = 1.0, min_slew: float = 0.02,
                  band: float = 0.1, beta: float = 0.6, release: float = math.radians(25.0)):
         super().__init__(env, beta=beta)
-        if self.env.task not in SLEW_TASKS:
-            raise ValueError(f"the lmi baseline is defined for the slew tasks {SLEW_TASKS}, not {self.env.task!r}")
+        if not self.env.task_type.slews:
+            raise ValueError(f"the lmi baseline is defined for the slewing tasks, not {self.env.task!r}")
         for what, v, lo, hi in (("u_target", u_target, 0.0, 10.0), ("min_slew", min_slew, 0.0, 1.0),
                                 ("band", band, 0.0, 10.0)):
             if not (isinstance(v, (int, float)) and lo < v <= hi):

@@ -39,8 +39,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from crane_env.control.manoeuvre import N_PARAMS, Manoeuvre, ManoeuvreReplay
-from crane_env.envs.config import SLEW_TASKS
-from crane_env.envs.tasks import episode_options
+from crane_env.envs.setup import episode_options
 from crane_env.physics.validation import number
 
 VARIANTS = ("clean", "one-lift")
@@ -72,11 +71,11 @@ class OracleResult:
 
 def simulate(vec_env, options: list[dict], z, cutoff=None) -> dict[str, np.ndarray]:
     """Run manoeuvre z[i] (n, 6) of the episode ``options[i]`` on crane i of the batched env (n =
-    num_envs), :func:`crane_env.envs.manoeuvre_env.fly` from a reset to those episodes. ``cutoff``
+    num_envs), :func:`crane_env.control.flight.fly` from a reset to those episodes. ``cutoff``
     (n,) [s]: stop once every crane is done or past its cutoff (a crane past it counts as unfinished).
     Per crane: success, time [s], worst class, lifted periods (``lifted``), the smallest support force
     as a share of W / 4 (``min_share``)."""
-    from crane_env.envs.manoeuvre_env import fly
+    from crane_env.control.flight import fly
 
     z = np.atleast_2d(z)
     N = vec_env.num_envs
@@ -169,8 +168,8 @@ def plan_episodes(setup, episodes: list[dict], variant: str = "clean", settings:
 
     if variant not in VARIANTS:
         raise ValueError(f"oracle variant = {variant!r}; allowed: {', '.join(VARIANTS)}")
-    if setup.task not in SLEW_TASKS:
-        raise ValueError(f"the oracle plans slews (tasks {SLEW_TASKS}), not {setup.task!r}")
+    if not setup.task_type.slews:
+        raise ValueError(f"the oracle plans slews, not the task {setup.task!r}")
     margin = check_margin(margin, variant)
     st = settings or OracleSettings()
     limit = setup.config.time_limit
@@ -228,8 +227,8 @@ class OraclePolicy:
             raise ValueError("the oracle needs a crane_env environment")
         if variant not in VARIANTS:
             raise ValueError(f"oracle variant = {variant!r}; allowed: {', '.join(VARIANTS)}")
-        if base.setup.task not in SLEW_TASKS:
-            raise ValueError(f"the oracle plans slews (tasks {SLEW_TASKS}), not {base.setup.task!r}")
+        if not base.setup.task_type.slews:
+            raise ValueError(f"the oracle plans slews, not the task {base.setup.task!r}")
         self.base = base
         self.variant = variant
         self.margin = check_margin(margin, variant)

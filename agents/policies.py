@@ -143,12 +143,13 @@ def run_spec(spec: str, run_dir: Path, which: str, env_id: str) -> PolicySpec:
     what = f"--policy {spec}"
     params = None if (run_dir / CONFIG).is_file() else zoo_params_folder(run_dir)
     cfg = read_run(run_dir, what) if params is None else read_zoo_run(run_dir, params, what)
-    from crane_env.envs.registration import MANOEUVRE_IDS
+    from crane_env.envs.registry import ENVIRONMENTS
 
     trained_on = cfg["env_id"]
-    manoeuvre_level = trained_on in MANOEUVRE_IDS
-    if (MANOEUVRE_IDS[trained_on] if manoeuvre_level else trained_on) != env_id:
-        step_id = MANOEUVRE_IDS.get(trained_on, trained_on)
+    trained = ENVIRONMENTS.get(trained_on)
+    manoeuvre_level = trained is not None and trained.level == "manoeuvre"
+    step_id = trained.step_id if trained is not None else trained_on
+    if step_id != env_id:
         raise UserError(f"{what}: the run was trained on {trained_on}, not {env_id} (pass --env {step_id})")
     cls = algo_class(str(cfg["algo"]).lower())
     if params is None:
@@ -182,7 +183,7 @@ def run_spec(spec: str, run_dir: Path, which: str, env_id: str) -> PolicySpec:
                             f"{env_id} gives {env.observation_space.shape}")
         details["timesteps"] = int(model.num_timesteps)
         if manoeuvre_level:
-            from crane_env.envs.manoeuvre_env import ManoeuvrePolicy
+            from .manoeuvre import ManoeuvrePolicy
 
             return ManoeuvrePolicy(env, TrainedPolicy(model, vecnorm))
         return TrainedPolicy(model, vecnorm)

@@ -148,12 +148,16 @@ def parse_key_values(items: list[str] | None, what: str) -> dict[str, Any]:
 def env_arguments(env_id: str) -> list[str]:
     """The keyword arguments a crane_env id takes (``gym.make(env_id, **kwargs)``), but ``task`` (the
     id's own) and ``render_mode`` (not a condition of the crane)."""
-    from crane_env.envs.crane import TruckCraneEnv, make_setup
-    from crane_env.envs.manoeuvre_env import MANOEUVRE_IDS, ManoeuvreEnv
+    from dataclasses import fields
 
-    names = [*inspect.signature(TruckCraneEnv.__init__).parameters, *inspect.signature(make_setup).parameters]
-    if env_id in MANOEUVRE_IDS:
-        names += list(inspect.signature(ManoeuvreEnv.__init__).parameters)
+    from crane_env.envs.crane import TruckCraneEnv
+    from crane_env.envs.manoeuvre_env import ManoeuvreRewards
+    from crane_env.envs.registry import entry
+    from crane_env.envs.setup import SETUP_ARGUMENTS
+
+    names = [*inspect.signature(TruckCraneEnv.__init__).parameters, *SETUP_ARGUMENTS]
+    if entry(env_id).level == "manoeuvre":
+        names += [f.name for f in fields(ManoeuvreRewards)]
     return sorted({n for n in names if n not in ("self", "task", "kwargs", "render_mode")})
 
 
@@ -314,9 +318,10 @@ SCHEDULE_DEFAULTS = {"step": (100_000, 1000, 50_000), "manoeuvre": (4_096, 256, 
 
 def schedule_defaults(env_id: str) -> tuple[int, int, int]:
     """(eval_freq, eval_episodes, checkpoint_freq) of ``env_id`` when the command line gives none."""
-    from crane_env.envs.registration import MANOEUVRE_IDS
+    from crane_env.envs.registry import ENVIRONMENTS
 
-    return SCHEDULE_DEFAULTS["manoeuvre" if env_id in MANOEUVRE_IDS else "step"]
+    level = ENVIRONMENTS[env_id].level if env_id in ENVIRONMENTS else "step"
+    return SCHEDULE_DEFAULTS["manoeuvre" if level == "manoeuvre" else "step"]
 
 
 def build_config(env_id: str, algo: str, *, config: str | Path | None = None, timesteps: int | None = None,
@@ -330,10 +335,9 @@ def build_config(env_id: str, algo: str, *, config: str | Path | None = None, ti
     written (the environment and the demonstrator are built once to check them)."""
     import gymnasium as gym
 
-    from crane_env.envs import ENV_IDS
-    from crane_env.envs.registration import MANOEUVRE_IDS
+    from crane_env.envs.registry import ENVIRONMENTS
 
-    ids = [*ENV_IDS, *MANOEUVRE_IDS]
+    ids = list(ENVIRONMENTS)
     if env_id not in ids:  # another package's id would not run on the crane's vector env
         raise UserError(f"unknown environment id {env_id!r}; crane_env provides: {', '.join(ids)}")
     algo = algo.lower()

@@ -31,7 +31,7 @@ environment with few cranes against the same cranes as single environments stepp
 (``small_batch_ms``: medians of ``--repeats`` interleaved rounds, and ``ratio``, the median of the
 per-round ratios batched / one by one; the single environments replay the batched cranes' episodes,
 so both do the same physics), with ``--contend`` while a competing process keeps one core
-busy. Batches below ``crane_env.envs.tasks.PARALLEL_MIN_CRANES`` use the serial kernels.
+busy. Batches below ``crane_env.envs.setup.PARALLEL_MIN_CRANES`` use the serial kernels.
 """
 
 from __future__ import annotations
@@ -48,7 +48,7 @@ import numpy as np
 import crane_env  # noqa: F401  (registers the ids)
 from crane_env.envs import core as C
 from crane_env.envs.config import CONTROL_PERIOD
-from crane_env.envs.tasks import episode_options
+from crane_env.envs.setup import episode_options
 
 ENV_ID = "TruckCrane/Slew-v0"
 
@@ -69,17 +69,17 @@ def _single_env(env_id: str, steps: int, seed: int = 0):
 
 def time_single(env, actions) -> tuple[float, int]:
     """(env.step calls per second, RK4 right-hand-side evaluations) over ``actions``."""
-    crane = getattr(env.unwrapped, "_ep", None)
+    base = env.unwrapped
     rhs = 0
-    per_step = 4 * int(crane[0, C.EP_NSUB]) if crane is not None else 0
+    per_step = 4 * base.substeps_per_period if hasattr(base, "substeps_per_period") else 0
     t0 = time.perf_counter()
     for a in actions:
         _, _, term, trunc, _ = env.step(a)
         rhs += per_step
         if term or trunc:
             env.reset()
-            if crane is not None:
-                per_step = 4 * int(crane[0, C.EP_NSUB])
+            if per_step:
+                per_step = 4 * base.substeps_per_period
     return len(actions) / (time.perf_counter() - t0), rhs
 
 
@@ -105,7 +105,8 @@ def _vector_env(env_id: str, num_envs: int, seed: int = 0, **kwargs):
 
 def time_vector(envs, actions, steps: int) -> tuple[float, int]:
     """(environment steps per second, RK4 right-hand-side evaluations) over ``steps`` batched steps."""
-    crane = getattr(envs.unwrapped, "_EP", None)
+    engine = getattr(envs.unwrapped, "engine", None)
+    crane = engine.EP if engine is not None else None
     rhs = 0
     t0 = time.perf_counter()
     for k in range(steps):

@@ -279,12 +279,12 @@ def _actuators(UP, UDP, AP, cfg, calls):
 
 
 @njit(cache=False)
-def _observation(XP, UP, UDP, ep, P, cfg, cap, forces, obs, calls):
+def _observation(XP, UP, UDP, ep, P, cfg, cap, chart, forces, obs, calls):
     acc = 0.0
     n = XP.shape[0]
     for c in range(calls):
         r = c % n
-        C.observe(XP[r], UP[r], UDP[r], ep, P, cfg, cap, forces, obs)
+        C.observe(XP[r], UP[r], UDP[r], ep, P, cfg, cap, chart, forces, obs)
         acc += obs[3]
     return acc
 
@@ -302,7 +302,7 @@ def _reward(UP, UDP, ep, P, cfg, calls):
 
 
 @njit(cache=False)
-def _crane_step(XP, UP, UDP, AP, EP0, P, cfg, cap, calls, work, diag, obs, out):
+def _crane_step(XP, UP, UDP, AP, EP0, P, cfg, cap, chart, calls, work, diag, obs, out):
     acc = 0.0
     n = XP.shape[0]
     x = np.empty(10)
@@ -315,7 +315,7 @@ def _crane_step(XP, UP, UDP, AP, EP0, P, cfg, cap, calls, work, diag, obs, out):
         u[:] = UP[r]
         ud[:] = UDP[r]
         ep[:] = EP0
-        C.crane_step(x, u, ud, AP[r], ep, P, cfg, cap, work, diag, obs, out)
+        C.crane_step(x, u, ud, AP[r], ep, P, cfg, cap, chart, work, diag, obs, out)
         acc += out[0]
     return acc
 
@@ -330,19 +330,20 @@ def record(periods: int, seed: int = 0):
     rng = np.random.default_rng(seed)
     acts = rng.uniform(-1, 1, size=(periods, 4))
     XP, UP, UDP, UDDP, AP = [], [], [], [], []
+    eng = env.engine
     for a in acts:
-        XP.append(env._x[0].copy())
-        UP.append(env._u[0].copy())
-        UDP.append(env._ud[0].copy())
+        XP.append(eng.X[0].copy())
+        UP.append(eng.U[0].copy())
+        UDP.append(eng.UD[0].copy())
         AP.append(a)
         udd = np.empty(6)
-        C.actuate(env._u[0].copy(), env._ud[0].copy(), a, env._cfg, udd)
+        C.actuate(eng.U[0].copy(), eng.UD[0].copy(), a, env.setup.cfg, udd)
         UDDP.append(udd)
         _, _, term, trunc, _ = env.step(a)
         if term or trunc:
             break
     XP, UP, UDP, UDDP, AP = (np.array(v) for v in (XP, UP, UDP, UDDP, AP))
-    n_sub = int(env._ep[0, C.EP_NSUB])
+    n_sub = env.substeps_per_period
     h = env.config.dt / n_sub
     # states at stage times: the period's start state with the stage table's operating values
     U = np.empty((2 * n_sub + 1, it.TABLE_COLS))
@@ -357,9 +358,9 @@ def record(periods: int, seed: int = 0):
 
 def profile(calls: int, repeats: int, periods: int) -> dict:
     env, d = record(periods)
-    P = env._P[0].copy()
-    cfg, cap = env._cfg, env._cap
-    ep = env._ep[0].copy()
+    P = env.engine.P[0].copy()
+    cfg, cap, chart = env.setup.cfg, env.setup.cap, env.setup.chart_array
+    ep = env.engine.EP[0].copy()
     XS, US = d["XS"], d["US"]
     scratch = eq.make_scratch()
     M = np.empty((5, 5))
@@ -373,7 +374,7 @@ def profile(calls: int, repeats: int, periods: int) -> dict:
         MS[r], FS[r] = M, f
     work = it.make_work(d["n_sub"])
     diag = np.zeros(it.DIAG_SIZE)
-    obs = np.zeros(C.OBS_SIZE, dtype=np.float32)
+    obs = np.zeros(env.setup.observation_size, dtype=np.float32)
     out = np.zeros(C.O_SIZE)
     forces = np.ones(4) * 1e4
     n_period = max(1, calls // (4 * d["n_sub"]))
@@ -408,9 +409,10 @@ def profile(calls: int, repeats: int, periods: int) -> dict:
         "step_period_refcounted": (lambda k: _period_rc(d["XP"], d["UP"], d["UDP"], d["UDDP"], P, d["h"], d["n_sub"], k,
                                                         work, diag), n_period),
         "actuators": (lambda k: _actuators(d["UP"], d["UDP"], d["AP"], cfg, k), calls),
-        "observation": (lambda k: _observation(d["XP"], d["UP"], d["UDP"], ep, P, cfg, cap, forces, obs, k), calls),
+        "observation": (lambda k: _observation(d["XP"], d["UP"], d["UDP"], ep, P, cfg, cap, chart, forces, obs, k),
+                        calls),
         "reward": (lambda k: _reward(d["UP"], d["UDP"], ep, P, cfg, k), calls),
-        "crane_step": (lambda k: _crane_step(d["XP"], d["UP"], d["UDP"], d["AP"], ep, P, cfg, cap, k, work, diag,
+        "crane_step": (lambda k: _crane_step(d["XP"], d["UP"], d["UDP"], d["AP"], ep, P, cfg, cap, chart, k, work, diag,
                                              obs, out), n_period),
     }
     for fn, _ in parts.values():  # compile

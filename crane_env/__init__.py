@@ -14,14 +14,14 @@ os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
 
 from .physics import CraneModel, CraneParams, OperatingProfile, SmoothRamp
 
-# the Gymnasium ids TruckCrane/Slew-v0, ... (crane_env.envs.registration.ENV_IDS); the physics alone
+# the Gymnasium ids TruckCrane/Slew-v0, ... (crane_env.envs.registry); the physics alone
 # (crane_env.physics) needs no Gymnasium
 try:
     _HAVE_GYMNASIUM = importlib.util.find_spec("gymnasium") is not None
 except ValueError:  # sys.modules["gymnasium"] = None: treated as absent
     _HAVE_GYMNASIUM = False
 if _HAVE_GYMNASIUM:
-    from .envs.registration import register_envs
+    from .envs.registry import register_envs
 
     register_envs()
 

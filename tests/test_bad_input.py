@@ -13,8 +13,10 @@ import pytest
 import crane_env.physics.model
 from crane_env.envs import core as C
 from crane_env.envs.config import ActuatorLimits, GoalTolerance, RewardWeights
-from crane_env.envs.crane import TruckCraneEnv, check_actions
-from crane_env.envs.tasks import build_cranes, build_cranes_serial
+from crane_env.envs.core import build_cranes, build_cranes_serial
+from crane_env.envs.crane import TruckCraneEnv
+from crane_env.envs.engine import check_actions
+from crane_env.envs.info import B_DONE
 from crane_env.envs.vector import TruckCraneVectorEnv
 from crane_env.physics import (
     CraneModel,
@@ -24,6 +26,7 @@ from crane_env.physics import (
     SimulationDiverged,
     SmoothRamp,
 )
+from crane_env.physics.equations import N_X
 from crane_env.physics.validation import InputTypeError, number
 
 DEG = math.pi / 180.0
@@ -435,11 +438,13 @@ def test_step_before_reset_refused_in_both_envs():
 
 
 def test_far_goal_angle_keeps_observation_inside_space():
-    """Issue 9 item 4: observation 29 ((goal - start) / pi) was never clipped: 318 against 100."""
+    """The task entry ((goal - start) / pi) is clipped like the other coarse entries."""
+    from crane_env.envs.observation import OBS_CLIP, entry
+
     env = TruckCraneEnv()
     _rollout_is_sane(env, options={"goal_angle": 1000.0})
     obs, _ = env.reset(seed=0, options={"goal_angle": -1000.0})
-    assert obs[C.OB_TASK_TH] == -C.OBS_CLIP
+    assert obs[entry("task").start] == -OBS_CLIP
 
 
 @pytest.mark.parametrize("name,value", [("goal_angle", 1e300), ("goal_angle", 1e308), ("start_angle", 1e17),
@@ -625,11 +630,15 @@ def test_profiles_refuse_non_numbers(make):
 # issue 9, last paragraph: small batches step in one thread, bit for bit as the parallel kernels
 # ------------------------------------------------------------------------------------------------
 def test_serial_and_parallel_kernels_agree_bit_for_bit():
+    from crane_env.envs.engine import CraneEngine
+    from crane_env.envs.setup import make_setup
+
     n = 20
-    vec = TruckCraneVectorEnv(num_envs=n, task="pick_and_place")
-    vec.reset(seed=5)
+    setup = make_setup("pick_and_place")
+    eng = CraneEngine(setup, n)
+    eng.reset_rows(np.random.default_rng(5), np.arange(n), {})
     rng = np.random.default_rng(0)
-    state = [vec._S.copy(), vec._OBS.copy()]
+    state = [eng.S.copy(), eng.OBS.copy()]
     twin = [a.copy() for a in state]
     active = np.ones(n, dtype=np.bool_)
     active[3] = False
@@ -637,18 +646,17 @@ def test_serial_and_parallel_kernels_agree_bit_for_bit():
         a = rng.uniform(-1, 1, (n, 4))
         returns = []
         for kernel, (S, O) in ((C.step_many, state), (C.step_many_serial, twin)):
-            returns.append(kernel(S, a, vec._cfg, vec._cap, O, active))
+            returns.append(kernel(S, a, setup.cfg, setup.cap, setup.chart_array, O, active))
         (F1, B1, K1, d1), (F2, B2, K2, d2) = returns
         assert np.array_equal(F1, F2, equal_nan=True) and np.array_equal(B1, B2) and np.array_equal(K1, K2)
-        assert d1 == d2 == int(B1[4].sum())
+        assert d1 == d2 == int(B1[B_DONE].sum())
     for a, b in zip(state, twin, strict=True):
         assert np.array_equal(a, b, equal_nan=True)
     # the reset kernels
-    setup = vec.setup
     draws = setup.draw(np.random.default_rng(1), n)
     outs = []
     for kernel in (build_cranes, build_cranes_serial):
-        P, X, E, ok = np.zeros((n, vec._P.shape[1])), np.zeros((n, 10)), np.zeros((n, C.EP_SIZE)), np.zeros(n, bool)
+        P, X, E, ok = np.zeros((n, eng.P.shape[1])), np.zeros((n, N_X)), np.zeros((n, C.EP_SIZE)), np.zeros(n, bool)
         p = setup.params
         kernel(setup.P_base, p.outrigger_stiffness, p.support_damping_ratio, p.bearing_damping_ratio,
                p.total_mass - p.load_mass, p.gravity, crane_env.physics.model.REFERENCE_U, draws.load, draws.c_L,
@@ -670,8 +678,10 @@ def test_batched_nan_or_inf_actions_refused_and_nothing_changes(mode):
     single = TruckCraneEnv()
     single.reset(seed=3)
     for k in range(4):  # the last one is the step after the time limit: NEXT_STEP would reset both
-        names = ("_X", "_U", "_UD", "_EP", "_OBS", "_OUT", "_DIAG", "_autoreset")
-        before = {name: getattr(venv, name).copy() for name in names}
+        def state():  # every crane's rows (state, episode, outputs), observations, autoreset bookkeeping
+            return {"S": venv.engine.S.copy(), "OBS": venv.observations(), "autoreset": venv._autoreset.copy()}
+
+        before = state()
         rng_state = venv.np_random.bit_generator.state
         if k == 3:
             assert venv._ended == (mode != "SameStep")  # NEXT_STEP: this step would reset both cranes
@@ -684,8 +694,8 @@ def test_batched_nan_or_inf_actions_refused_and_nothing_changes(mode):
             with pytest.raises(ValueError) as single_err:
                 single.step(np.asarray(bad)[1 if np.isfinite(np.asarray(bad)[0]).all() else 0])
             assert msg.split(":")[0] == str(single_err.value).split(":")[0]
-        for name, value in before.items():
-            np.testing.assert_array_equal(getattr(venv, name), value, err_msg=name)
+        for name, value in state().items():
+            np.testing.assert_array_equal(value, before[name], err_msg=name)
         assert venv.np_random.bit_generator.state == rng_state
         _, _, _, trunc, _ = venv.step(np.zeros((2, 4), np.float32))
         assert trunc.all() == (k == 2 or (k == 3 and mode == "Disabled"))

@@ -11,7 +11,8 @@ import numpy as np
 
 import crane_env  # noqa: F401  (registers the ids)
 from crane_env.envs import core as C
-from crane_env.envs.tasks import BLOCK_MIN_CRANES
+from crane_env.envs.info import B_DIVERGED
+from crane_env.envs.setup import BLOCK_MIN_CRANES
 from crane_env.physics import batch as BT
 from crane_env.physics.integrators import D_LIFTED
 
@@ -35,7 +36,7 @@ def test_blocks_equal_the_crane_by_crane_kernel_bit_for_bit():
     env = gym.make_vec("TruckCrane/Slew-v0", num_envs=n, vectorization_mode="vector_entry_point")
     ve = env.unwrapped
     env.reset(seed=5)
-    S, OBS = ve._S, ve._OBS
+    S, OBS = ve.engine.S, ve.engine.OBS
     # two cranes with a support lifted at the start, two tipping beyond the model's range (their
     # periods fail: mass matrix or divergence), the rest as drawn
     S[:2, C.S_X + 0] = -0.002
@@ -48,28 +49,28 @@ def test_blocks_equal_the_crane_by_crane_kernel_bit_for_bit():
     assert np.all(np.diff(n_sub) >= 0) and np.array_equal(np.sort(order), np.arange(n))
     assert (np.diff(starts) <= BT.BLOCK).all() and starts[-1] == n
     scratch = C.make_block_scratch()
-    cfg = ve._cfg
+    cfg, cap, chart = ve.setup.cfg, ve.setup.cap, ve.setup.chart_array
     rng = np.random.default_rng(0)
     lifted = failed = 0
     for _ in range(12):
         A = rng.uniform(-1.0, 1.0, (n, 4))
         active = rng.uniform(size=n) < 0.9
-        r1 = C.step_many_blocks(S, A, cfg, ve._cap, OBS, active, scratch)
-        r2 = C.step_many_serial(S2, A, cfg, ve._cap, OBS2, active)
+        r1 = C.step_many_blocks(S, A, cfg, cap, chart, OBS, active, scratch)
+        r2 = C.step_many_serial(S2, A, cfg, cap, chart, OBS2, active)
         for x, y in zip(r1[:3], r2[:3], strict=True):
             assert _same(x, y)
         assert r1[3] == r2[3]
         assert _same(S[:, : C.S_SIZE], S2[:, : C.S_SIZE]) and _same(OBS, OBS2)
         lifted += int((S[:, C.S_DIAG + D_LIFTED] >= 1.0).sum())
-        failed += int(r1[1][3].sum())
+        failed += int(r1[1][B_DIVERGED].sum())
     assert lifted > 0 and failed >= 2  # the cases above were exercised
 
 
 def test_batched_env_in_blocks_steps_as_crane_by_crane():
     n = BLOCK_MIN_CRANES
     envs = [gym.make_vec("TruckCrane/Slew-v0", num_envs=n, vectorization_mode="vector_entry_point") for _ in "ab"]
-    assert envs[0].unwrapped._block_scratch is not None
-    envs[1].unwrapped._block_scratch = None  # the crane-by-crane kernel
+    assert envs[0].unwrapped.engine.kernel == "blocks"
+    envs[1].unwrapped.engine.kernel = "parallel"  # the crane-by-crane kernel
     outs = [env.reset(seed=11) for env in envs]
     assert _same(outs[0][0], outs[1][0])
     rng = np.random.default_rng(1)
@@ -85,7 +86,7 @@ def test_batched_env_in_blocks_steps_as_crane_by_crane():
     assert ended > 0
     # a pickled copy (a new process would compile the block kernel at unpickling) steps the same
     clone = pickle.loads(pickle.dumps(envs[0].unwrapped))
-    assert clone._block_scratch is not None
+    assert clone.engine.kernel == "blocks"
     for _ in range(3):
         a = rng.uniform(-1.0, 1.0, (n, 4)).astype(np.float32)
         (o1, r1, *_), (o2, r2, *_) = envs[0].step(a), clone.step(a)
@@ -102,7 +103,7 @@ def test_lanes_beyond_the_small_angles_series_step_as_the_scalar_path():
     env = gym.make_vec("TruckCrane/Slew-v0", num_envs=BT.BLOCK, vectorization_mode="vector_entry_point")
     ve = env.unwrapped
     env.reset(seed=2)
-    S = ve._S
+    S = ve.engine.S
     n_sub = int(S[:, C.S_EP + C.EP_NSUB].max())
     h = 0.1 / n_sub
     tilt = np.array([0.0, 0.08, 0.0, -0.07, 0.0, 0.0, 0.1, 0.0])

@@ -1,5 +1,5 @@
-"""Design guarantees of issue 8/9: layouts declared once, package boundaries, substep counts bounded
-by design (a stiff crane gets as many substeps as it needs and nothing writes past a buffer)."""
+"""Design guarantees: records declared once, package boundaries, substep counts bounded by design (a
+stiff crane gets as many substeps as it needs and nothing writes past a buffer)."""
 
 from __future__ import annotations
 
@@ -8,19 +8,22 @@ import subprocess
 import sys
 from pathlib import Path
 
+import gymnasium as gym
 import numpy as np
 import pytest
 
-from crane_env.envs import TruckCraneEnv, TruckCraneVectorEnv
+from crane_env.envs import INFO, LMI_LAYOUT, OBSERVATION_LAYOUT, TruckCraneEnv, TruckCraneVectorEnv
 from crane_env.envs import core as C
+from crane_env.envs import info as I
 from crane_env.envs.config import CONTROL_PERIOD
-from crane_env.envs.observation import OBSERVATION_LAYOUT, observation_table
+from crane_env.envs.observation import OBS_SIZE, observation_table
 from crane_env.physics import CraneModel, CraneParams, OperatingProfile, capacity, equations, integrators
 from crane_env.physics.layout import Layout
 from crane_env.physics.substeps import substeps_per_period
 
 LAYOUTS = [equations.P_LAYOUT, equations.SCRATCH_LAYOUT, integrators.WORK_LAYOUT, integrators.DIAG_LAYOUT,
-           capacity.CAP_LAYOUT, C.CFG_LAYOUT, C.EP_LAYOUT, C.OUT_LAYOUT, C.OBS_LAYOUT, C.ROW_LAYOUT]
+           capacity.CAP_LAYOUT, C.CFG_LAYOUT, C.EP_LAYOUT, C.OUT_LAYOUT, C.ROW_LAYOUT, C.EX_LAYOUT, I.F_LAYOUT,
+           I.B_LAYOUT, I.K_LAYOUT]
 
 
 @pytest.mark.parametrize("layout", LAYOUTS, ids=lambda lay: lay.name)
@@ -46,27 +49,39 @@ def test_layout_refuses_a_field_without_one_name():
         lay.seal(ns, "U_")
 
 
-def test_sizes_and_known_offsets():
-    # the offsets the golden rollouts were recorded with
-    assert (equations.P_K, equations.P_CP, equations.P_SIZE) == (24, 74, 314)
-    assert (C.C_SIZE, C.EP_SIZE, C.O_SIZE, C.OBS_SIZE) == (31, 16, 10, 42)
-    assert (C.OB_ERR_FINE, C.OB_RATE_FINE, capacity.CAP_HEADER) == (34, 38, 6)
-    assert integrators.DIAG_SIZE == 10 and integrators.D_FORCE == 5 and integrators.D_LIFTED == 9
-
-
 def test_observation_table_is_the_one_table():
     start = 0
-    for e in OBSERVATION_LAYOUT:
+    for e in OBSERVATION_LAYOUT + LMI_LAYOUT:
         assert e.start == start
         start += e.length
-    assert start == C.OBS_SIZE
-    env = TruckCraneEnv()
-    obs, _ = env.reset(seed=0)
-    assert list(env.decode_observation(obs)) == [e.name for e in OBSERVATION_LAYOUT]
+    assert OBSERVATION_LAYOUT[-1].start + OBSERVATION_LAYOUT[-1].length == OBS_SIZE == 42
+    for env_id, entries in (("TruckCrane/Slew-v0", OBSERVATION_LAYOUT),
+                            ("TruckCrane/SlewSafe-v0", OBSERVATION_LAYOUT + LMI_LAYOUT)):
+        env = gym.make(env_id)
+        obs, _ = env.reset(seed=0)
+        assert list(env.unwrapped.decode_observation(obs)) == [e.name for e in entries]
+        space = env.observation_space
+        for e in entries:  # the space's bounds are the declared ones
+            assert np.all(space.low[e.start : e.start + e.length] == e.low)
+            assert np.all(space.high[e.start : e.start + e.length] == e.high)
     doc = TruckCraneEnv.__doc__
-    assert "<observation table>" not in doc
+    assert "<observation table>" not in doc and "<info table>" not in doc and "<tasks>" not in doc
     for row in observation_table().splitlines():
         assert row in doc
+    for e in INFO:
+        assert f"``{e.name}``" in doc
+
+
+def test_the_info_is_the_one_declaration_single_and_batched():
+    env = TruckCraneEnv(task="slew_safe")
+    _, info = env.reset(seed=0)
+    _, _, _, _, info = env.step(np.zeros(4))
+    assert [k for k in info] == [e.name for e in INFO]
+    vec = TruckCraneVectorEnv(num_envs=2, task="slew_safe")
+    vec.reset(seed=0)
+    *_, vinfo = vec.step(np.zeros((2, 4)))
+    assert [k for k in vinfo if not k.startswith("_")] == [e.name for e in INFO]
+    assert all(vinfo["_" + e.name].all() for e in INFO)
 
 
 def test_docstring_substep_fact_is_the_code():
@@ -91,6 +106,15 @@ def test_physics_imports_without_gymnasium_torch_sb3():
              "for m in ('gymnasium', 'torch', 'stable_baselines3'):\n    sys.modules[m] = None\n"
              "import crane_env.physics\nfrom crane_env.physics import CraneModel\n"
              "assert 'crane_env.envs' not in sys.modules, 'the physics imported the environments'\n")
+    assert r.returncode == 0, r.stderr
+
+
+def test_the_library_imports_nothing_of_the_application():
+    r = _run("import sys\n"
+             "import crane_env.chart, crane_env.envs, crane_env.control, crane_env.paper\n"
+             "from crane_env.envs import manoeuvre_env, sb3  # noqa: F401\n"
+             "bad = sorted(m for m in sys.modules if m == 'agents' or m.startswith('agents.'))\n"
+             "assert not bad, bad\n")
     assert r.returncode == 0, r.stderr
 
 
@@ -138,11 +162,10 @@ def test_stiff_crane_in_the_env_single_and_batched(params):
     env = TruckCraneEnv(params=p)
     options = STIFF_OPTIONS if params is STIFFEST else None
     obs0, _ = env.reset(seed=0, options=options)
-    n_sub = int(env._ep[0, C.EP_NSUB])
-    assert n_sub > 64
+    assert env.substeps_per_period > 64
     venv = TruckCraneVectorEnv(num_envs=2, params=p)
     venv.reset(seed=1, options=options)
-    assert venv._EP[:, C.EP_NSUB].max() > 64
+    assert venv.substeps_per_period.max() > 64
     x0 = env.state
     for _ in range(3):
         obs, reward, term, trunc, info = env.step(np.zeros(4))

@@ -16,9 +16,9 @@ from gymnasium.vector import AutoresetMode
 
 import crane_env  # noqa: F401  (registers the ids)
 from crane_env.envs import ENV_IDS, OBSERVATION_LAYOUT, TruckCraneEnv, TruckCraneVectorEnv
-from crane_env.envs import core as C
+from crane_env.envs.observation import OBS_SIZE, entry
 from crane_env.envs.render import LIFTED_RGB
-from crane_env.envs.tasks import CraneSetup
+from crane_env.envs.setup import CraneSetup, episode_options
 from crane_env.physics import CraneModel, CraneParams
 from crane_env.physics.capacity import min_force_360
 
@@ -226,7 +226,7 @@ def test_driving_the_crane_over_the_weak_sector_tips_it():
 def test_diverged_integration_counts_as_tip_over_with_finite_observation():
     env = gym.make("TruckCrane/Slew-v0")
     env.reset(seed=0)
-    env.unwrapped._x[0, 5:9] = [-50.0, 40.0, -50.0, 40.0]  # a violent kick: the state leaves the model
+    env.unwrapped.engine.X[0, 5:9] = [-50.0, 40.0, -50.0, 40.0]  # a violent kick: the state leaves the model
     obs, reward, term, trunc, info = env.step(np.zeros(4))
     assert info["diverged"] and info["stability"] == "unstable" and term
     assert np.all(np.isfinite(obs)) and env.observation_space.contains(obs)
@@ -273,7 +273,7 @@ def test_decode_observation_gives_back_the_physical_state():
         obs, *_ = env.step(np.array([0.5, 0.3, 0.2, -0.4]))
     base = env.unwrapped
     d = base.decode_observation(obs)
-    assert set(d) == {name for name, *_ in OBSERVATION_LAYOUT}
+    assert set(d) == {e.name for e in OBSERVATION_LAYOUT}
     p = CraneParams()
     crane = p.replace(load_mass=info["load_mass"], bearing_rigidity=info["bearing_rigidity"],
                       ground_stiffness=info["ground_stiffness"])
@@ -341,7 +341,7 @@ def test_fine_observation_entries_are_the_goal_errors_in_tolerances_and_the_brak
                                                     rel=1e-4, abs=1e-6)
         np.testing.assert_allclose(d["rates_fine"], np.clip(d["rates"] / (tol.rate_fraction * lim.rates), -10, 10),
                                    rtol=1e-4, atol=1e-4)
-        seen_unclipped |= bool(np.all(np.abs(obs[C.OB_ERR_FINE:]) < 10))
+        seen_unclipped |= bool(np.all(np.abs(obs[entry("goal_error_fine").start:]) < 10))
         assert env.observation_space.contains(obs)
         if term or trunc:
             break
@@ -349,7 +349,7 @@ def test_fine_observation_entries_are_the_goal_errors_in_tolerances_and_the_brak
     # |rates_fine| <= 1 is exactly the goal's "stopped"
     _, ud = base.operating_values
     stopped = np.all(np.abs(ud[:4]) <= tol.rate_fraction * lim.rates)
-    assert stopped == bool(np.all(np.abs(obs[C.OB_RATE_FINE:C.OB_RATE_FINE + 4]) <= 1.0))
+    assert stopped == bool(np.all(np.abs(obs[entry("rates_fine").start:entry("rates_fine").start + 4]) <= 1.0))
 
 
 def test_compiled_reset_matches_the_physics_model():
@@ -363,7 +363,7 @@ def test_compiled_reset_matches_the_physics_model():
         np.testing.assert_allclose(base.parameter_vector, model.P, rtol=1e-12, atol=0)
         q = model.static_equilibrium(info["u_start"])
         np.testing.assert_allclose(base.state[:5], q, rtol=1e-9, atol=1e-13)
-        assert base._ep[0, C.EP_NSUB] >= model.substeps_per_period
+        assert base.substeps_per_period >= model.substeps_per_period
 
 
 def test_capacity_table_is_the_lift_off_load():
@@ -403,20 +403,24 @@ def test_make_vec_uses_the_batched_env_with_next_step_autoreset(env_id):
     assert isinstance(envs.unwrapped, TruckCraneVectorEnv)
     assert envs.metadata["autoreset_mode"] == AutoresetMode.NEXT_STEP
     obs, info = envs.reset(seed=0)
-    assert obs.shape == (3, C.OBS_SIZE) and envs.observation_space.contains(obs)
+    assert obs.shape == (3, OBS_SIZE) and envs.observation_space.contains(obs)
     obs, reward, term, trunc, info = envs.step(envs.action_space.sample())
     assert reward.shape == (3,) and info["support_forces"].shape == (3, 4)
     assert list(info["stability"]) == ["stable"] * 3
+
+
+def crane_episode(venv, i: int) -> dict:
+    """Reset options that rebuild crane i's episode of a batched environment in another one."""
+    return episode_options({k: v[i] for k, v in venv.episode_parameters.items()})
 
 
 def test_batched_env_steps_like_the_single_env_and_autoresets_next_step():
     single = gym.make("TruckCrane/Slew-v0").unwrapped
     venv = TruckCraneVectorEnv(num_envs=2)
     obs, _ = venv.reset(seed=0, options={k: np.array([v, v]) for k, v in TIP_OPTIONS.items()})
-    s_obs, _ = single.reset(seed=0, options=TIP_OPTIONS)
-    # same draws are not promised across env kinds: copy crane 0's episode into the single env
-    for name in ("_P", "_x", "_u", "_ud", "_ep"):
-        getattr(single, name)[0] = getattr(venv, name.upper())[0]
+    # same draws are not promised across env kinds: the single env reset to crane 0's episode
+    s_obs, _ = single.reset(seed=0, options=crane_episode(venv, 0))
+    np.testing.assert_array_equal(obs[0], s_obs)
     done_at = None
     for k in range(400):
         actions = np.stack([TIP_ACTION, np.zeros(4, np.float32)])
@@ -442,9 +446,7 @@ def test_batched_env_returns_the_single_envs_info_in_fresh_arrays():
     single = gym.make("TruckCrane/Slew-v0").unwrapped
     venv = TruckCraneVectorEnv(num_envs=2)
     venv.reset(seed=0, options={k: np.array([v, v]) for k, v in TIP_OPTIONS.items()})
-    single.reset(seed=0, options=TIP_OPTIONS)
-    for name in ("_P", "_x", "_u", "_ud", "_ep"):
-        getattr(single, name)[0] = getattr(venv, name.upper())[0]
+    single.reset(seed=0, options=crane_episode(venv, 0))
     kept = []  # (what a step returned, a deep copy taken right then)
     for _ in range(400):
         step = venv.step(np.stack([TIP_ACTION, np.zeros(4, np.float32)]))
@@ -496,7 +498,7 @@ def test_batched_env_partial_reset_when_autoreset_is_disabled():
 
 
 def test_batched_env_state_rows_survive_pickling_and_a_longer_work_array():
-    """The cranes' state is one array (core.S_*) with _X, _U, ... as views of it: a pickled copy steps
+    """The cranes' state is one array (the engine's rows) with X, U, ... as views of it: a pickled copy steps
     as the original, and a partial reset that needs a longer work array (a stiffer crane: more
     substeps) keeps the other cranes' state bit for bit."""
     params = CraneParams(chassis_torsional_stiffness=1e12, outrigger_stiffness=1e10, ground_stiffness=1e10,
@@ -512,13 +514,14 @@ def test_batched_env_state_rows_survive_pickling_and_a_longer_work_array():
     a, b = venvs[0].step(action), clone.step(action)
     for x, y in zip(a[:4], b[:4], strict=True):
         np.testing.assert_array_equal(x, y)
-    np.testing.assert_array_equal(clone._X, venvs[0]._X)
-    assert not np.shares_memory(clone._S, venvs[0]._S) and np.shares_memory(clone._X, clone._S)
+    np.testing.assert_array_equal(clone.engine.X, venvs[0].engine.X)
+    assert not np.shares_memory(clone.engine.S, venvs[0].engine.S) and np.shares_memory(clone.engine.X,
+                                                                                         clone.engine.S)
     venvs[1].step(action)
-    work = venvs[0]._WORK.shape[1]
+    work = venvs[0].engine.S.shape[1]
     venvs[0].reset(options={"reset_mask": np.array([False, True]), "bearing_rigidity": 1e11,
                             "ground_stiffness": 1e10})
-    assert venvs[0]._WORK.shape[1] > work  # the work array has grown
+    assert venvs[0].engine.S.shape[1] > work  # the rows (their work arrays) have grown
     for _ in range(2):
         (obs0, r0, _, _, info0), (obs1, r1, _, _, info1) = (venv.step(action) for venv in venvs)
         np.testing.assert_array_equal(obs0[0], obs1[0])

@@ -23,9 +23,9 @@ import pytest
 from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
 
-from crane_env.envs.config import TASKS
 from crane_env.envs.crane import TruckCraneEnv
-from crane_env.envs.tasks import OPTION_KEYS
+from crane_env.envs.registry import BUILTIN_TASKS
+from crane_env.envs.setup import OPTION_KEYS
 from crane_env.envs.vector import TruckCraneVectorEnv
 from crane_env.physics.params import CraneParams
 
@@ -64,7 +64,7 @@ def ranges(lo, hi):
 
 @st.composite
 def env_arguments(draw):
-    kw = {"task": draw(st.sampled_from(TASKS))}
+    kw = {"task": draw(st.sampled_from([t.name for t in BUILTIN_TASKS]))}
     if draw(st.booleans()):
         kw["time_limit"] = draw(st.floats(0.1, 30.0))
     if draw(st.booleans()):

@@ -9,17 +9,12 @@ import numpy as np
 import pytest
 
 import crane_env  # noqa: F401  (registers the ids)
-from crane_env.envs.manoeuvre_env import (
-    ManoeuvreEnv,
-    ManoeuvrePolicy,
-    RewardWeights,
-    fly,
-    manoeuvre_of,
-    manoeuvre_reward,
-)
-from crane_env.envs.registration import MANOEUVRE_IDS
+from agents.manoeuvre import ManoeuvrePolicy
+from crane_env.control.flight import fly
+from crane_env.envs.manoeuvre_env import ManoeuvreEnv, ManoeuvreRewards, manoeuvre_of, manoeuvre_reward
+from crane_env.envs.registry import ENVIRONMENTS
 from crane_env.envs.sb3 import make_sb3_vec_env
-from crane_env.envs.tasks import episode_options
+from crane_env.envs.setup import episode_options
 from crane_env.envs.vector import TruckCraneVectorEnv
 
 ID = "TruckCrane/SlewSafeManoeuvre-v0"
@@ -42,7 +37,7 @@ def test_registered_and_both_checkers_pass():
     from gymnasium.utils.env_checker import check_env as gym_check
     from stable_baselines3.common.env_checker import check_env as sb3_check
 
-    assert MANOEUVRE_IDS[ID] == "TruckCrane/SlewSafe-v0"
+    assert ENVIRONMENTS[ID].step_id == "TruckCrane/SlewSafe-v0" and ENVIRONMENTS[ID].level == "manoeuvre"
     env = gym.make(ID, time_limit=40.0)
     gym_check(env.unwrapped, skip_render_check=True)
     sb3_check(ManoeuvreEnv(time_limit=40.0), warn=True)
@@ -146,7 +141,7 @@ def test_the_batched_path_flies_exactly_what_single_environments_fly():
     vec = TruckCraneVectorEnv(num_envs=n, task="slew_safe", autoreset_mode="Disabled")
     vec.reset(options={k: np.array([p[k] for p in params]) for k in params[0]})
     outcome = fly(vec, manoeuvre_of(actions, n))
-    reward, _ = manoeuvre_reward(outcome, RewardWeights(), vec.config.time_limit)
+    reward, _ = manoeuvre_reward(outcome, ManoeuvreRewards(), vec.config.time_limit)
     for i, (_, r, _, _, info) in enumerate(singles):
         assert reward[i] == r
         assert outcome["time"][i] == info["time"] and outcome["worst"][i] == info["worst_stability_class"]
@@ -170,25 +165,32 @@ def test_a_finished_crane_of_a_disabled_autoreset_batch_is_not_stepped_again():
     for _ in range(3):
         obs, reward, term, trunc, info = vec.step(np.zeros((2, 4)))
     assert trunc.all()
-    state = vec._X.copy()
+    state = vec.engine.X.copy()
     obs2, reward2, term2, trunc2, info2 = vec.step(np.ones((2, 4)))
-    np.testing.assert_array_equal(vec._X, state)
+    np.testing.assert_array_equal(vec.engine.X, state)
     np.testing.assert_array_equal(obs2, obs)
     np.testing.assert_array_equal(reward2, reward)
     assert (trunc2 == trunc).all() and (info2["time"] == info["time"]).all()
     vec.reset(options={"reset_mask": np.array([True, False])})
     vec.step(np.ones((2, 4)))
-    assert not np.array_equal(vec._X[0], state[0]) and np.array_equal(vec._X[1], state[1])
+    assert not np.array_equal(vec.engine.X[0], state[0]) and np.array_equal(vec.engine.X[1], state[1])
 
 
 @pytest.mark.parametrize("action,match", [
     (np.zeros(4), r"shape \(6,\)"),
-    (np.array([0.0, np.nan, 0.0, 0.0, 0.0, 0.0]), "finite"),
+    (np.array([0.0, np.nan, 0.0, 0.0, 0.0, 0.0]), "NaN or inf"),
+    ({"slew_rate": 1.0}, "manoeuvre numbers"),
+    ("fast", "manoeuvre numbers"),
+    ([[0.0, 0.1], [0.2]], "ragged"),
+    (np.array(["1"] * 6), "dtype"),
+    (np.zeros(6, complex), "dtype"),
+    (np.zeros(6, bool), "dtype"),
+    (np.zeros(6, "datetime64[s]"), "dtype"),
 ])
-def test_bad_actions_get_one_line_errors(action, match):
+def test_bad_actions_get_one_line_errors_as_in_the_step_level_task(action, match):
     env = ManoeuvreEnv()
     env.reset(seed=0)
-    with pytest.raises(ValueError, match=match) as e:
+    with pytest.raises((ValueError, TypeError), match=match) as e:
         env.step(action)
     assert "\n" not in str(e.value)
 
@@ -200,16 +202,16 @@ def test_bad_arguments_and_order_get_one_line_errors():
         ManoeuvreEnv(lift_penalty=-1.0)
     with pytest.raises(ValueError, match="render_mode"):
         ManoeuvreEnv(render_mode="human")
-    with pytest.raises(ValueError, match="slew_safe"):
+    with pytest.raises(ValueError, match="no manoeuvre-level environment"):
         ManoeuvreEnv(task="slew")
-    with pytest.raises(ValueError, match="slew_safe"):
+    with pytest.raises(ValueError, match="cannot be changed"):
         make_sb3_vec_env(ID, n_envs=2, task="slew")
     env = ManoeuvreEnv()
     env.reset(seed=0)
     env.step(np.zeros(6))
     with pytest.raises(RuntimeError, match="one manoeuvre"):
         env.step(np.zeros(6))
-    with pytest.raises(ValueError, match="slew_safe"):
+    with pytest.raises(ValueError, match="manoeuvre-level environment"):
         ManoeuvrePolicy(gym.make("TruckCrane/Slew-v0"), Constant(np.zeros(6)))
 
 

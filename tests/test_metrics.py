@@ -185,7 +185,7 @@ def test_the_residual_of_a_tilt_displaced_from_equilibrium_is_the_displacement()
 
     env = gym.make("TruckCrane/Slew-v0")
     env.reset(seed=1)
-    env.unwrapped._x[0, 4] += 1e-3  # the env's state vector (q, qdot); no public setter
+    env.unwrapped.engine.X[0, 4] += 1e-3  # the state rows of the environment core
     assert ae.settle(env.unwrapped, 5.0) == pytest.approx(1e-3, rel=1e-9)
     assert 1e-5 < ae.settle(env.unwrapped, 5.0) < 0.5e-3
 

@@ -13,8 +13,10 @@ import crane_env  # noqa: F401
 from agents.baselines import BrakingFeedback
 from agents.evaluate import evaluate
 from agents.pretrain import PretrainConfig, actor_parameters, behaviour_clone, collect, value_warmup_callback
-from crane_env.envs import core as C
 from crane_env.envs import make_sb3_vec_env
+from crane_env.envs.observation import OBS_SIZE, entry
+
+ERR = entry("goal_error").start
 
 ENV = "TruckCrane/Slew-v0"
 
@@ -43,10 +45,10 @@ def test_braking_feedback_law():
     pol = BrakingFeedback(env, beta=0.8, approach_time=0.5, stop_fraction=0.4)
     lim = env.unwrapped.config.limits
     tol = env.unwrapped.config.tolerance.slew_angle
-    obs = np.zeros((4, C.OBS_SIZE), dtype=np.float32)
+    obs = np.zeros((4, OBS_SIZE), dtype=np.float32)
     errors = np.array([math.pi, -0.1, 0.3 * tol, 2e-2])
-    obs[:, C.OB_ERR_TH] = errors / math.pi
-    obs[:, C.OB_TH2], obs[:, C.OB_ETA1] = 0.7, 1.0  # boom at 40 deg, 10 m
+    obs[:, ERR] = errors / math.pi
+    obs[:, entry("theta2").start], obs[:, entry("eta1").start] = 0.7, 1.0  # boom at 40 deg, 10 m
     act, _ = pol.predict(obs)
     assert act[0, 0] == pytest.approx(1.0)  # far: full rate
     rate = math.sqrt(2 * 0.8 * lim.slew_accel * 0.1) / lim.slew_rate  # on the braking curve
@@ -57,15 +59,15 @@ def test_braking_feedback_law():
     one, _ = pol.predict(obs[1])
     assert one.shape == (4,) and one[0] == act[1, 0]
     # a radius error is corrected by luffing (down to reach out), a height error by hoisting
-    obs[:, C.OB_ERR_R] = 0.05  # 0.5 m short of the goal radius
+    obs[:, ERR + 1] = 0.05  # 0.5 m short of the goal radius
     act, _ = pol.predict(obs)
     assert np.all(act[:, 1] < -0.1) and np.all(act[:, 2] == 0.0)
-    obs[:, C.OB_ERR_R] = 0.0
-    obs[:, C.OB_ERR_H] = 0.05  # 0.5 m below the goal height: haul in the rope
+    obs[:, ERR + 1] = 0.0
+    obs[:, ERR + 2] = 0.05  # 0.5 m below the goal height: haul in the rope
     act, _ = pol.predict(obs)
     assert np.all(act[:, 3] < -0.1) and np.all(act[:, 1] == 0.0)
     # nothing undefined comes out of a degenerate observation
-    act, _ = pol.predict(np.zeros(C.OBS_SIZE, dtype=np.float32))
+    act, _ = pol.predict(np.zeros(OBS_SIZE, dtype=np.float32))
     assert np.all(np.isfinite(act))
 
 
@@ -192,7 +194,8 @@ def test_the_cloning_callback_clones_once_then_freezes_the_actor_for_its_warmup(
         def _on_training_start(self):
             cloned["actor"] = [p.detach().clone() for p in actor_parameters(self.model.policy)]
             cloned["critic"] = self.model.policy.value_net.weight.detach().clone()
-            cloned["steps"] = self.model.get_env().get_attr("_EP")[0][:, C.EP_STEP].copy()
+            batch = self.model.get_env().get_attr("unwrapped")[0]
+            cloned["time"] = batch.decode_observation(batch.observations())["time"]
 
         def _on_step(self):
             return True
@@ -204,7 +207,7 @@ def test_the_cloning_callback_clones_once_then_freezes_the_actor_for_its_warmup(
     assert cb.stats["rounds"][0]["episodes"] >= 4 and getattr(model, CLONED) is True
     assert not all(torch.equal(a, b) for a, b in zip(before, cloned["actor"], strict=True))  # it cloned
     # the rollouts start from freshly reset cranes, not from where the cloning left them
-    assert np.all(cloned["steps"] == 0)
+    assert np.all(cloned["time"] == 0.0)
     # the first rollout's update trained the critic alone
     assert all(torch.equal(a, p) for a, p in zip(cloned["actor"], actor_parameters(model.policy), strict=True))
     assert not torch.equal(cloned["critic"], model.policy.value_net.weight)

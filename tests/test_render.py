@@ -292,7 +292,7 @@ def test_human_mode_shows_the_rgb_array_picture(monkeypatch):
 
 def render_state(base) -> tuple:
     """The arrays a renderer draws one crane from (as TruckCraneEnv.render passes them)."""
-    return (base._x[0], base._u[0], base._ud[0], base._ep[0], base._P[0], base._diag, base._obs, base._out)
+    return base.engine.row(0)
 
 
 def test_updated_frames_equal_frames_drawn_from_scratch(monkeypatch):

@@ -164,7 +164,7 @@ def test_time_limit_truncates_at_exactly_its_period():
 def test_diverged_integration_is_a_tip_over_by_value():
     env = gym.make("TruckCrane/Slew-v0", **W)
     env.reset(seed=0)
-    env.unwrapped._x[0, 5:9] = [-50.0, 40.0, -50.0, 40.0]  # a violent kick: the state leaves the model
+    env.unwrapped.engine.X[0, 5:9] = [-50.0, 40.0, -50.0, 40.0]  # a violent kick: the state leaves the model
     obs, reward, term, trunc, info = env.step(np.zeros(4))
     assert info["diverged"] and term and not trunc and not info["is_success"]
     assert info["stability_class"] == 2 and info["stability"] == "unstable"

@@ -14,8 +14,7 @@ from agents.baselines import BASELINES
 from agents.evaluate import run_episode, summarize
 from agents.oracle import OraclePolicy, OracleSettings, plan_episodes
 from crane_env.control.manoeuvre import ManoeuvreLaw
-from crane_env.envs import core as C
-from crane_env.envs.observation import LMI_LAYOUT, decode_observation
+from crane_env.envs.observation import LMI_LAYOUT, OBS_SIZE, decode_observation
 from crane_env.envs.vector import TruckCraneVectorEnv
 from crane_env.physics.rating import sector_of
 
@@ -54,12 +53,12 @@ def test_draws_cross_a_lower_rated_sector_with_a_legal_load(env):
 
 
 def test_observation_layout_and_space(env):
-    assert env.observation_space.shape == (C.OBS_SIZE + len(LMI_LAYOUT),)
-    assert [e.start for e in LMI_LAYOUT] == [C.OBS_SIZE, C.OBS_SIZE + 1]
+    assert env.observation_space.shape == (OBS_SIZE + len(LMI_LAYOUT),)
+    assert [e.start for e in LMI_LAYOUT] == [OBS_SIZE, OBS_SIZE + 1]
     obs, _ = env.reset(seed=3)
     assert env.observation_space.contains(obs)
     # Slew-v0 keeps its 42 entries
-    assert gym.make("TruckCrane/Slew-v0").observation_space.shape == (C.OBS_SIZE,)
+    assert gym.make("TruckCrane/Slew-v0").observation_space.shape == (OBS_SIZE,)
 
 
 def test_cost_is_one_exactly_while_a_support_is_lifted(env):
@@ -83,16 +82,16 @@ def test_cost_is_one_exactly_while_a_support_is_lifted(env):
 def test_batched_env_observes_and_costs_per_crane():
     vec = gym.make_vec(ID, num_envs=3, vectorization_mode="vector_entry_point")
     obs, _ = vec.reset(seed=11)
-    assert obs.shape == (3, C.OBS_SIZE + len(LMI_LAYOUT)) and vec.observation_space.contains(obs)
+    assert obs.shape == (3, OBS_SIZE + len(LMI_LAYOUT)) and vec.observation_space.contains(obs)
     a = np.tile([1.0, 0.0, 0.0, 0.0], (3, 1)).astype(np.float32)
     for _ in range(40):
         obs, _, _, _, info = vec.step(a)
         assert info["cost"].shape == (3,) and info["constraint_values"].shape == (3, 4)
         assert np.array_equal(info["cost"], (info["stability_class"] >= 1).astype(float))
         u, _ = vec.unwrapped.operating_values
-        load = vec.unwrapped._EP[:, C.EP_LOAD]
+        load = vec.unwrapped.episode_parameters["load_mass"]
         chart = vec.unwrapped.setup.chart
-        np.testing.assert_allclose(obs[:, C.OBS_SIZE], load / chart(u[:, 0], u[:, 1], u[:, 2]), rtol=1e-6)
+        np.testing.assert_allclose(obs[:, OBS_SIZE], load / chart(u[:, 0], u[:, 1], u[:, 2]), rtol=1e-6)
 
 
 def test_lmi_baseline_slows_and_brings_in_when_the_indicator_rises(env):
@@ -100,7 +99,7 @@ def test_lmi_baseline_slows_and_brings_in_when_the_indicator_rises(env):
     obs, _ = env.reset(seed=0)
     o = np.array(obs)
     for util, expect_up in ((1.2, True), (0.2, False)):
-        o[C.OBS_SIZE + 1] = util
+        o[OBS_SIZE + 1] = util
         a, _ = lmi.predict(o)
         if expect_up:
             assert a[1] == 1.0  # luff up at the full rate
@@ -178,7 +177,7 @@ def test_summary_reports_clean_success_and_cost(env):
 def test_oracle_margin_keeps_its_reserve_of_support_force(env):
     """The clean oracle with a margin: its best manoeuvre, flown again, keeps the smallest support
     force at or above the margin; a margin no manoeuvre keeps is an explicit infeasible result."""
-    from crane_env.envs.manoeuvre_env import fly
+    from crane_env.control.flight import fly
 
     env.reset(seed=0)
     p = env.unwrapped.episode_parameters
@@ -188,7 +187,7 @@ def test_oracle_margin_keeps_its_reserve_of_support_force(env):
     assert plain.margin == 0.0 and kept.margin == 0.05
     assert kept.feasible and kept.min_support_share >= 0.05
     vec = TruckCraneVectorEnv(num_envs=1, autoreset_mode="Disabled", setup=setup)
-    from crane_env.envs.tasks import episode_options
+    from crane_env.envs.setup import episode_options
 
     vec.reset(options={k: np.array([v]) for k, v in episode_options(p).items()})
     out = fly(vec, kept.manoeuvre.array()[None])

@@ -29,7 +29,7 @@ if str(ROOT) not in sys.path:
 
 import evaluate as ev  # noqa: E402  (top-level script of the repository)
 from agents.runs import BEHAVIOUR_CLONING, HYPERPARAMS_DIR  # noqa: E402
-from crane_env.envs.registration import MANOEUVRE_IDS  # noqa: E402
+from crane_env.envs.registry import ENVIRONMENTS  # noqa: E402
 
 ENV = "TruckCrane/Slew-v0"
 #: every entry of every shipped file
@@ -117,12 +117,13 @@ def test_every_shipped_entry_trains_in_the_zoo_and_its_folder_evaluates(zoo_runs
     assert (run / name / "vecnormalize.pkl").is_file()  # every shipped entry normalises
     policies = ["--policy", str(run), "--policy", f"{run}@best"]
     # a manoeuvre-level run is evaluated on its step-level task
-    common = ["--env", MANOEUVRE_IDS.get(env_id, env_id), *policies, "--episodes", "1", "--env-kwargs", SHORT,
+    common = ["--env", ENVIRONMENTS[env_id].step_id, *policies, "--episodes", "1", "--env-kwargs", SHORT,
               "--no-progress"]
     if (algo, env_id) != ("ppo", ENV):  # the metrics only (the report's figures take seconds)
         assert ev.main([*common, "--json"]) == 0
         metrics = json.loads(capsys.readouterr().out)
-        flown = f", trained on {env_id}: its manoeuvre flown step by step" if env_id in MANOEUVRE_IDS else ""
+        manoeuvre = ENVIRONMENTS[env_id].level == "manoeuvre"
+        flown = f", trained on {env_id}: its manoeuvre flown step by step" if manoeuvre else ""
         assert metrics[run.name]["source"] == f"{algo} run {run} (final model {name}.zip){flown}"
         assert metrics[f"{run.name}@best"]["source"] == f"{algo} run {run} (best model best_model.zip){flown}"
         return

@@ -102,7 +102,7 @@ def batch_serial():
     """The batched environment below the parallel threshold (serial kernels), then at the block
     threshold (the block kernel: about 75 s of compile alone, which two test workers would otherwise
     both spend)."""
-    from crane_env.envs.tasks import BLOCK_MIN_CRANES, PARALLEL_MIN_CRANES
+    from crane_env.envs.setup import BLOCK_MIN_CRANES, PARALLEL_MIN_CRANES
 
     _batch(max(2, PARALLEL_MIN_CRANES // 2))
     _batch(BLOCK_MIN_CRANES)
@@ -112,7 +112,7 @@ def batch_parallel():
     """The batched environment at the parallel threshold (the ``prange`` kernels), then SlewSafe's
     at the block threshold (the tests' manoeuvre-level batches of 64 cranes compiled its kernels in a
     test worker, some 2 minutes, while this job waited for the other's block kernel)."""
-    from crane_env.envs.tasks import BLOCK_MIN_CRANES, PARALLEL_MIN_CRANES
+    from crane_env.envs.setup import BLOCK_MIN_CRANES, PARALLEL_MIN_CRANES
 
     _batch(PARALLEL_MIN_CRANES)
     _batch(BLOCK_MIN_CRANES, "TruckCrane/SlewSafe-v0")

@@ -68,12 +68,12 @@ def _parser() -> argparse.ArgumentParser:
 def measure(episodes: int, seed: int, margins: list[float], effort: str = "default", progress=None) -> dict:
     """The measurement (module doc) as a JSON-ready dict; ``progress(done, total)`` in episodes searched."""
     from agents.oracle import OracleSettings, check_margin, plan_episodes
-    from crane_env.envs.manoeuvre_env import batch_of_the_task
+    from crane_env.envs import TruckCraneVectorEnv
 
     margins = sorted({0.0, *(check_margin(m, "clean") for m in margins)})
     effort_of = EFFORTS[effort]
     settings = OracleSettings() if effort_of is None else OracleSettings(*effort_of)
-    vec = batch_of_the_task(episodes, {})
+    vec = TruckCraneVectorEnv(num_envs=episodes, task="slew_safe", autoreset_mode="Disabled")
     vec.reset(seed=seed)
     drawn = vec.episode_parameters
     eps = [{k: v[i] for k, v in drawn.items()} for i in range(episodes)]

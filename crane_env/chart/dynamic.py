@@ -8,11 +8,12 @@ Definitions (angles in rad, loads in kg; sectors and static loads of :mod:`crane
   alpha_rear to alpha_front (the right side; the left is its mirror image), *front* from alpha_front to
   2 pi - alpha_front (through pi), *360* a full turn from theta1 = 0 to 2 pi. The boom pose (theta2,
   eta1) and the rope length are held.
-* **The manoeuvre**: the ``max-rate`` baseline (:class:`agents.baselines.LimitProfile`, the paper's
-  profile shape at the actuator limits: 0.25 rad/s, ramps at 0.10 rad/s^2), or any policy with SB3's
-  ``predict``, run in the compiled batched environment (:class:`crane_env.envs.vector.TruckCraneVectorEnv`,
-  task ``slew``), followed by ``settle`` seconds with zero commands once the goal is reached (the
-  residual oscillation after the stop, as ``agents.evaluate``'s).
+* **The manoeuvre**: ``max-rate``, the paper's profile shape at the actuator limits (0.25 rad/s, ramps
+  at 0.10 rad/s^2: the plain slew of :mod:`crane_env.control.manoeuvre`'s family, the same plan as the
+  ``max-rate`` baseline of ``agents.baselines``), or any policy with SB3's ``predict`` (``policy``: a
+  callable that builds it from the environment), run in the compiled batched environment
+  (:class:`crane_env.envs.vector.TruckCraneVectorEnv`, task ``slew``), followed by ``settle`` seconds
+  with zero commands once the goal is reached (the residual oscillation after the stop).
 * **Clean**: no support lifted at any RK4 substep of the manoeuvre and the settle window (stability
   class 0 of the paper's criterion in every control period), and the goal reached.
 * **Dynamic rating** of (c_L, sector, pose): the largest clean load. It is searched below the static
@@ -43,7 +44,7 @@ from crane_env.physics.kinematics import radius as _radius
 from crane_env.physics.params import CraneParams
 from crane_env.physics.rating import RATING_FACTOR, SECTORS, rate_poses, sector_bounds
 
-#: [s] zero-command window after the goal is reached (as agents.evaluate.DEFAULT_SETTLE)
+#: [s] zero-command window after the goal is reached (as the evaluation's default settle window)
 DEFAULT_SETTLE = 5.0
 #: [kg] width of the final bracket
 DEFAULT_TOLERANCE = 25.0
@@ -117,6 +118,34 @@ class DynamicRating:
         return out
 
 
+class MaxRateSlew:
+    """The ``max-rate`` slew (module doc) with SB3's ``predict`` on a batched environment whose cranes
+    were reset together: the plain slew of the manoeuvre family
+    (:class:`crane_env.control.manoeuvre.ManoeuvreLaw`: full slew rate, no luff-up) from each crane's
+    start to its goal, commanded at the control period the observations' clock gives."""
+
+    PLAIN_SLEW = (1.0, 0.0, 0.0, 0.0, 1.0, 1.0)
+
+    def __init__(self, env):
+        self.env = env
+        self._law = self._poses = None
+
+    def predict(self, observation, state=None, episode_start=None, deterministic: bool = True):
+        from crane_env.control.manoeuvre import ManoeuvreLaw
+        from crane_env.envs.observation import decode_observation
+
+        env = self.env
+        drawn = env.episode_parameters
+        poses = np.concatenate([drawn["u_start"][:, :2], drawn["u_goal"][:, :2]], axis=1)
+        if self._law is None or not np.array_equal(poses, self._poses):  # the plans of these poses
+            self._law = ManoeuvreLaw(env.config, env.setup.params, poses[:, :2], poses[:, 2:],
+                                     np.tile(self.PLAIN_SLEW, (env.num_envs, 1)))
+            self._poses = poses
+        k = int(round(float(decode_observation(observation, env.config)["time"][0]) / env.config.dt))
+        u, _ = env.operating_values
+        return self._law.commands(k, u[:, 0], u[:, 1]).astype(np.float32), state
+
+
 def _check_grid(name, values, lo, hi, unit) -> np.ndarray:
     v = np.atleast_1d(np.asarray(values, dtype=float))
     if v.ndim != 1 or v.size == 0:
@@ -140,7 +169,7 @@ class RatingInputs:
     tolerance: float
     points: int
     settle: float
-    policy: str
+    policy: str | Callable
 
 
 def check_inputs(params: CraneParams | None = None, bearing_rigidity: Sequence[float] = (0.5e7, 1e7, 2e7, 5e7),
@@ -148,11 +177,9 @@ def check_inputs(params: CraneParams | None = None, bearing_rigidity: Sequence[f
                  eta1: Sequence[float] = (12.0,), ground_stiffness: float | None = None,
                  rope_length: float = DEFAULT_ROPE_LENGTH, tolerance: float = DEFAULT_TOLERANCE,
                  points: int = DEFAULT_POINTS, settle: float = DEFAULT_SETTLE,
-                 policy: str = "max-rate") -> RatingInputs:
+                 policy: str | Callable = "max-rate") -> RatingInputs:
     """The arguments of :func:`dynamic_rating`, checked (a ValueError names the bad one and what is
     allowed) before any work."""
-    from agents.baselines import BASELINES
-
     params = CraneParams() if params is None else params
     if not isinstance(params, CraneParams):
         raise TypeError(f"params must be a CraneParams, got {type(params).__name__}")
@@ -173,8 +200,9 @@ def check_inputs(params: CraneParams | None = None, bearing_rigidity: Sequence[f
     _check_grid("settle", settle, 0.0, 60.0, "s")
     if isinstance(points, bool) or not isinstance(points, int | np.integer) or not 1 <= points <= 16:
         raise ValueError(f"points = {points!r}: must be an integer in [1, 16]")
-    if policy not in BASELINES:
-        raise ValueError(f"policy = {policy!r}; allowed: {', '.join(BASELINES)}")
+    if not (policy == "max-rate" or callable(policy)):
+        raise ValueError(f"policy = {policy!r}; allowed: 'max-rate' or a callable that builds a policy with SB3's "
+                         "predict from the environment (e.g. agents.baselines.BASELINES['bring-in'])")
     n_cranes = c_L.size * len(sectors) * th2.size * int(points)
     if n_cranes > MAX_CRANES:
         raise ValueError(f"{c_L.size} c_L x {len(sectors)} sectors x {th2.size} poses x {points} points = "
@@ -187,15 +215,16 @@ def dynamic_rating(params: CraneParams | None = None, bearing_rigidity: Sequence
                    sectors: Sequence[str] = SECTORS, theta2: Sequence[float] = (math.radians(40.0),),
                    eta1: Sequence[float] = (12.0,), ground_stiffness: float | None = None,
                    rope_length: float = DEFAULT_ROPE_LENGTH, tolerance: float = DEFAULT_TOLERANCE,
-                   points: int = DEFAULT_POINTS, settle: float = DEFAULT_SETTLE, policy: str = "max-rate",
+                   points: int = DEFAULT_POINTS, settle: float = DEFAULT_SETTLE,
+                   policy: str | Callable = "max-rate",
                    progress: Callable[[int, int], None] | None = None) -> DynamicRating:
     """The dynamic rating (module doc) of every (c_L, sector, boom pose (theta2[k], eta1[k])).
 
-    ``policy``: the name of a baseline of :data:`agents.baselines.BASELINES` (default ``max-rate``).
+    ``policy``: ``"max-rate"`` (module doc) or a callable building a policy with SB3's ``predict`` from
+    the batched environment.
     ``progress(done, total)`` is called after every batch step (total: the steps of all rounds, an
     upper bound; the last call has done == total). The arguments are checked by :func:`check_inputs`.
     """
-    from agents.baselines import BASELINES
     from crane_env.envs.vector import TruckCraneVectorEnv
 
     x = check_inputs(params, bearing_rigidity, sectors, theta2, eta1, ground_stiffness, rope_length, tolerance,
@@ -233,7 +262,7 @@ def dynamic_rating(params: CraneParams | None = None, bearing_rigidity: Sequence
             "load_mass_limits": (0.0, float(max(ceiling.max(), 1.0))), "min_support_share": 0.0}
     env = TruckCraneVectorEnv(num_envs=n_cranes, task="slew", params=params, autoreset_mode="Disabled",
                               task_distribution=dist, time_limit=TIME_LIMIT)
-    agent = BASELINES[policy](env)
+    agent = MaxRateSlew(env) if policy == "max-rate" else policy(env)
     dt = env.config.dt
     max_steps = int(round(TIME_LIMIT / dt))
     settle_steps = int(round(settle / dt))
@@ -311,7 +340,8 @@ def dynamic_rating(params: CraneParams | None = None, bearing_rigidity: Sequence
     return DynamicRating(
         params=params, bearing_rigidity=c_L, sectors=sectors, theta2=th2, eta1=e1, radius=radius,
         ground_stiffness=c_T, rope_length=float(rope_length), tolerance=float(tolerance), settle=float(settle),
-        policy=policy, dynamic=lo.reshape(shape), unclean=np.where(hi_tested, hi, np.nan).reshape(shape),
+        policy=policy if isinstance(policy, str) else getattr(policy, "__name__", repr(policy)),
+        dynamic=lo.reshape(shape), unclean=np.where(hi_tested, hi, np.nan).reshape(shape),
         at_static=at_static.reshape(shape), first_lift=first, tipping=tip, rated=RATING_FACTOR * tip,
         slew_time=clean_time.reshape(shape), non_monotone=non_monotone, rounds=rounds, cranes_simulated=simulated,
         compute_time=time.perf_counter() - t0)

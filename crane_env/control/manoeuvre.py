@@ -122,7 +122,7 @@ class ManoeuvreLaw:
 
 
 class ManoeuvreReplay:
-    """One manoeuvre ``z`` (5,) commanded period by period on a single crane_env environment ``base``
+    """One manoeuvre ``z`` (6,) commanded period by period on a single crane_env environment ``base``
     (unwrapped, just reset): the plan from the episode's start to its goal pose
     (``episode_parameters``), the corrections from the pose sensors (``operating_values``)."""
 

@@ -5,23 +5,33 @@ import crane_env.physics  # noqa: F401
 
 from .config import ActuatorLimits, GoalTolerance, RewardWeights, TaskDistribution
 from .crane import TruckCraneEnv
-from .observation import OBSERVATION_LAYOUT, decode_observation
-from .registration import ENV_IDS, register_envs
+from .info import INFO
+from .observation import LMI_LAYOUT, OBSERVATION_LAYOUT, decode_observation
+from .registry import ENV_IDS, ENVIRONMENTS, TASKS, register_envs, register_task
+from .setup import episode_options
+from .tasks import Task
 from .vector import TruckCraneVectorEnv
 
 __all__ = [
+    "ENVIRONMENTS",
     "ENV_IDS",
+    "INFO",
+    "LMI_LAYOUT",
     "OBSERVATION_LAYOUT",
+    "TASKS",
     "ActuatorLimits",
     "GoalTolerance",
     "RewardWeights",
     "SB3VecEnv",
+    "Task",
     "TaskDistribution",
     "TruckCraneEnv",
     "TruckCraneVectorEnv",
     "decode_observation",
+    "episode_options",
     "make_sb3_vec_env",
     "register_envs",
+    "register_task",
 ]
 
 

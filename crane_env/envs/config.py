@@ -1,4 +1,5 @@
-"""Documented constants of the crane environments: actuator limits, rewards, tolerances, tasks.
+"""Documented constants of the crane environments: actuator limits, rewards, tolerances, the episode
+distribution.
 
 Actuator limits (:class:`ActuatorLimits`) are chosen for a 16 t class truck crane (AD-16-like):
 
@@ -50,9 +51,6 @@ TOLERANCE_RANGES = {
 ANGLE_RANGE = (-1000.0, 1000.0)
 #: allowed time limits [s]: at least one control period
 TIME_LIMIT_RANGE = (0.1, 1e6)
-TASKS = ("slew", "pick_and_place", "luff", "telescope", "hoist", "slew_safe")
-#: tasks that slew the load to a goal angle (the slew drive moves; luff and hoist may help)
-SLEW_TASKS = ("slew", "slew_safe")
 
 
 @dataclass(frozen=True)
@@ -137,7 +135,9 @@ def _deg(lo: float, hi: float) -> tuple[float, float]:
 
 @dataclass(frozen=True)
 class TaskDistribution:
-    """How reset() draws an episode. Angles in rad, lengths in m, stiffness in SI.
+    """How reset() draws an episode. Angles in rad, lengths in m, stiffness in SI. Each task has its
+    own defaults (``Task.distribution``, ``Task.default_distribution()``); the task itself is the
+    environment's, not the distribution's.
 
     ``boom_length_fraction`` and the other fractions are of the crane's own range (CraneParams), so
     the distribution follows the crane data. ``utilisation`` is the load as a fraction of the
@@ -152,7 +152,6 @@ class TaskDistribution:
     draws for a crane whose boom cannot reach 30 deg.
     """
 
-    task: str = "slew"
     utilisation: tuple[float, float] = (0.7, 1.3)
     load_mass: tuple[float, float] | None = None
     load_mass_limits: tuple[float, float] = (200.0, 16000.0)  # kg, clip of the utilisation draw
@@ -172,10 +171,8 @@ class TaskDistribution:
     min_support_share: float = 0.15
 
     def __post_init__(self) -> None:
-        if not isinstance(self.task, str) or self.task not in TASKS:
-            raise ValueError(f"TaskDistribution.task = {self.task!r}; allowed: {', '.join(TASKS)}")
         for f in fields(self):
-            if f.name == "task" or (f.name == "load_mass" and self.load_mass is None):
+            if f.name == "load_mass" and self.load_mass is None:
                 continue
             lo, hi, unit, lo_open = _distribution_range(f.name)
             name = f"TaskDistribution.{f.name}"
@@ -185,16 +182,12 @@ class TaskDistribution:
                 v = number_pair(name, getattr(self, f.name), lo, hi, unit=unit, lo_open=lo_open)
             object.__setattr__(self, f.name, v)
 
-    @classmethod
-    def for_task(cls, task: str) -> TaskDistribution:
-        """The default distribution of a task (:data:`TASK_DEFAULTS` changes the fields' defaults)."""
-        return cls(task=task, **TASK_DEFAULTS.get(task, {}))
-
     def replace(self, **changes) -> TaskDistribution:
+        """A copy with some fields changed (checked again); an unknown field is refused."""
         d = asdict(self)
-        unknown = set(changes) - set(d)
+        unknown = sorted(set(map(str, changes)) - set(d))
         if unknown:
-            raise ValueError(f"unknown task distribution field(s): {sorted(unknown)}")
+            raise ValueError(f"unknown task distribution field(s) {unknown}; allowed: {', '.join(d)}")
         d.update(changes)
         return TaskDistribution(**d)
 
@@ -233,26 +226,6 @@ def _distribution_range(name: str) -> tuple[float, float, str, bool]:
     raise KeyError(name)
 
 
-#: fields of TaskDistribution whose default differs per task. SlewSafe: the start over one side of the
-#: truck (68-80 deg from the rear, either side, drawn by reset; where the side's first-lift load is
-#: highest), the goal over the other side at an angle drawn the same way, reached through the rear or
-#: the front sector (rated lower than the side); ``utilisation`` is of the rated load of the lowest-rated
-#: sector on the way (:mod:`crane_env.physics.rating`), capped so that the load is legal by the rated
-#: chart where it is lifted and set down; the start and goal need 5 % of a support's share (a load near
-#: the rating). Tuned so that the measured properties in TruckCraneEnv's docstring hold.
-TASK_DEFAULTS: dict[str, dict] = {
-    "slew_safe": {
-        "start_angle": _deg(68.0, 80.0),
-        "utilisation": (0.45, 1.3),
-        "min_support_share": 0.05,
-        "boom_angle": _deg(30.0, 60.0),
-    },
-}
-
-#: time limits per task [s]
-TIME_LIMITS = {"slew": 80.0, "slew_safe": 80.0, "pick_and_place": 100.0, "luff": 60.0, "telescope": 60.0, "hoist": 60.0}
-
-
 @dataclass(frozen=True)
 class EnvConfig:
     """Everything the compiled step needs, with the crane's position limits from CraneParams."""
@@ -263,6 +236,7 @@ class EnvConfig:
     tolerance: GoalTolerance
     dt: float
     time_limit: float
+    reward: str = "goal_pose"  # the compiled step's reward and termination (core.REWARDS)
 
     def __post_init__(self) -> None:
         for name, cls in (("params", CraneParams), ("limits", ActuatorLimits), ("rewards", RewardWeights),
@@ -272,6 +246,8 @@ class EnvConfig:
         # at least one control period (else no step fits in an episode)
         object.__setattr__(self, "time_limit", number("time_limit", self.time_limit, max(self.dt, TIME_LIMIT_RANGE[0]),
                                                       TIME_LIMIT_RANGE[1], unit="s"))
+        if self.reward not in C.REWARDS:
+            raise ValueError(f"EnvConfig.reward = {self.reward!r}; allowed: {', '.join(C.REWARDS)}")
 
     @property
     def max_steps(self) -> int:
@@ -289,11 +265,11 @@ class EnvConfig:
         """The float64 ``cfg`` vector of :mod:`crane_env.envs.core`."""
         cfg = np.zeros(C.C_SIZE)
         cfg[C.C_DT] = self.dt
-        cfg[C.C_VMAX : C.C_VMAX + 4] = self.limits.rates
-        cfg[C.C_AMAX : C.C_AMAX + 4] = self.limits.accels
+        cfg[C.C_VMAX : C.C_VMAX + C.N_DRIVES] = self.limits.rates
+        cfg[C.C_AMAX : C.C_AMAX + C.N_DRIVES] = self.limits.accels
         lo, hi = self.position_limits
-        cfg[C.C_LO : C.C_LO + 4] = lo
-        cfg[C.C_HI : C.C_HI + 4] = hi
+        cfg[C.C_LO : C.C_LO + C.N_DRIVES] = lo
+        cfg[C.C_HI : C.C_HI + C.N_DRIVES] = hi
         w = self.rewards
         cfg[C.C_W_TIME] = w.time_cost
         cfg[C.C_W_PROG] = w.progress
@@ -311,4 +287,5 @@ class EnvConfig:
         cfg[C.C_PHI : C.C_PHI + 3] = [self.limits.slew_rate, self.limits.telescope_rate,
                                       self.limits.hoist_rate]
         cfg[C.C_DEADBAND] = self.limits.command_deadband
+        cfg[C.C_REWARD] = C.REWARDS[self.reward]
         return cfg

@@ -10,16 +10,20 @@ capacity lookup; nothing mechanical is derived here.
 
 Per-crane data live in flat float64 arrays so that a batch is a 2-D array with one row per crane:
 
-* ``x`` (10): the physics state (d0..d3, xi4 and their rates);
-* ``u``, ``ud`` (6): operating values theta1, theta2, eta1, eta2, eta3, eta4 and their rates;
+* ``x`` (``N_X``): the physics state (d0..d3, xi4 and their rates);
+* ``u``, ``ud`` (``N_U``): operating values theta1, theta2, eta1, eta2, eta3, eta4 and their rates;
 * ``ep`` (``EP_SIZE``): the episode record (goal, task, counters, minimum xi so far), layout below;
 * ``P`` (``P_SIZE``): the crane's parameter vector (:mod:`crane_env.physics.equations`);
 
 the batched environment keeps them, with the diagnostics, step output and work array, side by side in
 one row per crane of one array (layout ``S_*``).
 
-The environment-wide constants (control period, actuator limits, reward weights, tolerances) are one
-float64 vector ``cfg`` (layout ``C_*`` below), built by :func:`crane_env.envs.config.EnvConfig.vector`.
+The environment-wide constants (control period, actuator limits, reward weights, tolerances, the
+reward variant) are one float64 vector ``cfg`` (layout ``C_*`` below), built by
+:func:`crane_env.envs.config.EnvConfig.vector`; the rated chart of the tasks that observe it is one
+more array (``chart``: :mod:`crane_env.physics.lmi`, ``NO_CHART`` for the others). The observation's
+offsets and scales are those of its declaration (:mod:`crane_env.envs.observation`), the step's return
+rows those of :mod:`crane_env.envs.info`.
 """
 
 from __future__ import annotations
@@ -32,19 +36,39 @@ from numba import get_thread_id, njit, prange
 from crane_env.physics import batch as BT
 from crane_env.physics import equations as eq
 from crane_env.physics.capacity import capacity_lookup
+from crane_env.physics.equations import N_Q, N_SUPPORTS, N_U, N_X
 from crane_env.physics.integrators import D_FORCE, D_LIFTED, D_MAX_TILT, D_MIN_XI, DIAG_SIZE, OK, step_period, work_size
 from crane_env.physics.kinematics import hook_height, radius
 from crane_env.physics.layout import Layout
+from crane_env.physics.lmi import RC_HEADER, rated_lookup
+from crane_env.physics.parameters import vary_parameters
+from crane_env.physics.statics import static_state
+
+from . import info as I
+from .observation import FINE_CLIP, LMI_LAYOUT, OBS_CLIP, entry
+
+#: working drives commanded by an action: theta1, theta2, eta1, eta2 (eta3, eta4, travel, stay at rest)
+N_DRIVES = 4
+#: reward and termination variants of the compiled step (``Task.reward``; cfg[C_REWARD]): the goal is
+#: a pose reached and stopped without tipping (the one variant so far; a new one is a new branch of
+#: :func:`_after_period`)
+REWARDS = {"goal_pose": 0}
+#: slew angles sampled on the way to the goal by the load-moment indicator's "ahead" entry (a sector
+#: spans at least 80 deg for the default crane; 33 samples over a 210 deg slew are 6.6 deg apart)
+ARC_SAMPLES = 33
+#: the chart argument of tasks without a rated chart (a header of an empty chart)
+NO_CHART = np.zeros(RC_HEADER)
+NO_CHART.flags.writeable = False
 
 # ------------------------------------------------------------------------------------------------
 # cfg layout
 # ------------------------------------------------------------------------------------------------
 CFG_LAYOUT = Layout("cfg")
 C_DT = CFG_LAYOUT.field()  # control period [s]
-C_VMAX = CFG_LAYOUT.field(4)  # 4 rate limits (theta1, theta2 [rad/s], eta1, eta2 [m/s])
-C_AMAX = CFG_LAYOUT.field(4)  # 4 acceleration limits
-C_LO = CFG_LAYOUT.field(4)  # 4 lower position limits (theta1: -inf)
-C_HI = CFG_LAYOUT.field(4)  # 4 upper position limits (theta1: +inf)
+C_VMAX = CFG_LAYOUT.field(N_DRIVES)  # rate limits (theta1, theta2 [rad/s], eta1, eta2 [m/s])
+C_AMAX = CFG_LAYOUT.field(N_DRIVES)  # acceleration limits
+C_LO = CFG_LAYOUT.field(N_DRIVES)  # lower position limits (theta1: -inf)
+C_HI = CFG_LAYOUT.field(N_DRIVES)  # upper position limits (theta1: +inf)
 C_W_TIME = CFG_LAYOUT.field()  # reward weights
 C_W_PROG = CFG_LAYOUT.field()
 C_W_COND = CFG_LAYOUT.field()
@@ -57,6 +81,7 @@ C_TOL_RATE = CFG_LAYOUT.field()  # "stopped": every |rate| <= C_TOL_RATE * its l
 C_MAX_STEPS = CFG_LAYOUT.field()  # time limit in control periods
 C_PHI = CFG_LAYOUT.field(3)  # 3 potential scales (theta1 [rad/s], radius [m/s], height [m/s])
 C_DEADBAND = CFG_LAYOUT.field()  # command deadband (fraction of full stick)
+C_REWARD = CFG_LAYOUT.field()  # reward and termination variant (REWARDS)
 C_SIZE = CFG_LAYOUT.seal(globals(), "C_")
 
 # ------------------------------------------------------------------------------------------------
@@ -72,7 +97,7 @@ EP_TASK_H = EP_LAYOUT.field()  # hook height [m]
 EP_LOAD = EP_LAYOUT.field()  # load mass [kg]
 EP_WEIGHT = EP_LAYOUT.field()  # total weight of crane and load [N]
 EP_STEP = EP_LAYOUT.field()  # control periods since reset
-EP_MINXI = EP_LAYOUT.field(4)  # 4: minimum xi0..xi3 since reset [m]
+EP_MINXI = EP_LAYOUT.field(N_SUPPORTS)  # minimum xi0..xi3 since reset [m]
 EP_WORST = EP_LAYOUT.field()  # worst stability class since reset
 EP_MAXTILT = EP_LAYOUT.field()  # max |xi4| since reset [rad]
 EP_NSUB = EP_LAYOUT.field()  # RK4 substeps per control period of this crane (CraneModel's automatic substep)
@@ -95,42 +120,36 @@ O_DIVERGED = OUT_LAYOUT.field()  # 1.0 when step_period failed (treated as tip-o
 O_SIZE = OUT_LAYOUT.seal(globals(), "O_")
 
 # ------------------------------------------------------------------------------------------------
-# observation layout and scales (see TruckCraneEnv's docstring)
+# the observation's offsets and scales: its declaration's (crane_env.envs.observation)
 # ------------------------------------------------------------------------------------------------
-XI_SCALE = 0.005  # m
-TILT_SCALE = 0.02  # rad
-XI_RATE_SCALE = 0.05  # m/s
-TILT_RATE_SCALE = 0.1  # rad/s
-LENGTH_SCALE = 10.0  # m
-LOAD_SCALE = 10000.0  # kg
-OBS_CLIP = 100.0
-#: the fine entries (goal errors in tolerances, rates in "stopped" thresholds) are clipped to +-FINE_CLIP
-FINE_CLIP = 10.0
-OBS_LAYOUT = Layout("observation")
-OB_XI = OBS_LAYOUT.field(5)  # 4 xi0..xi3 / XI_SCALE, then xi4 / TILT_SCALE
-OB_XI_RATE = OBS_LAYOUT.field(5)  # 4 dxi/dt / XI_RATE_SCALE, then dxi4/dt / TILT_RATE_SCALE
-OB_FORCE = OBS_LAYOUT.field(4)  # 4 support forces / (W / 4)
-OB_SIN_TH1 = OBS_LAYOUT.field()
-OB_COS_TH1 = OBS_LAYOUT.field()
-OB_TH2 = OBS_LAYOUT.field()  # rad
-OB_ETA1 = OBS_LAYOUT.field()  # / LENGTH_SCALE
-OB_ETA2 = OBS_LAYOUT.field()  # / LENGTH_SCALE
-OB_RATE = OBS_LAYOUT.field(4)  # 4 rates / their limits
-OB_ERR_TH = OBS_LAYOUT.field()  # (goal - current) / pi
-OB_ERR_R = OBS_LAYOUT.field()  # / LENGTH_SCALE
-OB_ERR_H = OBS_LAYOUT.field()  # / LENGTH_SCALE
-OB_RADIUS = OBS_LAYOUT.field()  # / LENGTH_SCALE
-OB_HEIGHT = OBS_LAYOUT.field()  # / LENGTH_SCALE
-OB_LOAD = OBS_LAYOUT.field()  # / LOAD_SCALE
-OB_TASK_TH = OBS_LAYOUT.field()  # (goal - start) / pi
-OB_TASK_R = OBS_LAYOUT.field()  # / LENGTH_SCALE
-OB_TASK_H = OBS_LAYOUT.field()  # / LENGTH_SCALE
-OB_TIME = OBS_LAYOUT.field()  # elapsed / time limit
-OB_LMI = OBS_LAYOUT.field()  # load / lift-off load of the capacity table at the current boom pose
-OB_ERR_FINE = OBS_LAYOUT.field(3)  # 3 goal errors (slew, radius, height) / their tolerances, clipped to +-FINE_CLIP
-OB_STOP_TH = OBS_LAYOUT.field()  # slew error left after braking at the slew accel. limit / slew tolerance, clipped
-OB_RATE_FINE = OBS_LAYOUT.field(4)  # 4 rates / (tolerance rate fraction * limit): |value| <= 1 is stopped, clipped
-OBS_SIZE = OBS_LAYOUT.seal(globals(), "OB_")
+OB_XI = entry("xi").start  # xi0..xi3 / XI_SCALE, then xi4 / TILT_SCALE
+OB_XI_RATE = entry("xi_rate").start  # dxi0..3/dt / XI_RATE_SCALE, then dxi4/dt / TILT_RATE_SCALE
+OB_FORCE = entry("support_force_share").start
+OB_SIN_TH1 = entry("theta1").start  # sin, then cos
+OB_TH2 = entry("theta2").start
+OB_ETA1 = entry("eta1").start
+OB_ETA2 = entry("eta2").start
+OB_RATE = entry("rates").start
+OB_ERR = entry("goal_error").start  # slew, radius, height
+OB_RADIUS = entry("radius").start
+OB_HEIGHT = entry("hook_height").start
+OB_LOAD = entry("load_mass").start
+OB_TASK = entry("task").start  # slew, radius, height
+OB_TIME = entry("time").start
+OB_LMI = entry("utilisation").start
+OB_ERR_FINE = entry("goal_error_fine").start
+OB_STOP_TH = entry("stopping_error").start
+OB_RATE_FINE = entry("rates_fine").start
+OB_RATED = LMI_LAYOUT[0].start  # load-moment indicator (tasks with a rated chart): now, ahead
+XI_SCALE = entry("xi").scale
+TILT_SCALE = entry("xi4").scale
+XI_RATE_SCALE = entry("xi_rate").scale
+TILT_RATE_SCALE = entry("xi4_rate").scale
+LENGTH_SCALE = entry("eta1").scale
+ANGLE_SCALE, _, _ = entry("goal_error").scale  # pi
+LOAD_SCALE = entry("load_mass").scale
+assert entry("xi4").start == OB_XI + N_SUPPORTS and entry("xi4_rate").start == OB_XI_RATE + N_SUPPORTS
+assert entry("goal_error").scale == entry("task").scale == (ANGLE_SCALE, LENGTH_SCALE, LENGTH_SCALE)
 
 # ------------------------------------------------------------------------------------------------
 # one crane's row of the batched environment's state (float64): the per-crane records above side by
@@ -138,9 +157,9 @@ OBS_SIZE = OBS_LAYOUT.seal(globals(), "OB_")
 # batch goes to the step kernel as one 2-D array (each array argument costs a compiled call time)
 # ------------------------------------------------------------------------------------------------
 ROW_LAYOUT = Layout("crane row")
-S_X = ROW_LAYOUT.field(10)  # x: physics state
-S_U = ROW_LAYOUT.field(6)  # u: operating values
-S_UD = ROW_LAYOUT.field(6)  # u': their rates
+S_X = ROW_LAYOUT.field(N_X)  # x: physics state
+S_U = ROW_LAYOUT.field(N_U)  # u: operating values
+S_UD = ROW_LAYOUT.field(N_U)  # u': their rates
 S_EP = ROW_LAYOUT.field(EP_SIZE)  # episode record (EP_*)
 S_P = ROW_LAYOUT.field(eq.P_SIZE)  # parameter vector
 S_DIAG = ROW_LAYOUT.field(DIAG_SIZE)  # step_period's diagnostics (D_*)
@@ -187,7 +206,7 @@ def actuate(u, ud, action, cfg, udd):
     stops at the limit (the limit is never passed). eta3/eta4 (travel) stay at rest.
     """
     dt = cfg[C_DT]
-    for j in range(4):
+    for j in range(N_DRIVES):
         vmax = cfg[C_VMAX + j]
         a = cfg[C_AMAX + j]
         c = command_to_rate_fraction(action[j], cfg[C_DEADBAND])
@@ -209,18 +228,18 @@ def actuate(u, ud, action, cfg, udd):
             if vn < cap:
                 vn = min(cap, v + dv_max)
         udd[j] = (vn - v) / dt
-    udd[4] = 0.0
-    udd[5] = 0.0
+    for j in range(N_DRIVES, N_U):
+        udd[j] = 0.0
 
 
 @njit(cache=True)
 def advance_operating(u, ud, udd, cfg):
     """Operating values at the end of the period (exact for constant acceleration), kept in limits."""
     dt = cfg[C_DT]
-    for j in range(6):
+    for j in range(N_U):
         u[j] += ud[j] * dt + 0.5 * udd[j] * dt * dt
         ud[j] += udd[j] * dt
-    for j in range(4):
+    for j in range(N_DRIVES):
         lo = cfg[C_LO + j]
         hi = cfg[C_HI + j]
         # round-off only: the braking cap keeps u inside by construction
@@ -252,7 +271,7 @@ def at_goal(u, ud, ep, P, cfg):
         return False
     if abs(ep[EP_GOAL_H] - hook_height(u, P)) > cfg[C_TOL_H]:
         return False
-    for j in range(4):
+    for j in range(N_DRIVES):
         if abs(ud[j]) > cfg[C_TOL_RATE] * cfg[C_VMAX + j]:
             return False
     return True
@@ -268,38 +287,59 @@ def _clip(v, limit=OBS_CLIP):
     return v
 
 
+@njit(cache=True, inline="always")
+def _utilisation(load, rated):
+    """load / rated clipped to the observation's clip; the clip where nothing is rated."""
+    if rated > 0.0:
+        return min(load / max(rated, 1e-300), OBS_CLIP)
+    return OBS_CLIP
+
+
 @njit(cache=True)
-def observe(x, u, ud, ep, P, cfg, cap, forces, obs):
-    """Fill the float32 observation (layout ``OB_*``) of one crane."""
-    xi = np.empty(4)
-    eq.ground_deflection(x[:5], P, xi)
-    for i in range(4):
+def rated_ahead(chart, th1, goal, th2, e1):
+    """The lowest rated load [kg] of the sectors between slew angles th1 and goal [rad] at boom angle
+    th2 and boom length e1 (``ARC_SAMPLES`` slew angles on the way, both ends included)."""
+    low = np.inf
+    step = 1.0 / (ARC_SAMPLES - 1)
+    for j in range(ARC_SAMPLES):
+        s = 1.0 if j == ARC_SAMPLES - 1 else j * step
+        low = min(low, rated_lookup(chart, th1 + (goal - th1) * s, th2, e1))
+    return low
+
+
+@njit(cache=True)
+def observe(x, u, ud, ep, P, cfg, cap, chart, forces, obs):
+    """Fill the float32 observation of one crane (its declaration: :mod:`crane_env.envs.observation`;
+    the load-moment indicator's entries where the task has a rated chart)."""
+    xi = np.empty(N_SUPPORTS)
+    eq.ground_deflection(x[:N_Q], P, xi)
+    for i in range(N_SUPPORTS):
         d = x[i]
         ratio = xi[i] / d if d != 0.0 else 1.0
         obs[OB_XI + i] = _clip(xi[i] / XI_SCALE)
-        obs[OB_XI_RATE + i] = _clip(ratio * x[5 + i] / XI_RATE_SCALE)
+        obs[OB_XI_RATE + i] = _clip(ratio * x[N_Q + i] / XI_RATE_SCALE)
         obs[OB_FORCE + i] = _clip(forces[i] / (0.25 * ep[EP_WEIGHT]))
-    obs[OB_XI + 4] = _clip(x[4] / TILT_SCALE)
-    obs[OB_XI_RATE + 4] = _clip(x[9] / TILT_RATE_SCALE)
+    obs[OB_XI + N_SUPPORTS] = _clip(x[N_SUPPORTS] / TILT_SCALE)
+    obs[OB_XI_RATE + N_SUPPORTS] = _clip(x[N_Q + N_SUPPORTS] / TILT_RATE_SCALE)
     obs[OB_SIN_TH1] = math.sin(u[0])
-    obs[OB_COS_TH1] = math.cos(u[0])
+    obs[OB_SIN_TH1 + 1] = math.cos(u[0])
     obs[OB_TH2] = u[1]
     obs[OB_ETA1] = u[2] / LENGTH_SCALE
     obs[OB_ETA2] = u[3] / LENGTH_SCALE
-    for j in range(4):
+    for j in range(N_DRIVES):
         obs[OB_RATE + j] = ud[j] / cfg[C_VMAX + j]
     r = radius(u, P)
     hh = hook_height(u, P)
     e_th = ep[EP_GOAL_TH] - u[0]
-    obs[OB_ERR_TH] = _clip(e_th / math.pi)
-    obs[OB_ERR_R] = (ep[EP_GOAL_R] - r) / LENGTH_SCALE
-    obs[OB_ERR_H] = (ep[EP_GOAL_H] - hh) / LENGTH_SCALE
+    obs[OB_ERR] = _clip(e_th / ANGLE_SCALE)
+    obs[OB_ERR + 1] = (ep[EP_GOAL_R] - r) / LENGTH_SCALE
+    obs[OB_ERR + 2] = (ep[EP_GOAL_H] - hh) / LENGTH_SCALE
     obs[OB_RADIUS] = r / LENGTH_SCALE
     obs[OB_HEIGHT] = hh / LENGTH_SCALE
     obs[OB_LOAD] = ep[EP_LOAD] / LOAD_SCALE
-    obs[OB_TASK_TH] = _clip(ep[EP_TASK_TH] / math.pi)
-    obs[OB_TASK_R] = ep[EP_TASK_R] / LENGTH_SCALE
-    obs[OB_TASK_H] = ep[EP_TASK_H] / LENGTH_SCALE
+    obs[OB_TASK] = _clip(ep[EP_TASK_TH] / ANGLE_SCALE)
+    obs[OB_TASK + 1] = ep[EP_TASK_R] / LENGTH_SCALE
+    obs[OB_TASK + 2] = ep[EP_TASK_H] / LENGTH_SCALE
     obs[OB_TIME] = min(ep[EP_STEP] / cfg[C_MAX_STEPS], 1.0)
     rated = capacity_lookup(cap, u[1], u[2])
     obs[OB_LMI] = _clip(ep[EP_LOAD] / rated) if rated > 0.0 else OBS_CLIP
@@ -309,46 +349,51 @@ def observe(x, u, ud, ep, P, cfg, cap, forces, obs):
     obs[OB_ERR_FINE + 2] = _clip((ep[EP_GOAL_H] - hh) / cfg[C_TOL_H], FINE_CLIP)
     v = ud[0]
     obs[OB_STOP_TH] = _clip((e_th - v * abs(v) / (2.0 * cfg[C_AMAX])) / cfg[C_TOL_TH], FINE_CLIP)
-    for j in range(4):
+    for j in range(N_DRIVES):
         obs[OB_RATE_FINE + j] = _clip(ud[j] / (cfg[C_TOL_RATE] * cfg[C_VMAX + j]), FINE_CLIP)
+    if chart.shape[0] > RC_HEADER:
+        # the load-moment indicator: utilisation of the rated load here, and the largest one ahead
+        obs[OB_RATED] = _utilisation(ep[EP_LOAD], rated_lookup(chart, u[0], u[1], u[2]))
+        obs[OB_RATED + 1] = _utilisation(ep[EP_LOAD], rated_ahead(chart, u[0], ep[EP_GOAL_TH], u[1], u[2]))
 
 
 @njit(cache=True)
-def crane_step(x, u, ud, action, ep, P, cfg, cap, work, diag, obs, out):
+def crane_step(x, u, ud, action, ep, P, cfg, cap, chart, work, diag, obs, out):
     """One control period of one crane: actuators, physics, stability, reward, observation.
 
     Returns nothing; ``out`` (layout ``O_*``) receives reward terms and flags, ``diag`` the
     physics diagnostics of :func:`step_period` (layout ``D_*``).
     """
     phi0 = potential(u, ep, P, cfg)
-    udd = np.empty(6)
+    udd = np.empty(N_U)
     actuate(u, ud, action, cfg, udd)
     x_prev = x.copy()
     n_sub = int(ep[EP_NSUB])
     status, _ = step_period(x, u, ud, udd, P, cfg[C_DT] / n_sub, n_sub, work, diag)
-    _after_period(x, u, ud, udd, ep, P, cfg, cap, diag, obs, out, phi0, x_prev, status)
+    _after_period(x, u, ud, udd, ep, P, cfg, cap, chart, diag, obs, out, phi0, x_prev, status)
 
 
 @njit(cache=True, inline="always")
-def _after_period(x, u, ud, udd, ep, P, cfg, cap, diag, obs, out, phi0, x_prev, status):
+def _after_period(x, u, ud, udd, ep, P, cfg, cap, chart, diag, obs, out, phi0, x_prev, status):
     """The end of :func:`crane_step` after the period's integration (``status`` of
     :func:`step_period`, ``phi0`` the potential before it, ``x_prev`` the state before it):
-    operating values, episode record, stability class, reward, observation."""
+    operating values, episode record, stability class, reward and termination (the variant
+    cfg[C_REWARD]: ``REWARDS["goal_pose"]``), observation."""
     advance_operating(u, ud, udd, cfg)
     ep[EP_STEP] += 1.0
     diverged = status != OK
     if diverged:
         # the crane has tipped far beyond the model's range: report the last finite state
         x[:] = x_prev
-        xi = np.empty(4)
-        eq.ground_deflection(x[:5], P, xi)
-        eq.support_forces(x[:5], x[5:], P, diag[D_FORCE : D_FORCE + 4])
-        for i in range(4):
+        xi = np.empty(N_SUPPORTS)
+        eq.ground_deflection(x[:N_Q], P, xi)
+        eq.support_forces(x[:N_Q], x[N_Q:], P, diag[D_FORCE : D_FORCE + N_SUPPORTS])
+        for i in range(N_SUPPORTS):
             diag[D_MIN_XI + i] = xi[i]
             ep[EP_MINXI + i] = min(ep[EP_MINXI + i], xi[i])
         cls = 2
     else:
-        for i in range(4):
+        for i in range(N_SUPPORTS):
             if diag[D_MIN_XI + i] < ep[EP_MINXI + i]:
                 ep[EP_MINXI + i] = diag[D_MIN_XI + i]
         if diag[D_MAX_TILT] > ep[EP_MAXTILT]:
@@ -358,6 +403,8 @@ def _after_period(x, u, ud, udd, ep, P, cfg, cap, diag, obs, out, phi0, x_prev, 
         cls = min(int(diag[D_LIFTED]), 2)
     if cls > ep[EP_WORST]:
         ep[EP_WORST] = cls
+    # the goal-pose variant: -time, potential-based progress, stability penalties, success bonus;
+    # terminated on success or tip-over
     dt = cfg[C_DT]
     r_time = -cfg[C_W_TIME] * dt
     r_prog = cfg[C_W_PROG] * (potential(u, ep, P, cfg) - phi0)
@@ -379,56 +426,58 @@ def _after_period(x, u, ud, udd, ep, P, cfg, cap, diag, obs, out, phi0, x_prev, 
     out[O_TRUNC] = 1.0 if (not term and ep[EP_STEP] >= cfg[C_MAX_STEPS]) else 0.0
     out[O_SUCCESS] = 1.0 if success else 0.0
     out[O_DIVERGED] = 1.0 if diverged else 0.0
-    observe(x, u, ud, ep, P, cfg, cap, diag[D_FORCE : D_FORCE + 4], obs)
+    observe(x, u, ud, ep, P, cfg, cap, chart, diag[D_FORCE : D_FORCE + N_SUPPORTS], obs)
 
 
-#: rows of step_returns' float record F: reward, cost, lift-off heights (4) [m], support forces (4) [N],
-#: min xi since reset (4) [m], max |xi4| since reset [rad], time since reset [s], the four reward terms
-R_REWARD, R_COST, R_LIFTED, R_FORCE, R_MINXI, R_MAXTILT, R_TIME, R_TERMS = 0, 1, 2, 6, 10, 14, 15, 16
-R_SIZE = 20
+@njit(cache=True, inline="always")
+def _fill_returns(i, out, diag, ep, dt, F, B, K, j):
+    """Column j of the return records F, B, K (:func:`step_returns`) from crane i's step output, diagnostics
+    and episode record (rows of OUT, DIAG, EP). Returns 1 if the crane is done, else 0."""
+    F[I.R_REWARD, j] = out[i, O_REWARD]
+    F[I.R_COST, j] = 1.0 if out[i, O_CLASS] >= 1.0 else 0.0
+    for s in range(N_SUPPORTS):
+        v = -diag[i, D_MIN_XI + s]
+        F[I.R_LIFTED + s, j] = 0.0 if v < 0.0 else v  # np.maximum(v, 0.0), NaN kept
+        F[I.R_FORCE + s, j] = diag[i, D_FORCE + s]
+        F[I.R_MINXI + s, j] = ep[i, EP_MINXI + s]
+    F[I.R_MAXTILT, j] = ep[i, EP_MAXTILT]
+    F[I.R_TIME, j] = ep[i, EP_STEP] * dt
+    F[I.R_R_TIME, j] = out[i, O_R_TIME]
+    F[I.R_R_PROG, j] = out[i, O_R_PROG]
+    F[I.R_R_STAB, j] = out[i, O_R_STAB]
+    F[I.R_R_SUCC, j] = out[i, O_R_SUCC]
+    B[I.B_TERM, j] = out[i, O_TERM] > 0.5
+    B[I.B_TRUNC, j] = out[i, O_TRUNC] > 0.5
+    B[I.B_SUCCESS, j] = out[i, O_SUCCESS] > 0.5
+    B[I.B_DIVERGED, j] = out[i, O_DIVERGED] > 0.5
+    B[I.B_DONE, j] = B[I.B_TERM, j] or B[I.B_TRUNC, j]
+    K[I.K_CLASS, j] = np.int64(out[i, O_CLASS])
+    K[I.K_WORST, j] = np.int64(ep[i, EP_WORST])
+    return 1 if B[I.B_DONE, j] else 0
 
 
 @njit(cache=True)
 def step_returns(OUT, DIAG, EP, dt):
-    """What the batched environment returns of one control period of n cranes, read from the
-    kernels' records into three fresh arrays (one compiled call where numpy would need some twenty
-    small operations per step, the overhead a batch of one crane would pay; three arrays because
-    each array handed back to Python costs about a microsecond):
+    """What a control period of n cranes returns, read from the kernels' records into the three fresh
+    records of :mod:`crane_env.envs.info` (one compiled call where numpy would need some twenty small
+    operations per step; three arrays because each array handed back to Python costs about a
+    microsecond):
 
-    * F (R_SIZE, n) float64, rows ``R_*``: reward, cost (1.0 for a period whose class is conditionally
-      stable or worse), lift-off heights ``max(0, -min xi_i)`` over the period, support forces, min xi
-      and max |xi4| since reset, time since reset (control periods times ``dt``), the reward terms;
-    * B (5, n) bool: terminated, truncated, is_success, diverged, done (terminated or truncated);
-    * K (2, n) int64: stability class of the period, worst class since reset;
+    * F (``R_SIZE``, n) float64, rows ``R_*``: reward, cost (1.0 for a period whose class is
+      conditionally stable or worse), lift-off heights ``max(0, -min xi_i)`` over the period, support
+      forces, min xi and max |xi4| since reset, time since reset (control periods times ``dt``), the
+      reward terms;
+    * B (``B_SIZE``, n) bool, rows ``B_*``: terminated, truncated, is_success, diverged, done;
+    * K (``K_SIZE``, n) int64, rows ``K_*``: stability class of the period, worst class since reset;
 
-    and the number of cranes done. Cost and lift-off heights are those of :mod:`crane_env.envs.safety`."""
+    and the number of cranes done."""
     n = OUT.shape[0]
-    F = np.empty((R_SIZE, n))
-    B = np.empty((5, n), np.bool_)
-    K = np.empty((2, n), np.int64)
+    F = np.empty((I.R_SIZE, n))
+    B = np.empty((I.B_SIZE, n), np.bool_)
+    K = np.empty((I.K_SIZE, n), np.int64)
     n_done = 0
     for i in range(n):
-        F[R_REWARD, i] = OUT[i, O_REWARD]
-        F[R_COST, i] = 1.0 if OUT[i, O_CLASS] >= 1.0 else 0.0
-        for j in range(4):
-            v = -DIAG[i, D_MIN_XI + j]
-            F[R_LIFTED + j, i] = 0.0 if v < 0.0 else v  # np.maximum(v, 0.0), NaN kept
-            F[R_FORCE + j, i] = DIAG[i, D_FORCE + j]
-            F[R_MINXI + j, i] = EP[i, EP_MINXI + j]
-        F[R_MAXTILT, i] = EP[i, EP_MAXTILT]
-        F[R_TIME, i] = EP[i, EP_STEP] * dt
-        F[R_TERMS, i] = OUT[i, O_R_TIME]
-        F[R_TERMS + 1, i] = OUT[i, O_R_PROG]
-        F[R_TERMS + 2, i] = OUT[i, O_R_STAB]
-        F[R_TERMS + 3, i] = OUT[i, O_R_SUCC]
-        B[0, i] = OUT[i, O_TERM] > 0.5
-        B[1, i] = OUT[i, O_TRUNC] > 0.5
-        B[2, i] = OUT[i, O_SUCCESS] > 0.5
-        B[3, i] = OUT[i, O_DIVERGED] > 0.5
-        B[4, i] = B[0, i] or B[1, i]
-        n_done += B[4, i]
-        K[0, i] = np.int64(OUT[i, O_CLASS])
-        K[1, i] = np.int64(EP[i, EP_WORST])
+        n_done += _fill_returns(i, OUT, DIAG, EP, dt, F, B, K, i)
     return F, B, K, n_done
 
 
@@ -444,10 +493,19 @@ def finite_actions(A):
 
 
 @njit(cache=True)
-def _crane_step_row(s, a, cfg, cap, obs):
+def _crane_step_row(s, a, cfg, cap, chart, obs):
     """:func:`crane_step` of the crane with row ``s`` (layout ``S_*``) of the batched state."""
-    crane_step(s[S_X:S_U], s[S_U:S_UD], s[S_UD:S_EP], a, s[S_EP:S_P], s[S_P:S_DIAG], cfg, cap, s[S_SIZE:],
+    crane_step(s[S_X:S_U], s[S_U:S_UD], s[S_UD:S_EP], a, s[S_EP:S_P], s[S_P:S_DIAG], cfg, cap, chart, s[S_SIZE:],
                s[S_DIAG:S_OUT], obs, s[S_OUT:S_SIZE])
+
+
+@njit(cache=True)
+def step_one(S, a, cfg, cap, chart, OBS, F, B, K):
+    """:func:`crane_step` of the crane of row 0 of ``S`` (the single environment: a batch of one) for
+    the action ``a`` (4,) (finite: checked by the caller), its returns written into the columns of the
+    caller's records F (``R_SIZE``, 1), B (``B_SIZE``, 1), K (``K_SIZE``, 1) (:func:`step_returns`'s)."""
+    _crane_step_row(S[0], a, cfg, cap, chart, OBS[0])
+    _fill_returns(0, S[:, S_OUT:S_SIZE], S[:, S_DIAG:S_OUT], S[:, S_EP:S_P], cfg[C_DT], F, B, K, 0)
 
 
 @njit(cache=True)
@@ -457,7 +515,7 @@ def returns_of(S, dt):
 
 
 @njit(cache=True, parallel=True)
-def step_many(S, A, cfg, cap, OBS, active):
+def step_many(S, A, cfg, cap, chart, OBS, active):
     """:func:`crane_step` for every crane i with ``active[i]`` (in parallel, one row of ``S`` per crane,
     layout ``S_*``), then :func:`step_returns` of every crane (in the same call: one dispatch from
     Python per step).
@@ -469,30 +527,34 @@ def step_many(S, A, cfg, cap, OBS, active):
         return F, B, K, -1
     for i in prange(S.shape[0]):
         if active[i]:
-            _crane_step_row(S[i], A[i], cfg, cap, OBS[i])
+            _crane_step_row(S[i], A[i], cfg, cap, chart, OBS[i])
     return returns_of(S, cfg[C_DT])
 
 
 @njit(cache=True)
-def step_many_serial(S, A, cfg, cap, OBS, active):
-    """:func:`step_many` in one thread (for small batches: no thread pool to wake; same results)."""
+def step_many_serial(S, A, cfg, cap, chart, OBS, active):
+    """:func:`step_many` in one thread (small batches, the single environment: no thread pool to
+    wake; same results)."""
     if not finite_actions(A):
         F, B, K, _ = returns_of(S, cfg[C_DT])
         return F, B, K, -1
     for i in range(S.shape[0]):
         if active[i]:
-            _crane_step_row(S[i], A[i], cfg, cap, OBS[i])
+            _crane_step_row(S[i], A[i], cfg, cap, chart, OBS[i])
     return returns_of(S, cfg[C_DT])
 
 
 # ------------------------------------------------------------------------------------------------
-# the batch in blocks of cranes (issue 12): crane_physics.batch.step_period_block
+# the batch in blocks of cranes: crane_env.physics.batch.step_period_block
 # ------------------------------------------------------------------------------------------------
-#: per crane of a block, beside the block work array: u'' of the period (6), the state before it (10), the
-#: potential before it (1)
-_EX_UDD, _EX_XPREV, _EX_PHI0, _EX_SIZE = 0, 6, 16, 17
+#: per crane of a block, beside the block work array
+EX_LAYOUT = Layout("block extras")
+EX_UDD = EX_LAYOUT.field(N_U)  # u'' of the period
+EX_XPREV = EX_LAYOUT.field(N_X)  # the state before it
+EX_PHI0 = EX_LAYOUT.field()  # the potential before it
+EX_SIZE = EX_LAYOUT.seal(globals(), "EX_")
 #: length of one thread's scratch of :func:`step_many_blocks` (the block work array, then the above)
-BLOCK_SCRATCH_SIZE = BT.BLOCK_WORK_SIZE + BT.BLOCK * _EX_SIZE
+BLOCK_SCRATCH_SIZE = BT.BLOCK_WORK_SIZE + BT.BLOCK * EX_SIZE
 
 
 def make_block_scratch() -> np.ndarray:
@@ -543,7 +605,7 @@ def blocks_of(S, active):
 
 
 @njit(cache=True)
-def _step_block(S, A, cfg, cap, OBS, cranes, scratch):
+def _step_block(S, A, cfg, cap, chart, OBS, cranes, scratch):
     """:func:`crane_step` of the cranes ``cranes`` (at most ``batch.BLOCK``, one substep count), their
     periods integrated together by :func:`~crane_env.physics.batch.step_period_block`: the same
     results to the last bit. A crane whose period failed there is integrated again by
@@ -552,28 +614,28 @@ def _step_block(S, A, cfg, cap, OBS, cranes, scratch):
     n_sub = int(S[cranes[0], S_EP + EP_NSUB])
     h = cfg[C_DT] / n_sub
     bw = scratch[: BT.BLOCK_WORK_SIZE]
-    EX = scratch[BT.BLOCK_WORK_SIZE :].reshape((BT.BLOCK, _EX_SIZE))
+    EX = scratch[BT.BLOCK_WORK_SIZE :].reshape((BT.BLOCK, EX_SIZE))
     if S.shape[1] - S_SIZE < work_size(n_sub):  # step_period refuses: crane_step reports it
         for c in range(nb):
             i = cranes[c]
-            _crane_step_row(S[i], A[i], cfg, cap, OBS[i])
+            _crane_step_row(S[i], A[i], cfg, cap, chart, OBS[i])
         return
-    X = BT.block_rows(bw, BT.B_X, 10)
-    U0 = BT.block_rows(bw, BT.B_U0, 6)
-    UD0 = BT.block_rows(bw, BT.B_UD0, 6)
-    UDD = BT.block_rows(bw, BT.B_UDD, 6)
+    X = BT.block_rows(bw, BT.B_X, N_X)
+    U0 = BT.block_rows(bw, BT.B_U0, N_U)
+    UD0 = BT.block_rows(bw, BT.B_UD0, N_U)
+    UDD = BT.block_rows(bw, BT.B_UDD, N_U)
     PB = BT.block_rows(bw, BT.B_P, eq.P_CP)
     DG = BT.block_rows(bw, BT.B_DIAG, DIAG_SIZE)
     FAIL = BT.block_rows(bw, BT.B_FAIL, 1)
     for c in range(nb):
         s = S[cranes[c]]
         u, ud, ep, P = s[S_U:S_UD], s[S_UD:S_EP], s[S_EP:S_P], s[S_P:S_DIAG]
-        udd = EX[c, _EX_UDD : _EX_UDD + 6]
-        EX[c, _EX_PHI0] = potential(u, ep, P, cfg)
+        udd = EX[c, EX_UDD : EX_UDD + N_U]
+        EX[c, EX_PHI0] = potential(u, ep, P, cfg)
         actuate(u, ud, A[cranes[c]], cfg, udd)
-        for j in range(10):
+        for j in range(N_X):
             X[j, c] = s[S_X + j]
-        for j in range(6):
+        for j in range(N_U):
             U0[j, c] = u[j]
             UD0[j, c] = ud[j]
             UDD[j, c] = udd[j]
@@ -585,24 +647,24 @@ def _step_block(S, A, cfg, cap, OBS, cranes, scratch):
         s = S[i]
         x, u, ud, ep, P = s[S_X:S_U], s[S_U:S_UD], s[S_UD:S_EP], s[S_EP:S_P], s[S_P:S_DIAG]
         diag = s[S_DIAG:S_OUT]
-        udd = EX[c, _EX_UDD : _EX_UDD + 6]
-        x_prev = EX[c, _EX_XPREV : _EX_XPREV + 10]
-        for j in range(10):
+        udd = EX[c, EX_UDD : EX_UDD + N_U]
+        x_prev = EX[c, EX_XPREV : EX_XPREV + N_X]
+        for j in range(N_X):
             x_prev[j] = x[j]
         if FAIL[0, c] != 0.0:
             status, _ = step_period(x, u, ud, udd, P, h, n_sub, s[S_SIZE:], diag)
         else:
             status = OK
-            for j in range(10):
+            for j in range(N_X):
                 x[j] = X[j, c]
             for j in range(DIAG_SIZE):
                 diag[j] = DG[j, c]
-        _after_period(x, u, ud, udd, ep, P, cfg, cap, diag, OBS[i], s[S_OUT:S_SIZE], EX[c, _EX_PHI0], x_prev,
+        _after_period(x, u, ud, udd, ep, P, cfg, cap, chart, diag, OBS[i], s[S_OUT:S_SIZE], EX[c, EX_PHI0], x_prev,
                       status)
 
 
 @njit(cache=True, parallel=True)
-def step_many_blocks(S, A, cfg, cap, OBS, active, scratch):
+def step_many_blocks(S, A, cfg, cap, chart, OBS, active, scratch):
     """:func:`step_many` with the cranes' periods integrated in blocks of ``batch.BLOCK`` cranes of one
     substep count (:func:`blocks_of`; structure of arrays, vectorised by the compiler), the blocks in
     parallel: the same results to the last bit. ``scratch``: :func:`make_block_scratch`."""
@@ -622,28 +684,111 @@ def step_many_blocks(S, A, cfg, cap, OBS, active, scratch):
             m += 1
     for j in prange(n_blocks):
         b = deal[j]
-        _step_block(S, A, cfg, cap, OBS, order[starts[b] : starts[b + 1]], scratch[get_thread_id()])
+        _step_block(S, A, cfg, cap, chart, OBS, order[starts[b] : starts[b + 1]], scratch[get_thread_id()])
     return returns_of(S, cfg[C_DT])
 
 
 @njit(cache=True)
-def observe_start(x, u, ud, ep, P, cfg, cap, diag, obs, out):
+def observe_start(x, u, ud, ep, P, cfg, cap, chart, diag, obs, out):
     """Observation, diagnostics and a zero step output of one freshly reset crane."""
-    zero = np.zeros(5)
-    eq.support_forces(x[:5], zero, P, diag[D_FORCE : D_FORCE + 4])
-    for j in range(4):
+    zero = np.zeros(N_Q)
+    eq.support_forces(x[:N_Q], zero, P, diag[D_FORCE : D_FORCE + N_SUPPORTS])
+    for j in range(N_SUPPORTS):
         diag[D_MIN_XI + j] = ep[EP_MINXI + j]
     diag[D_MAX_TILT] = ep[EP_MAXTILT]
     for j in range(O_SIZE):
         out[j] = 0.0
-    observe(x, u, ud, ep, P, cfg, cap, diag[D_FORCE : D_FORCE + 4], obs)
+    observe(x, u, ud, ep, P, cfg, cap, chart, diag[D_FORCE : D_FORCE + N_SUPPORTS], obs)
 
 
 @njit(cache=True)
-def observe_start_rows(S, cfg, cap, OBS, rows):
+def observe_start_rows(S, cfg, cap, chart, OBS, rows):
     """:func:`observe_start` of the freshly reset cranes ``rows`` of the batched state ``S`` (layout ``S_*``)."""
     for r in range(rows.shape[0]):
         i = rows[r]
         s = S[i]
-        observe_start(s[S_X:S_U], s[S_U:S_UD], s[S_UD:S_EP], s[S_EP:S_P], s[S_P:S_DIAG], cfg, cap,
+        observe_start(s[S_X:S_U], s[S_U:S_UD], s[S_UD:S_EP], s[S_EP:S_P], s[S_P:S_DIAG], cfg, cap, chart,
                       s[S_DIAG:S_OUT], OBS[i], s[S_OUT:S_SIZE])
+
+
+@njit(cache=True)
+def rated_ahead_many(chart, th1, goal, th2, e1):
+    """(n,) :func:`rated_ahead` of n cranes (arrays (n,))."""
+    out = np.empty(th1.shape[0])
+    for i in range(th1.shape[0]):
+        out[i] = rated_ahead(chart, th1[i], goal[i], th2[i], e1[i])
+    return out
+
+
+# ------------------------------------------------------------------------------------------------
+# resets: parameter vectors, static start states and episode records of drawn cranes
+# ------------------------------------------------------------------------------------------------
+@njit(cache=True)
+def _build_one(i, P_base, c_sup, zeta_s, zeta_L, mass_without_load, gravity, ref_u, loads, cLs, cTs,
+               n_sub, U0, UG, min_share, P_out, X_out, EP_out, ok):
+    """Row i of :func:`build_cranes`."""
+    P = P_out[i]
+    vary_parameters(P_base, P, loads[i], cLs[i], cTs[i], c_sup, zeta_s, zeta_L,
+                    mass_without_load, ref_u)
+    q = np.zeros(N_Q)
+    xi = np.zeros(N_SUPPORTS)
+    F = np.zeros(N_SUPPORTS)
+    zero = np.zeros(N_Q)
+    least = min_share * 0.25 * (mass_without_load + loads[i]) * gravity
+    good = static_state(P, UG[i], q)
+    if good:
+        eq.support_forces(q, zero, P, F)
+        good = F.min() >= least
+    if good:
+        good = static_state(P, U0[i], q)
+    if good:
+        eq.support_forces(q, zero, P, F)
+        good = F.min() >= least
+    ok[i] = good
+    if not good:
+        return
+    eq.ground_deflection(q, P, xi)
+    x = X_out[i]
+    for j in range(N_Q):
+        x[j] = q[j]
+        x[N_Q + j] = 0.0
+    ep = EP_out[i]
+    for j in range(EP_SIZE):
+        ep[j] = 0.0
+    u0 = U0[i]
+    ug = UG[i]
+    ep[EP_GOAL_TH] = ug[0]
+    ep[EP_GOAL_R] = radius(ug, P)
+    ep[EP_GOAL_H] = hook_height(ug, P)
+    ep[EP_TASK_TH] = ug[0] - u0[0]
+    ep[EP_TASK_R] = ep[EP_GOAL_R] - radius(u0, P)
+    ep[EP_TASK_H] = ep[EP_GOAL_H] - hook_height(u0, P)
+    ep[EP_LOAD] = loads[i]
+    ep[EP_WEIGHT] = (mass_without_load + loads[i]) * gravity
+    for j in range(N_SUPPORTS):
+        ep[EP_MINXI + j] = xi[j]
+    ep[EP_MAXTILT] = abs(q[N_SUPPORTS])
+    ep[EP_NSUB] = n_sub[i]
+
+
+@njit(cache=True, parallel=True)
+def build_cranes(P_base, c_sup, zeta_s, zeta_L, mass_without_load, gravity, ref_u, loads, cLs, cTs,
+                 n_sub, U0, UG, min_share, P_out, X_out, EP_out, ok):
+    """Parameter vector, static start state and episode record of every drawn crane (in parallel).
+
+    ``ok[i]`` is False when the start or the goal pose has no static equilibrium in which every
+    support carries at least ``min_share`` of its share (a quarter) of the total weight.
+    """
+    for i in prange(loads.shape[0]):
+        # prange's index is unsigned: cast it so that both builders share one compiled _build_one
+        _build_one(np.int64(i), P_base, c_sup, zeta_s, zeta_L, mass_without_load, gravity, ref_u, loads, cLs, cTs,
+                   n_sub, U0, UG, min_share, P_out, X_out, EP_out, ok)
+
+
+@njit(cache=True)
+def build_cranes_serial(P_base, c_sup, zeta_s, zeta_L, mass_without_load, gravity, ref_u, loads, cLs, cTs,
+                        n_sub, U0, UG, min_share, P_out, X_out, EP_out, ok):
+    """:func:`build_cranes` in one thread (a few cranes: no thread pool to wake; same results)."""
+    for i in range(loads.shape[0]):
+        _build_one(i, P_base, c_sup, zeta_s, zeta_L, mass_without_load, gravity, ref_u, loads, cLs, cTs,
+                   n_sub, U0, UG, min_share, P_out, X_out, EP_out, ok)

@@ -7,42 +7,40 @@ load in, when to start and finish luffing), as one member of the six-number mano
 :mod:`crane_env.control.manoeuvre`, chosen from what the crane shows at rest before the slew (the
 SlewSafe observation: ground deflections xi0..xi3 and bearing tilt xi4 under the load, support
 forces, pose, goal, the load-moment indicator). The environment then flies the whole manoeuvre in the
-compiled SlewSafe model and returns its outcome. A policy trained here is evaluated on the step-level
-task by :class:`ManoeuvrePolicy` (``evaluate.py --env TruckCrane/SlewSafe-v0 --policy RUN``), which
-replays its manoeuvre step by step: same crane, same physics, same success and cost.
+compiled SlewSafe model (:func:`crane_env.control.flight.fly`) and returns its outcome. A policy trained
+here is evaluated on the step-level task by ``agents.manoeuvre.ManoeuvrePolicy`` (``evaluate.py --env
+TruckCrane/SlewSafe-v0 --policy RUN``), which replays its manoeuvre step by step: same crane, same
+physics, same success and cost.
 
-:class:`ManoeuvreEnv` is the Gymnasium environment (one crane);
-:class:`crane_env.envs.sb3.ManoeuvreVecEnv` is Stable-Baselines3's ``VecEnv`` over the compiled batch
-(every crane's manoeuvre flown together), which ``train.py`` uses. Both draw their episodes as
-``TruckCrane/SlewSafe-v0`` does and score them with the same arithmetic (:func:`fly`,
-:func:`manoeuvre_reward`); the optimal-control reference (``agents.oracle``) flies its candidate
-manoeuvres with :func:`fly` too.
+:class:`ManoeuvreVectorEnv` is the environment: a wrapper over the compiled SlewSafe batch
+(:class:`~crane_env.envs.vector.TruckCraneVectorEnv`, autoreset disabled) in which every crane's
+manoeuvre is flown together; :class:`ManoeuvreEnv` is its single-environment form (a batch of one).
+Both draw their episodes as ``TruckCrane/SlewSafe-v0`` does.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
 from typing import Any
 
 import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
+from gymnasium.vector import AutoresetMode, VectorEnv
+from gymnasium.vector.utils import batch_space
 
-from crane_env.control.manoeuvre import PARAM_NAMES, ManoeuvreLaw, ManoeuvreReplay
+from crane_env.control.flight import fly
+from crane_env.control.manoeuvre import PARAM_NAMES
+from crane_env.physics.validation import number
 
-from . import core as C
-from .config import number
-from .registration import MANOEUVRE_IDS
+from .engine import _checked_actions
+from .registry import task_named
 from .vector import TruckCraneVectorEnv
 
-__all__ = ["MANOEUVRE_IDS", "ManoeuvreEnv", "ManoeuvrePolicy", "RewardWeights", "fly", "manoeuvre_reward"]
-#: the step-level task
-TASK = "slew_safe"
 N_ACTIONS = len(PARAM_NAMES)
 #: actions within this distance of -1 or 1 give the family's bound (z = 0 or 1). A tanh-squashed
 #: policy (SAC's) reaches +-1 only in the limit, and the fastest manoeuvre is often at a bound (the
-#: slew at the rate limit, no luff-up where the load is light): with z = (a + 1) / 2 a trained SAC
-#: chose a small luff-up and slew_rate 0.94-0.98 where the oracle chose no luff-up and 1.
+#: slew at the rate limit, no luff-up where the load is light).
 ACTION_SATURATION = 0.1
 
 
@@ -53,21 +51,20 @@ def action_space() -> spaces.Box:
 
 def manoeuvre_of(action, n: int | None = None) -> np.ndarray:
     """(n, 6) manoeuvre numbers z = clip(1/2 + a / (2 (1 - ACTION_SATURATION)), 0, 1) of actions a in
-    [-1, 1] (a = 0 is the middle of the family, |a| >= 0.9 a bound); a one-line error for actions of
-    the wrong shape or not finite."""
-    a = np.asarray(action, dtype=float)
-    want = (N_ACTIONS,) if n is None else (n, N_ACTIONS)
-    if a.shape != want:
-        raise ValueError(f"action must have shape {want} (the manoeuvre numbers {', '.join(PARAM_NAMES)} "
-                         f"in [-1, 1]), got {a.shape}")
-    if not np.all(np.isfinite(a)):
-        raise ValueError("action must be finite (the manoeuvre numbers in [-1, 1]), got NaN or inf")
+    [-1, 1] (a = 0 is the middle of the family, |a| >= 0.9 a bound); the same one-line errors as the
+    step-level action check for actions of the wrong type or shape, or not finite."""
+    shape = (N_ACTIONS,) if n is None else (n, N_ACTIONS)
+    if type(action) is np.ndarray and action.dtype.kind == "f" and action.shape == shape and np.isfinite(action).all():
+        a = action.astype(np.float64)
+    else:
+        a = _checked_actions(action, shape, True, f"the manoeuvre numbers {', '.join(PARAM_NAMES)} in [-1, 1]")
     return np.atleast_2d(np.clip(0.5 + a / (2.0 * (1.0 - ACTION_SATURATION)), 0.0, 1.0))
 
 
 @dataclass(frozen=True)
-class RewardWeights:
-    """The reward of one manoeuvre (class docstring of :class:`ManoeuvreEnv`)."""
+class ManoeuvreRewards:
+    """The reward of one manoeuvre (:class:`ManoeuvreVectorEnv`'s docstring), every weight an
+    environment argument."""
 
     time_weight: float = 0.1  # per second of the manoeuvre (the time limit when it fails)
     lift_penalty: float = 1.0  # once, when any support lifted
@@ -78,57 +75,16 @@ class RewardWeights:
     support_margin: float = 0.1  # the margin: a share of the mean support force W / 4
 
     def __post_init__(self):
-        for name in ("time_weight", "lift_penalty", "lifted_time_weight", "tip_penalty", "failure_penalty",
-                     "margin_weight"):
-            number(name, getattr(self, name), 0.0, 1e6)
-        number("support_margin", self.support_margin, 1e-6, 1.0)
+        for f in fields(self):
+            if f.name == "support_margin":
+                v = number("support_margin", self.support_margin, 1e-6, 1.0)
+            else:
+                v = number(f.name, getattr(self, f.name), 0.0, 1e6)
+            object.__setattr__(self, f.name, v)
 
 
-def batch_of_the_task(num_envs: int, kwargs: dict[str, Any]) -> TruckCraneVectorEnv:
-    """The compiled SlewSafe batch (autoreset disabled) a manoeuvre-level environment flies on; a
-    ``task`` argument other than SlewSafe's is refused."""
-    if kwargs.pop("task", TASK) != TASK:
-        raise ValueError(f"the manoeuvre environment's task is {TASK!r} only")
-    return TruckCraneVectorEnv(num_envs=num_envs, task=TASK, autoreset_mode="Disabled", **kwargs)
-
-
-def fly(vec: TruckCraneVectorEnv, z: np.ndarray, cutoff=None) -> dict[str, np.ndarray]:
-    """Fly manoeuvre z[i] (n, 6) on crane i of ``vec`` (autoreset disabled, just reset) until every
-    crane is done, or past its ``cutoff`` (n,) [s] (a crane past it counts as unfinished: time NaN).
-    Per crane: success, time [s] (of the end), worst stability class, lifted periods (control periods
-    with a support lifted) and lifted time [s], the smallest support force over the manoeuvre as a
-    share of W / 4, and the observation at its end."""
-    n = vec.num_envs
-    drawn = vec.episode_parameters
-    law = ManoeuvreLaw(vec.config, vec.setup.params, drawn["u_start"][:, :2], drawn["u_goal"][:, :2], z)
-    cutoff = np.full(n, np.inf) if cutoff is None else np.asarray(cutoff, float)
-    done = np.zeros(n, bool)
-    out = {"success": np.zeros(n, bool), "time": np.full(n, np.nan), "worst": np.zeros(n, np.int64),
-           "lifted_periods": np.zeros(n), "min_support_share": np.full(n, np.inf)}
-    quarter_weight = vec._EP[:, C.EP_WEIGHT] / 4.0
-    dt = vec.config.dt
-    for k in range(vec.config.max_steps):
-        u, _ = vec.operating_values
-        info = vec.advance(law.commands(k, u[:, 0], u[:, 1]))
-        live = ~done
-        out["worst"][live] = np.maximum(out["worst"][live], info["stability_class"][live])
-        out["lifted_periods"][live] += info["cost"][live]
-        share = info["support_forces"].min(axis=1) / quarter_weight
-        out["min_support_share"] = np.where(live, np.minimum(out["min_support_share"], share),
-                                            out["min_support_share"])
-        end = live & (info["terminated"] | info["truncated"])
-        out["success"][end] = info["is_success"][end]
-        out["time"][end] = info["time"][end]
-        done |= end
-        if np.all(done | ((k + 1) * dt > cutoff)):
-            break
-    out["lifted_time"] = out["lifted_periods"] * dt
-    out["obs"] = vec.observations()  # a finished crane keeps its last state (advance)
-    return out
-
-
-def manoeuvre_reward(outcome: dict[str, np.ndarray], w: RewardWeights, time_limit: float):
-    """(reward (n,), terms {name: (n,)}) of flown manoeuvres (:func:`fly`)."""
+def manoeuvre_reward(outcome: dict[str, np.ndarray], w: ManoeuvreRewards, time_limit: float):
+    """(reward (n,), terms {name: (n,)}) of flown manoeuvres (:func:`crane_env.control.flight.fly`)."""
     success, worst = outcome["success"], outcome["worst"]
     tipped = worst >= 2
     terms = {
@@ -141,19 +97,25 @@ def manoeuvre_reward(outcome: dict[str, np.ndarray], w: RewardWeights, time_limi
     return sum(terms.values()), terms
 
 
-def outcome_info(outcome, terms, z, i: int) -> dict[str, Any]:
-    """The info dict of crane i (:class:`ManoeuvreEnv` docstring)."""
-    worst = int(outcome["worst"][i])
-    success = bool(outcome["success"][i])
-    return {"is_success": success and worst == 0, "reached_goal": success, "time": float(outcome["time"][i]),
-            "worst_stability_class": worst, "tipped": worst >= 2, "cost": float(outcome["lifted_periods"][i]),
-            "lifted_time": float(outcome["lifted_time"][i]), "manoeuvre": z[i].copy(),
-            "min_support_share": float(outcome["min_support_share"][i]),
-            **{k: float(v[i]) for k, v in terms.items()}}
+def outcome_info(outcome, terms, z) -> dict[str, np.ndarray]:
+    """The info of flown manoeuvres, one array per entry (the docstring of :class:`ManoeuvreVectorEnv`)."""
+    worst = outcome["worst"]
+    success = outcome["success"]
+    return {"is_success": success & (worst == 0), "reached_goal": success.copy(), "time": outcome["time"],
+            "worst_stability_class": worst, "tipped": worst >= 2, "cost": outcome["lifted_periods"],
+            "lifted_time": outcome["lifted_time"], "manoeuvre": z.copy(),
+            "min_support_share": outcome["min_support_share"], **terms}
 
 
-class ManoeuvreEnv(gym.Env):
-    """SlewSafe with one manoeuvre per episode (module doc).
+def _split_arguments(kwargs: dict[str, Any]) -> tuple[ManoeuvreRewards, dict[str, Any]]:
+    """The reward weights of ``kwargs`` and the rest (the step-level environment's arguments)."""
+    names = {f.name for f in fields(ManoeuvreRewards)}
+    return ManoeuvreRewards(**{k: kwargs[k] for k in kwargs if k in names}), {k: v for k, v in kwargs.items()
+                                                                              if k not in names}
+
+
+class ManoeuvreVectorEnv(VectorEnv):
+    """SlewSafe with one manoeuvre per episode (module doc), ``num_envs`` cranes flown together.
 
     ## Description
     The crane, load and task of ``TruckCrane/SlewSafe-v0`` (a load the rated chart allows at the start
@@ -162,18 +124,19 @@ class ManoeuvreEnv(gym.Env):
     :mod:`crane_env.control.manoeuvre`; the environment flies it to the end in the SlewSafe model.
 
     ## Action Space
-    ``Box(-1, 1, (6,), float32)``: the manoeuvre numbers ``z = clip(1/2 + a / 1.8, 0, 1)``
+    ``Box(-1, 1, (6,), float32)`` per crane: the manoeuvre numbers ``z = clip(1/2 + a / 1.8, 0, 1)``
     (``a = +-0.9`` and beyond are the family's bounds, which a tanh-squashed policy reaches), in the order
     slew_rate, lift, slew_delay, lower_lead, luff_rate, luff_accel. ``a = 0`` is the middle of the
     family (slew at 55 % of the rate limit, luff half-way up at 60 % of the luff rate limit with ramps
-    at 65 % of its acceleration limit).
+    at 65 % of its acceleration limit). Actions are checked as the step-level environment checks its
+    own (type, shape, finite).
 
     ## Observation Space
     The SlewSafe observation (44 entries: ``TruckCrane/SlewSafe-v0``'s table) of the crane at rest
-    before the manoeuvre; the final observation of ``step`` is the crane's at the manoeuvre's end.
+    before the manoeuvre.
 
     ## Rewards
-    One reward per episode, the sum of ``info``'s terms::
+    One reward per episode, the sum of ``info``'s terms (weights: :class:`ManoeuvreRewards`)::
 
         reward_time    = -time_weight * T                 T: time of success [s] (the time limit if none)
         reward_lift    = -lift_penalty * [a support lifted] - lifted_time_weight * lifted time [s]
@@ -186,64 +149,133 @@ class ManoeuvreEnv(gym.Env):
     term), a tip-over 50 s more.
 
     ## Starting State
-    ``TruckCrane/SlewSafe-v0``'s: ``reset(seed=s)`` draws the same crane, load and task as
-    ``gymnasium.make("TruckCrane/SlewSafe-v0").reset(seed=s)``, with the same ``options``.
+    ``TruckCrane/SlewSafe-v0``'s: ``reset(seed=s)`` draws the same cranes, loads and tasks as
+    ``gymnasium.make_vec("TruckCrane/SlewSafe-v0", num_envs).reset(seed=s)``, with the same ``options``.
 
     ## Episode End
-    Every episode is one step (``terminated=True``).
+    Every episode is one step (``terminated=True``). ``autoreset_mode`` ``SAME_STEP`` (the default):
+    each step returns the observations of the next episodes, the ended ones' in ``info["final_obs"]``
+    and their info in ``info["final_info"]``; ``DISABLED``: each step returns the observations at the
+    manoeuvres' ends, and ``reset`` starts the next episodes.
 
     ## Info
-    ``is_success`` (goal reached with no support ever lifted: the clean success), ``reached_goal``,
-    ``time`` [s], ``worst_stability_class`` (0, 1, 2), ``tipped``, ``cost`` (control periods with a
-    support lifted: the sum of SlewSafe-v0's per-step Safety-Gymnasium cost over the manoeuvre),
-    ``lifted_time`` (the same in seconds), ``min_support_share`` (F_min / (W / 4)), ``manoeuvre`` (the
-    six numbers), the reward terms; at reset the SlewSafe reset info.
+    Per crane: ``is_success`` (goal reached with no support ever lifted: the clean success),
+    ``reached_goal``, ``time`` [s], ``worst_stability_class`` (0, 1, 2), ``tipped``, ``cost`` (control
+    periods with a support lifted: the sum of SlewSafe-v0's per-step Safety-Gymnasium cost over the
+    manoeuvre), ``lifted_time`` (the same in seconds), ``min_support_share`` (F_min / (W / 4)),
+    ``manoeuvre`` (the six numbers), the reward terms.
 
     ## Arguments
-    The reward weights of :class:`RewardWeights` (``time_weight``, ``lift_penalty``,
+    The reward weights of :class:`ManoeuvreRewards` (``time_weight``, ``lift_penalty``,
     ``lifted_time_weight``, ``tip_penalty``, ``failure_penalty``, ``margin_weight``, ``support_margin``),
-    ``observation_noise`` and every
-    argument of ``TruckCrane/SlewSafe-v0`` (``time_limit`` bounds a manoeuvre too: a shorter one makes
-    slow manoeuvres fail and training faster).
+    ``observation_noise`` and every argument of ``TruckCrane/SlewSafe-v0`` (``time_limit`` bounds a
+    manoeuvre too: a shorter one makes slow manoeuvres fail and training faster).
 
     ## Version History
-    * v0: initial version. Before the first release the manoeuvre family grew from five numbers to
-      six (``luff_accel``, the luff ramps' acceleration), so the action space from 5 to 6 entries,
-      and actions within 0.1 of -1 or 1 came to give the family's bounds (``ACTION_SATURATION``;
-      before, ``z = (a + 1) / 2``).
+    * v0: initial version (six manoeuvre numbers; actions within 0.1 of -1 or 1 give the family's
+      bounds, ``ACTION_SATURATION``).
     """
 
-    metadata = {"render_modes": []}
+    metadata = {"autoreset_mode": AutoresetMode.SAME_STEP, "render_modes": []}
+    #: the Stable-Baselines3 adapter copies every info entry per crane (a step is a whole manoeuvre)
+    sb3_info_keys = None
 
-    def __init__(self, time_weight: float = 0.1, lift_penalty: float = 1.0, lifted_time_weight: float = 1.0,
-                 tip_penalty: float = 5.0, failure_penalty: float = 2.0, margin_weight: float = 1.0,
-                 support_margin: float = 0.1, render_mode: str | None = None, **kwargs: Any):
+    def __init__(self, num_envs: int = 1, task: str = "slew_safe", render_mode: str | None = None,
+                 autoreset_mode: AutoresetMode | str = AutoresetMode.SAME_STEP, **kwargs: Any):
         if render_mode is not None:
             raise ValueError(f"render_mode = {render_mode!r}; allowed: None (render the step-level "
                              "TruckCrane/SlewSafe-v0 to watch a manoeuvre)")
-        self.weights = RewardWeights(time_weight, lift_penalty, lifted_time_weight, tip_penalty, failure_penalty,
-                                     margin_weight, support_margin)
-        self.vec = batch_of_the_task(1, kwargs)
+        task_type = task_named(task)
+        if task_type.manoeuvre_env_id is None:
+            raise ValueError(f"the task {task_type.name!r} has no manoeuvre-level environment")
+        mode = AutoresetMode(autoreset_mode)
+        if mode not in (AutoresetMode.SAME_STEP, AutoresetMode.DISABLED):
+            raise ValueError(f"autoreset_mode = {mode.value!r}; allowed: SameStep, Disabled (every episode is "
+                             "one manoeuvre)")
+        self.weights, step_kwargs = _split_arguments(kwargs)
+        #: the step-level batch the manoeuvres are flown on
+        self.vec = TruckCraneVectorEnv(num_envs=num_envs, task=task_type.name, autoreset_mode="Disabled",
+                                       **step_kwargs)
+        self.num_envs = self.vec.num_envs
+        self.task = task_type.name
+        self.setup = self.vec.setup
+        self.config = self.vec.config
+        self.autoreset_mode = mode
+        self.metadata = dict(self.metadata, autoreset_mode=mode)
+        self.render_mode = None
+        self.single_action_space = action_space()
+        self.single_observation_space = self.vec.single_observation_space
+        self.action_space = batch_space(self.single_action_space, self.num_envs)
+        self.observation_space = self.vec.observation_space
+        self._ready = False
+        self._mask = np.ones(self.num_envs, bool)
+        self._mask.flags.writeable = False
+
+    @property
+    def np_random(self) -> np.random.Generator:
+        """The step-level batch's generator (one generator draws every episode)."""
+        return self.vec.np_random
+
+    def reset(self, *, seed: int | None = None, options: dict | None = None):
+        obs, info = self.vec.reset(seed=seed, options=options)
+        self._ready = True
+        return obs, {k: v for k, v in info.items() if not k.startswith("_")}
+
+    def step(self, actions):
+        return self.step_manoeuvres(manoeuvre_of(actions, self.num_envs))
+
+    def step_manoeuvres(self, z: np.ndarray):
+        """:meth:`step` with the manoeuvre numbers z (n, 6) in [0, 1] instead of actions."""
+        if not self._ready:
+            raise RuntimeError("call reset() before step() (every episode is one manoeuvre)")
+        outcome = fly(self.vec, z)
+        reward, terms = manoeuvre_reward(outcome, self.weights, self.config.time_limit)
+        info = outcome_info(outcome, terms, z)
+        done = np.ones(self.num_envs, bool)
+        if self.autoreset_mode is AutoresetMode.DISABLED:
+            self._ready = False
+            return outcome["obs"], reward, done, ~done, info
+        final_obs = np.empty(self.num_envs, dtype=object)
+        for i in range(self.num_envs):
+            final_obs[i] = outcome["obs"][i]
+        obs, _ = self.vec.reset()
+        info = {"final_obs": final_obs, "_final_obs": self._mask, "final_info": info, "_final_info": self._mask}
+        return obs, reward, done, ~done, info
+
+    @property
+    def episode_parameters(self) -> dict[str, np.ndarray]:
+        """What reset drew (``TruckCrane/SlewSafe-v0``'s ``episode_parameters``, one row per crane)."""
+        return self.vec.episode_parameters
+
+    def close_extras(self, **kwargs):
+        self.vec.close()
+
+
+class ManoeuvreEnv(gym.Env):
+    """:class:`ManoeuvreVectorEnv` as a single environment (a batch of one; its docstring): one step is
+    one manoeuvre; ``step`` returns the observation at the manoeuvre's end, ``reset`` draws the next
+    crane (as ``gymnasium.make("TruckCrane/SlewSafe-v0").reset`` does, with the same ``options``) and
+    adds what it drew to its info."""
+
+    metadata = {"render_modes": []}
+
+    def __init__(self, task: str = "slew_safe", render_mode: str | None = None, **kwargs: Any):
+        self.vec = ManoeuvreVectorEnv(num_envs=1, task=task, render_mode=render_mode, autoreset_mode="Disabled",
+                                      **kwargs)
+        self.weights = self.vec.weights
         self.render_mode = None
         self.action_space = action_space()
         self.observation_space = self.vec.single_observation_space
-        self._ready = False
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         super().reset(seed=seed)
         obs, info = self.vec.reset(seed=seed, options=options)
         self._np_random = self.vec.np_random  # one generator: the step-level environment's
-        self._ready = True
-        return obs[0], {**{k: v[0] for k, v in info.items() if not k.startswith("_")}, **self.episode_parameters}
+        return obs[0], {**{k: v[0] for k, v in info.items()}, **self.episode_parameters}
 
     def step(self, action):
-        if not self._ready:
-            raise RuntimeError("call reset() before step() (every episode is one manoeuvre)")
-        z = manoeuvre_of(action)
-        outcome = fly(self.vec, z)
-        reward, terms = manoeuvre_reward(outcome, self.weights, self.vec.config.time_limit)
-        self._ready = False
-        return outcome["obs"][0], float(reward[0]), True, False, outcome_info(outcome, terms, z, 0)
+        obs, reward, _, _, info = self.vec.step_manoeuvres(manoeuvre_of(action))
+        return obs[0], float(reward[0]), True, False, {k: _scalar(v[0]) for k, v in info.items()}
 
     @property
     def episode_parameters(self) -> dict[str, Any]:
@@ -260,28 +292,5 @@ class ManoeuvreEnv(gym.Env):
         return self.vec.config
 
 
-class ManoeuvrePolicy:
-    """A policy of the manoeuvre-level environment flown on the step-level one (SB3's ``predict``):
-    at an episode's first step it asks ``chooser`` (an object with SB3's ``predict``, observations of
-    the crane at rest) for the manoeuvre, then commands it period by period.
-    It knows the task's start and goal poses and reads the pose sensors (operating values), nothing
-    else (:class:`~crane_env.control.manoeuvre.ManoeuvreReplay`)."""
-
-    def __init__(self, env, chooser):
-        base = getattr(env, "unwrapped", env)
-        if getattr(base, "setup", None) is None or base.setup.task != TASK:
-            raise ValueError(f"a manoeuvre-level policy flies the {TASK!r} task, not "
-                             f"{getattr(getattr(base, 'setup', None), 'task', type(base).__name__)!r}")
-        self.base = base
-        self.chooser = chooser
-        self.manoeuvres: list[np.ndarray] = []
-        self._replay: ManoeuvreReplay | None = None
-
-    def predict(self, observation, state=None, episode_start=None, deterministic: bool = True):
-        start = episode_start is not None and bool(np.asarray(episode_start).any())
-        if start or self._replay is None:
-            action, _ = self.chooser.predict(np.asarray(observation, np.float32)[None], deterministic=deterministic)
-            z = manoeuvre_of(np.asarray(action).reshape(-1))[0]
-            self._replay = ManoeuvreReplay(self.base, z)
-            self.manoeuvres.append(z)
-        return self._replay.command(), state
+def _scalar(v):
+    return v.item() if isinstance(v, np.generic) else v

@@ -8,42 +8,41 @@ import numpy as np
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
-from crane_env.physics import batch as BT
-from crane_env.physics import equations as eq
-from crane_env.physics.integrators import make_work, work_size
-from crane_env.physics.stability import STABILITY_NAMES
 from crane_env.physics.validation import InputTypeError, number, show
 
-from . import core as C
 from .config import CONTROL_PERIOD
-from .crane import RENDER_FPS, ObservationNoise, action_space, check_actions, make_setup
+from .crane import RENDER_FPS
+from .engine import MAX_CRANES, CraneEngine, action_space, check_actions
+from .info import (
+    B_DONE,
+    B_SUCCESS,
+    B_TERM,
+    B_TRUNC,
+    INFO_MASKS,
+    K_CLASS,
+    R_COST,
+    R_FORCE,
+    R_REWARD,
+    R_TIME,
+    SB3_INFO_KEYS,
+    vector_info,
+)
 from .observation import decode_observation, observation_space
-from .safety import lmi_observation
-from .tasks import BLOCK_MIN_CRANES, PARALLEL_MIN_CRANES, CraneSetup
+from .setup import SETUP_ARGUMENTS, CraneSetup, check_arguments, make_setup
 
-_NAMES = np.array(STABILITY_NAMES, dtype=object)
-#: Gymnasium's "_key" masks of a step's info entries (TruckCraneEnv._info's keys)
-_INFO_MASKS = tuple("_" + key for key in (
-    "cost", "constraint_values", "stability", "stability_class", "worst_stability", "support_forces", "min_xi",
-    "max_tilt", "time", "is_success", "diverged", "reward_time", "reward_progress", "reward_stability",
-    "reward_success"))
-#: rows of step_returns' F of the (n, 4) info entries
-_LIFTED, _FORCE, _MINXI = (slice(row, row + 4) for row in (C.R_LIFTED, C.R_FORCE, C.R_MINXI))
 #: most cranes of one batched environment (about 1 kB of state each)
-MAX_NUM_ENVS = 10**6
+MAX_NUM_ENVS = MAX_CRANES
 
 
 class TruckCraneVectorEnv(VectorEnv):
     """``num_envs`` independent cranes of :class:`~crane_env.envs.crane.TruckCraneEnv` (same arguments,
-    same transitions), stepped by a numba ``prange`` loop over ``crane_env.physics`` ``step_period``;
-    from ``tasks.BLOCK_MIN_CRANES`` cranes on, by a ``prange`` loop over blocks of cranes of one substep
-    count integrated together (``crane_env.physics.batch``, vectorised; the same results bit for bit).
-
-    State is held in one array with one row per crane (layout ``core.S_*``: physics state, operating
-    values, episode record, parameter vector, diagnostics, step output, work array; each crane has its
-    own load, c_L and ground stiffness), handed to the compiled step as one argument. Episodes
-    are drawn from ``self.np_random`` by one vectorised draw and a parallel compiled reset (static
-    equilibrium by Newton's method), so autoresets cost about 0.1 ms per crane.
+    same transitions), stepped by the one environment core (:class:`~crane_env.envs.engine.CraneEngine`):
+    a numba ``prange`` loop over ``crane_env.physics`` ``step_period``; from ``setup.BLOCK_MIN_CRANES``
+    cranes on, a ``prange`` loop over blocks of cranes of one substep count integrated together
+    (``crane_env.physics.batch``, vectorised; the same results bit for bit). Each crane has its own
+    load, c_L and ground stiffness. Episodes are drawn from ``self.np_random`` by one vectorised draw
+    and a parallel compiled reset (static equilibrium by Newton's method), so autoresets cost about
+    0.1 ms per crane.
 
     ``autoreset_mode`` (``metadata["autoreset_mode"]``): ``NEXT_STEP`` (Gymnasium's default: the step
     after a crane's episode ended resets it, its action ignored, reward 0), ``SAME_STEP`` (reset inside
@@ -52,20 +51,19 @@ class TruckCraneVectorEnv(VectorEnv):
     ``reset(options={"reset_mask": mask})``; a crane whose episode ended is not stepped again until it
     is reset: its state, observation, done flags, reward and info stay those of its last step).
     ``render_mode="rgb_array"`` renders the first ``render_envs`` cranes. ``observation_noise`` is the
-    single environment's sensor noise
-    (:class:`~crane_env.envs.crane.ObservationNoise`, also on ``info["final_obs"]``); its values
-    differ from those of single environments of the same seed, the cranes drawn do not.
+    single environment's sensor noise (:class:`~crane_env.envs.engine.ObservationNoise`, also on
+    ``info["final_obs"]``); its values differ from those of single environments of the same seed, the
+    cranes drawn do not. ``setup`` shares another environment's crane data, weights and distribution
+    (instead of the arguments).
 
-    Throughput, measured 2026-12-21 on a 2-vCPU AMD EPYC virtual machine
-    (``benchmarks/bench_env.py``, ten runs, 1,024 cranes, random actions, autoresets included):
-    297,000 environment steps per second (runs 240,000-417,000), 0.028 x Gymnasium's batched
-    ``CartPole-v1`` measured in the same process (README "Speed"; the same ratio came with 144,400
-    steps per second on the slower host of 2026-12-17, and the second core's share moves with the
-    host).
+    ``make bench`` measures the throughput beside Gymnasium's batched ``CartPole-v1``
+    (``benchmarks/README.md``).
     """
 
     metadata = {"autoreset_mode": AutoresetMode.NEXT_STEP, "render_modes": ["rgb_array"],
                 "render_fps": RENDER_FPS}
+    #: the info entries the Stable-Baselines3 adapter copies per crane
+    sb3_info_keys = SB3_INFO_KEYS
 
     def __init__(self, num_envs: int = 1, task: str = "slew", render_mode: str | None = None,
                  autoreset_mode: AutoresetMode | str = AutoresetMode.NEXT_STEP, render_envs: int = 1,
@@ -75,9 +73,16 @@ class TruckCraneVectorEnv(VectorEnv):
         render_envs = number("render_envs", render_envs, 0, MAX_NUM_ENVS, integer=True)
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(f"render_mode = {render_mode!r}; allowed: {self.metadata['render_modes']}")
-        mode = AutoresetMode(autoreset_mode)
+        check_arguments(kwargs, {**SETUP_ARGUMENTS, "num_envs": 1, "render_mode": None, "autoreset_mode": None,
+                                 "render_envs": 1, "max_episode_steps": None, "observation_noise": 0.0,
+                                 "setup": None})
+        try:
+            mode = AutoresetMode(autoreset_mode)
+        except ValueError:
+            raise ValueError(f"autoreset_mode = {autoreset_mode!r}; allowed: "
+                             f"{', '.join(m.value for m in AutoresetMode)}") from None
         if max_episode_steps is not None:
-            if "time_limit" in kwargs and kwargs["time_limit"] is not None:
+            if kwargs.get("time_limit") is not None:
                 raise ValueError("give max_episode_steps or time_limit, not both")
             steps = number("max_episode_steps", max_episode_steps, 1, 1e7, integer=True)
             kwargs["time_limit"] = float(steps) * CONTROL_PERIOD
@@ -86,10 +91,10 @@ class TruckCraneVectorEnv(VectorEnv):
                 raise ValueError(f"give setup or environment arguments, not both (got {sorted(kwargs)})")
             if not isinstance(setup, CraneSetup):
                 raise InputTypeError(f"setup must be a CraneSetup, got {type(setup).__name__}")
-            task = setup.task
-        self.setup = setup if setup is not None else make_setup(task=task, **kwargs)
-        self._noise = ObservationNoise(observation_noise)
-        self.task = task
+        self.setup = setup if setup is not None else make_setup(task, **kwargs)
+        #: the environment core: the cranes' state rows, kernels, observations
+        self.engine = CraneEngine(self.setup, num_envs, observation_noise)
+        self.task = self.setup.task
         self.config = self.setup.config
         self.num_envs = int(num_envs)
         self.render_mode = render_mode
@@ -97,29 +102,15 @@ class TruckCraneVectorEnv(VectorEnv):
         self.metadata = dict(self.metadata, autoreset_mode=mode)
         self.autoreset_mode = mode
         self.single_action_space = action_space()
-        self.single_observation_space = observation_space(task)
+        self.single_observation_space = observation_space(self.setup.task_type.observes_chart)
         self.action_space = batch_space(self.single_action_space, self.num_envs)
         self.observation_space = batch_space(self.single_observation_space, self.num_envs)
         n = self.num_envs
-        self._cfg = self.setup.cfg
-        self._cap = self.setup.cap
-        # every crane's x, u, u', episode record, parameters, diagnostics, step output and work array
-        # (one row, layout core.S_*; the kernels take the batch as this one array); _X, _U, ... are views
-        self._S = np.zeros((n, C.S_SIZE + make_work().size))  # work grown at reset if cranes need more substeps
-        # what reset drew for each crane (episode_parameters)
-        self._DRAWN = {"load_mass": np.zeros(n), "bearing_rigidity": np.zeros(n), "ground_stiffness": np.zeros(n),
-                       "u_start": np.zeros((n, 6)), "u_goal": np.zeros((n, 6))}
-        self._OBS = np.zeros((n, C.OBS_SIZE), dtype=np.float32)
         self._autoreset = np.zeros(n, dtype=np.bool_)
         self._ended = False  # self._autoreset.any(), kept without a reduction per step
-        # parallel for large batches; a small one would wait for threads more than it gains
-        self._kernel = C.step_many if n >= PARALLEL_MIN_CRANES else C.step_many_serial
-        # large batches: the periods of blocks of cranes integrated together (one scratch per thread)
-        self._block_scratch = C.make_block_scratch() if n >= BLOCK_MIN_CRANES else None
-        self._all = np.ones(n, dtype=np.bool_)
         every = np.ones(n, dtype=np.bool_)
         every.flags.writeable = False
-        self._masks = dict.fromkeys(_INFO_MASKS, every)
+        self._masks = dict.fromkeys(INFO_MASKS, every)
         self._has_reset = False
         self._renderer = None  # built at the first render() (render_mode None: never)
 
@@ -140,7 +131,7 @@ class TruckCraneVectorEnv(VectorEnv):
                 raise ValueError("the first reset must reset every crane (no reset_mask)")
             rows = np.flatnonzero(mask)
         options = {k: _rows_of(v, rows, self.num_envs) for k, v in options.items()}
-        self._reset_rows(rows, options)
+        self.engine.reset_rows(self.np_random, rows, options)
         self._autoreset[rows] = False
         self._ended = bool(self._autoreset.any())
         self._has_reset = True
@@ -154,124 +145,66 @@ class TruckCraneVectorEnv(VectorEnv):
         if self._ended and mode is not AutoresetMode.SAME_STEP:
             a = check_actions(actions, n)  # before the resets below: a refused step changes nothing
             if mode is AutoresetMode.NEXT_STEP:
-                self._reset_rows(np.flatnonzero(self._autoreset), {})
+                self.engine.reset_rows(self.np_random, np.flatnonzero(self._autoreset), {})
             # DISABLED: a finished crane is not stepped again until it is reset: it keeps its last
             # state and step outputs (the same done flags, reward and info as at its end)
             active = ~self._autoreset
         else:
             a = check_actions(actions, n, finite=False)  # NaN and inf: checked by the kernel
-            active = self._all
+            active = self.engine.all
         # rows reset above: zeroed by observe_start (reward 0, not done)
-        ret = self._run_kernel(a, active, actions)
+        ret = self.engine.step(a, active, actions)
         F, B, _, n_done = ret
         if mode is AutoresetMode.SAME_STEP and n_done:
-            done = B[4]
+            done = B[B_DONE]
             final_obs = np.full(n, None, dtype=object)
             ended = self._observation()
             for i in np.flatnonzero(done):
                 final_obs[i] = ended[i]
             final_info = self._info(ret)
-            self._reset_rows(np.flatnonzero(done), {})
+            self.engine.reset_rows(self.np_random, np.flatnonzero(done), {})
             info = self._info()
             info["final_obs"], info["_final_obs"] = final_obs, done.copy()
             info["final_info"], info["_final_info"] = final_info, done.copy()
         else:
             info = self._info(ret)
         if mode is AutoresetMode.NEXT_STEP:
-            self._autoreset, self._ended = B[4], n_done > 0
+            self._autoreset, self._ended = B[B_DONE], n_done > 0
         elif mode is AutoresetMode.DISABLED:
-            self._autoreset |= B[4]
+            self._autoreset |= B[B_DONE]
             self._ended = self._ended or n_done > 0
-        return self._observation(), F[C.R_REWARD], B[0], B[1], info
+        return self._observation(), F[R_REWARD], B[B_TERM], B[B_TRUNC], info
 
     def advance(self, actions) -> dict[str, np.ndarray]:
         """One control period of every unfinished crane (``autoreset_mode="Disabled"`` only), like
         :meth:`step` but without building observations and the info dict: for callers that need only
-        the outcome of a period (the manoeuvre-level environment, the optimal-control reference).
+        the outcome of a period (the manoeuvre-level environment, the optimal-control references).
         Returns (n,) arrays: terminated, truncated, is_success, stability_class, cost, time [s] and
         (n, 4) support_forces [N]; :meth:`observations` gives the observations afterwards."""
         if self.autoreset_mode != AutoresetMode.DISABLED:
             raise ValueError("advance() needs autoreset_mode='Disabled' (step() resets finished cranes)")
         if not self._has_reset:
             raise RuntimeError("call reset() before advance()")
-        F, B, K, n_done = self._run_kernel(check_actions(actions, self.num_envs, finite=False),
-                                           ~self._autoreset if self._ended else self._all, actions)
-        self._autoreset |= B[4]
+        F, B, K, n_done = self.engine.step(check_actions(actions, self.num_envs, finite=False),
+                                            ~self._autoreset if self._ended else self.engine.all, actions)
+        self._autoreset |= B[B_DONE]
         self._ended = self._ended or n_done > 0
-        return {"terminated": B[0], "truncated": B[1], "is_success": B[2], "stability_class": K[0],
-                "cost": F[C.R_COST], "time": F[C.R_TIME], "support_forces": F[_FORCE].T}
-
-    def _run_kernel(self, a: np.ndarray, active: np.ndarray, actions) -> tuple[np.ndarray, np.ndarray, np.ndarray, int]:
-        """One control period of the cranes with ``active`` (compiled; in parallel for large batches) for
-        the float64 actions ``a`` (``actions`` as given, for the error message); returns
-        :func:`~crane_env.envs.core.step_returns` of every crane. Actions with NaN or inf raise
-        ValueError, and no crane is stepped (the kernel checks them)."""
-        if self._block_scratch is None:
-            ret = self._kernel(self._S, a, self._cfg, self._cap, self._OBS, active)
-        else:
-            ret = C.step_many_blocks(self._S, a, self._cfg, self._cap, self._OBS, active, self._block_scratch)
-        if ret[3] < 0:
-            raise ValueError(f"action contains NaN or inf: {show(actions)}")
-        return ret
+        return {"terminated": B[B_TERM], "truncated": B[B_TRUNC], "is_success": B[B_SUCCESS],
+                "stability_class": K[K_CLASS], "cost": F[R_COST], "time": F[R_TIME],
+                "support_forces": F[R_FORCE : R_FORCE + 4].T}
 
     def observations(self) -> np.ndarray:
         """(n, obs size) the observations of every crane now (as step() returns them)."""
         return self._observation()
 
     def _observation(self) -> np.ndarray:
-        """The returned observations (TruckCraneEnv._observation)."""
-        if self._noise.std is None:  # (no call into the noise, no np_random property per step)
-            obs = self._OBS.copy()
-        else:
-            obs = self._noise(self._OBS.copy(), self.np_random)
-        if self.setup.chart is None:
-            return obs
-        return np.concatenate([obs, lmi_observation(self.setup.chart, self._U, self._EP)], axis=1)
-
-    def _reset_rows(self, rows: np.ndarray, options: dict) -> None:
-        k = rows.size
-        if k == 0:
-            return
-        P = np.empty((k, eq.P_SIZE))
-        X = np.empty((k, 10))
-        EP = np.empty((k, C.EP_SIZE))
-        U = np.empty((k, 6))
-        UD = np.empty((k, 6))
-        draws = self.setup.new_episodes(self.np_random, k, options, P, X, EP, U, UD)
-        for key, value in (("load_mass", draws.load), ("bearing_rigidity", draws.c_L),
-                           ("ground_stiffness", draws.c_T), ("u_start", draws.u_start), ("u_goal", draws.u_goal)):
-            self._DRAWN[key][rows] = value
-        self._P[rows], self._X[rows], self._EP[rows], self._U[rows], self._UD[rows] = P, X, EP, U, UD
-        need = work_size(int(EP[:, C.EP_NSUB].max()))
-        if need > self._S.shape[1] - C.S_SIZE:  # a longer work array (zeroed, as a new one was before)
-            S = np.zeros((self.num_envs, C.S_SIZE + need))
-            S[:, : C.S_SIZE] = self._S[:, : C.S_SIZE]
-            self._S = S
-        C.observe_start_rows(self._S, self._cfg, self._cap, self._OBS, rows.astype(np.int64))
+        return self.engine.observations(self.np_random if self.engine.noise.std is not None else None)
 
     def _info(self, returns: tuple | None = None) -> dict[str, Any]:
-        """The info dict of the cranes now, from :func:`~crane_env.envs.core.step_returns` (given by
-        step(), which has computed them already, else computed here); every entry is a fresh array
-        (or a view of one)."""
-        F, B, K, _ = C.returns_of(self._S, self.config.dt) if returns is None else returns
-        names = _NAMES[K]  # the class names of both rows of K in one lookup (each numpy call costs)
-        info = {
-            "cost": F[C.R_COST],
-            "constraint_values": F[_LIFTED].T,
-            "stability": names[0],
-            "stability_class": K[0],
-            "worst_stability": names[1],
-            "support_forces": F[_FORCE].T,
-            "min_xi": F[_MINXI].T,
-            "max_tilt": F[C.R_MAXTILT],
-            "time": F[C.R_TIME],
-            "is_success": B[2],
-            "diverged": B[3],
-            "reward_time": F[C.R_TERMS],
-            "reward_progress": F[C.R_TERMS + 1],
-            "reward_stability": F[C.R_TERMS + 2],
-            "reward_success": F[C.R_TERMS + 3],
-        }
+        """The info dict of the cranes now, from the step's return records (given by step(), which has
+        computed them already, else computed here); every entry is a fresh array (or a view of one)."""
+        F, B, K, _ = self.engine.returns() if returns is None else returns
+        info = vector_info(F, B, K)
         info.update(self._masks)  # read-only: every crane has every entry
         return info
 
@@ -283,9 +216,7 @@ class TruckCraneVectorEnv(VectorEnv):
 
             self._renderer = CraneRenderer(self.setup)
         r = self._renderer
-        return tuple(r.frame(self._X[i], self._U[i], self._UD[i], self._EP[i], self._P[i], self._DIAG[i],
-                             self._OBS[i], self._OUT[i])
-                     for i in range(min(self.render_envs, self.num_envs)))
+        return tuple(r.frame(*self.engine.row(i)) for i in range(min(self.render_envs, self.num_envs)))
 
     def close_extras(self, **kwargs):
         self._renderer = None
@@ -295,44 +226,6 @@ class TruckCraneVectorEnv(VectorEnv):
         state["_renderer"] = None
         return state
 
-    def __setstate__(self, state):
-        self.__dict__.update(state)
-        if self._block_scratch is not None:  # in a new process: the block kernel compiled vectorised first
-            BT.compile_block_kernel()
-
-    # --- views of the state rows (layout core.S_*: what the kernels read and write) --------------
-    @property
-    def _X(self) -> np.ndarray:
-        return self._S[:, C.S_X : C.S_U]
-
-    @property
-    def _U(self) -> np.ndarray:
-        return self._S[:, C.S_U : C.S_UD]
-
-    @property
-    def _UD(self) -> np.ndarray:
-        return self._S[:, C.S_UD : C.S_EP]
-
-    @property
-    def _EP(self) -> np.ndarray:
-        return self._S[:, C.S_EP : C.S_P]
-
-    @property
-    def _P(self) -> np.ndarray:
-        return self._S[:, C.S_P : C.S_DIAG]
-
-    @property
-    def _DIAG(self) -> np.ndarray:
-        return self._S[:, C.S_DIAG : C.S_OUT]
-
-    @property
-    def _OUT(self) -> np.ndarray:
-        return self._S[:, C.S_OUT : C.S_SIZE]
-
-    @property
-    def _WORK(self) -> np.ndarray:
-        return self._S[:, C.S_SIZE :]
-
     # --- helpers ---------------------------------------------------------------------------------
     def decode_observation(self, obs) -> dict[str, np.ndarray]:
         """Physical quantities (SI) from a batch of observations (see TruckCraneEnv)."""
@@ -341,7 +234,7 @@ class TruckCraneVectorEnv(VectorEnv):
     @property
     def operating_values(self) -> tuple[np.ndarray, np.ndarray]:
         """(u, u') (n, 6): theta1, theta2, eta1, eta2, eta3, eta4 of every crane and their rates."""
-        return self._U.copy(), self._UD.copy()
+        return self.engine.U.copy(), self.engine.UD.copy()
 
     @property
     def episode_parameters(self) -> dict[str, np.ndarray]:
@@ -349,7 +242,21 @@ class TruckCraneVectorEnv(VectorEnv):
         mass (n,) [kg], c_L (n,) [N m/rad], c_T (n,) [N/m], start and goal operating values (n, 6)."""
         if not self._has_reset:
             raise RuntimeError("call reset() first")
-        return {k: v.copy() for k, v in self._DRAWN.items()}
+        return {k: v.copy() for k, v in self.engine.drawn.items()}
+
+    @property
+    def substeps_per_period(self) -> np.ndarray:
+        """(n,) RK4 substeps per control period of each crane's current episode."""
+        from .core import EP_NSUB
+
+        return self.engine.EP[:, EP_NSUB].astype(np.int64)
+
+    @property
+    def weights(self) -> np.ndarray:
+        """(n,) total weight of each crane with its load [N]."""
+        from .core import EP_WEIGHT
+
+        return self.engine.EP[:, EP_WEIGHT].copy()
 
 
 def _rows_of(value, rows, n):

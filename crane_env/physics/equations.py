@@ -84,7 +84,9 @@ P_CP = P_LAYOUT.field(CP_STRIDE * MAX_CP)  # chassis mass points: (m, group, z, 
 P_SIZE = P_LAYOUT.seal(globals(), "P_")
 
 N_Q = 5  # free coordinates d0..d3, xi4
+N_X = 2 * N_Q  # first-order state: the coordinates and their rates
 N_U = 6  # prescribed theta1, theta2, eta1, eta2, eta3, eta4
+N_SUPPORTS = 4  # supports S0..S3 (the ground deflections xi0..xi3 belong to d0..d3)
 N_Y = 10  # upper-assembly columns: w_B, alpha_B, beta_B, xi4, theta1, theta2, eta1, eta2, eta3, eta4
 N_BODY = 5  # operator's cab+drive, counterweight, boom base, boom telescope, load
 U_TH1, U_TH2, U_ETA1, U_ETA2, U_ETA3, U_ETA4 = range(6)

@@ -1,39 +1,49 @@
-"""Drawing episodes: randomised crane, start and goal poses, static start state.
+"""What an environment holds that does not change per episode, and how it draws episodes.
 
-:class:`CraneSetup` holds what one environment (single or batched) needs that does not change per
-episode: the base crane (``CraneModel``), its capacity table, the compiled config vector and the task
-distribution. ``draw`` takes every random number from the generator it is given (the environment's
-``np_random``), ``build`` turns draws into parameter vectors and static start states with a compiled,
-parallel kernel (about 0.1 ms per crane: no Python model build, no scipy root), rejecting draws
-whose start or goal pose does not have all four supports in contact.
+:class:`CraneSetup` holds the task (a type of :mod:`crane_env.envs.tasks`), the base crane
+(``CraneModel``), its capacity table and rated chart, the compiled config vector and the task
+distribution; :func:`make_setup` builds it from an environment's constructor arguments (the one place
+they are checked). ``draw`` takes every random number from the generator it is given (the
+environment's ``np_random``): the quantities every task draws, then the task's own start angle and
+goal (``Task.draw_start_angle``, ``Task.draw_goal``); ``build`` turns draws into parameter vectors and
+static start states with a compiled, parallel kernel (about 0.1 ms per crane: no Python model build,
+no scipy root), rejecting draws whose start or goal pose does not have all four supports in contact.
+
+**One source per physical quantity.** The load, the bearing rigidity c_L and the ground stiffness
+c_T are drawn per episode from the task distribution. A crane given in ``params`` with a value of its
+own for one of them (not the ``CraneParams`` default) fixes it: the distribution's range becomes that
+value, so the draw, the rated chart and the capacity table all follow it; giving such a value and a
+range for the same quantity is refused. With the defaults the rated chart and the capacity table are
+the nominal crane's (``params``), the drawn c_L and c_T vary around it unknown to them, as a crane's
+load chart does not know the soil it stands on.
 """
 
 from __future__ import annotations
 
+import difflib
 import math
-from dataclasses import dataclass
+from collections.abc import Mapping
+from dataclasses import dataclass, fields
+from typing import Any
 
 import numpy as np
-from numba import njit, prange
 
-from crane_env.physics import equations as eq
 from crane_env.physics import kinematics
 from crane_env.physics.capacity import capacity_table
+from crane_env.physics.equations import N_U, N_X
 from crane_env.physics.kinematics import hook_height, radius
 from crane_env.physics.model import CraneModel
-from crane_env.physics.parameters import REFERENCE_U, vary_parameters
+from crane_env.physics.parameters import REFERENCE_U
 from crane_env.physics.params import CraneParams
 from crane_env.physics.rating import rated_chart
-from crane_env.physics.statics import static_state
 from crane_env.physics.substeps import substep_table, substeps_for
-from crane_env.physics.validation import float_array, instance, mapping, show
+from crane_env.physics.validation import InputTypeError, float_array, instance, mapping, number, number_pair, show
 
 from . import core as C
 from .config import (
     ANGLE_RANGE,
     CONTROL_PERIOD,
-    TASKS,
-    TIME_LIMITS,
+    REWARD_WEIGHT_RANGE,
     ActuatorLimits,
     EnvConfig,
     GoalTolerance,
@@ -41,10 +51,9 @@ from .config import (
     TaskDistribution,
     _distribution_range,
 )
-from .safety import rated_on_the_way
+from .observation import observation_space
+from .tasks import Changes, Draws, Task
 
-#: tasks whose observation includes the rated chart's utilisation (the load-moment indicator)
-CHART_TASKS = ("slew_safe",)
 #: reset(options=...) keys that fix one drawn quantity (scalars; the batched env also takes arrays)
 OPTION_KEYS = (
     "load_mass", "utilisation", "bearing_rigidity", "ground_stiffness",
@@ -53,15 +62,18 @@ OPTION_KEYS = (
 )
 MAX_DRAW_ROUNDS = 200
 #: batches of fewer cranes than this are reset and stepped by the serial kernels (same results bit
-#: for bit): a few cranes gain little from a thread pool and pay for waking it. Measured on 2 cores
-#: (sleeping idle threads, OMP_WAIT_POLICY=PASSIVE, see crane_env/__init__.py), ms per step serial /
-#: parallel: 4 cranes 0.32 / 0.26 idle, 0.37 / 0.51 with another process busy; 16 cranes 1.13 / 0.93
-#: idle, 1.51 / 1.45 busy (issue 9).
+#: for bit): a few cranes gain little from a thread pool and pay for waking it (measured on 2 cores
+#: with sleeping idle threads, OMP_WAIT_POLICY=PASSIVE, crane_env/__init__.py: a batch of 4 cranes
+#: stepped faster serially with another process busy, one of 16 in parallel; benchmarks/README.md)
 PARALLEL_MIN_CRANES = 16
 #: batches of at least this many cranes step in blocks of cranes of one substep count, integrated
 #: together (structure of arrays, vectorised: crane_env.physics.batch, core.step_many_blocks; same
-#: results bit for bit); smaller ones crane by crane (benchmarks/README.md, issue 12)
+#: results bit for bit); smaller ones crane by crane (benchmarks/README.md)
 BLOCK_MIN_CRANES = 64
+#: the quantities drawn per episode that ``CraneParams`` also holds: field -> the distribution's fields
+#: that draw it (the first is fixed by a value of params)
+DRAWN_PARAMETERS = {"load_mass": ("load_mass", "utilisation"), "bearing_rigidity": ("bearing_rigidity",),
+                    "ground_stiffness": ("ground_stiffness",)}
 
 
 @dataclass
@@ -71,8 +83,8 @@ class TaskDraws:
     load: np.ndarray
     c_L: np.ndarray
     c_T: np.ndarray
-    u_start: np.ndarray  # (k, 6)
-    u_goal: np.ndarray  # (k, 6)
+    u_start: np.ndarray  # (k, N_U)
+    u_goal: np.ndarray  # (k, N_U)
 
     def take(self, idx) -> TaskDraws:
         return TaskDraws(self.load[idx], self.c_L[idx], self.c_T[idx], self.u_start[idx], self.u_goal[idx])
@@ -85,93 +97,25 @@ class TaskDraws:
         self.u_goal[idx] = other.u_goal
 
 
-@njit(cache=True)
-def _build_one(i, P_base, c_sup, zeta_s, zeta_L, mass_without_load, gravity, ref_u, loads, cLs, cTs,
-               n_sub, U0, UG, min_share, P_out, X_out, EP_out, ok):
-    """Row i of :func:`build_cranes`."""
-    P = P_out[i]
-    vary_parameters(P_base, P, loads[i], cLs[i], cTs[i], c_sup, zeta_s, zeta_L,
-                    mass_without_load, ref_u)
-    q = np.zeros(5)
-    xi = np.zeros(4)
-    F = np.zeros(4)
-    zero = np.zeros(5)
-    least = min_share * 0.25 * (mass_without_load + loads[i]) * gravity
-    good = static_state(P, UG[i], q)
-    if good:
-        eq.support_forces(q, zero, P, F)
-        good = F.min() >= least
-    if good:
-        good = static_state(P, U0[i], q)
-    if good:
-        eq.support_forces(q, zero, P, F)
-        good = F.min() >= least
-    ok[i] = good
-    if not good:
-        return
-    eq.ground_deflection(q, P, xi)
-    x = X_out[i]
-    for j in range(5):
-        x[j] = q[j]
-        x[5 + j] = 0.0
-    ep = EP_out[i]
-    for j in range(C.EP_SIZE):
-        ep[j] = 0.0
-    u0 = U0[i]
-    ug = UG[i]
-    ep[C.EP_GOAL_TH] = ug[0]
-    ep[C.EP_GOAL_R] = radius(ug, P)
-    ep[C.EP_GOAL_H] = hook_height(ug, P)
-    ep[C.EP_TASK_TH] = ug[0] - u0[0]
-    ep[C.EP_TASK_R] = ep[C.EP_GOAL_R] - radius(u0, P)
-    ep[C.EP_TASK_H] = ep[C.EP_GOAL_H] - hook_height(u0, P)
-    ep[C.EP_LOAD] = loads[i]
-    ep[C.EP_WEIGHT] = (mass_without_load + loads[i]) * gravity
-    for j in range(4):
-        ep[C.EP_MINXI + j] = xi[j]
-    ep[C.EP_MAXTILT] = abs(q[4])
-    ep[C.EP_NSUB] = n_sub[i]
-
-
-@njit(cache=True, parallel=True)
-def build_cranes(P_base, c_sup, zeta_s, zeta_L, mass_without_load, gravity, ref_u, loads, cLs, cTs,
-                 n_sub, U0, UG, min_share, P_out, X_out, EP_out, ok):
-    """Parameter vector, static start state and episode record of every drawn crane (in parallel).
-
-    ``ok[i]`` is False when the start or the goal pose has no static equilibrium in which every
-    support carries at least ``min_share`` of its share (a quarter) of the total weight.
-    """
-    for i in prange(loads.shape[0]):
-        # prange's index is unsigned: cast it so that both builders share one compiled _build_one
-        _build_one(np.int64(i), P_base, c_sup, zeta_s, zeta_L, mass_without_load, gravity, ref_u, loads, cLs, cTs,
-                   n_sub, U0, UG, min_share, P_out, X_out, EP_out, ok)
-
-
-@njit(cache=True)
-def build_cranes_serial(P_base, c_sup, zeta_s, zeta_L, mass_without_load, gravity, ref_u, loads, cLs, cTs,
-                        n_sub, U0, UG, min_share, P_out, X_out, EP_out, ok):
-    """:func:`build_cranes` in one thread (a few cranes: no thread pool to wake; same results)."""
-    for i in range(loads.shape[0]):
-        _build_one(i, P_base, c_sup, zeta_s, zeta_L, mass_without_load, gravity, ref_u, loads, cLs, cTs,
-                   n_sub, U0, UG, min_share, P_out, X_out, EP_out, ok)
-
-
 class CraneSetup:
-    """Per-environment constants and the episode generator (shared by the single and batched env)."""
+    """Per-environment constants and the episode generator (shared by the single and batched env).
 
-    def __init__(self, task: str = "slew", params: CraneParams | None = None,
+    ``task``: a task type (:mod:`crane_env.envs.tasks`) or a registered task's name."""
+
+    def __init__(self, task: type[Task] | str = "slew", params: CraneParams | None = None,
                  actuator_limits: ActuatorLimits | None = None, rewards: RewardWeights | None = None,
                  goal_tolerance: GoalTolerance | None = None, time_limit: float | None = None,
                  distribution: TaskDistribution | None = None):
-        if not isinstance(task, str) or task not in TASKS:
-            raise ValueError(f"task = {task!r}; allowed: {', '.join(TASKS)}")
+        from .registry import task_named
+
+        task_type = task if isinstance(task, type) and issubclass(task, Task) else task_named(task)
         params = instance("params", params, CraneParams, from_dict=False)
-        distribution = (TaskDistribution.for_task(task) if distribution is None
+        distribution = (task_type.default_distribution() if distribution is None
                         else instance("task_distribution", distribution, TaskDistribution, from_dict=False))
-        if distribution.task != task:
-            distribution = distribution.replace(task=task)
-        time_limit = TIME_LIMITS[task] if time_limit is None else time_limit
-        self.task = task
+        time_limit = task_type.time_limit if time_limit is None else time_limit
+        #: the task type, and its name
+        self.task_type = task_type
+        self.task = task_type.name
         self.params = params
         self.distribution = distribution
         self.model = CraneModel(params)
@@ -182,12 +126,17 @@ class CraneSetup:
             tolerance=instance("goal_tolerance", goal_tolerance, GoalTolerance),
             dt=CONTROL_PERIOD,
             time_limit=time_limit,
+            reward=task_type.reward,
         )
         self.cfg = self.config.vector()
         self.capacity = capacity_table(params)
         self.cap = self.capacity.array
         #: the rated load chart (load-moment indicator) of the tasks that observe it, else None
-        self.chart = rated_chart(params) if task in CHART_TASKS else None
+        self.chart = rated_chart(params) if task_type.observes_chart else None
+        #: the chart as the compiled step takes it (an empty header for tasks without one)
+        self.chart_array = self.chart.array if self.chart is not None else C.NO_CHART
+        #: length of the task's observation
+        self.observation_size = len(observation_space(task_type.observes_chart).low)
         self.P_base = self.model.P
         loads = distribution.load_mass if distribution.load_mass is not None else distribution.load_mass_limits
         self._substeps = substep_table(params, self.config.dt, distribution.ground_stiffness,
@@ -293,35 +242,14 @@ class CraneSetup:
         e2 = opt("rope_length", uni(within(d.rope_length, 3)))
         sign = np.where(rng.random(k) < 0.5, -1.0, 1.0)
         signs = np.where(rng.random((k, 3)) < 0.5, -1.0, 1.0)
-        if self.task == "pick_and_place":
-            th1 = rng.uniform(-math.pi, math.pi, size=k)
-        elif self.task == "slew_safe":
-            # over the right (theta1 > 0) or the left side of the truck
-            th1 = np.where(rng.random(k) < 0.5, -1.0, 1.0) * uni(d.start_angle)
-        else:
-            th1 = uni(d.start_angle)
-        th1 = opt("start_angle", th1)
-        u0 = np.zeros((k, 6))
+        draws = Draws(rng=rng, k=k, d=d, lo=lo, hi=hi, sign=sign, signs=signs)
+        th1 = opt("start_angle", self.task_type.draw_start_angle(draws))
+        u0 = np.zeros((k, N_U))
         u0[:, 0], u0[:, 1], u0[:, 2], u0[:, 3] = th1, th2, e1, e2
         ug = u0.copy()
-        slew = uni(d.slew_angle)
-        luff = uni(d.luff_change)
-        tele = uni(d.telescope_change)
-        hoist = uni(d.hoist_change)
-        if self.task in ("slew", "pick_and_place"):
-            ug[:, 0] = th1 + sign * slew
-        if self.task == "slew_safe":
-            # the goal over the other side (its angle from the rear drawn as the start's), reached
-            # through the rear (sign -1 from the right side) or the front
-            side = np.sign(th1)
-            mirrored = -side * uni(d.start_angle)
-            ug[:, 0] = np.where(sign * side < 0.0, mirrored, mirrored + side * 2.0 * math.pi)
-        if self.task in ("luff", "pick_and_place"):
-            ug[:, 1] = _signed_change(th2, signs[:, 0] * luff, lo[1], hi[1])
-        if self.task == "telescope":
-            ug[:, 2] = _signed_change(e1, signs[:, 1] * tele, lo[2], hi[2])
-        if self.task in ("hoist", "pick_and_place"):
-            ug[:, 3] = _signed_change(e2, signs[:, 2] * hoist, lo[3], hi[3])
+        changes = Changes(slew=uni(d.slew_angle), luff=uni(d.luff_change), telescope=uni(d.telescope_change),
+                          hoist=uni(d.hoist_change))
+        self.task_type.draw_goal(draws, u0, ug, changes)
         ug[:, 0] = opt("goal_angle", ug[:, 0])
         ug[:, 1] = opt("goal_boom_angle", ug[:, 1])
         ug[:, 2] = opt("goal_boom_length", ug[:, 2])
@@ -335,14 +263,7 @@ class CraneSetup:
                     if np.any(arr[:, j] < lim_lo[j]) or np.any(arr[:, j] > lim_hi[j]):
                         raise ValueError(f"{which} {name} outside the crane's range "
                                          f"[{lim_lo[j]:.4g}, {lim_hi[j]:.4g}]")
-        legal = np.inf
-        if self.chart is not None:
-            # a utilisation of the lowest-rated sector on the way (at the start boom pose), and legal
-            # by the rated chart where the load is lifted and set down
-            rated = rated_on_the_way(self.chart, u0[:, 0], ug[:, 0], u0[:, 1], u0[:, 2])
-            legal = np.minimum(self.chart(u0[:, 0], u0[:, 1], u0[:, 2]), self.chart(ug[:, 0], ug[:, 1], ug[:, 2]))
-        else:
-            rated = np.minimum(self.capacity(u0[:, 1], u0[:, 2]), self.capacity(ug[:, 1], ug[:, 2]))
+        rated, legal = self.task_type.reference_load(self, u0, ug)
         load = np.minimum(rho * rated, legal) if load_uniform is None else load_uniform
         load = np.minimum(np.maximum(load, d.load_mass_limits[0]), d.load_mass_limits[1])
         load = opt("load_mass", load)
@@ -353,7 +274,7 @@ class CraneSetup:
         p = self.params
         ok = np.zeros(draws.load.shape[0], dtype=np.bool_)
         n_sub = self.substeps(draws.c_T, draws.c_L, draws.load)
-        kernel = build_cranes if draws.load.shape[0] >= PARALLEL_MIN_CRANES else build_cranes_serial
+        kernel = C.build_cranes if draws.load.shape[0] >= PARALLEL_MIN_CRANES else C.build_cranes_serial
         kernel(self.P_base, p.outrigger_stiffness, p.support_damping_ratio, p.bearing_damping_ratio,
                p.total_mass - p.load_mass, p.gravity, REFERENCE_U, draws.load, draws.c_L, draws.c_T,
                n_sub, np.ascontiguousarray(draws.u_start), np.ascontiguousarray(draws.u_goal),
@@ -367,7 +288,7 @@ class CraneSetup:
         for _ in range(MAX_DRAW_ROUNDS):
             sub = draws.take(todo)
             Pt = np.empty((todo.size, P_out.shape[1]))
-            Xt = np.empty((todo.size, 10))
+            Xt = np.empty((todo.size, N_X))
             Et = np.empty((todo.size, C.EP_SIZE))
             ok = self.build(sub, Pt, Xt, Et)
             acc = todo[ok]
@@ -408,9 +329,85 @@ def _option_rows(options, rows, k):
     return out
 
 
-def _signed_change(value, change, lo, hi):
-    """value + change, flipping the sign of the change where it would leave [lo, hi], then clipped."""
-    out = value + change
-    bad = (out < lo) | (out > hi)
-    out[bad] = value[bad] - change[bad]
-    return np.clip(out, lo, hi)
+#: the environments' constructor arguments that make_setup takes, with their defaults
+SETUP_ARGUMENTS = {
+    "params": None, "actuator_limits": None, "time_cost": 1.0, "progress_weight": 1.0,
+    "conditional_stability_cost": 10.0, "tip_over_cost": 200.0, "success_bonus": 50.0, "goal_tolerance": None,
+    "time_limit": None, "task_distribution": None, "load_mass_range": None, "utilisation_range": None,
+    "bearing_rigidity_range": None, "ground_stiffness_range": None, "slew_angle_range": None,
+}
+#: the ``<field>_range`` arguments: argument -> TaskDistribution field
+RANGE_ARGUMENTS = {"load_mass_range": "load_mass", "utilisation_range": "utilisation",
+                   "bearing_rigidity_range": "bearing_rigidity", "ground_stiffness_range": "ground_stiffness",
+                   "slew_angle_range": "slew_angle"}
+
+
+def check_arguments(kwargs: Mapping[str, Any], allowed, what: str = "environment argument") -> None:
+    """A one-line error for an argument not in ``allowed``, with the nearest allowed name."""
+    unknown = [k for k in kwargs if k not in allowed]
+    if unknown:
+        name = unknown[0]
+        near = difflib.get_close_matches(str(name), list(allowed), n=1)
+        hint = f"; did you mean {near[0]!r}?" if near else ""
+        raise InputTypeError(f"unknown {what} {name!r}{hint} (allowed: {', '.join(allowed)})")
+
+
+def make_setup(task: type[Task] | str = "slew", **kwargs: Any) -> CraneSetup:
+    """The shared constructor arguments of the single and the batched environment (``SETUP_ARGUMENTS``;
+    ``TruckCraneEnv``'s docstring), checked: an unknown argument is a one-line error naming the nearest
+    allowed one; a quantity both fixed by ``params`` and given a range is refused (module doc)."""
+    from .registry import task_named
+
+    check_arguments(kwargs, SETUP_ARGUMENTS)
+    a = {**SETUP_ARGUMENTS, **kwargs}
+    task_type = task if isinstance(task, type) and issubclass(task, Task) else task_named(task)
+    given = a["task_distribution"]
+    if isinstance(given, Mapping):
+        if "task" in given:
+            raise ValueError(f"task_distribution has no field 'task': the task of this environment is "
+                             f"{task_type.name!r} (make the id of another task instead)")
+        dist = task_type.default_distribution().replace(**given)
+        explicit = set(map(str, given))
+    elif given is None:
+        dist = task_type.default_distribution()
+        explicit = set()
+    elif isinstance(given, TaskDistribution):
+        dist = given
+        explicit = {f.name for f in fields(TaskDistribution)}
+    else:
+        raise InputTypeError(f"task_distribution must be a TaskDistribution, a dict of its fields or None, "
+                             f"got {show(given)} ({type(given).__name__})")
+    overrides = {field: _range_argument(arg, field, a[arg]) for arg, field in RANGE_ARGUMENTS.items()
+                 if a[arg] is not None}
+    explicit |= set(overrides)
+    params = instance("params", a["params"], CraneParams, from_dict=False)
+    defaults = CraneParams()
+    for name, drawn_by in DRAWN_PARAMETERS.items():
+        value = getattr(params, name)
+        if value == getattr(defaults, name):
+            continue
+        clash = [f for f in drawn_by if f in explicit]
+        if clash:
+            arg = next((k for k, f in RANGE_ARGUMENTS.items() if f == clash[0]), "task_distribution")
+            raise ValueError(f"params.{name} = {value:g} fixes the {name.replace('_', ' ')} of every episode, and "
+                             f"{arg} gives a range for it ({clash[0]}): give one of the two")
+        overrides[drawn_by[0]] = (value, value)
+        if name == "load_mass":  # the clip of the utilisation's draw must not move a fixed load
+            lim = dist.load_mass_limits
+            overrides["load_mass_limits"] = (min(lim[0], value), max(lim[1], value))
+    if overrides:
+        dist = dist.replace(**overrides)
+    weights = {k: number(k, a[k], *REWARD_WEIGHT_RANGE) for k in ("time_cost", "progress_weight",
+                                                                  "conditional_stability_cost", "tip_over_cost",
+                                                                  "success_bonus")}
+    rewards = RewardWeights(time_cost=weights["time_cost"], progress=weights["progress_weight"],
+                            conditional_stability_cost=weights["conditional_stability_cost"],
+                            tip_over_cost=weights["tip_over_cost"], success_bonus=weights["success_bonus"])
+    return CraneSetup(task=task_type, params=params, actuator_limits=a["actuator_limits"], rewards=rewards,
+                      goal_tolerance=a["goal_tolerance"], time_limit=a["time_limit"], distribution=dist)
+
+
+def _range_argument(arg: str, field: str, value) -> tuple[float, float]:
+    """A ``<field>_range`` argument checked as the distribution's field is (TaskDistribution)."""
+    lo, hi, unit, lo_open = _distribution_range(field)
+    return number_pair(arg, value, lo, hi, unit=unit, lo_open=lo_open)
