@@ -28,9 +28,11 @@ from .io import UserError, atomic_save, atomic_write_text, check_out_dir
 ALGOS = ("ppo", "sac", "td3", "tqc")
 HYPERPARAMS_DIR = Path(__file__).resolve().parent / "hyperparams"
 #: Zoo keys understood here; anything else in the config is passed to the algorithm.
-ZOO_KEYS = {"n_timesteps", "policy", "normalize", "n_envs", "policy_kwargs", "vec_env", "callback", "env_kwargs"}
+ZOO_KEYS = {"n_timesteps", "policy", "normalize", "n_envs", "policy_kwargs", "vec_env", "callback", "env_kwargs",
+            "vec_env_wrapper"}
 #: Zoo keys that train.py does not apply (refused rather than ignored: the run would differ from the Zoo's)
-ZOO_KEYS_NOT_HERE = ("env_wrapper", "vec_env_wrapper", "frame_stack", "monitor_kwargs")
+#: (env_wrapper wraps single environments: the compiled batch has none; vec_env_wrapper is applied)
+ZOO_KEYS_NOT_HERE = ("env_wrapper", "frame_stack", "monitor_kwargs")
 #: the class behind a config's behaviour-cloning warm start (``callback:`` entry, agents.callbacks)
 BEHAVIOUR_CLONING = "agents.callbacks.BehaviourCloning"
 #: the periodic evaluation's episodes are seeded from the run's seed plus this (evaluate.py uses 0..N)
@@ -71,6 +73,9 @@ class RunConfig:
     #: the config's Zoo ``callback:`` entry as a list of {class name: keyword arguments} (None: none);
     #: ``pretrain`` holds the checked settings of its BehaviourCloning item
     callback: list[dict[str, Any]] | None = None
+    #: the config's Zoo ``vec_env_wrapper:`` entry as a list of {class name: keyword arguments} (None:
+    #: none), applied in order around the monitored VecEnv, inside VecNormalize, as rl_zoo3 applies it
+    vec_env_wrapper: list[dict[str, Any]] | None = None
 
     def identity(self) -> dict[str, Any]:
         """The fields that make two runs the same run (not versions or thread counts)."""
@@ -374,6 +379,8 @@ def build_config(env_id: str, algo: str, *, config: str | Path | None = None, ti
     env = gym.make(env_id, **env_kwargs)
     try:
         callback, pretrain = _callback_config(hp.get("callback"), algo, source, env)
+        vec_env_wrapper = _vec_env_wrapper_config(hp.get("vec_env_wrapper"), source, env)
+        _check_lagrangian(callback, vec_env_wrapper, source)
     finally:
         env.close()
     vec_env = hp.get("vec_env", "batched")
@@ -387,12 +394,14 @@ def build_config(env_id: str, algo: str, *, config: str | Path | None = None, ti
         algo_kwargs=kwargs, env_kwargs=env_kwargs, vec_env=vec_env, eval_freq=int(eval_freq),
         eval_episodes=int(eval_episodes), checkpoint_freq=int(checkpoint_freq), threads=int(threads),
         hyperparams_source=source, versions=versions(), pretrain=pretrain, callback=callback,
+        vec_env_wrapper=vec_env_wrapper,
     )
 
 
-def _callback_items(value, source: str) -> list[tuple[str, dict[str, Any]]]:
-    """A Zoo ``callback:`` entry as (class name, keyword arguments) pairs, read as
-    rl_zoo3.utils.get_callback_list reads it: a name, a {name: kwargs} mapping, or a list of those."""
+def _callback_items(value, source: str, key: str = "callback") -> list[tuple[str, dict[str, Any]]]:
+    """A Zoo ``callback:`` (or ``vec_env_wrapper:``) entry as (class name, keyword arguments) pairs, read
+    as rl_zoo3.utils.get_callback_list (get_wrapper_class) reads it: a name, a {name: kwargs} mapping,
+    or a list of those."""
     if value is None:
         return []
     items = value if isinstance(value, list) else [value]
@@ -404,30 +413,74 @@ def _callback_items(value, source: str) -> list[tuple[str, dict[str, Any]]]:
             name, kwargs = next(iter(item.items()))
             kwargs = {} if kwargs is None else kwargs
             if not isinstance(kwargs, dict):
-                raise UserError(f"{source}: callback {name}: its arguments must be a mapping, got {kwargs!r}")
+                raise UserError(f"{source}: {key} {name}: its arguments must be a mapping, got {kwargs!r}")
             out.append((name, dict(kwargs)))
         else:
-            raise UserError(f"{source}: callback entries are class names or {{class name: arguments}} mappings "
+            raise UserError(f"{source}: {key} entries are class names or {{class name: arguments}} mappings "
                             f"(one key each), got {item!r}")
     return out
 
 
-def _callback_class(name: str, source: str):
-    """The callback class of a dotted name, as rl_zoo3 imports it; a UserError if it is none."""
+def _callback_class(name: str, source: str, key: str = "callback"):
+    """The callback class (``key`` "vec_env_wrapper": the VecEnvWrapper class) of a dotted name, as
+    rl_zoo3 imports it; a UserError if it is none."""
     import importlib
 
     from stable_baselines3.common.callbacks import BaseCallback
+    from stable_baselines3.common.vec_env import VecEnvWrapper
 
+    base, kind = (BaseCallback, "an SB3 callback class") if key == "callback" else (VecEnvWrapper,
+                                                                                    "an SB3 VecEnvWrapper class")
     module, _, attr = name.rpartition(".")
     try:
         cls = getattr(importlib.import_module(module), attr) if module else None
     except ImportError as e:
-        raise UserError(f"{source}: callback {name}: cannot import {module} ({e})") from None
+        raise UserError(f"{source}: {key} {name}: cannot import {module} ({e})") from None
     except AttributeError:
         cls = None
-    if not (isinstance(cls, type) and issubclass(cls, BaseCallback)):
-        raise UserError(f"{source}: callback {name} is not an SB3 callback class (module.Class)")
+    if not (isinstance(cls, type) and issubclass(cls, base)):
+        raise UserError(f"{source}: {key} {name} is not {kind} (module.Class)")
     return cls
+
+
+def _vec_env_wrapper_config(value, source: str, env) -> list[dict[str, Any]] | None:
+    """The checked ``vec_env_wrapper`` entry as a list of {name: kwargs}: each wrapper is built once,
+    in order, around a one-environment VecEnv of ``env``, so that a bad argument fails before
+    anything is written."""
+    from stable_baselines3.common.vec_env import DummyVecEnv
+
+    items = _callback_items(value, source, "vec_env_wrapper")
+    venv = DummyVecEnv([lambda: env]) if items else None
+    for name, kwargs in items:
+        cls = _callback_class(name, source, "vec_env_wrapper")
+        try:
+            venv = cls(venv, **kwargs)
+        except (TypeError, ValueError) as e:
+            raise UserError(f"{source}: vec_env_wrapper {name}: {e}") from None
+    return [{name: kwargs} for name, kwargs in items] or None
+
+
+def _check_lagrangian(callback, vec_env_wrapper, source: str) -> None:
+    """The Lagrangian's two halves come together: the wrapper without the callback would never move
+    its multiplier, the callback without the wrapper has nothing to update."""
+    from .lagrangian import LagrangianCallback, LagrangianVecEnv
+
+    def has(items, key, base):
+        return any(issubclass(_callback_class(name, source, key), base)
+                   for name, _ in _callback_items(items, source, key))
+
+    wrapper = has(vec_env_wrapper, "vec_env_wrapper", LagrangianVecEnv)
+    if wrapper != has(callback, "callback", LagrangianCallback):
+        given, missing = (("vec_env_wrapper", "callback agents.lagrangian.LagrangianCallback") if wrapper else
+                          ("callback", "vec_env_wrapper agents.lagrangian.LagrangianVecEnv"))
+        raise UserError(f"{source}: the Lagrangian's {given} is given without its {missing}")
+
+
+def wrap_vec_env(venv, cfg: RunConfig):
+    """``venv`` inside the config's ``vec_env_wrapper`` entry (in order, as rl_zoo3 wraps its VecEnv)."""
+    for name, kwargs in _callback_items(cfg.vec_env_wrapper, cfg.hyperparams_source, "vec_env_wrapper"):
+        venv = _callback_class(name, cfg.hyperparams_source, "vec_env_wrapper")(venv, **kwargs)
+    return venv
 
 
 def _callback_config(value, algo: str, source: str, env) -> tuple[list[dict[str, Any]] | None, dict[str, Any] | None]:
@@ -598,7 +651,8 @@ def save_checkpoint(model, out: Path, steps: int, train_seconds: float) -> None:
 
 
 def make_vec_env(cfg: RunConfig, n_envs: int, seed: int):
-    """An SB3 VecEnv: crane_env's compiled batch where available, else DummyVecEnv."""
+    """An SB3 VecEnv: crane_env's compiled batch where available, else DummyVecEnv, monitored (the
+    environment's own returns), inside the config's ``vec_env_wrapper`` entry (:func:`wrap_vec_env`)."""
     import gymnasium as gym
     from stable_baselines3.common.vec_env import DummyVecEnv, VecMonitor
 
@@ -608,12 +662,12 @@ def make_vec_env(cfg: RunConfig, n_envs: int, seed: int):
         except ImportError:
             make_sb3_vec_env = None
         if make_sb3_vec_env is not None:
-            return make_sb3_vec_env(cfg.env_id, n_envs=n_envs, seed=seed, **cfg.env_kwargs)
+            return wrap_vec_env(make_sb3_vec_env(cfg.env_id, n_envs=n_envs, seed=seed, **cfg.env_kwargs), cfg)
     # VecMonitor like the batched path, so that train and eval envs have the same wrapper stack
     # (SB3's sync_envs_normalization walks both in step)
     venv = DummyVecEnv([lambda: gym.make(cfg.env_id, **cfg.env_kwargs) for _ in range(n_envs)])
     venv.seed(seed)
-    return VecMonitor(venv)
+    return wrap_vec_env(VecMonitor(venv), cfg)
 
 
 def wrap_normalize(venv, cfg: RunConfig, training: bool, stats: Path | None = None, what: str = "run"):

@@ -55,3 +55,41 @@ TruckCrane/PickAndPlace-v0:
   gae_lambda: 0.95
   learning_rate: 3.0e-4
   policy_kwargs: "dict(net_arch=dict(pi=[64, 64], vf=[64, 64]), log_std_init=-1.0, activation_fn=nn.Tanh)"
+
+TruckCrane/SlewSafe-v0:
+  # The Lagrangian recipe (agents/lagrangian.py: PPO-Lagrangian, step level), untuned: PPO from
+  # scratch on the reward, the cost info["cost"] (1.0 per control period with a support lifted)
+  # kept apart and constrained to cost_limit lifted periods per episode by a multiplier that the
+  # callback moves by dual ascent at every rollout end. The learner sees (r - lam c) / (1 + lam).
+  # The environment's own lift penalty is switched off (conditional_stability_cost 0): the
+  # multiplier is the price of a lift. The tip-over penalty stays: a tip-over also ends the episode,
+  # and without it ending early would save time cost.
+  # cost_limit 1: below every hand-written law (bring-in lifts 2.9 periods per episode, max-rate
+  # 43.8; the oracle 0) and above 0, so that the multiplier can fall again once the policy is clean
+  # (with a budget of 0 it can only rise). multiplier_init 1: the environment's default lift penalty
+  # (10 per second = 1.0 per 0.1 s period) as the start. multiplier_lr 0.035: OmniSafe's PPOLag.
+  env_kwargs: {conditional_stability_cost: 0.0}
+  vec_env_wrapper:
+    - agents.lagrangian.LagrangianVecEnv:
+        cost_limit: 1.0
+        multiplier_init: 1.0
+        multiplier_lr: 0.035
+  callback:
+    - agents.lagrangian.LagrangianCallback
+  # Exploration by gSDE (smooth along the trajectory: white noise jerks the slew and tips cranes).
+  n_timesteps: 2000000
+  policy: MlpPolicy
+  n_envs: 64
+  normalize: "dict(norm_obs=True, norm_reward=True, clip_obs=10.0)"
+  n_steps: 128
+  batch_size: 2048
+  n_epochs: 5
+  gamma: 0.99
+  gae_lambda: 0.95
+  ent_coef: 0.0
+  learning_rate: 3.0e-4
+  clip_range: 0.2
+  max_grad_norm: 0.5
+  use_sde: true
+  sde_sample_freq: -1
+  policy_kwargs: "dict(net_arch=dict(pi=[128, 128], vf=[128, 128]), log_std_init=-2.0, activation_fn=nn.Tanh)"
