@@ -1,6 +1,6 @@
-"""Plumbing of the command lines over ``agents``: the one user-error type, atomic writes and the
-output-folder guard (from ``crane_env._io``, shared with ``python -m crane_env.paper``), and the
-version record written beside every result."""
+"""Plumbing of the command lines over ``agents``: the one user-error type, the argument parser with
+one-line errors, atomic writes and the output-folder guard (from ``crane_env._io``, shared with
+``python -m crane_env.paper``), and the version record written beside every result."""
 
 from __future__ import annotations
 
@@ -9,6 +9,7 @@ import platform
 from crane_env._io import (
     EXIT_INTERRUPTED,
     EXIT_USER_ERROR,
+    ArgumentParser,
     UserError,
     atomic_save,
     atomic_write_text,
@@ -16,8 +17,8 @@ from crane_env._io import (
     run_main,
 )
 
-__all__ = ["EXIT_INTERRUPTED", "EXIT_USER_ERROR", "UserError", "atomic_save", "atomic_write_text",
-           "check_out_dir", "run_main", "versions"]
+__all__ = ["EXIT_INTERRUPTED", "EXIT_USER_ERROR", "ArgumentParser", "UserError", "atomic_save",
+           "atomic_write_text", "check_out_dir", "run_main", "versions"]
 
 
 def versions() -> dict[str, str]:

@@ -7,8 +7,10 @@ Stable-Baselines3) and the scripts over ``agents`` (re-exported by ``agents.io``
 
 from __future__ import annotations
 
+import argparse
 import os
 import sys
+import tempfile
 from collections.abc import Callable
 from pathlib import Path
 
@@ -19,6 +21,15 @@ EXIT_INTERRUPTED = 130
 
 class UserError(Exception):
     """A problem with the user's input: printed as one line, exit status 2."""
+
+
+class ArgumentParser(argparse.ArgumentParser):
+    """argparse's parser whose errors (an unknown option, an invalid int, a missing argument, and
+    ``parser.error(...)``) are one line on stderr, ``PROG: error: ...``, and exit status 2, like
+    the commands' other bad input (argparse itself prints the whole usage first)."""
+
+    def error(self, message: str):
+        self.exit(EXIT_USER_ERROR, f"{self.prog}: error: {' '.join(message.split())} (see {self.prog} --help)\n")
 
 
 def _tmp_name(path: Path) -> Path:
@@ -62,6 +73,7 @@ def check_out_dir(out: Path, flag: str = "--out", refuse: Callable[[Path], str |
                 raise UserError(reason)
         if not os.access(out, os.W_OK | os.X_OK):
             raise UserError(f"{flag} {out}: the folder is not writable")
+        check_writable(out, flag)
         return
     parent = out.parent
     while not parent.exists() and parent != parent.parent:
@@ -70,6 +82,33 @@ def check_out_dir(out: Path, flag: str = "--out", refuse: Callable[[Path], str |
         raise UserError(f"{flag} {out}: {parent} is a file, not a folder")
     if not os.access(parent, os.W_OK | os.X_OK):
         raise UserError(f"{flag} {out}: cannot create it ({parent} is not writable)")
+    check_writable(out, flag)
+
+
+def check_writable(out: Path, flag: str = "--out") -> None:
+    """Create ``out`` (with its missing parents) and a temporary file in it, then remove all of
+    that: permissions alone do not tell (root, read-only or virtual file systems such as /proc)."""
+    missing = []
+    p = out
+    while not p.exists() and p != p.parent:
+        missing.append(p)
+        p = p.parent
+    created: list[Path] = []
+    try:
+        for d in reversed(missing):
+            d.mkdir()
+            created.append(d)
+        fd, name = tempfile.mkstemp(prefix=".write-check-", dir=out)
+        os.close(fd)
+        os.unlink(name)
+    except OSError as e:
+        raise UserError(f"{flag} {out}: cannot write there ({e.strerror or e})") from None
+    finally:
+        for d in reversed(created):
+            try:
+                d.rmdir()
+            except OSError:
+                pass
 
 
 def check_report_folder(out: Path, files, index: str, marker: str, what: str = "report", flag: str = "--out") -> None:
@@ -100,7 +139,7 @@ def run_main(prog: str, body: Callable[[], object], interrupted: str | Callable[
         body()
         return 0
     except UserError as e:
-        print(f"{prog}: error: {e}", file=sys.stderr)
+        print(f"{prog}: error: {' '.join(str(e).split())}", file=sys.stderr)  # one line, whatever it quotes
         return EXIT_USER_ERROR
     except KeyboardInterrupt:
         text = interrupted() if callable(interrupted) else interrupted
