@@ -84,39 +84,97 @@ def _identity(d: dict[str, Any]) -> dict[str, Any]:
 # ------------------------------------------------------------------------------------------------
 # Zoo-format hyperparameters
 # ------------------------------------------------------------------------------------------------
-def _literal(node, what: str):
+#: the deepest nesting of a Zoo-style expression (lists, mappings, dict() calls, signs)
+MAX_NESTING = 32
+#: the longest excerpt of the user's text quoted in an error message
+_SHOWN = 60
+
+
+def _show(text: str) -> str:
+    """``text`` for an error message: quoted, on one line, cut to :data:`_SHOWN` characters."""
+    text = " ".join(str(text).split())
+    return repr(text if len(text) <= _SHOWN else text[:_SHOWN - 3] + "...")
+
+
+def _brief(value) -> str:
+    """``repr(value)`` for an error message: on one line, cut to :data:`_SHOWN` characters."""
+    text = " ".join(repr(value).split())
+    return text if len(text) <= _SHOWN else text[:_SHOWN - 3] + "..."
+
+
+def _source(node) -> str:
+    try:
+        return _show(ast.unparse(node))
+    except (RecursionError, ValueError):  # too deep to print: it is refused for that reason anyway
+        return "(an expression nested too deeply to print)"
+
+
+_SCALARS = (str, int, float, bool, type(None))
+
+
+def _literal(node, what: str, depth: int = 0):
     """A Zoo-style Python expression without eval: dict(...) calls, literals (tuples become lists),
-    negative numbers and torch.nn classes by name."""
+    signed numbers and torch.nn module classes by name. Every other expression, a mapping key that
+    is not a plain value, a key given twice and nesting deeper than :data:`MAX_NESTING` levels are
+    refused with a one-line UserError naming ``what``."""
+    if depth > MAX_NESTING:
+        raise UserError(f"{what}: nested more than {MAX_NESTING} levels deep")
     if isinstance(node, ast.Call) and isinstance(node.func, ast.Name) and node.func.id == "dict":
-        if node.args:
-            raise UserError(f"{what}: dict() takes keyword arguments only")
-        return {kw.arg: _literal(kw.value, what) for kw in node.keywords}
+        if node.args or any(kw.arg is None for kw in node.keywords):
+            raise UserError(f"{what}: dict() takes keyword arguments only (name=value), got {_source(node)}")
+        out = {}
+        for kw in node.keywords:
+            if kw.arg in out:
+                raise UserError(f"{what}: dict() is given {kw.arg} twice")
+            out[kw.arg] = _literal(kw.value, what, depth + 1)
+        return out
     if isinstance(node, ast.Attribute) and isinstance(node.value, ast.Name) and node.value.id == "nn":
         import torch.nn as nn
 
-        if not hasattr(nn, node.attr):
-            raise UserError(f"{what}: torch.nn has no {node.attr!r}")
-        return getattr(nn, node.attr)
+        cls = getattr(nn, node.attr, None) if not node.attr.startswith("_") else None
+        if not (isinstance(cls, type) and issubclass(cls, nn.Module)):
+            raise UserError(f"{what}: nn.{node.attr} is not a torch.nn module class (e.g. nn.Tanh, nn.ReLU)")
+        return cls
     if isinstance(node, ast.Dict):
-        return {_literal(k, what): _literal(v, what) for k, v in zip(node.keys, node.values, strict=True)}
+        out = {}
+        for k, v in zip(node.keys, node.values, strict=True):
+            if k is None:
+                raise UserError(f"{what}: ** unpacking is not allowed, got {_source(node)}")
+            key = _literal(k, what, depth + 1)
+            if not isinstance(key, _SCALARS):
+                raise UserError(f"{what}: a mapping key must be a string or a number, got {_source(k)}")
+            if key in out:
+                raise UserError(f"{what}: the key {key!r} is given twice")
+            out[key] = _literal(v, what, depth + 1)
+        return out
     if isinstance(node, (ast.List, ast.Tuple)):
-        return [_literal(e, what) for e in node.elts]
-    if isinstance(node, ast.Constant):
+        return [_literal(e, what, depth + 1) for e in node.elts]
+    if isinstance(node, ast.Constant) and isinstance(node.value, _SCALARS):
         return node.value
     if isinstance(node, ast.UnaryOp) and isinstance(node.op, (ast.USub, ast.UAdd)):
-        value = _literal(node.operand, what)
+        value = _literal(node.operand, what, depth + 1)
         if isinstance(value, (int, float)) and not isinstance(value, bool):
             return -value if isinstance(node.op, ast.USub) else value
-    raise UserError(f"{what}: unsupported expression {ast.unparse(node)!r}")
+    raise UserError(f"{what}: unsupported expression {_source(node)} (allowed: numbers, strings, True, False, "
+                    "None, lists, tuples, {...} mappings, dict(name=value, ...) and nn.<Module>)")
 
 
 def parse_expression(text: str, what: str) -> Any:
-    """One Zoo-style value (see :func:`_literal`), e.g. "(3e6, 4e6)" or "dict(a=1)"."""
+    """One Zoo-style value (see :func:`_literal`), e.g. "(3e6, 4e6)" or "dict(a=1)". Total: any
+    string either parses or raises a one-line UserError."""
+    if not isinstance(text, str):
+        raise UserError(f"{what}: expected an expression as text, got {type(text).__name__}")
     try:
         tree = ast.parse(text.strip(), mode="eval")
     except SyntaxError as e:
-        raise UserError(f"{what}: not a valid expression: {text!r} ({e.msg})") from None
-    return _literal(tree.body, what)
+        raise UserError(f"{what}: not a valid expression: {_show(text)} ({e.msg})") from None
+    except (ValueError, RecursionError, MemoryError) as e:  # null bytes, nesting beyond the parser's limits
+        why = "nested too deeply" if isinstance(e, (RecursionError, MemoryError)) else " ".join(str(e).split())
+        raise UserError(f"{what}: not a valid expression: {_show(text)} ({why})") from None
+    try:
+        return _literal(tree.body, what)
+    except RecursionError:  # a chain the depth count does not see (it should not happen)
+        raise UserError(f"{what}: nested more than {MAX_NESTING} levels deep") from None
 
 
 def parse_kwargs_string(text: str, what: str) -> dict[str, Any]:
@@ -135,10 +193,12 @@ def parse_key_values(items: list[str] | None, what: str) -> dict[str, Any]:
     items, the value a Python expression (read here without eval, :func:`parse_expression`)."""
     out: dict[str, Any] = {}
     for item in items or []:
+        if not isinstance(item, str):
+            raise UserError(f"{what}: {item!r} is not a key:value string")
         key, sep, value = item.partition(":")
         key = key.strip()
         if not sep or not key.isidentifier():
-            raise UserError(f"{what}: {item!r} is not key:value (e.g. \"ground_stiffness_range:(3e6, 4e6)\")")
+            raise UserError(f"{what}: {_show(item)} is not key:value (e.g. \"ground_stiffness_range:(3e6, 4e6)\")")
         if key in out:
             raise UserError(f"{what}: {key} is given twice")
         out[key] = parse_expression(value, f"{what} {key}")
@@ -171,8 +231,9 @@ def check_env_kwargs(env_id: str, kwargs: dict[str, Any], what: str) -> dict[str
                         f"allowed: {', '.join(allowed)}")
     try:
         gym.make(env_id, **kwargs).close()
-    except (TypeError, ValueError) as e:
-        raise UserError(f"{what}: not accepted by {env_id}: {e}") from None
+    except (TypeError, ValueError, OverflowError) as e:
+        why = " ".join(str(e).split()).partition(" was raised from the environment creator")[0]  # gymnasium's suffix
+        raise UserError(f"{what}: not accepted by {env_id}: {why}") from None
     return kwargs
 
 
@@ -236,6 +297,219 @@ def _check_keys(algo_kwargs: dict[str, Any], algo_cls, source: str) -> None:
         raise UserError(f"{source}: unknown hyperparameter(s) for {algo_cls.__name__}: {', '.join(unknown)}")
 
 
+# ------------------------------------------------------------------------------------------------
+# the values of the hyperparameters, checked against the signatures they are passed to
+# ------------------------------------------------------------------------------------------------
+#: ranges of the numeric arguments of the algorithms, of VecNormalize and of the policies, by name:
+#: (lowest, highest, lowest excluded); None: unbounded
+RANGES: dict[str, tuple[float | None, float | None, bool]] = {
+    "learning_rate": (0, None, True), "n_steps": (1, None, False), "batch_size": (1, None, False),
+    "n_epochs": (1, None, False), "gamma": (0, 1, False), "gae_lambda": (0, 1, False),
+    "clip_range": (0, None, True), "clip_range_vf": (0, None, True), "ent_coef": (0, None, False),
+    "vf_coef": (0, None, False), "max_grad_norm": (0, None, True), "target_kl": (0, None, True),
+    "sde_sample_freq": (-1, None, False), "stats_window_size": (1, None, False), "buffer_size": (1, None, False),
+    "learning_starts": (0, None, False), "tau": (0, 1, True), "gradient_steps": (-1, None, False),
+    "target_update_interval": (1, None, False), "policy_delay": (1, None, False),
+    "target_policy_noise": (0, None, False), "target_noise_clip": (0, None, False),
+    "top_quantiles_to_drop_per_net": (0, None, False), "clip_obs": (0, None, True), "clip_reward": (0, None, True),
+    "epsilon": (0, None, True), "n_critics": (1, None, False), "n_quantiles": (1, None, False),
+    "clip_mean": (0, None, True),
+}
+#: arguments whose Zoo "lin_<start>" string is made a schedule (:func:`algo_kwargs`)
+SCHEDULES = ("learning_rate", "clip_range", "clip_range_vf")
+
+
+class _Mismatch(Exception):
+    """A value that does not fit an annotation."""
+
+
+def _describe(ann) -> str:
+    import collections.abc
+    import types
+    import typing
+
+    origin, args = typing.get_origin(ann), typing.get_args(ann)
+    if origin in (typing.Union, types.UnionType):
+        return " or ".join(dict.fromkeys(_describe(a) for a in args))
+    if ann is type(None):
+        return "null"
+    if ann is bool:
+        return "true/false"
+    if ann is int:
+        return "an integer"
+    if ann is float:
+        return "a finite number"
+    if ann is str:
+        return "a string"
+    if origin is list:
+        return f"a list of {_describe(args[0]).removeprefix('a ').removeprefix('an ')}s" if args else "a list"
+    if origin is tuple:
+        return f"a pair [{', '.join(_describe(a) for a in args)}]"
+    if origin is dict or ann is dict:
+        return "a mapping"
+    if origin is collections.abc.Callable or ann is collections.abc.Callable:
+        return "a 'lin_<start>' schedule"
+    if origin is type:
+        name = getattr(args[0], "__name__", "") if args else ""
+        return "a torch.nn module class (nn.Tanh, nn.ReLU, ...)" if name == "Module" else f"a {name or 'Python'} class"
+    name = getattr(ann, "__name__", str(ann))
+    return f"{'an' if name[:1] in 'AEIOUaeiou' else 'a'} {name} object"
+
+
+def _number(value, integer: bool):
+    """``value`` as an int (``integer``) or a finite float; numeric strings ("1e6", YAML 1.1 reads them
+    as strings) are read; anything else is a _Mismatch."""
+    if isinstance(value, bool):
+        raise _Mismatch
+    if isinstance(value, str):
+        try:
+            value = float(value.strip())
+        except ValueError:
+            raise _Mismatch from None
+    if not isinstance(value, (int, float)):
+        raise _Mismatch
+    if integer and isinstance(value, int):
+        return value
+    try:
+        finite = math.isfinite(value)  # an int too large for a float overflows here
+    except OverflowError:
+        finite = False
+    if not finite:
+        raise _Mismatch
+    if integer:
+        if isinstance(value, float) and value != int(value):
+            raise _Mismatch
+        return int(value)
+    return value
+
+
+def _conform(value, ann, key: str):
+    """``value`` made to fit the annotation ``ann`` of the argument ``key`` (numbers from numeric
+    strings, integral floats as ints, "nn.X" as the torch.nn class); _Mismatch if it cannot."""
+    import collections.abc
+    import types
+    import typing
+
+    origin, args = typing.get_origin(ann), typing.get_args(ann)
+    if ann is inspect.Parameter.empty or ann is typing.Any:
+        return value
+    if origin in (typing.Union, types.UnionType):
+        # plain values first: a numeric string is a number, not a name
+        order = sorted(args, key=lambda a: (a is str, typing.get_origin(a) is collections.abc.Callable))
+        for a in order:
+            try:
+                return _conform(value, a, key)
+            except _Mismatch:
+                pass
+        raise _Mismatch
+    if ann is type(None):
+        if value is None:
+            return None
+        raise _Mismatch
+    if ann is bool:
+        if isinstance(value, bool):
+            return value
+        raise _Mismatch
+    if ann in (int, float):
+        return _number(value, ann is int)
+    if ann is str:
+        if isinstance(value, str):
+            return value
+        raise _Mismatch
+    if origin is list:
+        if not isinstance(value, (list, tuple)):
+            raise _Mismatch
+        return [_conform(v, args[0], key) for v in value] if args else list(value)
+    if origin is tuple:
+        if not (isinstance(value, (list, tuple)) and len(value) == len(args)):
+            raise _Mismatch
+        return [_conform(v, a, key) for v, a in zip(value, args, strict=True)]
+    if origin is dict or ann is dict:
+        if not (isinstance(value, dict) and all(isinstance(k, str) for k in value)):
+            raise _Mismatch
+        return dict(value) if len(args) < 2 else {k: _conform(v, args[1], key) for k, v in value.items()}
+    if origin is collections.abc.Callable or ann is collections.abc.Callable:
+        if key in SCHEDULES and isinstance(value, str) and value.startswith("lin_"):
+            try:
+                linear_schedule(value, key)
+            except UserError:
+                raise _Mismatch from None
+            return value
+        raise _Mismatch
+    if origin is type:
+        if isinstance(value, str) and value.startswith("nn."):  # as config.yml stores torch.nn classes
+            import torch.nn as nn
+
+            value = getattr(nn, value[3:], None) if not value[3:].startswith("_") else None
+        if isinstance(value, type) and (not args or not isinstance(args[0], type) or issubclass(value, args[0])):
+            return value
+        raise _Mismatch
+    if isinstance(ann, type):
+        if isinstance(value, ann):
+            return value
+        raise _Mismatch
+    return value  # an annotation this check does not know: left to the library
+
+
+def _in_range(key: str, value, what: str) -> None:
+    lo, hi, lo_open = RANGES.get(key, (None, None, False))
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        return
+    if (lo is None or value > lo or (value == lo and not lo_open)) and (hi is None or value <= hi):
+        return
+    if hi is None:
+        allowed = f"{'>' if lo_open else '>='} {lo:g}"
+    else:
+        allowed = f"in {'(' if lo_open else '['}{lo:g}, {hi:g}]"
+    raise UserError(f"{what}: {key} must be {allowed}, got {value!r}")
+
+
+def _special(key: str, value, what: str):
+    """The arguments whose allowed values a signature does not tell."""
+    if key == "train_freq" and isinstance(value, list):
+        n, unit = value
+        if n < 1 or unit not in ("step", "episode"):
+            raise UserError(f"{what}: train_freq must be [n >= 1, 'step' or 'episode'], got {_brief(value)}")
+    elif key == "train_freq" and value < 1:
+        raise UserError(f"{what}: train_freq must be >= 1, got {_brief(value)}")
+    elif key == "ent_coef" and isinstance(value, str):
+        head, _, start = value.partition("_")
+        ok = head == "auto"
+        if ok and start:
+            try:
+                ok = math.isfinite(float(start)) and float(start) > 0
+            except ValueError:
+                ok = False
+        if not ok:
+            raise UserError(f"{what}: ent_coef must be a number >= 0, 'auto' or 'auto_<start>', got {_brief(value)}")
+    elif key == "target_entropy" and isinstance(value, str) and value != "auto":
+        raise UserError(f"{what}: target_entropy must be a number or 'auto', got {_brief(value)}")
+    elif key == "net_arch" and value is not None:
+        layers = value if isinstance(value, list) else [n for v in value.values() for n in v]
+        if any(n < 1 for n in layers):
+            raise UserError(f"{what}: net_arch layer sizes must be >= 1, got {_brief(value)}")
+
+
+def check_arguments(values: dict[str, Any], fn, what: str) -> dict[str, Any]:
+    """``values`` (keyword arguments of ``fn``) checked against ``fn``'s annotations and
+    :data:`RANGES`; returned with numbers read from numeric strings. A value of the wrong type or out
+    of range is a one-line UserError naming ``what`` and the argument; keys ``fn`` does not take are
+    left to the caller (its message lists what is allowed)."""
+    params = inspect.signature(fn).parameters
+    out = dict(values)
+    for key, value in values.items():
+        if key not in params:
+            continue
+        ann = params[key].annotation
+        try:
+            out[key] = _conform(value, ann, key)
+        except _Mismatch:
+            raise UserError(f"{what}: {key} must be {_describe(ann)}, got {_brief(value)}") from None
+        _in_range(key, out[key], what)
+        _special(key, out[key], what)
+    return out
+
+
 def linear_schedule(text: str, what: str):
     """Zoo's "lin_3e-4" learning-rate schedules."""
     try:
@@ -254,7 +528,7 @@ def linear_schedule(text: str, what: str):
 def algo_kwargs(cfg: RunConfig) -> dict[str, Any]:
     """The algorithm's keyword arguments, Zoo schedules made callables."""
     kwargs = dict(cfg.algo_kwargs)
-    for key in ("learning_rate", "clip_range"):
+    for key in SCHEDULES:
         if isinstance(kwargs.get(key), str) and kwargs[key].startswith("lin_"):
             kwargs[key] = linear_schedule(kwargs[key], key)
     return kwargs
@@ -280,6 +554,8 @@ def _int(value, what: str, lo: int, hi: int | None = None) -> int:
 
 
 def _normalize(value, source: str) -> dict[str, Any] | None:
+    """The ``normalize`` entry as VecNormalize's keyword arguments (None: no normalisation), each
+    checked against VecNormalize's signature."""
     if isinstance(value, str):
         value = parse_kwargs_string(value, f"{source}: normalize")
     elif value is True:
@@ -287,7 +563,7 @@ def _normalize(value, source: str) -> dict[str, Any] | None:
     elif value is False or value is None:
         return None
     if not isinstance(value, dict):
-        raise UserError(f"{source}: normalize must be true/false or a mapping, got {value!r}")
+        raise UserError(f"{source}: normalize must be true/false or a mapping, got {_brief(value)}")
     from stable_baselines3.common.vec_env import VecNormalize
 
     allowed = set(inspect.signature(VecNormalize.__init__).parameters) - {"self", "venv"}
@@ -295,16 +571,67 @@ def _normalize(value, source: str) -> dict[str, Any] | None:
     if unknown:
         raise UserError(f"{source}: unknown normalize argument(s) {', '.join(unknown)}; "
                         f"allowed: {', '.join(sorted(allowed))}")
-    return value
+    return check_arguments(value, VecNormalize.__init__, f"{source}: normalize")
 
 
 def _mapping(value, source: str, key: str) -> dict[str, Any]:
-    value = value or {}
+    if value is None:
+        return {}
     if isinstance(value, str):
         value = parse_kwargs_string(value, f"{source}: {key}")
-    if not isinstance(value, dict):
-        raise UserError(f"{source}: {key} must be a mapping")
+    if not (isinstance(value, dict) and all(isinstance(k, str) for k in value)):
+        raise UserError(f"{source}: {key} must be a mapping of names to values, got {_brief(value)}")
     return value
+
+
+def _policy(value, cls, source: str) -> str:
+    """The ``policy`` entry: one of the algorithm's policy names."""
+    names = sorted(cls.policy_aliases)
+    if not (isinstance(value, str) and value in cls.policy_aliases):
+        raise UserError(f"{source}: invalid hyperparameters for {cls.__name__}: policy must be one of "
+                        f"{', '.join(names)}, got {_brief(value)}")
+    return value
+
+
+def _policy_kwargs(value, policy: str, cls, source: str) -> dict[str, Any]:
+    """The ``policy_kwargs`` entry checked against the policy class's signature (torch.nn classes
+    given by name, as config.yml stores them, are resolved)."""
+    pk = _mapping(value, source, "policy_kwargs")
+    pcls = cls.policy_aliases[policy]
+    allowed = set(inspect.signature(pcls.__init__).parameters) - {
+        "self", "observation_space", "action_space", "lr_schedule"}
+    unknown = sorted(set(pk) - allowed)
+    if unknown:
+        raise UserError(f"{source}: unknown policy_kwargs argument(s) {', '.join(unknown)} for {pcls.__name__}; "
+                        f"allowed: {', '.join(sorted(allowed))}")
+    return check_arguments(pk, pcls.__init__, f"{source}: policy_kwargs")
+
+
+def _algo_kwargs(kwargs: dict[str, Any], cls, source: str) -> dict[str, Any]:
+    """The algorithm's hyperparameters: known names (:func:`_check_keys`), values checked against its
+    signature and :data:`RANGES`."""
+    _check_keys(kwargs, cls, source)
+    return check_arguments(kwargs, cls.__init__, f"{source}: invalid hyperparameters for {cls.__name__}")
+
+
+#: episodes drawn once when a run's environment is checked (:func:`check_episode_draws`): seeds
+#: seed .. seed + DRAW_CHECK - 1
+DRAW_CHECK = 32
+
+
+def check_episode_draws(env, seeds, what: str, progress=None) -> None:
+    """``env.reset(seed=s)`` for each seed: a seed whose episode the task cannot draw under the
+    environment's arguments (the task's ValueError at reset) is a one-line UserError naming ``what``
+    (e.g. "--env-kwargs") and the seed. ``progress()`` after each draw."""
+    for s in seeds:
+        try:
+            env.reset(seed=int(s))
+        except ValueError as e:
+            env_id = env.spec.id if env.spec is not None else "the environment"
+            raise UserError(f"{what}: {env_id} cannot draw the episode of seed {s}: {' '.join(str(e).split())}") \
+                from None
+        if progress is not None:
+            progress()
 
 
 #: (eval_freq, eval_episodes, checkpoint_freq) by default: a step-level episode is hundreds of steps, a
@@ -336,6 +663,8 @@ def build_config(env_id: str, algo: str, *, config: str | Path | None = None, ti
     ids = [*ENV_IDS, *MANOEUVRE_IDS]
     if env_id not in ids:  # another package's id would not run on the crane's vector env
         raise UserError(f"unknown environment id {env_id!r}; crane_env provides: {', '.join(ids)}")
+    if not isinstance(algo, str):
+        raise UserError(f"unknown algorithm {algo!r}; allowed: {', '.join(ALGOS)}")
     algo = algo.lower()
     cls = algo_class(algo)
     seed = _int(seed, "--seed", 0, 2**32 - 1)
@@ -345,18 +674,17 @@ def build_config(env_id: str, algo: str, *, config: str | Path | None = None, ti
     cfg_path = Path(config) if config else HYPERPARAMS_DIR / f"{algo}.yml"
     hp = load_hyperparams(cfg_path, env_id)
     source = str(cfg_path)
-    n_timesteps = timesteps if timesteps is not None else hp.get("n_timesteps")
-    if n_timesteps is None:
+    # the file's values are checked whether or not the command line overrides them
+    file_timesteps = None if hp.get("n_timesteps") is None else _int(hp["n_timesteps"], f"{source}: n_timesteps", 1)
+    file_envs = _int(hp.get("n_envs", 1), f"{source}: n_envs", 1, MAX_ENVS)
+    if timesteps is None and file_timesteps is None:
         raise UserError(f"{source}: no n_timesteps for {env_id!r} and no --timesteps given")
-    what = "--timesteps" if timesteps is not None else f"{source}: n_timesteps"
-    n_timesteps = _int(n_timesteps, what, 1)
-    what = "--n-envs" if n_envs is not None else f"{source}: n_envs"
-    n_envs = _int(n_envs if n_envs is not None else hp.get("n_envs", 1), what, 1, MAX_ENVS)
-    for value, flag in ((eval_freq, "--eval-freq"), (checkpoint_freq, "--checkpoint-freq")):
-        _int(value, flag, 0)
-    _int(eval_episodes, "--eval-episodes", 1)
-    normalize = _normalize(hp.get("normalize", False), source)
-    pk = _mapping(hp.get("policy_kwargs"), source, "policy_kwargs")
+    n_timesteps = file_timesteps if timesteps is None else _int(timesteps, "--timesteps", 1)
+    n_envs = file_envs if n_envs is None else _int(n_envs, "--n-envs", 1, MAX_ENVS)
+    eval_freq = _int(eval_freq, "--eval-freq", 0)
+    checkpoint_freq = _int(checkpoint_freq, "--checkpoint-freq", 0)
+    eval_episodes = _int(eval_episodes, "--eval-episodes", 1)
+    threads = _int(threads, "--threads", 1)
     if "pretrain" in hp:
         raise UserError(f"{source}: 'pretrain' is no longer a hyperparameter (rl_zoo3 would pass it to "
                         f"{cls.__name__}); write it as callback: [{{{BEHAVIOUR_CLONING}: {{...the same fields}}}}], "
@@ -364,28 +692,32 @@ def build_config(env_id: str, algo: str, *, config: str | Path | None = None, ti
     here = [k for k in ZOO_KEYS_NOT_HERE if k in hp]
     if here:
         raise UserError(f"{source}: train.py does not apply {', '.join(here)}; train with python -m rl_zoo3.train")
-    kwargs = {k: v for k, v in hp.items() if k not in ZOO_KEYS}
-    _check_keys(kwargs, cls, source)
+    vec_env = hp.get("vec_env", "batched")
+    if vec_env not in ("batched", "dummy"):
+        raise UserError(f"{source}: vec_env must be 'batched' or 'dummy', got {_brief(vec_env)}")
+    normalize = _normalize(hp.get("normalize", False), source)
+    policy = _policy(hp.get("policy", "MlpPolicy"), cls, source)
+    pk = _policy_kwargs(hp.get("policy_kwargs"), policy, cls, source)
+    kwargs = _algo_kwargs({k: v for k, v in hp.items() if k not in ZOO_KEYS}, cls, source)
+    file_env_kwargs = check_env_kwargs(env_id, _mapping(hp.get("env_kwargs"), source, "env_kwargs"),
+                                       f"{source}: env_kwargs")
     if env_kwargs is None:
-        env_kwargs = check_env_kwargs(env_id, _mapping(hp.get("env_kwargs"), source, "env_kwargs"),
-                                      f"{source}: env_kwargs")
+        env_kwargs, what = file_env_kwargs, f"{source}: env_kwargs"
     else:
-        env_kwargs = check_env_kwargs(env_id, env_kwargs, "--env-kwargs")
+        env_kwargs, what = check_env_kwargs(env_id, env_kwargs, "--env-kwargs"), "--env-kwargs"
     env = gym.make(env_id, **env_kwargs)
     try:
+        check_episode_draws(env, range(seed, seed + DRAW_CHECK), what)
         callback, pretrain = _callback_config(hp.get("callback"), algo, source, env)
     finally:
         env.close()
-    vec_env = hp.get("vec_env", "batched")
-    if vec_env not in ("batched", "dummy"):
-        raise UserError(f"{source}: vec_env must be 'batched' or 'dummy', got {vec_env!r}")
     from .io import versions
 
     return RunConfig(
         env_id=env_id, algo=algo, seed=seed, total_timesteps=n_timesteps, n_envs=n_envs,
-        policy=str(hp.get("policy", "MlpPolicy")), normalize=normalize, policy_kwargs=_serialisable(pk),
-        algo_kwargs=kwargs, env_kwargs=env_kwargs, vec_env=vec_env, eval_freq=int(eval_freq),
-        eval_episodes=int(eval_episodes), checkpoint_freq=int(checkpoint_freq), threads=int(threads),
+        policy=policy, normalize=normalize, policy_kwargs=_serialisable(pk),
+        algo_kwargs=kwargs, env_kwargs=env_kwargs, vec_env=vec_env, eval_freq=eval_freq,
+        eval_episodes=eval_episodes, checkpoint_freq=checkpoint_freq, threads=threads,
         hyperparams_source=source, versions=versions(), pretrain=pretrain, callback=callback,
     )
 
@@ -547,15 +879,85 @@ def write_config(out: Path, cfg: RunConfig) -> None:
 
 
 def read_run_config(run_dir: Path, what: str) -> RunConfig:
-    """DIR/config.yml as a RunConfig; ``what`` (e.g. "--resume DIR") prefixes the errors."""
+    """DIR/config.yml as a RunConfig, every value checked as :func:`build_config` checks it
+    (:func:`check_run_config`); ``what`` (e.g. "--resume DIR") prefixes the errors."""
+    from dataclasses import MISSING, fields
+
     cfg_file = Path(run_dir) / CONFIG
     if not cfg_file.is_file():
         raise UserError(f"{what}: no readable config.yml (is this a train.py output folder?)")
     data = read_yaml(cfg_file, f"{what}: config")
+    if not isinstance(data, dict):
+        raise UserError(f"{what}: config.yml does not describe a run (a mapping of the run's settings)")
+    names = [f.name for f in fields(RunConfig)]
+    required = [f.name for f in fields(RunConfig) if f.default is MISSING and f.default_factory is MISSING]
+    missing = [n for n in required if n not in data]
+    unknown = sorted(str(k) for k in data if k not in names)
+    if missing or unknown:
+        detail = "; ".join(part for part in (f"missing {', '.join(missing)}" if missing else "",
+                                             f"unknown {', '.join(unknown)}" if unknown else "") if part)
+        raise UserError(f"{what}: config.yml does not describe a run ({detail})")
+    return check_run_config(RunConfig(**data), f"{what}: config.yml")
+
+
+def check_run_config(cfg: RunConfig, what: str) -> RunConfig:
+    """``cfg`` (e.g. read from a run folder) with every value checked (types and ranges, the
+    environment and its arguments, hyperparameters, normalisation, callbacks) and numbers read
+    from numeric strings; a bad value is a one-line UserError naming ``what`` and the field."""
+    import dataclasses
+
+    import gymnasium as gym
+
+    from crane_env.envs import ENV_IDS
+    from crane_env.envs.registration import MANOEUVRE_IDS
+
+    ids = [*ENV_IDS, *MANOEUVRE_IDS]
+    if not (isinstance(cfg.env_id, str) and cfg.env_id in ids):
+        raise UserError(f"{what}: env_id must be one of {', '.join(ids)}, got {_brief(cfg.env_id)}")
+    if cfg.algo not in ALGOS:
+        raise UserError(f"{what}: algo must be one of {', '.join(ALGOS)}, got {_brief(cfg.algo)}")
+    cls = algo_class(cfg.algo)
+    checked: dict[str, Any] = {
+        "seed": _int(cfg.seed, f"{what}: seed", 0, 2**32 - 1),
+        "total_timesteps": _int(cfg.total_timesteps, f"{what}: total_timesteps", 1),
+        "n_envs": _int(cfg.n_envs, f"{what}: n_envs", 1, MAX_ENVS),
+        "eval_freq": _int(cfg.eval_freq, f"{what}: eval_freq", 0),
+        "eval_episodes": _int(cfg.eval_episodes, f"{what}: eval_episodes", 1),
+        "checkpoint_freq": _int(cfg.checkpoint_freq, f"{what}: checkpoint_freq", 0),
+        "threads": _int(cfg.threads, f"{what}: threads", 1),
+    }
+    if cfg.vec_env not in ("batched", "dummy"):
+        raise UserError(f"{what}: vec_env must be 'batched' or 'dummy', got {_brief(cfg.vec_env)}")
+    for key in ("hyperparams_source",):
+        if not isinstance(getattr(cfg, key), str):
+            raise UserError(f"{what}: {key} must be a string, got {_brief(getattr(cfg, key))}")
+    if not isinstance(cfg.versions, dict):
+        raise UserError(f"{what}: versions must be a mapping, got {_brief(cfg.versions)}")
+    checked["normalize"] = _normalize(cfg.normalize, what)
+    checked["policy"] = _policy(cfg.policy, cls, what)
+    checked["policy_kwargs"] = _serialisable(_policy_kwargs(cfg.policy_kwargs, checked["policy"], cls, what))
+    checked["algo_kwargs"] = _algo_kwargs(_mapping(cfg.algo_kwargs, what, "algo_kwargs"), cls, what)
+    env_kwargs = check_env_kwargs(cfg.env_id, _mapping(cfg.env_kwargs, what, "env_kwargs"), f"{what}: env_kwargs")
+    checked["env_kwargs"] = env_kwargs
+    if cfg.callback is not None and not isinstance(cfg.callback, list):
+        raise UserError(f"{what}: callback must be a list of {{class name: arguments}} mappings or null, "
+                        f"got {_brief(cfg.callback)}")
+    if cfg.pretrain is not None and not isinstance(cfg.pretrain, dict):
+        raise UserError(f"{what}: pretrain must be a mapping or null, got {_brief(cfg.pretrain)}")
+    env = gym.make(cfg.env_id, **env_kwargs)
     try:
-        return RunConfig(**data)
-    except TypeError as e:
-        raise UserError(f"{what}: config.yml does not describe a run ({e})") from None
+        check_episode_draws(env, range(checked["seed"], checked["seed"] + DRAW_CHECK), f"{what}: env_kwargs")
+        _callback_config(cfg.callback, cfg.algo, what, env)
+        if cfg.pretrain is not None:
+            from .pretrain import PretrainConfig
+
+            try:
+                PretrainConfig.from_mapping(cfg.pretrain).make_expert(env)
+            except (TypeError, ValueError) as e:
+                raise UserError(f"{what}: pretrain: {' '.join(str(e).split())}") from None
+    finally:
+        env.close()
+    return dataclasses.replace(cfg, **checked)
 
 
 def read_latest(run_dir: Path, what: str) -> dict[str, Any] | None:
@@ -568,9 +970,19 @@ def read_latest(run_dir: Path, what: str) -> dict[str, Any] | None:
         ck = json.loads(path.read_text(encoding="utf-8"))
     except (OSError, ValueError):
         raise UserError(f"{what}: {path} is unreadable or not JSON (delete it to restart the run)") from None
-    if not (isinstance(ck, dict) and isinstance(ck.get("steps"), int) and isinstance(ck.get("model"), str)
-            and isinstance(ck.get("vecnormalize"), (str, type(None)))):
-        raise UserError(f"{what}: {path} does not record a checkpoint (needs steps, model, vecnormalize)")
+
+    def plain_name(v) -> bool:  # a file beside latest.json, not a path elsewhere
+        return isinstance(v, str) and v not in ("", ".", "..") and Path(v).name == v
+
+    if not (isinstance(ck, dict) and isinstance(ck.get("steps"), int) and not isinstance(ck["steps"], bool)
+            and ck["steps"] >= 0 and plain_name(ck.get("model"))
+            and (ck.get("vecnormalize") is None or plain_name(ck.get("vecnormalize")))):
+        raise UserError(f"{what}: {path} does not record a checkpoint (needs steps >= 0, and model and "
+                        "vecnormalize file names in checkpoints/)")
+    seconds = ck.get("train_seconds", 0.0)
+    if isinstance(seconds, bool) or not isinstance(seconds, (int, float)) or not math.isfinite(seconds) or seconds < 0:
+        raise UserError(f"{what}: {path}: train_seconds must be a number of seconds >= 0, got {_brief(seconds)}")
+    ck.setdefault("vecnormalize", None)
     for key in ("model", "vecnormalize"):
         if ck[key] is not None and not (path.parent / ck[key]).is_file():
             raise UserError(f"{what}: the checkpoint file {path.parent / ck[key]} named in {path} is missing")
@@ -660,21 +1072,36 @@ def load_model(cls, path: Path, what: str, **kwargs):
         raise UserError(f"{what}: cannot load {path}: {type(e).__name__}: {e}") from None
 
 
-def evaluation_log(run_dir: Path) -> dict[str, Any] | None:
+def evaluation_log(run_dir: Path, what: str = "run") -> dict[str, Any] | None:
     """The periodic evaluation of a run (SB3 EvalCallback's ``evaluations.npz``: train.py writes it in
     DIR/eval/, rl_zoo3 in DIR/): timesteps (k,), returns and successes (k, episodes); None if the run
-    has none (or it cannot be read)."""
+    has none (or it holds no evaluation yet). A file that is there but damaged (truncated, empty, not
+    an SB3 evaluation log) is a one-line UserError naming ``what`` and the file."""
     import numpy as np
 
-    for path in (run_dir / "eval" / "evaluations.npz", run_dir / "evaluations.npz"):
-        if path.is_file():
-            try:
-                with np.load(path) as data:
-                    log = {"timesteps": data["timesteps"], "returns": data["results"],
-                           "successes": data["successes"] if "successes" in data.files else None}
-            except (OSError, ValueError, KeyError):
-                return None
-            if log["timesteps"].size == 0:
-                return None
-            return log
+    for path in (Path(run_dir) / "eval" / "evaluations.npz", Path(run_dir) / "evaluations.npz"):
+        if not path.is_file():
+            continue
+        bad = f"{what}: {path} is not a readable evaluation log"
+        try:
+            with np.load(path) as data:
+                log = {"timesteps": np.asarray(data["timesteps"]), "returns": np.asarray(data["results"]),
+                       "successes": np.asarray(data["successes"]) if "successes" in data.files else None}
+        except KeyError as e:
+            raise UserError(f"{bad} (no {e} array; delete it or the folder's eval/)") from None
+        except Exception as e:  # noqa: BLE001 (zip, zlib, pickle and npy format errors: one line for the user)
+            raise UserError(f"{bad} ({type(e).__name__}; delete it or the folder's eval/)") from None
+        t, r, s = log["timesteps"], log["returns"], log["successes"]
+        shape_ok = (t.ndim == 1 and np.issubdtype(t.dtype, np.number) and r.ndim == 2 and len(r) == len(t)
+                    and np.issubdtype(r.dtype, np.number) and (s is None or s.shape[:1] == t.shape))
+        if shape_ok and s is not None:  # a run whose episodes report no is_success logs an empty (k, 0)
+            shape_ok = s.ndim == 2 and (s.shape[1] in (0, r.shape[1])) and s.dtype.kind in "biuf"
+        if not shape_ok:
+            raise UserError(f"{bad} (timesteps (k,), results (k, episodes) and successes (k, episodes) "
+                            f"expected; got {t.shape}, {r.shape}, {None if s is None else s.shape})")
+        if t.size == 0:
+            return None
+        if s is not None and s.shape[1] == 0:
+            log["successes"] = None
+        return log
     return None
