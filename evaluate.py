@@ -56,7 +56,7 @@ from typing import Any
 
 try:  # Ctrl-C while the libraries load (numba, torch): one line, nothing has been written
     from agents.evaluate import DEFAULT_SETTLE, METRIC_DEFINITIONS
-    from agents.io import UserError, run_main
+    from agents.io import ArgumentParser, UserError, run_main
     from agents.policies import WHICH
 except KeyboardInterrupt:
     print("evaluate.py: interrupted while starting; nothing was written", file=sys.stderr)
@@ -67,7 +67,7 @@ MAX_SETTLE = 3600.0
 
 
 def parse_args(argv=None):
-    p = argparse.ArgumentParser(prog="evaluate.py", description=__doc__, epilog=METRIC_DEFINITIONS,
+    p = ArgumentParser(prog="evaluate.py", description=__doc__, epilog=METRIC_DEFINITIONS,
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--env", default="TruckCrane/Slew-v0", help="Gymnasium id (default %(default)s)")
     p.add_argument("--policy", action="append", required=True, metavar="P",
@@ -114,7 +114,7 @@ def evaluate(args, argv: list[str]) -> dict[str, dict[str, Any]]:
     from agents.io import versions
     from agents.policies import resolve_policies
     from agents.report import check_report_dir, figure_episode, write_report
-    from agents.runs import check_env_kwargs, parse_key_values
+    from agents.runs import check_env_kwargs, check_episode_draws, evaluation_log, parse_key_values
     from agents.video import video_report
     from crane_env.envs import ENV_IDS
     from crane_env.envs.registration import MANOEUVRE_IDS
@@ -133,12 +133,21 @@ def evaluate(args, argv: list[str]) -> dict[str, dict[str, Any]]:
     if out is not None:
         check_report_dir(out)
     specs = resolve_policies(args.policy, args.which, args.env)
+    for s in specs:  # the runs' learning curves go into the report: a damaged log is refused now
+        if s.kind == "run" and out is not None:
+            evaluation_log(Path(s.details["run"]), f"--policy {s.details['run']}")
     if any(s.kind == "run" for s in specs):
         import torch
 
         torch.set_num_threads(args.threads)
     env = gym.make(args.env, **env_kwargs)
     policies = [s.make(env) for s in specs]  # loads models: errors before any episode
+    # every episode drawn once before any policy runs: a condition under which the task cannot draw
+    # one of them (e.g. a load too heavy for the crane at some pose) is refused before the work
+    with tqdm(total=args.episodes, file=sys.stderr, disable=args.no_progress, desc="drawing episodes",
+              unit="ep", leave=False) as bar:
+        check_episode_draws(env, range(args.seed, args.seed + args.episodes),
+                            "--env-kwargs" if env_kwargs else f"--env {args.env}", progress=bar.update)
     t0 = time.perf_counter()
     results = {}
     if any(s.kind == "oracle" for s in specs):

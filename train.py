@@ -42,27 +42,35 @@ import time
 from pathlib import Path
 
 try:  # Ctrl-C while the libraries load (numba, torch): one line, nothing has been written
-    from agents.io import UserError, atomic_write_text, run_main
+    from agents.io import ArgumentParser, UserError, atomic_write_text, run_main
     from agents.runs import ALGOS, EVAL_SEED_OFFSET, SCHEDULE_DEFAULTS, RunConfig
 except KeyboardInterrupt:
     print("train.py: interrupted while starting; nothing was written", file=sys.stderr)
     sys.exit(130)
 
 
+#: the defaults of the options that define a new run
+DEFAULTS = {"env": "TruckCrane/Slew-v0", "algo": "ppo", "seed": 0}
+#: the options that define a new run (refused with --resume, which reads them from the run's config.yml)
+RUN_OPTIONS = ("out", "env", "algo", "timesteps", "seed", "n_envs", "config", "env_kwargs", "eval_freq",
+               "eval_episodes", "checkpoint_freq")
+
+
 def parse_args(argv=None):
-    p = argparse.ArgumentParser(prog="train.py", description=__doc__,
+    p = ArgumentParser(prog="train.py", description=__doc__,
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument("--env", default="TruckCrane/Slew-v0", help="Gymnasium id (default %(default)s)")
-    p.add_argument("--algo", default="ppo", help=f"one of {', '.join(ALGOS)} (default %(default)s)")
+    p.add_argument("--env", help=f"Gymnasium id (default {DEFAULTS['env']})")
+    p.add_argument("--algo", help=f"one of {', '.join(ALGOS)} (default {DEFAULTS['algo']})")
     p.add_argument("--timesteps", type=int, help="environment steps (default: n_timesteps of the config)")
-    p.add_argument("--seed", type=int, default=0, help="seed of the run (default %(default)s)")
+    p.add_argument("--seed", type=int, help=f"seed of the run (default {DEFAULTS['seed']})")
     p.add_argument("--out", help="output folder (must be new or empty)")
     p.add_argument("--n-envs", type=int, help="parallel environments (default: n_envs of the config)")
     p.add_argument("--config", help="Zoo-format hyperparameter YAML (default agents/hyperparams/<algo>.yml)")
     p.add_argument("--env-kwargs", nargs="+", metavar="KEY:VALUE",
                    help="environment arguments in RL Zoo's syntax, e.g. \"ground_stiffness_range:(3e6, 4e6)\" "
                         "observation_noise:0.02 (replace the config's env_kwargs, as in rl_zoo3)")
-    p.add_argument("--resume", metavar="DIR", help="continue the run in DIR from its latest checkpoint")
+    p.add_argument("--resume", metavar="DIR", help="continue the run in DIR from its latest checkpoint, as its "
+                   "config.yml says (the options that define a run are refused beside it)")
     step, man = SCHEDULE_DEFAULTS["step"], SCHEDULE_DEFAULTS["manoeuvre"]
     p.add_argument("--eval-freq", type=int,
                    help=f"steps between evaluations (0: none; default {step[0]}, {man[0]} on a manoeuvre-level id)")
@@ -77,6 +85,14 @@ def parse_args(argv=None):
     args = p.parse_args(argv)
     if args.resume is None and args.out is None:
         p.error("--out DIR is required (or --resume DIR)")
+    if args.resume is not None:  # the run continues as its config.yml says: nothing else may be asked
+        ignored = [f"--{name.replace('_', '-')}" for name in RUN_OPTIONS if getattr(args, name) is not None]
+        if ignored:
+            p.error(f"--resume DIR continues the run that DIR/config.yml describes; {', '.join(ignored)} "
+                    "cannot be given with it (start a new run with --out instead)")
+    for name, value in DEFAULTS.items():
+        if getattr(args, name) is None:
+            setattr(args, name, value)
     if args.threads < 1:
         p.error("--threads must be >= 1")
     return args

@@ -2,9 +2,10 @@
 success, time, stability and the residual oscillation after the stop; used by ``evaluate.py``,
 ``python -m agents.evaluate`` and the tests.
 
-``python -m agents.evaluate --episodes 100 --json`` evaluates every baseline (or ``--policies
-NAME ...``, the names of ``evaluate.py --policy``) on the same seeded episodes of
-``TruckCrane/Slew-v0`` and prints one JSON object of :data:`METRIC_DEFINITIONS` per policy.
+``python -m agents.evaluate --episodes 100 --json`` evaluates every baseline that applies to the
+task (or ``--policies NAME ...``, the names of ``evaluate.py --policy``) on the same seeded episodes
+of ``TruckCrane/Slew-v0`` (or ``--env``) and prints one JSON object of :data:`METRIC_DEFINITIONS`
+per policy.
 """
 
 from __future__ import annotations
@@ -375,15 +376,15 @@ def decision_matters(fast: list[Episode], careful: list[Episode]) -> dict[str, f
 
 def main(argv=None) -> int:
     from .baselines import BASELINES
-    from .io import UserError, run_main
+    from .io import ArgumentParser, UserError, run_main
 
-    ap = argparse.ArgumentParser(prog="python -m agents.evaluate", description=__doc__,
+    ap = ArgumentParser(prog="python -m agents.evaluate", description=__doc__,
                                  epilog=METRIC_DEFINITIONS, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--env", default="TruckCrane/Slew-v0")
     ap.add_argument("--episodes", type=int, default=100)
     ap.add_argument("--seed", type=int, default=0)
-    ap.add_argument("--policies", nargs="*", default=list(BASELINES), metavar="NAME",
-                    help=f"baselines (default: all: {', '.join(BASELINES)})")
+    ap.add_argument("--policies", nargs="*", default=None, metavar="NAME",
+                    help=f"baselines (default: all that apply to --env: {', '.join(BASELINES)})")
     ap.add_argument("--json", action="store_true", help="print JSON lines only")
     args = ap.parse_args(argv)
     if args.episodes < 1:
@@ -392,9 +393,35 @@ def main(argv=None) -> int:
         ap.error("--seed must be >= 0")
 
     def body() -> None:
-        unknown = [n for n in args.policies if n not in BASELINES]
+        from crane_env.envs import ENV_IDS
+
+        if args.env not in ENV_IDS:
+            raise UserError(f"--env: unknown environment id {args.env!r}; allowed: {', '.join(ENV_IDS)}")
+        if args.policies is not None and not args.policies:
+            raise UserError(f"--policies: give at least one baseline ({', '.join(BASELINES)})")
+        unknown = [n for n in args.policies or [] if n not in BASELINES]
         if unknown:
             raise UserError(f"unknown baseline {unknown[0]!r}; allowed: {', '.join(BASELINES)}")
+        names = [BASELINES.canonical(n) for n in args.policies or []]
+        twice = sorted({n for n in names if names.count(n) > 1})
+        if twice:
+            raise UserError(f"--policies: {', '.join(twice)} given twice; give each baseline once")
+        import gymnasium as gym
+
+        env = gym.make(args.env)
+        try:  # each baseline built once on the task: one that does not apply is refused before any episode
+            applies = {}
+            for name in names or list(BASELINES):
+                try:
+                    BASELINES[name](env)
+                    applies[name] = True
+                except ValueError as e:
+                    if names:
+                        raise UserError(f"--policies {name}: {' '.join(str(e).split())}") from None
+                    applies[name] = False
+        finally:
+            env.close()
+        args.policies = [n for n, ok in applies.items() if ok]
         records = {}
         for given in args.policies:
             name = BASELINES.canonical(given)
