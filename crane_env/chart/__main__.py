@@ -18,7 +18,7 @@ import time
 from collections.abc import Iterable
 from pathlib import Path
 
-from .._io import UserError, check_report_folder, run_main
+from .._io import ArgumentParser, UserError, check_report_folder, run_main
 from ..physics.params import CraneParams
 from ..physics.rating import SECTORS
 
@@ -36,6 +36,9 @@ def _floats(flag: str, text: str, unit: str) -> list[float]:
         raise UserError(f"{flag} {text!r}: give comma-separated numbers [{unit}], e.g. 0.5e7,1e7") from None
     if not values or not all(math.isfinite(v) for v in values):
         raise UserError(f"{flag} {text!r}: give comma-separated finite numbers [{unit}]")
+    twice = sorted({v for v in values if values.count(v) > 1})
+    if twice:
+        raise UserError(f"{flag} {text!r}: {', '.join(f'{v:g}' for v in twice)} given twice; give each value once")
     return values
 
 
@@ -48,6 +51,9 @@ def _params(items: list[str]) -> CraneParams:
         if not sep or name not in names:
             raise UserError(f"--param {item!r}: give NAME=VALUE with NAME a CraneParams field, e.g. "
                             f"counterweight_mass=3000 (fields: docs/model.md)")
+        if name in changes:
+            raise UserError(f"--param {name} is given twice ({name}={changes[name]:g} and {item!r}); give each "
+                            "field once")
         try:
             changes[name] = int(value) if name.startswith("tyres_") else float(value)
         except ValueError:
@@ -65,8 +71,8 @@ def check_report_dir(out: Path) -> None:
     check_report_folder(out, REPORT_FILES, SUMMARY, REPORT_MARKER, what="chart report")
 
 
-def _parser() -> argparse.ArgumentParser:
-    ap = argparse.ArgumentParser(
+def _parser() -> ArgumentParser:
+    ap = ArgumentParser(
         prog=PROG, formatter_class=argparse.RawDescriptionHelpFormatter,
         description="The crane's rated load chart from the model: static first-lift, tipping and rated "
         "(85 %% of tipping, ASME B30.5 / SAE J765) loads per slew sector (rear, side, front, 360) over boom "

@@ -14,14 +14,13 @@ xi_i, the peak-to-peak swing of xi0 and the worst stability class of the paper's
 
 from __future__ import annotations
 
-import argparse
 import json
 import sys
 import time
 from collections.abc import Iterable
 from pathlib import Path
 
-from .._io import UserError, atomic_write_text, check_report_folder, run_main
+from .._io import ArgumentParser, UserError, atomic_write_text, check_report_folder, check_writable, run_main
 from ..physics.cases import paper_cases
 from ..physics.model import SimulationDiverged
 from .cases import PAPER_FIGURES, REPORT_FILES, REPORT_MARKER
@@ -31,13 +30,37 @@ from .runs import run_all
 
 PROG = "python -m crane_env.paper"
 
+#: the generated blocks of a doc that --update-doc rewrites
+DOC_BLOCKS = ("params", "frequencies", "paper")
+
+
 def check_report_dir(out: Path) -> None:
     """Refuse a DIR that is a file or holds anything but a previous report of this command."""
     check_report_folder(out, REPORT_FILES, "report.md", REPORT_MARKER)
 
 
-def _parser() -> argparse.ArgumentParser:
-    ap = argparse.ArgumentParser(
+def check_doc(path: Path) -> None:
+    """Refuse an --update-doc FILE that is missing, unreadable, not UTF-8, without the generated
+    blocks, or in a folder where its new version cannot be written (before any case runs)."""
+    flag = f"--update-doc {path}"
+    if not path.is_file():
+        raise UserError(f"{flag}: no such file")
+    try:
+        text = path.read_bytes().decode("utf-8")
+    except OSError as e:
+        raise UserError(f"{flag}: cannot read it ({e.strerror or e})") from None
+    except UnicodeDecodeError as e:
+        raise UserError(f"{flag}: not UTF-8 text (byte {e.start}: {e.reason}); save it as UTF-8") from None
+    for name in DOC_BLOCKS:
+        begin, end = f"<!-- BEGIN GENERATED: {name} -->", f"<!-- END GENERATED: {name} -->"
+        i, j = text.find(begin), text.find(end)
+        if i < 0 or j < i:
+            raise UserError(f"{flag}: no block {begin} ... {end}")
+    check_writable(path.parent, flag)
+
+
+def _parser() -> ArgumentParser:
+    ap = ArgumentParser(
         prog=PROG,
         description="Reproduce the paper's numerical example (Mijailovic & Selmic, Figs. 6-11) with the "
         "default crane: PNG figures and report.md in DIR, and/or the figures of merit as JSON on stdout "
@@ -79,8 +102,8 @@ def _run(args) -> int:
 
     if args.out is not None:
         check_report_dir(args.out)
-    if args.update_doc is not None and not args.update_doc.is_file():
-        raise UserError(f"--update-doc {args.update_doc}: no such file")
+    if args.update_doc is not None:
+        check_doc(args.update_doc)
     t0 = time.time()
     n_runs = len(paper_cases())
     n_match = 0 if args.no_match else sum(
@@ -108,8 +131,8 @@ def _run(args) -> int:
             atomic_write_text(args.out / "results.json", json.dumps([r.metrics for r in runs], indent=2) + "\n")
         if args.update_doc is not None:
             tick("docs")
-            update_doc(args.update_doc, {"params": parameter_table(), "frequencies": frequency_table(),
-                                         "paper": comparison_table(runs)})
+            bodies = (parameter_table(), frequency_table(), comparison_table(runs))
+            update_doc(args.update_doc, dict(zip(DOC_BLOCKS, bodies, strict=True)))
         bar.update(1)
     if args.json:
         json.dump([r.metrics for r in runs], sys.stdout, indent=2)
