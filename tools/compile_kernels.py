@@ -17,7 +17,6 @@ left out here is not an error: the test that needs it compiles it.
 
 from __future__ import annotations
 
-import argparse
 import multiprocessing as mp
 import sys
 import time
@@ -143,7 +142,9 @@ def _run(job: int, barrier) -> None:
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="compile_kernels.py", description=__doc__.split("\n\n")[0])
+    from crane_env._io import ArgumentParser  # one-line errors (imports crane_env.physics: its cache guard)
+
+    parser = ArgumentParser(prog="compile_kernels.py", description=__doc__.split("\n\n")[0])
     parser.add_argument("--jobs", type=int, choices=(1, 2), default=2, help="processes (default 2)")
     args = parser.parse_args(argv)
     t0 = time.perf_counter()

@@ -66,7 +66,9 @@ def table(rows: list[dict]) -> str:
 
 
 def main(argv=None) -> int:
-    p = argparse.ArgumentParser(prog="tools/ood_table.py", description=__doc__,
+    from agents.io import ArgumentParser
+
+    p = ArgumentParser(prog="tools/ood_table.py", description=__doc__,
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--env", default="TruckCrane/Slew-v0")
     p.add_argument("--policy", action="append", required=True, help="as evaluate.py's --policy (repeat)")
@@ -82,30 +84,53 @@ def main(argv=None) -> int:
     from tqdm import tqdm
 
     import evaluate
-    from agents.io import atomic_write_text
+    from agents.io import UserError, atomic_write_text, check_out_dir, run_main
+    from agents.runs import check_env_kwargs, parse_key_values
 
     out = Path(args.out)
     conditions = [c for c in CONDITIONS if not args.only or c[0] in args.only]
-    rows = []
-    for name, label, items in tqdm(conditions, desc="conditions", unit="condition", file=sys.stderr):
-        ev_argv = ["--env", args.env, *[a for pol in args.policy for a in ("--policy", pol)],
-                   "--episodes", str(args.episodes), "--seed", str(args.seed), "--out", str(out / name),
-                   "--no-progress"]
-        if items:
-            ev_argv += ["--env-kwargs", *items]
-        status = evaluate.main(ev_argv)
-        if status != 0:
-            return status
-        doc = json.loads((out / name / "evaluation.json").read_text(encoding="utf-8"))
-        for policy, m in doc["metrics"].items():
-            rows.append({"condition": name, "label": label, "env_kwargs": doc["env_kwargs"], "policy": policy,
-                         "metrics": m})
-    command = "python tools/ood_table.py " + shlex.join(given)
-    atomic_write_text(out / "ood.json", json.dumps({"command": command, "episodes": args.episodes,
-                                                     "seed": args.seed, "rows": rows}, indent=1) + "\n")
-    atomic_write_text(out / "ood.md", table(rows) + "\n")
-    print(table(rows))
-    return 0
+    own = {c[0] for c in CONDITIONS} | {"ood.json", "ood.md"}
+
+    def refuse(folder: Path) -> str | None:
+        foreign = sorted(e.name for e in folder.iterdir() if e.name not in own)
+        if foreign:
+            return (f"--out {folder}: refusing to write into a folder that holds other files than this "
+                    f"command's (e.g. {foreign[0]!r}); choose an empty or new folder")
+        return None
+
+    failed: list[int] = []
+
+    def body() -> None:
+        from crane_env.envs import ENV_IDS
+
+        if args.env not in ENV_IDS:
+            raise UserError(f"--env: unknown environment id {args.env!r}; allowed: {', '.join(ENV_IDS)}")
+        for name, _, items in conditions:  # every condition checked before the first one runs
+            check_env_kwargs(args.env, parse_key_values(items, f"condition {name}"), f"condition {name}")
+        check_out_dir(out, "--out", refuse)
+        rows = []
+        for name, label, items in tqdm(conditions, desc="conditions", unit="condition", file=sys.stderr):
+            ev_argv = ["--env", args.env, *[a for pol in args.policy for a in ("--policy", pol)],
+                       "--episodes", str(args.episodes), "--seed", str(args.seed), "--out", str(out / name),
+                       "--no-progress"]
+            if items:
+                ev_argv += ["--env-kwargs", *items]
+            status = evaluate.main(ev_argv)
+            if status != 0:  # evaluate.py printed its one line
+                failed.append(status)
+                return
+            doc = json.loads((out / name / "evaluation.json").read_text(encoding="utf-8"))
+            for policy, m in doc["metrics"].items():
+                rows.append({"condition": name, "label": label, "env_kwargs": doc["env_kwargs"], "policy": policy,
+                             "metrics": m})
+        command = "python tools/ood_table.py " + shlex.join(given)
+        atomic_write_text(out / "ood.json", json.dumps({"command": command, "episodes": args.episodes,
+                                                         "seed": args.seed, "rows": rows}, indent=1) + "\n")
+        atomic_write_text(out / "ood.md", table(rows) + "\n")
+        print(table(rows))
+
+    status = run_main("tools/ood_table.py", body)
+    return failed[0] if failed else status
 
 
 if __name__ == "__main__":

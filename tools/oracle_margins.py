@@ -38,7 +38,14 @@ ROOT = Path(__file__).resolve().parents[1]
 if str(ROOT) not in sys.path:
     sys.path.insert(0, str(ROOT))
 
-from crane_env._io import UserError, atomic_save, atomic_write_text, check_report_folder, run_main  # noqa: E402
+from crane_env._io import (  # noqa: E402
+    ArgumentParser,
+    UserError,
+    atomic_save,
+    atomic_write_text,
+    check_report_folder,
+    run_main,
+)
 
 PROG = "tools/oracle_margins.py"
 FILES = ("margins.json", "margins.md", "margins.png")
@@ -49,8 +56,8 @@ EFFORTS = {"default": None, "high": (64, 16, 20)}
 MAX_EPISODES = 4096
 
 
-def _parser() -> argparse.ArgumentParser:
-    ap = argparse.ArgumentParser(prog=PROG, description=__doc__.split("\n\n")[0],
+def _parser() -> ArgumentParser:
+    ap = ArgumentParser(prog=PROG, description=__doc__.split("\n\n")[0],
                                  formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--episodes", type=int, default=128, help=f"episodes drawn (1-{MAX_EPISODES}; default 128)")
     ap.add_argument("--seed", type=int, default=20000,
@@ -164,6 +171,9 @@ def _run(args, argv) -> None:
             check_margin(m, "clean")
         except ValueError as e:
             raise UserError(f"--margins: {e}") from None
+    twice = sorted({m for m in args.margins if args.margins.count(m) > 1})
+    if twice:
+        raise UserError(f"--margins: {', '.join(f'{m:g}' for m in twice)} given twice; give each margin once")
     check_report_folder(args.out, FILES, "margins.md", MARKER, what="oracle-margins report")
     with tqdm(total=1, desc="oracle searches", unit="episode", file=sys.stderr, disable=args.quiet) as bar:
         def tick(done, total):

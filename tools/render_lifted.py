@@ -40,7 +40,9 @@ def deepest_lift(env, policy, seed: int) -> tuple[int, float]:
 
 
 def main(argv=None) -> int:
-    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    from crane_env._io import ArgumentParser
+
+    ap = ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--out", default=str(ROOT / "docs" / "img" / "render_lifted.png"))
     ap.add_argument("--policy", default="max-rate", help="baseline name (agents.baselines.BASELINES)")
     ap.add_argument("--seed", type=int, default=0, help="first seed tried (default %(default)s)")
@@ -52,10 +54,18 @@ def main(argv=None) -> int:
     import crane_env  # noqa: F401
     from agents.baselines import BASELINES
     from agents.io import UserError, atomic_save, run_main
+    from crane_env._io import check_writable
 
     def body() -> None:
         if args.policy not in BASELINES:
             raise UserError(f"unknown baseline {args.policy!r}; allowed: {', '.join(BASELINES)}")
+        if args.seed < 0 or args.tries < 1:
+            raise UserError(f"--seed must be >= 0 and --tries >= 1, got {args.seed} and {args.tries}")
+        if Path(args.out).is_dir():
+            raise UserError(f"--out {args.out} is a folder; give the PNG file's name")
+        if Path(args.out).suffix.lower() != ".png":
+            raise UserError(f"--out {args.out}: give a .png file name")
+        check_writable(Path(args.out).parent, "--out")
         env = gym.make("TruckCrane/Slew-v0", render_mode="rgb_array")
         policy = BASELINES[BASELINES.canonical(args.policy)](env)
         for seed in range(args.seed, args.seed + args.tries):

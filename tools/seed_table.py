@@ -62,18 +62,30 @@ def table(doc: dict, runs: list[str]) -> str:
 
 
 def main(argv=None) -> int:
-    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    from crane_env._io import ArgumentParser, UserError, run_main
+
+    p = ArgumentParser(prog="seed_table.py", description=__doc__,
+                       formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("report", help="an evaluate.py --out folder (with evaluation.json)")
     p.add_argument("--runs", nargs="+", required=True, help="the runs' policy names in the report")
     args = p.parse_args(argv)
+    twice = sorted({r for r in args.runs if args.runs.count(r) > 1})
+    if twice:
+        p.error(f"--runs: {', '.join(twice)} given twice; give each run once")
     path = Path(args.report) / "evaluation.json"
-    try:
-        doc = json.loads(path.read_text(encoding="utf-8"))
-        print(table(doc, args.runs))
-    except (OSError, ValueError, KeyError, TypeError) as e:
-        print(f"seed_table.py: {path}: {str(e).splitlines()[0] if str(e) else type(e).__name__}", file=sys.stderr)
-        return 2
-    return 0
+
+    def body() -> None:
+        try:
+            doc = json.loads(path.read_text(encoding="utf-8"))
+            if not (isinstance(doc, dict) and isinstance(doc.get("metrics"), dict)
+                    and all(isinstance(m, dict) for m in doc["metrics"].values())):
+                raise ValueError("not an evaluate.py report (no metrics keyed by policy)")
+            text = table(doc, args.runs)
+        except (OSError, ValueError, KeyError, TypeError, AttributeError) as e:
+            raise UserError(f"{path}: {str(e) or type(e).__name__}") from None
+        print(text)
+
+    return run_main("seed_table.py", body)
 
 
 if __name__ == "__main__":

@@ -30,7 +30,6 @@ and after) is the last thing printed on stdout.
 
 from __future__ import annotations
 
-import argparse
 import dataclasses
 import json
 import math
@@ -41,6 +40,7 @@ import numpy as np
 from scipy import optimize
 from scipy.stats import qmc
 
+from crane_env._io import ArgumentParser
 from crane_env.paper import run_metrics, simulate_case
 from crane_env.physics.cases import LOAD_PAPER, PaperCase, paper_cases, paper_profile
 from crane_env.physics.model import CraneModel, SimulationDiverged
@@ -187,7 +187,7 @@ def check_all_cases(params: CraneParams) -> dict:
 
 
 def main(argv=None) -> int:
-    ap = argparse.ArgumentParser(
+    ap = ArgumentParser(
         description="Search the default crane data inside the design ranges (docs/model.md section 9) "
         "toward the paper's Fig. 7 "
         "(slewing, xi0 at c_L = 1e7 and 5e7 Nm/rad) and print the recommended values.")
@@ -207,8 +207,15 @@ def main(argv=None) -> int:
     bad = [n for n in names if n not in TUNABLE]
     if bad or not names:
         ap.error(f"--params: unknown {bad}; allowed: {', '.join(TUNABLE)}")
+    twice = sorted({n for n in names if names.count(n) > 1})
+    if twice:
+        ap.error(f"--params: {', '.join(twice)} given twice; give each parameter once")
     if args.samples < 1 or args.starts < 0 or args.refine < 0:
         ap.error("--samples must be >= 1, --starts and --refine >= 0")
+    if not (math.isfinite(args.w_prior) and args.w_prior >= 0):
+        ap.error(f"--w-prior must be a finite number >= 0, got {args.w_prior}")
+    if not 0 <= args.seed < 2**32:
+        ap.error(f"--seed must be in 0 .. 2**32 - 1, got {args.seed}")
 
     defaults = CraneParams()
     prior = defaults.replace(**{n: PRIOR[n] for n in names})
