@@ -402,10 +402,7 @@ def main(argv=None) -> int:
         unknown = [n for n in args.policies or [] if n not in BASELINES]
         if unknown:
             raise UserError(f"unknown baseline {unknown[0]!r}; allowed: {', '.join(BASELINES)}")
-        names = [BASELINES.canonical(n) for n in args.policies or []]
-        twice = sorted({n for n in names if names.count(n) > 1})
-        if twice:
-            raise UserError(f"--policies: {', '.join(twice)} given twice; give each baseline once")
+        names = list(dict.fromkeys(BASELINES.canonical(n) for n in args.policies or []))  # each checked once
         import gymnasium as gym
 
         env = gym.make(args.env)
@@ -421,7 +418,8 @@ def main(argv=None) -> int:
                     applies[name] = False
         finally:
             env.close()
-        args.policies = [n for n, ok in applies.items() if ok]
+        if not names:
+            args.policies = [n for n, ok in applies.items() if ok]
         records = {}
         for given in args.policies:
             name = BASELINES.canonical(given)
