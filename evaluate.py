@@ -110,7 +110,15 @@ def evaluate(args, argv: list[str]) -> dict[str, dict[str, Any]]:
     from tqdm import tqdm
 
     import crane_env  # noqa: F401  (registers the ids)
-    from agents.evaluate import attach_oracle, prepare_oracles, run_episodes, summarize
+    from agents.evaluate import (
+        attach_oracle,
+        attach_oracle_free,
+        free_oracle_results,
+        free_oracle_summary,
+        prepare_oracles,
+        run_episodes,
+        summarize,
+    )
     from agents.io import versions
     from agents.policies import resolve_policies
     from agents.report import check_report_dir, figure_episode, write_report
@@ -163,6 +171,9 @@ def evaluate(args, argv: list[str]) -> dict[str, dict[str, Any]]:
     env.close()
     seconds = time.perf_counter() - t0
     infeasible = attach_oracle(results, oracle) if oracle else None
+    free = free_oracle_results(policies)
+    if free:
+        attach_oracle_free(results, free)
     metrics = {}
     for s in specs:
         m = summarize(results[s.name])
@@ -170,6 +181,14 @@ def evaluate(args, argv: list[str]) -> dict[str, dict[str, Any]]:
         metrics[s.name] = {"source": s.source, **m.to_dict()}
     if oracle:
         metrics["oracle"]["oracle_compute_time_per_episode"] = float(np.mean([r.compute_time for r in oracle]))
+    free_records = None
+    if free:
+        from agents.oracle_free import OracleFreePolicy
+        from agents.policies import FREE_ORACLE
+
+        generations = next(p.settings.generations for p in policies if isinstance(p, OracleFreePolicy))
+        metrics[FREE_ORACLE].update(free_oracle_summary(free, generations))
+        free_records = [{"index": i, "seed": args.seed + i, **r.record()} for i, r in enumerate(free)]
     if out is not None:
         fig_index, why = figure_episode(specs, results, args.figure_episode)
         meta = {"env_id": args.env, "env_kwargs": env_kwargs, "episodes": args.episodes, "seed": args.seed,
@@ -178,6 +197,8 @@ def evaluate(args, argv: list[str]) -> dict[str, dict[str, Any]]:
                                                   for s in specs},
                 "command": "python evaluate.py " + shlex.join(argv),
                 "written": time.strftime("%Y-%m-%d %H:%M:%S %z"), "seconds": seconds, "versions": versions()}
+        if free_records is not None:
+            meta["oracle_free_episodes"] = free_records
         videos = (video_report(out, args.env, specs, results, fig_index, not args.no_progress, env_kwargs=env_kwargs)
                   if args.video else "")
         write_report(out, meta, specs, metrics, results, fig_index, why, videos)

@@ -55,6 +55,12 @@ Metrics (per policy, over the N episodes; times in s, deflections in m, angles i
                                clean variant) solved of completion time / the oracle's time; only
                                with --policy oracle among the policies (null otherwise)
   oracle_infeasible            episodes in which the oracle found no clean manoeuvre (only with it)
+  oracle_free_ratio_mean       the same against the free-form oracle (agents.oracle_free: the shortest
+                               clean rate profile of slew and luff within the drives' limits, at least
+                               as fast as the oracle's manoeuvre); only with --policy oracle-free
+  family_over_free_mean/min/max  (oracle-free's entry) per episode the oracle's time over the free-form
+                               oracle's (what the oracle's hand-written family costs), over the episodes
+                               both solved; free_form_won: episodes where the free-form plan is faster
 
 Undefined values (no successful episode) are null in the JSON and '-' in the table."""
 
@@ -81,6 +87,7 @@ class Episode:
     utilisation: float = math.nan  # load / 360 deg lift-off load at the start pose
     cost: float = 0.0  # summed info["cost"] (control periods with a support lifted)
     oracle_time: float | None = None  # [s] the episode's oracle time (clean), when known
+    oracle_free_time: float | None = None  # [s] the episode's free-form oracle time, when known
     trace: dict[str, np.ndarray] = field(repr=False, default_factory=dict)
 
     @property
@@ -104,6 +111,12 @@ class Episode:
         return self.completion_time / self.oracle_time
 
     @property
+    def oracle_free_ratio(self) -> float | None:
+        if self.completion_time is None or self.oracle_free_time is None or not self.oracle_free_time > 0:
+            return None
+        return self.completion_time / self.oracle_free_time
+
+    @property
     def bound_ratio(self) -> float | None:
         if self.completion_time is None or not self.lower_bound > 0:
             return None
@@ -118,7 +131,8 @@ class Episode:
             "max_abs_xi4": self.max_abs_xi4, "conditionally_stable_steps": self.cond_steps,
             "steps": self.steps, "residual_xi4": self.residual_xi4, "return": self.episode_return,
             "clean_success": self.clean_success, "cost": self.cost, "oracle_time": self.oracle_time,
-            "oracle_ratio": self.oracle_ratio})
+            "oracle_ratio": self.oracle_ratio, "oracle_free_time": self.oracle_free_time,
+            "oracle_free_ratio": self.oracle_free_ratio})
 
 
 @dataclass
@@ -145,6 +159,7 @@ class Summary:
     mean_cost: float = math.nan
     oracle_ratio_mean: float | None = None
     oracle_infeasible: int | None = None
+    oracle_free_ratio_mean: float | None = None
 
     @property
     def mean_lower_bound(self) -> float:  # the name of earlier versions
@@ -195,6 +210,7 @@ def summarize(episodes: list[Episode]) -> Summary:
         clean_success_rate=float(np.mean([e.clean_success for e in episodes])),
         mean_cost=float(np.mean([e.cost for e in episodes])),
         oracle_ratio_mean=_mean(e.oracle_ratio for e in ok),
+        oracle_free_ratio_mean=_mean(e.oracle_free_ratio for e in ok),
     )
 
 
@@ -318,13 +334,25 @@ def attach_oracle(results: dict[str, list[Episode]], oracle_results) -> int:
     return sum(t is None for t in times)
 
 
+def attach_oracle_free(results: dict[str, list[Episode]], free_results) -> None:
+    """Give every policy's episodes the free-form oracle's time of the same episode (index i)."""
+    times = [r.time if r.feasible else None for r in free_results]
+    for episodes in results.values():
+        for e in episodes:
+            e.oracle_free_time = times[e.index] if e.index < len(times) else None
+
+
 def prepare_oracles(env, policies, episodes: int, seed: int, progress=None) -> list:
-    """Plan the oracle policies among ``policies`` for the seeded episodes in one batched search
-    (reset ``env`` with each seed to read its crane data); returns the clean oracle's results."""
+    """Plan the oracle policies among ``policies`` (family and free-form) for the seeded episodes in
+    one batched search each (reset ``env`` with each seed to read its crane data); the free-form
+    oracle starts from the clean family oracle's results when that is planned too. Returns the clean
+    family oracle's results (the free-form oracle's: :func:`free_oracle_results`)."""
     from .oracle import OraclePolicy
+    from .oracle_free import OracleFreePolicy
 
     oracles = [p for p in policies if isinstance(p, OraclePolicy)]
-    if not oracles:
+    free = [p for p in policies if isinstance(p, OracleFreePolicy)]
+    if not oracles and not free:
         return []
     params = []
     for i in range(episodes):
@@ -333,9 +361,41 @@ def prepare_oracles(env, policies, episodes: int, seed: int, progress=None) -> l
     out = []
     for p in oracles:
         res = p.prepare(params, progress=progress)
-        if p.variant == "clean":
+        if p.variant == "clean" and p.margin == 0.0:
             out = res
+    for p in free:
+        p.prepare(params, progress=progress, family=out or None)
     return out
+
+
+def free_oracle_results(policies) -> list:
+    """The free-form oracle's results of the last :func:`prepare_oracles` (none without it)."""
+    from .oracle_free import OracleFreePolicy
+
+    return next((p.prepared for p in policies if isinstance(p, OracleFreePolicy)), [])
+
+
+def free_oracle_summary(free_results, generations: int) -> dict[str, Any]:
+    """The free-form oracle's figures over its episodes (``oracle-free``'s extra metrics): the family
+    oracle's time over it per episode (mean, min, max), the episodes the free-form plan won, the
+    search's compute time per episode and the mean best time as the search went on (the family's,
+    after the first plans, after half, three quarters and all of the ``generations``; an episode
+    stopped early keeps its last time)."""
+    ratios = [r.family_over_free for r in free_results if math.isfinite(r.family_over_free)]
+    long = generations + 2  # the family's, the first plans', then one per generation
+    hist = np.array([list(r.history[:long]) + [r.history[-1]] * (long - len(r.history)) for r in free_results],
+                    float)
+    marks = {"family": 0, "first_plans": 1}
+    for g in sorted({generations // 2, 3 * generations // 4, generations} - {0}):
+        marks[f"generation_{g}"] = g + 1
+    conv = {name: float(np.nanmean(hist[:, j])) if np.isfinite(hist[:, j]).any() else None
+            for name, j in marks.items()}
+    return {"family_over_free_mean": _mean(ratios), "family_over_free_min": min(ratios) if ratios else None,
+            "family_over_free_max": max(ratios) if ratios else None,
+            "free_form_won": int(sum(r.winner == "free-form" for r in free_results)),
+            "oracle_free_compute_time_per_episode": float(np.mean([r.compute_time for r in free_results])),
+            "family_compute_time_per_episode": float(np.mean([r.family.compute_time for r in free_results])),
+            "mean_time_during_search": conv}
 
 
 def evaluate(policy, env_id: str = "TruckCrane/Slew-v0", episodes: int = 100, seed: int = 0,

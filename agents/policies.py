@@ -1,6 +1,7 @@
 """Policy resolution for the evaluation: a baseline by its one name (``agents.baselines.BASELINES``),
-an optimal-control reference (``oracle``, ``oracle-one-lift``: :mod:`agents.oracle`), or a train.py or
-rl_zoo3 run folder ``DIR`` (with ``--which`` or ``DIR@WHICH`` choosing its model)."""
+an optimal-control reference (``oracle``, ``oracle-one-lift``: :mod:`agents.oracle`; ``oracle-free``:
+:mod:`agents.oracle_free`), or a train.py or rl_zoo3 run folder ``DIR`` (with ``--which`` or
+``DIR@WHICH`` choosing its model)."""
 
 from __future__ import annotations
 
@@ -71,6 +72,24 @@ def oracle_spec(name: str) -> PolicySpec:
             raise UserError(f"--policy {name}: {e}") from None
 
     return PolicySpec(name=name, kind="oracle", source=f"optimal-control reference agents.oracle ({ORACLES[name]})",
+                      make=make)
+
+
+#: the free-form optimal-control reference (agents.oracle_free)
+FREE_ORACLE = "oracle-free"
+
+
+def free_oracle_spec() -> PolicySpec:
+    from .oracle_free import OracleFreePolicy
+
+    def make(env):
+        try:
+            return OracleFreePolicy(env)
+        except ValueError as e:
+            raise UserError(f"--policy {FREE_ORACLE}: {e}") from None
+
+    return PolicySpec(name=FREE_ORACLE, kind="oracle",
+                      source="optimal-control reference agents.oracle_free (free-form rate profiles, clean)",
                       make=make)
 
 
@@ -204,6 +223,8 @@ def resolve_policies(specs: list[str], which: str, env_id: str) -> list[PolicySp
             p = baseline_spec(spec)
         elif spec in ORACLES:
             p = oracle_spec(spec)
+        elif spec == FREE_ORACLE:
+            p = free_oracle_spec()
         elif Path(spec).is_dir():
             p = run_spec(spec, Path(spec), which, env_id)
         elif "@" in spec and Path(spec.rsplit("@", 1)[0]).is_dir():
@@ -214,7 +235,7 @@ def resolve_policies(specs: list[str], which: str, env_id: str) -> list[PolicySp
             p.name = f"{Path(folder).name or folder}@{own}"
         else:
             raise UserError(f"unknown policy {spec!r}: not a baseline ({', '.join(BASELINES)}), an oracle "
-                            f"({', '.join(ORACLES)}) nor a train.py or rl_zoo3 run folder")
+                            f"({', '.join([*ORACLES, FREE_ORACLE])}) nor a train.py or rl_zoo3 run folder")
         if any(q.name == p.name for q in out):
             p.name = spec  # two runs with the same folder name: use the paths as given
         if any(q.name == p.name for q in out):

@@ -223,6 +223,7 @@ TABLE = (("success", "success_rate", "pct"), ("clean success", "clean_success_ra
          ("any lift", "lift_rate", "pct"), ("time cond. stable", "conditionally_stable_share", "pct"),
          ("completion mean [s]", "completion_time_mean", "s"), ("completion p95 [s]", "completion_time_p95", "s"),
          ("/ bound", "bound_ratio_mean", "x"), ("/ oracle", "oracle_ratio_mean", "x"),
+         ("/ oracle-free", "oracle_free_ratio_mean", "x"),
          ("cost (lifted periods)", "mean_cost", "x"), ("min xi mean [mm]", "min_xi_mean", "mm"),
          ("min xi worst [mm]", "min_xi_min", "mm"), ("max abs(xi4) mean [mrad]", "max_abs_xi4_mean", "mrad"),
          ("max abs(xi4) worst [mrad]", "max_abs_xi4_max", "mrad"),
@@ -268,7 +269,9 @@ def report_md(meta: dict[str, Any], specs: list[PolicySpec], metrics: dict[str, 
             what = f"{d['algo']} run `{d['run']}`: {d['which']} model `{d['model']}` ({d['timesteps']} steps){norm}"
         lines.append(f"| {p.name} | {what} |")
     lines += ["", "## Metrics", "", metrics_table(metrics), "",
-              f"Full metrics and every episode: [`{MARKER}`]({MARKER}).", "",
+              f"Full metrics and every episode: [`{MARKER}`]({MARKER}).", ""]
+    lines += free_oracle_md(metrics.get("oracle-free"), meta.get("oracle_free_episodes"))
+    lines += [
               "## Definitions", "", "```", METRIC_DEFINITIONS, "```", "",
               "## Figures", "",
               f"Figures 1 and 2 show episode {fig['index']} (seed {fig['seed']}): {fig['why']}. "
@@ -294,6 +297,29 @@ def report_md(meta: dict[str, Any], specs: list[PolicySpec], metrics: dict[str, 
     v = meta["versions"]
     lines.append("Versions: " + ", ".join(f"{k} {val}" for k, val in v.items()) + ".")
     return "\n".join(lines) + "\n"
+
+
+def free_oracle_md(m: dict[str, Any] | None, episodes: list[dict] | None) -> list[str]:
+    """report.md's section on the free-form oracle (``oracle-free``'s extra metrics and its episodes)."""
+    if not m or not episodes:
+        return []
+    conv = m.get("mean_time_during_search") or {}
+    lines = ["## The free-form oracle against the family", "",
+             "Per episode the family oracle's time over the free-form oracle's (`agents.oracle_free`: "
+             "what the oracle's hand-written manoeuvre family costs): mean "
+             f"{_fmt(m['family_over_free_mean'], 'x')}, min {_fmt(m['family_over_free_min'], 'x')}, max "
+             f"{_fmt(m['family_over_free_max'], 'x')}; the free-form plan is faster in {m['free_form_won']} of "
+             f"{len(episodes)} episodes. Search: {m['family_compute_time_per_episode']:.1f} s per episode for the "
+             f"family, then {m['oracle_free_compute_time_per_episode']:.1f} s for the free form.", ""]
+    if conv:
+        lines += ["| mean best time [s] | " + " | ".join(k.replace("_", " ") for k in conv) + " |",
+                  "|---|" + "---:|" * len(conv),
+                  "| | " + " | ".join(_fmt(v, "s") if v is None else f"{v:.2f}" for v in conv.values()) + " |", ""]
+    lines += ["| episode | seed | family [s] | free-form [s] | family / free-form | winner |",
+              "|---:|---:|---:|---:|---:|---|"]
+    lines += [f"| {e['index']} | {e['seed']} | {_fmt(e['family_time'], 's')} | {_fmt(e['time'], 's')} | "
+              f"{_fmt(e['family_over_free'], 'x')} | {e['winner']} |" for e in episodes]
+    return lines + [""]
 
 
 def trace_csv(runs: list[tuple[str, Episode]]) -> str:

@@ -144,6 +144,7 @@ def test_the_summary_of_the_scripted_episodes_is_the_hand_worked_one(episodes):
         "mean_cost": pytest.approx((0 + 5 + 4 + 0) / 4),  # lifted periods: 10..14; 17..19 and the tipping 20
         "oracle_ratio_mean": None,  # no oracle times attached
         "oracle_infeasible": None,
+        "oracle_free_ratio_mean": None,
     }
 
 
@@ -152,13 +153,13 @@ def test_without_a_success_the_success_metrics_are_undefined(episodes):
     assert (s.success_rate, s.tip_over_rate, s.lift_rate) == (0.0, 0.5, 0.5)
     d = s.to_dict()
     for key in ("completion_time_mean", "completion_time_p95", "bound_ratio_mean", "residual_xi4_mean",
-                "residual_xi4_p95", "oracle_ratio_mean"):
+                "residual_xi4_p95", "oracle_ratio_mean", "oracle_free_ratio_mean"):
         assert d[key] is None, key
     from agents.report import metrics_table
 
     row = metrics_table({"p": d}).splitlines()[-1]
     cells = [c.strip() for c in row.strip("|").split("|")]
-    assert cells.count("-") == 6  # undefined: '-' in the table (the oracle ratio without an oracle too)
+    assert cells.count("-") == 7  # undefined: "-" in the table (the oracle ratios without the oracles too)
 
 
 def test_a_paired_comparison_counts_by_hand(episodes):
