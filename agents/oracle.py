@@ -28,6 +28,9 @@ result says so (``feasible=False``, time NaN), never a time.
 of every episode and then replays its best manoeuvre in the evaluated environment; because the
 single and the batched environment step bit for bit alike and the command law (``ManoeuvreLaw``) is the same
 arithmetic for one crane or many, the replay reproduces the planned time exactly (tested).
+
+The family is hand-written: :mod:`agents.oracle_free` (``--policy oracle-free``) starts from this
+oracle's best and searches free-form rate profiles, the limit without the family.
 """
 
 from __future__ import annotations

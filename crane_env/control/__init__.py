@@ -1,3 +1,3 @@
-"""Open-loop control plans shared by the baselines, the optimal-control reference and the
-manoeuvre-level environment: rest-to-rest rate plans and input shapers (:mod:`.planning`) and the
-five-number slewing manoeuvre family (:mod:`.manoeuvre`)."""
+"""Open-loop control plans shared by the baselines, the optimal-control references and the
+manoeuvre-level environment: rest-to-rest rate plans and input shapers (:mod:`.planning`), the
+six-number slewing manoeuvre family (:mod:`.manoeuvre`) and free-form rate plans (:mod:`.freeform`)."""
