@@ -107,6 +107,24 @@ def test_a_plan_flown_again_in_the_batch_gives_the_same_outcome(env, planned):
         assert sim["min_share"][i] == pytest.approx(r.min_support_share, abs=1e-12) and r.min_support_share > 0.0
 
 
+def test_the_family_best_as_a_free_form_plan_flies_like_the_family(env):
+    """Zero knots on the family's manoeuvre: the same time and smallest support force as the family
+    oracle's own simulation of it (agents.oracle.simulate), to the float32 rounding of the commands."""
+    from agents.oracle import simulate
+
+    p = params_of(env, 1002)
+    setup = env.unwrapped.setup
+    z = np.array([0.8, 0.4, 0.15, 0.75, 0.85, 0.8])
+    vec = TruckCraneVectorEnv(num_envs=1, autoreset_mode="Disabled", setup=setup)
+    family = simulate(vec, [episode_options(p)], z[None])
+    rates, _ = plan(setup.config, setup.params, p["u_start"], p["u_goal"], np.zeros(20),
+                    family_rates(setup.config, setup.params, p["u_start"], p["u_goal"], z))
+    free = fly_plans(vec, [episode_options(p)], [rates])
+    assert family["success"][0] and free["success"][0] and family["worst"][0] == free["worst"][0] == 0
+    assert free["time"][0] == pytest.approx(family["time"][0], abs=1e-9)
+    assert free["min_share"][0] == pytest.approx(family["min_share"][0], abs=1e-5)
+
+
 _EPISODES: dict[int, dict] = {}
 
 

@@ -23,11 +23,13 @@ Each drive's rate at the period boundaries k dt (k = 0..N) is
 before, starting from rest) and a backward pass (the same towards the end, ending at rest) keep every
 rate change within the acceleration limit and the plan rest-to-rest; both passes keep the rate
 limits. The environment integrates a period's rate as linear (constant acceleration), so each drive
-travels ``dt`` times the sum of its boundary rates. **The slew's distance is exact**: N is the
-fewest periods whose slew covers the goal distance, then the slew's rates are scaled down (by at
-most the last period's share) to cover it exactly. **The luff ends where it started** (the boom
-angle of the goal): the part of its rates on the side that travels too far is scaled down; scaling a
-part of one sign by a factor in [0, 1] keeps every limit. A plan whose boom angle would pass a
+travels ``dt`` times the sum of its boundary rates. **The slew covers its distance**: N is the
+fewest periods whose slew covers the goal distance, then the slew's rates are scaled down to cover
+it exactly (where N periods fall short by less than a share 1e-4 of it, far within the goal
+tolerance, they are kept as they are: the family's plans reach the rate limit to about 1e-5, and
+scaling up would pass it). **The luff ends at the goal's boom angle** (the start's, in the slewing
+tasks): the part of its rates on the side that travels too far is scaled down; scaling a part of
+one sign by a factor in [0, 1] keeps every limit. A plan whose boom angle would pass a
 position limit (less :data:`LIMIT_MARGIN`) is scaled down as a whole. Telescope and hoist stay at
 rest: the slewing tasks' goals keep the boom and rope lengths of the start
 (``crane_env.envs.tasks``).
