@@ -40,10 +40,10 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from crane_env.control.flight import fly_plan
 from crane_env.control.freeform import FreeformLaw, FreeformReplay, family_rates, plan
 from crane_env.control.manoeuvre import Manoeuvre, ManoeuvreReplay
-from crane_env.envs.config import SLEW_TASKS
-from crane_env.envs.tasks import episode_options
+from crane_env.envs.setup import episode_options
 from crane_env.physics.validation import number
 
 from .oracle import OracleResult, OracleSettings, _score, plan_episodes
@@ -124,37 +124,17 @@ class OracleFreeResult:
 def fly_plans(vec, options: list[dict], plans: list[np.ndarray], cutoff=None) -> dict[str, np.ndarray]:
     """Fly free-form plan ``plans[i]`` (rates (2, N + 1)) of the episode ``options[i]`` on crane i of the
     batched env ``vec`` (autoreset disabled, n = num_envs) from a reset to those episodes, until every
-    crane is done or past its ``cutoff`` (n,) [s] (a crane past it counts as unfinished: time NaN).
-    Per crane, as :func:`agents.oracle.simulate`: success, time [s], worst class, lifted periods
+    crane is done or past its ``cutoff`` (n,) [s] (:func:`crane_env.control.flight.fly_plan`). Per
+    crane, as :func:`agents.oracle.simulate`: success, time [s], worst class, lifted periods
     (``lifted``), the smallest support force as a share of W / 4 (``min_share``)."""
     n = vec.num_envs
     if len(plans) != n or len(options) != n:
         raise ValueError(f"fly_plans needs one plan and one episode per crane ({n}), got {len(plans)}, {len(options)}")
     vec.reset(options={key: np.array([o[key] for o in options]) for key in options[0]})
-    drawn = vec.episode_parameters
-    law = FreeformLaw(vec.config, drawn["u_goal"][:, :2], plans)
-    p = vec.setup.params
-    quarter_weight = (p.total_mass - p.load_mass + drawn["load_mass"]) * p.gravity / 4.0
-    cutoff = np.full(n, np.inf) if cutoff is None else np.asarray(cutoff, float)
-    done = np.zeros(n, bool)
-    out = {"success": np.zeros(n, bool), "time": np.full(n, np.nan), "worst": np.zeros(n, np.int64),
-           "lifted": np.zeros(n), "min_share": np.full(n, np.inf)}
-    dt = vec.config.dt
-    for k in range(vec.config.max_steps):
-        u, _ = vec.operating_values
-        info = vec.advance(law.commands(k, u[:, 0], u[:, 1]))
-        live = ~done
-        out["worst"][live] = np.maximum(out["worst"][live], info["stability_class"][live])
-        out["lifted"][live] += info["cost"][live]
-        share = info["support_forces"].min(axis=1) / quarter_weight
-        out["min_share"] = np.where(live, np.minimum(out["min_share"], share), out["min_share"])
-        end = live & (info["terminated"] | info["truncated"])
-        out["success"][end] = info["is_success"][end]
-        out["time"][end] = info["time"][end]
-        done |= end
-        if np.all(done | ((k + 1) * dt > cutoff)):
-            break
-    return out
+    law = FreeformLaw(vec.config, vec.episode_parameters["u_goal"][:, :2], plans)
+    out = fly_plan(vec, law.commands, cutoff)
+    return {"success": out["success"], "time": out["time"], "worst": out["worst"], "lifted": out["lifted_periods"],
+            "min_share": out["min_support_share"]}
 
 
 def initial_knots(base: np.ndarray, knots: int) -> np.ndarray:
@@ -179,8 +159,8 @@ def initial_knots(base: np.ndarray, knots: int) -> np.ndarray:
 
 
 def _check_setup(setup):
-    if setup.task not in SLEW_TASKS:
-        raise ValueError(f"the free-form oracle plans slews (tasks {SLEW_TASKS}), not {setup.task!r}")
+    if not setup.task_type.slews:
+        raise ValueError(f"the free-form oracle plans slews, not the task {setup.task!r}")
 
 
 class _Search:

@@ -965,10 +965,9 @@ def check_run_config(cfg: RunConfig, what: str) -> RunConfig:
 
     import gymnasium as gym
 
-    from crane_env.envs import ENV_IDS
-    from crane_env.envs.registration import MANOEUVRE_IDS
+    from crane_env.envs.registry import ENVIRONMENTS
 
-    ids = [*ENV_IDS, *MANOEUVRE_IDS]
+    ids = list(ENVIRONMENTS)
     if not (isinstance(cfg.env_id, str) and cfg.env_id in ids):
         raise UserError(f"{what}: env_id must be one of {', '.join(ids)}, got {_brief(cfg.env_id)}")
     if cfg.algo not in ALGOS:

@@ -22,7 +22,7 @@ from agents.oracle_free import FreeSettings, OracleFreePolicy, fly_plans, plan_e
 from crane_env.control.freeform import LIMIT_MARGIN, family_rates, plan
 from crane_env.control.manoeuvre import Manoeuvre, ManoeuvreLaw
 from crane_env.control.planning import min_move_time
-from crane_env.envs.tasks import episode_options
+from crane_env.envs.setup import episode_options
 from crane_env.envs.vector import TruckCraneVectorEnv
 
 ROOT = Path(__file__).resolve().parents[1]
