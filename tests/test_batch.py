@@ -8,6 +8,7 @@ import pickle
 
 import gymnasium as gym
 import numpy as np
+import pytest
 
 import crane_env  # noqa: F401  (registers the ids)
 from crane_env.envs import core as C
@@ -129,3 +130,129 @@ def test_lanes_beyond_the_small_angles_series_step_as_the_scalar_path():
         assert status == 0
         assert _same(rows["B_X"][:, c], x), c
         assert _same(rows["B_DIAG"][:, c], diag), c
+
+
+def _lanes_block() -> tuple[np.ndarray, int, float]:
+    """A block work array of eight cranes as drawn, four with the bearing tilted beyond the small
+    angles' series (the lanes evaluated again through _stage_with_libm's views), and its substep
+    count and length."""
+    from crane_env.physics.equations import P_CP
+
+    env = gym.make_vec("TruckCrane/Slew-v0", num_envs=BT.BLOCK, vectorization_mode="vector_entry_point")
+    S = env.unwrapped._S
+    env.reset(seed=7)
+    n_sub = int(S[:, C.S_EP + C.EP_NSUB].max())
+    rng = np.random.default_rng(4)
+    bw = BT.make_block_work(1)[0]
+    X0 = S[:, C.S_X : C.S_X + 10].T.copy()
+    X0[4] = np.where([0, 1, 0, 1, 0, 0, 1, 0], [0.0, 0.08, 0.0, -0.07, 0.0, 0.0, 0.1, 0.0], X0[4])
+    X0[4, 5], X0[9, 5] = 0.45, 5.0
+    BT.block_rows(bw, BT.B_X, 10)[:] = X0
+    BT.block_rows(bw, BT.B_U0, 6)[:] = S[:, C.S_U : C.S_U + 6].T
+    BT.block_rows(bw, BT.B_UD0, 6)[:] = rng.uniform(-0.05, 0.05, (6, BT.BLOCK))
+    BT.block_rows(bw, BT.B_UDD, 6)[:] = rng.uniform(-0.1, 0.1, (6, BT.BLOCK))
+    BT.block_rows(bw, BT.B_P, P_CP)[:] = S[:, C.S_P : C.S_P + P_CP].T
+    env.close()
+    return bw, n_sub, 0.1 / n_sub
+
+
+FALLBACK_BLOCK = r'''
+import sys
+
+import numpy as np
+
+from crane_env.physics import _numba_compat, batch as BT
+
+assert _numba_compat.VIEW_IMPL == "public" and not _numba_compat.UNROLL_OPTION
+data = np.load(sys.argv[1])
+outs = {}
+for nb in (BT.BLOCK, 5):
+    bw = data["bw"].copy()
+    fails = BT.step_period_block(bw, nb, int(data["n_sub"]), float(data["h"]))
+    outs[f"bw{nb}"], outs[f"fails{nb}"] = bw, np.array(fails)
+np.savez(sys.argv[2], **outs)
+'''
+
+
+def _fallback_cache(request, tmp_path):
+    """A numba cache for the fallback's kernels kept between runs (pytest's cache folder), named by
+    a hash of every compiled module of crane_env so that an edit of one starts a new cache (numba's
+    own check sees the kernel's file only); tmp_path without pytest's cache."""
+    import hashlib
+    from pathlib import Path
+
+    cache = getattr(request.config, "cache", None)
+    if cache is None:
+        return tmp_path / "numba"
+    digest = hashlib.sha256()
+    package = Path(BT.__file__).resolve().parents[1]
+    for p in sorted(package.rglob("*.py")):
+        text = p.read_bytes()
+        if b"@njit" in text:
+            digest.update(p.relative_to(package).as_posix().encode() + text)
+    return cache.mkdir(f"numba-public-{digest.hexdigest()[:16]}")
+
+
+def test_the_public_api_fallback_gives_the_intrinsics_results_bit_for_bit(request, tmp_path):
+    """step_period_block compiled with the public-API view and without LLVM's unrolling option
+    (CRANE_ENV_NUMBA_COMPAT=public, in a process with a numba cache of its own: compiling it takes
+    a minute of CPU the first time) against the intrinsic here: the whole block work array after a
+    period, to the last bit, for a full block and for a block of five (copies of the first crane
+    in the other lanes)."""
+    import os
+    import subprocess
+    import sys
+
+    from crane_env.physics import _numba_compat
+
+    if _numba_compat.VIEW_IMPL != "intrinsic":
+        pytest.skip("numba's internals are not used on this numba: the kernel runs the fallback already")
+    bw, n_sub, h = _lanes_block()
+    np.savez(tmp_path / "in.npz", bw=bw, n_sub=n_sub, h=h)
+    env = {**os.environ, "CRANE_ENV_NUMBA_COMPAT": "public", "NUMBA_CACHE_DIR": str(_fallback_cache(request, tmp_path))}
+    proc = subprocess.run([sys.executable, "-c", FALLBACK_BLOCK, str(tmp_path / "in.npz"), str(tmp_path / "out.npz")],
+                          env=env, capture_output=True, text=True, timeout=1200)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    public = np.load(tmp_path / "out.npz")
+    for nb in (BT.BLOCK, 5):
+        here = bw.copy()
+        fails = BT.step_period_block(here, nb, n_sub, h)
+        assert fails == int(public[f"fails{nb}"])
+        assert _same(here, public[f"bw{nb}"]), nb
+
+
+SELECT = r'''
+import numba.np.arrayobj
+
+del numba.np.arrayobj.populate_array  # a numba without one of the internals the intrinsic is built from
+from crane_env.physics import _numba_compat
+
+print(_numba_compat.VIEW_IMPL, _numba_compat.UNROLL_OPTION)
+'''
+
+
+def test_a_numba_without_the_internals_gets_the_public_view():
+    import os
+    import subprocess
+    import sys
+
+    env = {k: v for k, v in os.environ.items() if k != "CRANE_ENV_NUMBA_COMPAT"}
+    proc = subprocess.run([sys.executable, "-c", SELECT], env=env, capture_output=True, text=True, timeout=600)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    assert proc.stdout.split() == ["public", "True"]  # the view falls back; LLVM's option is still there
+
+
+def test_bad_fallback_settings_are_refused_in_one_line(monkeypatch):
+    from crane_env.physics import _numba_compat
+
+    monkeypatch.setenv("CRANE_ENV_NUMBA_COMPAT", "fast")
+    with pytest.raises(_numba_compat.NumbaCompatError, match="CRANE_ENV_NUMBA_COMPAT='fast'; allowed: unset, 'public'"):
+        _numba_compat._select()
+    monkeypatch.setenv("CRANE_ENV_NUMBA_COMPAT", "public")
+    monkeypatch.delenv("NUMBA_CACHE_DIR", raising=False)
+    with pytest.raises(_numba_compat.NumbaCompatError, match="needs a numba cache of its own: set NUMBA_CACHE_DIR"):
+        _numba_compat._select()
+    monkeypatch.setenv("NUMBA_CACHE_DIR", "/nonexistent")
+    assert _numba_compat._select()[:2] == ("public", False)
+    monkeypatch.setenv("CRANE_ENV_NUMBA_COMPAT", "no-unroll-option")
+    assert _numba_compat._select()[:2] == (_numba_compat.VIEW_IMPL, False)

@@ -38,11 +38,8 @@ from __future__ import annotations
 
 import numpy as np
 from numba import njit, types
-from numba.core import cgutils
-from numba.core.imputils import impl_ret_borrowed
-from numba.extending import intrinsic
-from numba.np.arrayobj import make_array, populate_array
 
+from . import _numba_compat
 from .equations import (
     P_CP,
     SCRATCH_SIZE,
@@ -110,35 +107,12 @@ def make_block_work(n: int = 1) -> np.ndarray:
     return np.zeros((int(n), BLOCK_WORK_SIZE))
 
 
-@intrinsic
-def _view(typingctx, bw, offset, shape):
-    """A C-contiguous float64 view of ``shape`` on the 1-D array ``bw`` starting at element ``offset``,
-    without numba's clamping of slice bounds to the array's length: every view of a block work array
-    is then the same base pointer plus a constant, so the compiler can tell that the rows do not
-    overlap (with clamped slices it cannot, and gives up vectorising). The caller keeps the view
-    inside ``bw`` (the layouts below are sized so)."""
-    if not (isinstance(bw, types.Array) and bw.dtype == types.float64 and bw.ndim == 1
-            and isinstance(offset, types.Integer) and isinstance(shape, types.BaseTuple)):
-        return None
-    ndim = len(shape)
-    retty = types.Array(types.float64, ndim, "C")
-
-    def codegen(context, builder, sig, args):
-        src = make_array(sig.args[0])(context, builder, args[0])
-        data = builder.gep(src.data, [args[1]])
-        shapes = [context.cast(builder, v, t, types.intp)
-                  for v, t in zip(cgutils.unpack_tuple(builder, args[2], ndim), sig.args[2], strict=True)]
-        strides = [None] * ndim
-        acc = context.get_constant(types.intp, 8)
-        for d in range(ndim - 1, -1, -1):
-            strides[d] = acc
-            acc = builder.mul(acc, shapes[d])
-        out = make_array(retty)(context, builder)
-        populate_array(out, data=data, shape=shapes, strides=strides,
-                       itemsize=context.get_constant(types.intp, 8), meminfo=src.meminfo, parent=None)
-        return impl_ret_borrowed(context, builder, retty, out._getvalue())
-
-    return retty(bw, offset, shape), codegen
+#: ``_view(bw, offset, shape)``: a C-contiguous float64 view of ``shape`` on the 1-D array ``bw``
+#: starting at element ``offset`` (the caller keeps it inside ``bw``; the layouts below are sized
+#: so). Fast path: numba's internals, without the clamping of slice bounds that keeps LLVM from
+#: telling the rows apart and vectorising; fallback: public slicing, the same elements
+#: (:mod:`crane_env.physics._numba_compat`, which says which is used)
+_view = _numba_compat.view
 
 
 @njit(cache=True, inline="always")
@@ -334,26 +308,24 @@ def step_period_block(bw, nb, n_sub, h):
     return n_fail
 
 
-#: LLVM's threshold for unrolling a loop, numba's default at -O3 and the one used to compile
-#: :func:`step_period_block`: the equations' small loops (over bodies, axes, support pairs) must be
-#: unrolled for the loop over the cranes around them to be innermost, the only kind LLVM vectorises;
-#: at the default some stay loops (their unrolled size exceeds it) and nothing is vectorised
-#: (``benchmarks/README.md``, issue 12). Unrolling changes no operation: the results stay the same.
-DEFAULT_UNROLL_THRESHOLD = 300
+#: LLVM's threshold for unrolling a loop used to compile :func:`step_period_block` (numba's default
+#: at -O3 is ``_numba_compat.DEFAULT_UNROLL_THRESHOLD``): the equations' small loops (over bodies,
+#: axes, support pairs) must be unrolled for the loop over the cranes around them to be innermost,
+#: the only kind LLVM vectorises; at the default some stay loops (their unrolled size exceeds it)
+#: and nothing is vectorised (``benchmarks/README.md``). Unrolling changes no operation:
+#: the results stay the same.
+DEFAULT_UNROLL_THRESHOLD = _numba_compat.DEFAULT_UNROLL_THRESHOLD
 BLOCK_UNROLL_THRESHOLD = 5000
 
 
 def compile_block_kernel() -> None:
     """Compile :func:`step_period_block` (or load it from numba's cache) with LLVM's unrolling
-    threshold raised to ``BLOCK_UNROLL_THRESHOLD`` for this one compilation, then set back. Call it
-    before the first call of a kernel that calls :func:`step_period_block` (which would otherwise
-    compile it unvectorised); :func:`crane_env.envs.core.make_block_scratch` does."""
+    threshold raised to ``BLOCK_UNROLL_THRESHOLD`` for this one compilation, then set back
+    (:class:`~crane_env.physics._numba_compat.unroll_threshold`; left alone where llvmlite cannot
+    set it: the kernel is then slower, not different). Call it before the first call of a kernel
+    that calls :func:`step_period_block` (which would otherwise compile it unvectorised);
+    :func:`crane_env.envs.core.make_block_scratch` does."""
     if step_period_block.signatures:
         return
-    import llvmlite.binding as llvm
-
-    llvm.set_option("", f"-unroll-threshold={BLOCK_UNROLL_THRESHOLD}")
-    try:
+    with _numba_compat.unroll_threshold(BLOCK_UNROLL_THRESHOLD):
         step_period_block.compile((types.float64[::1], types.int64, types.int64, types.float64))
-    finally:
-        llvm.set_option("", f"-unroll-threshold={DEFAULT_UNROLL_THRESHOLD}")
