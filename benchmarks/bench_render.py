@@ -18,11 +18,16 @@ compare), ``--repeats`` of each, on a shared machine: the figures are medians wi
   below ``1 / render_fps``. Needs a display: ``$DISPLAY``, else ``--xvfb`` starts an ``Xvfb``
   (Debian package ``xvfb``) of its own for the run; without one the human figures are ``null``
   (``human_skipped`` says why). The backend is TkAgg when tkinter is there (``human_backend``).
+* ``--fallback``: the same renderer with its moving texts on matplotlib's public path
+  (``CraneRenderer(fast_text=False)``, what a matplotlib outside
+  ``crane_env.envs.render.text.FAST_TEXT_VERSIONS`` gets) timed in the same rounds
+  (``fallback_rgb_array_s_per_frame``, ``fallback_rgb_array_cpu_s_per_frame``, ``fallback_runs``);
+  ``fast_text`` says which path the default renderer takes here.
 * ``--compare PATH``: another ``render.py`` (e.g. ``git show REV:crane_env/envs/render.py >
   old.py``) timed the same way in the same rounds (``compare_rgb_array_s_per_frame``,
   ``compare_rgb_array_cpu_s_per_frame``, ``compare_runs``) for a before/after in one process.
 
-``python benchmarks/bench_render.py --json [--xvfb] [--compare old.py]`` prints one JSON line.
+``python benchmarks/bench_render.py --json [--xvfb] [--fallback] [--compare old.py]`` prints one JSON line.
 """
 
 from __future__ import annotations
@@ -86,8 +91,9 @@ def _episode(env, frames: int, seed: int):
             obs, _ = env.reset(seed=seed + 1000)
 
 
-def rgb_round(frames: int, seed: int, renderer_module=None) -> tuple[float, float, float]:
-    """(median wall s, median CPU s per frame, first frame s) of one rgb_array episode."""
+def rgb_round(frames: int, seed: int, renderer_module=None, fast_text=None) -> tuple[float, float, float]:
+    """(median wall s, median CPU s per frame, first frame s) of one rgb_array episode (with another
+    renderer module, or with ``fast_text`` passed to the renderer)."""
     import gymnasium as gym
 
     env = gym.make(ENV_ID, render_mode="rgb_array")
@@ -96,6 +102,10 @@ def rgb_round(frames: int, seed: int, renderer_module=None) -> tuple[float, floa
         base = env.unwrapped
         if renderer_module is not None and base._renderer is None:
             base._renderer = renderer_module.CraneRenderer(base.setup)
+        elif fast_text is not None and base._renderer is None:
+            from crane_env.envs.render import CraneRenderer
+
+            base._renderer = CraneRenderer(base.setup, fast_text=fast_text)
         t0, c0 = time.perf_counter(), time.process_time()
         frame = env.render()
         t1, c1 = time.perf_counter(), time.process_time()
@@ -133,6 +143,7 @@ def main(argv=None) -> None:
     ap.add_argument("--xvfb", action="store_true", help="start an Xvfb for the human rounds if $DISPLAY is unset")
     ap.add_argument("--no-human", action="store_true", help="rgb_array only")
     ap.add_argument("--compare", default=None, help="another render.py timed in the same rounds")
+    ap.add_argument("--fallback", action="store_true", help="time the public text path in the same rounds too")
     args = ap.parse_args(argv)
     if args.repeats < 1 or args.frames < 2:
         ap.error(f"--repeats {args.repeats} --frames {args.frames}: need >= 1 rounds and >= 2 frames")
@@ -162,7 +173,8 @@ def main(argv=None) -> None:
     import crane_env  # noqa: F401  (registers the ids; compiles or loads the kernels)
 
     compare = _load_renderer_module(args.compare) if args.compare else None
-    runs = {"rgb": [], "cpu": [], "first": [], "period": [], "busy": [], "compare": [], "compare_cpu": []}
+    runs = {"rgb": [], "cpu": [], "first": [], "period": [], "busy": [], "compare": [], "compare_cpu": [],
+            "fallback": [], "fallback_cpu": []}
     try:
         from tqdm import tqdm
 
@@ -176,6 +188,10 @@ def main(argv=None) -> None:
                 period, busy = human_round(args.frames, seed=r)
                 runs["period"].append(round(period, 5))
                 runs["busy"].append(round(busy, 5))
+            if args.fallback:
+                wall, cpu, _ = rgb_round(args.frames, seed=r, fast_text=False)
+                runs["fallback"].append(round(wall, 5))
+                runs["fallback_cpu"].append(round(cpu, 5))
             if compare is not None:
                 wall, cpu, _ = rgb_round(args.frames, seed=r, renderer_module=compare)
                 runs["compare"].append(round(wall, 5))
@@ -186,10 +202,12 @@ def main(argv=None) -> None:
             xvfb.wait(timeout=10)
 
     from crane_env.envs.crane import RENDER_FPS as fps
+    from crane_env.envs.render import fast_text_available
+
     med = statistics.median
     result = {
         "env": ENV_ID, "policy": POLICY, "repeats": args.repeats, "frames": args.frames, "render_fps": fps,
-        "matplotlib": matplotlib.__version__,
+        "matplotlib": matplotlib.__version__, "fast_text": fast_text_available(),
         "rgb_array_s_per_frame": med(runs["rgb"]), "rgb_array_cpu_s_per_frame": med(runs["cpu"]),
         "rgb_array_runs": runs["rgb"], "first_frame_s": med(runs["first"]),
         "human_backend": backend, "human_skipped": human_skipped,
@@ -198,6 +216,9 @@ def main(argv=None) -> None:
         "human_period_runs": runs["period"], "human_busy_runs": runs["busy"],
         "load_average": os.getloadavg()[0] if hasattr(os, "getloadavg") else None,
     }
+    if args.fallback:
+        result.update(fallback_rgb_array_s_per_frame=med(runs["fallback"]),
+                      fallback_rgb_array_cpu_s_per_frame=med(runs["fallback_cpu"]), fallback_runs=runs["fallback"])
     if compare is not None:
         result.update(compare=args.compare, compare_rgb_array_s_per_frame=med(runs["compare"]),
                       compare_rgb_array_cpu_s_per_frame=med(runs["compare_cpu"]), compare_runs=runs["compare"])
@@ -210,6 +231,10 @@ def main(argv=None) -> None:
                   f"busy {result['human_busy_s']:.3f} s")
         else:
             print(f"human: skipped ({human_skipped})")
+        if args.fallback:
+            print(f"public text path: median {result['fallback_rgb_array_s_per_frame']:.3f} s/frame "
+                  f"(rounds {min(runs['fallback']):.3f}-{max(runs['fallback']):.3f}), "
+                  f"CPU {result['fallback_rgb_array_cpu_s_per_frame']:.3f} s")
         if compare is not None:
             print(f"compare {args.compare}: median {result['compare_rgb_array_s_per_frame']:.3f} s/frame "
                   f"(rounds {min(runs['compare']):.3f}-{max(runs['compare']):.3f}), "

@@ -1,4 +1,4 @@
-"""The rendered frames (crane_env/envs/render.py) and the videos of evaluated episodes (agents/video.py)."""
+"""The rendered frames (crane_env/envs/render/) and the videos of evaluated episodes (agents/video.py)."""
 
 from __future__ import annotations
 
@@ -12,6 +12,8 @@ import pytest
 
 import crane_env  # noqa: F401  (registers the ids)
 from crane_env.envs import render as R
+from crane_env.envs.render import text as RT
+from crane_env.envs.render import window as RW
 
 ENV = "TruckCrane/Slew-v0"
 # slew over the weak front-left sector with the boom luffed down and telescoped out (as test_envs.py)
@@ -273,7 +275,7 @@ def test_human_mode_shows_the_rgb_array_picture(monkeypatch):
     import matplotlib
 
     matplotlib.use("Agg")
-    monkeypatch.setattr(R, "check_display", lambda: None)
+    monkeypatch.setattr(RW, "check_display", lambda: None)
     frames = []
     for mode in ("human", "rgb_array"):
         env = gym.make(ENV, render_mode=mode)
@@ -312,7 +314,7 @@ def test_updated_frames_equal_frames_drawn_from_scratch(monkeypatch):
             frame = env.render()
             if k in checks and episode == 0 or k == 7 and episode == 1:
                 with monkeypatch.context() as m:
-                    m.setattr(R, "_GLYPH_CACHES", {})  # glyphs rasterised anew, too
+                    m.setattr(RT, "_GLYPH_CACHES", {})  # glyphs rasterised anew, too
                     fresh = R.CraneRenderer(base.setup)
                     expect = fresh.frame(*render_state(base))
                     fresh.close()
@@ -373,9 +375,9 @@ def test_plain_text_layout_is_matplotlibs_layout():
     import matplotlib
     from matplotlib.text import Text
 
-    if not R._plain_layout_supported():
-        pytest.skip(f"matplotlib {matplotlib.__version__}: texts keep matplotlib's own layout "
-                    f"(render.PLAIN_LAYOUT_VERSIONS {sorted(R.PLAIN_LAYOUT_VERSIONS)})")
+    if not R.fast_text_available():
+        pytest.skip(f"matplotlib {matplotlib.__version__}: the texts take matplotlib's public path "
+                    f"(render.text.FAST_TEXT_VERSIONS {sorted(R.FAST_TEXT_VERSIONS)})")
     env = gym.make(ENV, render_mode="rgb_array")
     env.reset(seed=0)
     for _ in range(3):
@@ -383,14 +385,14 @@ def test_plain_text_layout_is_matplotlibs_layout():
     env.render()
     rend = env.unwrapped._renderer
     renderer = rend._layout_renderer()
-    assert renderer.plain_layout
+    assert isinstance(renderer, R.GlyphTextRenderer)
     texts = [a for a in rend._moving if isinstance(a, Text) and a.get_text()]
     fig = rend.fig
     for ha, va, ma, spacing in (("left", "baseline", "right", 1.2), ("center", "center_baseline", "center", 1.0),
                                 ("right", "bottom", "left", "normal"), ("center", "top", "left", 1.5)):
         t = fig.text(0.5, 0.5, "two lines,\nthe second longer: 12.5 kN", ha=ha, va=va, ma=ma, linespacing=spacing,
                      fontsize=9.5, weight="bold" if spacing == 1.0 else "normal")
-        R._memo_layout(t)
+        RT._memo_layout(t)
         texts.append(t)
     assert len(texts) > 30
     for t in texts:
@@ -419,8 +421,8 @@ def test_merged_text_lines_give_the_pixels_of_lines_drawn_one_by_one(monkeypatch
     draw_image = renderer.draw_image  # (RendererAgg's own: an attribute of the instance)
     monkeypatch.setattr(renderer, "draw_image", lambda *a: (calls.append(1), draw_image(*a))[1])
     frames, draws = [], []
-    for spread in (R._MERGE_SPREAD, 0.0):
-        monkeypatch.setattr(R, "_MERGE_SPREAD", spread)
+    for spread in (RT._MERGE_SPREAD, 0.0):
+        monkeypatch.setattr(RT, "_MERGE_SPREAD", spread)
         calls.clear()
         frames.append(rend.frame(*render_state(base)))
         draws.append(len(calls))
@@ -444,3 +446,204 @@ def test_a_redraw_of_the_whole_figure_keeps_the_moving_artists():
         env.step(SLEW)
     assert not np.array_equal(env.render(), frame)  # and the next frame moves on from there
     env.close()
+
+
+def frame_and_state(env_id: str, seed: int, steps: int) -> tuple[np.ndarray, object, tuple]:
+    env = gym.make(env_id, render_mode="rgb_array")
+    env.reset(seed=seed)
+    for _ in range(steps):
+        env.step(SLEW)
+    frame = env.render()
+    base = env.unwrapped
+    state = tuple(np.array(a, copy=True) for a in render_state(base))
+    return frame, base, state
+
+
+def test_the_fast_text_path_is_used_on_the_checked_matplotlib():
+    """On a matplotlib of FAST_TEXT_VERSIONS the moving texts take the glyph cache's path (the
+    figures of benchmarks/bench_render.py are of it); on any other, matplotlib's public path."""
+    import matplotlib
+
+    checked = tuple(int(v) for v in matplotlib.__version__.split(".")[:2]) in R.FAST_TEXT_VERSIONS
+    env = gym.make(ENV, render_mode="rgb_array")
+    env.reset(seed=0)
+    env.render()
+    assert R.fast_text_available() is checked and env.unwrapped._renderer.fast_text is checked
+    env.close()
+
+
+def test_an_unchecked_matplotlib_takes_the_public_text_path_and_draws_the_same_picture(monkeypatch):
+    """With the installed matplotlib taken for one not checked (FAST_TEXT_VERSIONS emptied) the
+    renderer draws its texts as plain matplotlib Text artists through Agg. The frame: the same
+    shape, and the same picture as the fast path's but for the glyphs' sub-pixel placement.
+    Tolerance: at most 5 % of the pixels differ, by at most 2 grey levels on average over the
+    frame, and 99 % of the public path's ink lies within a pixel of the fast path's (measured:
+    2.4 %, 1.05 and 99.9 %); outside the texts' boxes (2 px around them) and the arrow placed from
+    one (the centre of pressure's), the two frames are identical."""
+    from matplotlib.text import Text
+
+    if not R.fast_text_available():
+        pytest.skip("the fast text path is not available on this matplotlib: nothing to fall back from")
+    fast, base, state = frame_and_state(ENV, seed=3, steps=12)
+    monkeypatch.setattr(RT, "FAST_TEXT_VERSIONS", frozenset())
+    assert not R.fast_text_available()
+    env = gym.make(ENV, render_mode="rgb_array")
+    env.reset(seed=3)
+    for _ in range(12):
+        env.step(SLEW)
+    public = env.render()
+    rend = env.unwrapped._renderer
+    assert not rend.fast_text
+    assert np.array_equal(public, rend.frame(*state))  # the state of the fast frame, drawn again
+    texts = [a for a in rend._moving if isinstance(a, Text)]
+    assert len(texts) > 30 and all(type(a).__module__.startswith("matplotlib.") for a in texts)
+    assert public.shape == fast.shape == R.FRAME_SHAPE and public.dtype == np.uint8
+    diff = np.abs(public.astype(int) - fast.astype(int))
+    differ = diff.max(axis=-1) > 0
+    assert differ.mean() < 0.05 and diff.mean() < 2.0
+    ink_fast, ink_public = fast.min(axis=-1) < 128, public.min(axis=-1) < 128
+    near = ink_fast.copy()
+    for axis in (0, 1):
+        for shift in (-1, 1):
+            near |= np.roll(ink_fast, shift, axis=axis)
+    assert ink_public.sum() > 40000 and near[ink_public].mean() > 0.99
+    renderer = rend.fig.canvas.get_renderer()
+    boxes = [rend.cop_arrow.get_window_extent(renderer)]
+    for t in rend.fig.findobj(Text):
+        if t.get_visible() and t.get_text():
+            boxes.append(t.get_window_extent(renderer))
+            if t.get_bbox_patch() is not None:
+                boxes.append(t.get_bbox_patch().get_window_extent(renderer))
+    text_area = np.zeros(differ.shape, bool)
+    h = differ.shape[0]
+    for b in boxes:
+        text_area[max(int(h - b.y1) - 2, 0) : int(h - b.y0) + 3, max(int(b.x0) - 2, 0) : int(b.x1) + 3] = True
+    assert text_area.mean() < 0.3 and not differ[~text_area].any()
+    with pytest.raises(ValueError, match="fast_text=True"):
+        R.CraneRenderer(base.setup, fast_text=True)
+    env.close()
+
+
+def test_a_matplotlib_whose_private_layout_changed_takes_the_public_path(monkeypatch):
+    """The fast path reproduces matplotlib's private Text._get_layout; a matplotlib whose layout
+    differs from the reproduction (here: shifted by a pixel), or that lacks one of the private
+    attributes used (here taken away while the probe looks: matplotlib's own drawing needs it
+    too), is found out by the probe, and the frames are drawn through the public path."""
+    from matplotlib.text import Text
+
+    if not R.fast_text_available():
+        pytest.skip("the fast text path is not available on this matplotlib: nothing to fall back from")
+    real = Text._get_layout
+
+    def shifted(self, renderer):
+        bbox, info, (corner, size) = real(self, renderer)
+        return bbox.translated(1.0, 0.0), info, (corner, size)
+
+    try:
+        for change, kept in ((lambda m: m.setattr(Text, "_get_layout", shifted), True),
+                             (lambda m: m.delattr(Text, "_get_multialignment"), False)):
+            with monkeypatch.context() as m:
+                change(m)
+                RT._probe.cache_clear()
+                assert not R.fast_text_available()
+                if not kept:
+                    m.undo()  # (the probe's answer is kept for the process)
+                    assert callable(Text._get_multialignment) and not R.fast_text_available()
+                env = gym.make(ENV, render_mode="rgb_array")
+                env.reset(seed=0)
+                assert env.render().shape == R.FRAME_SHAPE and not env.unwrapped._renderer.fast_text
+                env.close()
+    finally:
+        RT._probe.cache_clear()
+    assert R.fast_text_available()
+
+
+@pytest.mark.parametrize("make", ["make", "direct", "vector"])
+def test_the_title_is_the_environment_id(make):
+    """The header names the environment as it was made: its id (env.spec.id), or for an
+    environment constructed directly the task's registered id."""
+    env_id = "TruckCrane/SlewSafe-v0"
+    if make == "vector":
+        env = gym.make_vec(env_id, num_envs=2, render_mode="rgb_array", render_envs=1)
+    elif make == "make":
+        env = gym.make(env_id, render_mode="rgb_array")
+    else:
+        from crane_env.envs import TruckCraneEnv
+
+        env = TruckCraneEnv(task="slew_safe", render_mode="rgb_array")
+        assert env.spec is None
+    env.reset(seed=0)
+    env.render()
+    header = env.unwrapped._renderer.header.get_text()
+    assert header.startswith(f"{env_id}    t = ") and "slew_safe" not in header
+    env.close()
+    assert R.default_title("slew") == "TruckCrane/Slew-v0" and R.default_title("custom") == "TruckCrane/custom"
+    with pytest.raises(TypeError, match="title"):
+        R.CraneRenderer(gym.make(ENV).unwrapped.setup, title=3)
+
+
+HEADLESS_CI = r'''
+import sys
+import warnings
+
+import gymnasium as gym
+from gymnasium.utils.env_checker import check_env
+from gymnasium.utils.passive_env_checker import env_render_passive_checker
+
+import crane_env  # noqa: F401
+from crane_env.envs.render import NoDisplayError
+
+full = sys.argv[1] == "full"
+if full:
+    from stable_baselines3.common.env_checker import check_env as sb3_check_env
+warnings.simplefilter("error")  # any warning, from the package or a checker about it, fails
+ids = sorted(i for i in gym.registry if i.startswith("TruckCrane/"))
+for env_id in ids:
+    if full:
+        env = gym.make(env_id)
+        check_env(env.unwrapped, skip_render_check=True)  # the README's calls for a headless machine
+        sb3_check_env(env.unwrapped)
+        env.close()
+        if "rgb_array" in env.metadata["render_modes"]:  # the render check skip_render_check leaves out
+            env = gym.make(env_id, render_mode="rgb_array")
+            env.reset(seed=0)
+            env_render_passive_checker(env.unwrapped)
+            env.close()
+    if "human" in gym.make(env_id).metadata["render_modes"]:  # constructs; refuses at its first frame
+        env = gym.make(env_id, render_mode="human")
+        try:
+            env.reset(seed=0)
+            raise SystemExit(f"{env_id}: render_mode='human' reset without a display")
+        except NoDisplayError as e:
+            assert "\n" not in str(e) and "rgb_array" in str(e), e
+        env.close()
+try:  # the checker's default would make render_mode="human" and reset it: our one line, nothing else
+    check_env(gym.make(ids[0]).unwrapped)
+    raise SystemExit("check_env opened render_mode='human' without a display")
+except NoDisplayError as e:
+    assert "\n" not in str(e), e
+print("checked", len(ids))
+'''
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="DISPLAY is how Linux finds a display")
+@pytest.mark.parametrize("backend", [None, "Agg"])
+def test_the_checkers_pass_on_a_headless_machine(backend):
+    """A user's headless CI (no DISPLAY, MPLBACKEND unset or Agg, a fresh interpreter) runs
+    Gymnasium's and SB3's checkers as the README says on every registered id, with no error and
+    no warning; render_mode="human" constructs there and refuses in one line at its first frame
+    (with MPLBACKEND=Agg only the latter is run again: the checkers draw nothing in a window)."""
+    import os
+    import subprocess
+
+    env = {k: v for k, v in os.environ.items() if k not in ("DISPLAY", "WAYLAND_DISPLAY", "MPLBACKEND")}
+    if backend is not None:
+        env["MPLBACKEND"] = backend
+    proc = subprocess.run([sys.executable, "-c", HEADLESS_CI, "full" if backend is None else "human"], env=env,
+                          capture_output=True, text=True, timeout=600)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    assert proc.stdout.strip() == f"checked {len(_crane_ids())}"
+
+
+def _crane_ids() -> list[str]:
+    return [i for i in gym.registry if i.startswith("TruckCrane/")]
