@@ -329,7 +329,9 @@ class TruckCraneEnv(gym.Env):
     distribution; ``render_mode``: ``"rgb_array"`` (720 x 1280 x 3 uint8 frames: top view of the
     support base with the tipping lines and the centre of pressure, side view of the boom plane,
     gauges of support forces, ground deflections, xi4 and the LMI; :mod:`crane_env.envs.render`) or
-    ``"human"`` (the same picture in a matplotlib window paced to ``render_fps``; needs a display;
+    ``"human"`` (the same picture in a matplotlib window paced to ``render_fps``; needs a display,
+    else refuses in one line at the first ``reset``: on a headless machine run Gymnasium's checker
+    as ``check_env(env.unwrapped, skip_render_check=True)``, README "Checking on a headless machine";
     a frame costs about 0.06-0.12 s on the shared 2-core development machine, median 0.108 s at a
     load average of 4.8: ``benchmarks/bench_render.py``);
     ``observation_noise`` (default 0): sensor noise, the standard
@@ -458,12 +460,13 @@ class TruckCraneEnv(gym.Env):
             if self._renderer is None:
                 from .render import CraneRenderer
 
-                self._renderer = CraneRenderer(self.setup)
+                self._renderer = CraneRenderer(self.setup, title=None if self.spec is None else self.spec.id)
             return self._renderer.frame(*state)
         if self._viewer is None:
             from .render import HumanViewer
 
-            self._viewer = HumanViewer(self.setup, self.metadata["render_fps"])
+            self._viewer = HumanViewer(self.setup, self.metadata["render_fps"],
+                                       title=None if self.spec is None else self.spec.id)
         self._viewer.show(*state)
         return None
 

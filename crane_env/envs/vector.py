@@ -281,7 +281,7 @@ class TruckCraneVectorEnv(VectorEnv):
         if self._renderer is None:
             from .render import CraneRenderer
 
-            self._renderer = CraneRenderer(self.setup)
+            self._renderer = CraneRenderer(self.setup, title=None if self.spec is None else self.spec.id)
         r = self._renderer
         return tuple(r.frame(self._X[i], self._U[i], self._UD[i], self._EP[i], self._P[i], self._DIAG[i],
                              self._OBS[i], self._OUT[i])
