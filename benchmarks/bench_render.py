@@ -23,7 +23,8 @@ compare), ``--repeats`` of each, on a shared machine: the figures are medians wi
   ``crane_env.envs.render.text.FAST_TEXT_VERSIONS`` gets) timed in the same rounds
   (``fallback_rgb_array_s_per_frame``, ``fallback_rgb_array_cpu_s_per_frame``, ``fallback_runs``);
   ``fast_text`` says which path the default renderer takes here.
-* ``--compare PATH``: another ``render.py`` (e.g. ``git show REV:crane_env/envs/render.py >
+* ``--compare PATH``: another renderer of one module, a ``render.py`` of a revision before the
+  renderer became the package ``crane_env/envs/render/`` (e.g. ``git show REV:crane_env/envs/render.py >
   old.py``) timed the same way in the same rounds (``compare_rgb_array_s_per_frame``,
   ``compare_rgb_array_cpu_s_per_frame``, ``compare_runs``) for a before/after in one process.
 

@@ -333,6 +333,8 @@ def test_cached_glyph_text_matches_matplotlibs_own_text():
     """Text drawn from the glyph cache (GlyphTextRenderer) against Agg's own text drawing of the
     same artists: the same ink in the same places, to within the rounding of glyph positions
     (1/GLYPH_SUBPIXEL px across, whole pixels down) and the missing kerning."""
+    if not R.fast_text_available():
+        pytest.skip("the texts take matplotlib's public path here: the glyph cache is not used")
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
 
@@ -409,6 +411,8 @@ def test_merged_text_lines_give_the_pixels_of_lines_drawn_one_by_one(monkeypatch
     """Consecutive plain texts' lines are drawn as one merged image where they do not overlap
     (_draw_images); with no merging (each line its own draw_image) the frame is the same, pixel
     for pixel, and merging did save draws."""
+    if not R.fast_text_available():
+        pytest.skip("the texts take matplotlib's public path here: no lines are merged")
     env = gym.make(ENV, render_mode="rgb_array")
     base = env.unwrapped
     env.reset(seed=2)
@@ -596,7 +600,9 @@ from crane_env.envs.render import NoDisplayError
 full = sys.argv[1] == "full"
 if full:
     from stable_baselines3.common.env_checker import check_env as sb3_check_env
-warnings.simplefilter("error")  # any warning, from the package or a checker about it, fails
+caught = warnings.catch_warnings(record=True)
+seen = caught.__enter__()
+warnings.simplefilter("always")
 ids = sorted(i for i in gym.registry if i.startswith("TruckCrane/"))
 for env_id in ids:
     if full:
@@ -622,6 +628,11 @@ try:  # the checker's default would make render_mode="human" and reset it: our o
     raise SystemExit("check_env opened render_mode='human' without a display")
 except NoDisplayError as e:
     assert "\n" not in str(e), e
+caught.__exit__(None, None, None)
+# any warning fails (the package's, or a checker's about it) but a dependency's own deprecation
+ours = [w for w in seen if not (issubclass(w.category, (DeprecationWarning, PendingDeprecationWarning))
+                                and "crane_env" not in w.filename)]
+assert not ours, [f"{w.filename}:{w.lineno}: {w.message}" for w in ours]
 print("checked", len(ids))
 '''
 
@@ -631,8 +642,9 @@ print("checked", len(ids))
 def test_the_checkers_pass_on_a_headless_machine(backend):
     """A user's headless CI (no DISPLAY, MPLBACKEND unset or Agg, a fresh interpreter) runs
     Gymnasium's and SB3's checkers as the README says on every registered id, with no error and
-    no warning; render_mode="human" constructs there and refuses in one line at its first frame
-    (with MPLBACKEND=Agg only the latter is run again: the checkers draw nothing in a window)."""
+    no warning (but a dependency's deprecation of its own dependencies); render_mode="human"
+    constructs there and refuses in one line at its first frame (with MPLBACKEND=Agg only the
+    latter is run again: the checkers draw nothing in a window)."""
     import os
     import subprocess
 

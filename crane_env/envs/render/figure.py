@@ -63,7 +63,6 @@ def _c(rgb) -> tuple[float, float, float]:
     return tuple(v / 255.0 for v in rgb)
 
 
-
 def _pixels(ax) -> tuple[float, float]:
     """Width and height of an axes box [pixels of the frame]."""
     pos = ax.get_position()
