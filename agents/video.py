@@ -169,7 +169,7 @@ def video_section(videos: list[dict[str, Any]], index: int, seed: int) -> str:
     fmt = Path(videos[0]["file"]).suffix.lstrip(".").upper()
     lines = ["", "## Videos", "",
              f"Episode {index} (seed {seed}), the figures' episode, as each policy flew it: the frames of "
-             "`render_mode=\"rgb_array\"` (`crane_env/envs/render.py`) at the environment's `render_fps`, in real "
+             "`render_mode=\"rgb_array\"` (`crane_env/envs/render/`) at the environment's `render_fps`, in real "
              f"time, the last frame held {HOLD_END:g} s ({fmt}).", "",
              "| policy | video | length [s] | end |", "|---|---|---:|---|"]
     for v in videos:

@@ -514,34 +514,40 @@ def returns_of(S, dt):
     return step_returns(S[:, S_OUT:S_SIZE], S[:, S_DIAG:S_OUT], S[:, S_EP:S_P], dt)
 
 
+@njit(cache=True)
+def refused(S, cfg):
+    """The return records of cranes that were not stepped (their last ones) with -1 cranes done: what
+    a step kernel returns for an action with NaN or inf (the caller raises its error)."""
+    F, B, K, _ = returns_of(S, cfg[C_DT])
+    return F, B, K, -1
+
+
 @njit(cache=True, parallel=True)
 def step_many(S, A, cfg, cap, chart, OBS, active):
     """:func:`crane_step` for every crane i with ``active[i]`` (in parallel, one row of ``S`` per crane,
     layout ``S_*``), then :func:`step_returns` of every crane (in the same call: one dispatch from
-    Python per step).
-
-    An action with NaN or inf steps no crane: the returned number of cranes done is then -1 (the
-    caller raises its error; nothing has changed)."""
+    Python per step). An action with NaN or inf steps no crane (:func:`refused`)."""
     if not finite_actions(A):
-        F, B, K, _ = returns_of(S, cfg[C_DT])
-        return F, B, K, -1
+        return refused(S, cfg)
     for i in prange(S.shape[0]):
-        if active[i]:
-            _crane_step_row(S[i], A[i], cfg, cap, chart, OBS[i])
+        _step_if_active(S, A, cfg, cap, chart, OBS, active, i)
     return returns_of(S, cfg[C_DT])
 
 
 @njit(cache=True)
 def step_many_serial(S, A, cfg, cap, chart, OBS, active):
-    """:func:`step_many` in one thread (small batches, the single environment: no thread pool to
-    wake; same results)."""
+    """:func:`step_many` in one thread (small batches: no thread pool to wake; same results)."""
     if not finite_actions(A):
-        F, B, K, _ = returns_of(S, cfg[C_DT])
-        return F, B, K, -1
+        return refused(S, cfg)
     for i in range(S.shape[0]):
-        if active[i]:
-            _crane_step_row(S[i], A[i], cfg, cap, chart, OBS[i])
+        _step_if_active(S, A, cfg, cap, chart, OBS, active, i)
     return returns_of(S, cfg[C_DT])
+
+
+@njit(cache=True, inline="always")
+def _step_if_active(S, A, cfg, cap, chart, OBS, active, i):
+    if active[i]:
+        _crane_step_row(S[i], A[i], cfg, cap, chart, OBS[i])
 
 
 # ------------------------------------------------------------------------------------------------
@@ -669,8 +675,7 @@ def step_many_blocks(S, A, cfg, cap, chart, OBS, active, scratch):
     substep count (:func:`blocks_of`; structure of arrays, vectorised by the compiler), the blocks in
     parallel: the same results to the last bit. ``scratch``: :func:`make_block_scratch`."""
     if not finite_actions(A):
-        F, B, K, _ = returns_of(S, cfg[C_DT])
-        return F, B, K, -1
+        return refused(S, cfg)
     order, starts = blocks_of(S, active)
     n_blocks = starts.shape[0] - 1
     # the blocks come by substep count, and prange hands each thread a contiguous range: dealt out

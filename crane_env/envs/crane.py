@@ -141,7 +141,9 @@ class TruckCraneEnv(gym.Env):
     ``render_mode``: ``"rgb_array"`` (720 x 1280 x 3 uint8 frames: top view of the support base with
     the tipping lines and the centre of pressure, side view of the boom plane, gauges of support
     forces, ground deflections, xi4 and the LMI; :mod:`crane_env.envs.render`) or ``"human"`` (the
-    same picture in a matplotlib window paced to ``render_fps``; needs a display).
+    same picture in a matplotlib window paced to ``render_fps``; needs a display, else refuses in one
+    line at the first ``reset``: on a headless machine run Gymnasium's checker as
+    ``check_env(env.unwrapped, skip_render_check=True)``, README "Checking on a headless machine").
     ``observation_noise`` (default 0): sensor noise, the standard deviation of Gaussian noise added to
     every returned observation (in observation units, i.e. of the scaled entries: 0.02 on ``xi0`` is
     0.1 mm), one number for all entries, one per entry, or a dict of entry names of the table above to
@@ -217,12 +219,13 @@ class TruckCraneEnv(gym.Env):
             if self._renderer is None:
                 from .render import CraneRenderer
 
-                self._renderer = CraneRenderer(self.setup)
+                self._renderer = CraneRenderer(self.setup, title=None if self.spec is None else self.spec.id)
             return self._renderer.frame(*state)
         if self._viewer is None:
             from .render import HumanViewer
 
-            self._viewer = HumanViewer(self.setup, self.metadata["render_fps"])
+            self._viewer = HumanViewer(self.setup, self.metadata["render_fps"],
+                                       title=None if self.spec is None else self.spec.id)
         self._viewer.show(*state)
         return None
 

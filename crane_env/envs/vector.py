@@ -214,7 +214,7 @@ class TruckCraneVectorEnv(VectorEnv):
         if self._renderer is None:
             from .render import CraneRenderer
 
-            self._renderer = CraneRenderer(self.setup)
+            self._renderer = CraneRenderer(self.setup, title=None if self.spec is None else self.spec.id)
         r = self._renderer
         return tuple(r.frame(*self.engine.row(i)) for i in range(min(self.render_envs, self.num_envs)))
 
