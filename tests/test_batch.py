@@ -140,8 +140,8 @@ def _lanes_block() -> tuple[np.ndarray, int, float]:
     from crane_env.physics.equations import P_CP
 
     env = gym.make_vec("TruckCrane/Slew-v0", num_envs=BT.BLOCK, vectorization_mode="vector_entry_point")
-    S = env.unwrapped._S
     env.reset(seed=7)
+    S = env.unwrapped.engine.S
     n_sub = int(S[:, C.S_EP + C.EP_NSUB].max())
     rng = np.random.default_rng(4)
     bw = BT.make_block_work(1)[0]
