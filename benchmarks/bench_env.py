@@ -10,23 +10,25 @@ through ``gymnasium.make`` and ``CartPole-v1`` batched
 numpy arithmetic over all 1,024 poles). A figure on its own says as much about the machine and its
 load as about the code; the ratio to an anchor measured beside it says mostly about the code.
 
-``python benchmarks/bench_env.py --json`` prints one JSON object:
+``python benchmarks/bench_env.py --json`` prints one JSON object (``--out [PATH]`` appends the
+run's record, these figures with the host and date, to ``benchmarks/results/bench_env.json`` or
+PATH; ``benchmarks/_results.py`` describes the format):
 
 * ``env_steps_per_s``, ``vec_env_steps_per_s``: medians over the rounds (``*_trials``: every round);
 * ``pendulum_steps_per_s``, ``cartpole_vec_steps_per_s``: the anchors' medians;
 * ``env_ratio_to_pendulum``, ``vec_ratio_to_cartpole``: medians of the per-round ratios (each
-  crane figure over the anchor measured right after it);
+  crane figure over the anchor measured right after it; ``*_trials``: every round's);
 * ``sim_seconds_per_s``, ``vec_sim_seconds_per_s``: simulated crane time per wall-clock second
   (environment steps times the 0.1 s control period);
 * ``rhs_evals_per_s``, ``vec_rhs_evals_per_s``: evaluations of the equations of motion per
   second (4 RK4 stages times each stepped crane's substeps per period, counted per step).
 
 ``--compare-cranes`` adds, in the same rounds right after the batched crane, the same batch stepped
-crane by crane (the kernel before issue 12's blocks: ``TruckCraneVectorEnv._block_scratch = None``,
-the same episodes and the same results bit for bit): ``vec_cranes_env_steps_per_s``,
+crane by crane (the kernel the blocks of cranes replaced: ``TruckCraneVectorEnv._block_scratch =
+None``, the same episodes and the same results bit for bit): ``vec_cranes_env_steps_per_s``,
 ``vec_cranes_ratio_to_cartpole`` and ``vec_blocks_ratio_to_cranes`` (median of the per-round ratios).
 
-``--small-batch 1,4,16,64`` adds issue 9's measurement: milliseconds per step of the batched
+``--small-batch 1,4,16,64`` adds milliseconds per step of the batched
 environment with few cranes against the same cranes as single environments stepped one by one
 (``small_batch_ms``: medians of ``--repeats`` interleaved rounds, and ``ratio``, the median of the
 per-round ratios batched / one by one; the single environments replay the batched cranes' episodes,
@@ -40,8 +42,10 @@ import argparse
 import json
 import multiprocessing as mp
 import statistics
+import sys
 import time
 
+import _results
 import gymnasium as gym
 import numpy as np
 
@@ -151,13 +155,18 @@ def anchored(steps: int, num_envs: int, vec_steps: int, repeats: int, anchor_ste
             t["vec_cranes"].append(time_vector(one_by_one, av, vec_steps)[0])
         t["cart"].append(time_vector(poles, ac, anchor_vec_steps)[0])
     med = statistics.median
+    def ratios(num, den):
+        return [a / b for a, b in zip(t[num], t[den], strict=True)]
+
     r = {
         "env_steps_per_s": round(med(t["env"])),
         "vec_env_steps_per_s": round(med(t["vec"])),
         "pendulum_steps_per_s": round(med(t["pend"])),
         "cartpole_vec_steps_per_s": round(med(t["cart"])),
-        "env_ratio_to_pendulum": round(med(e / p for e, p in zip(t["env"], t["pend"], strict=True)), 4),
-        "vec_ratio_to_cartpole": round(med(v / c for v, c in zip(t["vec"], t["cart"], strict=True)), 5),
+        "env_ratio_to_pendulum": round(med(ratios("env", "pend")), 4),
+        "vec_ratio_to_cartpole": round(med(ratios("vec", "cart")), 5),
+        "env_ratio_to_pendulum_trials": [round(v, 4) for v in ratios("env", "pend")],
+        "vec_ratio_to_cartpole_trials": [round(v, 5) for v in ratios("vec", "cart")],
         "sim_seconds_per_s": round(med(t["env"]) * dt),
         "vec_sim_seconds_per_s": round(med(t["vec"]) * dt),
         "rhs_evals_per_s": round(med(t["rhs"])),
@@ -166,19 +175,57 @@ def anchored(steps: int, num_envs: int, vec_steps: int, repeats: int, anchor_ste
         "num_envs": num_envs,
     }
     for key, name in (("env", "env_steps_per_s"), ("vec", "vec_env_steps_per_s"),
-                      ("pend", "pendulum_steps_per_s"), ("cart", "cartpole_vec_steps_per_s")):
+                      ("pend", "pendulum_steps_per_s"), ("cart", "cartpole_vec_steps_per_s"),
+                      ("rhs", "rhs_evals_per_s"), ("vec_rhs", "vec_rhs_evals_per_s")):
         r[name + "_trials"] = [round(v) for v in t[key]]
     if one_by_one is not None:
         r["vec_cranes_env_steps_per_s"] = round(med(t["vec_cranes"]))
         r["vec_cranes_env_steps_per_s_trials"] = [round(v) for v in t["vec_cranes"]]
         r["vec_cranes_ratio_to_cartpole"] = round(
             med(v / c for v, c in zip(t["vec_cranes"], t["cart"], strict=True)), 5)
-        r["vec_blocks_ratio_to_cranes"] = round(
-            med(v / c for v, c in zip(t["vec"], t["vec_cranes"], strict=True)), 3)
+        r["vec_blocks_ratio_to_cranes"] = round(med(ratios("vec", "vec_cranes")), 3)
+        r["vec_blocks_ratio_to_cranes_trials"] = [round(v, 3) for v in ratios("vec", "vec_cranes")]
         one_by_one.close()
     for e in (crane1, pend, cranes, poles):
         e.close()
     return r
+
+
+def to_record(r: dict) -> tuple[dict, dict, dict]:
+    """(figures, anchors, ratios) of :func:`anchored`'s output, as ``_results`` records them."""
+    S = _results.summary
+    n = f"{r['num_envs']:,}"
+    figures = {
+        "env_steps_per_s": S(r["env_steps_per_s_trials"], f"`env.step` calls per second, `{ENV_ID}` "
+                             "(`gymnasium.make`)", "1/s"),
+        "vec_env_steps_per_s": S(r["vec_env_steps_per_s_trials"],
+                                 f"environment steps per second, batched environment, {n} cranes", "1/s"),
+        "rhs_evals_per_s": S(r["rhs_evals_per_s_trials"],
+                             "evaluations of the equations of motion per second, single environment", "1/s"),
+        "vec_rhs_evals_per_s": S(r["vec_rhs_evals_per_s_trials"], "evaluations of the equations of motion per "
+                                 f"second, batched environment, {n} cranes", "1/s"),
+    }
+    anchors = {
+        "pendulum_steps_per_s": S(r["pendulum_steps_per_s_trials"],
+                                  "`Pendulum-v1` `env.step` calls per second (`gymnasium.make`)", "1/s"),
+        "cartpole_vec_steps_per_s": S(r["cartpole_vec_steps_per_s_trials"], f"`CartPole-v1` batched, {n} poles "
+                                      "(`vector_entry_point`), environment steps per second", "1/s"),
+    }
+    R = _results.ratio
+    ratios = {
+        "env_ratio_to_pendulum": R(r["env_steps_per_s_trials"], r["pendulum_steps_per_s_trials"],
+                                   "env_steps_per_s", "pendulum_steps_per_s", "`env.step` per `Pendulum-v1` step"),
+        "vec_ratio_to_cartpole": R(r["vec_env_steps_per_s_trials"], r["cartpole_vec_steps_per_s_trials"],
+                                   "vec_env_steps_per_s", "cartpole_vec_steps_per_s",
+                                   "batched crane steps per batched `CartPole-v1` step"),
+    }
+    if "vec_cranes_env_steps_per_s_trials" in r:
+        anchors["vec_cranes_env_steps_per_s"] = S(r["vec_cranes_env_steps_per_s_trials"], "the same batch "
+                                                  "stepped crane by crane, environment steps per second", "1/s")
+        ratios["vec_blocks_ratio_to_cranes"] = R(r["vec_env_steps_per_s_trials"],
+                                                 r["vec_cranes_env_steps_per_s_trials"], "vec_env_steps_per_s",
+                                                 "vec_cranes_env_steps_per_s", "blocks of cranes over crane by crane")
+    return figures, anchors, ratios
 
 
 def _busy(stop) -> None:
@@ -266,16 +313,19 @@ def main(argv=None) -> None:
     ap.add_argument("--anchor-steps", type=int, default=20000, help="Pendulum-v1 env.step calls per round")
     ap.add_argument("--anchor-vec-steps", type=int, default=2000, help="CartPole-v1 batched steps per round")
     ap.add_argument("--compare-cranes", action="store_true", help="also time the batch stepped crane by crane "
-                    "(the kernel before issue 12's blocks) in the same rounds")
+                    "(the kernel the blocks of cranes replaced) in the same rounds")
     ap.add_argument("--small-batch", default="", help="comma-separated crane counts, e.g. 1,4,16,64: batched "
-                    "against one by one (issue 9)")
+                    "against one by one")
     ap.add_argument("--small-steps", type=int, default=400, help="crane periods per small-batch round "
                     "(divided by the batch size: 400 steps of 1 crane, 25 of 16)")
     ap.add_argument("--contend", action="store_true", help="small batches beside a process keeping one core busy")
+    _results.add_out_argument(ap, "bench_env")
     args = ap.parse_args(argv)
     for name in ("steps", "num_envs", "vec_steps", "repeats", "anchor_steps", "anchor_vec_steps"):
         if getattr(args, name) < 1:
             ap.error(f"--{name.replace('_', '-')} must be >= 1")
+    _results.check_out(ap, args.out)
+    run = _results.Run("bench_env", sys.argv[1:] if argv is None else argv)
     result = anchored(args.steps, args.num_envs, args.vec_steps, args.repeats, args.anchor_steps,
                       args.anchor_vec_steps, args.compare_cranes)
     if args.small_batch:
@@ -287,6 +337,8 @@ def main(argv=None) -> None:
             ap.error(f"--small-batch crane counts must be >= 1, got {args.small_batch!r}")
         result["small_batch_ms"] = small_batch(sizes, args.small_steps, args.repeats, args.contend)
         result["small_batch_contended"] = bool(args.contend)
+    if args.out is not None:
+        _results.append(args.out, run.record(*to_record(result), details=result))
     if args.json:
         print(json.dumps(result))
     else:

@@ -1,8 +1,10 @@
 """Speed and accuracy of the fixed-step integrator (the environments' path).
 
-    python benchmarks/bench_model.py --json
+    python benchmarks/bench_model.py --json [--out [PATH]]
 
-prints ``{"steps_per_s": ..., "max_rel_error": ...}`` and more detail:
+prints ``{"steps_per_s": ..., "max_rel_error": ...}`` and more detail (``--out``: the run's record,
+these figures with the host and date, appended to ``benchmarks/results/bench_model.json`` or PATH;
+``benchmarks/_results.py`` describes the format):
 
 * ``steps_per_s``: 0.1 s control periods per second that one crane advances with
   ``integrators.step_period`` called from Python once per period (as an environment does), median
@@ -13,7 +15,7 @@ prints ``{"steps_per_s": ..., "max_rel_error": ...}`` and more detail:
   Gymnasium's ``Pendulum-v1`` (``env.unwrapped.step``, no wrappers: one Python call of a few numpy
   scalar operations, as ``step_period`` is one Python call), timed right after each trial in the
   same process (``pendulum_steps_per_s``). The absolute figures depend on the machine and its load;
-  the ratio mostly on the code.
+  the ratio mostly on the code. ``*_trials``: every trial's figure.
 * ``max_rel_error``: over every paper case (``cases.paper_cases()``), the largest of
   ``max |xi - xi_ref| / max |xi_ref|`` for each of xi0..xi3 and xi4, the reference being
   ``solve_ivp`` (DOP853, rtol 1e-10).
@@ -29,6 +31,7 @@ import statistics
 import sys
 import time
 
+import _results
 import numpy as np
 
 
@@ -38,9 +41,11 @@ def parse_args(argv=None):
     p.add_argument("--periods", type=int, default=5000, help="control periods per timing trial")
     p.add_argument("--repeats", type=int, default=7, help="timing trials (the median is reported)")
     p.add_argument("--skip-accuracy", action="store_true", help="time only, no reference runs")
+    _results.add_out_argument(p, "bench_model")
     a = p.parse_args(argv)
     if a.periods < 10 or a.repeats < 1:
         p.error("--periods must be >= 10 and --repeats >= 1")
+    _results.check_out(p, a.out)
     return a
 
 
@@ -86,10 +91,32 @@ def time_step_period(periods: int, repeats: int) -> dict:
     rates = rates[1:]
     pend_rates = pend_rates[1:]
     med = statistics.median(rates)
+    ratios = [r / p for r, p in zip(rates, pend_rates, strict=True)]
     return {"steps_per_s": med, "steps_per_s_trials": rates, "substep_s": h,
             "substeps_per_period": n_sub, "rhs_evals_per_s": med * 4 * n_sub, "sim_seconds_per_s": med * dt,
-            "pendulum_steps_per_s": statistics.median(pend_rates),
-            "ratio_to_pendulum": statistics.median(r / p for r, p in zip(rates, pend_rates, strict=True))}
+            "pendulum_steps_per_s": statistics.median(pend_rates), "pendulum_steps_per_s_trials": pend_rates,
+            "ratio_to_pendulum": statistics.median(ratios), "ratio_to_pendulum_trials": ratios}
+
+
+def to_record(out: dict) -> tuple[dict, dict, dict]:
+    """(figures, anchors, ratios) of a run's output, as ``_results`` records them."""
+    S = _results.summary
+    n_rhs = 4 * out["substeps_per_period"]
+    figures = {
+        "steps_per_s": S(out["steps_per_s_trials"], "0.1 s control periods per second, one crane "
+                         "(`step_period` called from Python)", "1/s"),
+        "rhs_evals_per_s": S([r * n_rhs for r in out["steps_per_s_trials"]],
+                             "evaluations of the equations of motion per second, one crane", "1/s"),
+    }
+    if "max_rel_error" in out:
+        figures["max_rel_error"] = S([out["max_rel_error"]], "max relative error against `solve_ivp` "
+                                     "(DOP853, rtol 1e-10) over the paper cases", "rel")
+    anchors = {"pendulum_steps_per_s": S(out["pendulum_steps_per_s_trials"],
+                                         "`Pendulum-v1` `env.unwrapped.step` calls per second", "1/s")}
+    ratios = {"ratio_to_pendulum": _results.ratio(out["steps_per_s_trials"], out["pendulum_steps_per_s_trials"],
+                                                  "steps_per_s", "pendulum_steps_per_s",
+                                                  "control periods per `Pendulum-v1` step")}
+    return figures, anchors, ratios
 
 
 def accuracy(progress: bool) -> dict:
@@ -119,9 +146,12 @@ def accuracy(progress: bool) -> dict:
 
 def main(argv=None) -> int:
     args = parse_args(argv)
+    run = _results.Run("bench_model", sys.argv[1:] if argv is None else argv)
     out = time_step_period(args.periods, args.repeats)
     if not args.skip_accuracy:
         out.update(accuracy(progress=not args.json or sys.stderr.isatty()))
+    if args.out is not None:
+        _results.append(args.out, run.record(*to_record(out), details=out))
     if args.json:
         print(json.dumps(out))
     else:

@@ -18,11 +18,19 @@ compare), ``--repeats`` of each, on a shared machine: the figures are medians wi
   below ``1 / render_fps``. Needs a display: ``$DISPLAY``, else ``--xvfb`` starts an ``Xvfb``
   (Debian package ``xvfb``) of its own for the run; without one the human figures are ``null``
   (``human_skipped`` says why). The backend is TkAgg when tkinter is there (``human_backend``).
+* The anchor, timed in the same rounds: a plain matplotlib figure of the frame's size (Agg, two
+  axes with ticks, :data:`ANCHOR_LINES` lines and :data:`ANCHOR_TEXTS` texts changed every frame)
+  drawn whole and its RGB copied out, as a first matplotlib renderer would, :data:`ANCHOR_FRAMES`
+  frames per round (``anchor_s_per_frame``, median); ``rgb_array_ratio_to_anchor``: the median of
+  the per-round ratios of the two (below 1: the environment's frame costs less than that plain
+  redraw).
 * ``--compare PATH``: another ``render.py`` (e.g. ``git show REV:crane_env/envs/render.py >
   old.py``) timed the same way in the same rounds (``compare_rgb_array_s_per_frame``,
   ``compare_rgb_array_cpu_s_per_frame``, ``compare_runs``) for a before/after in one process.
 
-``python benchmarks/bench_render.py --json [--xvfb] [--compare old.py]`` prints one JSON line.
+``python benchmarks/bench_render.py --json [--xvfb] [--compare old.py]`` prints one JSON line;
+``--out [PATH]`` appends the run's record, these figures with the host and date, to
+``benchmarks/results/bench_render.json`` or PATH (``benchmarks/_results.py`` describes the format).
 """
 
 from __future__ import annotations
@@ -42,8 +50,14 @@ import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
+import _results  # noqa: E402  (benchmarks/, the script's folder)
+
 ENV_ID = "TruckCrane/Slew-v0"
 POLICY = "max-rate"
+FRAME_SHAPE = (720, 1280, 3)
+ANCHOR_LINES = 12
+ANCHOR_TEXTS = 25
+ANCHOR_FRAMES = 10
 
 
 def _load_renderer_module(path: str):
@@ -99,7 +113,7 @@ def rgb_round(frames: int, seed: int, renderer_module=None) -> tuple[float, floa
         t0, c0 = time.perf_counter(), time.process_time()
         frame = env.render()
         t1, c1 = time.perf_counter(), time.process_time()
-        assert frame.shape == (720, 1280, 3) and frame.dtype == np.uint8
+        assert frame.shape == FRAME_SHAPE and frame.dtype == np.uint8
         if k == 0:
             first = t1 - t0
         else:
@@ -107,6 +121,58 @@ def rgb_round(frames: int, seed: int, renderer_module=None) -> tuple[float, floa
             cpu.append(c1 - c0)
     env.close()
     return statistics.median(wall), statistics.median(cpu), first
+
+
+def anchor_round(frames: int, seed: int) -> float:
+    """Median wall s per frame of the anchor: a plain matplotlib figure of the frame's size, its
+    lines and texts changed, drawn whole and copied out, ``frames`` times (after one warm-up)."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    h, w, _ = FRAME_SHAPE
+    fig = Figure(figsize=(w / 100, h / 100), dpi=100)
+    canvas = FigureCanvasAgg(fig)
+    left, right = fig.subplots(1, 2)
+    x = np.linspace(0.0, 1.0, 60)
+    lines = [left.plot(x, x * k)[0] for k in range(ANCHOR_LINES)]
+    left.set_ylim(-1.0, ANCHOR_LINES)
+    texts = [right.text(0.02, (k + 0.5) / ANCHOR_TEXTS, "", transform=right.transAxes, fontsize=9)
+             for k in range(ANCHOR_TEXTS)]
+    rng = np.random.default_rng(seed)
+    times = []
+    for k in range(frames + 1):
+        for i, line in enumerate(lines):
+            line.set_ydata(x * i + 0.3 * np.sin(6.0 * x + 0.1 * k))
+        for i, text in enumerate(texts):
+            text.set_text(f"support {i}: {rng.uniform(-200.0, 200.0):8.1f} kN, {rng.uniform(0, 30):5.2f} mm")
+        t0 = time.perf_counter()
+        canvas.draw()
+        frame = np.asarray(canvas.buffer_rgba())[..., :3].copy()
+        t1 = time.perf_counter()
+        assert frame.shape == FRAME_SHAPE
+        if k:
+            times.append(t1 - t0)
+    return statistics.median(times)
+
+
+def to_record(result: dict) -> tuple[dict, dict, dict]:
+    """(figures, anchors, ratios) of a run's output, as ``_results`` records them."""
+    S = _results.summary
+    figures = {"rgb_array_s_per_frame": S(result["rgb_array_runs"], "`render_mode=\"rgb_array\"`, "
+                                          "`env.render()` wall time per frame", "s"),
+               "rgb_array_cpu_s_per_frame": S(result["rgb_array_cpu_runs"], "`render_mode=\"rgb_array\"`, "
+                                              "`env.render()` CPU time per frame", "s")}
+    if result["human_period_runs"]:
+        figures["human_period_s"] = S(result["human_period_runs"], "`render_mode=\"human\"`, period between "
+                                      f"frames (target {1 / result['render_fps']:.2f})", "s")
+        figures["human_busy_s"] = S(result["human_busy_runs"], "`render_mode=\"human\"`, busy time per frame",
+                                    "s")
+    anchors = {"anchor_s_per_frame": S(result["anchor_runs"], "plain matplotlib figure of the frame's size "
+                                       "drawn whole (Agg), wall time per frame", "s")}
+    ratios = {"rgb_array_ratio_to_anchor": _results.ratio(result["rgb_array_runs"], result["anchor_runs"],
+                                                          "rgb_array_s_per_frame", "anchor_s_per_frame",
+                                                          "frame time over the plain matplotlib redraw's")}
+    return figures, anchors, ratios
 
 
 def human_round(frames: int, seed: int) -> tuple[float, float]:
@@ -133,11 +199,14 @@ def main(argv=None) -> None:
     ap.add_argument("--xvfb", action="store_true", help="start an Xvfb for the human rounds if $DISPLAY is unset")
     ap.add_argument("--no-human", action="store_true", help="rgb_array only")
     ap.add_argument("--compare", default=None, help="another render.py timed in the same rounds")
+    _results.add_out_argument(ap, "bench_render")
     args = ap.parse_args(argv)
     if args.repeats < 1 or args.frames < 2:
         ap.error(f"--repeats {args.repeats} --frames {args.frames}: need >= 1 rounds and >= 2 frames")
     if args.compare is not None and not Path(args.compare).is_file():
         ap.error(f"--compare {args.compare}: no such file")
+    _results.check_out(ap, args.out)
+    run = _results.Run("bench_render", sys.argv[1:] if argv is None else argv)
 
     xvfb, human_skipped, backend = None, None, None
     if args.no_human:
@@ -162,7 +231,8 @@ def main(argv=None) -> None:
     import crane_env  # noqa: F401  (registers the ids; compiles or loads the kernels)
 
     compare = _load_renderer_module(args.compare) if args.compare else None
-    runs = {"rgb": [], "cpu": [], "first": [], "period": [], "busy": [], "compare": [], "compare_cpu": []}
+    runs = {"rgb": [], "cpu": [], "first": [], "period": [], "busy": [], "compare": [], "compare_cpu": [],
+            "anchor": []}
     try:
         from tqdm import tqdm
 
@@ -172,6 +242,7 @@ def main(argv=None) -> None:
             runs["rgb"].append(round(wall, 5))
             runs["cpu"].append(round(cpu, 5))
             runs["first"].append(round(first, 3))
+            runs["anchor"].append(round(anchor_round(min(args.frames, ANCHOR_FRAMES), seed=r), 5))
             if human_skipped is None:
                 period, busy = human_round(args.frames, seed=r)
                 runs["period"].append(round(period, 5))
@@ -191,7 +262,9 @@ def main(argv=None) -> None:
         "env": ENV_ID, "policy": POLICY, "repeats": args.repeats, "frames": args.frames, "render_fps": fps,
         "matplotlib": matplotlib.__version__,
         "rgb_array_s_per_frame": med(runs["rgb"]), "rgb_array_cpu_s_per_frame": med(runs["cpu"]),
-        "rgb_array_runs": runs["rgb"], "first_frame_s": med(runs["first"]),
+        "rgb_array_runs": runs["rgb"], "rgb_array_cpu_runs": runs["cpu"], "first_frame_s": med(runs["first"]),
+        "anchor_s_per_frame": med(runs["anchor"]), "anchor_runs": runs["anchor"],
+        "rgb_array_ratio_to_anchor": round(med(a / b for a, b in zip(runs["rgb"], runs["anchor"], strict=True)), 4),
         "human_backend": backend, "human_skipped": human_skipped,
         "human_period_s": med(runs["period"]) if runs["period"] else None,
         "human_busy_s": med(runs["busy"]) if runs["busy"] else None,
@@ -201,10 +274,14 @@ def main(argv=None) -> None:
     if compare is not None:
         result.update(compare=args.compare, compare_rgb_array_s_per_frame=med(runs["compare"]),
                       compare_rgb_array_cpu_s_per_frame=med(runs["compare_cpu"]), compare_runs=runs["compare"])
+    if args.out is not None:
+        _results.append(args.out, run.record(*to_record(result), details=result))
     if not args.json:
         lo, hi = min(runs["rgb"]), max(runs["rgb"])
         print(f"rgb_array: median {result['rgb_array_s_per_frame']:.3f} s/frame (rounds {lo:.3f}-{hi:.3f}), "
-              f"CPU {result['rgb_array_cpu_s_per_frame']:.3f} s; first frame {result['first_frame_s']:.2f} s")
+              f"CPU {result['rgb_array_cpu_s_per_frame']:.3f} s; first frame {result['first_frame_s']:.2f} s; "
+              f"{result['rgb_array_ratio_to_anchor']:.2f} x a plain matplotlib redraw "
+              f"({result['anchor_s_per_frame']:.3f} s/frame)")
         if runs["period"]:
             print(f"human ({backend}): period {result['human_period_s']:.3f} s (target {1 / fps:.3f}), "
                   f"busy {result['human_busy_s']:.3f} s")

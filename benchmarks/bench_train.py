@@ -6,10 +6,19 @@ The model is built exactly as ``train.py`` builds it (``agents.runs.build_config
 ``make_vec_env``, ``wrap_normalize``, ``algo_kwargs``, ``policy_kwargs``: the config's 64 batched
 cranes, VecNormalize, gSDE, torch on ``--threads`` CPU threads), without the behaviour cloning,
 the checkpoints and the periodic evaluation (which are not the training loop's throughput). One
-rollout and update warm up; then ``--rollouts`` rollouts and updates are timed, with a timer
-around the crane batch's ``step`` (below VecNormalize) and callbacks at the rollout's start and end.
+rollout and update warm up; then ``--repeats`` rounds each time ``--rollouts`` rollouts and updates,
+with a timer around the crane batch's ``step`` (below VecNormalize) and callbacks at the rollout's
+start and end.
 
-Prints one JSON object:
+The anchor, timed in the same rounds right after the crane: the same algorithm, hyperparameters,
+policy network and normalisation on Gymnasium's ``Pendulum-v1``, as many environments in SB3's
+``DummyVecEnv`` (``anchor_env_steps_per_s``): what the host gives torch and Stable-Baselines3 at
+this config. ``ratio_to_anchor``: the median of the per-round ratios of the crane's end-to-end
+steps per second to the anchor's.
+
+Prints one JSON object (medians over the rounds; ``*_trials``: every round's; ``--out [PATH]``
+appends the run's record, these figures with the host and date, to
+``benchmarks/results/bench_train.json`` or PATH, ``benchmarks/_results.py``):
 
 * ``env_steps_per_s``: environment steps per second of wall-clock training (rollouts and updates);
 * ``rollout_env_steps_per_s``: the same over the rollout phase only (environment plus the policy's
@@ -26,27 +35,34 @@ from __future__ import annotations
 
 import argparse
 import json
+import statistics
 import sys
 import time
+
+import _results
 
 
 def parse_args(argv=None):
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--json", action="store_true", help="print one JSON object on stdout")
     p.add_argument("--env", default="TruckCrane/Slew-v0")
-    p.add_argument("--rollouts", type=int, default=4, help="timed rollouts and updates (default %(default)s)")
+    p.add_argument("--rollouts", type=int, default=2, help="timed rollouts and updates per round (default %(default)s)")
+    p.add_argument("--repeats", type=int, default=3, help="rounds of crane and anchor (default %(default)s)")
     p.add_argument("--threads", type=int, default=2, help="torch CPU threads, as train.py (default %(default)s)")
     p.add_argument("--seed", type=int, default=0)
+    _results.add_out_argument(p, "bench_train")
     a = p.parse_args(argv)
-    if a.rollouts < 1 or a.threads < 1:
-        p.error("--rollouts and --threads must be >= 1")
+    if a.rollouts < 1 or a.repeats < 1 or a.threads < 1:
+        p.error("--rollouts, --repeats and --threads must be >= 1")
+    _results.check_out(p, a.out)
     return a
 
 
-def measure(env_id: str, rollouts: int, threads: int, seed: int) -> dict:
+def measure(env_id: str, rollouts: int, threads: int, seed: int, repeats: int = 1) -> dict:
+    import gymnasium as gym
     import torch
     from stable_baselines3.common.callbacks import BaseCallback
-    from stable_baselines3.common.vec_env import VecEnvWrapper
+    from stable_baselines3.common.vec_env import DummyVecEnv, VecEnvWrapper, VecMonitor
 
     from agents import runs
 
@@ -89,51 +105,106 @@ def measure(env_id: str, rollouts: int, threads: int, seed: int) -> dict:
     cfg = runs.build_config(env_id, "ppo", seed=seed, eval_freq=0, threads=threads)
     n_steps = int(cfg.algo_kwargs.get("n_steps", 2048))
     per_rollout = n_steps * cfg.n_envs
-    timed = TimedVecEnv(runs.make_vec_env(cfg, cfg.n_envs, cfg.seed))
-    venv = runs.wrap_normalize(timed, cfg, training=True)
     cls = runs.algo_class(cfg.algo)
-    model = cls(cfg.policy, venv, seed=cfg.seed, device="cpu", policy_kwargs=runs.policy_kwargs(cfg), verbose=0,
-                **runs.algo_kwargs(cfg))
-    model.learn(total_timesteps=per_rollout)  # warm-up: one rollout and one update
-    timed.seconds, timed.steps = 0.0, 0
-    timer = RolloutTimer()
-    t0 = time.perf_counter()
-    model.learn(total_timesteps=rollouts * per_rollout, callback=timer, reset_num_timesteps=False)
-    wall = time.perf_counter() - t0
-    venv.close()
-    steps = timed.steps
-    learn_s = wall - timer.seconds
+
+    def model_on(base):
+        timed = TimedVecEnv(base)
+        venv = runs.wrap_normalize(timed, cfg, training=True)
+        model = cls(cfg.policy, venv, seed=cfg.seed, device="cpu", policy_kwargs=runs.policy_kwargs(cfg),
+                    verbose=0, **runs.algo_kwargs(cfg))
+        model.learn(total_timesteps=per_rollout)  # warm-up: one rollout and one update
+        return model, timed, venv
+
+    def timed_round(model, timed) -> dict:
+        timed.seconds, timed.steps = 0.0, 0
+        timer = RolloutTimer()
+        t0 = time.perf_counter()
+        model.learn(total_timesteps=rollouts * per_rollout, callback=timer, reset_num_timesteps=False)
+        wall = time.perf_counter() - t0
+        return {"wall": wall, "rollout": timer.seconds, "env": timed.seconds, "steps": timed.steps}
+
+    crane = model_on(runs.make_vec_env(cfg, cfg.n_envs, cfg.seed))
+    pendulums = DummyVecEnv([lambda: gym.make("Pendulum-v1") for _ in range(cfg.n_envs)])
+    pendulums.seed(cfg.seed)
+    anchor = model_on(VecMonitor(pendulums))
+    rounds, anchor_rounds = [], []
+    for _ in range(repeats):
+        rounds.append(timed_round(*crane[:2]))
+        anchor_rounds.append(timed_round(*anchor[:2]))
+    crane[2].close()
+    anchor[2].close()
     n_epochs = int(cfg.algo_kwargs.get("n_epochs", 10))
     batch = int(cfg.algo_kwargs.get("batch_size", 64))
     samples = rollouts * n_epochs * per_rollout
     grad_steps = rollouts * n_epochs * -(-per_rollout // batch)
-    return {
-        "env_steps_per_s": round(steps / wall),
-        "rollout_env_steps_per_s": round(steps / timer.seconds),
-        "env_only_steps_per_s": round(steps / timed.seconds),
-        "learner_samples_per_s": round(samples / learn_s),
-        "learner_steps_per_s": round(grad_steps / learn_s, 2),
-        "env_share": round(timed.seconds / wall, 3),
-        "rollout_share": round(timer.seconds / wall, 3),
-        "timed_env_steps": steps,
-        "wall_s": round(wall, 2),
+    trials = {
+        "env_steps_per_s": [r["steps"] / r["wall"] for r in rounds],
+        "rollout_env_steps_per_s": [r["steps"] / r["rollout"] for r in rounds],
+        "env_only_steps_per_s": [r["steps"] / r["env"] for r in rounds],
+        "learner_samples_per_s": [samples / (r["wall"] - r["rollout"]) for r in rounds],
+        "learner_steps_per_s": [grad_steps / (r["wall"] - r["rollout"]) for r in rounds],
+        "env_share": [r["env"] / r["wall"] for r in rounds],
+        "rollout_share": [r["rollout"] / r["wall"] for r in rounds],
+        "anchor_env_steps_per_s": [r["steps"] / r["wall"] for r in anchor_rounds],
+    }
+    trials["ratio_to_anchor"] = [c / a for c, a in zip(trials["env_steps_per_s"], trials["anchor_env_steps_per_s"],
+                                                        strict=True)]
+    digits = {"learner_steps_per_s": 2, "env_share": 3, "rollout_share": 3, "ratio_to_anchor": 3}
+    out = {}
+    for key, values in trials.items():
+        d = digits.get(key)
+        out[key] = round(statistics.median(values), d)
+        out[key + "_trials"] = [round(v, d) for v in values]
+    out.update({
+        "timed_env_steps": rounds[0]["steps"],
+        "wall_s": round(sum(r["wall"] for r in rounds), 2),
+        "anchor": f"Pendulum-v1 x {cfg.n_envs}, DummyVecEnv",
+        "rollouts": rollouts,
+        "repeats": repeats,
         "n_envs": cfg.n_envs,
         "n_steps": n_steps,
         "threads": threads,
         "config": cfg.hyperparams_source,
+    })
+    return out
+
+
+def to_record(out: dict) -> tuple[dict, dict, dict]:
+    """(figures, anchors, ratios) of a run's output, as ``_results`` records them."""
+    S = _results.summary
+    t = {k.removesuffix("_trials"): v for k, v in out.items() if k.endswith("_trials")}
+    n = out["n_envs"]
+    figures = {
+        "env_steps_per_s": S(t["env_steps_per_s"], f"PPO training, default config ({n} cranes), environment "
+                             "steps per second end to end", "1/s"),
+        "rollout_env_steps_per_s": S(t["rollout_env_steps_per_s"], "the same over the rollouts only "
+                                     "(environment and policy)", "1/s"),
+        "env_only_steps_per_s": S(t["env_only_steps_per_s"], "the same inside the crane batch's `step`", "1/s"),
+        "learner_samples_per_s": S(t["learner_samples_per_s"], "PPO update, samples per second", "1/s"),
+        "learner_steps_per_s": S(t["learner_steps_per_s"], "PPO update, gradient steps per second", "1/s"),
+        "env_share": S(t["env_share"], "share of the training time inside the environment", "share"),
+        "rollout_share": S(t["rollout_share"], "share of the training time in the rollouts", "share"),
     }
+    anchors = {"anchor_env_steps_per_s": S(t["anchor_env_steps_per_s"], f"the same PPO config on `Pendulum-v1` "
+                                           f"x {n} (`DummyVecEnv`), environment steps per second", "1/s")}
+    ratios = {"ratio_to_anchor": _results.ratio(t["env_steps_per_s"], t["anchor_env_steps_per_s"], "env_steps_per_s",
+                                                "anchor_env_steps_per_s", "crane training over Pendulum training")}
+    return figures, anchors, ratios
 
 
 def main(argv=None) -> int:
     args = parse_args(argv)
-    out = measure(args.env, args.rollouts, args.threads, args.seed)
+    run = _results.Run("bench_train", sys.argv[1:] if argv is None else argv)
+    out = measure(args.env, args.rollouts, args.threads, args.seed, args.repeats)
+    if args.out is not None:
+        _results.append(args.out, run.record(*to_record(out), details=out))
     if args.json:
         print(json.dumps(out))
     else:
         print(f"{args.env}, PPO default config ({out['n_envs']} cranes, n_steps {out['n_steps']}): "
-              f"{out['env_steps_per_s']:,} env steps/s end to end, {out['learner_samples_per_s']:,} "
-              f"learner samples/s ({out['learner_steps_per_s']} gradient steps/s); "
-              f"{out['env_share']:.0%} of the time in the environment")
+              f"{out['env_steps_per_s']:,} env steps/s end to end ({out['ratio_to_anchor']} x the same config on "
+              f"Pendulum-v1), {out['learner_samples_per_s']:,} learner samples/s ({out['learner_steps_per_s']} "
+              f"gradient steps/s); {out['env_share']:.0%} of the time in the environment")
         print(json.dumps(out))
     return 0
 

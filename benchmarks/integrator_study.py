@@ -1,4 +1,4 @@
-"""What a cheaper fixed-step integrator could save (issue 12): accuracy and stability at equal cost.
+"""What a cheaper fixed-step integrator could save: accuracy and stability at equal cost.
 
     python benchmarks/integrator_study.py [--out results/integrator_study] [--json]
 
