@@ -63,9 +63,13 @@ slew-safe: venv
 paper: venv
 	$(PY) -m crane_env.paper --out results/paper
 
+# the speed table: BENCH_RUNS runs of each benchmark (each with its own repeats and same-process
+# anchors), interleaved, appended to benchmarks/results/*.json with the host and date, then the
+# table rendered into README.md and benchmarks/results/README.md (benchmarks/README.md)
+BENCH_RUNS ?= 3
 bench: venv
-	$(PY) benchmarks/bench_model.py --json
-	$(PY) benchmarks/bench_env.py --json
+	$(PY) benchmarks/run_all.py --runs $(BENCH_RUNS)
+	$(PY) benchmarks/speed_table.py
 
 # the README's frame of a lifted support (tools/render_lifted.py: a seeded max-rate episode)
 render-png: venv
