@@ -69,6 +69,10 @@ def main(argv=None) -> int:
     session = dt.datetime.now(dt.timezone.utc).strftime("%Y%m%dT%H%M%SZ")
     env = {**os.environ, "BENCH_SESSION": session}
     steps = plan(args.runs, only, args.results)
+    load, cores = _results.load_average(), os.cpu_count() or 1
+    if load and load[0] > 0.75 * cores:
+        print(f"run_all.py: load average {load[0]:.2f} on {cores} cores: the machine is busy, the figures will be "
+              "low and noisy (the ratios to the anchors less so)", file=sys.stderr, flush=True)
     t_all = time.perf_counter()
     for i, (k, name, cmd) in enumerate(steps, 1):
         t0 = time.perf_counter()
