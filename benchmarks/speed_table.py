@@ -96,6 +96,7 @@ def significant(v: float, digits: int = 3) -> str:
     """``v`` to ``digits`` significant digits, thousands separated, no exponent."""
     if v == 0 or not math.isfinite(v):
         return str(v)
+    v = float(f"{v:.{digits - 1}e}")  # rounded first: 0.0996 to two digits is 0.10, not 0.100
     places = digits - 1 - math.floor(math.log10(abs(v)))
     if places <= 0:
         return f"{round(v, places):,.0f}"
@@ -115,16 +116,15 @@ def value(v: float, unit: str) -> str:
 
 
 def with_range(entry: dict) -> str:
+    """The median and, in brackets, the range of the runs' medians (a unit written once per number
+    and range: ``0.034 s (0.021-0.044 s)``)."""
     text = value(entry["median"], entry["unit"])
     if len(entry["runs"]) > 1 and entry["min"] != entry["max"]:
         lo, hi = value(entry["min"], entry["unit"]), value(entry["max"], entry["unit"])
         suffix = {"s": " s", "share": " %"}.get(entry["unit"], "")
-        if suffix and lo.endswith(suffix) and hi.endswith(suffix):
+        if suffix and lo.endswith(suffix):
             lo = lo.removesuffix(suffix)
-            text = text.removesuffix(suffix)
-            text = f"{text} ({lo}-{hi})"
-        else:
-            text = f"{text} ({lo}-{hi})"
+        text = f"{text} ({lo}-{hi})"
     return text
 
 

@@ -122,6 +122,22 @@ def test_the_results_page_names_host_date_command_and_every_run(results):
     assert "No records: `python benchmarks/bench_train.py --out`." in page
 
 
+@pytest.mark.parametrize(("v", "unit", "text"), [(79_712.3, "1/s", "79,700"), (9_712_000.0, "1/s", "9.71 M"),
+                                                 (0.0996, "x", "0.10"), (1.974, "x", "2.0"), (0.02834, "x", "0.028"),
+                                                 (0.0302, "s", "0.0302 s"), (1.5, "s", "1.50 s"),
+                                                 (0.097, "share", "9.7 %"), (0.113, "share", "11 %"),
+                                                 (5.2e-5, "rel", "5.2e-05")])
+def test_figures_are_written_to_their_significant_digits(v, unit, text):
+    assert speed_table.value(v, unit) == text
+
+
+def test_a_range_carries_its_unit_once():
+    entry = {**_results.summary([0.0337], "frame", "s"), "min": 0.0213, "max": 0.0441, "runs": [0.0213, 0.0337, 0.0441]}
+    assert speed_table.with_range(entry) == "0.0337 s (0.0213-0.0441 s)"
+    entry = {**_results.summary([0.063], "share", "share"), "min": 0.048, "max": 0.078, "runs": [0.048, 0.063, 0.078]}
+    assert speed_table.with_range(entry) == "6.3 % (4.8-7.8 %)"
+
+
 def test_check_says_whether_the_files_are_up_to_date(results, capsys):
     d, readme = results
     args = ["--results", str(d), "--readme", str(readme)]
