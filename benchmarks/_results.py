@@ -160,6 +160,17 @@ def load_average() -> list[float] | None:
         return None
 
 
+def command_line(benchmark: str, argv: list[str]) -> str:
+    """The command as run from the repository's root (paths under it written relative to it)."""
+    def rel(arg: str) -> str:
+        try:
+            return Path(arg).relative_to(ROOT).as_posix() if Path(arg).is_absolute() else arg
+        except ValueError:
+            return arg
+
+    return " ".join(["python", f"benchmarks/{benchmark}.py", *map(rel, argv)])
+
+
 class Run:
     """One benchmark run: note the start (date, load) at creation, :meth:`record` at the end."""
 
@@ -183,7 +194,7 @@ class Run:
         seconds = (_dt.datetime.now(_dt.timezone.utc) - self._t0).total_seconds()
         return {
             "schema": SCHEMA, "benchmark": self.benchmark,
-            "command": " ".join(["python", f"benchmarks/{self.benchmark}.py", *self.argv]),
+            "command": command_line(self.benchmark, self.argv),
             "session": self.session, "date": self.date, "seconds": round(seconds, 1),
             "load_average": {"start": self.load_start, "end": load_average()},
             "host": host_info(), "software": software_info(), "git": git_info(),

@@ -176,6 +176,9 @@ def test_a_record_holds_the_host_software_commit_and_date():
     assert len(rec["load_average"]["start"]) == 3
     assert rec["figures"]["f"]["median"] == 3.0 and (rec["figures"]["f"]["min"], rec["figures"]["f"]["max"]) == (2, 4)
     assert rec["ratios"]["r"]["trials"] == [2.0, 4.0, 1.5] and rec["ratios"]["r"]["median"] == 2.0
+    inside, outside = str(ROOT / "benchmarks" / "results" / "x.json"), str(Path("/elsewhere/x.json").resolve())
+    assert _results.command_line("bench_x", ["--out", inside, "--module", outside]) == \
+        f"python benchmarks/bench_x.py --out benchmarks/results/x.json --module {outside}"
     with pytest.raises(ValueError, match="ratio 'r' must name a figure and an anchor"):
         run.record({}, {}, {"r": rec["ratios"]["r"]}, {})
 
