@@ -49,6 +49,13 @@ except KeyboardInterrupt:
     sys.exit(130)
 
 
+def _seconds(text: str) -> float:
+    value = float(text)  # argparse reports a ValueError as an invalid value
+    if not (value >= 0 and value != float("inf")):
+        raise argparse.ArgumentTypeError(f"{text!r} must be a number of seconds >= 0")
+    return value
+
+
 def parse_args(argv=None):
     p = argparse.ArgumentParser(prog="train.py", description=__doc__,
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -74,6 +81,10 @@ def parse_args(argv=None):
     p.add_argument("--threads", type=int, default=min(2, os.cpu_count() or 1),
                    help="torch CPU threads (default %(default)s)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.add_argument("--log-interval", type=_seconds, metavar="SECONDS",
+                   help="seconds between log lines on stderr: steps, steps/s, episode return and success (clean "
+                        "success and cost on SlewSafe), time left (default 60 when stderr is not a terminal, "
+                        "none on a terminal; 0: none)")
     args = p.parse_args(argv)
     if args.resume is None and args.out is None:
         p.error("--out DIR is required (or --resume DIR)")
@@ -110,7 +121,8 @@ def train(args) -> Path:
     fresh_folder = not out.exists()
     what = f"--resume {out}" if args.resume else cfg.hyperparams_source
     try:
-        return _learn(runs, run_callbacks, cfg, out, ck, what, progress=not args.no_progress)
+        return _learn(runs, run_callbacks, cfg, out, ck, what, progress=not args.no_progress,
+                      log_every=args.log_interval)
     except BaseException:
         if not runs.started(out):  # nothing worth keeping: the same command starts afresh
             runs.clear_unstarted(out, keep)
@@ -119,7 +131,8 @@ def train(args) -> Path:
         raise
 
 
-def _learn(runs, run_callbacks, cfg: RunConfig, out: Path, ck, what: str, progress: bool) -> Path:
+def _learn(runs, run_callbacks, cfg: RunConfig, out: Path, ck, what: str, progress: bool,
+           log_every: float | None = None) -> Path:
     cls = runs.algo_class(cfg.algo)
     norm = out / "checkpoints" / ck["vecnormalize"] if ck and ck.get("vecnormalize") else None
     venv = runs.wrap_normalize(runs.make_vec_env(cfg, cfg.n_envs, cfg.seed), cfg, training=True, stats=norm,
@@ -152,7 +165,7 @@ def _learn(runs, run_callbacks, cfg: RunConfig, out: Path, ck, what: str, progre
         print(f"resuming {out} at {model.num_timesteps} of {cfg.total_timesteps} steps", file=sys.stderr)
     t0 = time.perf_counter()
     # behaviour cloning (the config's callback entry) runs inside learn, at its start: its time counts
-    model.learn(total_timesteps=remaining, callback=run_callbacks(cfg, out, eval_env, prior, progress),
+    model.learn(total_timesteps=remaining, callback=run_callbacks(cfg, out, eval_env, prior, progress, log_every),
                 progress_bar=progress, reset_num_timesteps=reset, tb_log_name=cfg.algo)
     elapsed = time.perf_counter() - t0
     runs.save_model(model, out)

@@ -5,8 +5,11 @@ tested alone, and named in a Zoo config's ``callback:`` entry (e.g.
 from __future__ import annotations
 
 import json
+import logging
+import math
 import sys
 import time
+from collections import deque
 from pathlib import Path
 from types import SimpleNamespace
 
@@ -47,9 +50,14 @@ class BehaviourCloning(BaseCallback):
 
     The keyword arguments are the fields of :class:`agents.pretrain.PretrainConfig` (checked here, so a
     bad entry fails before training). At the start of training (``model.learn``) of a model that has
-    not been cloned yet, the policy copies the demonstrator on the model's own environment (the
-    demonstrator reads the crane data of its first environment, so ``env_kwargs`` apply to it),
-    the VecNormalize observation statistics are set from the demonstrations, the environments are
+    not been cloned yet, the policy copies the demonstrator on ``collect_envs`` cranes of the training
+    environment (its id and arguments, so ``env_kwargs`` apply) stepped in crane_env's compiled batch,
+    whatever VecEnv the model trains on (``agents.pretrain.collection_env``; the id and arguments are
+    ``env_id``/``env_kwargs`` when given, as train.py does, else read from the training environment's
+    ``spec``, as on the Zoo's DummyVecEnv; an environment of neither kind is collected on as it is);
+    the demonstrator's episodes are read from the on-disk cache when an earlier run collected them
+    (``agents.pretrain.demonstrations``: the trials of a Zoo ``-optimize`` sweep collect them once). The
+    VecNormalize observation statistics are set from the demonstrations, the environments are
     reset so that the rollouts start from fresh episodes, and the model is marked (:data:`CLONED`).
     Then the actor stays frozen for the updates of the first ``value_warmup_rollouts`` rollouts
     (``num_timesteps <= value_warmup_rollouts * n_steps * n_envs``) so that the critic learns the
@@ -62,24 +70,35 @@ class BehaviourCloning(BaseCallback):
     under ``pretrain/`` either way.
     """
 
-    def __init__(self, run_dir: str | Path | None = None, progress: bool = True, **settings):
+    def __init__(self, run_dir: str | Path | None = None, progress: bool = True, env_id: str | None = None,
+                 env_kwargs: dict | None = None, **settings):
         super().__init__()
         from .pretrain import PretrainConfig
 
         self.config = PretrainConfig.from_mapping(settings)
         self.run_dir = Path(run_dir) if run_dir is not None else None
         self.progress = bool(progress)
+        self.env_id = env_id
+        self.env_kwargs = dict(env_kwargs or {})
         self.stats: dict | None = None
 
     def _on_training_start(self) -> None:
         if getattr(self.model, CLONED, False):
             return
-        from .pretrain import behaviour_clone
+        from .pretrain import behaviour_clone, collection_env, env_description, env_of
 
         venv = self.model.get_env()
+        env = env_description(self.env_id, self.env_kwargs) if self.env_id else env_of(venv)
+        batch = collection_env(env, self.config.collect_envs) if env is not None else None
         # the demonstrator needs the crane data (config, kinematics), not an environment of its own
-        expert = self.config.make_expert(SimpleNamespace(setup=venv.get_attr("setup", [0])[0]))
-        self.stats = stats = behaviour_clone(self.model, expert, self.config, progress=self.progress)
+        setup = (batch if batch is not None else venv).get_attr("setup", [0])[0]
+        expert = self.config.make_expert(SimpleNamespace(setup=setup))
+        try:
+            self.stats = stats = behaviour_clone(self.model, expert, self.config, progress=self.progress,
+                                                 venv=batch, env=env)
+        finally:
+            if batch is not None:
+                batch.close()
         setattr(self.model, CLONED, True)
         # the cloning stepped the environments: PPO's rollouts start from fresh episodes
         self.model._last_obs = venv.reset()
@@ -91,7 +110,8 @@ class BehaviourCloning(BaseCallback):
         for key in ("success_rate", "tip_rate", "loss"):
             self.logger.record(f"pretrain/{key}", last[key])
         self.logger.record("pretrain/seconds", stats["seconds"])
-        print(f"behaviour cloning: {last['samples']} samples in {stats['seconds']:.0f} s; learner before the last "
+        print(f"behaviour cloning: {last['samples']} samples in {stats['seconds']:.0f} s on {stats['collected_on']}"
+              f" (demonstrations: {stats['rounds'][0]['source']}); learner before the last "
               f"refit: success {last['success_rate']:.0%}, tip-over {last['tip_rate']:.0%}", file=sys.stderr)
         if self.run_dir is not None:
             save_model(self.model, self.run_dir / "pretrained")
@@ -196,22 +216,154 @@ class ValueWarmup(BaseCallback):
         return True
 
 
+#: seconds between ProgressLog's lines when the output is not a terminal (train.py --log-interval)
+LOG_INTERVAL = 60.0
+#: episodes of the rolling means in ProgressLog's lines (SB3's own statistics window)
+LOG_EPISODES = 100
+
+
+class _StderrHandler(logging.StreamHandler):
+    """A handler that writes to whatever ``sys.stderr`` is at the time of the record."""
+
+    @property
+    def stream(self):
+        return sys.stderr
+
+    @stream.setter
+    def stream(self, value):
+        pass
+
+
+def progress_logger() -> logging.Logger:
+    """The ``agents.train`` logger of :class:`ProgressLog`; unless the application configured it, its
+    lines go to stderr with a time stamp."""
+    log = logging.getLogger("agents.train")
+    if not log.handlers:
+        handler = _StderrHandler()
+        handler.setFormatter(logging.Formatter("%(asctime)s %(message)s", "%Y-%m-%d %H:%M:%S"))
+        log.addHandler(handler)
+        log.setLevel(logging.INFO)
+        log.propagate = False
+    return log
+
+
+def log_interval(value: float | None) -> float:
+    """Seconds between ProgressLog's lines: ``value`` (0: none), or by default :data:`LOG_INTERVAL`
+    when stderr is not a terminal (a file, a pipe, a cluster job) and none on a terminal (where the
+    progress bar shows the same)."""
+    if value is None:
+        return 0.0 if sys.stderr.isatty() else LOG_INTERVAL
+    value = float(value)
+    if not (math.isfinite(value) and value >= 0):
+        raise ValueError(f"log interval = {value!r} s must be a number >= 0 (0: no log lines)")
+    return value
+
+
+def _duration(seconds: float) -> str:
+    seconds = int(round(seconds))
+    h, rest = divmod(seconds, 3600)
+    m, s = divmod(rest, 60)
+    return f"{h} h {m:02d} min" if h else f"{m} min {s:02d} s" if m else f"{s} s"
+
+
+class ProgressLog(BaseCallback):
+    """One line on the ``agents.train`` logger every ``interval`` seconds of training, and one at its
+    end, for output that is not a terminal (where the progress bar draws nothing until the end)::
+
+        train: steps 40960/300000 (14 %) | 2150 steps/s | episodes 812 | return -31.5 | success 64 % | left 2 min 00 s
+
+    The episode statistics are means over the last :data:`LOG_EPISODES` episodes that ended (return:
+    the environment's own, from VecMonitor's ``info["episode"]``; success: ``info["is_success"]``, or
+    ``reached_goal`` on the manoeuvre-level ids); with ``safety`` (SlewSafe) also ``clean success``
+    (success with no support ever lifted) and ``cost`` (the episode's summed Safety-Gymnasium cost:
+    control periods with a support lifted). Steps per second are those since the previous line; the
+    time left is the steps left at the mean rate since training started."""
+
+    def __init__(self, interval: float = LOG_INTERVAL, safety: bool = False):
+        super().__init__()
+        self.interval = float(interval)
+        self.safety = bool(safety)
+        self.log = progress_logger()
+        self.episodes = 0
+        self._window: deque = deque(maxlen=LOG_EPISODES)
+
+    def _on_training_start(self) -> None:
+        self.total = int(self.locals.get("total_timesteps", 0))
+        self.t0 = self.t_last = time.perf_counter()
+        self.start_steps = self.last_steps = self.model.num_timesteps
+        self._cost = np.zeros(self.training_env.num_envs)
+
+    def _on_step(self) -> bool:
+        infos, dones = self.locals.get("infos"), self.locals.get("dones")
+        if infos is not None and dones is not None:
+            self._cost += [float(info.get("cost", 0.0)) for info in infos]
+            for i in np.flatnonzero(dones):
+                self._ended(infos[i], self._cost[i])
+                self._cost[i] = 0.0
+        now = time.perf_counter()
+        if self.interval > 0 and now - self.t_last >= self.interval:
+            self._line(now)
+        return True
+
+    def _on_training_end(self) -> None:
+        self._line(time.perf_counter())
+
+    def _ended(self, info: dict, cost: float) -> None:
+        from crane_env.physics.stability import STABILITY_NAMES
+
+        success = bool(info.get("reached_goal", info.get("is_success", False)))
+        if "worst_stability" in info:
+            worst = STABILITY_NAMES.index(info["worst_stability"])
+        else:
+            worst = int(info.get("worst_stability_class", 0))
+        ret = info.get("episode", {}).get("r", math.nan)
+        self._window.append((float(ret), success, success and worst == 0, cost))
+        self.episodes += 1
+
+    def _line(self, now: float) -> None:
+        steps = self.model.num_timesteps
+        rate = (steps - self.last_steps) / max(now - self.t_last, 1e-9)
+        parts = [f"steps {steps}/{self.total} ({100 * steps / max(self.total, 1):.0f} %)", f"{rate:.0f} steps/s",
+                 f"episodes {self.episodes}"]
+        if self._window:
+            ret, success, clean, cost = (np.array(v, dtype=float) for v in zip(*self._window, strict=True))
+            parts += [f"return {np.nanmean(ret):.1f}" if np.isfinite(ret).any() else "return n/a",
+                      f"success {100 * success.mean():.0f} %"]
+            if self.safety:
+                parts += [f"clean success {100 * clean.mean():.0f} %", f"cost {cost.mean():.2f}"]
+        mean_rate = (steps - self.start_steps) / max(now - self.t0, 1e-9)
+        left = max(self.total - steps, 0)
+        parts.append(f"left {_duration(left / mean_rate)}" if mean_rate > 0 else "left n/a")
+        self.log.info("train: " + " | ".join(parts))
+        self.t_last, self.last_steps = now, steps
+
+
 def run_callbacks(cfg: RunConfig, out: Path, eval_env, prior_seconds: float = 0.0,
-                  progress: bool = True) -> CallbackList:
+                  progress: bool = True, log_every: float | None = None) -> CallbackList:
     """The callbacks of a train.py run, in this order: checkpoints (first, so that the cloning's time
     counts as training time), the config's ``callback:`` entry (behaviour cloning and value warm-up
-    into the run folder, any other callback as the Zoo would build it), and the periodic evaluation
+    into the run folder, any other callback as the Zoo would build it), the periodic evaluation
     that keeps the best model (with its VecNormalize statistics; a cloned policy is evaluated before
-    the first step, a candidate for the best model)."""
+    the first step, a candidate for the best model), and the periodic log line (:class:`ProgressLog`,
+    every :func:`log_interval` of ``log_every`` seconds)."""
+    from crane_env.envs.registration import ENV_IDS, MANOEUVRE_IDS
+
     from .runs import zoo_callbacks
 
     out = Path(out)
     cbs: list[BaseCallback] = [AtomicCheckpoint(out, cfg.checkpoint_freq, prior_seconds)]
-    cbs += zoo_callbacks(cfg, run_dir=out, progress=progress)
+    for cb in zoo_callbacks(cfg, run_dir=out, progress=progress):
+        if isinstance(cb, BehaviourCloning):  # the demonstrations are collected on the run's environment
+            cb.env_id, cb.env_kwargs = cfg.env_id, dict(cfg.env_kwargs)
+        cbs.append(cb)
     if cfg.eval_freq > 0:
         cbs.append(FixedEpisodesEval(
             eval_env, cfg.seed + EVAL_SEED_OFFSET, evaluate_at_start=bool(cfg.pretrain),
             n_eval_episodes=cfg.eval_episodes, eval_freq=max(cfg.eval_freq // cfg.n_envs, 1),
             best_model_save_path=str(out / "best_model"), log_path=str(out / "eval"), deterministic=True,
             verbose=0, callback_on_new_best=SaveVecNormalizeOnBest(out / "best_model")))
+    interval = log_interval(log_every)
+    if interval > 0:
+        step_id = MANOEUVRE_IDS.get(cfg.env_id, cfg.env_id)
+        cbs.append(ProgressLog(interval, safety=ENV_IDS.get(step_id) == "slew_safe"))
     return CallbackList(cbs)

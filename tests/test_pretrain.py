@@ -217,3 +217,111 @@ def test_the_cloning_callback_clones_once_then_freezes_the_actor_for_its_warmup(
     assert not all(torch.equal(a, p) for a, p in zip(cloned["actor"], actor_parameters(again.policy), strict=True))
     with pytest.raises(ValueError, match="unknown pretrain field"):
         BehaviourCloning(epizodes=3)
+
+
+# ------------------------------------------------------------------------------------------------
+# the demonstrations: collected in the compiled batch, cached on disk
+# ------------------------------------------------------------------------------------------------
+#: a few short episodes (5 s: the demonstrator does not finish, every crane ends at step 50)
+FEW = dict(episodes=3, dagger_rounds=1, dagger_episodes=2, epochs=1, value_warmup_rollouts=0, collect_envs=4,
+           noise=[0.0, 0.1, 0.1, 0.1])
+
+
+def _zoo_like_model(seed=0):
+    """PPO on what the Zoo trains on: a DummyVecEnv of single cranes made by gymnasium.make."""
+    from stable_baselines3 import PPO
+    from stable_baselines3.common.monitor import Monitor
+    from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
+
+    venv = VecNormalize(DummyVecEnv([lambda: Monitor(gym.make(ENV, time_limit=5.0)) for _ in range(2)]))
+    return PPO("MlpPolicy", venv, n_steps=16, batch_size=32, n_epochs=1, seed=seed, device="cpu",
+               policy_kwargs=dict(net_arch=[16, 16]))
+
+
+def test_demonstrations_are_read_back_from_the_cache_without_stepping_a_crane(tmp_path, monkeypatch, capsys):
+    from agents.pretrain import cache_dir, collection_env, demonstrations, env_description
+    from crane_env.envs import SB3VecEnv
+
+    monkeypatch.setenv("CRANE_ENV_CACHE", str(tmp_path))
+    env = env_description(ENV, {"time_limit": 5.0})
+    assert env == {"id": ENV, "kwargs": {"task": "slew", "time_limit": 5.0}}
+    cfg = PretrainConfig(**FEW)
+    venv = collection_env(env, cfg.collect_envs)
+    expert = cfg.make_expert(venv.venv)
+    obs, act, stats, source = demonstrations(venv, expert, cfg, 0, env=env)
+    assert source.startswith("collected, cached in ") and stats["episodes"] >= 3
+    (path,) = cache_dir().glob("*.npz")
+    assert source.endswith(str(path)) and path.parent == tmp_path / "demos"
+    assert obs.shape == (4 * 50, C.OBS_SIZE) and act.shape == (4 * 50, 4)  # 4 cranes until they end
+    # the second collection is the file: the same arrays and statistics, no environment step
+    monkeypatch.setattr(SB3VecEnv, "step_wait", lambda self: pytest.fail("stepped the cranes"))
+    obs2, act2, stats2, source2 = demonstrations(venv, expert, cfg, 0, env=env)
+    assert source2 == f"cache {path}"
+    assert np.array_equal(obs2, obs) and np.array_equal(act2, act) and stats2 == stats
+    monkeypatch.undo()
+    monkeypatch.setenv("CRANE_ENV_CACHE", str(tmp_path))
+    # another seed, other arguments of the environment or of the demonstrator: another key
+    demonstrations(venv, expert, cfg, 1, env=env)
+    other = PretrainConfig(**{**FEW, "expert_kwargs": {"beta": 0.6}})
+    demonstrations(venv, other.make_expert(venv.venv), other, 0, env=env)
+    assert len(list(cache_dir().glob("*.npz"))) == 3
+    # a damaged file is ignored with one line and rewritten with the same data
+    path.write_bytes(path.read_bytes()[:100])
+    capsys.readouterr()
+    obs3, act3, _, source3 = demonstrations(venv, expert, cfg, 0, env=env)
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith(f"behaviour cloning: ignoring the demonstration cache file {path} "
+                                               "(unreadable"), err
+    assert source3.startswith("collected, cached") and np.array_equal(obs3, obs) and np.array_equal(act3, act)
+    assert demonstrations(venv, expert, cfg, 0, env=env)[3] == f"cache {path}"
+    # CRANE_ENV_CACHE=off: no cache
+    monkeypatch.setenv("CRANE_ENV_CACHE", "off")
+    assert cache_dir() is None and demonstrations(venv, expert, cfg, 0, env=env)[3] == "collected"
+
+
+def test_a_zoo_like_dummy_vec_env_clones_in_the_compiled_batch_and_a_cache_hit_clones_alike(tmp_path, monkeypatch):
+    """The cloning callback on a DummyVecEnv of single cranes (the Zoo's) collects on crane_env's
+    compiled batch of the same id and arguments (its spec); a second cloning reads the demonstrations
+    from the cache and leaves the policy exactly as the first."""
+    from stable_baselines3.common.callbacks import BaseCallback
+
+    from agents.callbacks import BehaviourCloning
+
+    monkeypatch.setenv("CRANE_ENV_CACHE", str(tmp_path))
+    runs = []
+
+    class AfterCloning(BaseCallback):  # listed after it: sees the policy as the cloning left it
+        def _on_training_start(self):
+            runs[-1]["actor"] = [p.detach().clone() for p in actor_parameters(self.model.policy)]
+            runs[-1]["obs_mean"] = self.model.get_vec_normalize_env().obs_rms.mean.copy()
+
+        def _on_step(self):
+            return True
+
+    for _ in range(2):
+        runs.append({})
+        model = _zoo_like_model()
+        cb = BehaviourCloning(progress=False, **FEW)
+        model.learn(32, callback=[cb, AfterCloning()])
+        assert cb.stats["collected_on"] == "4 cranes of SB3VecEnv"
+        runs[-1]["stats"] = cb.stats
+    first, second = runs
+    assert first["stats"]["rounds"][0]["source"].startswith("collected, cached in ")
+    assert second["stats"]["rounds"][0]["source"].startswith("cache ")
+    assert np.array_equal(first["obs_mean"], second["obs_mean"])
+    assert all(torch.equal(a, b) for a, b in zip(first["actor"], second["actor"], strict=True))
+    assert [r["loss"] for r in first["stats"]["rounds"]] == [r["loss"] for r in second["stats"]["rounds"]]
+
+
+def test_the_cloning_callback_finds_the_environment_of_a_vec_env(tmp_path):
+    from stable_baselines3.common.vec_env import DummyVecEnv
+
+    from agents.pretrain import env_description, env_of
+
+    zoo = DummyVecEnv([lambda: gym.make(ENV, time_limit=5.0, observation_noise=0.01)])
+    assert env_of(zoo) == {"id": ENV, "kwargs": {"task": "slew", "time_limit": 5.0, "observation_noise": 0.01}}
+    assert env_of(make_sb3_vec_env(ENV, n_envs=2)) is None  # the batch has no spec: collected on as it is
+    assert env_description("TruckCrane/SlewSafeManoeuvre-v0") is None  # no vector entry point
+    assert env_description("CartPole-v1") is None
+    with pytest.raises(ValueError, match="collect_envs"):
+        PretrainConfig(collect_envs=0)

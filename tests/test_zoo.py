@@ -1,6 +1,7 @@
 """RL Baselines3 Zoo runs the shipped hyperparameter files as they are (``python -m rl_zoo3.train
 --gym-packages crane_env -conf agents/hyperparams/<algo>.yml``), its run folders evaluate in
-evaluate.py, and two ``-optimize`` workers share one Optuna study.
+evaluate.py and replay in ``rl_zoo3.enjoy``, and two ``-optimize`` workers on the shipped ppo.yml share
+one Optuna study and one set of cached demonstrations.
 
 Budgets are tiny: the files are passed unchanged, and only the run's size is made small on the Zoo's
 own command line (``-n``, ``--hyperparams n_envs:2 ...``, and behaviour cloning's episode counts,
@@ -146,36 +147,51 @@ def test_a_zoo_folder_of_another_env_or_without_a_pretrained_model_is_refused(zo
     assert "keeps no pretrained model" in capsys.readouterr().err
 
 
-#: a small SAC entry for the sweep: the Zoo's SAC sampler draws learning rate, batch size, train_freq
-#: (= gradient steps), tau, gamma and the network, so a trial of 96 steps costs at most 64 updates
-#: (its PPO sampler may draw 4,096-step rollouts with 20 epochs of batch 4: minutes per trial)
-SWEEP = f"""\
-{ENV}:
-  n_timesteps: 96
-  policy: MlpPolicy
-  n_envs: 1
-  normalize: "dict(norm_obs=True, norm_reward=False)"
-  buffer_size: 1000
-  learning_starts: 32
-"""
+def test_rl_zoo3_enjoy_replays_a_zoo_run_folder(zoo_runs, monkeypatch, capsys):
+    """``python -m rl_zoo3.enjoy`` on a Zoo run folder (the dev extra installs what its imports need:
+    its hub loader imports ``requests``), in this process (runpy is what -m does) for a few steps;
+    the run's time_limit:5.0 comes back from the folder's args.yml (episodes of 50 steps)."""
+    import runpy
+
+    run = zoo_runs[("ppo", ENV)]
+    monkeypatch.setattr(sys, "argv", ["rl_zoo3.enjoy", "--algo", "ppo", "--env", ENV, "--gym-packages", "crane_env",
+                                      "-f", str(run.parent.parent), "--exp-id", "1", "--no-render", "-n", "60",
+                                      "--num-threads", "1", "--device", "cpu"])
+    runpy.run_module("rl_zoo3.enjoy", run_name="__main__", alter_sys=True)
+    out = capsys.readouterr().out
+    assert f"Loading {run / 'TruckCrane-Slew-v0.zip'}" in out, out[-2000:]
+    lengths = [int(line.split()[-1]) for line in out.splitlines() if line.startswith("Episode Length")]
+    assert lengths and all(1 <= n <= 50 for n in lengths), out[-2000:]
+    assert "Mean reward:" in out
 
 
-def test_two_optimize_workers_share_one_study(tmp_path):
-    """Two processes run the Zoo's -optimize against one journal storage, two trials each: the study
-    holds four finished trials (the README's worker command, with tiny budgets; the workers are
-    not seeded, as the README says, so that they draw different trials)."""
-    conf = tmp_path / "sweep.yml"
-    conf.write_text(SWEEP)
+def test_two_optimize_workers_share_one_study_and_one_set_of_demonstrations(tmp_path):
+    """Two processes run the Zoo's -optimize on the shipped ppo.yml (its behaviour-cloning callback
+    with the file's demonstrator; episode counts, n_envs and the step budget made tiny on the Zoo's
+    command line) against one journal storage, two trials each: the study holds four finished
+    trials (the README's worker command). Every trial clones; the demonstrator's episodes are
+    collected in the compiled batch and cached, so at least each worker's second trial reads them
+    (the Zoo's trials are unseeded: all collect with seed 0).
+
+    The workers get different seeds (the README leaves --seed out so that each worker draws its own)
+    chosen so that their sampler's first draws are cheap: the Zoo's PPO space reaches rollouts of
+    8,192 steps with 20 epochs of batch 4, a minute of CPU per trial; seeds 113 and 52 draw 32-step
+    rollouts (a sampler that draws otherwise makes this test slower, not wrong)."""
     storage = tmp_path / "study.log"  # a .log storage is Optuna's JournalStorage (file locks)
-    cmd = [sys.executable, "-m", "rl_zoo3.train", "--algo", "sac", "--env", ENV, "--gym-packages", "crane_env",
-           "-conf", str(conf), "-optimize", "--storage", str(storage), "--study-name", "crane-sweep",
-           "--n-trials", "2", "--n-evaluations", "1", "--eval-episodes", "2", "--num-threads", "1",
-           "--no-optim-plots", "-f", str(tmp_path / "logs"), "--verbose", "0", "--env-kwargs", SHORT]
-    workers = [subprocess.Popen(cmd, cwd=ROOT, env=_env(), stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                                text=True) for _ in range(2)]
+    small = [item for item in _small("ppo", ENV) if item.split(":")[0] in ("n_envs", "callback")]
+    cmd = [sys.executable, "-m", "rl_zoo3.train", "--algo", "ppo", "--env", ENV, "--gym-packages", "crane_env",
+           "-conf", str(HYPERPARAMS_DIR / "ppo.yml"), "-optimize", "--storage", str(storage),
+           "--study-name", "crane-sweep", "--n-trials", "2", "--n-evaluations", "1", "--eval-episodes", "2",
+           "-n", str(STEPS), "--num-threads", "1", "--no-optim-plots", "-f", str(tmp_path / "logs"),
+           "--verbose", "0", "--env-kwargs", SHORT, "--hyperparams", *small]
+    env = {**_env(), "CRANE_ENV_CACHE": str(tmp_path / "cache")}
+    workers = [subprocess.Popen([*cmd, "--seed", str(seed)], cwd=ROOT, env=env, stdout=subprocess.PIPE,
+                                stderr=subprocess.PIPE, text=True) for seed in (113, 52)]
+    errs = []
     for w in workers:
         _, err = w.communicate(timeout=900)
         assert w.returncode == 0, err[-3000:]
+        errs.append(err)
     study = optuna.load_study(study_name="crane-sweep", storage=optuna.storages.JournalStorage(
         optuna.storages.journal.JournalFileBackend(str(storage))))
     states = [t.state for t in study.trials]
@@ -183,3 +199,7 @@ def test_two_optimize_workers_share_one_study(tmp_path):
     # the objective is the evaluation return of each trial (finite numbers, not a placeholder)
     assert all(isinstance(t.value, float) and abs(t.value) < 1e4 for t in study.trials)
     assert len({t.params["learning_rate"] for t in study.trials}) == 4  # four different draws
+    lines = [line for err in errs for line in err.splitlines() if line.startswith("behaviour cloning:")]
+    assert len(lines) == 4 and all("cranes of SB3VecEnv" in line for line in lines), lines
+    assert sum("(demonstrations: cache " in line for line in lines) >= 2, lines
+    assert len(list((tmp_path / "cache" / "demos").glob("*.npz"))) == 1
