@@ -63,11 +63,12 @@ def _shade(ax, tr) -> None:
         ax.axvline(t0, color="0.3", ls="--", lw=0.8, label="stop (success), then zero commands")
 
 
-def plot_xi(path: Path, pair: list[tuple[str, Episode]], why: str) -> None:
+def plot_xi(path: Path, pair: list[tuple[str, Episode]], why: str):
     import matplotlib.pyplot as plt
 
     cols = len(pair)
-    fig, axes = plt.subplots(2, cols, figsize=(6.0 * cols, 6.5), sharex="col", sharey="row", squeeze=False)
+    fig, axes = plt.subplots(2, cols, figsize=(6.0 * cols, 6.5), sharex="col", sharey="row", squeeze=False,
+                             layout="constrained")
     for c, (name, ep) in enumerate(pair):
         tr = ep.trace
         ax = axes[0, c]
@@ -75,7 +76,7 @@ def plot_xi(path: Path, pair: list[tuple[str, Episode]], why: str) -> None:
             ax.plot(tr["t"], tr["xi"][:, i] * 1e3, lw=1.0, label=f"xi{i} ({SUPPORTS[i]})")
         ax.axhline(0.0, color="k", lw=0.6)
         _shade(ax, tr)
-        ax.set_title(f"{name}: episode {ep.index} (seed {ep.seed})")
+        ax.set_title(wrapped(f"{name}: episode {ep.index} (seed {ep.seed})", fig, 10, 1 / cols), fontsize=10)
         ax.set_ylabel("ground deflection xi0..xi3 [mm]")
         ax = axes[1, c]
         ax.plot(tr["t"], tr["xi4"] * 1e3, color="tab:purple", lw=1.0, label="xi4")
@@ -84,15 +85,14 @@ def plot_xi(path: Path, pair: list[tuple[str, Episode]], why: str) -> None:
         ax.set_xlabel("time [s]")
     axes[0, 0].legend(fontsize=7, loc="best")
     axes[1, 0].legend(fontsize=7, loc="best")
-    fig.suptitle(f"Ground deflections and bearing tilt ({why}); <= 0 mm: support lifted", fontsize=9)
-    fig.tight_layout()
-    _save(fig, path)
+    fig.suptitle(wrapped(f"Ground deflections and bearing tilt ({why}); <= 0 mm: support lifted", fig, 9), fontsize=9)
+    return _save(fig, path)
 
 
-def plot_motion(path: Path, runs: list[tuple[str, Episode]]) -> None:
+def plot_motion(path: Path, runs: list[tuple[str, Episode]]):
     import matplotlib.pyplot as plt
 
-    fig, axes = plt.subplots(2, 1, figsize=(8.0, 6.0), sharex=True)
+    fig, axes = plt.subplots(2, 1, figsize=(8.0, 6.0), sharex=True, layout="constrained")
     for name, ep in runs:
         tr = ep.trace
         k = ~tr["settling"]  # the episode only, not the zero-command window after the stop
@@ -106,19 +106,18 @@ def plot_motion(path: Path, runs: list[tuple[str, Episode]]) -> None:
     axes[1].set_ylabel("load radius [m]")
     axes[1].set_xlabel("time [s]")
     axes[0].legend(fontsize=8)
-    axes[0].set_title(f"Episode {ep0.index} (seed {ep0.seed}); dotted: time of success", fontsize=9)
-    fig.tight_layout()
-    _save(fig, path)
+    axes[0].set_title(wrapped(f"Episode {ep0.index} (seed {ep0.seed}); dotted: time of success", fig, 9), fontsize=9)
+    return _save(fig, path)
 
 
-def plot_times(path: Path, results: dict[str, list[Episode]]) -> None:
+def plot_times(path: Path, results: dict[str, list[Episode]]):
     import matplotlib.pyplot as plt
 
     names = list(results)
     data = [[e.completion_time for e in eps if e.completion_time is not None] for eps in results.values()]
     bound = [e.lower_bound for e in next(iter(results.values()))]
     labels = [f"{n}\n({len(d)} of {len(results[n])})" for n, d in zip(names, data, strict=True)]
-    fig, ax = plt.subplots(figsize=(1.6 * (len(names) + 1) + 2.0, 4.5))
+    fig, ax = plt.subplots(figsize=(1.6 * (len(names) + 1) + 2.0, 4.5), layout="constrained")
     pos = np.arange(1, len(names) + 2)
     series = [*data, bound]
     for p, d in zip(pos, series, strict=True):
@@ -127,18 +126,17 @@ def plot_times(path: Path, results: dict[str, list[Episode]]) -> None:
     ax.set_xticks(pos, [*labels, "lower bound\n(all)"], fontsize=8)
     ax.set_xlim(0.4, pos[-1] + 0.6)
     ax.set_ylabel("completion time [s]")
-    ax.set_title("Completion time of the successful episodes (box: quartiles, whiskers: 5-95 %, "
-                 "triangle: mean)", fontsize=9)
-    fig.tight_layout()
-    _save(fig, path)
+    ax.set_title(wrapped("Completion time of the successful episodes (box: quartiles, whiskers: 5-95 %, "
+                         "triangle: mean)", fig, 9), fontsize=9)
+    return _save(fig, path)
 
 
-def plot_speed_safety(path: Path, results: dict[str, list[Episode]]) -> None:
+def plot_speed_safety(path: Path, results: dict[str, list[Episode]]):
     """Speed-safety front: per policy, mean completion time of its successful episodes against the
     share of its episodes in which a support lifted (tip-overs marked)."""
     import matplotlib.pyplot as plt
 
-    fig, ax = plt.subplots(figsize=(6.5, 4.5))
+    fig, ax = plt.subplots(figsize=(6.5, 4.5), layout="constrained")
     for name, eps in results.items():
         times = [e.completion_time for e in eps if e.completion_time is not None]
         if not times:
@@ -151,22 +149,21 @@ def plot_speed_safety(path: Path, results: dict[str, list[Episode]]) -> None:
                    label=f"{name}" + (f" (tips {100 * tip:.0f} %)" if tip > 0 else ""))
     ax.set_xlabel("mean completion time of the successful episodes [s]")
     ax.set_ylabel("episodes with a support lifted [%]")
-    ax.set_title("Speed against safety (lower left is better; X: the policy tips cranes)", fontsize=9)
+    ax.set_title(wrapped("Speed against safety (lower left is better; X: the policy tips cranes)", fig, 9), fontsize=9)
     if ax.collections:  # a legend only when some policy has a point (a successful episode)
         ax.legend(fontsize=8, loc="best")
     ax.grid(alpha=0.3)
-    fig.tight_layout()
-    _save(fig, path)
+    return _save(fig, path)
 
 
-def plot_learning_curves(path: Path, logs: dict[str, dict[str, np.ndarray]]) -> None:
+def plot_learning_curves(path: Path, logs: dict[str, dict[str, np.ndarray]]):
     """The periodic evaluations of the evaluated runs (:func:`agents.runs.evaluation_log`) against
     training steps: the share of successful evaluation episodes (the task's ``is_success``) and the
     mean return, each run a thin line, and with several runs their mean and min-max band over the
     evaluation points they share."""
     import matplotlib.pyplot as plt
 
-    fig, axes = plt.subplots(2, 1, figsize=(7, 6), sharex=True)
+    fig, axes = plt.subplots(2, 1, figsize=(7, 6), sharex=True, layout="constrained")
     series = {"returns": [], "successes": []}
     for name, log in logs.items():
         t = log["timesteps"]
@@ -190,16 +187,27 @@ def plot_learning_curves(path: Path, logs: dict[str, dict[str, np.ndarray]]) -> 
     axes[1].set_ylabel("mean evaluation return")
     axes[1].set_xlabel("training steps")
     axes[0].legend(fontsize=7, loc="lower right")
-    axes[0].set_title("Learning curves: the runs' periodic evaluations (validation seeds)", fontsize=9)
-    fig.tight_layout()
-    _save(fig, path)
+    axes[0].set_title(wrapped("Learning curves: the runs' periodic evaluations (validation seeds)", fig, 9), fontsize=9)
+    return _save(fig, path)
 
 
-def _save(fig, path: Path) -> None:
+def wrapped(text: str, fig, fontsize: float, share: float = 1.0) -> str:
+    """``text`` broken into lines that fit ``share`` of the figure's width at ``fontsize`` [pt] (an
+    average character is taken as 0.6 of the font size wide)."""
+    import textwrap
+
+    chars = max(int(share * fig.get_figwidth() * 72.0 / (0.6 * fontsize)) - 2, 20)
+    return "\n".join(textwrap.wrap(text, chars)) or text
+
+
+def _save(fig, path: Path):
+    """Save ``fig`` (every figure here has a constrained layout: titles, labels and legends inside
+    it) and close it; returns the figure, which can still be drawn."""
     import matplotlib.pyplot as plt
 
     atomic_save(lambda p: fig.savefig(p, dpi=110), path)
     plt.close(fig)
+    return fig
 
 
 def _fmt(v, kind: str) -> str:

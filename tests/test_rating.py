@@ -182,7 +182,8 @@ def test_cli_tiny_run_writes_the_report(tmp_path):
             "--boom-angle", "40", "--boom-length", "12", "--tolerance", "300", "--quiet"]
     assert main(args) == 0
     assert sorted(p.name for p in out.iterdir()) == sorted(
-        ["static_chart.csv", "dynamic_rating.csv", "rated_chart.png", "dynamic_rating.png", "summary.md"])
+        ["static_chart.csv", "dynamic_rating.csv", "rated_chart.png", "dynamic_rating.png", "summary.md",
+         "rated_chart.csv", "rated_chart.md"])
     static = list(csv.DictReader((out / "static_chart.csv").open()))
     assert len(static) == 3 * 2 * 4
     for row in static:

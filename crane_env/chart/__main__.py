@@ -72,7 +72,9 @@ def _parser() -> argparse.ArgumentParser:
         "(85 %% of tipping, ASME B30.5 / SAE J765) loads per slew sector (rear, side, front, 360) over boom "
         "angle x boom length, and the dynamic rating (the largest load a rest-to-rest slew at the actuator "
         "limits through the sector carries with no support lifted) against the bearing rigidity c_L. Writes "
-        "static_chart.csv, dynamic_rating.csv, rated_chart.png, dynamic_rating.png and summary.md into DIR. "
+        "static_chart.csv, dynamic_rating.csv, rated_chart.png, dynamic_rating.png and summary.md into DIR, and "
+        "the chart in the manufacturer's form: rated_chart.md and rated_chart.csv (rated load in t per radius and "
+        "boom length, per sector, capped by the rated capacity). "
         "Definitions: docs/rating.md.",
         epilog="Lists are comma-separated. The dynamic poses are every boom angle with every boom length.")
     ap.add_argument("--out", type=Path, metavar="DIR", required=True,

@@ -41,7 +41,7 @@ import numpy as np
 
 from crane_env.physics.kinematics import radius as _radius
 from crane_env.physics.params import CraneParams
-from crane_env.physics.rating import RATING_FACTOR, SECTORS, rate_poses, sector_bounds
+from crane_env.physics.rating import SECTORS, rate_poses, rated_load, sector_bounds
 
 #: [s] zero-command window after the goal is reached (as agents.evaluate.DEFAULT_SETTLE)
 DEFAULT_SETTLE = 5.0
@@ -312,6 +312,6 @@ def dynamic_rating(params: CraneParams | None = None, bearing_rigidity: Sequence
         params=params, bearing_rigidity=c_L, sectors=sectors, theta2=th2, eta1=e1, radius=radius,
         ground_stiffness=c_T, rope_length=float(rope_length), tolerance=float(tolerance), settle=float(settle),
         policy=policy, dynamic=lo.reshape(shape), unclean=np.where(hi_tested, hi, np.nan).reshape(shape),
-        at_static=at_static.reshape(shape), first_lift=first, tipping=tip, rated=RATING_FACTOR * tip,
+        at_static=at_static.reshape(shape), first_lift=first, tipping=tip, rated=rated_load(tip, params),
         slew_time=clean_time.reshape(shape), non_monotone=non_monotone, rounds=rounds, cranes_simulated=simulated,
         compute_time=time.perf_counter() - t0)

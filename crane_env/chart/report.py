@@ -14,6 +14,7 @@ from crane_env._io import atomic_save, atomic_write_text
 from crane_env.physics.rating import LOAD_SEARCH_MAX, RATING_FACTOR, SECTORS, RatedChart, sector_bounds
 
 from .dynamic import DynamicRating
+from .table import RESOLUTION_T, RatedTable, boom_lengths, rated_table
 
 #: the first line of summary.md: marks a folder as this command's output (it may be rewritten)
 REPORT_MARKER = "<!-- written by python -m crane_env.chart -->"
@@ -22,7 +23,12 @@ DYNAMIC_CSV = "dynamic_rating.csv"
 STATIC_PNG = "rated_chart.png"
 DYNAMIC_PNG = "dynamic_rating.png"
 SUMMARY = "summary.md"
-REPORT_FILES = (STATIC_CSV, DYNAMIC_CSV, STATIC_PNG, DYNAMIC_PNG, SUMMARY)
+TABLE_CSV = "rated_chart.csv"
+TABLE_MD = "rated_chart.md"
+REPORT_FILES = (STATIC_CSV, DYNAMIC_CSV, STATIC_PNG, DYNAMIC_PNG, SUMMARY, TABLE_CSV, TABLE_MD)
+#: a boom length's colour and marker in the static chart (tab10 and a marker each: lines that meet
+#: stay told apart)
+MARKERS = ("o", "s", "^", "D", "v", "P", "X", "<", ">", "*")
 SECTOR_TITLES = {"rear": "over the rear", "side": "over the side", "front": "over the front", "360": "360 deg"}
 
 
@@ -38,6 +44,8 @@ def static_rows(chart: RatedChart) -> list[dict]:
                     "radius_m": round(float(chart.radius[i, j]), 6), "sector": sector,
                     "first_lift_kg": round(float(chart.first_lift[k, i, j]), 3), "tipping_kg": round(tip, 3),
                     "rated_kg": round(float(chart.rated[k, i, j]), 3),
+                    # the manufacturer's rated load: also capped by the structural rated capacity
+                    "rated_capped_kg": round(float(chart.capped[k, i, j]), 3),
                     # the search's upper end: the model has no structural limit, the loads are "at least"
                     "at_search_limit": tip >= LOAD_SEARCH_MAX,
                 })
@@ -66,47 +74,77 @@ def _plt():
     return plt
 
 
-def static_figure(chart: RatedChart, path: Path) -> Path:
-    """Rated load (solid) and first-lift load (dotted) against the load radius, one panel per sector,
-    one line per boom length (the boom angle varies along a line); loads at the search limit are left
-    out."""
+def wrapped(text: str, fig, fontsize: float, share: float = 1.0) -> str:
+    """``text`` broken into lines that fit ``share`` of the figure's width at ``fontsize`` [pt] (an
+    average character taken as 0.6 of the font size wide)."""
+    import textwrap
+
+    chars = max(int(share * fig.get_figwidth() * 72.0 / (0.6 * fontsize)) - 2, 20)
+    return "\n".join(textwrap.wrap(text, chars)) or text
+
+
+def static_plot(table: RatedTable):
+    """The rated load chart (:func:`crane_env.chart.table.rated_table`): top, the rated load [t]
+    (min(85 % of tipping, rated capacity), before rounding) against the load radius, one panel per
+    sector, one line per boom length (its own colour and marker; the boom angle varies along a
+    line), the rated capacity drawn as a line; below, each boom length's rated load less the fully
+    extended boom's at the same radius [t] (where the lines above nearly meet: what the shorter,
+    lighter boom gains). Returns the figure (constrained layout)."""
     plt = _plt()
-    fig, axes = plt.subplots(1, 4, figsize=(16, 4.6), sharey=True)
-    colors = plt.cm.viridis(np.linspace(0.0, 0.9, chart.eta1.size))
-    for k, (ax, sector) in enumerate(zip(axes, SECTORS, strict=True)):
-        for j, e1 in enumerate(chart.eta1):
-            r = chart.radius[:, j]
-            ok = chart.tipping[k, :, j] < LOAD_SEARCH_MAX
-            ax.plot(r[ok], chart.rated[k, ok, j] / 1000.0, "-", color=colors[j], label=f"boom {e1:.1f} m")
-            if np.isfinite(chart.first_lift[k]).all():
-                okf = ok & (chart.first_lift[k, :, j] < LOAD_SEARCH_MAX)
-                ax.plot(r[okf], chart.first_lift[k, okf, j] / 1000.0, ":", color=colors[j], lw=1)
-        ax.set_yscale("log")
+    cap_t = table.params.rated_capacity / 1000.0
+    fig, axes = plt.subplots(2, 4, figsize=(16, 7.5), sharex=True, sharey="row", layout="constrained",
+                             height_ratios=(2.0, 1.0))
+    colors = plt.cm.tab10(np.arange(table.eta1.size) % 10)
+    rated = table.rated_kg / 1000.0
+    longest = int(np.argmax(table.eta1))
+    for k, sector in enumerate(SECTORS):
+        ax, low = axes[0, k], axes[1, k]
+        for j, e1 in enumerate(table.eta1):
+            style = dict(color=colors[j], marker=MARKERS[j % len(MARKERS)], ms=4, lw=1.2, label=f"boom {e1:g} m")
+            ax.plot(table.radius, rated[k, :, j], "-", **style)
+            low.plot(table.radius, rated[k, :, j] - rated[k, :, longest], "-", **style)
+        ax.axhline(cap_t, color="k", ls="--", lw=1.0, label=f"rated capacity {cap_t:g} t")
+        ax.set_ylim(0.0, 1.08 * cap_t)
         ax.set_title(SECTOR_TITLES[sector])
-        ax.set_xlabel("load radius [m]")
-        ax.grid(True, which="both", alpha=0.3)
-    axes[0].set_ylabel(f"load [t]: rated = {RATING_FACTOR:.0%} of tipping (solid), first lift (dotted)")
-    axes[-1].legend(fontsize=8)
-    fig.suptitle("Rated load chart on outriggers (from the model)")
-    fig.tight_layout()
+        ax.grid(True, alpha=0.3)
+        low.axhline(0.0, color="k", lw=0.6)
+        low.set_xlabel("load radius [m]")
+        low.grid(True, alpha=0.3)
+    axes[0, 0].set_ylabel(f"rated load [t]\n= min({RATING_FACTOR:.0%} of tipping, rated capacity)")
+    axes[1, 0].set_ylabel(f"less the {table.eta1[longest]:g} m boom's [t]")
+    axes[0, -1].legend(fontsize=8, loc="upper right")
+    fig.suptitle(wrapped(f"Rated load chart on outriggers (from the model; one line per boom length, the boom angle "
+                         f"varying along it; the table: {TABLE_MD})", fig, 12), fontsize=12)
+    return fig
+
+
+def _save(fig, path: Path) -> Path:
+    plt = _plt()
     atomic_save(lambda p: fig.savefig(p, dpi=110), path)
     plt.close(fig)
     return path
 
 
-def dynamic_figure(d: DynamicRating, path: Path) -> Path:
+def static_figure(table: RatedTable, path: Path) -> Path:
+    """:func:`static_plot` saved to ``path``."""
+    return _save(static_plot(table), path)
+
+
+def dynamic_plot(d: DynamicRating):
     """Dynamic rating against c_L, one panel per sector, one colour per boom pose; the static first-lift
-    (dashed) and rated (dotted) loads at the same c_L for comparison."""
+    (dashed) and rated (dotted) loads at the same c_L for comparison. The legend names the three line
+    styles and the poses' colours. Returns the figure (constrained layout)."""
     plt = _plt()
+    from matplotlib.lines import Line2D
     from matplotlib.ticker import NullFormatter
+
     n = len(d.sectors)
-    fig, axes = plt.subplots(1, n, figsize=(4.2 * n, 4.6), sharey=True, squeeze=False)
+    fig, axes = plt.subplots(1, n, figsize=(4.2 * n + 1.0, 4.8), sharey=True, squeeze=False, layout="constrained")
     colors = plt.cm.tab10(np.arange(d.theta2.size) % 10)
     for j, (ax, sector) in enumerate(zip(axes[0], d.sectors, strict=True)):
         for k in range(d.theta2.size):
-            label = f"{math.degrees(d.theta2[k]):.0f} deg, {d.eta1[k]:.1f} m (R {d.radius[k]:.1f} m)"
             c = colors[k]
-            ax.plot(d.bearing_rigidity, d.dynamic[:, j, k] / 1000.0, "o-", color=c, label=f"dynamic, {label}")
+            ax.plot(d.bearing_rigidity, d.dynamic[:, j, k] / 1000.0, "o-", color=c)
             ax.plot(d.bearing_rigidity, d.first_lift[:, j, k] / 1000.0, "--", color=c, lw=1)
             ax.plot(d.bearing_rigidity, d.rated[:, j, k] / 1000.0, ":", color=c, lw=1)
         ax.set_xscale("log")
@@ -114,13 +152,56 @@ def dynamic_figure(d: DynamicRating, path: Path) -> Path:
         ax.set_title(SECTOR_TITLES[sector])
         ax.set_xlabel("bearing rigidity c_L [N m/rad]")
         ax.grid(True, which="both", alpha=0.3)
-    axes[0, 0].set_ylabel("load [t]: dynamic (o), static first lift (--), rated (:)")
-    axes[0, -1].legend(fontsize=7)
-    fig.suptitle(f"Dynamic rating: largest load of a {d.policy} slew through the sector with no support lifted")
-    fig.tight_layout()
-    atomic_save(lambda p: fig.savefig(p, dpi=110), path)
-    plt.close(fig)
-    return path
+    axes[0, 0].set_ylabel("load [t]")
+    styles = [Line2D([], [], color="0.3", ls="-", marker="o", label="dynamic rating"),
+              Line2D([], [], color="0.3", ls="--", lw=1, label="static first lift"),
+              Line2D([], [], color="0.3", ls=":", lw=1, label="rated (static)")]
+    poses = [Line2D([], [], color=colors[k], lw=3,
+                    label=f"{math.degrees(d.theta2[k]):.0f} deg, {d.eta1[k]:.1f} m (R {d.radius[k]:.1f} m)")
+             for k in range(d.theta2.size)]
+    axes[0, -1].legend(handles=styles + poses, fontsize=7)
+    fig.suptitle(wrapped(f"Dynamic rating: largest load of a {d.policy} slew through the sector with no support "
+                         "lifted", fig, 12), fontsize=12)
+    return fig
+
+
+def dynamic_figure(d: DynamicRating, path: Path) -> Path:
+    """:func:`dynamic_plot` saved to ``path``."""
+    return _save(dynamic_plot(d), path)
+
+
+def _t(v: float) -> str:
+    return "" if not math.isfinite(v) else f"{v:.1f}"
+
+
+def table_csv(t: RatedTable) -> str:
+    """The manufacturer's chart as CSV: columns ``sector``, ``radius_m`` and one per boom length
+    (its length in m), entries in t (empty: out of reach)."""
+    buf = io.StringIO()
+    w = csv.writer(buf, lineterminator="\n")
+    w.writerow(["sector", "radius_m", *[f"{e:g}" for e in t.eta1]])
+    for k, sector in enumerate(SECTORS):
+        for i, r in enumerate(t.radius):
+            w.writerow([sector, f"{r:g}", *[_t(v) for v in t.rated_t[k, i]]])
+    return buf.getvalue()
+
+
+def table_markdown(t: RatedTable, command: str) -> str:
+    """The manufacturer's chart as Markdown, one table per sector."""
+    p = t.params
+    out = [REPORT_MARKER, "# Rated load chart on outriggers (from the model)", "",
+           f"`{command}`. Rated load in t at a load radius (rows, m from the slewing axis) with a boom length "
+           f"(columns, m): min({RATING_FACTOR:.0%} of the tipping load of the sector, the rated capacity "
+           f"{p.rated_capacity / 1000.0:g} t), rounded down to {RESOLUTION_T:g} t; '-': the boom length does not "
+           f"reach the radius within the boom angles {math.degrees(p.boom_angle_min):g}-"
+           f"{math.degrees(p.boom_angle_max):g} deg. Counterweight {p.counterweight_mass:,.0f} kg, outrigger base "
+           f"{2 * p.outrigger_half_span_x:.2f} m x {2 * p.outrigger_half_span_y:.2f} m, hook load hanging from the "
+           f"boom tip. Definitions: `docs/rating.md` of crane_env; the same numbers: `{TABLE_CSV}`.", ""]
+    for k, sector in enumerate(SECTORS):
+        rows = [[f"{r:g}", *[_t(v) or "-" for v in t.rated_t[k, i]]] for i, r in enumerate(t.radius)]
+        out += [f"## {SECTOR_TITLES[sector]}", "",
+                _md_table(["radius [m]", *[f"{e:g} m" for e in t.eta1]], rows), ""]
+    return "\n".join(out)
 
 
 def _md_table(header: list[str], rows: list[list]) -> str:
@@ -150,10 +231,13 @@ def summary_text(chart: RatedChart, d: DynamicRating | None, command: str, secon
            f"{math.degrees(a_f):.1f} deg, front beyond.", "",
            "## Static chart", "",
            f"![rated load chart]({STATIC_PNG})", "",
-           f"Rated load = {RATING_FACTOR:.0%} of the tipping load (ASME B30.5 / SAE J765 outrigger rule); first "
-           f"lift = the load at which a support first carries nothing. All grid poses: `{STATIC_CSV}`. "
-           f"'>= {LOAD_SEARCH_MAX:,.0f}' is the search's upper end (the model has no structural limits). "
-           "Loads in kg, longest and shortest boom:", ""]
+           f"The chart in the manufacturer's form (rated load in t per radius and boom length, per sector): "
+           f"[`{TABLE_MD}`]({TABLE_MD}), `{TABLE_CSV}`. Rated load = min({RATING_FACTOR:.0%} of the tipping load "
+           f"(ASME B30.5 / SAE J765 outrigger rule), the rated capacity {p.rated_capacity:,.0f} kg); the table "
+           f"below gives the {RATING_FACTOR:.0%} rule alone (what the environments' load-moment indicator reads); "
+           f"first lift = the load at which a support first carries nothing. All grid poses: `{STATIC_CSV}`. "
+           f"'>= {LOAD_SEARCH_MAX:,.0f}' is the search's upper end (the model has no structural limits of its "
+           "own). Loads in kg, longest and shortest boom:", ""]
     rows = []
     capped = chart.tipping >= LOAD_SEARCH_MAX
     for j in sorted({0, chart.eta1.size - 1}):
@@ -197,9 +281,13 @@ def summary_text(chart: RatedChart, d: DynamicRating | None, command: str, secon
 
 
 def write_report(out: Path, chart: RatedChart, d: DynamicRating | None, command: str, seconds: float) -> list[Path]:
-    """Every file of the report into the folder ``out`` (created)."""
+    """Every file of the report into the folder ``out`` (created); the manufacturer's chart
+    (:func:`crane_env.chart.table.rated_table`) over the static chart's number of boom lengths."""
     out.mkdir(parents=True, exist_ok=True)
-    files = [write_csv(out / STATIC_CSV, static_rows(chart)), static_figure(chart, out / STATIC_PNG)]
+    table = rated_table(chart.params, eta1=boom_lengths(chart.params, chart.eta1.size))
+    files = [atomic_write_text(out / TABLE_CSV, table_csv(table)),
+             atomic_write_text(out / TABLE_MD, table_markdown(table, command)),
+             write_csv(out / STATIC_CSV, static_rows(chart)), static_figure(table, out / STATIC_PNG)]
     if d is not None:
         files += [write_csv(out / DYNAMIC_CSV, d.rows()), dynamic_figure(d, out / DYNAMIC_PNG)]
     files.append(atomic_write_text(out / SUMMARY, summary_text(chart, d, command, seconds)))

@@ -73,6 +73,8 @@ SOURCES: dict[str, str] = {
     "rope_length_min": "assumed",
     "rope_length_max": "assumed",
     "load_mass": "the paper: 3 t (slewing, boom raising)",
+    "rated_capacity": "the paper: the AD-16's maximum lifting capacity m_q = 16 t (the crane's rating; the "
+                      "model has no structural limit of its own)",
     "gravity": "standard",
 }
 

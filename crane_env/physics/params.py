@@ -102,6 +102,11 @@ class CraneParams:
     rope_length_max: float = _f(40.0, "m", 1.0, 200.0, "longest distance boom tip - load centre")
     # --- load -----------------------------------------------------------------------------------
     load_mass: float = _f(3000.0, "kg", 0.0, 1.0e5, "hook load (point mass)")
+    #: the structural cap of the rated load chart (crane_env.physics.rating.rated_load): the paper's AD-16
+    #: is a 16 t crane ("maximum lifting capacities m_q = 16 t"); see docs/rating.md
+    rated_capacity: float = _f(16000.0, "kg", 1.0, 1.0e6,
+                               "structural rated capacity: no pose is rated for more (rated load = min(85 % of "
+                               "tipping, this))")
     gravity: float = _f(GRAVITY, "m/s^2", 0.0, 30.0, "gravitational acceleration")
 
     def __post_init__(self) -> None:

@@ -20,7 +20,11 @@ y to the truck's right, theta1 = 0 with the boom over the rear, positive towards
   other three).
 * **Rated load** of a sector: ``RATING_FACTOR`` (85 %) of its tipping load, the outrigger rule of
   ASME B30.5 / SAE J765 ("rated loads shall not exceed 85 % of the tipping load"). The model has no
-  structural limits, so no structural cap is applied.
+  structural limits of its own; the manufacturer's form of the chart (:func:`rated_load`,
+  ``python -m crane_env.chart``'s ``rated_chart.csv``) caps it by the crane's structural rated capacity
+  ``CraneParams.rated_capacity`` (16 t for the AD-16). :class:`RatedChart`'s ``rated`` and ``array``
+  (what the environments' load-moment indicator reads) are the uncapped 85 % rule; ``capped`` is the
+  chart with the cap.
 
 Every static solution uses the bilateral contact law so that it exists beyond lift-off. For a boom
 pose the static support forces are first harmonics of the slew angle (the upper assembly's load on the
@@ -69,6 +73,12 @@ N_ETA1 = 7
 LOAD_SEARCH_MAX = 1.0e5
 #: loads are found to this tolerance [kg]
 LOAD_TOLERANCE = 0.5
+
+
+def rated_load(tipping, params: CraneParams) -> np.ndarray:
+    """Rated load [kg] of poses of tipping load ``tipping`` [kg]: min(85 % of the tipping load, the
+    structural rated capacity ``params.rated_capacity``), the manufacturer's chart."""
+    return np.minimum(RATING_FACTOR * np.asarray(tipping, float), params.rated_capacity)
 
 
 class RatingError(ValueError):
@@ -367,6 +377,11 @@ class RatedChart:
         a[RC_HEADER:] = self.rated[:3].ravel()
         a.flags.writeable = False
         self.array = a
+
+    @property
+    def capped(self) -> np.ndarray:
+        """(4, n_theta2, n_eta1) rated loads [kg] with the structural cap (:func:`rated_load`)."""
+        return rated_load(self.tipping, self.params)
 
     def __setstate__(self, state):
         # a pickled or deep-copied chart is read-only again: one compiled kernel signature
