@@ -402,6 +402,25 @@ def behaviour_clone(model, expert, cfg: PretrainConfig, progress: bool = True, v
     if not isinstance(model.policy, ActorCriticPolicy):
         raise ValueError(f"pretrain needs an actor-critic policy with a Gaussian mean ({', '.join(SUPPORTED_ALGOS)}),"
                          f" not {type(model.policy).__name__}")
+    import numba
+
+    # the caller's CPU threads (the Zoo's --num-threads, train.py's --threads): the compiled batch's
+    # parallel loops run on as many (more wait for each other on a busy machine), and torch keeps
+    # them (numba's OpenMP layer sets the OpenMP thread count that torch shares; with numba's count,
+    # 2 here, torch ran several times slower on a busy machine than with the Zoo's 1)
+    threads, numba_threads = torch.get_num_threads(), numba.get_num_threads()
+    numba.set_num_threads(max(1, min(threads, numba.config.NUMBA_NUM_THREADS)))
+    torch.set_num_threads(threads)
+    try:
+        return _behaviour_clone(model, expert, cfg, progress, venv, env, threads)
+    finally:
+        numba.set_num_threads(numba_threads)
+        torch.set_num_threads(threads)
+
+
+def _behaviour_clone(model, expert, cfg: PretrainConfig, progress: bool, venv, env, threads: int) -> dict[str, Any]:
+    import torch
+
     t0 = time.perf_counter()
     own, norm = _raw_env(model)
     venv = own if venv is None else venv
@@ -413,7 +432,15 @@ def behaviour_clone(model, expert, cfg: PretrainConfig, progress: bool = True, v
 
         bar = tqdm(total=total, desc="behaviour cloning (episodes)", unit="ep")
     noise = cfg.noise_std
+
+    def keep_threads():
+        # numba's OpenMP pool, started by the compiled batch's first parallel step, sets the OpenMP
+        # thread count that torch shares
+        if torch.get_num_threads() != threads:
+            torch.set_num_threads(threads)
+
     obs, actions, stats, source = demonstrations(venv, expert, cfg, seed, env=env, progress=bar)
+    keep_threads()
     if norm is not None and norm.norm_obs:
         norm.obs_rms.mean = obs.mean(axis=0).astype(np.float64)
         # entries that never vary in the demonstrations (e.g. the radius task of a pure slew) would
@@ -431,6 +458,7 @@ def behaviour_clone(model, expert, cfg: PretrainConfig, progress: bool = True, v
                "loss": fit_policy(model, obs, actions, norm, cfg, optimizer)}]
 
     def learner(o):
+        keep_threads()
         x = o if norm is None else norm.normalize_obs(o)
         a, _ = model.predict(x, deterministic=True)
         return a
@@ -440,6 +468,7 @@ def behaviour_clone(model, expert, cfg: PretrainConfig, progress: bool = True, v
         venv.seed(stage_seed(seed, k + 1))
         o2, a2, stats = collect(venv, expert, cfg.dagger_episodes, learner=learner, progress=bar, noise=noise,
                                 rng=np.random.default_rng([seed, k + 1]))
+        keep_threads()
         obs, actions = np.concatenate([obs, o2]), np.concatenate([actions, a2])
         stage(f"fitting {obs.shape[0]} samples")
         rounds.append({"stage": f"dagger {k + 1} (learner before refit)", **stats, "samples": int(obs.shape[0]),
