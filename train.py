@@ -28,7 +28,9 @@ Bad input (unknown environment or algorithm, unreadable or malformed config, an 
 holds a different run) ends with a one-line error and exit status 2; nothing is overwritten. A run
 that fails or is interrupted before its first checkpoint leaves nothing behind (the same command
 starts it again); Ctrl-C later prints one line, exits with status 130 and leaves the run
-resumable with --resume. The library behind this script: agents.runs (configs, run folders),
+resumable with --resume. Output that is not a terminal (a file, a pipe, a cluster job) gets a log
+line on stderr every --log-interval seconds (default 60): steps, steps/s, episode return and success
+(clean success and cost on SlewSafe), time left. The library behind this script: agents.runs (configs, run folders),
 agents.callbacks (checkpoints, periodic evaluation), agents.pretrain (behaviour cloning).
 """
 
