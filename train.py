@@ -28,7 +28,9 @@ Bad input (unknown environment or algorithm, unreadable or malformed config, an 
 holds a different run) ends with a one-line error and exit status 2; nothing is overwritten. A run
 that fails or is interrupted before its first checkpoint leaves nothing behind (the same command
 starts it again); Ctrl-C later prints one line, exits with status 130 and leaves the run
-resumable with --resume. The library behind this script: agents.runs (configs, run folders),
+resumable with --resume. Output that is not a terminal (a file, a pipe, a cluster job) gets a log
+line on stderr every --log-interval seconds (default 60): steps, steps/s, episode return and success
+(clean success and cost on SlewSafe), time left. The library behind this script: agents.runs (configs, run folders),
 agents.callbacks (checkpoints, periodic evaluation), agents.pretrain (behaviour cloning).
 """
 
@@ -54,6 +56,13 @@ DEFAULTS = {"env": "TruckCrane/Slew-v0", "algo": "ppo", "seed": 0}
 #: the options that define a new run (refused with --resume, which reads them from the run's config.yml)
 RUN_OPTIONS = ("out", "env", "algo", "timesteps", "seed", "n_envs", "config", "env_kwargs", "eval_freq",
                "eval_episodes", "checkpoint_freq")
+
+
+def _seconds(text: str) -> float:
+    value = float(text)  # argparse reports a ValueError as an invalid value
+    if not (value >= 0 and value != float("inf")):
+        raise argparse.ArgumentTypeError(f"{text!r} must be a number of seconds >= 0")
+    return value
 
 
 def parse_args(argv=None):
@@ -82,6 +91,10 @@ def parse_args(argv=None):
     p.add_argument("--threads", type=int, default=min(2, os.cpu_count() or 1),
                    help="torch CPU threads (default %(default)s)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.add_argument("--log-interval", type=_seconds, metavar="SECONDS",
+                   help="seconds between log lines on stderr: steps, steps/s, episode return and success (clean "
+                        "success and cost on SlewSafe), time left (default 60 when stderr is not a terminal, "
+                        "none on a terminal; 0: none)")
     args = p.parse_args(argv)
     if args.resume is None and args.out is None:
         p.error("--out DIR is required (or --resume DIR)")
@@ -126,7 +139,8 @@ def train(args) -> Path:
     fresh_folder = not out.exists()
     what = f"--resume {out}" if args.resume else cfg.hyperparams_source
     try:
-        return _learn(runs, run_callbacks, cfg, out, ck, what, progress=not args.no_progress)
+        return _learn(runs, run_callbacks, cfg, out, ck, what, progress=not args.no_progress,
+                      log_every=args.log_interval)
     except BaseException:
         if not runs.started(out):  # nothing worth keeping: the same command starts afresh
             runs.clear_unstarted(out, keep)
@@ -135,7 +149,8 @@ def train(args) -> Path:
         raise
 
 
-def _learn(runs, run_callbacks, cfg: RunConfig, out: Path, ck, what: str, progress: bool) -> Path:
+def _learn(runs, run_callbacks, cfg: RunConfig, out: Path, ck, what: str, progress: bool,
+           log_every: float | None = None) -> Path:
     cls = runs.algo_class(cfg.algo)
     norm = out / "checkpoints" / ck["vecnormalize"] if ck and ck.get("vecnormalize") else None
     venv = runs.wrap_normalize(runs.make_vec_env(cfg, cfg.n_envs, cfg.seed), cfg, training=True, stats=norm,
@@ -168,7 +183,7 @@ def _learn(runs, run_callbacks, cfg: RunConfig, out: Path, ck, what: str, progre
         print(f"resuming {out} at {model.num_timesteps} of {cfg.total_timesteps} steps", file=sys.stderr)
     t0 = time.perf_counter()
     # behaviour cloning (the config's callback entry) runs inside learn, at its start: its time counts
-    model.learn(total_timesteps=remaining, callback=run_callbacks(cfg, out, eval_env, prior, progress),
+    model.learn(total_timesteps=remaining, callback=run_callbacks(cfg, out, eval_env, prior, progress, log_every),
                 progress_bar=progress, reset_num_timesteps=reset, tb_log_name=cfg.algo)
     elapsed = time.perf_counter() - t0
     runs.save_model(model, out)

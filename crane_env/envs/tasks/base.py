@@ -82,6 +82,9 @@ class Task:
     #: the task observes the rated chart's load-moment indicator (two more observation entries,
     #: :data:`crane_env.envs.observation.LMI_LAYOUT`), and its loads are drawn from the rated chart
     observes_chart: ClassVar[bool] = False
+    #: a lifted support is the task's constraint: its results are judged by the clean success (no
+    #: support ever lifted) and the cost (``info["cost"]``) beside the success and the time
+    safety_critical: ClassVar[bool] = False
     #: the compiled step's reward and termination (:data:`crane_env.envs.core.REWARDS`)
     reward: ClassVar[str] = "goal_pose"
     #: ``TaskDistribution`` fields whose default differs for this task

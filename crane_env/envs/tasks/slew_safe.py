@@ -38,6 +38,7 @@ class SlewSafe(Task):
     drives = (0,)
     slews = True
     observes_chart = True
+    safety_critical = True
     distribution = {
         "start_angle": _deg(68.0, 80.0),
         "utilisation": (0.45, 1.3),
