@@ -150,7 +150,7 @@ def _raw_env(model):
 
 
 #: arguments of an environment that do not change its episodes (left out of the batch and the key)
-_NOT_THE_ENV = ("render_mode", "autoreset_mode", "render_envs")
+_NOT_THE_ENV = ("render_mode", "autoreset_mode", "render_envs", "num_envs", "vectorization_mode")
 
 
 def env_description(env_id: str, env_kwargs: dict[str, Any] | None = None) -> dict[str, Any] | None:

@@ -187,7 +187,10 @@ def table(sessions: dict[str, list[dict]]) -> str:
     return "\n".join(lines)
 
 
-def summary_line(sessions: dict[str, list[dict]], page_link: str | None = "benchmarks/results/README.md") -> str:
+def summary_line(sessions: dict[str, list[dict]], page_link: str | None = "benchmarks/results/README.md",
+                 dates: bool = True) -> str:
+    """The line below the table: runs, host, dates (``dates``: the README leaves them to the results
+    page, docs being reference), load, commit, command."""
     if not sessions:
         return "No results yet: `make bench` measures them."
     records = [r for rs in sessions.values() for r in rs]
@@ -203,12 +206,13 @@ def summary_line(sessions: dict[str, list[dict]], page_link: str | None = "bench
     load_text = f", load average {min(loads):.1f}-{max(loads):.1f}" if loads else ""
     where = f", every figure with its host and command in [`{page_link}`]({page_link})" if page_link else ""
     what = "One run" if runs_text == "1" else f"Medians of {runs_text} runs"
-    return (f"{what} of each benchmark on {'; '.join(hosts)}, {_dates(records)} (UTC){load_text}, "
+    when = f", {_dates(records)} (UTC)" if dates else ""
+    return (f"{what} of each benchmark on {'; '.join(hosts)}{when}{load_text}, "
             f"commit {_commits(records)}; written by `make bench`{where}.")
 
 
 def readme_block(sessions: dict[str, list[dict]]) -> str:
-    return f"{table(sessions)}\n\n{summary_line(sessions)}"
+    return f"{table(sessions)}\n\n{summary_line(sessions, dates=False)}"
 
 
 def _entry_rows(entries: dict) -> list[str]:

@@ -100,10 +100,11 @@ def test_the_table_quotes_the_newest_session_medians_with_the_ratio_beside_each_
     block = text.split(speed_table.START + "\n")[1].split(speed_table.END)[0]
     table, line = block.strip().split("\n\n")
     assert table == EXPECTED_TABLE
-    # one line below: host, date, load and commit of the quoted runs; no history
+    # one line below: host, load and commit of the quoted runs (their dates on the results page); no history
     assert line.startswith("Medians of 1-3 runs of each benchmark on Test CPU, 2 cores, AVX2, 4 doubles per vector, "
-                           "2030-01-02 (UTC), load average 0.5-2.2, commit 0123456789; written by `make bench`")
-    assert "2030-01-01" not in text and "10,000" not in text
+                           "load average 0.5-2.2, commit 0123456789; written by `make bench`")
+    assert "2030-01-0" not in text and "10,000" not in text
+    assert "2030-01-02 (UTC)" in (d / "README.md").read_text(encoding="utf-8")
     # the rest of the README is untouched
     assert text.startswith("# Title\n\n## Speed\n\nIntro.\n\n" + speed_table.START + "\n")
     assert text.endswith(speed_table.END + "\n\n## Next\ntext\n")

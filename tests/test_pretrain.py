@@ -247,7 +247,7 @@ def test_demonstrations_are_read_back_from_the_cache_without_stepping_a_crane(tm
 
     monkeypatch.setenv("CRANE_ENV_CACHE", str(tmp_path))
     env = env_description(ENV, {"time_limit": 5.0})
-    assert env == {"id": ENV, "kwargs": {"task": "slew", "time_limit": 5.0}}
+    assert env == {"id": ENV, "kwargs": {"time_limit": 5.0}}  # the task is the id's (registry)
     cfg = PretrainConfig(**FEW)
     venv = collection_env(env, cfg.collect_envs)
     expert = cfg.make_expert(venv.venv)
@@ -322,9 +322,9 @@ def test_the_cloning_callback_finds_the_environment_of_a_vec_env(tmp_path):
     from agents.pretrain import env_description, env_of
 
     zoo = DummyVecEnv([lambda: gym.make(ENV, time_limit=5.0, observation_noise=0.01)])
-    assert env_of(zoo) == {"id": ENV, "kwargs": {"task": "slew", "time_limit": 5.0, "observation_noise": 0.01}}
-    assert env_of(make_sb3_vec_env(ENV, n_envs=2)) is None  # the batch has no spec: collected on as it is
-    assert env_description("TruckCrane/SlewSafeManoeuvre-v0") is None  # no vector entry point
+    assert env_of(zoo) == {"id": ENV, "kwargs": {"time_limit": 5.0, "observation_noise": 0.01}}
+    assert env_of(make_sb3_vec_env(ENV, n_envs=2)) == {"id": ENV, "kwargs": {}}  # gymnasium.make_vec gave its spec
+    assert env_description("TruckCrane/SlewSafeManoeuvre-v0") is None  # not a step-level id
     assert env_description("CartPole-v1") is None
     with pytest.raises(ValueError, match="collect_envs"):
         PretrainConfig(collect_envs=0)

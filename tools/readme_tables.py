@@ -1,7 +1,8 @@
-"""Write the README's generated blocks: the environment table (from the task registry) and "Where things
-are" (every module of the package and the command lines, with the first line of its docstring).
+"""Write the docs' generated blocks: README's environment table (from the task registry) and "Where
+things are" (each folder with its modules), and docs/modules.md (every module of the package, the
+benchmarks, the tools and the command lines, with the first line of its docstring).
 
-    python tools/readme_tables.py            # rewrite the blocks of README.md
+    python tools/readme_tables.py            # rewrite the blocks
     python tools/readme_tables.py --check    # exit 1 if a block is stale (tests/test_readme.py runs it)
 
 A block is the text between ``<!-- NAME:start -->`` and ``<!-- NAME:end -->``.
@@ -16,6 +17,7 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 README = ROOT / "README.md"
+MODULES = ROOT / "docs" / "modules.md"
 #: the folders of "Where things are", in order, with what each holds
 FOLDERS = (
     ("crane_env/physics", "the only place that knows mechanics; imports without gymnasium, torch or SB3"),
@@ -37,18 +39,31 @@ def first_line(path: Path) -> str:
     """The first sentence of a module's docstring, on one line (Markdown pipes escaped)."""
     doc = ast.get_docstring(ast.parse(path.read_text(encoding="utf-8"))) or ""
     text = " ".join(doc.split("\n\n")[0].split())
-    m = re.match(r"(.+?[.:])(\s|$)", text)
+    m = re.match(r"(.+?)\.(\s+[A-Z`*(]|$)", text)  # a sentence ends at a period before a capital
     return (m.group(1) if m else text).rstrip(":.").replace("|", "\\|")
 
 
+def _modules(folder: str) -> list[Path]:
+    return [p for p in sorted((ROOT / folder).glob("*.py"))
+            if p.name != "__init__.py" and not (p.name.startswith("_") and p.name != "__main__.py")]
+
+
+def folders_table() -> str:
+    """README's "Where things are": a row a folder, its modules named."""
+    rows = ["| folder | what | modules |", "|---|---|---|"]
+    for folder, what in FOLDERS:
+        names = ", ".join(f"`{p.stem}`" for p in _modules(folder))
+        rows.append(f"| `{folder}/` | {what} | {names} |")
+    rows.append(f"| `{'`, `'.join(ROOT_FILES)}` | the two command lines, thin over `agents/` | |")
+    return "\n".join(rows)
+
+
 def where_table() -> str:
+    """docs/modules.md: every module with the first line of its docstring."""
     rows = ["| where | what |", "|---|---|"]
     for folder, what in FOLDERS:
-        d = ROOT / folder
         rows.append(f"| **`{folder}/`** | {what} |")
-        for p in sorted(d.glob("*.py")):
-            if p.name == "__init__.py" or (p.name.startswith("_") and p.name != "__main__.py"):
-                continue
+        for p in _modules(folder):
             rows.append(f"| `{p.relative_to(ROOT).as_posix()}` | {first_line(p)} |")
     for name in ROOT_FILES:
         rows.append(f"| `{name}` | {first_line(ROOT / name)} |")
@@ -70,14 +85,15 @@ def environments_table() -> str:
     return "\n".join(rows)
 
 
-BLOCKS = {"environments": environments_table, "where": where_table}
+#: the generated blocks of each file
+BLOCKS = {README: {"environments": environments_table, "where": folders_table}, MODULES: {"modules": where_table}}
 
 
-def render(text: str) -> str:
-    for name, make in BLOCKS.items():
+def render(text: str, blocks) -> str:
+    for name, make in blocks.items():
         pattern = re.compile(rf"(<!-- {name}:start -->\n).*?(<!-- {name}:end -->)", re.S)
         if not pattern.search(text):
-            raise SystemExit(f"readme_tables: README.md has no block {name!r}")
+            raise SystemExit(f"readme_tables: no block {name!r}")
         text = pattern.sub(lambda m, make=make: m.group(1) + make() + "\n" + m.group(2), text)
     return text
 
@@ -87,15 +103,18 @@ def main(argv=None) -> int:
     if args not in ([], ["--check"]):
         print("usage: python tools/readme_tables.py [--check]", file=sys.stderr)
         return 2
-    text = README.read_text(encoding="utf-8")
-    new = render(text)
-    if args == ["--check"]:
+    stale = []
+    for path, blocks in BLOCKS.items():
+        text = path.read_text(encoding="utf-8")
+        new = render(text, blocks)
         if new != text:
-            print("readme_tables: README.md's generated blocks are stale; run python tools/readme_tables.py",
-                  file=sys.stderr)
-            return 1
-        return 0
-    README.write_text(new, encoding="utf-8")
+            stale.append(path.relative_to(ROOT).as_posix())
+            if args != ["--check"]:
+                path.write_text(new, encoding="utf-8")
+    if stale and args == ["--check"]:
+        print(f"readme_tables: the generated blocks of {', '.join(stale)} are stale; run python tools/readme_tables.py",
+              file=sys.stderr)
+        return 1
     return 0
 
 

@@ -143,7 +143,7 @@ class TruckCraneEnv(gym.Env):
     forces, ground deflections, xi4 and the LMI; :mod:`crane_env.envs.render`) or ``"human"`` (the
     same picture in a matplotlib window paced to ``render_fps``; needs a display, else refuses in one
     line at the first ``reset``: on a headless machine run Gymnasium's checker as
-    ``check_env(env.unwrapped, skip_render_check=True)``, README "Checking on a headless machine").
+    ``check_env(env.unwrapped, skip_render_check=True)``, docs/environments.md "Checking on a headless machine").
     ``observation_noise`` (default 0): sensor noise, the standard deviation of Gaussian noise added to
     every returned observation (in observation units, i.e. of the scaled entries: 0.02 on ``xi0`` is
     0.1 mm), one number for all entries, one per entry, or a dict of entry names of the table above to
