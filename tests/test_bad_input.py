@@ -568,10 +568,11 @@ def test_actions_accept_lists_and_other_dtypes():
 
 def test_equal_ends_of_a_log_uniform_range_reset():
     """Issue 9 item 8: ground_stiffness_range=(1e10, 1e10) was refused at reset by round-off."""
-    env = TruckCraneEnv(ground_stiffness_range=(1e10, 1e10), bearing_rigidity_range=(1e5, 1e5))
+    softest = FIELDS["bearing_rigidity"].metadata["range"][0]  # the softest bearing CraneParams allows
+    env = TruckCraneEnv(ground_stiffness_range=(1e10, 1e10), bearing_rigidity_range=(softest, softest))
     _rollout_is_sane(env, steps=2)
     assert env.episode_parameters["ground_stiffness"] == 1e10
-    assert env.episode_parameters["bearing_rigidity"] == 1e5
+    assert env.episode_parameters["bearing_rigidity"] == softest
 
 
 @pytest.mark.parametrize("changes", [dict(boom_angle_max=0.4), dict(boom_angle_min=1.2),

@@ -27,8 +27,8 @@ from .parameters import (  # noqa: F401  (SupportGeometry, chassis_mass_points: 
 from .params import CraneParams
 from .profiles import OPERATING_NAMES, OperatingProfile, validate_operating_values
 from .stability import StabilitySummary, stability_class, summarize_stability
-from .statics import static_state
-from .substeps import STABILITY_MARGIN, substeps_per_period
+from .statics import MAX_STATIC_DEFLECTION, MAX_STATIC_TILT, static_state
+from .substeps import MAX_SUBSTEPS, POSE_MARGIN, STABILITY_MARGIN, check_substeps, substeps_per_period
 from .validation import instance, number
 
 #: most RK4 steps of one ``simulate`` run (its tables take about 370 bytes per step: 1.5 GB)
@@ -83,6 +83,73 @@ class SimulationResult:
         return summarize_stability(self.t, self.xi, self.forces)
 
 
+def parameter_vector(params: CraneParams, supports: str = "outriggers", contact: str = "unilateral") -> np.ndarray:
+    """The compiled kernels' parameter vector of a crane, damping included (what ``CraneModel(params,
+    supports, contact).P`` holds), for any valid data: no substep is chosen, so a crane beyond the
+    substep cap still has its statics (:mod:`crane_env.physics.rating`, :mod:`.capacity`).
+
+    Support damping beta = 2 zeta / omega_bounce (c = beta k, stiffness proportional, equal in ground
+    and outrigger so that the series pair condenses exactly); bearing damping (Phi2) b_L = 2 zeta_L
+    sqrt(c_L J) with J the tilt inertia M[4,4] at the reference pose (:func:`.parameters.set_damping`).
+    """
+    params = instance("params", params, CraneParams, from_dict=False)
+    P = build_parameter_vector(params, supports, contact)
+    set_damping(P, params.total_mass, params.support_damping_ratio, params.bearing_damping_ratio, REFERENCE_U)
+    return P
+
+
+def _rate_at(params: CraneParams, geometry: SupportGeometry, P: np.ndarray, u: np.ndarray) -> tuple[float, float]:
+    """(omega [rad/s], rate [1/s]) at the operating values u: the highest undamped natural frequency
+    of (K, M) and the largest eigenvalue modulus of x' = [[0, I], [-M^-1 K, -M^-1 C]] x, with M the
+    mass matrix at zero deflection."""
+    from scipy.linalg import eigh
+
+    M = np.zeros((5, 5))
+    eq.mass_matrix_and_forces_call(np.zeros(5), np.zeros(5), u, np.zeros(6), np.zeros(6), P, M,
+                                   np.zeros(5), eq.make_scratch())
+    K = np.zeros((5, 5))
+    K[:4, :4] = np.diag(geometry.stiffness)
+    dtau = np.array([-1.0, 1.0, -1.0, 1.0]) / (2.0 * geometry.half_width)
+    K[:4, :4] += params.chassis_torsional_stiffness * np.outer(dtau, dtau)
+    K[4, 4] = params.bearing_rigidity
+    omega = float(np.sqrt(eigh(K, M, eigvals_only=True)[-1]))
+    C = np.zeros((5, 5))
+    C[:4, :4] = np.diag(P[eq.P_TAU] * geometry.stiffness)  # Phi1: c = beta k on each support
+    C[4, 4] = P[eq.P_BL]  # Phi2
+    A = np.zeros((10, 10))
+    A[:5, 5:] = np.eye(5)
+    A[5:, :5] = -np.linalg.solve(M, K)
+    A[5:, 5:] = -np.linalg.solve(M, C)
+    return omega, float(np.abs(np.linalg.eigvals(A)).max())
+
+
+def _rates(params: CraneParams, geometry: SupportGeometry, P: np.ndarray) -> tuple[float, float]:
+    """(omega_max [rad/s], rate_max [1/s]) of :func:`crane_rates`."""
+    omega_max, rate = _rate_at(params, geometry, P, REFERENCE_U)
+    rope = min(max(REFERENCE_U[3], params.rope_length_min), params.rope_length_max)
+    corner = max(_rate_at(params, geometry, P, np.array([th1, th2, e1, rope, 0.0, 0.0]))[1]
+                 for th1 in (0.0, 0.5 * math.pi, math.pi)
+                 for th2 in (params.boom_angle_min, params.boom_angle_max)
+                 for e1 in (params.boom_base_length, params.boom_length_max))
+    return omega_max, max(omega_max, rate, corner * STABILITY_MARGIN / POSE_MARGIN)
+
+
+def crane_rates(params: CraneParams, supports: str = "outriggers") -> tuple[float, float]:
+    """(omega_max, rate_max) of a crane, from the support, twist and bearing stiffness K, the damping C
+    and the mass matrix M at zero deflection (no static solve needed; the gravity stiffness left out
+    is orders of magnitude smaller): omega_max [rad/s] the highest undamped natural frequency (K, M)
+    at the reference pose (``parameters.REFERENCE_U``); rate_max [1/s] the largest modulus of an
+    eigenvalue of the first-order system x' = [[0, I], [-M^-1 K, -M^-1 C]] x at the reference pose,
+    at least omega_max, and at least STABILITY_MARGIN / POSE_MARGIN (0.8) of that at the corners of
+    the boom's range (boom angle and length at their ends, slewed 0, 90 and 180 deg), where the tilt
+    inertia is least: so RK4's rate_max h <= 2 at the reference pose keeps |lambda h| <= 2.5 there.
+    rate_max exceeds omega_max where a mode is overdamped (the stiffness-proportional support damping
+    overdamps the fastest modes first) or where a stiff bearing's tilt mode is fastest at the boom's
+    corners; the automatic substep follows rate_max (:mod:`crane_env.physics.substeps`)."""
+    params = instance("params", params, CraneParams, from_dict=False)
+    return _rates(params, support_geometry(params, supports), parameter_vector(params, supports))
+
+
 class CraneModel:
     """The five-DOF truck crane of Mijailovic & Selmic with this project's data and choices.
 
@@ -93,16 +160,21 @@ class CraneModel:
     contact: ``"unilateral"`` (a lifted support carries no force; default) or ``"bilateral"``
         (linear springs that may pull: the paper's reading, where negative xi means lift-off).
     substep: RK4 substep [s] of the fixed-step integrator. Default (None): the largest
-        ``SUBSTEP_GRID / n`` (n whole) with ``omega_max * substep <= STABILITY_MARGIN``, where
-        omega_max is the highest natural frequency of the crane (RK4 is stable up to 2.83;
-        :mod:`crane_env.physics.substeps`).
+        ``SUBSTEP_GRID / n`` (n whole) with ``rate_max * substep <= STABILITY_MARGIN``, where
+        rate_max is the crane's fastest rate (the largest eigenvalue modulus of its linearised
+        equations, damping included: RK4's stability region holds |lambda h| <= 2.62;
+        :mod:`crane_env.physics.substeps`); a ValueError when that takes more than
+        ``MAX_SUBSTEPS`` (1024) substeps per 0.1 s. An explicit substep is the caller's choice:
+        neither capped nor checked for stability.
     """
 
     #: automatic substeps divide this interval [s] evenly, so that samples every 0.1 s
     #: (``sample_dt=0.1``) fall on substep ends
     SUBSTEP_GRID = 0.1
-    #: omega_max * h allowed for the automatic substep
+    #: rate_max * h allowed for the automatic substep
     STABILITY_MARGIN = STABILITY_MARGIN
+    #: most automatic substeps per 0.1 s
+    MAX_SUBSTEPS = MAX_SUBSTEPS
 
     def __init__(self, params: CraneParams | None = None, supports: str = "outriggers",
                  contact: str = "unilateral", substep: float | None = None):
@@ -112,41 +184,26 @@ class CraneModel:
         self.supports = supports
         self.contact = contact
         self.geometry = support_geometry(self.params, supports)
-        self.P = build_parameter_vector(self.params, supports, contact)
+        self.P = parameter_vector(self.params, supports, contact)
         self._scratch = eq.make_scratch()
-        self._set_damping()
-        self.omega_max = self._highest_frequency()
+        self.omega_max, self.rate_max = _rates(self.params, self.geometry, self.P)
         if substep is None:
-            substep = self.SUBSTEP_GRID / substeps_per_period(self.omega_max, self.SUBSTEP_GRID)
+            n = check_substeps(substeps_per_period(self.rate_max, self.SUBSTEP_GRID), self.SUBSTEP_GRID,
+                               self.params, self.rate_max, self.omega_max)
+            substep = self.SUBSTEP_GRID / n
         self.substep = float(substep)
 
     def _highest_frequency(self) -> float:
-        """Highest undamped natural frequency [rad/s] of the crane at the reference pose, from the
-        support, twist and bearing stiffness and the mass matrix (no static solve needed; the
-        gravity stiffness it leaves out is orders of magnitude smaller)."""
-        from scipy.linalg import eigh
-
-        M, _ = self.mass_matrix_and_forces(np.zeros(5), np.zeros(5), REFERENCE_U, np.zeros(6), np.zeros(6))
-        K = np.zeros((5, 5))
-        K[:4, :4] = np.diag(self.geometry.stiffness)
-        dtau = np.array([-1.0, 1.0, -1.0, 1.0]) / (2.0 * self.geometry.half_width)
-        K[:4, :4] += self.params.chassis_torsional_stiffness * np.outer(dtau, dtau)
-        K[4, 4] = self.params.bearing_rigidity
-        return float(np.sqrt(eigh(K, M, eigvals_only=True)[-1]))
+        """Highest undamped natural frequency [rad/s] of the crane at the reference pose
+        (:func:`crane_rates`)."""
+        return _rates(self.params, self.geometry, self.P)[0]
 
     @property
     def substeps_per_period(self) -> int:
         """RK4 substeps per ``SUBSTEP_GRID`` interval (SUBSTEP_GRID / substep, rounded)."""
         return max(1, int(round(self.SUBSTEP_GRID / self.substep)))
 
-    # --- damping from the damping ratios ---------------------------------------------------------
-    def _set_damping(self) -> None:
-        """Support damping beta = 2 zeta / omega_bounce (c = beta k, stiffness proportional, equal in
-        ground and outrigger so that the series pair condenses exactly); bearing damping (Phi2)
-        b_L = 2 zeta_L sqrt(c_L J) with J the tilt inertia M[4,4] at the reference pose."""
-        p = self.params
-        set_damping(self.P, p.total_mass, p.support_damping_ratio, p.bearing_damping_ratio, REFERENCE_U)
-
+    # --- damping from the damping ratios (parameter_vector) ----------------------------------------
     @property
     def support_damping_time(self) -> float:
         """beta [s]: support damping coefficient = beta * stiffness."""
@@ -215,8 +272,12 @@ class CraneModel:
         """q = (d0..d3 [m], xi4 [rad]) at rest under gravity for frozen operating values u.
 
         Solved by :func:`crane_env.physics.statics.static_state` (Newton's method on the compiled
-        equations, the solver the environments' resets use); one lifted support is allowed.
-        Raises ValueError when there is no equilibrium (the crane tips over statically).
+        equations, the solver the environments' resets use); one lifted support is allowed. Raises
+        ValueError, naming the reason, when there is no valid rest state: the crane tips over (two or
+        more supports lifted, or no equilibrium at all), or its rest state leaves the model's validity
+        (a support deflection above ``statics.MAX_STATIC_DEFLECTION`` = 0.25 m: too soft a ground for
+        the crane's weight; a bearing tilt above ``statics.MAX_STATIC_TILT`` = 0.25 rad: too soft a
+        bearing for its boom and load).
         """
         u = np.asarray(u, dtype=float)
         if u.shape != (6,):
@@ -224,13 +285,43 @@ class CraneModel:
         validate_operating_values(self.params, u, where="initial operating value")
         q = np.zeros(5)
         found = static_state(self.P, u, q, False)
-        if not found or np.sum(q[:4] <= 0) >= 2:
-            raise ValueError(
-                "no static equilibrium at the initial operating values "
-                f"({', '.join(f'{n}={v:.4g}' for n, v in zip(OPERATING_NAMES, u, strict=True))}): "
-                "the crane tips over (two or more supports lifted)"
-            )
-        return q
+        if found and np.sum(q[:4] <= 0) < 2:
+            return q
+        raise ValueError(self._no_rest_state(u))
+
+    def _no_rest_state(self, u) -> str:
+        """Why the crane has no valid rest state at u (one line, for :meth:`static_equilibrium`)."""
+        where = ", ".join(f"{n}={v:.4g}" for n, v in zip(OPERATING_NAMES, u, strict=True))
+        q = np.zeros(5)
+        # the same solve with the rest-state limits opened up to the model's range
+        if static_state(self.P, u, q, False, 1e-12, 40, math.inf, MAX_TILT) and np.sum(q[:4] <= 0) < 2:
+            d = float(np.abs(q[:4]).max())
+            if d > MAX_STATIC_DEFLECTION:
+                i = int(np.abs(q[:4]).argmax())
+                k = float(self.geometry.stiffness[i])  # c_T in series with the support's own spring
+                c_sup = k / (1.0 - float(self.geometry.ground_fraction[i]))
+                k_need = k * d / MAX_STATIC_DEFLECTION
+                need = (f"ground_stiffness >= about {k_need * c_sup / (c_sup - k_need):.3g} N/m"
+                        if k_need < 0.99 * c_sup else f"a support stiffer than {c_sup:.3g} N/m")
+                return (f"no valid rest state at the initial operating values ({where}): support S{i} would "
+                        f"sink {d:.3g} m, more than the model's validity MAX_STATIC_DEFLECTION = "
+                        f"{MAX_STATIC_DEFLECTION:g} m (ground_stiffness = {self.params.ground_stiffness:.4g} N/m "
+                        f"in series with a support of {c_sup:.4g} N/m is too soft for the crane's weight of "
+                        f"{self.params.total_mass:.6g} kg): needs {need}, or a lighter crane and load")
+            tilt = abs(float(q[4]))
+            return (f"no valid rest state at the initial operating values ({where}): the bearing would tilt "
+                    f"{tilt:.3g} rad, more than the model's validity MAX_STATIC_TILT = {MAX_STATIC_TILT:g} rad "
+                    f"(bearing_rigidity = {self.params.bearing_rigidity:.4g} N m/rad is too soft for this boom "
+                    f"and load): needs bearing_rigidity >= about "
+                    f"{self.params.bearing_rigidity * tilt / MAX_STATIC_TILT:.3g} N m/rad or a lighter load")
+        rigid = self.P.copy()
+        rigid[eq.P_CL] = 1e11  # the stiffest bearing CraneParams allows
+        if static_state(rigid, u, q, False, 1e-12, 40, math.inf, MAX_TILT) and np.sum(q[:4] <= 0) < 2:
+            return (f"no static equilibrium at the initial operating values ({where}): the slewing bearing "
+                    f"(bearing_rigidity = {self.params.bearing_rigidity:.4g} N m/rad) cannot hold the boom and "
+                    f"load, it tilts on past {MAX_TILT:g} rad (the crane would stand on a stiffer bearing)")
+        return (f"no static equilibrium at the initial operating values ({where}): the crane tips over (two or "
+                f"more supports lifted)")
 
     def linearize(self, q, u, eps: float = 1e-7):
         """(M, C, K) of the linearised motion about the rest state q with frozen operating values."""

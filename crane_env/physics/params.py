@@ -20,6 +20,15 @@ figures with S3 and S2.
 Every field is SI (m, kg, N/m, N m/rad, rad, dimensionless ratios). Each field's metadata holds its
 unit, its validity range (wide, physical; a value outside raises ``ValueError`` naming the field) and
 the source of the default value. ``docs/model.md`` lists them as a table.
+
+What the ranges promise: every field at either end of its range, the others at their defaults, is a
+crane the model simulates (a valid rest state at the paper's slewing pose that stays at rest, an
+automatic substep within the cap of :mod:`crane_env.physics.substeps`), unless its own physics
+forbids it (too soft a bearing for the default boom and load, a load or counterweight that tips the
+crane over: a clear ``ValueError`` where the rest state is solved). The relations between fields
+that a range cannot state are checked on construction (:data:`CROSS_FIELD_RULES`); the crane's weight
+against the ground and the stiffnesses against the substep cap are checked where the model is built
+or solved (``docs/model.md``, "What the ranges allow").
 """
 
 from __future__ import annotations
@@ -34,8 +43,26 @@ from .validation import number
 GRAVITY = 9.81
 #: shortest distance between the front and the rear axle [m] (the tyre support rectangle)
 MIN_WHEELBASE = 1.0
-#: least gravitational acceleration [m/s^2]: the supports carry the crane only by its weight
+#: least gravitational acceleration [m/s^2] (the lower end of ``gravity``'s range): the supports carry
+#: the crane only by its weight, so without gravity there is no rest state
 MIN_GRAVITY = 0.1
+#: softest ground under a pad [N/m] (the lower end of ``ground_stiffness``'s range): the default crane
+#: with the largest load (100 t, over the outrigger centre) sinks 0.20 m, within the rest-state validity
+#: of 0.25 m (``statics.MAX_STATIC_DEFLECTION``); at 1e5 N/m the crane without a load sank 0.5 m
+MIN_GROUND_STIFFNESS = 1.5e6
+#: softest slewing bearing [N m/rad] (the lower end of ``bearing_rigidity``'s range): the default crane with
+#: the paper's 3 t at its slewing pose tilts 0.19 rad at rest, within the rest-state validity of 0.25 rad
+#: (``statics.MAX_STATIC_TILT``); at 1e5 N m/rad the boom alone tilted past 0.5 rad
+MIN_BEARING_RIGIDITY = 2.0e6
+#: relations between fields checked on construction (a range cannot state them), for the docs
+CROSS_FIELD_RULES = (
+    "rear_axle_x - front_axle_x >= MIN_WHEELBASE (1 m)",
+    "boom_length_max >= boom_base_length",
+    "boom_tele_length <= boom_base_length",
+    "boom_angle_max > boom_angle_min",
+    "rope_length_max > rope_length_min",
+    "beam_long_rear_x > beam_long_front_x",
+)
 
 
 def _f(default: float, unit: str, lo: float, hi: float, doc: str) -> Any:
@@ -55,13 +82,13 @@ class CraneParams:
     outrigger_half_span_x: float = _f(2.1, "m", 1.0, 4.0, "half the outrigger base along x (base 4.2 m)")
     outrigger_half_span_y: float = _f(2.55, "m", 1.0, 4.0, "half the outrigger base across (base 5.1 m)")
     outrigger_center_x: float = _f(0.0, "m", -2.0, 2.0, "x of the centre of the outrigger rectangle")
-    ground_stiffness: float = _f(11.3e6, "N/m", 1.0e5, 1.0e10, "c_T, ground under one pad")
+    ground_stiffness: float = _f(11.3e6, "N/m", MIN_GROUND_STIFFNESS, 1.0e10, "c_T, ground under one pad")
     outrigger_stiffness: float = _f(150.0e6, "N/m", 1.0e6, 1.0e10, "c_S, axial stiffness of one outrigger")
     support_damping_ratio: float = _f(0.05, "-", 0.0, 0.5, "damping ratio of the support bounce mode")
     # --- supports (tyres, for travel) ------------------------------------------------------------
     tyre_stiffness: float = _f(1.0e6, "N/m", 1.0e5, 1.0e8, "vertical stiffness of one tyre")
-    front_axle_x: float = _f(-3.0, "m", -8.0, 0.0, "x of the front axle")
-    rear_axle_x: float = _f(1.2, "m", 0.0, 8.0, "x of the rear axle (tandem centre)")
+    front_axle_x: float = _f(-3.0, "m", -8.0, 0.0, "x of the front axle (at least 1 m ahead of rear_axle_x)")
+    rear_axle_x: float = _f(1.2, "m", 0.0, 8.0, "x of the rear axle (tandem centre; at least 1 m behind front_axle_x)")
     tyre_half_track: float = _f(1.0, "m", 0.5, 2.0, "half the track width")
     tyres_front_per_side: int = _f(1, "-", 1, 8, "tyres at each front contact point")
     tyres_rear_per_side: int = _f(2, "-", 1, 8, "tyres at each rear contact point (twin tyres)")
@@ -78,7 +105,8 @@ class CraneParams:
     # --- upper assembly -------------------------------------------------------------------------
     bearing_x: float = _f(0.9, "m", -4.0, 4.0, "x of the slewing axis (bearing centre)")
     bearing_height: float = _f(1.3, "m", 0.2, 4.0, "height of the bearing plane above the support plane")
-    bearing_rigidity: float = _f(5.0e7, "N m/rad", 1.0e5, 1.0e11, "c_L, angular rigidity of the slewing ring")
+    bearing_rigidity: float = _f(5.0e7, "N m/rad", MIN_BEARING_RIGIDITY, 1.0e11,
+                                 "c_L, angular rigidity of the slewing ring")
     bearing_damping_ratio: float = _f(0.05, "-", 0.0, 0.5, "damping ratio of the bearing tilt mode (Phi2)")
     upper_mass: float = _f(4000.0, "kg", 100.0, 5.0e4, "operator's cab, working drive and turntable")
     upper_cg_x: float = _f(-0.4, "m", -5.0, 5.0, "upper assembly CoM along the boom direction")
@@ -102,7 +130,7 @@ class CraneParams:
     rope_length_max: float = _f(40.0, "m", 1.0, 200.0, "longest distance boom tip - load centre")
     # --- load -----------------------------------------------------------------------------------
     load_mass: float = _f(3000.0, "kg", 0.0, 1.0e5, "hook load (point mass)")
-    gravity: float = _f(GRAVITY, "m/s^2", 0.0, 30.0, "gravitational acceleration")
+    gravity: float = _f(GRAVITY, "m/s^2", MIN_GRAVITY, 30.0, "gravitational acceleration")
 
     def __post_init__(self) -> None:
         for f in dataclasses.fields(self):
@@ -110,9 +138,6 @@ class CraneParams:
             whole = f.type in ("int", int)
             value = number(f.name, getattr(self, f.name), lo, hi, unit=f.metadata["unit"], integer=whole)
             object.__setattr__(self, f.name, value)  # numpy scalars become plain floats / ints
-        if self.gravity < MIN_GRAVITY:
-            raise ValueError(f"gravity = {self.gravity} m/s^2 must be >= {MIN_GRAVITY} m/s^2: without gravity "
-                             f"nothing holds the crane on its supports (no static equilibrium)")
         if self.rear_axle_x - self.front_axle_x < MIN_WHEELBASE:
             raise ValueError(
                 f"rear_axle_x = {self.rear_axle_x} m must be at least {MIN_WHEELBASE} m behind front_axle_x = "

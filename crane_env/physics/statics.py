@@ -5,7 +5,16 @@ For frozen operating values u the rest state q = (d0..d3 [m], xi4 [rad]) solves 
 generalized forces of :func:`crane_env.physics.equations.mass_matrix_and_forces` at zero rates and
 accelerations (support springs, frame twist and bearing spring against gravity). The residual is
 scaled by the stiffnesses (support k_i [N/m], bearing c_L [N m/rad]) so that it reads in metres
-and radians.
+and radians; a support of zero stiffness (removed: the rating's statics on three supports) is scaled
+by the mean stiffness of the others.
+
+**Validity of a rest state.** The model holds to support deflections ``|d_i| <= MAX_DEFLECTION``
+(0.5 m) and a bearing tilt ``|xi4| <= MAX_TILT`` (0.5 rad); beyond, the integration stops as a
+tip-over (:mod:`crane_env.physics.integrators`). A rest state from which a simulation starts must
+leave room for the motion: :func:`static_state` accepts only equilibria with ``|d_i| <=
+MAX_STATIC_DEFLECTION`` (0.25 m, half the range) and ``|xi4| <= MAX_STATIC_TILT`` (0.25 rad). A
+crane that would sink deeper (too soft a ground for its weight) or tilt further (too soft a bearing
+for its boom and load) has no valid rest state: the model refuses it rather than fly it.
 """
 
 from __future__ import annotations
@@ -16,25 +25,38 @@ import numpy as np
 from numba import njit
 
 from . import equations as eq
+from .integrators import MAX_DEFLECTION, MAX_TILT
+
+#: largest support deflection |d_i| [m] of a valid rest state (half the model's range MAX_DEFLECTION)
+MAX_STATIC_DEFLECTION = 0.5 * MAX_DEFLECTION
+#: largest bearing tilt |xi4| [rad] of a valid rest state (half the model's range MAX_TILT)
+MAX_STATIC_TILT = 0.5 * MAX_TILT
 
 
 @njit(cache=True)
 def _static_residual(q, u, P, scratch, M, f, zq, zu, res):
     eq.mass_matrix_and_forces_call(q, zq, u, zu, zu, P, M, f, scratch)
     for i in range(4):
-        res[i] = f[i] / P[eq.P_K + i]
+        k = P[eq.P_K + i]
+        if k > 0.0:
+            res[i] = f[i] / k
+        else:  # a removed support: the scale of the others
+            k_sum = 0.0
+            n = 0
+            for j in range(4):
+                if P[eq.P_K + j] > 0.0:
+                    k_sum += P[eq.P_K + j]
+                    n += 1
+            res[i] = f[i] * n / k_sum
     res[4] = f[4] / P[eq.P_CL]
 
 
 @njit(cache=True)
-def static_state(P, u, q, require_contact=True, tol=1e-12, max_iter=40):
-    """Static equilibrium q = (d0..d3, xi4) for frozen operating values u, by Newton's method.
-
-    Starts from the rigid-plate guess; the Jacobian is a forward difference of the compiled
-    equations. Writes q and returns True when the scaled residual is below ``tol`` (and, with
-    ``require_contact``, all four supports are in contact, d > 0); False when Newton's method does
-    not converge, leaves the model's range (|xi4| > 0.5 rad) or meets a non-finite value.
-    """
+def _newton(P, u, q, tol, max_iter, cold):
+    """Newton's method on the scaled residual from the rigid-plate guess (``cold``) or from q; the
+    Jacobian is a forward difference of the compiled equations. True when the scaled residual is
+    below ``tol`` (q the solution); False when it does not converge, leaves the model's range
+    (|xi4| > MAX_TILT) or meets a non-finite value."""
     scratch = eq.make_scratch()
     M = np.empty((5, 5))
     f = np.empty(5)
@@ -44,17 +66,18 @@ def static_state(P, u, q, require_contact=True, tol=1e-12, max_iter=40):
     r1 = np.empty(5)
     J = np.empty((5, 5))
     qp = np.empty(5)
-    # rigid-plate guess: the weight shared equally
-    w = 0.0
-    for i in range(4):
-        w += P[eq.P_K + i]
-    mass_guess = 0.0
-    eq.mass_matrix_and_forces_call(zq, zq, u, zu, zu, P, M, f, scratch)
-    for i in range(4):
-        mass_guess += f[i]
-    for i in range(4):
-        q[i] = max(mass_guess, 1.0) / w
-    q[4] = 0.0
+    if cold:
+        # rigid-plate guess: the weight shared equally
+        w = 0.0
+        for i in range(4):
+            w += P[eq.P_K + i]
+        mass_guess = 0.0
+        eq.mass_matrix_and_forces_call(zq, zq, u, zu, zu, P, M, f, scratch)
+        for i in range(4):
+            mass_guess += f[i]
+        for i in range(4):
+            q[i] = max(mass_guess, 1.0) / w
+        q[4] = 0.0
     for _ in range(max_iter):
         _static_residual(q, u, P, scratch, M, f, zq, zu, r0)
         err = 0.0
@@ -63,10 +86,6 @@ def static_state(P, u, q, require_contact=True, tol=1e-12, max_iter=40):
         if not math.isfinite(err):
             return False
         if err < tol:
-            if require_contact:
-                for i in range(4):
-                    if q[i] <= 0.0:
-                        return False
             return True
         for j in range(5):
             step = 1e-7 if j < 4 else 1e-6
@@ -79,6 +98,55 @@ def static_state(P, u, q, require_contact=True, tol=1e-12, max_iter=40):
         dq = np.linalg.solve(J, -r0)
         for i in range(5):
             q[i] += dq[i]
-        if abs(q[4]) > 0.5:
+        if abs(q[4]) > MAX_TILT:
             return False
     return False
+
+
+@njit(cache=True)
+def _n_lifted(q):
+    n = 0
+    for i in range(4):
+        if q[i] <= 0.0:
+            n += 1
+    return n
+
+
+@njit(cache=True)
+def static_state(P, u, q, require_contact=True, tol=1e-12, max_iter=40,
+                 max_deflection=MAX_STATIC_DEFLECTION, max_tilt=MAX_STATIC_TILT):
+    """Static equilibrium q = (d0..d3, xi4) for frozen operating values u, by Newton's method.
+
+    Starts from the rigid-plate guess (every support pressed, the weight shared equally). With the
+    unilateral contact law Newton's method may then cycle between contact states, or end on the
+    unstable branch with two supports lifted where one of them still carries (a crane leaning on
+    soft ground, just short of tipping): in either case it starts again from the bilateral solution
+    (the supports in tension are the lifted ones) and keeps that equilibrium if it has fewer than
+    two supports lifted. Writes q and returns True when the scaled residual is below ``tol``, the
+    rest state is valid (``|d_i| <= max_deflection`` [m], ``|xi4| <= max_tilt`` [rad]; by default the
+    module's limits) and, with ``require_contact``, all four supports are in contact (d > 0); False
+    when Newton's method does not converge, leaves the model's range (|xi4| > 0.5 rad), meets a
+    non-finite value or ends outside those limits (q then holds the solution found).
+    """
+    found = _newton(P, u, q, tol, max_iter, True)
+    if P[eq.P_BILAT] < 0.5 and (not found or _n_lifted(q) >= 2):
+        Pb = P.copy()
+        Pb[eq.P_BILAT] = 1.0
+        q2 = np.zeros(5)
+        if _newton(Pb, u, q2, tol, max_iter, True) and _newton(P, u, q2, tol, max_iter, False):
+            if not found or _n_lifted(q2) < 2:
+                for i in range(5):
+                    q[i] = q2[i]
+                found = True
+    if not found:
+        return False
+    for i in range(4):
+        if abs(q[i]) > max_deflection:
+            return False
+    if abs(q[4]) > max_tilt:
+        return False
+    if require_contact:
+        for i in range(4):
+            if q[i] <= 0.0:
+                return False
+    return True
