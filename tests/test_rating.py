@@ -1,13 +1,17 @@
 """The rated load chart (crane_env.physics.rating) and python -m crane_env.chart.
 
 The tipping load is checked against a moment balance written here from CraneParams' masses and
-positions (docs/model.md, section 2), not from the model's code. The dynamic rating runs one tiny
-search through the command line (a few seconds); the long sweeps are the command's, not the tests'.
+positions (docs/model.md, section 2), not from the model's code, and against the model's own tipping:
+the largest load with which ``CraneModel.static_equilibrium`` (unilateral contact) still finds a rest
+state with fewer than two supports lifted, searched here by bisection at every slew angle. The
+dynamic rating runs one tiny search through the command line (a few seconds); the long sweeps are
+the command's, not the tests'.
 """
 
 from __future__ import annotations
 
 import csv
+import functools
 import math
 import subprocess
 import sys
@@ -20,6 +24,8 @@ from hypothesis import strategies as st
 from crane_env.chart import dynamic as dyn
 from crane_env.chart.__main__ import main
 from crane_env.physics import CraneParams
+from crane_env.physics.equations import P_MQ, support_forces
+from crane_env.physics.model import parameter_vector
 from crane_env.physics.rating import (
     LOAD_SEARCH_MAX,
     LOAD_TOLERANCE,
@@ -27,10 +33,13 @@ from crane_env.physics.rating import (
     SECTORS,
     RatedChart,
     rate_pose,
+    rated_chart,
     sector_bounds,
     sector_of,
     tipping_load,
+    tipping_margin,
 )
+from crane_env.physics.statics import static_state
 
 #: a crane without elastic tilt (bearing, ground, frame at their stiffest): rigid-body statics hold
 RIGID = CraneParams(bearing_rigidity=1e11, ground_stiffness=1e10, outrigger_stiffness=1e10,
@@ -64,6 +73,104 @@ def test_tipping_load_over_the_side_is_the_hand_moment_balance(theta2_deg, eta1)
     # the elastic crane (default stiffnesses) tips a little earlier: the bearing tilt carries the load out
     elastic = tipping_load(CraneParams(), math.pi / 2, th2, eta1)
     assert 0.9 * hand < elastic <= hand + LOAD_TOLERANCE
+
+
+#: the softest ground CraneParams allows
+SOFTEST = next(r for name, _, _, r, _ in CraneParams.field_table() if name == "ground_stiffness")[0]
+
+
+def rest_state(p: CraneParams, u, load: float, contact: str = "unilateral"):
+    """The static solver of ``CraneModel.static_equilibrium`` and the environments' resets for the
+    crane ``p`` carrying ``load`` [kg]: (found, q, support forces [N])."""
+    P = _vector(p, contact).copy()
+    P[P_MQ] = load  # the statics do not depend on the damping the load changes
+    q = np.zeros(5)
+    loose = contact == "bilateral"  # the bilateral law only for its forces: no rest-state limits
+    found = static_state(P, u, q, False, 1e-12, 40, np.inf, 0.5) if loose else static_state(P, u, q, False)
+    F = np.zeros(4)
+    support_forces(q, np.zeros(5), P, F)
+    return found, q, F
+
+
+@functools.lru_cache(maxsize=8)
+def _vector(p: CraneParams, contact: str) -> np.ndarray:
+    return parameter_vector(p, contact=contact)
+
+
+def holds(p: CraneParams, u, load: float) -> bool:
+    """The crane ``p`` has a rest state with ``load`` [kg] at u: the unilateral equilibrium with fewer
+    than two supports lifted, within the rest-state validity (the model's own 'not tipped')."""
+    found, q, _ = rest_state(p, u, load)
+    return bool(found and np.sum(q[:4] <= 0.0) < 2)
+
+
+def two_lift_load(p: CraneParams, theta1, theta2, eta1, hi) -> float:
+    """The model's own tipping load [kg] at one slew angle: the largest load that :func:`holds`, by
+    bisection to 1 kg from [0, hi]."""
+    u = np.array([theta1, theta2, eta1, 3.0, 0.0, 0.0])
+    lo = 0.0
+    assert holds(p, u, lo) and not holds(p, u, hi)
+    while hi - lo > 1.0:
+        mid = 0.5 * (lo + hi)
+        lo, hi = (mid, hi) if holds(p, u, mid) else (lo, mid)
+    return lo
+
+
+@pytest.mark.parametrize("ground", [None, SOFTEST])
+def test_chart_tipping_is_the_models_own_two_lift_load_from_0_to_180_deg(ground):
+    """Everywhere the chart rates (17 boom angles x 7 boom lengths, the three sectors), on the default
+    and on the softest ground: 1 % less than the chart's tipping load has a rest state at every slew
+    angle of the sector (every 2.5 deg, between the chart's own check angles, and the boundaries),
+    and 1 % more has none at one of them: the chart is the least two-lift load within 1 %."""
+    p = CraneParams() if ground is None else CraneParams(ground_stiffness=ground)
+    ch = rated_chart(p)
+    a_r, a_f = sector_bounds(p)
+    angles = np.r_[np.radians(np.arange(1.25, 180.0, 2.5)), a_r, a_f]
+    rated = 0
+    for i, th2 in enumerate(ch.theta2):
+        for j, e1 in enumerate(ch.eta1):
+            for k, (lo, hi) in enumerate(((0.0, a_r), (a_r, a_f), (a_f, math.pi))):
+                tip = ch.tipping[k, i, j]
+                if tip >= LOAD_SEARCH_MAX / 1.01:
+                    continue  # at the chart's search limit
+                inside = angles[(angles >= lo - 1e-12) & (angles <= hi + 1e-12)]
+                poses = [np.array([t, th2, e1, 3.0, 0.0, 0.0]) for t in inside]
+                assert all(holds(p, u, 0.99 * tip) for u in poses), (SECTORS[k], th2, e1, tip)
+                assert not all(holds(p, u, 1.01 * tip) for u in poses), (SECTORS[k], th2, e1, tip)
+                rated += 1
+    assert rated >= 300
+
+
+def test_rated_load_of_a_pose_is_85_percent_of_its_tipping_load():
+    r = rate_pose(CraneParams(), math.radians(45.0), 12.342)
+    assert (r.tipping > 0).all()
+    np.testing.assert_array_equal(r.rated, RATING_FACTOR * r.tipping)
+    assert r.tipping[3] == r.tipping[:3].min()
+
+
+def bilateral_edge_load(p: CraneParams, theta1, theta2, eta1) -> float:
+    """The construction the chart used before: the load at which the centre of pressure of the
+    bilateral support forces reaches an edge of the outrigger rectangle (bisection to 1 kg)."""
+    u = np.array([theta1, theta2, eta1, 3.0, 0.0, 0.0])
+    lo, hi = 0.0, 2e4
+    while hi - lo > 1.0:
+        mid = 0.5 * (lo + hi)
+        found, _, F = rest_state(p, u, mid, "bilateral")
+        lo, hi = (mid, hi) if found and float(tipping_margin(F, p)) >= 0.0 else (lo, mid)
+    return lo
+
+
+def test_on_three_supports_the_crane_tips_earlier_than_the_bilateral_edge_law_says():
+    """The audit's case: boom 45 deg, 12.342 m. Over the side (90 deg) the two laws agree within 1 %;
+    at the diagonal (135 deg) a support lifts first, the crane tilts further on three and tips about
+    6 % below the bilateral edge load (10,636 kg against the model's 10,048 kg)."""
+    p = CraneParams()
+    th2, e1 = math.radians(45.0), 12.342
+    for deg, gap in ((90.0, (0.0, 0.01)), (135.0, (0.05, 0.07))):
+        th1 = math.radians(deg)
+        own = two_lift_load(p, th1, th2, e1, 2e4)
+        assert tipping_load(p, th1, th2, e1) == pytest.approx(own, rel=2e-3)
+        assert gap[0] <= bilateral_edge_load(p, th1, th2, e1) / own - 1.0 <= gap[1]
 
 
 @pytest.fixture(scope="module")

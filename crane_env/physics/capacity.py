@@ -25,8 +25,9 @@ from numba import njit
 
 from . import equations as eq
 from .grid import bilinear
+from .integrators import MAX_TILT
 from .layout import Layout
-from .model import CraneModel
+from .model import parameter_vector
 from .params import CraneParams
 from .statics import static_state
 
@@ -80,13 +81,51 @@ def force_harmonics(P, th2, e1, rope, load, out):
     for k in range(3):
         th1 = 2.0 * math.pi * k / 3.0
         u[0] = th1
-        if not static_state(P, u, q, False):
+        # the model's range (no rest-state limit): the fit extrapolates to the other slew angles
+        if not static_state(P, u, q, False, 1e-12, 40, np.inf, MAX_TILT):
             return False
         eq.support_forces(q, zero, P, F)
         for i in range(4):
             out[0, i] += F[i] / 3.0
             out[1, i] += 2.0 / 3.0 * F[i] * math.cos(th1)
             out[2, i] += 2.0 / 3.0 * F[i] * math.sin(th1)
+    return True
+
+
+@njit(cache=True)
+def force_harmonics_at(P, th2, e1, rope, load, angles, out, max_deflection=np.inf, max_tilt=MAX_TILT):
+    """:func:`force_harmonics` fitted at the three slew angles ``angles`` [rad] (distinct modulo a
+    turn), for the support forces F0..F3 [N] and the static state d0..d3 [m], xi4 [rad]: ``out``
+    (3, 9) holds ``value(theta1) = out[0] + out[1] cos theta1 + out[2] sin theta1`` for (F0..F3,
+    d0..d3, xi4). The static solutions at the three angles are held to ``|d_i| <= max_deflection``
+    [m] and ``|xi4| <= max_tilt`` [rad] (default: no deflection limit, the model's tilt range).
+    Exact for a contact law whose statics are affine in cos and sin of the slew angle; for the crane
+    on three supports (:func:`crane_env.physics.rating.three_support_vectors`) the rating fits where
+    the missing support would be most unloaded, where that support is lifted. ``P`` (bilateral) has
+    its load entry overwritten. Returns False when a static solution is not found."""
+    P[eq.P_MQ] = load
+    q = np.zeros(5)
+    u = np.zeros(6)
+    u[1] = th2
+    u[2] = e1
+    u[3] = rope
+    F = np.zeros((3, 9))
+    A = np.zeros((3, 3))
+    zero = np.zeros(5)
+    Fk = np.zeros(4)
+    for k in range(3):
+        u[0] = angles[k]
+        if not static_state(P, u, q, False, 1e-12, 40, max_deflection, max_tilt):
+            return False
+        eq.support_forces(q, zero, P, Fk)
+        for i in range(4):
+            F[k, i] = Fk[i]
+        for i in range(5):
+            F[k, 4 + i] = q[i]
+        A[k, 0] = 1.0
+        A[k, 1] = math.cos(angles[k])
+        A[k, 2] = math.sin(angles[k])
+    out[:, :] = np.linalg.solve(A, F)
     return True
 
 
@@ -164,7 +203,7 @@ class CapacityTable:
 
     def __init__(self, params: CraneParams, n_theta2: int = N_THETA2, n_eta1: int = N_ETA1):
         self.params = params
-        P = CraneModel(params, contact="bilateral").P.copy()
+        P = parameter_vector(params, contact="bilateral")
         cap = np.zeros(CAP_HEADER + n_theta2 * n_eta1)
         cap[CAP_N_THETA2], cap[CAP_N_ETA1] = n_theta2, n_eta1
         cap[CAP_THETA2_LO], cap[CAP_THETA2_HI] = params.boom_angle_min, params.boom_angle_max
