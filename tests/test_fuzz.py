@@ -78,7 +78,7 @@ def env_arguments(draw):
     if draw(st.booleans()):
         kw["utilisation_range"] = draw(ranges(0.01, 2.0))
     if draw(st.booleans()):
-        kw["ground_stiffness_range"] = draw(ranges(1e5, 1e10))
+        kw["ground_stiffness_range"] = draw(ranges(*FIELDS["ground_stiffness"].metadata["range"]))
     if draw(st.booleans()):
         kw["slew_angle_range"] = draw(ranges(-1000.0, 1000.0))
     return kw
@@ -89,7 +89,8 @@ def reset_options(draw, params: CraneParams):
     names = draw(st.lists(st.sampled_from(OPTION_KEYS), max_size=3, unique=True))
     values = {
         "load_mass": st.floats(0.0, 2e4), "utilisation": st.floats(0.01, 2.0),
-        "bearing_rigidity": st.floats(1e5, 1e11), "ground_stiffness": st.floats(1e5, 1e10),
+        "bearing_rigidity": st.floats(*FIELDS["bearing_rigidity"].metadata["range"]),
+        "ground_stiffness": st.floats(*FIELDS["ground_stiffness"].metadata["range"]),
         "start_angle": st.floats(-1000.0, 1000.0), "goal_angle": st.floats(-1000.0, 1000.0),
         "boom_angle": st.floats(params.boom_angle_min, params.boom_angle_max),
         "goal_boom_angle": st.floats(params.boom_angle_min, params.boom_angle_max),

@@ -123,6 +123,20 @@ def test_every_range_end_stands_at_rest_or_is_refused_for_a_stated_reason(name, 
         assert expected in outcome, outcome
 
 
+@pytest.mark.parametrize("which", ["lo", "hi"])
+def test_tyre_stiffness_ends_travel_at_rest(which):
+    """On tyres, with the travel case's 1 t over the rear: the softest tyres sink less than the
+    rest-state validity, and the crane stays at rest (tyres at 1e5 N/m sank past it)."""
+    from crane_env.physics.cases import LOAD_TRAVEL
+
+    p = DEFAULT.replace(tyre_stiffness=end("tyre_stiffness", which), load_mass=LOAD_TRAVEL)
+    model = CraneModel(p, supports="tyres")
+    q = model.static_equilibrium(REFERENCE_U)
+    assert np.abs(q[:4]).max() <= MAX_STATIC_DEFLECTION
+    res = model.simulate(hold(REFERENCE_U), 1.0)
+    assert np.abs(res.state[:, 5:]).max() < 1e-8 and res.summary().worst == "stable"
+
+
 def test_refused_ends_are_cross_field_rules_or_tipping():
     rules = " ".join(CROSS_FIELD_RULES)
     for (name, _), words in REFUSED_ENDS.items():

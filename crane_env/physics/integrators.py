@@ -2,7 +2,8 @@
 
 State ``x = (d0, d1, d2, d3, xi4, d0', d1', d2', d3', xi4')``. The scheme is the classical
 fourth-order Runge-Kutta method at a fixed substep ``h``, chosen automatically as a whole fraction
-of a period with ``omega_max h <= 2`` (RK4 is stable up to 2.83; :mod:`crane_env.physics.substeps`):
+of a period with ``rate_max h <= 2`` (the crane's fastest eigenvalue, damping included: RK4's stability
+region holds |lambda h| <= 2.62; :mod:`crane_env.physics.substeps`):
 with the default data (frame twist near 25 Hz) 8 substeps of 12.5 ms per 0.1 s, accurate to about
 5e-5 of the response against ``solve_ivp`` (``benchmarks/bench_model.py``). Any count works:
 :func:`work_size` sizes the work array of :func:`step_period` for it.

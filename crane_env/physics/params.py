@@ -54,6 +54,9 @@ MIN_GROUND_STIFFNESS = 1.5e6
 #: the paper's 3 t at its slewing pose tilts 0.19 rad at rest, within the rest-state validity of 0.25 rad
 #: (``statics.MAX_STATIC_TILT``); at 1e5 N m/rad the boom alone tilted past 0.5 rad
 MIN_BEARING_RIGIDITY = 2.0e6
+#: softest tyre [N/m] (the lower end of ``tyre_stiffness``'s range): the default crane on its tyres with the
+#: travel case's 1 t sinks 0.22 m, within the rest-state validity; at 1e5 N/m it sank past it
+MIN_TYRE_STIFFNESS = 2.0e5
 #: relations between fields checked on construction (a range cannot state them), for the docs
 CROSS_FIELD_RULES = (
     "rear_axle_x - front_axle_x >= MIN_WHEELBASE (1 m)",
@@ -86,7 +89,7 @@ class CraneParams:
     outrigger_stiffness: float = _f(150.0e6, "N/m", 1.0e6, 1.0e10, "c_S, axial stiffness of one outrigger")
     support_damping_ratio: float = _f(0.05, "-", 0.0, 0.5, "damping ratio of the support bounce mode")
     # --- supports (tyres, for travel) ------------------------------------------------------------
-    tyre_stiffness: float = _f(1.0e6, "N/m", 1.0e5, 1.0e8, "vertical stiffness of one tyre")
+    tyre_stiffness: float = _f(1.0e6, "N/m", MIN_TYRE_STIFFNESS, 1.0e8, "vertical stiffness of one tyre")
     front_axle_x: float = _f(-3.0, "m", -8.0, 0.0, "x of the front axle (at least 1 m ahead of rear_axle_x)")
     rear_axle_x: float = _f(1.2, "m", 0.0, 8.0, "x of the rear axle (tandem centre; at least 1 m behind front_axle_x)")
     tyre_half_track: float = _f(1.0, "m", 0.5, 2.0, "half the track width")

@@ -9,11 +9,13 @@ is 2.83 on the imaginary axis, an undamped mode; 2.79 on the negative real axis,
 modulus of an eigenvalue of its linearised first-order equations, damping included, and never less
 than its highest undamped natural frequency omega_max [rad/s] (equal to it while every mode is
 underdamped). The support damping is stiffness proportional, so the fast modes are the most damped:
-at ``support_damping_ratio`` = 0.5 the frame-twist mode of the default crane is overdamped (its
-damping ratio 1.37) and its fast eigenvalue is -370 1/s, 2.3 times omega_max; an automatic substep
-from omega_max alone (8 per 0.1 s) put lambda h at -4.6, outside the region, and a crane at rest
-drifted off. A period is divided evenly: ``n = ceil(period * rate_max / STABILITY_MARGIN)``
-substeps of ``period / n``.
+at ``support_damping_ratio`` = 0.5 the frame-twist mode of the default crane is overdamped and its
+fast eigenvalue is -370 1/s, 2.3 times omega_max: a substep from omega_max alone (8 per 0.1 s) puts
+lambda h at -4.6, outside the region, and a crane at rest drifts off. A stiff bearing's tilt mode
+is fastest with the boom short and steep (the tilt inertia least): rate_max also covers the
+corners of the boom's range at ``|lambda h| <= POSE_MARGIN`` (2.5). A period is divided evenly:
+``n = ceil(period * rate_max / STABILITY_MARGIN)`` substeps of ``period / n``
+(``docs/model.md`` §6, §13; ``tools/range_audit.py`` writes the counts).
 
 **Cost.** A period may take at most :data:`MAX_SUBSTEPS` (1024) substeps per 0.1 s, the environments'
 control period: a crane that needs more (a frame or a bearing tens of thousands of times stiffer than
