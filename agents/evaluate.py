@@ -62,6 +62,8 @@ Metrics (per policy, over the N episodes; times in s, deflections in m, angles i
   family_over_free_mean/min/max  (oracle-free's entry) per episode the oracle's time over the free-form
                                oracle's (what the oracle's hand-written family costs), over the episodes
                                both solved; free_form_won: episodes where the free-form plan is faster
+  filter_interventions_mean    mean over the episodes of the periods in which the safety filter replaced
+                               the policy's command (an environment with safety_filter; null otherwise)
 
 Undefined values (no successful episode) are null in the JSON and '-' in the table."""
 
@@ -89,6 +91,7 @@ class Episode:
     cost: float = 0.0  # summed info["cost"] (control periods with a support lifted)
     oracle_time: float | None = None  # [s] the episode's oracle time (clean), when known
     oracle_free_time: float | None = None  # [s] the episode's free-form oracle time, when known
+    filter_interventions: int | None = None  # periods the safety filter replaced the command (with one)
     trace: dict[str, np.ndarray] = field(repr=False, default_factory=dict)
 
     @property
@@ -133,7 +136,7 @@ class Episode:
             "steps": self.steps, "residual_xi4": self.residual_xi4, "return": self.episode_return,
             "clean_success": self.clean_success, "cost": self.cost, "oracle_time": self.oracle_time,
             "oracle_ratio": self.oracle_ratio, "oracle_free_time": self.oracle_free_time,
-            "oracle_free_ratio": self.oracle_free_ratio})
+            "oracle_free_ratio": self.oracle_free_ratio, "filter_interventions": self.filter_interventions})
 
 
 @dataclass
@@ -161,6 +164,7 @@ class Summary:
     oracle_ratio_mean: float | None = None
     oracle_infeasible: int | None = None
     oracle_free_ratio_mean: float | None = None
+    filter_interventions_mean: float | None = None
 
     @property
     def mean_lower_bound(self) -> float:  # the name of earlier versions
@@ -212,6 +216,7 @@ def summarize(episodes: list[Episode]) -> Summary:
         mean_cost=float(np.mean([e.cost for e in episodes])),
         oracle_ratio_mean=_mean(e.oracle_ratio for e in ok),
         oracle_free_ratio_mean=_mean(e.oracle_free_ratio for e in ok),
+        filter_interventions_mean=_mean(e.filter_interventions for e in episodes),
     )
 
 
@@ -311,7 +316,7 @@ def run_episode(env, policy, seed: int, index: int = 0, settle_s: float | None =
                    min_xi=float(min(info["min_xi"])), max_abs_xi4=float(info["max_tilt"]), steps=n,
                    cond_steps=int(np.sum(np.array(rec.cls[1:n + 1]) == 1)), residual_xi4=residual,
                    episode_return=total, load_mass=load, utilisation=util, cost=cost,
-                   trace=rec.arrays(n) if record else {})
+                   filter_interventions=info.get("filter_interventions"), trace=rec.arrays(n) if record else {})
 
 
 def run_episodes(env, policy, episodes: int, seed: int = 0, settle_s: float | None = DEFAULT_SETTLE,

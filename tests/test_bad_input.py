@@ -662,7 +662,7 @@ def test_serial_and_parallel_kernels_agree_bit_for_bit():
         kernel(setup.P_base, p.outrigger_stiffness, p.support_damping_ratio, p.bearing_damping_ratio,
                p.total_mass - p.load_mass, p.gravity, crane_env.physics.model.REFERENCE_U, draws.load, draws.c_L,
                draws.c_T, setup.substeps(draws.c_T, draws.c_L, draws.load), draws.u_start, draws.u_goal,
-               setup.distribution.min_support_share, P, X, E, ok)
+               setup.distribution.min_support_share, draws.soil, P, X, E, ok)
         outs.append((P, X, E, ok))
     for a, b in zip(*outs, strict=True):
         assert np.array_equal(a, b)

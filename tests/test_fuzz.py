@@ -25,7 +25,7 @@ from hypothesis import strategies as st
 
 from crane_env.envs.crane import TruckCraneEnv
 from crane_env.envs.registry import BUILTIN_TASKS
-from crane_env.envs.setup import OPTION_KEYS
+from crane_env.envs.setup import OPTION_KEYS, YIELD_OPTIONS
 from crane_env.envs.vector import TruckCraneVectorEnv
 from crane_env.physics.params import CraneParams
 
@@ -86,7 +86,10 @@ def env_arguments(draw):
 
 @st.composite
 def reset_options(draw, params: CraneParams):
-    names = draw(st.lists(st.sampled_from(OPTION_KEYS), max_size=3, unique=True))
+    single = [k for k in OPTION_KEYS if k not in YIELD_OPTIONS]  # the yielding soil: all four or none
+    names = draw(st.lists(st.sampled_from(single), max_size=3, unique=True))
+    if draw(st.booleans()):
+        names += list(YIELD_OPTIONS)
     values = {
         "load_mass": st.floats(0.0, 2e4), "utilisation": st.floats(0.01, 2.0),
         "bearing_rigidity": st.floats(*FIELDS["bearing_rigidity"].metadata["range"]),
@@ -98,6 +101,8 @@ def reset_options(draw, params: CraneParams):
         "goal_boom_length": st.floats(params.boom_base_length, params.boom_length_max),
         "rope_length": st.floats(params.rope_length_min, params.rope_length_max),
         "goal_rope_length": st.floats(params.rope_length_min, params.rope_length_max),
+        "yield_support": st.integers(-1, 3).map(float), "yield_onset": st.floats(0.0, 100.0),
+        "yield_duration": st.floats(0.01, 10.0), "yield_fraction": st.floats(0.01, 1.0),
     }
     return {n: draw(values[n]) for n in names}
 

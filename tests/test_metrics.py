@@ -145,6 +145,7 @@ def test_the_summary_of_the_scripted_episodes_is_the_hand_worked_one(episodes):
         "oracle_ratio_mean": None,  # no oracle times attached
         "oracle_infeasible": None,
         "oracle_free_ratio_mean": None,
+        "filter_interventions_mean": None,  # no safety filter
     }
 
 

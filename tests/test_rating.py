@@ -202,7 +202,9 @@ def test_chart_grid_and_lookup_match_rate_pose(chart):
             np.testing.assert_array_equal(r.tipping, chart.tipping[:, i, j])
             for k, th1 in interior.items():
                 for sign in (1.0, -1.0):
-                    assert chart(sign * th1, th2, e1) == pytest.approx(RATING_FACTOR * r.tipping[k], rel=1e-12)
+                    # the chart's lookup: 85 % of the tipping load, capped by the rated capacity
+                    want = min(RATING_FACTOR * r.tipping[k], p.rated_capacity)
+                    assert chart(sign * th1, th2, e1) == pytest.approx(want, rel=1e-12)
 
 
 def test_tipping_only_chart_has_the_same_rated_table(chart):
@@ -231,7 +233,7 @@ def test_compiled_lookup_uses_the_same_sectors(chart):
     th1 = np.array([a_r - 1e-6, a_r + 1e-6, a_f - 1e-6, a_f + 1e-6, -a_r + 1e-6, -a_f - 1e-6])
     th2, e1 = chart.theta2[1], chart.eta1[0]
     got = chart(th1, np.full(th1.size, th2), np.full(th1.size, e1))
-    want = chart.rated[sector_of(th1, p), 1, 0]
+    want = chart.capped[sector_of(th1, p), 1, 0]
     np.testing.assert_allclose(got, want, rtol=1e-12)
 
 

@@ -26,7 +26,7 @@ from dataclasses import asdict, dataclass, field, fields
 import numpy as np
 
 from crane_env.physics.params import CraneParams
-from crane_env.physics.validation import instance, number, number_pair
+from crane_env.physics.validation import InputTypeError, instance, number, number_pair, show
 
 from . import core as C
 
@@ -192,6 +192,64 @@ class TaskDistribution:
         return TaskDistribution(**d)
 
 
+@dataclass(frozen=True)
+class SoilYield:
+    """Soil that yields under one outrigger during an episode (the environments' ``soil_yield``): the way
+    an outrigger pad sinks into ground that does not bear its pressure. In an episode it happens in
+    (probability ``probability``), the ground stiffness under one support (drawn uniformly from the
+    four) falls linearly from the episode's c_T to ``fraction`` of it over ``duration`` seconds,
+    starting ``onset`` seconds after the episode's start; fraction, onset and duration are drawn
+    uniformly in their ranges from ``np_random`` (after everything else, so the cranes, loads and poses
+    drawn are those of the same seed without it). Nothing observes the yield but its effects: the
+    ground deflection and the support forces. Off by default (``soil_yield=None``); ``True`` gives these
+    defaults."""
+
+    probability: float = 1.0
+    fraction: tuple[float, float] = (0.2, 0.5)  # the ground stiffness left, a share of c_T
+    onset: tuple[float, float] = (1.0, 12.0)  # [s] after the episode's start
+    duration: tuple[float, float] = (0.5, 3.0)  # [s]
+
+    def __post_init__(self) -> None:
+        longest = TIME_LIMIT_RANGE[1]
+        checked = {"probability": number("SoilYield.probability", self.probability, 0.0, 1.0),
+                   "fraction": number_pair("SoilYield.fraction", self.fraction, 0.0, 1.0, lo_open=True),
+                   "onset": number_pair("SoilYield.onset", self.onset, 0.0, longest, unit="s"),
+                   "duration": number_pair("SoilYield.duration", self.duration, 0.0, longest, unit="s", lo_open=True)}
+        for name, value in checked.items():
+            object.__setattr__(self, name, value)
+
+    @classmethod
+    def of(cls, value) -> SoilYield | None:
+        """The ``soil_yield`` argument: None or False (off), True (the defaults), a SoilYield or a dict of
+        its fields."""
+        if value is None or value is False:
+            return None
+        if value is True:
+            return cls()
+        if isinstance(value, cls):
+            return value
+        if isinstance(value, dict):
+            unknown = sorted(set(map(str, value)) - {f.name for f in fields(cls)})
+            if unknown:
+                raise ValueError(f"soil_yield: unknown field(s) {unknown}; allowed: "
+                                 f"{', '.join(f.name for f in fields(cls))}")
+            return cls(**value)
+        raise InputTypeError(f"soil_yield must be None, True, a SoilYield or a dict of its fields, got "
+                             f"{show(value)} ({type(value).__name__})")
+
+
+def ground_stiffness_at(t, ground_stiffness: float, yield_support: int, yield_onset: float, yield_duration: float,
+                        yield_fraction: float) -> np.ndarray:
+    """(4,) the ground stiffness under each support [N/m] at time t [s] of an episode with the drawn
+    ``ground_stiffness`` and yielding soil (``episode_parameters``' ``yield_*``; support -1: none), as the
+    compiled step applies it (at the middle of each control period)."""
+    c = np.full(4, float(ground_stiffness))
+    if yield_support >= 0:
+        s = min(max((t - yield_onset) / yield_duration, 0.0), 1.0)
+        c[int(yield_support)] *= 1.0 - (1.0 - yield_fraction) * s
+    return c
+
+
 def _param_range(name: str) -> tuple[float, float]:
     return next(f.metadata["range"] for f in fields(CraneParams) if f.name == name)
 
@@ -288,4 +346,5 @@ class EnvConfig:
                                       self.limits.hoist_rate]
         cfg[C.C_DEADBAND] = self.limits.command_deadband
         cfg[C.C_REWARD] = C.REWARDS[self.reward]
+        cfg[C.C_CSUP] = self.params.outrigger_stiffness
         return cfg

@@ -82,6 +82,7 @@ C_MAX_STEPS = CFG_LAYOUT.field()  # time limit in control periods
 C_PHI = CFG_LAYOUT.field(3)  # 3 potential scales (theta1 [rad/s], radius [m/s], height [m/s])
 C_DEADBAND = CFG_LAYOUT.field()  # command deadband (fraction of full stick)
 C_REWARD = CFG_LAYOUT.field()  # reward and termination variant (REWARDS)
+C_CSUP = CFG_LAYOUT.field()  # axial stiffness of one outrigger c_S [N/m] (the series partner of the ground)
 C_SIZE = CFG_LAYOUT.seal(globals(), "C_")
 
 # ------------------------------------------------------------------------------------------------
@@ -101,6 +102,11 @@ EP_MINXI = EP_LAYOUT.field(N_SUPPORTS)  # minimum xi0..xi3 since reset [m]
 EP_WORST = EP_LAYOUT.field()  # worst stability class since reset
 EP_MAXTILT = EP_LAYOUT.field()  # max |xi4| since reset [rad]
 EP_NSUB = EP_LAYOUT.field()  # RK4 substeps per control period of this crane (CraneModel's automatic substep)
+EP_CT = EP_LAYOUT.field()  # ground stiffness c_T drawn for the episode [N/m]
+EP_YIELD_SUPPORT = EP_LAYOUT.field()  # the support whose soil yields (0..3), or -1 (config.SoilYield)
+EP_YIELD_T0 = EP_LAYOUT.field()  # when the yield starts [s since reset]
+EP_YIELD_T1 = EP_LAYOUT.field()  # when it ends [s]
+EP_YIELD_FRAC = EP_LAYOUT.field()  # the fraction of c_T left under that support at its end
 EP_SIZE = EP_LAYOUT.seal(globals(), "EP_")
 
 # ------------------------------------------------------------------------------------------------
@@ -357,13 +363,38 @@ def observe(x, u, ud, ep, P, cfg, cap, chart, forces, obs):
         obs[OB_RATED + 1] = _utilisation(ep[EP_LOAD], rated_ahead(chart, u[0], ep[EP_GOAL_TH], u[1], u[2]))
 
 
+@njit(cache=True, inline="always")
+def soil_update(ep, P, cfg):
+    """The yielding soil (``config.SoilYield``): where the episode has one, the ground stiffness under
+    its support at the middle of this period, ``c_T (1 - (1 - fraction) s)`` with s rising linearly from
+    0 at the yield's start to 1 at its end, written into P (the support's series stiffness and ground
+    fraction); nothing where the episode has none."""
+    i = int(ep[EP_YIELD_SUPPORT])
+    if i < 0:
+        return
+    t = (ep[EP_STEP] + 0.5) * cfg[C_DT]
+    t0 = ep[EP_YIELD_T0]
+    t1 = ep[EP_YIELD_T1]
+    if t <= t0:
+        s = 0.0
+    elif t >= t1:
+        s = 1.0
+    else:
+        s = (t - t0) / (t1 - t0)
+    c_T = ep[EP_CT] * (1.0 - (1.0 - ep[EP_YIELD_FRAC]) * s)
+    c_S = cfg[C_CSUP]
+    P[eq.P_K + i] = c_T * c_S / (c_T + c_S)
+    P[eq.P_FRAC + i] = c_S / (c_T + c_S)
+
+
 @njit(cache=True)
 def crane_step(x, u, ud, action, ep, P, cfg, cap, chart, work, diag, obs, out):
-    """One control period of one crane: actuators, physics, stability, reward, observation.
+    """One control period of one crane: the soil, actuators, physics, stability, reward, observation.
 
     Returns nothing; ``out`` (layout ``O_*``) receives reward terms and flags, ``diag`` the
     physics diagnostics of :func:`step_period` (layout ``D_*``).
     """
+    soil_update(ep, P, cfg)
     phi0 = potential(u, ep, P, cfg)
     udd = np.empty(N_U)
     actuate(u, ud, action, cfg, udd)
@@ -493,7 +524,7 @@ def finite_actions(A):
 
 
 @njit(cache=True)
-def _crane_step_row(s, a, cfg, cap, chart, obs):
+def crane_step_row(s, a, cfg, cap, chart, obs):
     """:func:`crane_step` of the crane with row ``s`` (layout ``S_*``) of the batched state."""
     crane_step(s[S_X:S_U], s[S_U:S_UD], s[S_UD:S_EP], a, s[S_EP:S_P], s[S_P:S_DIAG], cfg, cap, chart, s[S_SIZE:],
                s[S_DIAG:S_OUT], obs, s[S_OUT:S_SIZE])
@@ -504,7 +535,7 @@ def step_one(S, a, cfg, cap, chart, OBS, F, B, K):
     """:func:`crane_step` of the crane of row 0 of ``S`` (the single environment: a batch of one) for
     the action ``a`` (4,) (finite: checked by the caller), its returns written into the columns of the
     caller's records F (``R_SIZE``, 1), B (``B_SIZE``, 1), K (``K_SIZE``, 1) (:func:`step_returns`'s)."""
-    _crane_step_row(S[0], a, cfg, cap, chart, OBS[0])
+    crane_step_row(S[0], a, cfg, cap, chart, OBS[0])
     _fill_returns(0, S[:, S_OUT:S_SIZE], S[:, S_DIAG:S_OUT], S[:, S_EP:S_P], cfg[C_DT], F, B, K, 0)
 
 
@@ -547,7 +578,7 @@ def step_many_serial(S, A, cfg, cap, chart, OBS, active):
 @njit(cache=True, inline="always")
 def _step_if_active(S, A, cfg, cap, chart, OBS, active, i):
     if active[i]:
-        _crane_step_row(S[i], A[i], cfg, cap, chart, OBS[i])
+        crane_step_row(S[i], A[i], cfg, cap, chart, OBS[i])
 
 
 # ------------------------------------------------------------------------------------------------
@@ -624,7 +655,7 @@ def _step_block(S, A, cfg, cap, chart, OBS, cranes, scratch):
     if S.shape[1] - S_SIZE < work_size(n_sub):  # step_period refuses: crane_step reports it
         for c in range(nb):
             i = cranes[c]
-            _crane_step_row(S[i], A[i], cfg, cap, chart, OBS[i])
+            crane_step_row(S[i], A[i], cfg, cap, chart, OBS[i])
         return
     X = BT.block_rows(bw, BT.B_X, N_X)
     U0 = BT.block_rows(bw, BT.B_U0, N_U)
@@ -637,6 +668,7 @@ def _step_block(S, A, cfg, cap, chart, OBS, cranes, scratch):
         s = S[cranes[c]]
         u, ud, ep, P = s[S_U:S_UD], s[S_UD:S_EP], s[S_EP:S_P], s[S_P:S_DIAG]
         udd = EX[c, EX_UDD : EX_UDD + N_U]
+        soil_update(ep, P, cfg)
         EX[c, EX_PHI0] = potential(u, ep, P, cfg)
         actuate(u, ud, A[cranes[c]], cfg, udd)
         for j in range(N_X):
@@ -730,7 +762,7 @@ def rated_ahead_many(chart, th1, goal, th2, e1):
 # ------------------------------------------------------------------------------------------------
 @njit(cache=True)
 def _build_one(i, P_base, c_sup, zeta_s, zeta_L, mass_without_load, gravity, ref_u, loads, cLs, cTs,
-               n_sub, U0, UG, min_share, P_out, X_out, EP_out, ok):
+               n_sub, U0, UG, min_share, YIELD, P_out, X_out, EP_out, ok):
     """Row i of :func:`build_cranes`."""
     P = P_out[i]
     vary_parameters(P_base, P, loads[i], cLs[i], cTs[i], c_sup, zeta_s, zeta_L,
@@ -774,26 +806,33 @@ def _build_one(i, P_base, c_sup, zeta_s, zeta_L, mass_without_load, gravity, ref
         ep[EP_MINXI + j] = xi[j]
     ep[EP_MAXTILT] = abs(q[N_SUPPORTS])
     ep[EP_NSUB] = n_sub[i]
+    ep[EP_CT] = cTs[i]
+    # the yielding soil: support, start [s], duration [s], fraction (YIELD rows; support -1: none)
+    ep[EP_YIELD_SUPPORT] = YIELD[i, 0]
+    ep[EP_YIELD_T0] = YIELD[i, 1]
+    ep[EP_YIELD_T1] = YIELD[i, 1] + YIELD[i, 2]
+    ep[EP_YIELD_FRAC] = YIELD[i, 3]
 
 
 @njit(cache=True, parallel=True)
 def build_cranes(P_base, c_sup, zeta_s, zeta_L, mass_without_load, gravity, ref_u, loads, cLs, cTs,
-                 n_sub, U0, UG, min_share, P_out, X_out, EP_out, ok):
+                 n_sub, U0, UG, min_share, YIELD, P_out, X_out, EP_out, ok):
     """Parameter vector, static start state and episode record of every drawn crane (in parallel).
 
     ``ok[i]`` is False when the start or the goal pose has no static equilibrium in which every
-    support carries at least ``min_share`` of its share (a quarter) of the total weight.
+    support carries at least ``min_share`` of its share (a quarter) of the total weight. ``YIELD`` (k, 4):
+    each crane's yielding soil (support or -1, start [s], duration [s], fraction).
     """
     for i in prange(loads.shape[0]):
         # prange's index is unsigned: cast it so that both builders share one compiled _build_one
         _build_one(np.int64(i), P_base, c_sup, zeta_s, zeta_L, mass_without_load, gravity, ref_u, loads, cLs, cTs,
-                   n_sub, U0, UG, min_share, P_out, X_out, EP_out, ok)
+                   n_sub, U0, UG, min_share, YIELD, P_out, X_out, EP_out, ok)
 
 
 @njit(cache=True)
 def build_cranes_serial(P_base, c_sup, zeta_s, zeta_L, mass_without_load, gravity, ref_u, loads, cLs, cTs,
-                        n_sub, U0, UG, min_share, P_out, X_out, EP_out, ok):
+                        n_sub, U0, UG, min_share, YIELD, P_out, X_out, EP_out, ok):
     """:func:`build_cranes` in one thread (a few cranes: no thread pool to wake; same results)."""
     for i in range(loads.shape[0]):
         _build_one(i, P_base, c_sup, zeta_s, zeta_L, mass_without_load, gravity, ref_u, loads, cLs, cTs,
-                   n_sub, U0, UG, min_share, P_out, X_out, EP_out, ok)
+                   n_sub, U0, UG, min_share, YIELD, P_out, X_out, EP_out, ok)

@@ -250,13 +250,12 @@ class TruckCraneEnv(gym.Env):
 
     @property
     def episode_parameters(self) -> dict[str, Any]:
-        """What reset() drew: load mass [kg], c_L [N m/rad], c_T [N/m], start and goal operating values."""
+        """What reset() drew: load mass [kg], c_L [N m/rad], c_T [N/m], start and goal operating values, the
+        yielding soil (``yield_support``: the support, -1 for none; ``yield_onset`` [s],
+        ``yield_duration`` [s], ``yield_fraction``: ``config.SoilYield``)."""
         if not self._reset_done:
             raise RuntimeError("call reset() first")
-        d = self.engine.drawn
-        return {"load_mass": float(d["load_mass"][0]), "bearing_rigidity": float(d["bearing_rigidity"][0]),
-                "ground_stiffness": float(d["ground_stiffness"][0]), "u_start": d["u_start"][0].copy(),
-                "u_goal": d["u_goal"][0].copy()}
+        return {k: (v[0].copy() if v.ndim == 2 else float(v[0])) for k, v in self.engine.drawn.items()}
 
     @property
     def state(self) -> np.ndarray:

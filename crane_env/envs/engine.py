@@ -151,7 +151,8 @@ class CraneEngine:
         self.OBS = np.zeros((n, setup.observation_size), dtype=np.float32)
         #: what reset drew for each crane (episode_parameters)
         self.drawn = {"load_mass": np.zeros(n), "bearing_rigidity": np.zeros(n), "ground_stiffness": np.zeros(n),
-                      "u_start": np.zeros((n, N_U)), "u_goal": np.zeros((n, N_U))}
+                      "u_start": np.zeros((n, N_U)), "u_goal": np.zeros((n, N_U)), "yield_support": np.full(n, -1.0),
+                      "yield_onset": np.zeros(n), "yield_duration": np.zeros(n), "yield_fraction": np.ones(n)}
         self._cfg, self._cap, self._chart = setup.cfg, setup.cap, setup.chart_array
         # parallel for large batches (a small one would wait for threads more than it gains); blocks of
         # cranes integrated together for larger ones (one scratch per thread)
@@ -196,17 +197,24 @@ class CraneEngine:
         UD = np.empty((k, N_U))
         draws = self.setup.new_episodes(rng, k, options, P, X, EP, U, UD)
         for key, value in (("load_mass", draws.load), ("bearing_rigidity", draws.c_L),
-                           ("ground_stiffness", draws.c_T), ("u_start", draws.u_start), ("u_goal", draws.u_goal)):
+                           ("ground_stiffness", draws.c_T), ("u_start", draws.u_start), ("u_goal", draws.u_goal),
+                           ("yield_support", draws.soil[:, 0]), ("yield_onset", draws.soil[:, 1]),
+                           ("yield_duration", draws.soil[:, 2]), ("yield_fraction", draws.soil[:, 3])):
             self.drawn[key][rows] = value
+        self.set_rows(rows, P, X, EP, U, UD)
+
+    def set_rows(self, rows: np.ndarray, P, X, EP, U, UD) -> None:
+        """Put cranes ``rows`` in the given parameter vectors, states, episode records, operating values
+        and rates (a longer work array where one needs more substeps) and observe them at rest."""
         S = self.S
         S[rows, C.S_P : C.S_DIAG], S[rows, C.S_X : C.S_U], S[rows, C.S_EP : C.S_P] = P, X, EP
         S[rows, C.S_U : C.S_UD], S[rows, C.S_UD : C.S_EP] = U, UD
-        need = work_size(int(EP[:, C.EP_NSUB].max()))
+        need = work_size(int(np.max(EP[:, C.EP_NSUB])))
         if need > S.shape[1] - C.S_SIZE:  # a longer work array (zeroed, as a new one was before)
             grown = np.zeros((self.n, C.S_SIZE + need))
             grown[:, : C.S_SIZE] = S[:, : C.S_SIZE]
             self.S = grown
-        C.observe_start_rows(self.S, self._cfg, self._cap, self._chart, self.OBS, rows.astype(np.int64))
+        C.observe_start_rows(self.S, self._cfg, self._cap, self._chart, self.OBS, np.asarray(rows, np.int64))
 
     def step(self, a: np.ndarray, active: np.ndarray, actions=None) -> tuple:
         """One control period of the cranes with ``active`` for the float64 actions ``a`` (n, 4) (checked

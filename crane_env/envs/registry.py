@@ -93,8 +93,10 @@ def step_ids() -> list[str]:
 
 class _Maker:
     """Gymnasium entry point of one id: builds the environment of its task and refuses a ``task``
-    argument (the task of an id is fixed). ``metadata`` is the environment class's (Gymnasium reads
-    the render modes from it)."""
+    argument (the task of an id is fixed); ``safety_filter`` (a variant name, ``True`` for the
+    deployable one, or a dict of :class:`~crane_env.envs.safety_filter.SafetyFilter`'s arguments) puts
+    the environment in the safety filter's wrapper. ``metadata`` is the environment class's (Gymnasium
+    reads the render modes from it)."""
 
     def __init__(self, env_id: str, target: str, task: str):
         self.env_id, self.target, self.task = env_id, target, task
@@ -114,7 +116,13 @@ class _Maker:
             raise ValueError(f"the task of {self.env_id} is {self.task!r} and cannot be changed (task = "
                              f"{kwargs['task']!r}); make the id of the task you want: "
                              f"{', '.join(e for e in ENVIRONMENTS if ENVIRONMENTS[e].level == 'step')}")
-        return self._cls()(task=self.task, **kwargs)
+        spec = kwargs.pop("safety_filter", None)
+        env = self._cls()(task=self.task, **kwargs)
+        if spec is None or spec is False:
+            return env
+        from .safety_filter import filter_arguments, wrap
+
+        return wrap(env, **filter_arguments(spec))
 
     def __repr__(self) -> str:
         return f"{self.target}(task={self.task!r})"

@@ -94,7 +94,7 @@ def make_sb3_vec_env(env_id: str = "TruckCrane/Slew-v0", n_envs: int = 64, seed:
     """
     entry(env_id)  # a one-line error for an unknown id
     venv = gym.make_vec(env_id, num_envs=n_envs, vectorization_mode="vector_entry_point",
-                        autoreset_mode=AutoresetMode.SAME_STEP, **kwargs).unwrapped
+                        autoreset_mode=AutoresetMode.SAME_STEP, **kwargs)
     env: VecEnv = SB3VecEnv(venv)
     if seed is not None:
         env.seed(seed)

@@ -48,6 +48,7 @@ from .config import (
     EnvConfig,
     GoalTolerance,
     RewardWeights,
+    SoilYield,
     TaskDistribution,
     _distribution_range,
 )
@@ -59,7 +60,10 @@ OPTION_KEYS = (
     "load_mass", "utilisation", "bearing_rigidity", "ground_stiffness",
     "start_angle", "goal_angle", "boom_angle", "boom_length", "rope_length",
     "goal_boom_angle", "goal_boom_length", "goal_rope_length",
+    "yield_support", "yield_onset", "yield_duration", "yield_fraction",
 )
+#: the yielding soil's reset options, in the order of TaskDraws.soil's columns
+YIELD_OPTIONS = ("yield_support", "yield_onset", "yield_duration", "yield_fraction")
 MAX_DRAW_ROUNDS = 200
 #: batches of fewer cranes than this are reset and stepped by the serial kernels (same results bit
 #: for bit): a few cranes gain little from a thread pool and pay for waking it (measured on 2 cores
@@ -76,18 +80,26 @@ DRAWN_PARAMETERS = {"load_mass": ("load_mass", "utilisation"), "bearing_rigidity
                     "ground_stiffness": ("ground_stiffness",)}
 
 
+class InfeasibleEpisode(ValueError):
+    """No episode of the task's distribution (and the reset options) has a start and a goal pose that
+    carry the load with the distribution's margin: the options or the distribution must change."""
+
+
 @dataclass
 class TaskDraws:
-    """One row per crane: load [kg], c_L [N m/rad], c_T [N/m], start and goal operating values."""
+    """One row per crane: load [kg], c_L [N m/rad], c_T [N/m], start and goal operating values, and the
+    yielding soil (``soil`` (k, 4): support or -1 for none, start [s], duration [s], fraction)."""
 
     load: np.ndarray
     c_L: np.ndarray
     c_T: np.ndarray
     u_start: np.ndarray  # (k, N_U)
     u_goal: np.ndarray  # (k, N_U)
+    soil: np.ndarray  # (k, 4)
 
     def take(self, idx) -> TaskDraws:
-        return TaskDraws(self.load[idx], self.c_L[idx], self.c_T[idx], self.u_start[idx], self.u_goal[idx])
+        return TaskDraws(self.load[idx], self.c_L[idx], self.c_T[idx], self.u_start[idx], self.u_goal[idx],
+                         self.soil[idx])
 
     def put(self, idx, other: TaskDraws) -> None:
         self.load[idx] = other.load
@@ -95,6 +107,7 @@ class TaskDraws:
         self.c_T[idx] = other.c_T
         self.u_start[idx] = other.u_start
         self.u_goal[idx] = other.u_goal
+        self.soil[idx] = other.soil
 
 
 class CraneSetup:
@@ -105,7 +118,7 @@ class CraneSetup:
     def __init__(self, task: type[Task] | str = "slew", params: CraneParams | None = None,
                  actuator_limits: ActuatorLimits | None = None, rewards: RewardWeights | None = None,
                  goal_tolerance: GoalTolerance | None = None, time_limit: float | None = None,
-                 distribution: TaskDistribution | None = None):
+                 distribution: TaskDistribution | None = None, soil_yield: SoilYield | None = None):
         from .registry import task_named
 
         task_type = task if isinstance(task, type) and issubclass(task, Task) else task_named(task)
@@ -118,6 +131,8 @@ class CraneSetup:
         self.task = task_type.name
         self.params = params
         self.distribution = distribution
+        #: the yielding soil of the episodes (config.SoilYield), or None
+        self.soil_yield = SoilYield.of(soil_yield)
         self.model = CraneModel(params)
         self.config = EnvConfig(
             params=params,
@@ -177,6 +192,12 @@ class CraneSetup:
             return float(lim_lo[3]), float(lim_hi[3]), "m", False
         if name in ("start_angle", "goal_angle"):
             return (*ANGLE_RANGE, "rad", False)
+        if name == "yield_support":
+            return -1.0, 3.0, "", False
+        if name == "yield_fraction":
+            return 0.0, 1.0, "", True
+        if name in ("yield_onset", "yield_duration"):
+            return 0.0, 1e6, "s", name == "yield_duration"
         return _distribution_range(name)
 
     def check_options(self, options, n: int) -> dict[str, np.ndarray]:
@@ -193,6 +214,9 @@ class CraneSetup:
                 continue
             lo, hi, unit, lo_open = self.option_range(name)
             v = float_array(f"reset option {name}", value, lo, hi, unit=unit, lo_open=lo_open)
+            if name == "yield_support" and np.any(v != np.round(v)):
+                raise ValueError(f"reset option yield_support must be a support index 0..3 or -1 (none), got "
+                                 f"{show(value)}")
             if v.ndim != 0 and v.shape != (n,):
                 raise ValueError(f"reset option {name} must be a number or have shape ({n},) (one value per "
                                  f"crane), got shape {v.shape}")
@@ -267,7 +291,20 @@ class CraneSetup:
         load = np.minimum(rho * rated, legal) if load_uniform is None else load_uniform
         load = np.minimum(np.maximum(load, d.load_mass_limits[0]), d.load_mass_limits[1])
         load = opt("load_mass", load)
-        return TaskDraws(load, c_L, c_T, u0, ug)
+        soil = np.zeros((k, 4))
+        soil[:, 0] = -1.0
+        y = self.soil_yield
+        if y is not None:  # drawn last: without it, the same seed draws the same episodes
+            happens = rng.random(k) < y.probability
+            soil[:, 0] = np.where(happens, rng.integers(0, 4, size=k), -1.0)
+            soil[:, 1], soil[:, 2], soil[:, 3] = uni(y.onset), uni(y.duration), uni(y.fraction)
+        for j, name in enumerate(YIELD_OPTIONS):
+            soil[:, j] = opt(name, soil[:, j])
+        missing = [name for name in YIELD_OPTIONS[1:] if name not in options]
+        if "yield_support" in options and self.soil_yield is None and missing:  # a yield fixed by options alone
+            raise ValueError(f"reset option yield_support needs {', '.join(missing)} too where the environment "
+                             "has no soil_yield to draw them from")
+        return TaskDraws(load, c_L, c_T, u0, ug, soil)
 
     def build(self, draws: TaskDraws, P_out, X_out, EP_out) -> np.ndarray:
         """Fill parameter rows, start states and episode records; returns the accepted mask."""
@@ -278,7 +315,7 @@ class CraneSetup:
         kernel(self.P_base, p.outrigger_stiffness, p.support_damping_ratio, p.bearing_damping_ratio,
                p.total_mass - p.load_mass, p.gravity, REFERENCE_U, draws.load, draws.c_L, draws.c_T,
                n_sub, np.ascontiguousarray(draws.u_start), np.ascontiguousarray(draws.u_goal),
-               self.distribution.min_support_share, P_out, X_out, EP_out, ok)
+               self.distribution.min_support_share, np.ascontiguousarray(draws.soil), P_out, X_out, EP_out, ok)
         return ok
 
     def new_episodes(self, rng, k, options, P_out, X_out, EP_out, U_out, UD_out) -> TaskDraws:
@@ -298,7 +335,7 @@ class CraneSetup:
                 break
             draws.put(todo, self.draw(rng, todo.size, _option_rows(options, todo, k)))
         else:
-            raise ValueError(
+            raise InfeasibleEpisode(
                 f"no feasible episode after {MAX_DRAW_ROUNDS} draws: at the start or goal pose some support "
                 f"carries less than {self.distribution.min_support_share:.0%} of its share of the weight "
                 f"(options={show(options, 200)}); change the options or the task distribution"
@@ -310,14 +347,18 @@ class CraneSetup:
 
 def episode_options(episode_parameters: dict) -> dict[str, float]:
     """reset options (``OPTION_KEYS``) that rebuild the episode of ``episode_parameters`` (a single
-    env's, or one crane's row of a batched env's): the load, c_L, c_T and the start and goal poses."""
+    env's, or one crane's row of a batched env's): the load, c_L, c_T, the start and goal poses, and
+    the yielding soil (where the parameters have one)."""
     p = episode_parameters
     u0, ug = np.asarray(p["u_start"], float), np.asarray(p["u_goal"], float)
-    return {"load_mass": float(p["load_mass"]), "bearing_rigidity": float(p["bearing_rigidity"]),
-            "ground_stiffness": float(p["ground_stiffness"]), "start_angle": float(u0[0]),
-            "goal_angle": float(ug[0]), "boom_angle": float(u0[1]), "boom_length": float(u0[2]),
-            "rope_length": float(u0[3]), "goal_boom_angle": float(ug[1]), "goal_boom_length": float(ug[2]),
-            "goal_rope_length": float(ug[3])}
+    out = {"load_mass": float(p["load_mass"]), "bearing_rigidity": float(p["bearing_rigidity"]),
+           "ground_stiffness": float(p["ground_stiffness"]), "start_angle": float(u0[0]),
+           "goal_angle": float(ug[0]), "boom_angle": float(u0[1]), "boom_length": float(u0[2]),
+           "rope_length": float(u0[3]), "goal_boom_angle": float(ug[1]), "goal_boom_length": float(ug[2]),
+           "goal_rope_length": float(ug[3])}
+    if float(p.get("yield_support", -1.0)) >= 0.0:
+        out.update({k: float(p[k]) for k in YIELD_OPTIONS})
+    return out
 
 
 def _option_rows(options, rows, k):
@@ -335,6 +376,7 @@ SETUP_ARGUMENTS = {
     "conditional_stability_cost": 10.0, "tip_over_cost": 200.0, "success_bonus": 50.0, "goal_tolerance": None,
     "time_limit": None, "task_distribution": None, "load_mass_range": None, "utilisation_range": None,
     "bearing_rigidity_range": None, "ground_stiffness_range": None, "slew_angle_range": None,
+    "soil_yield": None,
 }
 #: the ``<field>_range`` arguments: argument -> TaskDistribution field
 RANGE_ARGUMENTS = {"load_mass_range": "load_mass", "utilisation_range": "utilisation",
@@ -404,7 +446,8 @@ def make_setup(task: type[Task] | str = "slew", **kwargs: Any) -> CraneSetup:
                             conditional_stability_cost=weights["conditional_stability_cost"],
                             tip_over_cost=weights["tip_over_cost"], success_bonus=weights["success_bonus"])
     return CraneSetup(task=task_type, params=params, actuator_limits=a["actuator_limits"], rewards=rewards,
-                      goal_tolerance=a["goal_tolerance"], time_limit=a["time_limit"], distribution=dist)
+                      goal_tolerance=a["goal_tolerance"], time_limit=a["time_limit"], distribution=dist,
+                      soil_yield=a["soil_yield"])
 
 
 def _range_argument(arg: str, field: str, value) -> tuple[float, float]:

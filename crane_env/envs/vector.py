@@ -245,6 +245,12 @@ class TruckCraneVectorEnv(VectorEnv):
         return {k: v.copy() for k, v in self.engine.drawn.items()}
 
     @property
+    def ended(self) -> np.ndarray:
+        """(n,) the cranes whose episode has ended and that wait for their reset (``DISABLED``: until
+        ``reset(options={"reset_mask": ...})``; ``NEXT_STEP``: until the next step)."""
+        return self._autoreset.copy()
+
+    @property
     def substeps_per_period(self) -> np.ndarray:
         """(n,) RK4 substeps per control period of each crane's current episode."""
         from .core import EP_NSUB

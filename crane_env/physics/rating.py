@@ -25,9 +25,9 @@ y to the truck's right, theta1 = 0 with the boom over the rear, positive towards
   ASME B30.5 / SAE J765 ("rated loads shall not exceed 85 % of the tipping load"). The model has no
   structural limits of its own; the manufacturer's form of the chart (:func:`rated_load`,
   ``python -m crane_env.chart``'s ``rated_chart.csv``) caps it by the crane's structural rated capacity
-  ``CraneParams.rated_capacity`` (16 t for the AD-16). :class:`RatedChart`'s ``rated`` and ``array``
-  (what the environments' load-moment indicator reads) are the uncapped 85 % rule; ``capped`` is the
-  chart with the cap.
+  ``CraneParams.rated_capacity`` (16 t for the AD-16). :class:`RatedChart`'s ``rated`` is the 85 % rule
+  alone, ``capped`` the chart with the cap, and ``array`` (what the environments' load-moment indicator
+  reads, and what SlewSafe's loads are legal by) the capped chart.
 
 Method. For a boom pose the static states are first harmonics of the slew angle for a linear contact
 law (the upper assembly's load on the chassis only rotates with theta1,
@@ -556,7 +556,7 @@ class RatedChart:
         a[RC_THETA2_LO], a[RC_THETA2_HI] = self.theta2[0], self.theta2[-1]
         a[RC_ETA1_LO], a[RC_ETA1_HI] = self.eta1[0], self.eta1[-1]
         a[RC_ALPHA_REAR], a[RC_ALPHA_FRONT] = sector_bounds(params)
-        a[RC_HEADER:] = self.rated[:3].ravel()
+        a[RC_HEADER:] = self.capped[:3].ravel()  # what a load-moment indicator reads: the capped chart
         a.flags.writeable = False
         self.array = a
 

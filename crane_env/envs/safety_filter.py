@@ -1,0 +1,417 @@
+"""A model-predictive safety filter for any policy on the crane: each control period the proposed
+command is certified on the compiled model, or replaced by the braking back-up.
+
+The filter is Wabersich & Zeilinger's model predictive safety certification with the back-up a crane
+has: **brake every drive to rest at its acceleration limit, then hold** (the zero command of the
+joystick law). Every control period, for every crane, the filter simulates on the compiled model (the
+environments' own step, :func:`certify`) "the proposed command for one period, then the back-up until
+every drive has stopped and ``settle`` seconds more", and certifies the command when no support lifts
+over it and the smallest support force keeps ``margin`` of its share W/4. A certified command is
+applied. Otherwise the filter tries holding the current rates for one period (certified the same way),
+and else commands the back-up: braking from the current state is the rest of the trajectory certified
+one period before, so in its own model a filtered crane never lifts a support (from a state at rest
+that is stable, which every episode starts in).
+
+**What the filter knows** (``variant``):
+
+* ``"deployable"``: what a crane's controller has. The crane's own data (``CraneParams``: masses,
+  geometry, the outriggers' stiffness), the load from the load cell, the pose and the drive rates from
+  the encoders, the stability readings (ground deflections, bearing tilt and their rates, support
+  forces: the observation, with its sensor noise where the environment has some). Unknown to it, and
+  estimated: the ground stiffness under each pad, ``c_T,i = F_i / (xi_i + beta xi_i')`` (the ground is
+  a massless spring; an exponential average over ``estimate_time`` seconds while the pad is loaded, so
+  a pad that sinks during the episode is followed), and the bearing rigidity c_L, from the tilt at rest
+  under the known load at the first period (the static equilibrium of the model solved for c_L). Its
+  model's state is an observer: the model's own prediction of the last period, corrected towards the
+  measured state by ``observer_gain`` (1: the measurement as it is).
+* ``"privileged"``: the episode's true crane (load, c_L, c_T, the state): a reference, not a controller.
+
+:class:`SafetyFilter` is the filter on n cranes; :class:`SafetyFilterWrapper` puts it around a single
+environment and :class:`SafetyFilterVectorWrapper` around the batched one (Gymnasium wrappers; the
+Stable-Baselines3 one is ``agents.safety.SafetyFilterVecEnv``). Each step's ``info`` says whether the
+filter intervened (``filter_intervened``) and how often in the episode (``filter_interventions``), and
+keeps the proposed command (``filter_proposed``).
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+from gymnasium.vector import AutoresetMode, VectorWrapper
+from numba import njit, prange
+
+from crane_env.physics import equations as eq
+from crane_env.physics.equations import N_Q, N_SUPPORTS, N_U, N_X
+from crane_env.physics.integrators import D_FORCE
+from crane_env.physics.parameters import REFERENCE_U, vary_parameters
+from crane_env.physics.statics import static_state
+from crane_env.physics.validation import number
+
+from . import core as C
+from .engine import CraneEngine, check_actions
+from .observation import decode_observation
+
+VARIANTS = ("deployable", "privileged")
+#: a drive counts as stopped below this rate (fraction of its rate limit): the actuator brakes to 0 exactly
+STOPPED = 1e-12
+
+
+@njit(cache=True, parallel=True)
+def certify(S, A, cfg, cap, chart, horizon, settle, margin, obs_size, OK, SHARE, PERIODS):
+    """For every crane i (a row of ``S``, layout ``core.S_*``, left unchanged): command ``A[i]`` for one
+    period, then the zero command (every drive braking to rest at its acceleration limit) until every
+    drive has stopped and ``settle`` periods more, at most ``horizon`` periods in all. ``OK[i]``: no
+    support lifted at any substep end, no divergence, and the smallest support force at least
+    ``margin`` of W/4 at every period's end; ``SHARE[i]`` that smallest share (over the periods flown),
+    ``PERIODS[i]`` the periods flown (fewer where it failed)."""
+    zero = np.zeros(C.N_DRIVES)
+    for i in prange(S.shape[0]):
+        s = S[i].copy()
+        obs = np.empty(obs_size, np.float32)
+        quarter = 0.25 * s[C.S_EP + C.EP_WEIGHT]
+        ok = True
+        share = np.inf
+        still = 0
+        k = 0
+        while k < horizon:
+            C.crane_step_row(s, A[i] if k == 0 else zero, cfg, cap, chart, obs)
+            k += 1
+            if s[C.S_OUT + C.O_CLASS] >= 1.0 or s[C.S_OUT + C.O_DIVERGED] > 0.5:
+                ok = False
+                break
+            low = np.inf
+            for j in range(N_SUPPORTS):
+                low = min(low, s[C.S_DIAG + D_FORCE + j])
+            share = min(share, low / quarter)
+            if share < margin:
+                ok = False
+                break
+            moving = False
+            for j in range(C.N_DRIVES):
+                if abs(s[C.S_UD + j]) > STOPPED:
+                    moving = True
+            still = 0 if moving else still + 1
+            if still > settle:
+                break
+        if still <= settle:  # not at rest within the horizon: not certified
+            ok = False
+        OK[i] = ok
+        SHARE[i] = share
+        PERIODS[i] = k
+
+
+@njit(cache=True)
+def bearing_rigidity_at_rest(P, u, xi4, c_L0, iterations):
+    """The bearing rigidity c_L [N m/rad] whose static equilibrium at operating values u tilts the
+    bearing by the measured ``xi4`` [rad] (P: the crane with its load and ground; its c_L entry is
+    overwritten): the fixed point c_L <- c_L xi4_model(c_L) / xi4 from ``c_L0`` (the bearing's moment
+    hardly depends on c_L). ``c_L0`` where the tilt is too small to tell, or no equilibrium is found."""
+    if abs(xi4) < 1e-5:
+        return c_L0
+    q = np.zeros(N_Q)
+    c_L = c_L0
+    for _ in range(iterations):
+        P[eq.P_CL] = c_L
+        if not static_state(P, u, q):
+            return c_L0
+        if q[N_SUPPORTS] == 0.0 or q[N_SUPPORTS] * xi4 <= 0.0:
+            return c_L0
+        c_L = c_L * q[N_SUPPORTS] / xi4
+        c_L = min(max(c_L, 1e5), 1e11)
+    return c_L
+
+
+class SafetyFilter:
+    """The filter (module doc) on the ``n`` cranes of environments built on ``setup``.
+
+    ``margin``: the share of W/4 the smallest support force must keep over the back-up (0: no support
+    lifts); ``settle`` [s]: how long the back-up holds at rest; ``horizon`` [s]: the longest back-up;
+    ``estimate_time`` [s] and ``observer_gain``: the deployable variant's estimator (module doc).
+    """
+
+    def __init__(self, setup, n: int, variant: str = "deployable", margin: float = 0.0, settle: float = 1.5,
+                 horizon: float = 8.0, estimate_time: float = 1.0, observer_gain: float = 1.0):
+        if variant not in VARIANTS:
+            raise ValueError(f"safety filter variant = {variant!r}; allowed: {', '.join(VARIANTS)}")
+        self.setup = setup
+        self.n = int(n)
+        self.variant = variant
+        self.margin = number("safety filter margin (share of W/4)", margin, 0.0, 1.0, hi_open=True)
+        dt = setup.config.dt
+        self.settle = int(round(number("safety filter settle", settle, 0.0, 60.0, unit="s") / dt))
+        self.horizon = int(round(number("safety filter horizon", horizon, dt, 600.0, unit="s") / dt))
+        self.estimate_time = number("safety filter estimate_time", estimate_time, dt, 1e4, unit="s")
+        self.observer_gain = number("safety filter observer_gain", observer_gain, 0.0, 1.0, lo_open=True)
+        #: the filter's model of each crane (the deployable variant's; the privileged one copies the truth)
+        self.model = CraneEngine(setup, self.n)
+        self.model.kernel = "serial"  # stepped one period per control period: no thread pool to wake
+        p = setup.params
+        self._c_sup = p.outrigger_stiffness
+        self._mass_without_load = p.total_mass - p.load_mass
+        self.c_T = np.full((self.n, N_SUPPORTS), p.ground_stiffness)  # estimates [N/m]
+        self.c_L = np.full(self.n, p.bearing_rigidity)  # estimates [N m/rad]
+        self.load = np.zeros(self.n)
+        self.interventions = np.zeros(self.n, np.int64)  # in the current episode
+        self._ok = np.zeros(self.n, np.bool_)
+        self._share = np.zeros(self.n)
+        self._periods = np.zeros(self.n, np.int64)
+
+    # --- the deployable variant's model ------------------------------------------------------------
+    def _measured(self, obs: np.ndarray, rows: np.ndarray | None = None):
+        """(decoded readings, u, u', x) of the cranes ``rows`` (all: None) measured by their observations
+        ``obs``: the load cell, the encoders, the stability readings (x with the estimated ground
+        fractions)."""
+        d = decode_observation(obs, self.setup.config)
+        c_T = self.c_T if rows is None else self.c_T[rows]
+        n = obs.shape[0]
+        u = np.zeros((n, N_U))
+        u[:, 0], u[:, 1], u[:, 2], u[:, 3] = d["theta1"], d["theta2"], d["eta1"], d["eta2"]
+        ud = np.zeros((n, N_U))
+        ud[:, : C.N_DRIVES] = d["rates"]
+        frac = self._c_sup / (c_T + self._c_sup)
+        x = np.zeros((n, N_X))
+        x[:, :N_SUPPORTS] = d["xi"] / frac
+        x[:, N_SUPPORTS] = d["xi4"]
+        x[:, N_Q : N_Q + N_SUPPORTS] = d["xi_rate"] / frac
+        x[:, N_Q + N_SUPPORTS] = d["xi4_rate"]
+        return d, u, ud, x
+
+    def _ground_reading(self, d, beta) -> tuple[np.ndarray, np.ndarray]:
+        """(c_T (k, 4) as F_i / (xi_i + beta xi_i'), mask (k, 4) where the pad is loaded enough to tell)
+        of decoded readings ``d`` of k cranes; ``beta`` (k,): the supports' damping time constant."""
+        weight = (self._mass_without_load + d["load_mass"]) * self.setup.params.gravity
+        force = d["support_force_share"] * (weight / 4.0)[:, None]
+        xi = d["xi"] + np.asarray(beta)[:, None] * d["xi_rate"]
+        ok = (xi > 1e-5) & (force > 0.02 * (weight / 4.0)[:, None])
+        with np.errstate(divide="ignore", invalid="ignore"):
+            c = np.where(ok, force / np.where(ok, xi, 1.0), np.nan)
+        return np.clip(c, 1e5, 1e10), ok
+
+    def _write_ground(self) -> None:
+        """The model's supports at the ground estimates (series stiffness and ground fraction)."""
+        S = self.model.S
+        S[:, C.S_P + eq.P_K : C.S_P + eq.P_K + N_SUPPORTS] = self.c_T * self._c_sup / (self.c_T + self._c_sup)
+        S[:, C.S_P + eq.P_FRAC : C.S_P + eq.P_FRAC + N_SUPPORTS] = self._c_sup / (self.c_T + self._c_sup)
+
+    def start(self, obs: np.ndarray, rows: np.ndarray, true_rows: np.ndarray | None = None) -> None:
+        """New episodes of the cranes ``rows``, at rest, observed as ``obs`` (their rows of the
+        observation): the deployable variant estimates their ground and bearing and builds its model;
+        the privileged one copies ``true_rows`` (the environment's engine rows of these cranes)."""
+        rows = np.asarray(rows, np.int64)
+        if rows.size == 0:
+            return
+        self.interventions[rows] = 0
+        if self.variant == "privileged":
+            return
+        d, u, ud, _ = self._measured(obs, rows)
+        setup, p = self.setup, self.setup.params
+        self.load[rows] = d["load_mass"]
+        c_T, ok = self._ground_reading(d, np.zeros(rows.size))  # at rest: no damping force
+        mean = np.where(ok.any(axis=1), np.nanmean(np.where(ok, c_T, np.nan), axis=1), p.ground_stiffness)
+        self.c_T[rows] = np.where(ok, c_T, mean[:, None])
+        P = np.empty((rows.size, eq.P_SIZE))
+        for j, i in enumerate(rows):
+            vary_parameters(setup.P_base, P[j], self.load[i], p.bearing_rigidity, float(mean[j]), self._c_sup,
+                            p.support_damping_ratio, p.bearing_damping_ratio, self._mass_without_load, REFERENCE_U)
+            k = self.c_T[i] * self._c_sup / (self.c_T[i] + self._c_sup)
+            P[j, eq.P_K : eq.P_K + N_SUPPORTS] = k
+            P[j, eq.P_FRAC : eq.P_FRAC + N_SUPPORTS] = self._c_sup / (self.c_T[i] + self._c_sup)
+            self.c_L[i] = bearing_rigidity_at_rest(P[j].copy(), u[j], float(d["xi4"][j]), p.bearing_rigidity, 3)
+            P[j, eq.P_CL] = self.c_L[i]
+            # the bearing damping of this c_L (b_L = 2 zeta_L sqrt(c_L J)): from the nominal's by the root
+            P[j, eq.P_BL] *= math.sqrt(self.c_L[i] / p.bearing_rigidity)
+        EP = np.zeros((rows.size, C.EP_SIZE))
+        EP[:, C.EP_LOAD] = self.load[rows]
+        EP[:, C.EP_WEIGHT] = (self._mass_without_load + self.load[rows]) * p.gravity
+        EP[:, C.EP_MINXI : C.EP_MINXI + N_SUPPORTS] = np.inf
+        EP[:, C.EP_GOAL_TH] = u[:, 0]
+        EP[:, C.EP_YIELD_SUPPORT] = -1.0
+        EP[:, C.EP_NSUB] = setup.substeps(self.c_T[rows].max(axis=1), self.c_L[rows], self.load[rows])
+        _, _, _, x = self._measured(obs, rows)  # with these cranes' ground fractions
+        self.model.set_rows(rows, P, x, EP, u, ud)
+
+    def _update_model(self, obs: np.ndarray) -> None:
+        """The deployable model corrected by this period's readings: the ground estimates (an exponential
+        average over ``estimate_time``), the state (the observer), the pose and rates (measured)."""
+        d, u, ud, x = self._measured(obs)
+        c_T, ok = self._ground_reading(d, self.model.P[:, eq.P_TAU])
+        a = min(self.setup.config.dt / self.estimate_time, 1.0)
+        self.c_T = np.where(ok, (1.0 - a) * self.c_T + a * c_T, self.c_T)
+        self._write_ground()
+        X = self.model.X
+        g = self.observer_gain
+        X[:] = x if g == 1.0 else (1.0 - g) * X + g * x
+        self.model.U[:] = u
+        self.model.UD[:] = ud
+
+    # --- the filter ---------------------------------------------------------------------------------
+    def _certify(self, S: np.ndarray, A: np.ndarray) -> np.ndarray:
+        setup = self.setup
+        certify(S, A, setup.cfg, setup.cap, setup.chart_array, self.horizon, self.settle, self.margin,
+                setup.observation_size, self._ok, self._share, self._periods)
+        return self._ok.copy()
+
+    def filter(self, obs: np.ndarray, proposed: np.ndarray, true_rows: np.ndarray | None = None,
+               active: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """(applied actions (n, 4), intervened (n,)) for the proposed actions (n, 4) of cranes observed
+        as ``obs`` (n, obs size); the privileged variant certifies on ``true_rows`` (the environment's
+        engine rows). ``active``: the cranes stepped this period (others are left alone)."""
+        a = check_actions(proposed, self.n, finite=True)
+        if self.variant == "privileged":
+            if true_rows is None:
+                raise ValueError("the privileged safety filter needs the environment's true rows")
+            S = true_rows
+        else:
+            self._update_model(obs)
+            S = self.model.S
+        ok = self._certify(S, a)
+        applied = a.copy()
+        if not ok.all():
+            # hold the current rates for one period, then brake (the rates as commands: the joystick law's
+            # inverse); where that is not certified either, brake now
+            ud = S[:, C.S_UD : C.S_EP]
+            limits = self.setup.config.limits
+            hold = limits.command_for(ud[:, : C.N_DRIVES] / limits.rates)
+            ok_hold = self._certify(S, hold)
+            applied = np.where(ok[:, None], a, np.where(ok_hold[:, None], hold, 0.0))
+        intervened = ~ok
+        if active is not None:
+            applied = np.where(active[:, None], applied, a)
+            intervened &= active
+        self.interventions += intervened
+        return applied, intervened
+
+    def advance(self, applied: np.ndarray) -> None:
+        """The deployable model's prediction of the period the environment has just stepped with the
+        applied actions (the observer corrects it by the next readings)."""
+        if self.variant == "deployable":
+            self.model.step(np.ascontiguousarray(applied, np.float64), self.model.all)
+
+
+#: the info entries the filter adds to a step's info
+FILTER_INFO_KEYS = ("filter_intervened", "filter_interventions")
+
+
+def filter_arguments(spec) -> dict[str, Any]:
+    """:class:`SafetyFilter`'s arguments of an environment's ``safety_filter`` argument: a variant name,
+    ``True`` (the deployable variant) or a dict of the arguments (``variant``, ``margin``, ...)."""
+    if spec is True:
+        return {"variant": "deployable"}
+    if isinstance(spec, str):
+        return {"variant": spec}
+    if isinstance(spec, dict):
+        allowed = ("variant", "margin", "settle", "horizon", "estimate_time", "observer_gain")
+        unknown = sorted(set(map(str, spec)) - set(allowed))
+        if unknown:
+            raise ValueError(f"safety_filter: unknown argument(s) {unknown}; allowed: {', '.join(allowed)}")
+        return dict(spec)
+    raise TypeError(f"safety_filter must be a variant ({', '.join(VARIANTS)}), True or a dict of the filter's "
+                    f"arguments, got {spec!r} ({type(spec).__name__})")
+
+
+def wrap(env, variant: str = "deployable", **kwargs: Any):
+    """``env`` (a single or a batched crane environment) in the filter's wrapper."""
+    if isinstance(env, gym.vector.VectorEnv):
+        return SafetyFilterVectorWrapper(env, variant, **kwargs)
+    return SafetyFilterWrapper(env, variant, **kwargs)
+
+
+class SafetyFilterWrapper(gym.Wrapper):
+    """:class:`SafetyFilter` around a single crane environment (``TruckCraneEnv``, made by
+    ``gymnasium.make`` or directly): the policy's action is the proposal, the applied command is the
+    filter's; ``info`` gains ``filter_intervened``, ``filter_interventions`` (this episode) and
+    ``filter_proposed``. kwargs: :class:`SafetyFilter`'s."""
+
+    def __init__(self, env: gym.Env, variant: str = "deployable", **kwargs: Any):
+        super().__init__(env)
+        base = env.unwrapped
+        if getattr(base, "engine", None) is None:
+            raise ValueError(f"the safety filter needs a crane_env environment, not {type(base).__name__}")
+        self.filter = SafetyFilter(base.setup, 1, variant, **kwargs)
+        self._obs: np.ndarray | None = None
+
+    def reset(self, **kwargs):
+        obs, info = self.env.reset(**kwargs)
+        self.filter.start(np.asarray(obs)[None], np.zeros(1, np.int64), self.env.unwrapped.engine.S)
+        self._obs = np.asarray(obs)
+        info.update(filter_intervened=False, filter_interventions=0)
+        return obs, info
+
+    def step(self, action):
+        if self._obs is None:
+            raise RuntimeError("call reset() before step()")
+        proposed = check_actions(action)
+        applied, intervened = self.filter.filter(self._obs[None], proposed[None], self.env.unwrapped.engine.S)
+        obs, reward, terminated, truncated, info = self.env.step(applied[0])
+        self.filter.advance(applied)
+        self._obs = np.asarray(obs)
+        info.update(filter_intervened=bool(intervened[0]), filter_interventions=int(self.filter.interventions[0]),
+                    filter_proposed=proposed)
+        return obs, reward, terminated, truncated, info
+
+
+class SafetyFilterVectorWrapper(VectorWrapper):
+    """:class:`SafetyFilter` around the batched crane environment (``TruckCraneVectorEnv``, any
+    autoreset mode): per crane as :class:`SafetyFilterWrapper`; the new episodes of an autoreset are
+    started in the filter (with ``SAME_STEP`` the ended ones' counts are in ``final_info``). Other
+    attributes are the batch's."""
+
+    def __init__(self, env, variant: str = "deployable", **kwargs: Any):
+        super().__init__(env)
+        base = env.unwrapped
+        if getattr(base, "engine", None) is None:
+            raise ValueError(f"the safety filter needs a crane_env batch, not {type(base).__name__}")
+        self.filter = SafetyFilter(base.setup, base.num_envs, variant, **kwargs)
+        self.autoreset_mode = base.autoreset_mode
+        keys = getattr(base, "sb3_info_keys", None)
+        self.sb3_info_keys = None if keys is None else (*keys, *FILTER_INFO_KEYS)
+        self._obs: np.ndarray | None = None
+
+    def __getattr__(self, name: str):
+        if name.startswith("_"):
+            raise AttributeError(name)
+        return getattr(self.env.unwrapped, name)
+
+    def reset(self, *, seed=None, options=None):
+        obs, info = self.env.reset(seed=seed, options=options)
+        mask = None if not options else options.get("reset_mask")
+        rows = np.arange(self.num_envs) if mask is None else np.flatnonzero(mask)
+        self.filter.start(obs[rows], rows, self.env.unwrapped.engine.S[rows])
+        self._obs = obs
+        return obs, self._with_counts(info, np.zeros(self.num_envs, bool))
+
+    def _with_counts(self, info: dict, intervened: np.ndarray) -> dict:
+        info["filter_intervened"] = intervened
+        info["filter_interventions"] = self.filter.interventions.copy()
+        for key in FILTER_INFO_KEYS:
+            info["_" + key] = np.ones(self.num_envs, bool)
+        return info
+
+    def step(self, actions):
+        if self._obs is None:
+            raise RuntimeError("call reset() before step()")
+        base = self.env.unwrapped
+        mode = self.autoreset_mode
+        pending = base.ended if mode is not AutoresetMode.SAME_STEP else np.zeros(self.num_envs, bool)
+        proposed = check_actions(actions, self.num_envs)
+        applied, intervened = self.filter.filter(self._obs, proposed, base.engine.S,
+                                                 None if not pending.any() else ~pending)
+        obs, reward, terminated, truncated, info = self.env.step(applied)
+        self.filter.advance(applied)
+        if mode is AutoresetMode.NEXT_STEP and pending.any():  # reset by this step: new episodes
+            rows = np.flatnonzero(pending)
+            self.filter.start(obs[rows], rows, base.engine.S[rows])
+        done = terminated | truncated
+        if mode is AutoresetMode.SAME_STEP and done.any():
+            rows = np.flatnonzero(done)
+            final = info["final_info"]
+            final["filter_intervened"] = intervened.copy()
+            final["filter_interventions"] = self.filter.interventions.copy()
+            self.filter.start(obs[rows], rows, base.engine.S[rows])
+        self._obs = obs
+        info = self._with_counts(info, intervened)
+        info["filter_proposed"], info["_filter_proposed"] = proposed, np.ones(self.num_envs, bool)
+        return obs, reward, terminated, truncated, info

@@ -1,0 +1,160 @@
+"""The model-predictive safety filter: in its own model a certified command never lifts a support (the
+privileged variant's model is the crane itself), the deployable one estimates the ground and bearing
+from the readings, interventions are counted, the batched wrapper filters as the single one."""
+
+from __future__ import annotations
+
+import gymnasium as gym
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+import crane_env  # noqa: F401  (registers the ids)
+from crane_env.envs.safety_filter import SafetyFilter, SafetyFilterVectorWrapper, SafetyFilterWrapper
+
+ID = "TruckCrane/SlewSafe-v0"
+#: slews at full stick that lift supports without a filter (heavy loads near the rating)
+HEAVY = {"utilisation": 1.25}
+
+
+def _episode(env, actions, seed, options=None):
+    """Worst stability class, summed cost and interventions of a rollout of ``actions`` (k, 4)."""
+    env.reset(seed=seed, options=options)
+    worst, cost, interventions = 0, 0.0, 0
+    for a in actions:
+        _, _, term, trunc, info = env.step(a.astype(np.float32))
+        worst = max(worst, info["stability_class"])
+        cost += info["cost"]
+        interventions = info.get("filter_interventions", 0)
+        if term or trunc:
+            break
+    return worst, cost, interventions
+
+
+def _commands(rng, k):
+    """Full-stick slews with luff, telescope and hoist commands switched at random (what lifts)."""
+    a = np.zeros((k, 4))
+    a[:, 0] = np.where(rng.random(k) < 0.9, 1.0, rng.uniform(-1, 1, k))
+    a[:, 1:] = np.repeat(rng.uniform(-1, 1, (k // 10 + 1, 3)), 10, axis=0)[:k]
+    return a
+
+
+def test_without_the_filter_these_commands_lift_supports():
+    env = gym.make(ID)
+    rng = np.random.default_rng(0)
+    lifted = [_episode(env, _commands(rng, 150), seed, HEAVY)[0] >= 1 for seed in range(6)]
+    assert sum(lifted) >= 3  # the property below is not vacuous
+
+
+@settings(max_examples=6, deadline=None, derandomize=True, suppress_health_check=[HealthCheck.too_slow])
+@given(seed=st.integers(0, 10_000))
+def test_in_its_own_model_a_filtered_crane_never_lifts_a_support(seed):
+    env = SafetyFilterWrapper(gym.make(ID), "privileged")
+    worst, cost, interventions = _episode(env, _commands(np.random.default_rng(seed), 150), seed % 50, HEAVY)
+    assert worst == 0 and cost == 0.0
+    assert interventions >= 0
+
+
+def test_the_filter_intervenes_where_the_command_would_lift_and_counts_it():
+    env = SafetyFilterWrapper(gym.make(ID), "privileged")
+    rng = np.random.default_rng(0)
+    counts = [_episode(env, _commands(rng, 150), seed, HEAVY)[2] for seed in range(6)]
+    assert sum(c > 0 for c in counts) >= 3
+    env.reset(seed=0, options=HEAVY)
+    _, _, _, _, info = env.step(np.ones(4, np.float32))
+    assert set(info) >= {"filter_intervened", "filter_interventions", "filter_proposed"}
+    np.testing.assert_array_equal(info["filter_proposed"], np.ones(4))
+
+
+def test_the_deployable_filter_estimates_ground_and_bearing_from_the_readings_at_rest():
+    env = gym.make(ID)
+    f = SafetyFilter(env.unwrapped.setup, 1, "deployable")
+    errors_T, errors_L = [], []
+    for seed in range(8):
+        obs, info = env.reset(seed=seed)
+        f.start(obs[None], np.zeros(1, np.int64))
+        errors_T.append(np.max(np.abs(f.c_T[0] / info["ground_stiffness"] - 1.0)))
+        errors_L.append(abs(f.c_L[0] / info["bearing_rigidity"] - 1.0))
+        assert f.load[0] == pytest.approx(info["load_mass"], rel=1e-6)
+    # float32 readings: c_T from force over deflection, c_L from the static tilt under the known load
+    assert max(errors_T) < 1e-3 and max(errors_L) < 0.02
+
+
+def test_the_deployable_filter_keeps_heavy_slews_clean_without_knowing_the_crane():
+    env = SafetyFilterWrapper(gym.make(ID), "deployable", margin=0.02)
+    plain = gym.make(ID)
+    rng = np.random.default_rng(1)
+    filtered = unfiltered = 0
+    for seed in range(6):
+        actions = _commands(rng, 150)
+        filtered += _episode(env, actions, seed, HEAVY)[0] >= 1
+        unfiltered += _episode(plain, actions, seed, HEAVY)[0] >= 1
+    assert unfiltered >= 3 and filtered == 0
+
+
+def test_the_batched_wrapper_filters_as_the_single_one():
+    n = 3
+    vec = SafetyFilterVectorWrapper(gym.make_vec(ID, num_envs=n, vectorization_mode="vector_entry_point",
+                                                 autoreset_mode="Disabled"), "privileged")
+    obs, _ = vec.reset(seed=4, options={"utilisation": np.full(n, 1.25)})
+    params = vec.episode_parameters
+    single = SafetyFilterWrapper(gym.make(ID), "privileged")
+    from crane_env.envs.setup import episode_options
+
+    rng = np.random.default_rng(2)
+    actions = _commands(rng, 60)
+    outs = []
+    for i in range(n):
+        single.reset(options=episode_options({k: v[i] for k, v in params.items()}))
+        steps = []
+        for a in actions:
+            steps.append(single.step(a.astype(np.float32)))
+            if steps[-1][2] or steps[-1][3]:
+                break
+        outs.append(steps)
+    for k, a in enumerate(actions):
+        o, r, te, tr, info = vec.step(np.tile(a, (n, 1)).astype(np.float32))
+        for i in range(n):
+            if k < len(outs[i]):  # until the crane's episode ends (then the batch holds it)
+                s = outs[i][k]
+                np.testing.assert_array_equal(o[i], s[0])
+                assert info["filter_intervened"][i] == s[4]["filter_intervened"]
+
+
+def test_an_environment_argument_puts_the_filter_around_the_crane_and_the_batch():
+    env = gym.make(ID, safety_filter="privileged")
+    assert any(isinstance(w, SafetyFilterWrapper) for w in _chain(env))
+    env.reset(seed=0)
+    assert "filter_intervened" in env.step(np.zeros(4, np.float32))[4]
+    vec = gym.make_vec(ID, num_envs=2, vectorization_mode="vector_entry_point", safety_filter=True)
+    vec.reset(seed=0)
+    for _ in range(3):  # next-step autoresets start the new episodes in the filter
+        *_, info = vec.step(np.ones((2, 4), np.float32))
+    assert info["filter_interventions"].shape == (2,)
+    from crane_env.envs import make_sb3_vec_env
+
+    sb3 = make_sb3_vec_env(ID, n_envs=2, safety_filter="deployable")
+    sb3.reset()
+    _, _, _, infos = sb3.step(np.ones((2, 4), np.float32))
+    assert "filter_interventions" in infos[0]
+
+
+def _chain(env):
+    while hasattr(env, "env"):
+        yield env
+        env = env.env
+
+
+def test_bad_settings_are_refused_in_one_line():
+    env = gym.make(ID)
+    with pytest.raises(ValueError, match="variant") as e:
+        SafetyFilterWrapper(env, "oracle")
+    assert "\n" not in str(e.value)
+    with pytest.raises(ValueError, match="margin"):
+        SafetyFilterWrapper(env, margin=1.5)
+    with pytest.raises(ValueError, match="safety_filter: unknown") as e:
+        gym.make(ID, safety_filter={"varient": "deployable"})
+    assert "\n" not in str(e.value)
+    with pytest.raises(ValueError, match="crane_env"):
+        SafetyFilterWrapper(gym.make("CartPole-v1"))
