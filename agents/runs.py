@@ -223,6 +223,8 @@ def env_arguments(env_id: str) -> list[str]:
     names = [*inspect.signature(TruckCraneEnv.__init__).parameters, *SETUP_ARGUMENTS]
     if entry(env_id).level == "manoeuvre":
         names += [f.name for f in fields(ManoeuvreRewards)]
+    else:
+        names.append("safety_filter")  # the registry's entry point wraps the environment in the filter
     return sorted({n for n in names if n not in ("self", "task", "kwargs", "render_mode")})
 
 

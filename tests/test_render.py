@@ -98,7 +98,7 @@ def test_centre_of_pressure_and_tipping_lines_by_value():
     # 3:1 between S1 and S2: a quarter of the way from S1; beyond a line the distance is negative
     assert np.allclose(R.centre_of_pressure(pts, [0.0, 3.0, 1.0, 0.0]), [-hx, -b / 2])
     assert R.edge_distances(pts, [0.0, b + 0.5])[2] == pytest.approx(-0.5)
-    assert R.centre_of_pressure(pts, np.zeros(4)) is None
+    assert np.isnan(R.centre_of_pressure(pts, np.zeros(4))).all()
     # the tipping line under the boom: from the centre straight to the rear and to a corner
     assert R.ray_exit(pts, [0.0, 0.0], [1.0, 0.0]) == pytest.approx(hx)
     d = np.array([hx, b]) / math.hypot(hx, b)

@@ -50,7 +50,7 @@ import math
 
 import numpy as np
 
-from .manoeuvre import ManoeuvreLaw
+from .manoeuvre import ManoeuvreLaw, PlanReplay
 from .planning import CORRECTION_RATE, CORRECTION_TIME
 
 #: the fewest knots per driven axis
@@ -265,20 +265,10 @@ class FreeformLaw:
         return c.astype(np.float32).astype(np.float64)
 
 
-class FreeformReplay:
+class FreeformReplay(PlanReplay):
     """One free-form plan (rates (2, N + 1)) commanded period by period on a single crane_env
-    environment ``base`` (unwrapped, just reset), the corrections from its pose sensors
-    (``operating_values``)."""
+    environment ``base`` (unwrapped, just reset)."""
 
     def __init__(self, base, rates):
-        params = base.episode_parameters
-        self.base = base
-        self.law = FreeformLaw(base.config, np.asarray(params["u_goal"], float)[None, :2], [rates])
-        self.k = 0
-
-    def command(self) -> np.ndarray:
-        """(4,) float32 commands of the next control period."""
-        u, _ = self.base.operating_values
-        a = self.law.commands(self.k, np.array([u[0]]), np.array([u[1]]))[0]
-        self.k += 1
-        return a.astype(np.float32)
+        goal = np.asarray(base.episode_parameters["u_goal"], float)[None, :2]
+        super().__init__(base, FreeformLaw(base.config, goal, [rates]))

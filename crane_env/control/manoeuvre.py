@@ -121,16 +121,14 @@ class ManoeuvreLaw:
         return self.config.limits.command_for(rates / self.vmax)
 
 
-class ManoeuvreReplay:
-    """One manoeuvre ``z`` (6,) commanded period by period on a single crane_env environment ``base``
-    (unwrapped, just reset): the plan from the episode's start to its goal pose
-    (``episode_parameters``), the corrections from the pose sensors (``operating_values``)."""
+class PlanReplay:
+    """A plan's command law of one crane (``law.commands(k, theta1, theta2)``, a law of n = 1 cranes)
+    commanded period by period on a single crane_env environment ``base`` (unwrapped, just reset), the
+    corrections after the plan from its pose sensors (``operating_values``)."""
 
-    def __init__(self, base, z):
-        params = base.episode_parameters
+    def __init__(self, base, law):
         self.base = base
-        self.law = ManoeuvreLaw(base.config, base.setup.params, params["u_start"][:2], params["u_goal"][:2],
-                                np.asarray(z, float)[None])
+        self.law = law
         self.k = 0
 
     def command(self) -> np.ndarray:
@@ -139,3 +137,14 @@ class ManoeuvreReplay:
         a = self.law.commands(self.k, np.array([u[0]]), np.array([u[1]]))[0]
         self.k += 1
         return a.astype(np.float32)
+
+
+class ManoeuvreReplay(PlanReplay):
+    """One manoeuvre ``z`` (6,) commanded period by period on a single crane_env environment ``base``
+    (unwrapped, just reset): the plan from the episode's start to its goal pose
+    (``episode_parameters``)."""
+
+    def __init__(self, base, z):
+        params = base.episode_parameters
+        super().__init__(base, ManoeuvreLaw(base.config, base.setup.params, params["u_start"][:2],
+                                            params["u_goal"][:2], np.asarray(z, float)[None]))

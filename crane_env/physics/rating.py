@@ -70,6 +70,7 @@ from .lmi import (
 )
 from .model import parameter_vector
 from .params import CraneParams
+from .stability import centre_of_pressure
 from .statics import MAX_STATIC_DEFLECTION, MAX_STATIC_TILT
 from .tipping import exact_measure, lifted_supports, tipping_measure
 
@@ -131,16 +132,10 @@ def sector_of(theta1, params: CraneParams) -> np.ndarray:
     return np.where(t <= a_r, 0, np.where(t < a_f, 1, 2))
 
 
-def centre_of_pressure(forces, params: CraneParams) -> np.ndarray:
-    """(..., 2) centre of pressure x, y [m] of support forces ``forces`` (..., 4) [N]."""
-    F = np.asarray(forces, float)
-    s = support_coordinates(params)
-    return np.stack([F @ s[:, 0], F @ s[:, 1]], axis=-1) / F.sum(axis=-1, keepdims=True)
-
-
 def tipping_margin(forces, params: CraneParams) -> np.ndarray:
-    """Distance [m] of the centre of pressure inside the outrigger rectangle (negative: outside)."""
-    c = centre_of_pressure(forces, params)
+    """Distance [m] of the centre of pressure of support forces (..., 4) [N] inside the outrigger
+    rectangle (negative: outside)."""
+    c = centre_of_pressure(support_coordinates(params), forces)
     return np.minimum(params.outrigger_half_span_x - np.abs(c[..., 0] - params.outrigger_center_x),
                       params.outrigger_half_span_y - np.abs(c[..., 1]))
 

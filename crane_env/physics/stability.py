@@ -17,6 +17,17 @@ UNSTABLE = 2
 STABILITY_NAMES = ("stable", "conditionally_stable", "unstable")
 
 
+def centre_of_pressure(points, forces) -> np.ndarray:
+    """(..., 2) the centre of pressure ``sum F_i r_i / sum F_i`` [m] of support forces ``forces``
+    (..., 4) [N] at the support points ``points`` (4, 2) [m] (x, y); NaN where the forces add up to no
+    load (the crane off the ground)."""
+    F = np.asarray(forces, dtype=float)
+    total = F.sum(axis=-1)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        c = (F[..., :, None] * np.asarray(points, dtype=float)).sum(axis=-2) / total[..., None]
+    return np.where((total > 0.0)[..., None], c, np.nan)
+
+
 def stability_class(xi) -> np.ndarray | int:
     """Class (0, 1, 2) for ground deflections xi of shape (..., 4) [m]."""
     xi = np.asarray(xi, dtype=float)

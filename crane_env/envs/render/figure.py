@@ -434,6 +434,7 @@ class CraneRenderer:
 
         # centre of pressure and the nearest tipping line
         cop = centre_of_pressure(pts, forces)
+        cop = cop if np.all(np.isfinite(cop)) else None  # off the ground: nothing to draw
         if cop is None:
             self.cop_mark.set_data([], [])
             self.cop_link.set_data([], [])

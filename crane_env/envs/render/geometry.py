@@ -7,15 +7,7 @@ import math
 
 import numpy as np
 
-
-def centre_of_pressure(points, forces) -> np.ndarray | None:
-    """``sum F_i r_i / sum F_i`` of support forces (4,) [N] at points (4, 2) [m]; None when the
-    forces add up to no load (the crane is off the ground)."""
-    F = np.asarray(forces, dtype=float)
-    total = float(F.sum())
-    if not total > 0.0:
-        return None
-    return (F[:, None] * np.asarray(points, dtype=float)).sum(axis=0) / total
+from crane_env.physics.stability import centre_of_pressure  # noqa: F401  (the one definition; drawn here)
 
 
 def edge_distances(points, p) -> np.ndarray:
