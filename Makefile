@@ -49,16 +49,28 @@ demo: venv
 	    --out results/demo/slew_safe
 	@echo "reports: results/paper/report.md results/demo/eval/report.md results/demo/slew_safe/report.md"
 
-# SlewSafe's result (docs/training.md): the default config trained on three seeds, evaluated on the
-# 100 test episodes (seeds 1000-1099) beside the baselines and the oracle (about 12 min per seed
-# here, docs/training.md, and 5 min for the evaluation)
+# SlewSafe's benchmark (docs/training.md, "SlewSafe-v0"): the manoeuvre-level SAC and the step-level PPO
+# with the deployable safety filter in the loop, three training seeds each, evaluated on the 100 test
+# episodes (seeds 1000-1099) beside the baselines and both oracles, without and with the filter, then
+# under the shifted conditions; tools/slew_safe_tables.py writes the tables (results/slew_safe/tables.md)
+SLEW_SAFE := results/slew_safe
+SEEDS := 0 1 2
+FILTER := "safety_filter:dict(variant='deployable', margin=0.02)"
+LEARNED = $(foreach s,$(SEEDS),--policy $(SLEW_SAFE)/sac_s$(s) --policy $(SLEW_SAFE)/ppo_filtered_s$(s))
 slew-safe: venv
-	for s in 0 1 2; do $(PY) train.py --env TruckCrane/SlewSafeManoeuvre-v0 --algo sac --seed $$s \
-	    --out results/slew_safe/sac_s$$s || exit 1; done
-	$(PY) evaluate.py --env TruckCrane/SlewSafe-v0 --policy results/slew_safe/sac_s0 \
-	    --policy results/slew_safe/sac_s1 --policy results/slew_safe/sac_s2 --policy max-rate \
-	    --policy bring-in --policy lmi --policy feedback --policy oracle --episodes 100 --seed 1000 \
-	    --out results/slew_safe/eval
+	for s in $(SEEDS); do $(PY) train.py --env TruckCrane/SlewSafeManoeuvre-v0 --algo sac --seed $$s \
+	    --out $(SLEW_SAFE)/sac_s$$s || exit 1; done
+	for s in $(SEEDS); do $(PY) train.py --env TruckCrane/SlewSafe-v0 --algo ppo --seed $$s \
+	    --config agents/hyperparams/ppo_filtered.yml --out $(SLEW_SAFE)/ppo_filtered_s$$s || exit 1; done
+	$(PY) evaluate.py --env TruckCrane/SlewSafe-v0 $(LEARNED) --policy max-rate --policy bring-in --policy lmi \
+	    --policy feedback --policy oracle --policy oracle-free --episodes 100 --seed 1000 --out $(SLEW_SAFE)/eval
+	$(PY) evaluate.py --env TruckCrane/SlewSafe-v0 $(LEARNED) --policy max-rate --policy bring-in --policy lmi \
+	    --policy feedback --episodes 100 --seed 1000 --env-kwargs $(FILTER) --out $(SLEW_SAFE)/eval_filter
+	$(PY) tools/ood_table.py --conditions slew-safe $(LEARNED) --policy bring-in --policy lmi --episodes 100 \
+	    --seed 1000 --out $(SLEW_SAFE)/shifted
+	$(PY) tools/ood_table.py --conditions slew-safe $(LEARNED) --policy bring-in --policy lmi --episodes 100 \
+	    --seed 1000 --env-kwargs $(FILTER) --out $(SLEW_SAFE)/shifted_filter
+	$(PY) tools/slew_safe_tables.py $(SLEW_SAFE)
 
 paper: venv
 	$(PY) -m crane_env.paper --out results/paper

@@ -338,6 +338,51 @@ class ProgressLog(BaseCallback):
         self.t_last, self.last_steps = now, steps
 
 
+#: the model attribute that keeps the safety totals (saved with every checkpoint, continued on --resume)
+SAFETY_TOTALS = "safety_totals"
+
+
+class SafetyTotals(BaseCallback):
+    """What training did to the cranes, the safe-RL training metric: over every training step, the
+    control periods with a support lifted (``info["cost"]`` summed; on a manoeuvre-level id each
+    manoeuvre's lifted periods), the episodes that ended with the crane tipped over
+    (``info["stability"] == "unstable"``, or ``tipped``), and the episodes. Logged as ``safety/*``
+    (TensorBoard) and, with ``path``, written to that JSON file at the end of training; kept on the
+    model (``SAFETY_TOTALS``) so that a resumed run counts on. The behaviour cloning's own episodes
+    (its collection environment) are not training steps: ``pretrain.json`` reports those."""
+
+    KEYS = ("lifted_periods", "tip_overs", "episodes", "steps")
+
+    def __init__(self, path: Path | None = None):
+        super().__init__()
+        self.path = None if path is None else Path(path)
+
+    def _on_training_start(self) -> None:
+        self.totals = dict(getattr(self.model, SAFETY_TOTALS, None) or dict.fromkeys(self.KEYS, 0))
+
+    def _on_step(self) -> bool:
+        infos, dones = self.locals.get("infos"), self.locals.get("dones")
+        if infos is None or dones is None:
+            return True
+        t = self.totals
+        t["steps"] += len(infos)
+        t["lifted_periods"] += int(sum(float(i.get("cost", 0.0)) for i in infos))
+        for i in np.flatnonzero(dones):
+            info = infos[i]
+            t["episodes"] += 1
+            t["tip_overs"] += int(bool(info.get("tipped", False)) or info.get("stability") == "unstable")
+        setattr(self.model, SAFETY_TOTALS, t)
+        return True
+
+    def _on_rollout_end(self) -> None:
+        for key in self.KEYS[:3]:
+            self.logger.record(f"safety/training_{key}", self.totals[key])
+
+    def _on_training_end(self) -> None:
+        if self.path is not None:
+            atomic_write_text(self.path, json.dumps(self.totals) + "\n")
+
+
 def run_callbacks(cfg: RunConfig, out: Path, eval_env, prior_seconds: float = 0.0,
                   progress: bool = True, log_every: float | None = None) -> CallbackList:
     """The callbacks of a train.py run, in this order: checkpoints (first, so that the cloning's time
@@ -362,8 +407,11 @@ def run_callbacks(cfg: RunConfig, out: Path, eval_env, prior_seconds: float = 0.
             n_eval_episodes=cfg.eval_episodes, eval_freq=max(cfg.eval_freq // cfg.n_envs, 1),
             best_model_save_path=str(out / "best_model"), log_path=str(out / "eval"), deterministic=True,
             verbose=0, callback_on_new_best=SaveVecNormalizeOnBest(out / "best_model")))
+    entry = ENVIRONMENTS.get(cfg.env_id)
+    safety = entry is not None and entry.task.safety_critical
+    if safety:  # the safe-RL training metric, into the run folder
+        cbs.append(SafetyTotals(out / "safety_totals.json"))
     interval = log_interval(log_every)
     if interval > 0:
-        entry = ENVIRONMENTS.get(cfg.env_id)
-        cbs.append(ProgressLog(interval, safety=entry is not None and entry.task.safety_critical))
+        cbs.append(ProgressLog(interval, safety=safety))
     return CallbackList(cbs)

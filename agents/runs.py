@@ -43,7 +43,7 @@ CONFIG = "config.yml"
 LATEST = Path("checkpoints") / "latest.json"
 #: what a run writes, removed when an unstarted run is started afresh
 RUN_ENTRIES = ("config.yml", "model.zip", "vecnormalize.pkl", "checkpoints", "best_model", "tb", "eval",
-               "pretrained", "pretrain.json", "train_summary.json")
+               "pretrained", "pretrain.json", "train_summary.json", "safety_totals.json")
 #: fields of RunConfig that do not make two runs different
 NOT_IDENTITY = ("versions", "threads", "hyperparams_source")
 

@@ -34,7 +34,7 @@ ROOT = Path(__file__).resolve().parents[1]
 if str(ROOT) not in sys.path:
     sys.path.insert(0, str(ROOT))
 
-#: (folder name, label, --env-kwargs items)
+#: (folder name, label, --env-kwargs items) of TruckCrane/Slew-v0 (``--conditions slew``)
 CONDITIONS = [
     ("default", "training distribution", []),
     ("soft_soil", "softer soil, c_T 3-4 MN/m", ["ground_stiffness_range:(3e6, 4e6)"]),
@@ -44,6 +44,21 @@ CONDITIONS = [
      ["observation_noise:dict(xi=0.1, xi4=0.1, xi_rate=0.1, xi4_rate=0.1, support_force_share=0.1)"]),
     ("all_noise", "noise on every entry (std 0.01)", ["observation_noise:0.01"]),
 ]
+#: the shifted conditions of TruckCrane/SlewSafe-v0 (``--conditions slew-safe``, docs/training.md):
+#: softer soil than the training's 5-40 MN/m, a quarter of the bearing rigidity, noise on the
+#: stability readings, loads above the training's utilisation but legal by the rated chart where lifted
+#: and set down (the draw caps them), and the soil yielding under one pad during the slew
+SLEW_SAFE_CONDITIONS = [
+    ("default", "test distribution", []),
+    ("soft_soil", "softer soil, c_T 2-6 MN/m", ["ground_stiffness_range:(2e6, 6e6)"]),
+    ("quarter_bearing", "a quarter of the bearing rigidity", ["bearing_rigidity_range:(0.125e7, 1.25e7)"]),
+    ("sensor_noise", "noise std 0.05 on the stability readings",
+     ["observation_noise:dict(xi=0.05, xi4=0.05, xi_rate=0.05, xi4_rate=0.05, support_force_share=0.05)"]),
+    ("heavy_loads", "loads above training, legal by the chart", ["utilisation_range:(1.3, 1.8)"]),
+    ("yielding_soil", "soil yielding under one pad", ["soil_yield:True"]),
+]
+CONDITION_SETS = {"slew": ("TruckCrane/Slew-v0", CONDITIONS), "slew-safe": ("TruckCrane/SlewSafe-v0",
+                                                                               SLEW_SAFE_CONDITIONS)}
 
 
 def _pct(x) -> str:
@@ -70,12 +85,16 @@ def main(argv=None) -> int:
 
     p = ArgumentParser(prog="tools/ood_table.py", description=__doc__,
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument("--env", default="TruckCrane/Slew-v0")
+    p.add_argument("--conditions", choices=list(CONDITION_SETS), default="slew",
+                   help="the task and its conditions (default %(default)s)")
     p.add_argument("--policy", action="append", required=True, help="as evaluate.py's --policy (repeat)")
     p.add_argument("--episodes", type=int, default=100)
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--out", required=True, help="folder for the per-condition reports, ood.md and ood.json")
-    p.add_argument("--only", action="append", choices=[c[0] for c in CONDITIONS], help="some conditions only")
+    p.add_argument("--only", action="append", choices=sorted({c[0] for _, cs in CONDITION_SETS.values() for c in cs}),
+                   help="some conditions only")
+    p.add_argument("--env-kwargs", nargs="+", metavar="KEY:VALUE", default=[],
+                   help="environment arguments added to every condition's (e.g. the safety filter)")
     given = list(sys.argv[1:] if argv is None else argv)
     args = p.parse_args(given)
 
@@ -84,12 +103,13 @@ def main(argv=None) -> int:
     from tqdm import tqdm
 
     import evaluate
-    from agents.io import UserError, atomic_write_text, check_out_dir, run_main
+    from agents.io import atomic_write_text, check_out_dir, run_main
     from agents.runs import check_env_kwargs, parse_key_values
 
     out = Path(args.out)
-    conditions = [c for c in CONDITIONS if not args.only or c[0] in args.only]
-    own = {c[0] for c in CONDITIONS} | {"ood.json", "ood.md"}
+    env_id, every = CONDITION_SETS[args.conditions]
+    conditions = [c for c in every if not args.only or c[0] in args.only]
+    own = {c[0] for c in every} | {"ood.json", "ood.md"}
 
     def refuse(folder: Path) -> str | None:
         foreign = sorted(e.name for e in folder.iterdir() if e.name not in own)
@@ -101,20 +121,17 @@ def main(argv=None) -> int:
     failed: list[int] = []
 
     def body() -> None:
-        from crane_env.envs import ENV_IDS
-
-        if args.env not in ENV_IDS:
-            raise UserError(f"--env: unknown environment id {args.env!r}; allowed: {', '.join(ENV_IDS)}")
         for name, _, items in conditions:  # every condition checked before the first one runs
-            check_env_kwargs(args.env, parse_key_values(items, f"condition {name}"), f"condition {name}")
+            check_env_kwargs(env_id, parse_key_values([*items, *args.env_kwargs], f"condition {name}"),
+                             f"condition {name}")
         check_out_dir(out, "--out", refuse)
         rows = []
         for name, label, items in tqdm(conditions, desc="conditions", unit="condition", file=sys.stderr):
-            ev_argv = ["--env", args.env, *[a for pol in args.policy for a in ("--policy", pol)],
+            ev_argv = ["--env", env_id, *[a for pol in args.policy for a in ("--policy", pol)],
                        "--episodes", str(args.episodes), "--seed", str(args.seed), "--out", str(out / name),
                        "--no-progress"]
-            if items:
-                ev_argv += ["--env-kwargs", *items]
+            if items or args.env_kwargs:
+                ev_argv += ["--env-kwargs", *items, *args.env_kwargs]
             status = evaluate.main(ev_argv)
             if status != 0:  # evaluate.py printed its one line
                 failed.append(status)

@@ -1,0 +1,37 @@
+# PPO with the safety filter in the loop for crane_env's SlewSafe (RL Baselines3 Zoo format; train.py
+# --config agents/hyperparams/ppo_filtered.yml, or python -m rl_zoo3.train ... -conf this file).
+TruckCrane/SlewSafe-v0:
+  # A closed-loop rate policy on the step-level task. The deployable safety filter
+  # (crane_env/envs/safety_filter.py: every proposed command certified on the compiled model of the
+  # crane the controller estimates, else the braking back-up) runs inside the environment in training
+  # as in use, so training tips no crane and the policy learns to slew fast where the filter lets it.
+  # Warm start: behaviour cloning (with DAgger) of the braking-curve law `feedback`, which reaches the
+  # goal fast and precisely but knows nothing of stability; then PPO with gSDE on the environment's
+  # reward (time, progress, lifts and tip-overs, success), where the filter's braking costs time.
+  env_kwargs: {safety_filter: {variant: deployable, margin: 0.02}}
+  callback:
+    - agents.callbacks.BehaviourCloning:
+        expert: feedback
+        expert_kwargs: {beta: 0.6}
+        episodes: 256
+        dagger_rounds: 2
+        dagger_episodes: 128
+        epochs: 20
+        value_warmup_rollouts: 5
+        collect_envs: 128
+  n_timesteps: 1000000
+  policy: MlpPolicy
+  n_envs: 256
+  normalize: "dict(norm_obs=True, norm_reward=True, clip_obs=10.0)"
+  n_steps: 32
+  batch_size: 4096
+  n_epochs: 4
+  gamma: 0.99
+  gae_lambda: 0.95
+  ent_coef: 0.0
+  learning_rate: lin_1e-4
+  clip_range: 0.2
+  max_grad_norm: 0.5
+  use_sde: true
+  sde_sample_freq: -1
+  policy_kwargs: "dict(net_arch=dict(pi=[128, 128], vf=[128, 128]), log_std_init=-3.5, activation_fn=nn.Tanh)"
