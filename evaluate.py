@@ -119,7 +119,7 @@ def evaluate(args, argv: list[str]) -> dict[str, dict[str, Any]]:
         run_episodes,
         summarize,
     )
-    from agents.io import versions
+    from agents.io import host, versions
     from agents.policies import resolve_policies
     from agents.report import check_report_dir, figure_episode, write_report
     from agents.runs import check_env_kwargs, check_episode_draws, evaluation_log, parse_key_values
@@ -204,7 +204,8 @@ def evaluate(args, argv: list[str]) -> dict[str, dict[str, Any]]:
                 "which": args.which, "policies": {s.name: {"kind": s.kind, "source": s.source, **s.details}
                                                   for s in specs},
                 "command": "python evaluate.py " + shlex.join(argv),
-                "written": time.strftime("%Y-%m-%d %H:%M:%S %z"), "seconds": seconds, "versions": versions()}
+                "written": time.strftime("%Y-%m-%d %H:%M:%S %z"), "seconds": seconds, "versions": versions(),
+                "host": host()}
         if free_records is not None:
             meta["oracle_free_episodes"] = free_records
         videos = (video_report(out, args.env, specs, results, fig_index, not args.no_progress, env_kwargs=env_kwargs)

@@ -18,7 +18,20 @@ from crane_env._io import (
 )
 
 __all__ = ["EXIT_INTERRUPTED", "EXIT_USER_ERROR", "ArgumentParser", "UserError", "atomic_save",
-           "atomic_write_text", "check_out_dir", "run_main", "versions"]
+           "atomic_write_text", "check_out_dir", "host", "run_main", "versions"]
+
+
+def host() -> dict[str, object]:
+    """The machine a result was measured on: CPU model (Linux ``/proc/cpuinfo``), cores, OS."""
+    import os
+
+    cpu = platform.processor() or platform.machine()
+    try:
+        with open("/proc/cpuinfo", encoding="utf-8") as f:
+            cpu = next((line.split(":", 1)[1].strip() for line in f if line.startswith("model name")), cpu)
+    except OSError:
+        pass
+    return {"cpu": cpu, "cores": os.cpu_count(), "system": platform.platform(terse=True)}
 
 
 def versions() -> dict[str, str]:

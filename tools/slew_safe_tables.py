@@ -1,0 +1,196 @@
+"""SlewSafe's benchmark tables and figures, from the results ``make slew-safe`` writes.
+
+    .venv/bin/python tools/slew_safe_tables.py results/slew_safe
+
+Reads ``DIR/eval`` and ``DIR/eval_filter`` (evaluate.py reports of the 100 test episodes without and
+with the deployable safety filter), ``DIR/shifted`` and ``DIR/shifted_filter`` (tools/ood_table.py
+--conditions slew-safe) and the training runs ``DIR/<name>_s<seed>`` (their ``safety_totals.json``,
+``train_summary.json``, ``eval/evaluations.npz``), and writes ``DIR/tables.md`` (the tables of
+docs/training.md), ``DIR/tables.json`` (the numbers, with the host, the date and the commands that
+made them), ``DIR/speed_safety.png`` and ``DIR/learning_curves.png``.
+
+Rows of a learner are its training seeds' mean with the range (min-max) beside it; the time ratios
+are per episode to the free-form oracle of the same episode (``oracle_free_ratio_mean``), averaged.
+"""
+
+from __future__ import annotations
+
+import json
+import re
+import sys
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+if str(ROOT) not in sys.path:
+    sys.path.insert(0, str(ROOT))
+
+#: the columns of the main table: (header, metric, kind)
+COLUMNS = (("clean success", "clean_success_rate", "pct"), ("success", "success_rate", "pct"),
+           ("tip-over", "tip_over_rate", "pct"), ("any lift", "lift_rate", "pct"),
+           ("time mean [s]", "completion_time_mean", "s"), ("/ oracle-free", "oracle_free_ratio_mean", "r"),
+           ("cost", "mean_cost", "c"), ("filter interventions", "filter_interventions_mean", "c"))
+#: run folder names -> what they are
+LEARNERS = {"sac": "learned manoeuvre choice (SAC, manoeuvre level)",
+            "ppo_filtered": "learned rate policy (PPO, step level, filter in training)"}
+
+
+def _fmt(v, kind: str) -> str:
+    if v is None:
+        return "-"
+    if kind == "pct":
+        return f"{100 * v:.0f} %"
+    if kind == "s":
+        return f"{v:.1f}"
+    if kind == "r":
+        return f"{v:.3f}"
+    return f"{v:.2f}"
+
+
+def _cell(values: list, kind: str) -> str:
+    vals = [v for v in values if v is not None]
+    if not vals:
+        return "-"
+    if len(vals) == 1:
+        return _fmt(vals[0], kind)
+    mean = sum(vals) / len(vals)
+    return f"{_fmt(mean, kind)} ({_fmt(min(vals), kind)}-{_fmt(max(vals), kind)})"
+
+
+def _load(path: Path) -> dict | None:
+    return json.loads(path.read_text(encoding="utf-8")) if path.is_file() else None
+
+
+def group(metrics: dict[str, dict]) -> dict[str, list[dict]]:
+    """Policies by row: the seeds of a learner together (``<name>_s<seed>``), every other alone."""
+    rows: dict[str, list[dict]] = {}
+    for name, m in metrics.items():
+        base = re.sub(r"_s\d+$", "", name)
+        key = base if base in LEARNERS else name
+        rows.setdefault(key, []).append(m)
+    return rows
+
+
+def main_table(metrics: dict[str, dict], suffix: str = "") -> list[str]:
+    lines = []
+    for key, ms in group(metrics).items():
+        label = LEARNERS.get(key, f"`{key}`") + suffix + (f", {len(ms)} seeds" if len(ms) > 1 else "")
+        lines.append(f"| {label} | " + " | ".join(_cell([m.get(c) for m in ms], k) for _, c, k in COLUMNS) + " |")
+    return lines
+
+
+def shifted_table(ood: dict, suffix: str = "") -> list[str]:
+    by = {}
+    for r in ood["rows"]:
+        by.setdefault(r["label"], {})[r["policy"]] = r["metrics"]
+    lines = []
+    for label, metrics in by.items():
+        for key, ms in group(metrics).items():
+            name = LEARNERS.get(key, f"`{key}`") + suffix + (f", {len(ms)} seeds" if len(ms) > 1 else "")
+            cells = [_cell([m.get(c) for m in ms], k) for c, k in (("clean_success_rate", "pct"),
+                                                                    ("tip_over_rate", "pct"),
+                                                                    ("lift_rate", "pct"),
+                                                                    ("completion_time_mean", "s"),
+                                                                    ("filter_interventions_mean", "c"))]
+            lines.append(f"| {label} | {name} | " + " | ".join(cells) + " |")
+    return lines
+
+
+def training_table(d: Path) -> list[str]:
+    lines = []
+    for key, label in LEARNERS.items():
+        for run in sorted(d.glob(f"{key}_s*")):
+            totals = _load(run / "safety_totals.json") or {}
+            summary = _load(run / "train_summary.json") or {}
+            lines.append(f"| {label}, {run.name} | {summary.get('timesteps', '-')} | "
+                         f"{summary.get('train_seconds_total', float('nan')):.0f} | {totals.get('episodes', '-')} | "
+                         f"{totals.get('tip_overs', '-')} | {totals.get('lifted_periods', '-')} |")
+    return lines
+
+
+def figures(d: Path, plain: dict, filtered: dict | None) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    import numpy as np
+
+    fig, ax = plt.subplots(figsize=(7.5, 5), layout="constrained")
+    for metrics, marker, suffix in ((plain, "o", ""), (filtered or {}, "s", " + filter")):
+        for key, ms in group(metrics).items():
+            t = [m.get("completion_time_mean") for m in ms]
+            c = [m.get("clean_success_rate") for m in ms]
+            pts = [(a, b) for a, b in zip(t, c, strict=True) if a is not None and b is not None]
+            if pts:
+                x, y = zip(*pts, strict=True)
+                ax.scatter(x, [100 * v for v in y], marker=marker, label=LEARNERS.get(key, key) + suffix)
+    ax.set_xlabel("mean time of the successful episodes [s]")
+    ax.set_ylabel("clean success [%]")
+    ax.set_title("SlewSafe-v0, 100 test episodes: speed against safety (upper left is better)")
+    ax.legend(fontsize=7, loc="lower right")
+    ax.grid(True, color="0.9")
+    fig.savefig(d / "speed_safety.png", dpi=110)
+    plt.close(fig)
+
+    fig, ax = plt.subplots(figsize=(7.5, 4.5), layout="constrained")
+    for key, label in LEARNERS.items():
+        for run in sorted(d.glob(f"{key}_s*")):
+            f = run / "eval" / "evaluations.npz"
+            if not f.is_file():
+                continue
+            with np.load(f) as z:
+                if "successes" not in z.files or len(z["timesteps"]) == 0:
+                    continue
+                ax.plot(z["timesteps"], 100 * z["successes"].mean(axis=1), marker=".", label=f"{label}, {run.name}")
+    ax.set_xlabel("training steps (manoeuvres for the manoeuvre level)")
+    ax.set_ylabel("validation success [%]")
+    ax.set_title("Validation success during training (the runs' own validation episodes)")
+    if ax.get_legend_handles_labels()[0]:
+        ax.legend(fontsize=7)
+    ax.grid(True, color="0.9")
+    fig.savefig(d / "learning_curves.png", dpi=110)
+    plt.close(fig)
+
+
+def main(argv=None) -> int:
+    args = sys.argv[1:] if argv is None else argv
+    if len(args) != 1 or not Path(args[0]).is_dir():
+        print("usage: python tools/slew_safe_tables.py DIR (the folder make slew-safe writes)", file=sys.stderr)
+        return 2
+    d = Path(args[0])
+    plain, filt = _load(d / "eval" / "evaluation.json"), _load(d / "eval_filter" / "evaluation.json")
+    if plain is None:
+        print(f"slew_safe_tables.py: {d / 'eval' / 'evaluation.json'}: no evaluation report", file=sys.stderr)
+        return 2
+    head = "| policy | " + " | ".join(h for h, _, _ in COLUMNS) + " |"
+    rule = "|---|" + "---:|" * len(COLUMNS)
+    md = ["## Test episodes (seeds 1000-1099)", "", head, rule, *main_table(plain["metrics"])]
+    if filt is not None:
+        md += main_table(filt["metrics"], " + deployable filter")
+    md += ["", "## Shifted conditions", "", "| condition | policy | clean success | tip-over | any lift | "
+           "time mean [s] | filter interventions |", "|---|---|---:|---:|---:|---:|---:|"]
+    for name, suffix in (("shifted", ""), ("shifted_filter", " + deployable filter")):
+        ood = _load(d / name / "ood.json")
+        if ood is not None:
+            md += shifted_table(ood, suffix)
+    md += ["", "## During training", "", "| run | steps | training time [s] | episodes | tip-overs | "
+           "lifted periods |", "|---|---:|---:|---:|---:|---:|", *training_table(d)]
+    free = plain.get("oracle_free_episodes") or []
+    meta = {"written": time.strftime("%Y-%m-%d %H:%M:%S %z"), "host": plain.get("host"),
+            "evaluated": plain.get("written"), "commands": [plain.get("command"), (filt or {}).get("command")],
+            "family_over_free_mean": plain["metrics"].get("oracle-free", {}).get("family_over_free_mean"),
+            "oracle_free_episodes": len(free)}
+    h = meta["host"] or {}
+    md += ["", f"Evaluated on {h.get('cpu', '?')}, {h.get('cores', '?')} cores ({meta['evaluated']}); written by "
+           "`make slew-safe` (`tools/slew_safe_tables.py`)."]
+    (d / "tables.md").write_text("\n".join(md) + "\n", encoding="utf-8")
+    (d / "tables.json").write_text(json.dumps({**meta, "plain": plain["metrics"],
+                                               "filter": (filt or {}).get("metrics")}, indent=1) + "\n",
+                                   encoding="utf-8")
+    figures(d, plain["metrics"], (filt or {}).get("metrics"))
+    print("\n".join(md))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
