@@ -130,8 +130,8 @@ class TruckCraneEnv(gym.Env):
                    progress_weight=1.0, conditional_stability_cost=10.0, tip_over_cost=200.0,
                    success_bonus=50.0, goal_tolerance=None, time_limit=None, task_distribution=None,
                    load_mass_range=None, utilisation_range=None, bearing_rigidity_range=None,
-                   ground_stiffness_range=None, slew_angle_range=None, render_mode=None,
-                   observation_noise=0.0)
+                   ground_stiffness_range=None, slew_angle_range=None, soil_yield=None,
+                   render_mode=None, observation_noise=0.0, safety_filter=None)
     ```
 
     ``params``: crane data (``CraneParams``, default AD-16-like); ``actuator_limits``,
@@ -152,6 +152,19 @@ class TruckCraneEnv(gym.Env):
     (:class:`~crane_env.envs.engine.ObservationNoise`): the crane itself (draws, state, rewards,
     ``info``, episode ends for the same actions) is the same with and without it, and with 0 nothing
     is drawn; noisy entries are clipped to the observation space.
+    ``soil_yield`` (default None: off): the soil under one outrigger yields during the episode, the
+    way a pad sinks on weak ground: its ground stiffness falls linearly from c_T to a drawn fraction
+    of it over a drawn time from a drawn moment (``True`` for the defaults: in every episode, one of
+    the four supports, to 0.2-0.5 of c_T over 0.5-3 s from 1-12 s after the start; or a
+    :class:`~crane_env.envs.config.SoilYield` or a dict of its fields: ``probability``, ``fraction``,
+    ``onset``, ``duration``). The draws come from ``self.np_random`` after every other draw, so
+    the episode is the same crane with and without it; ``reset`` reports them (``yield_support``,
+    -1 for none, ``yield_onset``, ``yield_duration``, ``yield_fraction``) and ``reset(options=...)``
+    fixes them. Nothing observes the yield but its effects (the deflection and the support forces).
+    ``safety_filter`` (``gymnasium.make`` only, default None): puts the model-predictive safety filter
+    around the environment (:mod:`crane_env.envs.safety_filter`; ``True`` or ``"deployable"``: what a
+    crane's controller knows, ``"privileged"``: the true crane, or a dict of the filter's arguments);
+    each step's ``info`` then says whether it intervened.
 
     ## Performance
 
