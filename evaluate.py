@@ -20,6 +20,9 @@ Policies (--policy, repeatable, at least one):
              are normalised with the VecNormalize statistics saved beside the model
              (best_model/, pretrained/ or the run folder's vecnormalize.pkl), frozen.
              A baseline name wins over a folder of that name: write ./paper for the folder.
+  P+filter   any of these but the oracles inside the model-predictive safety filter
+             (crane_env/envs/safety_filter.py; its arguments: --filter), beside the same policy
+             without it (e.g. --policy feedback --policy feedback+filter)
   ZOO_DIR    a run folder of python -m rl_zoo3.train (e.g. logs/ppo/TruckCrane-Slew-v0_1, with
              ENV.zip, best_model.zip and ENV/{args.yml, config.yml, vecnormalize.pkl}): the
              algorithm and env id come from ENV/args.yml; --which auto and final take ENV.zip,
@@ -90,6 +93,9 @@ def parse_args(argv=None):
     p.add_argument("--env-kwargs", nargs="+", metavar="KEY:VALUE",
                    help="environment arguments in RL Zoo's syntax, e.g. \"ground_stiffness_range:(3e6, 4e6)\" "
                         "observation_noise:0.02 (every policy runs on this environment; default: none)")
+    p.add_argument("--filter", default="deployable", metavar="SPEC",
+                   help="the safety filter of the P+filter policies: the environment's safety_filter argument as "
+                        "a Python literal, e.g. \"dict(variant='deployable', margin=0.02)\" (default %(default)s)")
     p.add_argument("--threads", type=int, default=1, help="torch CPU threads (default %(default)s)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     args = p.parse_args(argv)
@@ -102,6 +108,20 @@ def parse_args(argv=None):
     if args.video and not args.out:
         p.error("--video needs --out DIR (the videos go to DIR/videos)")
     return args
+
+
+def filtered_env_kwargs(args, env_kwargs: dict[str, Any], specs) -> dict[str, Any] | None:
+    """The environment arguments of the policies given as P+filter (None: there are none): the
+    --env-kwargs with the --filter spec as ``safety_filter``."""
+    from agents.runs import check_env_kwargs, parse_expression
+
+    if not any(s.details.get("safety_filter") for s in specs):
+        return None
+    if "safety_filter" in env_kwargs:
+        raise UserError("--env-kwargs safety_filter already puts every policy inside the filter; drop it, or the "
+                        "+filter of the policies")
+    spec = args.filter if args.filter in ("deployable", "privileged") else parse_expression(args.filter, "--filter")
+    return check_env_kwargs(args.env, {**env_kwargs, "safety_filter": spec}, "--filter")
 
 
 def evaluate(args, argv: list[str]) -> dict[str, dict[str, Any]]:
@@ -148,7 +168,10 @@ def evaluate(args, argv: list[str]) -> dict[str, dict[str, Any]]:
 
         torch.set_num_threads(args.threads)
     env = gym.make(args.env, **env_kwargs)
-    policies = [s.make(env) for s in specs]  # loads models: errors before any episode
+    filter_kwargs = filtered_env_kwargs(args, env_kwargs, specs)
+    filtered_env = gym.make(args.env, **filter_kwargs) if filter_kwargs is not None else None
+    envs = [filtered_env if s.details.get("safety_filter") else env for s in specs]
+    policies = [s.make(e) for s, e in zip(specs, envs, strict=True)]  # loads models: errors before any episode
     # every episode drawn once before any policy runs: a condition under which the task cannot draw
     # one of them (e.g. a load too heavy for the crane at some pose) is refused before the work
     with tqdm(total=args.episodes, file=sys.stderr, disable=args.no_progress, desc="drawing episodes",
@@ -172,11 +195,13 @@ def evaluate(args, argv: list[str]) -> dict[str, dict[str, Any]]:
         oracle = []
     with tqdm(total=len(specs) * args.episodes, file=sys.stderr, disable=args.no_progress,
               desc="episodes", unit="ep") as bar:
-        for spec, policy in zip(specs, policies, strict=True):
+        for spec, policy, on in zip(specs, policies, envs, strict=True):
             bar.set_postfix_str(spec.name)
-            results[spec.name] = run_episodes(env, policy, args.episodes, args.seed, args.settle,
+            results[spec.name] = run_episodes(on, policy, args.episodes, args.seed, args.settle,
                                               record=out is not None, on_episode=bar.update)
     env.close()
+    if filtered_env is not None:
+        filtered_env.close()
     seconds = time.perf_counter() - t0
     infeasible = attach_oracle(results, oracle) if oracle else None
     free = free_oracle_results(policies)
@@ -200,6 +225,7 @@ def evaluate(args, argv: list[str]) -> dict[str, dict[str, Any]]:
     if out is not None:
         fig_index, why = figure_episode(specs, results, args.figure_episode)
         meta = {"env_id": args.env, "env_kwargs": env_kwargs, "episodes": args.episodes, "seed": args.seed,
+                "filter": None if filter_kwargs is None else filter_kwargs["safety_filter"],
                 "seeds": [args.seed + i for i in range(args.episodes)], "settle_seconds": args.settle,
                 "which": args.which, "policies": {s.name: {"kind": s.kind, "source": s.source, **s.details}
                                                   for s in specs},
@@ -208,8 +234,8 @@ def evaluate(args, argv: list[str]) -> dict[str, dict[str, Any]]:
                 "host": host()}
         if free_records is not None:
             meta["oracle_free_episodes"] = free_records
-        videos = (video_report(out, args.env, specs, results, fig_index, not args.no_progress, env_kwargs=env_kwargs)
-                  if args.video else "")
+        videos = (video_report(out, args.env, specs, results, fig_index, not args.no_progress, env_kwargs=env_kwargs,
+                               filtered_env_kwargs=filter_kwargs) if args.video else "")
         write_report(out, meta, specs, metrics, results, fig_index, why, videos)
     return metrics
 

@@ -64,6 +64,9 @@ Metrics (per policy, over the N episodes; times in s, deflections in m, angles i
                                both solved; free_form_won: episodes where the free-form plan is faster
   filter_interventions_mean    mean over the episodes of the periods in which the safety filter replaced
                                the policy's command (an environment with safety_filter; null otherwise)
+  filter_ground_error_mean     mean over the episodes of the deployable filter's relative error of the
+                               ground stiffness (the largest of the four pads, averaged over the
+                               episode's periods); filter_bearing_error_mean: of the bearing rigidity
 
 Undefined values (no successful episode) are null in the JSON and '-' in the table."""
 
@@ -92,6 +95,8 @@ class Episode:
     oracle_time: float | None = None  # [s] the episode's oracle time (clean), when known
     oracle_free_time: float | None = None  # [s] the episode's free-form oracle time, when known
     filter_interventions: int | None = None  # periods the safety filter replaced the command (with one)
+    filter_ground_error: float | None = None  # the filter's c_T error (largest pad), mean over the periods
+    filter_bearing_error: float | None = None  # the filter's c_L error
     trace: dict[str, np.ndarray] = field(repr=False, default_factory=dict)
 
     @property
@@ -136,7 +141,8 @@ class Episode:
             "steps": self.steps, "residual_xi4": self.residual_xi4, "return": self.episode_return,
             "clean_success": self.clean_success, "cost": self.cost, "oracle_time": self.oracle_time,
             "oracle_ratio": self.oracle_ratio, "oracle_free_time": self.oracle_free_time,
-            "oracle_free_ratio": self.oracle_free_ratio, "filter_interventions": self.filter_interventions})
+            "oracle_free_ratio": self.oracle_free_ratio, "filter_interventions": self.filter_interventions,
+            "filter_ground_error": self.filter_ground_error, "filter_bearing_error": self.filter_bearing_error})
 
 
 @dataclass
@@ -165,6 +171,8 @@ class Summary:
     oracle_infeasible: int | None = None
     oracle_free_ratio_mean: float | None = None
     filter_interventions_mean: float | None = None
+    filter_ground_error_mean: float | None = None
+    filter_bearing_error_mean: float | None = None
 
     @property
     def mean_lower_bound(self) -> float:  # the name of earlier versions
@@ -217,6 +225,8 @@ def summarize(episodes: list[Episode]) -> Summary:
         oracle_ratio_mean=_mean(e.oracle_ratio for e in ok),
         oracle_free_ratio_mean=_mean(e.oracle_free_ratio for e in ok),
         filter_interventions_mean=_mean(e.filter_interventions for e in episodes),
+        filter_ground_error_mean=_mean(e.filter_ground_error for e in episodes),
+        filter_bearing_error_mean=_mean(e.filter_bearing_error for e in episodes),
     )
 
 
@@ -298,12 +308,15 @@ def run_episode(env, policy, seed: int, index: int = 0, settle_s: float | None =
     load = float(info["load_mass"])
     util = float(decode_observation(np.asarray(obs, dtype=np.float32), base.config)["utilisation"])
     state, start, total, cost = None, np.ones(1, dtype=bool), 0.0, 0.0
+    ground_errors = []
     while True:
         action, state = policy.predict(obs, state=state, episode_start=start, deterministic=True)
         obs, reward, terminated, truncated, info = env.step(action)
         start = np.zeros(1, dtype=bool)
         total += float(reward)
         cost += float(info.get("cost", 0.0))
+        if "filter_ground_error" in info:
+            ground_errors.append(float(info["filter_ground_error"]))
         rec(obs, info)
         if terminated or truncated:
             break
@@ -316,7 +329,10 @@ def run_episode(env, policy, seed: int, index: int = 0, settle_s: float | None =
                    min_xi=float(min(info["min_xi"])), max_abs_xi4=float(info["max_tilt"]), steps=n,
                    cond_steps=int(np.sum(np.array(rec.cls[1:n + 1]) == 1)), residual_xi4=residual,
                    episode_return=total, load_mass=load, utilisation=util, cost=cost,
-                   filter_interventions=info.get("filter_interventions"), trace=rec.arrays(n) if record else {})
+                   filter_interventions=info.get("filter_interventions"),
+                   filter_ground_error=float(np.mean(ground_errors)) if ground_errors else None,
+                   filter_bearing_error=(float(info["filter_bearing_error"]) if "filter_bearing_error" in info
+                                         else None), trace=rec.arrays(n) if record else {})
 
 
 def run_episodes(env, policy, episodes: int, seed: int = 0, settle_s: float | None = DEFAULT_SETTLE,

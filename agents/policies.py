@@ -213,13 +213,23 @@ def run_spec(spec: str, run_dir: Path, which: str, env_id: str) -> PolicySpec:
     return PolicySpec(name=run_dir.name or str(run_dir), kind="run", source=source, make=make, details=details)
 
 
+#: the suffix of a policy run inside the safety filter (``--policy feedback+filter``)
+FILTERED = "+filter"
+
+
 def resolve_policies(specs: list[str], which: str, env_id: str) -> list[PolicySpec]:
-    """Policy specs (baseline names, run folders, DIR@WHICH) in the order given; a baseline name
-    wins over a folder of that name."""
+    """Policy specs (baseline names, run folders, DIR@WHICH, each with an optional ``+filter``: the
+    policy inside the safety filter, ``details["safety_filter"]``) in the order given; a baseline
+    name wins over a folder of that name."""
     from .baselines import BASELINES
 
     out: list[PolicySpec] = []
-    for spec in specs:
+    for given in specs:
+        filtered = given.endswith(FILTERED) and not Path(given).is_dir()
+        spec = given[: -len(FILTERED)] if filtered else given
+        if filtered and (spec in ORACLES or spec == FREE_ORACLE):
+            raise UserError(f"--policy {given}: an oracle plans on the true crane and is not filtered; "
+                            f"give {spec} without {FILTERED}")
         if spec in BASELINES:
             p = baseline_spec(spec)
         elif spec in ORACLES:
@@ -236,10 +246,15 @@ def resolve_policies(specs: list[str], which: str, env_id: str) -> list[PolicySp
             p.name = f"{Path(folder).name or folder}@{own}"
         else:
             raise UserError(f"unknown policy {spec!r}: not a baseline ({', '.join(BASELINES)}), an oracle "
-                            f"({', '.join([*ORACLES, FREE_ORACLE])}) nor a train.py or rl_zoo3 run folder")
+                            f"({', '.join([*ORACLES, FREE_ORACLE])}) nor a train.py or rl_zoo3 run folder "
+                            f"(any of them but the oracles may end in {FILTERED})")
+        if filtered:
+            p.name += FILTERED
+            p.source += ", inside the safety filter"
+            p.details["safety_filter"] = True
         if any(q.name == p.name for q in out):
-            p.name = spec  # two runs with the same folder name: use the paths as given
+            p.name = given  # two runs with the same folder name: use the paths as given
         if any(q.name == p.name for q in out):
-            raise UserError(f"--policy {spec} is given twice")
+            raise UserError(f"--policy {given} is given twice")
         out.append(p)
     return out

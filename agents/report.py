@@ -239,10 +239,19 @@ TABLE = (("success", "success_rate", "pct"), ("clean success", "clean_success_ra
          ("residual xi4 p95 [mrad]", "residual_xi4_p95", "mrad"))
 
 
+#: the columns of the safety filter's policies (shown when one of the policies is filtered)
+FILTER_TABLE = (("filter interventions", "filter_interventions_mean", "x"),
+                ("filter c_T error", "filter_ground_error_mean", "pct"),
+                ("filter c_L error", "filter_bearing_error_mean", "pct"))
+
+
 def metrics_table(metrics: dict[str, dict[str, Any]]) -> str:
-    head = "| policy | " + " | ".join(h for h, _, _ in TABLE) + " |"
-    rule = "|---|" + "---:|" * len(TABLE)
-    rows = ["| " + name + " | " + " | ".join(_fmt(m[k], f) for _, k, f in TABLE) + " |"
+    table = TABLE
+    if any(m.get("filter_interventions_mean") is not None for m in metrics.values()):
+        table = TABLE + FILTER_TABLE
+    head = "| policy | " + " | ".join(h for h, _, _ in table) + " |"
+    rule = "|---|" + "---:|" * len(table)
+    rows = ["| " + name + " | " + " | ".join(_fmt(m.get(k), f) for _, k, f in table) + " |"
             for name, m in metrics.items()]
     return "\n".join([head, rule, *rows])
 
@@ -264,6 +273,8 @@ def report_md(meta: dict[str, Any], specs: list[PolicySpec], metrics: dict[str, 
         "Environment arguments: " + (", ".join(f"`{k}={v!r}`" for k, v in meta["env_kwargs"].items())
                                      if meta.get("env_kwargs") else "none (the registered defaults)") + ".",
         "",
+        *([f"The policies ending in `+filter` run inside the safety filter `safety_filter={meta['filter']!r}` "
+           "(`crane_env/envs/safety_filter.py`).", ""] if meta.get("filter") is not None else []),
         "## Policies",
         "",
         "| policy | what |",
@@ -275,6 +286,8 @@ def report_md(meta: dict[str, Any], specs: list[PolicySpec], metrics: dict[str, 
             d = p.details
             norm = f", observations normalised with `{d['vecnormalize']}`" if d["vecnormalize"] else ""
             what = f"{d['algo']} run `{d['run']}`: {d['which']} model `{d['model']}` ({d['timesteps']} steps){norm}"
+            if d.get("safety_filter"):
+                what += ", inside the safety filter"
         lines.append(f"| {p.name} | {what} |")
     lines += ["", "## Metrics", "", metrics_table(metrics), "",
               f"Full metrics and every episode: [`{MARKER}`]({MARKER}).", ""]

@@ -130,10 +130,12 @@ def file_name(policy: str) -> str:
 
 
 def write_policy_videos(out: Path, env_id: str, specs, results, index: int, env_kwargs: dict | None = None,
-                        fmt: str | None = None, progress: bool = True) -> list[dict[str, Any]]:
+                        fmt: str | None = None, progress: bool = True,
+                        filtered_env_kwargs: dict | None = None) -> list[dict[str, Any]]:
     """A video of episode ``index`` of every policy into ``out/videos``; returns one record per
     policy: ``policy``, ``file`` (relative to ``out``), ``frames``, ``seconds`` and ``matches`` (the
-    replay ended as the evaluated episode did)."""
+    replay ended as the evaluated episode did). The policies inside the safety filter
+    (``details["safety_filter"]``) fly in an environment made with ``filtered_env_kwargs``."""
     import gymnasium as gym
     from tqdm import tqdm
 
@@ -141,15 +143,21 @@ def write_policy_videos(out: Path, env_id: str, specs, results, index: int, env_
 
     fmt = default_format() if fmt is None else fmt
     env = gym.make(env_id, render_mode="rgb_array", **(env_kwargs or {}))
+    filtered = None
     fps = float(env.metadata["render_fps"])
     records = []
     try:
         for spec in tqdm(specs, desc="videos", unit="policy", file=sys.stderr, disable=not progress):
             episode = results[spec.name][index]
-            policy = spec.make(env)
+            on = env
+            if spec.details.get("safety_filter"):
+                if filtered is None:
+                    filtered = gym.make(env_id, render_mode="rgb_array", **(filtered_env_kwargs or {}))
+                on = filtered
+            policy = spec.make(on)
             writer = VideoWriter(Path(out) / VIDEO_DIR / file_name(spec.name), fps, fmt)
             try:
-                end = record_episode(env, policy, episode.seed, writer)
+                end = record_episode(on, policy, episode.seed, writer)
                 path = writer.close()
             except BaseException:
                 writer.abort()
@@ -159,6 +167,8 @@ def write_policy_videos(out: Path, env_id: str, specs, results, index: int, env_
                             "seconds": writer.frames / fps, "matches": matches, "end": end})
     finally:
         env.close()
+        if filtered is not None:
+            filtered.close()
     return records
 
 
@@ -182,7 +192,8 @@ def video_section(videos: list[dict[str, Any]], index: int, seed: int) -> str:
 
 
 def video_report(out: Path, env_id: str, specs, results, index: int, progress: bool = True,
-                 env_kwargs: dict | None = None) -> str:
+                 env_kwargs: dict | None = None, filtered_env_kwargs: dict | None = None) -> str:
     """``evaluate.py --video``: :func:`write_policy_videos`, then the report's section linking them."""
-    videos = write_policy_videos(out, env_id, specs, results, index, env_kwargs=env_kwargs, progress=progress)
+    videos = write_policy_videos(out, env_id, specs, results, index, env_kwargs=env_kwargs, progress=progress,
+                                 filtered_env_kwargs=filtered_env_kwargs)
     return video_section(videos, index, results[specs[0].name][index].seed)

@@ -89,3 +89,35 @@ def test_train_env_kwargs_replace_the_configs_and_reach_the_run_config(tmp_path)
         assert venv.get_attr("setup")[0].distribution.ground_stiffness == (3e6, 4e6)
     finally:
         venv.close()
+
+
+def test_a_policy_and_the_same_policy_inside_the_safety_filter_in_one_report(tmp_path, capsys):
+    """``--policy P+filter`` flies P inside the safety filter of ``--filter`` on the same episodes: on
+    heavy SlewSafe cranes the stability-blind law lifts supports, inside the filter it lifts none, and
+    the report names the filter and counts its interventions."""
+    out = tmp_path / "rep"
+    args = ["--env", "TruckCrane/SlewSafe-v0", "--policy", "feedback", "--policy", "feedback+filter",
+            "--episodes", "3", "--seed", "1000", "--no-progress", "--settle", "0.5",
+            "--filter", "dict(variant='privileged', margin=0.0)", "--out", str(out)]
+    assert ev.main(args) == 0
+    doc = json.loads((out / "evaluation.json").read_text())
+    plain, filtered = doc["metrics"]["feedback"], doc["metrics"]["feedback+filter"]
+    assert plain["lift_rate"] > 0 and plain["filter_interventions_mean"] is None
+    assert filtered["lift_rate"] == 0 and filtered["tip_over_rate"] == 0
+    assert filtered["filter_interventions_mean"] > 0 and filtered["filter_ground_error_mean"] == 0.0
+    assert doc["filter"] == {"variant": "privileged", "margin": 0.0}
+    assert "inside the safety filter" in (out / "report.md").read_text()
+    capsys.readouterr()
+
+
+@pytest.mark.parametrize("args,needle", [
+    (["--policy", "oracle+filter"], "an oracle plans on the true crane"),
+    (["--policy", "feedback+filter", "--filter", "dict(variant='psychic')"], "safety filter variant"),
+    (["--policy", "feedback+filter", "--filter", "dict(margin=2)"], "margin"),
+    (["--policy", "feedback+filter", "--env-kwargs", "safety_filter:True"], "already puts every policy"),
+])
+def test_bad_filtered_policies_are_one_line_exit_2(tmp_path, capsys, args, needle):
+    out = tmp_path / "rep"
+    assert ev.main(["--env", "TruckCrane/SlewSafe-v0", "--episodes", "1", *args, "--out", str(out)]) == 2
+    assert needle in _one_line(capsys.readouterr().err, "evaluate.py")
+    assert not out.exists()

@@ -146,6 +146,8 @@ def test_the_summary_of_the_scripted_episodes_is_the_hand_worked_one(episodes):
         "oracle_infeasible": None,
         "oracle_free_ratio_mean": None,
         "filter_interventions_mean": None,  # no safety filter
+        "filter_ground_error_mean": None,
+        "filter_bearing_error_mean": None,
     }
 
 

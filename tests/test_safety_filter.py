@@ -81,6 +81,27 @@ def test_the_deployable_filter_estimates_ground_and_bearing_from_the_readings_at
     assert max(errors_T) < 1e-3 and max(errors_L) < 0.02
 
 
+def test_info_reports_the_estimates_errors_and_a_yielding_pad_is_followed():
+    """At rest the estimates are exact to the readings' rounding; when a pad's soil yields to 0.3 of
+    c_T the ground error jumps, then falls as the estimate follows the pad (over ``estimate_time``)."""
+    yielding = {"fraction": (0.3, 0.3), "onset": (2.0, 2.0), "duration": (0.5, 0.5)}
+    env = SafetyFilterWrapper(gym.make(ID, soil_yield=yielding), "deployable", estimate_time=1.0)
+    _, info = env.reset(seed=3)
+    assert info["filter_ground_error"] < 1e-3 and info["filter_bearing_error"] < 0.02
+    errors = []
+    for _ in range(60):  # 6 s at rest: the yield is all the filter has to follow
+        *_, info = env.step(np.zeros(4, np.float32))
+        errors.append(info["filter_ground_error"])
+    errors = np.array(errors)
+    assert errors[:19].max() < 1e-3  # before the onset
+    assert errors[20:30].max() > 0.5  # the pad at 0.3 of the estimate: an error of 1 / 0.3 - 1 at most
+    assert errors[-1] < 0.05 * errors[20:30].max()  # followed within a few estimate times
+    privileged = SafetyFilterWrapper(gym.make(ID, soil_yield=yielding), "privileged")
+    privileged.reset(seed=3)
+    *_, info = privileged.step(np.zeros(4, np.float32))
+    assert info["filter_ground_error"] == 0.0 and info["filter_bearing_error"] == 0.0
+
+
 def test_the_deployable_filter_keeps_heavy_slews_clean_without_knowing_the_crane():
     env = SafetyFilterWrapper(gym.make(ID), "deployable", margin=0.02)
     plain = gym.make(ID)

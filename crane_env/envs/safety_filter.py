@@ -28,9 +28,12 @@ that is stable, which every episode starts in).
 
 :class:`SafetyFilter` is the filter on n cranes; :class:`SafetyFilterWrapper` puts it around a single
 environment and :class:`SafetyFilterVectorWrapper` around the batched one (Gymnasium wrappers; the
-Stable-Baselines3 one is ``agents.safety.SafetyFilterVecEnv``). Each step's ``info`` says whether the
-filter intervened (``filter_intervened``) and how often in the episode (``filter_interventions``), and
-keeps the proposed command (``filter_proposed``).
+the registry puts them around an id's environments for ``safety_filter=...``, and so around
+``make_sb3_vec_env(id, safety_filter=...)`` for Stable-Baselines3). Each step's ``info`` says whether the
+filter intervened (``filter_intervened``) and how often in the episode (``filter_interventions``),
+keeps the proposed command (``filter_proposed``) and reports the deployable estimates' errors against
+the true crane (``filter_ground_error``: the largest relative error of c_T over the four pads,
+``filter_bearing_error``: that of c_L; for the record only, the filter never reads the truth).
 """
 
 from __future__ import annotations
@@ -284,6 +287,19 @@ class SafetyFilter:
         self.interventions += intervened
         return applied, intervened
 
+    def estimate_errors(self, true_rows: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The deployable variant's estimates against the environment's true cranes (``true_rows``, the
+        engine's rows): (n,) the largest relative error of the ground stiffness over the four pads,
+        ``max_i |c_T,i est / c_T,i - 1|`` (the pad's stiffness of this moment, a yielding pad's
+        included), and (n,) that of the bearing rigidity, ``|c_L est / c_L - 1|``; zero for the
+        privileged variant, which knows them."""
+        if self.variant == "privileged":
+            return np.zeros(self.n), np.zeros(self.n)
+        P = true_rows[:, C.S_P : C.S_DIAG]
+        frac = P[:, eq.P_FRAC : eq.P_FRAC + N_SUPPORTS]
+        c_T = self._c_sup * (1.0 - frac) / frac
+        return np.abs(self.c_T / c_T - 1.0).max(axis=1), np.abs(self.c_L / P[:, eq.P_CL] - 1.0)
+
     def advance(self, applied: np.ndarray) -> None:
         """The deployable model's prediction of the period the environment has just stepped with the
         applied actions (the observer corrects it by the next readings)."""
@@ -292,7 +308,7 @@ class SafetyFilter:
 
 
 #: the info entries the filter adds to a step's info
-FILTER_INFO_KEYS = ("filter_intervened", "filter_interventions")
+FILTER_INFO_KEYS = ("filter_intervened", "filter_interventions", "filter_ground_error", "filter_bearing_error")
 
 
 def filter_arguments(spec) -> dict[str, Any]:
@@ -337,19 +353,24 @@ class SafetyFilterWrapper(gym.Wrapper):
         obs, info = self.env.reset(**kwargs)
         self.filter.start(np.asarray(obs)[None], np.zeros(1, np.int64), self.env.unwrapped.engine.S)
         self._obs = np.asarray(obs)
-        info.update(filter_intervened=False, filter_interventions=0)
+        info.update(filter_intervened=False, filter_interventions=0, **self._errors())
         return obs, info
+
+    def _errors(self) -> dict[str, float]:
+        ground, bearing = self.filter.estimate_errors(self.env.unwrapped.engine.S)
+        return {"filter_ground_error": float(ground[0]), "filter_bearing_error": float(bearing[0])}
 
     def step(self, action):
         if self._obs is None:
             raise RuntimeError("call reset() before step()")
         proposed = check_actions(action)
         applied, intervened = self.filter.filter(self._obs[None], proposed[None], self.env.unwrapped.engine.S)
+        errors = self._errors()  # of the estimates this period's certificate used
         obs, reward, terminated, truncated, info = self.env.step(applied[0])
         self.filter.advance(applied)
         self._obs = np.asarray(obs)
         info.update(filter_intervened=bool(intervened[0]), filter_interventions=int(self.filter.interventions[0]),
-                    filter_proposed=proposed)
+                    filter_proposed=proposed, **errors)
         return obs, reward, terminated, truncated, info
 
 
@@ -381,11 +402,13 @@ class SafetyFilterVectorWrapper(VectorWrapper):
         rows = np.arange(self.num_envs) if mask is None else np.flatnonzero(mask)
         self.filter.start(obs[rows], rows, self.env.unwrapped.engine.S[rows])
         self._obs = obs
-        return obs, self._with_counts(info, np.zeros(self.num_envs, bool))
+        return obs, self._with_counts(info, np.zeros(self.num_envs, bool),
+                                      self.filter.estimate_errors(self.env.unwrapped.engine.S))
 
-    def _with_counts(self, info: dict, intervened: np.ndarray) -> dict:
+    def _with_counts(self, info: dict, intervened: np.ndarray, errors: tuple[np.ndarray, np.ndarray]) -> dict:
         info["filter_intervened"] = intervened
         info["filter_interventions"] = self.filter.interventions.copy()
+        info["filter_ground_error"], info["filter_bearing_error"] = errors
         for key in FILTER_INFO_KEYS:
             info["_" + key] = np.ones(self.num_envs, bool)
         return info
@@ -399,6 +422,7 @@ class SafetyFilterVectorWrapper(VectorWrapper):
         proposed = check_actions(actions, self.num_envs)
         applied, intervened = self.filter.filter(self._obs, proposed, base.engine.S,
                                                  None if not pending.any() else ~pending)
+        errors = self.filter.estimate_errors(base.engine.S)  # of the estimates this period's certificate used
         obs, reward, terminated, truncated, info = self.env.step(applied)
         self.filter.advance(applied)
         if mode is AutoresetMode.NEXT_STEP and pending.any():  # reset by this step: new episodes
@@ -410,8 +434,9 @@ class SafetyFilterVectorWrapper(VectorWrapper):
             final = info["final_info"]
             final["filter_intervened"] = intervened.copy()
             final["filter_interventions"] = self.filter.interventions.copy()
+            final["filter_ground_error"], final["filter_bearing_error"] = errors[0].copy(), errors[1].copy()
             self.filter.start(obs[rows], rows, base.engine.S[rows])
         self._obs = obs
-        info = self._with_counts(info, intervened)
+        info = self._with_counts(info, intervened, errors)
         info["filter_proposed"], info["_filter_proposed"] = proposed, np.ones(self.num_envs, bool)
         return obs, reward, terminated, truncated, info
