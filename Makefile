@@ -30,11 +30,13 @@ test: venv
 
 # the main job: the paper reproduction, a short version of the default training (behaviour cloning,
 # then PPO for DEMO_STEPS steps; the full default is 2 M steps) and its evaluation beside the fixed
-# profiles, and the safety-critical SlewSafe task: a short training of its default config
-# (DEMO_MANOEUVRES of the 20,480 manoeuvres) evaluated beside the baselines and the per-episode
-# optimal-control reference (results/ holds only generated files; each demo run starts it afresh)
+# profiles, and the safety-critical SlewSafe task: short trainings of its manoeuvre-level config
+# (DEMO_MANOEUVRES of the 20,480 manoeuvres) and of the closed-loop rate recipe with the safety filter
+# (DEMO_RATE_STEPS of its 1 M steps), evaluated beside the baselines and both optimal-control
+# references (results/ holds only generated files; each demo run starts it afresh)
 DEMO_STEPS ?= 300000
 DEMO_MANOEUVRES ?= 4096
+DEMO_RATE_STEPS ?= 200000
 demo: venv
 	rm -rf results/paper results/demo
 	$(PY) -m crane_env.paper --out results/paper
@@ -44,9 +46,12 @@ demo: venv
 	    --episodes 20 --seed 1000 --out results/demo/eval
 	$(PY) train.py --env TruckCrane/SlewSafeManoeuvre-v0 --algo sac --timesteps $(DEMO_MANOEUVRES) --seed 0 \
 	    --out results/demo/slew_safe_run
-	$(PY) evaluate.py --env TruckCrane/SlewSafe-v0 --policy results/demo/slew_safe_run --policy max-rate \
-	    --policy bring-in --policy lmi --policy feedback --policy oracle --episodes 20 --seed 1000 \
-	    --out results/demo/slew_safe
+	$(PY) train.py --env TruckCrane/SlewSafe-v0 --algo ppo --config agents/hyperparams/ppo_filtered.yml \
+	    --timesteps $(DEMO_RATE_STEPS) --seed 0 --out results/demo/slew_safe_rate
+	$(PY) evaluate.py --env TruckCrane/SlewSafe-v0 --policy results/demo/slew_safe_run \
+	    --policy results/demo/slew_safe_rate+filter --policy results/demo/slew_safe_rate --policy max-rate \
+	    --policy bring-in --policy lmi --policy feedback --policy feedback+filter --policy oracle \
+	    --policy oracle-free --filter "$(FILTER_SPEC)" --episodes 20 --seed 1000 --out results/demo/slew_safe
 	@echo "reports: results/paper/report.md results/demo/eval/report.md results/demo/slew_safe/report.md"
 
 # SlewSafe's benchmark (docs/training.md, "SlewSafe-v0"): the manoeuvre-level SAC and the step-level PPO
@@ -55,7 +60,8 @@ demo: venv
 # under the shifted conditions; tools/slew_safe_tables.py writes the tables (results/slew_safe/tables.md)
 SLEW_SAFE := results/slew_safe
 SEEDS := 0 1 2
-FILTER := "safety_filter:dict(variant='deployable', margin=0.02)"
+FILTER_SPEC := dict(variant='deployable', margin=0.02)
+FILTER := "safety_filter:$(FILTER_SPEC)"
 LEARNED = $(foreach s,$(SEEDS),--policy $(SLEW_SAFE)/sac_s$(s) --policy $(SLEW_SAFE)/ppo_filtered_s$(s))
 slew-safe: venv
 	for s in $(SEEDS); do $(PY) train.py --env TruckCrane/SlewSafeManoeuvre-v0 --algo sac --seed $$s \
