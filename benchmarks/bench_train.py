@@ -1,6 +1,11 @@
-"""End-to-end training throughput of the default PPO config (``agents/hyperparams/ppo.yml``).
+"""End-to-end training throughput of a PPO config (default: the default one, ``agents/hyperparams/ppo.yml``).
 
     python benchmarks/bench_train.py --json
+    python benchmarks/bench_train.py --env TruckCrane/SlewSafe-v0 --config agents/hyperparams/ppo_filtered.yml --json
+
+The second is SlewSafe's closed-loop rate recipe with the safety filter in the loop (its environment
+arguments included), recorded as the benchmark ``bench_train_ppo_filtered`` (``bench_train_<stem>``
+for any ``--config`` file).
 
 The model is built exactly as ``train.py`` builds it (``agents.runs.build_config``,
 ``make_vec_env``, ``wrap_normalize``, ``algo_kwargs``, ``policy_kwargs``: the config's 64 batched
@@ -38,6 +43,7 @@ import json
 import statistics
 import sys
 import time
+from pathlib import Path
 
 import _results
 
@@ -50,15 +56,26 @@ def parse_args(argv=None):
     p.add_argument("--repeats", type=int, default=3, help="rounds of crane and anchor (default %(default)s)")
     p.add_argument("--threads", type=int, default=2, help="torch CPU threads, as train.py (default %(default)s)")
     p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--config", metavar="YML", help="an RL Zoo hyperparameter file with an entry for --env "
+                   "(default: agents/hyperparams/ppo.yml)")
     _results.add_out_argument(p, "bench_train")
     a = p.parse_args(argv)
     if a.rollouts < 1 or a.repeats < 1 or a.threads < 1:
         p.error("--rollouts, --repeats and --threads must be >= 1")
+    if a.config is not None and not Path(a.config).is_file():
+        p.error(f"--config {a.config}: no such file")
+    if a.out == str(_results.default_path("bench_train")):  # --out without a path: this config's file
+        a.out = str(_results.default_path(benchmark_name(a.config)))
     _results.check_out(p, a.out)
     return a
 
 
-def measure(env_id: str, rollouts: int, threads: int, seed: int, repeats: int = 1) -> dict:
+def benchmark_name(config: str | None) -> str:
+    """``bench_train`` for the default config, ``bench_train_<stem>`` for a ``--config`` file."""
+    return "bench_train" if config is None else f"bench_train_{Path(config).stem}"
+
+
+def measure(env_id: str, rollouts: int, threads: int, seed: int, repeats: int = 1, config: str | None = None) -> dict:
     import gymnasium as gym
     import torch
     from stable_baselines3.common.callbacks import BaseCallback
@@ -102,7 +119,7 @@ def measure(env_id: str, rollouts: int, threads: int, seed: int, repeats: int = 
             return True
 
     torch.set_num_threads(threads)
-    cfg = runs.build_config(env_id, "ppo", seed=seed, eval_freq=0, threads=threads)
+    cfg = runs.build_config(env_id, "ppo", config=config, seed=seed, eval_freq=0, threads=threads)
     n_steps = int(cfg.algo_kwargs.get("n_steps", 2048))
     per_rollout = n_steps * cfg.n_envs
     cls = runs.algo_class(cfg.algo)
@@ -165,8 +182,18 @@ def measure(env_id: str, rollouts: int, threads: int, seed: int, repeats: int = 
         "n_steps": n_steps,
         "threads": threads,
         "config": cfg.hyperparams_source,
+        "env_id": env_id,
+        "env_kwargs": {k: repr(v) for k, v in cfg.env_kwargs.items()},
     })
     return out
+
+
+def _what(out: dict) -> str:
+    """The config measured, for the labels: the default one, or the file and the environment id."""
+    source = Path(str(out["config"]))
+    if source.name == "ppo.yml" and out.get("env_id", "TruckCrane/Slew-v0") == "TruckCrane/Slew-v0":
+        return "default config"
+    return f"`{source.name}` on `{out.get('env_id')}`"
 
 
 def to_record(out: dict) -> tuple[dict, dict, dict]:
@@ -175,7 +202,7 @@ def to_record(out: dict) -> tuple[dict, dict, dict]:
     t = {k.removesuffix("_trials"): v for k, v in out.items() if k.endswith("_trials")}
     n = out["n_envs"]
     figures = {
-        "env_steps_per_s": S(t["env_steps_per_s"], f"PPO training, default config ({n} cranes), environment "
+        "env_steps_per_s": S(t["env_steps_per_s"], f"PPO training, {_what(out)} ({n} cranes), environment "
                              "steps per second end to end", "1/s"),
         "rollout_env_steps_per_s": S(t["rollout_env_steps_per_s"], "the same over the rollouts only "
                                      "(environment and policy)", "1/s"),
@@ -194,14 +221,14 @@ def to_record(out: dict) -> tuple[dict, dict, dict]:
 
 def main(argv=None) -> int:
     args = parse_args(argv)
-    run = _results.Run("bench_train", sys.argv[1:] if argv is None else argv)
-    out = measure(args.env, args.rollouts, args.threads, args.seed, args.repeats)
+    run = _results.Run(benchmark_name(args.config), sys.argv[1:] if argv is None else argv)
+    out = measure(args.env, args.rollouts, args.threads, args.seed, args.repeats, args.config)
     if args.out is not None:
         _results.append(args.out, run.record(*to_record(out), details=out))
     if args.json:
         print(json.dumps(out))
     else:
-        print(f"{args.env}, PPO default config ({out['n_envs']} cranes, n_steps {out['n_steps']}): "
+        print(f"{args.env}, PPO {_what(out)} ({out['n_envs']} cranes, n_steps {out['n_steps']}): "
               f"{out['env_steps_per_s']:,} env steps/s end to end ({out['ratio_to_anchor']} x the same config on "
               f"Pendulum-v1), {out['learner_samples_per_s']:,} learner samples/s ({out['learner_steps_per_s']} "
               f"gradient steps/s); {out['env_share']:.0%} of the time in the environment")

@@ -24,6 +24,8 @@ from pathlib import Path
 import _results
 
 HERE = Path(__file__).resolve().parent
+_FILTERED = ["--env", "TruckCrane/SlewSafe-v0", "--config",
+             str(HERE.parent / "agents" / "hyperparams" / "ppo_filtered.yml")]
 #: benchmark -> (arguments of its first run, arguments of the others)
 PLAN = {
     # the accuracy against solve_ivp is deterministic: measured in the first run only
@@ -33,7 +35,11 @@ PLAN = {
     # the human window's pace too where there is a display or an Xvfb to start
     "bench_render": (["--xvfb", "--repeats", "3"], ["--xvfb", "--repeats", "3"]),
     "bench_chart": (["--repeats", "3"], ["--repeats", "3"]),
+    # SlewSafe's closed-loop rate recipe, the safety filter in the loop
+    "bench_train_ppo_filtered": (_FILTERED, _FILTERED),
 }
+#: benchmark -> its script, where they differ (one script, several configs)
+SCRIPTS = {"bench_train_ppo_filtered": "bench_train"}
 
 
 def plan(runs: int, only: list[str], results: Path) -> list[tuple[int, str, list[str]]]:
@@ -43,7 +49,8 @@ def plan(runs: int, only: list[str], results: Path) -> list[tuple[int, str, list
         for name in only:
             first, rest = PLAN[name]
             args = first if k == 0 else rest
-            out.append((k, name, [sys.executable, str(HERE / f"{name}.py"), "--json", *args,
+            script = SCRIPTS.get(name, name)
+            out.append((k, name, [sys.executable, str(HERE / f"{script}.py"), "--json", *args,
                                   "--out", str(results / f"{name}.json")]))
     return out
 

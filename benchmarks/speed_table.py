@@ -40,11 +40,20 @@ README_ROWS = (
     ("bench_env", "vec_env_steps_per_s", "vec_ratio_to_cartpole"),
     ("bench_train", "env_steps_per_s", "ratio_to_anchor"),
     ("bench_train", "env_share", None),
+    ("bench_train_ppo_filtered", "env_steps_per_s", "ratio_to_anchor"),
+    ("bench_train_ppo_filtered", "env_share", None),
     ("bench_render", "rgb_array_s_per_frame", "rgb_array_ratio_to_anchor"),
     ("bench_chart", "chart_tipping_only_s", "chart_tipping_only_ratio_to_pendulum"),
 )
-BENCHMARKS = ("bench_model", "bench_env", "bench_train", "bench_render", "bench_chart")
+BENCHMARKS = ("bench_model", "bench_env", "bench_train", "bench_render", "bench_chart", "bench_train_ppo_filtered")
 KINDS = ("figures", "anchors", "ratios")
+#: the command of a benchmark whose name is not its script's
+COMMANDS = {"bench_train_ppo_filtered": "bench_train.py --env TruckCrane/SlewSafe-v0 --config "
+                                        "agents/hyperparams/ppo_filtered.yml"}
+
+
+def command_of(bench: str) -> str:
+    return f"python benchmarks/{COMMANDS.get(bench, bench + '.py')} --out"
 
 
 class RenderError(ValueError):
@@ -174,8 +183,9 @@ def table(sessions: dict[str, list[dict]]) -> str:
         a = agg.get(bench)
         fig = a["figures"].get(key) if a else None
         if fig is None:
-            missing = f"not measured (`python benchmarks/{bench}.py --out`)"
-            lines.append(_row([f"`{bench}.py` `{key}`", missing, "", ""]))
+            missing = f"not measured (`{command_of(bench)}`)"
+            name = bench if bench in COMMANDS else f"{bench}.py"
+            lines.append(_row([f"`{name}` `{key}`", missing, "", ""]))
             continue
         ratio = a["ratios"].get(ratio_key) if ratio_key else None
         if ratio is not None:
@@ -236,7 +246,7 @@ def page(sessions: dict[str, list[dict]]) -> str:
         records = sessions.get(name)
         out += ["", f"## {name}", ""]
         if not records:
-            out.append(f"No records: `python benchmarks/{name}.py --out`.")
+            out.append(f"No records: `{command_of(name)}`.")
             continue
         last = records[-1]
         h, s = last["host"], last["software"]
