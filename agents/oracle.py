@@ -38,6 +38,7 @@ from __future__ import annotations
 import math
 import time
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -218,44 +219,43 @@ def plan_episodes(setup, episodes: list[dict], variant: str = "clean", settings:
     return results
 
 
-class OraclePolicy:
-    """SB3-style policy: plans every episode at its first step (:func:`plan_episodes`), then replays
-    the best manoeuvre; :meth:`prepare` plans many episodes at once (much faster: one batch). Where
-    no feasible manoeuvre exists it replays the least infeasible one and :attr:`last` says
-    ``feasible=False``."""
+#: the manoeuvre replayed where a plan has none (a slow plain slew: the oracle found nothing to fly)
+FALLBACK_MANOEUVRE = (0.3, 1.0, 1.0, 0.0, 0.0, 0.0)
 
-    def __init__(self, env, variant: str = "clean", settings: OracleSettings | None = None, margin: float = 0.0):
+
+class PlannedPolicy:
+    """SB3-style policy that plans each episode from its crane data (``episode_parameters``) at its
+    first step, then replays the plan period by period; :meth:`prepare` (the subclass's) plans many
+    episodes at once (much faster: one batch) and keeps them by their crane data, ``_replay_of`` makes
+    the replay of a result. ``results``: the results of the episodes played, in order."""
+
+    def __init__(self, env, what: str):
         base = getattr(env, "unwrapped", env)
         if getattr(base, "setup", None) is None:
-            raise ValueError("the oracle needs a crane_env environment")
-        if variant not in VARIANTS:
-            raise ValueError(f"oracle variant = {variant!r}; allowed: {', '.join(VARIANTS)}")
-        if not base.setup.task_type.slews:
-            raise ValueError(f"the oracle plans slews, not the task {base.setup.task!r}")
+            raise ValueError(f"{what} needs a crane_env environment")
         self.base = base
-        self.variant = variant
-        self.margin = check_margin(margin, variant)
-        self.name = "oracle" if variant == "clean" else "oracle-one-lift"
-        self.settings = settings or OracleSettings()
-        self.results: list[OracleResult] = []
-        self._planned: dict[tuple, OracleResult] = {}
-        self._replay: ManoeuvreReplay | None = None
+        self.results: list = []
+        self._planned: dict[tuple, Any] = {}
+        self._replay = None
 
     @staticmethod
     def _key(params: dict) -> tuple:
         return tuple(np.round(np.r_[params["load_mass"], params["bearing_rigidity"], params["ground_stiffness"],
                                     params["u_start"], params["u_goal"]], 12))
 
-    def prepare(self, episodes: list[dict], progress=None) -> list[OracleResult]:
-        """Plan the episodes ``episodes`` (``episode_parameters``) in one batched search."""
-        res = plan_episodes(self.base.setup, episodes, self.variant, self.settings, progress=progress,
-                            margin=self.margin)
-        for p, r in zip(episodes, res, strict=True):
+    def _keep(self, episodes: list[dict], results: list) -> list:
+        for p, r in zip(episodes, results, strict=True):
             self._planned[self._key(p)] = r
-        return res
+        return results
+
+    def prepare(self, episodes: list[dict], progress=None) -> list:
+        raise NotImplementedError
+
+    def _replay_of(self, result):
+        raise NotImplementedError
 
     @property
-    def last(self) -> OracleResult | None:
+    def last(self):
         return self.results[-1] if self.results else None
 
     def predict(self, observation, state=None, episode_start=None, deterministic: bool = True):
@@ -267,6 +267,31 @@ class OraclePolicy:
                 self.prepare([params])
             res = self._planned[key]
             self.results.append(res)
-            z = res.manoeuvre.array() if res.manoeuvre is not None else np.array([0.3, 1.0, 1.0, 0.0, 0.0, 0.0])
-            self._replay = ManoeuvreReplay(self.base, z)
+            self._replay = self._replay_of(res)
         return self._replay.command(), state
+
+
+class OraclePolicy(PlannedPolicy):
+    """The family oracle as a policy: plans every episode at its first step (:func:`plan_episodes`),
+    then replays the best manoeuvre. Where no feasible manoeuvre exists it replays the least
+    infeasible one and :attr:`last` says ``feasible=False``."""
+
+    def __init__(self, env, variant: str = "clean", settings: OracleSettings | None = None, margin: float = 0.0):
+        super().__init__(env, "the oracle")
+        if variant not in VARIANTS:
+            raise ValueError(f"oracle variant = {variant!r}; allowed: {', '.join(VARIANTS)}")
+        if not self.base.setup.task_type.slews:
+            raise ValueError(f"the oracle plans slews, not the task {self.base.setup.task!r}")
+        self.variant = variant
+        self.margin = check_margin(margin, variant)
+        self.name = "oracle" if variant == "clean" else "oracle-one-lift"
+        self.settings = settings or OracleSettings()
+
+    def prepare(self, episodes: list[dict], progress=None) -> list[OracleResult]:
+        """Plan the episodes ``episodes`` (``episode_parameters``) in one batched search."""
+        return self._keep(episodes, plan_episodes(self.base.setup, episodes, self.variant, self.settings,
+                                                  progress=progress, margin=self.margin))
+
+    def _replay_of(self, res: OracleResult) -> ManoeuvreReplay:
+        z = res.manoeuvre.array() if res.manoeuvre is not None else np.array(FALLBACK_MANOEUVRE)
+        return ManoeuvreReplay(self.base, z)

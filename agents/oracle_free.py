@@ -46,7 +46,7 @@ from crane_env.control.manoeuvre import Manoeuvre, ManoeuvreReplay
 from crane_env.envs.setup import episode_options
 from crane_env.physics.validation import number
 
-from .oracle import OracleResult, OracleSettings, _score, plan_episodes
+from .oracle import FALLBACK_MANOEUVRE, OracleResult, OracleSettings, PlannedPolicy, _score, plan_episodes
 
 #: who won an episode: the free-form search or the family's best manoeuvre (ties go to the family)
 WINNERS = ("free-form", "family")
@@ -300,59 +300,30 @@ def plan_episodes_free(setup, episodes: list[dict], settings: FreeSettings | Non
     return results
 
 
-class OracleFreePolicy:
-    """SB3-style policy: plans every episode at its first step (:func:`plan_episodes_free`), then
-    replays the winner (the free-form plan, or the family's manoeuvre where that was as fast);
-    :meth:`prepare` plans many episodes at once (much faster: one batch). Where no clean plan exists
-    it replays the family's least infeasible manoeuvre and :attr:`last` says ``feasible=False``."""
+class OracleFreePolicy(PlannedPolicy):
+    """The free-form oracle as a policy: plans every episode at its first step
+    (:func:`plan_episodes_free`), then replays the winner (the free-form plan, or the family's
+    manoeuvre where that was as fast). Where no clean plan exists it replays the family's least
+    infeasible manoeuvre and :attr:`last` says ``feasible=False``."""
 
     name = "oracle-free"
 
     def __init__(self, env, settings: FreeSettings | None = None):
-        base = getattr(env, "unwrapped", env)
-        if getattr(base, "setup", None) is None:
-            raise ValueError("the free-form oracle needs a crane_env environment")
-        _check_setup(base.setup)
-        self.base = base
+        super().__init__(env, "the free-form oracle")
+        _check_setup(self.base.setup)
         self.settings = settings or FreeSettings()
-        self.results: list[OracleFreeResult] = []  # of the episodes played, in order
         self.prepared: list[OracleFreeResult] = []  # of the last prepare()
-        self._planned: dict[tuple, OracleFreeResult] = {}
-        self._replay = None
-
-    @staticmethod
-    def _key(params: dict) -> tuple:
-        return tuple(np.round(np.r_[params["load_mass"], params["bearing_rigidity"], params["ground_stiffness"],
-                                    params["u_start"], params["u_goal"]], 12))
 
     def prepare(self, episodes: list[dict], progress=None, family: list[OracleResult] | None = None,
                 seed: int = 0) -> list[OracleFreeResult]:
         """Plan the episodes ``episodes`` (``episode_parameters``) in one batched search; ``family``:
         the clean family oracle's results of these episodes, when already planned."""
-        res = plan_episodes_free(self.base.setup, episodes, self.settings, seed=seed, progress=progress,
-                                 family=family)
-        for p, r in zip(episodes, res, strict=True):
-            self._planned[self._key(p)] = r
-        self.prepared = res
-        return res
+        self.prepared = self._keep(episodes, plan_episodes_free(self.base.setup, episodes, self.settings, seed=seed,
+                                                                progress=progress, family=family))
+        return self.prepared
 
-    @property
-    def last(self) -> OracleFreeResult | None:
-        return self.results[-1] if self.results else None
-
-    def predict(self, observation, state=None, episode_start=None, deterministic: bool = True):
-        start = episode_start is not None and bool(np.asarray(episode_start).any())
-        if start or self._replay is None:
-            params = self.base.episode_parameters
-            key = self._key(params)
-            if key not in self._planned:
-                self.prepare([params])
-            res = self._planned[key]
-            self.results.append(res)
-            if res.rates is not None:
-                self._replay = FreeformReplay(self.base, res.rates)
-            else:
-                m = res.family.manoeuvre
-                z = m.array() if isinstance(m, Manoeuvre) else np.array([0.3, 1.0, 1.0, 0.0, 0.0, 0.0])
-                self._replay = ManoeuvreReplay(self.base, z)
-        return self._replay.command(), state
+    def _replay_of(self, res: OracleFreeResult):
+        if res.rates is not None:
+            return FreeformReplay(self.base, res.rates)
+        m = res.family.manoeuvre
+        return ManoeuvreReplay(self.base, m.array() if isinstance(m, Manoeuvre) else np.array(FALLBACK_MANOEUVRE))
