@@ -173,7 +173,7 @@ class _Search:
         self.options = [episode_options(p) for p in episodes]
         self.bases = []
         for p, r in zip(episodes, family, strict=True):
-            z = r.manoeuvre.array() if r.manoeuvre is not None else np.array([0.3, 1.0, 1.0, 0.0, 0.0, 0.0])
+            z = r.manoeuvre.array() if r.manoeuvre is not None else np.array(FALLBACK_MANOEUVRE)
             self.bases.append(family_rates(cfg, params, p["u_start"], p["u_goal"], z))
         # the plan to beat (the family's best first); the time of the slew at its limits throughout
         # (no plan's slew covers its distance in fewer periods: an episode there is done)
