@@ -418,6 +418,39 @@ def behaviour_clone(model, expert, cfg: PretrainConfig, progress: bool = True, v
         torch.set_num_threads(threads)
 
 
+class LogLines:
+    """A progress bar for output that is not a terminal: a line on the ``agents.train`` logger at
+    every stage (``set_postfix_str``), at the end and every ``LOG_INTERVAL`` seconds between::
+
+        behaviour cloning: 256/512 episodes | fitting 195584 samples | 66 s
+    """
+
+    def __init__(self, total: int, desc: str):
+        from .callbacks import LOG_INTERVAL, progress_logger
+
+        self.total, self.n, self.desc, self.postfix = int(total), 0, desc, ""
+        self.log, self.interval = progress_logger(), LOG_INTERVAL
+        self.t0 = self.t_last = time.perf_counter()
+
+    def update(self, n: int = 1) -> None:
+        self.n += n
+        if time.perf_counter() - self.t_last >= self.interval:
+            self._line()
+
+    def set_postfix_str(self, text: str) -> None:
+        self.postfix = text
+        self._line()
+
+    def close(self) -> None:
+        self.postfix = "done"
+        self._line()
+
+    def _line(self) -> None:
+        self.t_last = now = time.perf_counter()
+        stage = f" | {self.postfix}" if self.postfix else ""
+        self.log.info(f"{self.desc}: {self.n}/{self.total} episodes{stage} | {now - self.t0:.0f} s")
+
+
 def _behaviour_clone(model, expert, cfg: PretrainConfig, progress: bool, venv, env, threads: int) -> dict[str, Any]:
     import torch
 
@@ -427,10 +460,12 @@ def _behaviour_clone(model, expert, cfg: PretrainConfig, progress: bool, venv, e
     seed = 0 if model.seed is None else int(model.seed)
     total = cfg.episodes + cfg.dagger_rounds * cfg.dagger_episodes
     bar = None
-    if progress:
+    if progress and sys.stderr.isatty():
         from tqdm.auto import tqdm
 
         bar = tqdm(total=total, desc="behaviour cloning (episodes)", unit="ep")
+    elif progress:  # a file, a pipe, a cluster job: lines, not a redrawn bar
+        bar = LogLines(total, "behaviour cloning")
     noise = cfg.noise_std
 
     def keep_threads():

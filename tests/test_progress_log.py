@@ -76,3 +76,18 @@ def test_a_bad_log_interval_is_one_line_and_exit_2(value, capsys):
     assert e.value.code == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert "--log-interval" in err[-1] and value in err[-1]
+
+
+def test_behaviour_cloning_off_a_terminal_logs_lines_not_a_redrawn_bar(capsys):
+    from agents.pretrain import LogLines
+
+    bar = LogLines(512, "behaviour cloning")
+    bar.update(256)  # within the interval: no line
+    bar.set_postfix_str("fitting 195584 samples")  # a stage: a line
+    bar.update(256)
+    bar.close()
+    err = capsys.readouterr().err
+    lines = err.splitlines()
+    assert "\r" not in err and len(lines) == 2, err
+    assert re.search(r"behaviour cloning: 256/512 episodes \| fitting 195584 samples \| \d+ s$", lines[0])
+    assert re.search(r"behaviour cloning: 512/512 episodes \| done \| \d+ s$", lines[1])
