@@ -46,7 +46,7 @@ demo: venv
 	    --episodes 20 --seed 1000 --out results/demo/eval
 	$(PY) train.py --env TruckCrane/SlewSafeManoeuvre-v0 --algo sac --timesteps $(DEMO_MANOEUVRES) --seed 0 \
 	    --out results/demo/slew_safe_run
-	$(PY) train.py --env TruckCrane/SlewSafe-v0 --algo ppo --config agents/hyperparams/ppo_filtered.yml \
+	$(PY) train.py --env TruckCrane/SlewSafe-v0 --algo ppo --config agents/hyperparams/filtered/ppo.yml \
 	    --timesteps $(DEMO_RATE_STEPS) --seed 0 --out results/demo/slew_safe_rate
 	$(PY) evaluate.py --env TruckCrane/SlewSafe-v0 --policy results/demo/slew_safe_run \
 	    --policy results/demo/slew_safe_rate+filter --policy results/demo/slew_safe_rate --policy max-rate \
@@ -67,7 +67,7 @@ slew-safe: venv
 	for s in $(SEEDS); do $(PY) train.py --env TruckCrane/SlewSafeManoeuvre-v0 --algo sac --seed $$s \
 	    --out $(SLEW_SAFE)/sac_s$$s || exit 1; done
 	for s in $(SEEDS); do $(PY) train.py --env TruckCrane/SlewSafe-v0 --algo ppo --seed $$s \
-	    --config agents/hyperparams/ppo_filtered.yml --out $(SLEW_SAFE)/ppo_filtered_s$$s || exit 1; done
+	    --config agents/hyperparams/filtered/ppo.yml --out $(SLEW_SAFE)/ppo_filtered_s$$s || exit 1; done
 	$(PY) evaluate.py --env TruckCrane/SlewSafe-v0 $(LEARNED) --policy max-rate --policy bring-in --policy lmi \
 	    --policy feedback --policy oracle --policy oracle-free --episodes 100 --seed 1000 --out $(SLEW_SAFE)/eval
 	$(PY) evaluate.py --env TruckCrane/SlewSafe-v0 $(LEARNED) --policy max-rate --policy bring-in --policy lmi \

@@ -1,11 +1,12 @@
 """End-to-end training throughput of a PPO config (default: the default one, ``agents/hyperparams/ppo.yml``).
 
     python benchmarks/bench_train.py --json
-    python benchmarks/bench_train.py --env TruckCrane/SlewSafe-v0 --config agents/hyperparams/ppo_filtered.yml --json
+    python benchmarks/bench_train.py --env TruckCrane/SlewSafe-v0 --config agents/hyperparams/filtered/ppo.yml --json
 
 The second is SlewSafe's closed-loop rate recipe with the safety filter in the loop (its environment
-arguments included), recorded as the benchmark ``bench_train_ppo_filtered`` (``bench_train_<stem>``
-for any ``--config`` file).
+arguments included), recorded as the benchmark ``bench_train_ppo_filtered`` (``bench_train_<algo>``
+for a ``--config`` file ``<algo>.yml``, ``bench_train_<algo>_<folder>`` for one in a folder of variants
+such as ``agents/hyperparams/filtered/``).
 
 The model is built exactly as ``train.py`` builds it (``agents.runs.build_config``,
 ``make_vec_env``, ``wrap_normalize``, ``algo_kwargs``, ``policy_kwargs``: the config's 64 batched
@@ -47,6 +48,9 @@ from pathlib import Path
 
 import _results
 
+#: the shipped RL Zoo files, one per algorithm (folders beside them hold variants)
+HYPERPARAMS_DIR = Path(__file__).resolve().parents[1] / "agents" / "hyperparams"
+
 
 def parse_args(argv=None):
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -71,8 +75,15 @@ def parse_args(argv=None):
 
 
 def benchmark_name(config: str | None) -> str:
-    """``bench_train`` for the default config, ``bench_train_<stem>`` for a ``--config`` file."""
-    return "bench_train" if config is None else f"bench_train_{Path(config).stem}"
+    """``bench_train`` for the default config, ``bench_train_<algo>`` for a ``--config`` file
+    ``<algo>.yml`` in ``agents/hyperparams/``, ``bench_train_<algo>_<folder>`` for one in a folder
+    of variants (``agents/hyperparams/filtered/ppo.yml``: ``bench_train_ppo_filtered``)."""
+    if config is None:
+        return "bench_train"
+    path = Path(config)
+    if path.resolve().parent == HYPERPARAMS_DIR.resolve():
+        return f"bench_train_{path.stem}"
+    return f"bench_train_{path.stem}_{path.parent.name}"
 
 
 def measure(env_id: str, rollouts: int, threads: int, seed: int, repeats: int = 1, config: str | None = None) -> dict:

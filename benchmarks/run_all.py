@@ -25,7 +25,7 @@ import _results
 
 HERE = Path(__file__).resolve().parent
 _FILTERED = ["--env", "TruckCrane/SlewSafe-v0", "--config",
-             str(HERE.parent / "agents" / "hyperparams" / "ppo_filtered.yml")]
+             str(HERE.parent / "agents" / "hyperparams" / "filtered" / "ppo.yml")]
 #: benchmark -> (arguments of its first run, arguments of the others)
 PLAN = {
     # the accuracy against solve_ivp is deterministic: measured in the first run only

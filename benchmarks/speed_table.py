@@ -49,7 +49,7 @@ BENCHMARKS = ("bench_model", "bench_env", "bench_train", "bench_render", "bench_
 KINDS = ("figures", "anchors", "ratios")
 #: the command of a benchmark whose name is not its script's
 COMMANDS = {"bench_train_ppo_filtered": "bench_train.py --env TruckCrane/SlewSafe-v0 --config "
-                                        "agents/hyperparams/ppo_filtered.yml"}
+                                        "agents/hyperparams/filtered/ppo.yml"}
 
 
 def command_of(bench: str) -> str:

@@ -145,7 +145,7 @@ def test_one_source_per_quantity_params_fix_a_drawn_quantity_and_a_clash_is_refu
 
 
 def test_the_shipped_hyperparameter_files_name_registered_ids():
-    for path in sorted(HYPERPARAMS.glob("*.yml")):
+    for path in sorted(HYPERPARAMS.rglob("*.yml")):
         ids = yaml.safe_load(path.read_text())
         for env_id in ids:
             assert env_id in ENVIRONMENTS, f"{path.name}: {env_id} is not a registered id"

@@ -345,7 +345,11 @@ PPO_SLEW = {"n_steps": 128, "batch_size": 2048, "n_epochs": 5, "gamma": 0.99, "g
             "clip_range": 0.2, "max_grad_norm": 0.5}
 
 
-@pytest.mark.parametrize("path", sorted((ROOT / "agents" / "hyperparams").glob("*.yml")), ids=lambda p: p.name)
+#: every shipped Zoo file: one per algorithm, and variants in folders beside them (filtered/ppo.yml)
+SHIPPED = sorted((ROOT / "agents" / "hyperparams").rglob("*.yml"))
+
+
+@pytest.mark.parametrize("path", SHIPPED, ids=lambda p: str(p.relative_to(ROOT / "agents" / "hyperparams")))
 def test_every_shipped_hyperparameter_file_reaches_the_algorithm(path):
     """Each entry of each shipped file builds a model whose hyperparameters are the file's numbers
     (read back from the SB3 model, not from the parser), its networks the file's sizes."""
@@ -354,7 +358,7 @@ def test_every_shipped_hyperparameter_file_reaches_the_algorithm(path):
     from stable_baselines3.common.vec_env import DummyVecEnv
 
     for env_id, entry in yaml.safe_load(path.read_text()).items():
-        rc = runs.build_config(env_id, path.stem)
+        rc = runs.build_config(env_id, path.stem, config=path)  # the Zoo's file name is the algorithm
         assert rc.total_timesteps == entry["n_timesteps"] and rc.n_envs == entry["n_envs"]
         venv = DummyVecEnv([lambda env_id=env_id: gym.make(env_id)])
         model = runs.algo_class(rc.algo)(rc.policy, venv, device="cpu", policy_kwargs=runs.policy_kwargs(rc),

@@ -33,8 +33,10 @@ from agents.runs import BEHAVIOUR_CLONING, HYPERPARAMS_DIR  # noqa: E402
 from crane_env.envs.registry import ENVIRONMENTS  # noqa: E402
 
 ENV = "TruckCrane/Slew-v0"
-#: every entry of every shipped file
-ENTRIES = [(path.stem, env_id) for path in sorted(HYPERPARAMS_DIR.glob("*.yml"))
+#: every entry of every shipped file, as (file relative to agents/hyperparams, env id): one file per
+#: algorithm (the Zoo's convention: the file's name is the algorithm) and variants in folders beside
+#: them (filtered/ppo.yml)
+ENTRIES = [(str(path.relative_to(HYPERPARAMS_DIR)), env_id) for path in sorted(HYPERPARAMS_DIR.rglob("*.yml"))
            for env_id in yaml.safe_load(path.read_text())]
 #: the Zoo's -n: a few updates of each algorithm
 STEPS = 64
@@ -44,9 +46,17 @@ TINY_CLONING = {"episodes": 2, "dagger_rounds": 1, "dagger_episodes": 1, "epochs
 SHORT = "time_limit:5.0"
 
 
-def _small(algo: str, env_id: str) -> list[str]:
+def _algo(file: str) -> str:
+    return Path(file).stem
+
+
+def _entry(file: str, env_id: str) -> dict:
+    return yaml.safe_load((HYPERPARAMS_DIR / file).read_text())[env_id]
+
+
+def _small(file: str, env_id: str) -> list[str]:
     """The Zoo's --hyperparams items that shrink one entry of the shipped files to seconds."""
-    entry = yaml.safe_load((HYPERPARAMS_DIR / f"{algo}.yml").read_text())[env_id]
+    algo, entry = _algo(file), _entry(file, env_id)
     items = ["n_envs:2"]
     if algo == "ppo":
         items += ["n_steps:16", "batch_size:32"]
@@ -58,11 +68,19 @@ def _small(algo: str, env_id: str) -> list[str]:
     return items
 
 
-def _zoo_args(algo: str, env_id: str, folder: Path) -> list[str]:
-    return ["--algo", algo, "--env", env_id, "--gym-packages", "crane_env",
-            "-conf", str(HYPERPARAMS_DIR / f"{algo}.yml"), "-n", str(STEPS), "-f", str(folder), "--seed", "0",
-            "--num-threads", "1", "--eval-freq", "32", "--eval-episodes", "1", "--verbose", "0",
-            "--env-kwargs", SHORT, "--hyperparams", *_small(algo, env_id)]
+def _zoo_args(file: str, env_id: str, folder: Path) -> list[str]:
+    """One training of the Zoo; a variant's runs go to their own log folder (the Zoo numbers the
+    runs of one algorithm and id in a folder)."""
+    return ["--algo", _algo(file), "--env", env_id, "--gym-packages", "crane_env",
+            "-conf", str(HYPERPARAMS_DIR / file), "-n", str(STEPS), "-f", str(folder / Path(file).parent), "--seed",
+            "0", "--num-threads", "1", "--eval-freq", "32", "--eval-episodes", "1", "--verbose", "0",
+            "--env-kwargs", SHORT, "--hyperparams", *_small(file, env_id)]
+
+
+def _cloning_summaries(stderr: str) -> list[str]:
+    """The one line each behaviour cloning prints at its end (off a terminal it also logs progress
+    lines, which start the same way)."""
+    return [line for line in stderr.splitlines() if line.startswith("behaviour cloning: ") and " samples in " in line]
 
 
 def _env() -> dict[str, str]:
@@ -88,31 +106,34 @@ def test_the_zoo_builds_the_behaviour_cloning_callback_from_the_unchanged_file()
 
 @pytest.fixture(scope="module")
 def zoo_runs(tmp_path_factory):
-    """Every shipped entry trained by the Zoo: {(algo, env id): run folder}."""
+    """Every shipped entry trained by the Zoo: {(file, env id): run folder}."""
     logs = tmp_path_factory.mktemp("zoo")
     # each run is `python -m rl_zoo3.train ARGS` (runpy.run_module is what -m does), all in one process
     script = ("import json, runpy, sys\n"
               "for argv in json.loads(sys.argv[1]):\n"
               "    sys.argv = ['rl_zoo3.train', *argv]\n"
               "    runpy.run_module('rl_zoo3.train', run_name='__main__', alter_sys=True)\n")
-    argvs = [_zoo_args(algo, env_id, logs) for algo, env_id in ENTRIES]
+    argvs = [_zoo_args(file, env_id, logs) for file, env_id in ENTRIES]
     done = subprocess.run([sys.executable, "-c", script, json.dumps(argvs)], cwd=ROOT, env=_env(),
                           capture_output=True, text=True, timeout=900)
     assert done.returncode == 0, done.stderr[-3000:]
-    # ppo.yml's behaviour-cloning callback (Slew-v0) ran inside the Zoo's training, once
-    def clones(algo, env_id):
-        entry = yaml.safe_load((HYPERPARAMS_DIR / f"{algo}.yml").read_text())[env_id]
-        return any(isinstance(cb, dict) and BEHAVIOUR_CLONING in cb for cb in entry.get("callback") or [])
+    # the behaviour-cloning callbacks (ppo.yml's Slew-v0, filtered/ppo.yml's SlewSafe-v0) ran inside
+    # the Zoo's training, once each
+    def clones(file, env_id):
+        callbacks = _entry(file, env_id).get("callback") or []
+        return any(isinstance(cb, dict) and BEHAVIOUR_CLONING in cb for cb in callbacks)
 
-    cloned = [e for a, e in ENTRIES if clones(a, e)]
-    assert done.stderr.count("behaviour cloning:") == len(cloned) == 1
-    return {(algo, env_id): logs / algo / f"{env_id.replace('/', '-')}_1" for algo, env_id in ENTRIES}
+    cloned = [(f, e) for f, e in ENTRIES if clones(f, e)]
+    assert {("ppo.yml", ENV), ("filtered/ppo.yml", "TruckCrane/SlewSafe-v0")} <= set(cloned)
+    assert len(_cloning_summaries(done.stderr)) == len(cloned)
+    return {(file, env_id): logs / Path(file).parent / _algo(file) / f"{env_id.replace('/', '-')}_1"
+            for file, env_id in ENTRIES}
 
 
-@pytest.mark.parametrize("algo,env_id", ENTRIES, ids=[f"{a}-{e.split('/')[1]}" for a, e in ENTRIES])
-def test_every_shipped_entry_trains_in_the_zoo_and_its_folder_evaluates(zoo_runs, algo, env_id, tmp_path,
+@pytest.mark.parametrize("file,env_id", ENTRIES, ids=[f"{f}-{e.split('/')[1]}" for f, e in ENTRIES])
+def test_every_shipped_entry_trains_in_the_zoo_and_its_folder_evaluates(zoo_runs, file, env_id, tmp_path,
                                                                          capsys):
-    run = zoo_runs[(algo, env_id)]
+    run, algo = zoo_runs[(file, env_id)], _algo(file)
     name = env_id.replace("/", "-")
     assert (run / f"{name}.zip").is_file() and (run / "best_model.zip").is_file()
     assert (run / name / "vecnormalize.pkl").is_file()  # every shipped entry normalises
@@ -120,7 +141,7 @@ def test_every_shipped_entry_trains_in_the_zoo_and_its_folder_evaluates(zoo_runs
     # a manoeuvre-level run is evaluated on its step-level task
     common = ["--env", ENVIRONMENTS[env_id].step_id, *policies, "--episodes", "1", "--env-kwargs", SHORT,
               "--no-progress"]
-    if (algo, env_id) != ("ppo", ENV):  # the metrics only (the report's figures take seconds)
+    if (file, env_id) != ("ppo.yml", ENV):  # the metrics only (the report's figures take seconds)
         assert ev.main([*common, "--json"]) == 0
         metrics = json.loads(capsys.readouterr().out)
         manoeuvre = ENVIRONMENTS[env_id].level == "manoeuvre"
@@ -141,7 +162,7 @@ def test_every_shipped_entry_trains_in_the_zoo_and_its_folder_evaluates(zoo_runs
 
 
 def test_a_zoo_folder_of_another_env_or_without_a_pretrained_model_is_refused(zoo_runs, capsys):
-    run = zoo_runs[("ppo", ENV)]
+    run = zoo_runs[("ppo.yml", ENV)]
     assert ev.main(["--env", "TruckCrane/PickAndPlace-v0", "--policy", str(run), "--episodes", "1"]) == 2
     assert "trained on TruckCrane/Slew-v0" in capsys.readouterr().err
     assert ev.main(["--policy", f"{run}@pretrained", "--episodes", "1"]) == 2
@@ -154,7 +175,7 @@ def test_rl_zoo3_enjoy_replays_a_zoo_run_folder(zoo_runs, monkeypatch, capsys):
     the run's time_limit:5.0 comes back from the folder's args.yml (episodes of 50 steps)."""
     import runpy
 
-    run = zoo_runs[("ppo", ENV)]
+    run = zoo_runs[("ppo.yml", ENV)]
     monkeypatch.setattr(sys, "argv", ["rl_zoo3.enjoy", "--algo", "ppo", "--env", ENV, "--gym-packages", "crane_env",
                                       "-f", str(run.parent.parent), "--exp-id", "1", "--no-render", "-n", "60",
                                       "--num-threads", "1", "--device", "cpu"])
@@ -179,7 +200,7 @@ def test_two_optimize_workers_share_one_study_and_one_set_of_demonstrations(tmp_
     8,192 steps with 20 epochs of batch 4, a minute of CPU per trial; seeds 113 and 52 draw 32-step
     rollouts (a sampler that draws otherwise makes this test slower, not wrong)."""
     storage = tmp_path / "study.log"  # a .log storage is Optuna's JournalStorage (file locks)
-    small = [item for item in _small("ppo", ENV) if item.split(":")[0] in ("n_envs", "callback")]
+    small = [item for item in _small("ppo.yml", ENV) if item.split(":")[0] in ("n_envs", "callback")]
     cmd = [sys.executable, "-m", "rl_zoo3.train", "--algo", "ppo", "--env", ENV, "--gym-packages", "crane_env",
            "-conf", str(HYPERPARAMS_DIR / "ppo.yml"), "-optimize", "--storage", str(storage),
            "--study-name", "crane-sweep", "--n-trials", "2", "--n-evaluations", "1", "--eval-episodes", "2",
@@ -200,7 +221,7 @@ def test_two_optimize_workers_share_one_study_and_one_set_of_demonstrations(tmp_
     # the objective is the evaluation return of each trial (finite numbers, not a placeholder)
     assert all(isinstance(t.value, float) and abs(t.value) < 1e4 for t in study.trials)
     assert len({t.params["learning_rate"] for t in study.trials}) == 4  # four different draws
-    lines = [line for err in errs for line in err.splitlines() if line.startswith("behaviour cloning:")]
+    lines = [line for err in errs for line in _cloning_summaries(err)]
     assert len(lines) == 4 and all("cranes of SB3VecEnv" in line for line in lines), lines
     assert sum("(demonstrations: cache " in line for line in lines) >= 2, lines
     assert len(list((tmp_path / "cache" / "demos").glob("*.npz"))) == 1

@@ -1,5 +1,5 @@
 # PPO with the safety filter in the loop for crane_env's SlewSafe (RL Baselines3 Zoo format; train.py
-# --config agents/hyperparams/ppo_filtered.yml, or python -m rl_zoo3.train ... -conf this file).
+# --config agents/hyperparams/filtered/ppo.yml, or python -m rl_zoo3.train ... -conf this file).
 TruckCrane/SlewSafe-v0:
   # A closed-loop rate policy on the step-level task. The deployable safety filter
   # (crane_env/envs/safety_filter.py: every proposed command certified on the compiled model of the
