@@ -89,9 +89,9 @@ EXPECTED_TABLE = """\
 | `bench_train.py` `env_steps_per_s` | not measured (`python benchmarks/bench_train.py --out`) | | |
 | `bench_train.py` `env_share` | not measured (`python benchmarks/bench_train.py --out`) | | |
 | `bench_train_ppo_filtered` `env_steps_per_s` | not measured (`python benchmarks/bench_train.py --env \
-TruckCrane/SlewSafe-v0 --config agents/hyperparams/ppo_filtered.yml --out`) | | |
+TruckCrane/SlewSafe-v0 --config agents/hyperparams/filtered/ppo.yml --out`) | | |
 | `bench_train_ppo_filtered` `env_share` | not measured (`python benchmarks/bench_train.py --env \
-TruckCrane/SlewSafe-v0 --config agents/hyperparams/ppo_filtered.yml --out`) | | |
+TruckCrane/SlewSafe-v0 --config agents/hyperparams/filtered/ppo.yml --out`) | | |
 | `bench_render.py` `rgb_array_s_per_frame` | not measured (`python benchmarks/bench_render.py --out`) | | |
 | `bench_chart.py` `chart_tipping_only_s` | not measured (`python benchmarks/bench_chart.py --out`) | | |"""
 
