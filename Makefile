@@ -32,7 +32,7 @@ test: venv
 # then PPO for DEMO_STEPS steps; the full default is 2 M steps) and its evaluation beside the fixed
 # profiles, and the safety-critical SlewSafe task: short trainings of its manoeuvre-level config
 # (DEMO_MANOEUVRES of the 20,480 manoeuvres) and of the closed-loop rate recipe with the safety filter
-# (DEMO_RATE_STEPS of its 1 M steps), evaluated beside the baselines and both optimal-control
+# (DEMO_RATE_STEPS of its 500 k steps), evaluated beside the baselines and both optimal-control
 # references (results/ holds only generated files; each demo run starts it afresh)
 DEMO_STEPS ?= 300000
 DEMO_MANOEUVRES ?= 4096
@@ -47,7 +47,7 @@ demo: venv
 	$(PY) train.py --env TruckCrane/SlewSafeManoeuvre-v0 --algo sac --timesteps $(DEMO_MANOEUVRES) --seed 0 \
 	    --out results/demo/slew_safe_run
 	$(PY) train.py --env TruckCrane/SlewSafe-v0 --algo ppo --config agents/hyperparams/filtered/ppo.yml \
-	    --timesteps $(DEMO_RATE_STEPS) --seed 0 --out results/demo/slew_safe_rate
+	    --timesteps $(DEMO_RATE_STEPS) $(FILTERED_SCHEDULE) --seed 0 --out results/demo/slew_safe_rate
 	$(PY) evaluate.py --env TruckCrane/SlewSafe-v0 --policy results/demo/slew_safe_run \
 	    --policy results/demo/slew_safe_rate+filter --policy results/demo/slew_safe_rate --policy max-rate \
 	    --policy bring-in --policy lmi --policy feedback --policy feedback+filter --policy oracle \
@@ -62,12 +62,17 @@ SLEW_SAFE := results/slew_safe
 SEEDS := 0 1 2
 FILTER_SPEC := dict(variant='deployable', margin=0.02)
 FILTER := "safety_filter:$(FILTER_SPEC)"
+# the filtered runs' periodic evaluation: 200 validation episodes every 125 k steps (the step level's
+# default is 1,000 every 100 k): with the filter certifying every command, an evaluation of 1,000
+# episodes would cost as much as a third of the training
+FILTERED_SCHEDULE := --eval-episodes 200 --eval-freq 125000
 LEARNED = $(foreach s,$(SEEDS),--policy $(SLEW_SAFE)/sac_s$(s) --policy $(SLEW_SAFE)/ppo_filtered_s$(s))
 slew-safe: venv
 	for s in $(SEEDS); do $(PY) train.py --env TruckCrane/SlewSafeManoeuvre-v0 --algo sac --seed $$s \
 	    --out $(SLEW_SAFE)/sac_s$$s || exit 1; done
 	for s in $(SEEDS); do $(PY) train.py --env TruckCrane/SlewSafe-v0 --algo ppo --seed $$s \
-	    --config agents/hyperparams/filtered/ppo.yml --out $(SLEW_SAFE)/ppo_filtered_s$$s || exit 1; done
+	    --config agents/hyperparams/filtered/ppo.yml $(FILTERED_SCHEDULE) --out $(SLEW_SAFE)/ppo_filtered_s$$s \
+	    || exit 1; done
 	$(PY) evaluate.py --env TruckCrane/SlewSafe-v0 $(LEARNED) --policy max-rate --policy bring-in --policy lmi \
 	    --policy feedback --policy oracle --policy oracle-free --episodes 100 --seed 1000 --out $(SLEW_SAFE)/eval
 	$(PY) evaluate.py --env TruckCrane/SlewSafe-v0 $(LEARNED) --policy max-rate --policy bring-in --policy lmi \

@@ -19,7 +19,9 @@ TruckCrane/SlewSafe-v0:
         epochs: 20
         value_warmup_rollouts: 5
         collect_envs: 128
-  n_timesteps: 1000000
+  # 500 k steps: the filter certifies every command on the compiled model, so an environment step
+  # costs tens of unfiltered ones (bench_train_ppo_filtered in the README's speed table).
+  n_timesteps: 500000
   policy: MlpPolicy
   n_envs: 256
   normalize: "dict(norm_obs=True, norm_reward=True, clip_obs=10.0)"
