@@ -7,10 +7,14 @@ joystick law). Every control period, for every crane, the filter simulates on th
 environments' own step, :func:`certify`) "the proposed command for one period, then the back-up until
 every drive has stopped and ``settle`` seconds more", and certifies the command when no support lifts
 over it and the smallest support force keeps ``margin`` of its share W/4. A certified command is
-applied. Otherwise the filter tries holding the current rates for one period (certified the same way),
-and else commands the back-up: braking from the current state is the rest of the trajectory certified
-one period before, so in its own model a filtered crane never lifts a support (from a state at rest
-that is stable, which every episode starts in).
+applied. Otherwise the filter tries, each certified the same way, the recoveries of an operator who
+meets the limit: with ``bring_in``, the proposed command with the boom raising at its rate limit (the
+load comes in, the load moment falls), then the current rates held with the boom raising; then the
+current rates held; and else it commands the back-up. Braking from the current state is the rest of
+the trajectory certified one period before, so in its own model a filtered crane never lifts a
+support (from a state at rest that is stable, which every episode starts in). Without the recoveries
+that raise the boom, a policy that does not bring the load in itself is held at the edge of the
+weak sector until the episode ends.
 
 **What the filter knows** (``variant``):
 
@@ -132,11 +136,13 @@ class SafetyFilter:
 
     ``margin``: the share of W/4 the smallest support force must keep over the back-up (0: no support
     lifts); ``settle`` [s]: how long the back-up holds at rest; ``horizon`` [s]: the longest back-up;
-    ``estimate_time`` [s] and ``observer_gain``: the deployable variant's estimator (module doc).
+    ``estimate_time`` [s] and ``observer_gain``: the deployable variant's estimator (module doc);
+    ``bring_in``: a refused command is replaced first by the recoveries that raise the boom.
     """
 
     def __init__(self, setup, n: int, variant: str = "deployable", margin: float = 0.0, settle: float = 1.5,
-                 horizon: float = 8.0, estimate_time: float = 1.0, observer_gain: float = 1.0):
+                 horizon: float = 8.0, estimate_time: float = 1.0, observer_gain: float = 1.0,
+                 bring_in: bool = True):
         if variant not in VARIANTS:
             raise ValueError(f"safety filter variant = {variant!r}; allowed: {', '.join(VARIANTS)}")
         self.setup = setup
@@ -148,6 +154,9 @@ class SafetyFilter:
         self.horizon = int(round(number("safety filter horizon", horizon, dt, 600.0, unit="s") / dt))
         self.estimate_time = number("safety filter estimate_time", estimate_time, dt, 1e4, unit="s")
         self.observer_gain = number("safety filter observer_gain", observer_gain, 0.0, 1.0, lo_open=True)
+        if not isinstance(bring_in, (bool, np.bool_)):
+            raise TypeError(f"safety filter bring_in = {bring_in!r} must be True or False")
+        self.bring_in = bool(bring_in)
         #: the filter's model of each crane (the deployable variant's; the privileged one copies the truth)
         self.model = CraneEngine(setup, self.n)
         self.model.kernel = "serial"  # stepped one period per control period: no thread pool to wake
@@ -257,6 +266,30 @@ class SafetyFilter:
                 setup.observation_size, self._ok, self._share, self._periods)
         return self._ok.copy()
 
+    def _certify_rows(self, S: np.ndarray, A: np.ndarray, rows: np.ndarray) -> np.ndarray:
+        """:meth:`_certify` of the cranes ``rows`` only: (len(rows),) certified."""
+        setup = self.setup
+        certify(np.ascontiguousarray(S[rows]), np.ascontiguousarray(A[rows]), setup.cfg, setup.cap,
+                setup.chart_array, self.horizon, self.settle, self.margin, setup.observation_size, self._ok,
+                self._share, self._periods)
+        return self._ok[: rows.size].copy()
+
+    def recoveries(self, S: np.ndarray, proposed: np.ndarray) -> list[np.ndarray]:
+        """The commands (n, 4) tried in turn for a refused one, before the back-up: with ``bring_in``
+        the proposed command with the boom raising at its rate limit, then the current rates held
+        with the boom raising; then the current rates held (the rates as commands: the joystick law's
+        inverse)."""
+        limits = self.setup.config.limits
+        hold = limits.command_for(S[:, C.S_UD : C.S_UD + C.N_DRIVES] / limits.rates)
+        out = []
+        if self.bring_in:
+            for base in (proposed, hold):
+                up = base.copy()
+                up[:, 1] = 1.0  # theta2 rising: the boom up, the radius and the load moment down
+                out.append(up)
+        out.append(hold)
+        return out
+
     def filter(self, obs: np.ndarray, proposed: np.ndarray, true_rows: np.ndarray | None = None,
                active: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
         """(applied actions (n, 4), intervened (n,)) for the proposed actions (n, 4) of cranes observed
@@ -273,13 +306,15 @@ class SafetyFilter:
         ok = self._certify(S, a)
         applied = a.copy()
         if not ok.all():
-            # hold the current rates for one period, then brake (the rates as commands: the joystick law's
-            # inverse); where that is not certified either, brake now
-            ud = S[:, C.S_UD : C.S_EP]
-            limits = self.setup.config.limits
-            hold = limits.command_for(ud[:, : C.N_DRIVES] / limits.rates)
-            ok_hold = self._certify(S, hold)
-            applied = np.where(ok[:, None], a, np.where(ok_hold[:, None], hold, 0.0))
+            # the recoveries in turn, each certified for the cranes still refused; else the back-up
+            applied[~ok] = 0.0
+            todo = np.flatnonzero(~ok)
+            for candidate in self.recoveries(S, a):
+                good = self._certify_rows(S, candidate, todo)
+                applied[todo[good]] = candidate[todo[good]]
+                todo = todo[~good]
+                if todo.size == 0:
+                    break
         intervened = ~ok
         if active is not None:
             applied = np.where(active[:, None], applied, a)
@@ -319,7 +354,7 @@ def filter_arguments(spec) -> dict[str, Any]:
     if isinstance(spec, str):
         return {"variant": spec}
     if isinstance(spec, dict):
-        allowed = ("variant", "margin", "settle", "horizon", "estimate_time", "observer_gain")
+        allowed = ("variant", "margin", "settle", "horizon", "estimate_time", "observer_gain", "bring_in")
         unknown = sorted(set(map(str, spec)) - set(allowed))
         if unknown:
             raise ValueError(f"safety_filter: unknown argument(s) {unknown}; allowed: {', '.join(allowed)}")

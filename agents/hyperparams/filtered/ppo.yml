@@ -3,16 +3,18 @@
 TruckCrane/SlewSafe-v0:
   # A closed-loop rate policy on the step-level task. The deployable safety filter
   # (crane_env/envs/safety_filter.py: every proposed command certified on the compiled model of the
-  # crane the controller estimates, else the braking back-up) runs inside the environment in training
-  # as in use, so training tips no crane and the policy learns to slew fast where the filter lets it.
-  # Warm start: behaviour cloning (with DAgger) of the braking-curve law `feedback`, which reaches the
-  # goal fast and precisely but knows nothing of stability; then PPO with gSDE on the environment's
-  # reward (time, progress, lifts and tip-overs, success), where the filter's braking costs time.
+  # crane the controller estimates, else a certified recovery that raises the boom, else the braking
+  # back-up) runs inside the environment in training as in use, so training tips no crane and the
+  # policy learns to slew fast where the filter lets it.
+  # Warm start: behaviour cloning (with DAgger) of the rule-based load-moment-indicator law `lmi`
+  # (the braking-curve slew, slowed and with the load brought in as the indicator's utilisation of
+  # the sector ahead rises), a state feedback that DAgger can ask in any state; then PPO with gSDE on
+  # the environment's reward (time, progress, lifts and tip-overs, success), where the filter's
+  # interventions cost time.
   env_kwargs: {safety_filter: {variant: deployable, margin: 0.02}}
   callback:
     - agents.callbacks.BehaviourCloning:
-        expert: feedback
-        expert_kwargs: {beta: 0.6}
+        expert: lmi
         episodes: 256
         dagger_rounds: 2
         dagger_episodes: 128
