@@ -179,3 +179,55 @@ def test_bad_settings_are_refused_in_one_line():
     assert "\n" not in str(e.value)
     with pytest.raises(ValueError, match="crane_env"):
         SafetyFilterWrapper(gym.make("CartPole-v1"))
+
+
+def _full_slew(bring_in: bool, seed: int) -> tuple[int, float, int, int]:
+    """(periods slewing faster than a tenth of the rate limit, the largest boom raise [rad], worst class,
+    interventions) of a stability-blind full-rate slew that never luffs, a heavy load, 30 s, inside the
+    privileged filter."""
+    from crane_env.envs.observation import decode_observation
+
+    env = SafetyFilterWrapper(gym.make(ID), "privileged", bring_in=bring_in)
+    obs, _ = env.reset(seed=seed, options=HEAVY)
+    config = env.unwrapped.config
+    start = decode_observation(obs[None], config)
+    raised, worst, slewing = 0.0, 0, 0
+    limit = config.limits.rates[0]
+    for _ in range(300):
+        obs, _, term, trunc, info = env.step(np.array([1.0, 0.0, 0.0, 0.0], np.float32))
+        d = decode_observation(obs[None], config)
+        raised = max(raised, float(d["theta2"][0] - start["theta2"][0]))
+        slewing += abs(float(d["rates"][0, 0])) > 0.1 * limit
+        worst = max(worst, info["stability_class"])
+        if term or trunc:
+            break
+    return slewing, raised, worst, info["filter_interventions"]
+
+
+@pytest.mark.parametrize("seed", [1, 3])
+def test_a_refused_slew_is_recovered_by_raising_the_boom_not_held_at_the_edge(seed):
+    """Braking only, the filter holds a slew that never brings the load in at the edge of the weak
+    sector (every period refused); with the recoveries it raises the boom, and the slew goes on,
+    still without a lift in its own model."""
+    slewing_held, raised_held, worst_held, refused_held = _full_slew(False, seed)
+    slewing, raised, worst, refused = _full_slew(True, seed)
+    assert worst_held == worst == 0
+    assert raised_held <= 1e-6 < np.radians(2.0) < raised  # only the recoveries raise the boom
+    assert slewing > slewing_held + 50 and refused < refused_held
+
+
+def test_the_recoveries_are_tried_in_order_and_bring_in_is_checked():
+    env = gym.make(ID)
+    f = SafetyFilter(env.unwrapped.setup, 2, "privileged")
+    proposed = np.array([[0.5, -1.0, 0.2, 0.0], [0.0, 0.0, 0.0, 0.0]])
+    rates = np.zeros((2, 4))  # at rest: holding is the zero command
+    up_proposed, up_held, held = f.recoveries(proposed, rates)
+    np.testing.assert_array_equal(up_proposed, [[0.5, 1.0, 0.2, 0.0], [0.0, 1.0, 0.0, 0.0]])
+    np.testing.assert_array_equal(up_held, [[0.0, 1.0, 0.0, 0.0]] * 2)
+    np.testing.assert_array_equal(held, np.zeros((2, 4)))
+    # holding a slew at its full rate is the full command
+    limit = env.unwrapped.config.limits.rates
+    assert f.recoveries(proposed, np.array([[limit[0], 0, 0, 0]] * 2))[2][0, 0] == pytest.approx(1.0)
+    assert len(SafetyFilter(env.unwrapped.setup, 2, "privileged", bring_in=False).recoveries(proposed, rates)) == 1
+    with pytest.raises(TypeError, match="bring_in"):
+        SafetyFilter(env.unwrapped.setup, 1, bring_in="yes")

@@ -274,13 +274,14 @@ class SafetyFilter:
                 self._share, self._periods)
         return self._ok[: rows.size].copy()
 
-    def recoveries(self, S: np.ndarray, proposed: np.ndarray) -> list[np.ndarray]:
-        """The commands (n, 4) tried in turn for a refused one, before the back-up: with ``bring_in``
+    def recoveries(self, proposed: np.ndarray, rates: np.ndarray) -> list[np.ndarray]:
+        """The commands (n, 4) tried in turn for refused ``proposed`` ones (n, 4) of cranes whose drives
+        run at ``rates`` (n, 4) [rad/s, m/s], before the back-up: with ``bring_in``
         the proposed command with the boom raising at its rate limit, then the current rates held
         with the boom raising; then the current rates held (the rates as commands: the joystick law's
         inverse)."""
         limits = self.setup.config.limits
-        hold = limits.command_for(S[:, C.S_UD : C.S_UD + C.N_DRIVES] / limits.rates)
+        hold = limits.command_for(np.asarray(rates) / limits.rates)
         out = []
         if self.bring_in:
             for base in (proposed, hold):
@@ -309,7 +310,7 @@ class SafetyFilter:
             # the recoveries in turn, each certified for the cranes still refused; else the back-up
             applied[~ok] = 0.0
             todo = np.flatnonzero(~ok)
-            for candidate in self.recoveries(S, a):
+            for candidate in self.recoveries(a, S[:, C.S_UD : C.S_UD + C.N_DRIVES]):
                 good = self._certify_rows(S, candidate, todo)
                 applied[todo[good]] = candidate[todo[good]]
                 todo = todo[~good]
