@@ -57,7 +57,9 @@ demo: venv
 # SlewSafe's benchmark (docs/training.md, "SlewSafe-v0"): the manoeuvre-level SAC and the step-level PPO
 # with the deployable safety filter in the loop, three training seeds each, evaluated on the 100 test
 # episodes (seeds 1000-1099) beside the baselines and both oracles, without and with the filter, then
-# under the shifted conditions; tools/slew_safe_tables.py writes the tables (results/slew_safe/tables.md)
+# under the shifted conditions (every learner and two baselines without the filter; the rate policies
+# and lmi with it, the filter's costly certification on the controllers it is built for);
+# tools/slew_safe_tables.py writes the tables (results/slew_safe/tables.md)
 SLEW_SAFE := results/slew_safe
 SEEDS := 0 1 2
 FILTER_SPEC := dict(variant='deployable', margin=0.02)
@@ -67,6 +69,7 @@ FILTER := "safety_filter:$(FILTER_SPEC)"
 # episodes would cost as much as a third of the training
 FILTERED_SCHEDULE := --eval-episodes 200 --eval-freq 125000
 LEARNED = $(foreach s,$(SEEDS),--policy $(SLEW_SAFE)/sac_s$(s) --policy $(SLEW_SAFE)/ppo_filtered_s$(s))
+RATE = $(foreach s,$(SEEDS),--policy $(SLEW_SAFE)/ppo_filtered_s$(s))
 slew-safe: venv
 	for s in $(SEEDS); do $(PY) train.py --env TruckCrane/SlewSafeManoeuvre-v0 --algo sac --seed $$s \
 	    --out $(SLEW_SAFE)/sac_s$$s || exit 1; done
@@ -79,7 +82,7 @@ slew-safe: venv
 	    --policy feedback --episodes 100 --seed 1000 --env-kwargs $(FILTER) --out $(SLEW_SAFE)/eval_filter
 	$(PY) tools/ood_table.py --conditions slew-safe $(LEARNED) --policy bring-in --policy lmi --episodes 100 \
 	    --seed 1000 --out $(SLEW_SAFE)/shifted
-	$(PY) tools/ood_table.py --conditions slew-safe $(LEARNED) --policy bring-in --policy lmi --episodes 100 \
+	$(PY) tools/ood_table.py --conditions slew-safe $(RATE) --policy lmi --episodes 100 \
 	    --seed 1000 --env-kwargs $(FILTER) --out $(SLEW_SAFE)/shifted_filter
 	$(PY) tools/slew_safe_tables.py $(SLEW_SAFE)
 

@@ -36,9 +36,8 @@ TruckCrane/SlewSafe-v0:
   learning_rate: lin_1e-4
   clip_range: 0.2
   max_grad_norm: 0.5
-  # gSDE at log-std -5.5 (a command noise of about 0.004), as the Slew-v0 recipe: at -3.5 the noise
-  # kept a drive from stopping within the success tolerance, the training episodes stopped
-  # succeeding (100 % -> 0 % between 125 k and 210 k steps) and PPO unlearned the cloned policy
+  # gSDE at log-std -5.5 (a command noise of about 0.004), as the Slew-v0 recipe: a larger noise keeps
+  # a drive from stopping within the success tolerance (docs/training.md, "What was tried and not kept")
   use_sde: true
   sde_sample_freq: -1
   policy_kwargs: "dict(net_arch=dict(pi=[128, 128], vf=[128, 128]), log_std_init=-5.5, activation_fn=nn.Tanh)"
