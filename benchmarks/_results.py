@@ -160,22 +160,26 @@ def load_average() -> list[float] | None:
         return None
 
 
-def command_line(benchmark: str, argv: list[str]) -> str:
-    """The command as run from the repository's root (paths under it written relative to it)."""
+def command_line(script: str, argv: list[str]) -> str:
+    """The command of ``benchmarks/<script>.py`` as run from the repository's root (paths under it
+    written relative to it)."""
     def rel(arg: str) -> str:
         try:
             return Path(arg).relative_to(ROOT).as_posix() if Path(arg).is_absolute() else arg
         except ValueError:
             return arg
 
-    return " ".join(["python", f"benchmarks/{benchmark}.py", *map(rel, argv)])
+    return " ".join(["python", f"benchmarks/{script}.py", *map(rel, argv)])
 
 
 class Run:
-    """One benchmark run: note the start (date, load) at creation, :meth:`record` at the end."""
+    """One benchmark run: note the start (date, load) at creation, :meth:`record` at the end.
+    ``script``: the script that measures ``benchmark``, where the names differ (one script, several
+    configs)."""
 
-    def __init__(self, benchmark: str, argv: list[str] | None = None):
+    def __init__(self, benchmark: str, argv: list[str] | None = None, script: str | None = None):
         self.benchmark = benchmark
+        self.script = benchmark if script is None else script
         self.argv = list(sys.argv[1:] if argv is None else argv)
         self.date = utc_now()
         self.session = session_id()
@@ -194,7 +198,7 @@ class Run:
         seconds = (_dt.datetime.now(_dt.timezone.utc) - self._t0).total_seconds()
         return {
             "schema": SCHEMA, "benchmark": self.benchmark,
-            "command": command_line(self.benchmark, self.argv),
+            "command": command_line(self.script, self.argv),
             "session": self.session, "date": self.date, "seconds": round(seconds, 1),
             "load_average": {"start": self.load_start, "end": load_average()},
             "host": host_info(), "software": software_info(), "git": git_info(),

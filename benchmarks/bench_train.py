@@ -201,10 +201,14 @@ def measure(env_id: str, rollouts: int, threads: int, seed: int, repeats: int = 
 
 def _what(out: dict) -> str:
     """The config measured, for the labels: the default one, or the file and the environment id."""
-    source = Path(str(out["config"]))
-    if source.name == "ppo.yml" and out.get("env_id", "TruckCrane/Slew-v0") == "TruckCrane/Slew-v0":
+    source = Path(str(out["config"])).resolve()
+    try:
+        name = source.relative_to(HYPERPARAMS_DIR.resolve()).as_posix()
+    except ValueError:
+        name = source.name
+    if name == "ppo.yml" and out.get("env_id", "TruckCrane/Slew-v0") == "TruckCrane/Slew-v0":
         return "default config"
-    return f"`{source.name}` on `{out.get('env_id')}`"
+    return f"`{name}` on `{out.get('env_id')}`"
 
 
 def to_record(out: dict) -> tuple[dict, dict, dict]:
@@ -232,7 +236,7 @@ def to_record(out: dict) -> tuple[dict, dict, dict]:
 
 def main(argv=None) -> int:
     args = parse_args(argv)
-    run = _results.Run(benchmark_name(args.config), sys.argv[1:] if argv is None else argv)
+    run = _results.Run(benchmark_name(args.config), sys.argv[1:] if argv is None else argv, script="bench_train")
     out = measure(args.env, args.rollouts, args.threads, args.seed, args.repeats, args.config)
     if args.out is not None:
         _results.append(args.out, run.record(*to_record(out), details=out))

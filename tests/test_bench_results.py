@@ -188,6 +188,25 @@ def test_a_record_holds_the_host_software_commit_and_date():
         run.record({}, {}, {"r": rec["ratios"]["r"]}, {})
 
 
+def test_a_config_variant_of_bench_train_is_its_own_benchmark_and_names_the_script_that_ran():
+    import bench_train
+
+    assert bench_train.benchmark_name(None) == "bench_train"
+    assert bench_train.benchmark_name("agents/hyperparams/sac.yml") == "bench_train_sac"
+    assert bench_train.benchmark_name("agents/hyperparams/filtered/ppo.yml") == "bench_train_ppo_filtered"
+    config = str(ROOT / "agents" / "hyperparams" / "filtered" / "ppo.yml")
+    argv = ["--env", "TruckCrane/SlewSafe-v0", "--config", config]
+    run = _results.Run("bench_train_ppo_filtered", argv, script="bench_train")
+    f = _results.summary([1.0, 2.0], "f", "1/s")
+    rec = run.record({"f": f}, {}, {}, {})
+    assert rec["benchmark"] == "bench_train_ppo_filtered"
+    assert rec["command"] == ("python benchmarks/bench_train.py --env TruckCrane/SlewSafe-v0 --config "
+                              "agents/hyperparams/filtered/ppo.yml")
+    out = {"config": argv[-1], "env_id": "TruckCrane/SlewSafe-v0"}
+    assert bench_train._what(out) == "`filtered/ppo.yml` on `TruckCrane/SlewSafe-v0`"
+    assert bench_train._what({"config": str(ROOT / "agents" / "hyperparams" / "ppo.yml")}) == "default config"
+
+
 @pytest.mark.parametrize(("features", "expected"), [({"avx512f", "avx2", "avx", "sse2"}, ("avx512f", 8)),
                                                     ({"avx2", "avx", "sse2"}, ("avx2", 4)),
                                                     ({"sse2", "sse4.2"}, ("sse2", 2)), ({"neon"}, ("neon", 2)),
