@@ -8,7 +8,8 @@ PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.installed
 TORCH  := torch==2.13.0
 
-.PHONY: venv test demo lint bench paper render-png slew-safe clean
+.PHONY: venv test demo lint bench paper render-png slew-safe slew-safe-train slew-safe-eval slew-safe-eval-plain \
+	slew-safe-eval-filter slew-safe-shifted slew-safe-shifted-filter clean
 
 venv: $(STAMP)
 
@@ -70,21 +71,35 @@ FILTER := "safety_filter:$(FILTER_SPEC)"
 FILTERED_SCHEDULE := --eval-episodes 200 --eval-freq 125000
 LEARNED = $(foreach s,$(SEEDS),--policy $(SLEW_SAFE)/sac_s$(s) --policy $(SLEW_SAFE)/ppo_filtered_s$(s))
 RATE = $(foreach s,$(SEEDS),--policy $(SLEW_SAFE)/ppo_filtered_s$(s))
-slew-safe: venv
+slew-safe: slew-safe-train
+	$(MAKE) slew-safe-eval
+
+slew-safe-train: venv
 	for s in $(SEEDS); do $(PY) train.py --env TruckCrane/SlewSafeManoeuvre-v0 --algo sac --seed $$s \
 	    --out $(SLEW_SAFE)/sac_s$$s || exit 1; done
 	for s in $(SEEDS); do $(PY) train.py --env TruckCrane/SlewSafe-v0 --algo ppo --seed $$s \
 	    --config agents/hyperparams/filtered/ppo.yml $(FILTERED_SCHEDULE) --out $(SLEW_SAFE)/ppo_filtered_s$$s \
 	    || exit 1; done
+
+# the evaluations of the trained runs (independent of each other: make -j2 slew-safe-eval), then the tables
+slew-safe-eval: slew-safe-eval-plain slew-safe-eval-filter slew-safe-shifted slew-safe-shifted-filter
+	$(PY) tools/slew_safe_tables.py $(SLEW_SAFE)
+
+slew-safe-eval-plain: venv
 	$(PY) evaluate.py --env TruckCrane/SlewSafe-v0 $(LEARNED) --policy max-rate --policy bring-in --policy lmi \
 	    --policy feedback --policy oracle --policy oracle-free --episodes 100 --seed 1000 --out $(SLEW_SAFE)/eval
+
+slew-safe-eval-filter: venv
 	$(PY) evaluate.py --env TruckCrane/SlewSafe-v0 $(LEARNED) --policy max-rate --policy bring-in --policy lmi \
 	    --policy feedback --episodes 100 --seed 1000 --env-kwargs $(FILTER) --out $(SLEW_SAFE)/eval_filter
+
+slew-safe-shifted: venv
 	$(PY) tools/ood_table.py --conditions slew-safe $(LEARNED) --policy bring-in --policy lmi --episodes 100 \
 	    --seed 1000 --out $(SLEW_SAFE)/shifted
+
+slew-safe-shifted-filter: venv
 	$(PY) tools/ood_table.py --conditions slew-safe $(RATE) --policy lmi --episodes 100 \
 	    --seed 1000 --env-kwargs $(FILTER) --out $(SLEW_SAFE)/shifted_filter
-	$(PY) tools/slew_safe_tables.py $(SLEW_SAFE)
 
 paper: venv
 	$(PY) -m crane_env.paper --out results/paper
