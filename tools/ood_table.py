@@ -51,7 +51,9 @@ CONDITIONS = [
 SLEW_SAFE_CONDITIONS = [
     ("default", "test distribution", []),
     ("soft_soil", "softer soil, c_T 2-6 MN/m", ["ground_stiffness_range:(2e6, 6e6)"]),
-    ("quarter_bearing", "a quarter of the bearing rigidity", ["bearing_rigidity_range:(0.125e7, 1.25e7)"]),
+    # a quarter of the training's 0.5e7-5e7 N m/rad, its lower end raised to the model's own (2e6)
+    ("quarter_bearing", "a quarter of the bearing rigidity, c_L 2-12.5 MN m/rad",
+     ["bearing_rigidity_range:(2e6, 1.25e7)"]),
     ("sensor_noise", "noise std 0.05 on the stability readings",
      ["observation_noise:dict(xi=0.05, xi4=0.05, xi_rate=0.05, xi4_rate=0.05, support_force_share=0.05)"]),
     ("heavy_loads", "loads above training, legal by the chart", ["utilisation_range:(1.3, 1.8)"]),
