@@ -116,6 +116,9 @@ def figures(d: Path, plain: dict, filtered: dict | None) -> None:
     import numpy as np
 
     fig, ax = plt.subplots(figsize=(7.5, 5), layout="constrained")
+    # one colour per policy, a circle without the filter and a square inside it
+    keys = list(dict.fromkeys([*group(plain), *group(filtered or {})]))
+    colours = {k: plt.get_cmap("tab20")(i % 20) for i, k in enumerate(keys)}
     for metrics, marker, suffix in ((plain, "o", ""), (filtered or {}, "s", " + filter")):
         for key, ms in group(metrics).items():
             t = [m.get("completion_time_mean") for m in ms]
@@ -123,7 +126,8 @@ def figures(d: Path, plain: dict, filtered: dict | None) -> None:
             pts = [(a, b) for a, b in zip(t, c, strict=True) if a is not None and b is not None]
             if pts:
                 x, y = zip(*pts, strict=True)
-                ax.scatter(x, [100 * v for v in y], marker=marker, label=LEARNERS.get(key, key) + suffix)
+                ax.scatter(x, [100 * v for v in y], marker=marker, color=colours[key],
+                           label=LEARNERS.get(key, key) + suffix)
     ax.set_xlabel("mean time of the successful episodes [s]")
     ax.set_ylabel("clean success [%]")
     ax.set_title("SlewSafe-v0, 100 test episodes: speed against safety (upper left is better)")

@@ -1,0 +1,47 @@
+"""tools/slew_safe_tables.py: a learner's seeds become one row (mean and range), the filtered report
+its own rows, the training totals a row per run; a folder without an evaluation is refused."""
+
+from __future__ import annotations
+
+import json
+import sys
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+if str(ROOT) not in sys.path:
+    sys.path.insert(0, str(ROOT))
+
+from tools import slew_safe_tables as T  # noqa: E402
+
+
+def _metrics(clean, time, ratio=None, interventions=None):
+    return {"clean_success_rate": clean, "success_rate": 1.0, "tip_over_rate": 0.0, "lift_rate": 1.0 - clean,
+            "completion_time_mean": time, "oracle_free_ratio_mean": ratio, "mean_cost": 0.0,
+            "filter_interventions_mean": interventions}
+
+
+def test_the_tables_of_a_benchmark_folder(tmp_path):
+    (tmp_path / "eval").mkdir()
+    plain = {"sac_s0": _metrics(0.99, 19.0, 1.2), "sac_s1": _metrics(0.97, 21.0, 1.3), "lmi": _metrics(0.4, 18.0, 1.1)}
+    (tmp_path / "eval" / "evaluation.json").write_text(json.dumps({"metrics": plain, "host": {"cpu": "x", "cores": 2},
+                                                                   "written": "now", "command": "c"}))
+    (tmp_path / "eval_filter").mkdir()
+    (tmp_path / "eval_filter" / "evaluation.json").write_text(json.dumps({"metrics": {"lmi": _metrics(0.96, 25.0,
+                                                                                                        None, 80.0)}}))
+    run = tmp_path / "sac_s0"
+    run.mkdir()
+    (run / "safety_totals.json").write_text(json.dumps({"episodes": 10, "tip_overs": 2, "lifted_periods": 7}))
+    (run / "train_summary.json").write_text(json.dumps({"timesteps": 10, "train_seconds_total": 5.0}))
+    assert T.main([str(tmp_path)]) == 0
+    md = (tmp_path / "tables.md").read_text()
+    assert ("| learned manoeuvre choice (SAC, manoeuvre level), 2 seeds | 98 % (97 %-99 %) | 100 % (100 %-100 %) | "
+            "0 % (0 %-0 %) | 2 % (1 %-3 %) | 20.0 (19.0-21.0) | 1.250 (1.200-1.300) |") in md
+    assert "| `lmi` + deployable filter | 96 % | 100 % | 0 % | 4 % | 25.0 | - | 0.00 | 80.00 |" in md
+    assert "| learned manoeuvre choice (SAC, manoeuvre level), sac_s0 | 10 | 5 | 10 | 2 | 7 |" in md
+    assert (tmp_path / "speed_safety.png").stat().st_size > 0 and (tmp_path / "tables.json").is_file()
+
+
+def test_a_folder_without_an_evaluation_is_refused(tmp_path, capsys):
+    assert T.main([str(tmp_path)]) == 2
+    assert "no evaluation report" in capsys.readouterr().err
+    assert T.main([str(tmp_path / "missing")]) == 2
