@@ -231,3 +231,23 @@ def test_the_recoveries_are_tried_in_order_and_bring_in_is_checked():
     assert len(SafetyFilter(env.unwrapped.setup, 2, "privileged", bring_in=False).recoveries(proposed, rates)) == 1
     with pytest.raises(TypeError, match="bring_in"):
         SafetyFilter(env.unwrapped.setup, 1, bring_in="yes")
+
+
+@pytest.mark.xfail(strict=True, reason="the certificate ends `settle` s after the drives stop; the crane's "
+                                       "oscillation after the stop can still lift a support (docs/training.md)")
+def test_braking_as_certified_keeps_the_supports_down_after_the_drives_stop():
+    """Validation episode 5018 with `lmi` inside the privileged filter: braking was certified over its
+    16 periods, and a support lifts in the 17th while the filter brakes as certified."""
+    from agents.baselines import LoadMomentIndicator
+
+    env = SafetyFilterWrapper(gym.make(ID), "privileged", margin=0.02)
+    policy = LoadMomentIndicator(env.unwrapped)
+    obs, _ = env.reset(seed=5018)
+    worst = 0
+    for _ in range(200):
+        action, _ = policy.predict(obs)
+        obs, _, term, trunc, info = env.step(np.asarray(action, np.float32))
+        worst = max(worst, info["stability_class"])
+        if term or trunc:
+            break
+    assert worst == 0

@@ -11,8 +11,10 @@ applied. Otherwise the filter tries, each certified the same way, the recoveries
 meets the limit: with ``bring_in``, the proposed command with the boom raising at its rate limit (the
 load comes in, the load moment falls), then the current rates held with the boom raising; then the
 current rates held; and else it commands the back-up. Braking from the current state is the rest of
-the trajectory certified one period before, so in its own model a filtered crane never lifts a
-support (from a state at rest that is stable, which every episode starts in). Without the recoveries
+the trajectory certified one period before, so in its own model a filtered crane lifts no support
+over a certificate's horizon. The horizon ends ``settle`` seconds after every drive has stopped, and
+the crane's oscillation after the stop can still lift a support later: a known gap
+(``tests/test_safety_filter.py`` keeps a case as an expected failure). Without the recoveries
 that raise the boom, a policy that does not bring the load in itself is held at the edge of the
 weak sector until the episode ends.
 
