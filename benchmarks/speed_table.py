@@ -29,6 +29,7 @@ import sys
 from pathlib import Path
 
 import _results
+import run_all
 
 START = "<!-- speed-table:start -->"
 END = "<!-- speed-table:end -->"
@@ -47,13 +48,14 @@ README_ROWS = (
 )
 BENCHMARKS = ("bench_model", "bench_env", "bench_train", "bench_render", "bench_chart", "bench_train_ppo_filtered")
 KINDS = ("figures", "anchors", "ratios")
-#: the command of a benchmark whose name is not its script's
-COMMANDS = {"bench_train_ppo_filtered": "bench_train.py --env TruckCrane/SlewSafe-v0 --config "
-                                        "agents/hyperparams/filtered/ppo.yml"}
 
 
 def command_of(bench: str) -> str:
-    return f"python benchmarks/{COMMANDS.get(bench, bench + '.py')} --out"
+    """The command that measures ``bench``: its script with ``--out``, and for a benchmark that is a
+    config of another script (``run_all.SCRIPTS``) that script with the benchmark's arguments."""
+    script = run_all.SCRIPTS.get(bench)
+    args = run_all.PLAN[bench][1] if script else []
+    return _results.command_line(script or bench, [*args, "--out"])
 
 
 class RenderError(ValueError):
@@ -184,7 +186,7 @@ def table(sessions: dict[str, list[dict]]) -> str:
         fig = a["figures"].get(key) if a else None
         if fig is None:
             missing = f"not measured (`{command_of(bench)}`)"
-            name = bench if bench in COMMANDS else f"{bench}.py"
+            name = bench if bench in run_all.SCRIPTS else f"{bench}.py"
             lines.append(_row([f"`{name}` `{key}`", missing, "", ""]))
             continue
         ratio = a["ratios"].get(ratio_key) if ratio_key else None
