@@ -263,18 +263,12 @@ class SafetyFilter:
 
     # --- the filter ---------------------------------------------------------------------------------
     def _certify(self, S: np.ndarray, A: np.ndarray) -> np.ndarray:
+        """(k,) certified, for k cranes' rows ``S`` and commands ``A`` (all the filter's cranes, or a
+        subset's rows: ``S[rows]``, ``A[rows]``)."""
         setup = self.setup
         certify(S, A, setup.cfg, setup.cap, setup.chart_array, self.horizon, self.settle, self.margin,
                 setup.observation_size, self._ok, self._share, self._periods)
-        return self._ok.copy()
-
-    def _certify_rows(self, S: np.ndarray, A: np.ndarray, rows: np.ndarray) -> np.ndarray:
-        """:meth:`_certify` of the cranes ``rows`` only: (len(rows),) certified."""
-        setup = self.setup
-        certify(np.ascontiguousarray(S[rows]), np.ascontiguousarray(A[rows]), setup.cfg, setup.cap,
-                setup.chart_array, self.horizon, self.settle, self.margin, setup.observation_size, self._ok,
-                self._share, self._periods)
-        return self._ok[: rows.size].copy()
+        return self._ok[: S.shape[0]].copy()
 
     def recoveries(self, proposed: np.ndarray, rates: np.ndarray) -> list[np.ndarray]:
         """The commands (n, 4) tried in turn for refused ``proposed`` ones (n, 4) of cranes whose drives
@@ -313,7 +307,7 @@ class SafetyFilter:
             applied[~ok] = 0.0
             todo = np.flatnonzero(~ok)
             for candidate in self.recoveries(a, S[:, C.S_UD : C.S_UD + C.N_DRIVES]):
-                good = self._certify_rows(S, candidate, todo)
+                good = self._certify(S[todo], candidate[todo])
                 applied[todo[good]] = candidate[todo[good]]
                 todo = todo[~good]
                 if todo.size == 0:
