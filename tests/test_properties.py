@@ -155,3 +155,65 @@ def test_static_tilt_grows_as_bearing_rigidity_falls(params, u, rigidities):
     tilt = [CraneModel(params.replace(bearing_rigidity=c)).static_equilibrium(u)[4] for c in c_L]
     assert tilt[0] != 0.0 and np.all(np.sign(tilt) == np.sign(tilt[0]))
     assert np.all(np.diff(np.abs(tilt)) < 0), (c_L, tilt)
+
+
+def _rest_modes(model, u):
+    from crane_env.physics.statics import rest_modes
+
+    qs, Phi, omega2, PhiTM = np.empty(5), np.empty((5, 5)), np.empty(5), np.empty((5, 5))
+    q = model.static_equilibrium(u)
+    ok = rest_modes(model.P, u, q * 1.01, qs, Phi, omega2, PhiTM)
+    return ok, q, qs, Phi, omega2, PhiTM
+
+
+@SETTINGS
+@given(crane_data(), pose())
+def test_rest_modes_are_the_linearised_model_s(params, u):
+    """The compiled modes of the safety filter's terminal set against the model's own linearisation
+    (central differences and scipy's generalised eigenproblem): the rest state, the frequencies and
+    the mass normalisation."""
+    model = CraneModel(params)
+    ok, q, qs, Phi, omega2, PhiTM = _rest_modes(model, u)
+    assume(np.all(q[:4] > 0.0))  # the terminal set needs every support down
+    assert ok
+    np.testing.assert_allclose(qs, q, rtol=1e-8, atol=1e-12)
+    hz, _ = model.natural_frequencies(u, q)
+    np.testing.assert_allclose(np.sqrt(omega2) / (2 * math.pi), hz, rtol=1e-4)
+    np.testing.assert_allclose(PhiTM @ Phi, np.eye(5), atol=1e-8)
+
+
+@settings(SETTINGS, max_examples=30)
+@given(crane_data(), pose(), st.one_of(st.integers(0, 4), st.lists(st.floats(-1.0, 1.0), min_size=10, max_size=10)),
+       st.floats(0.2, 0.95), st.booleans())
+def test_free_oscillation_stays_inside_the_modal_bound(params, u, deviation, size, damped):
+    """The safety filter's terminal set is invariant: with the drives at rest, every support's
+    compression stays above qs_i - s sum_m |Phi_im| A_m (the modal amplitudes of the initial state, s
+    the filter's ``REACH_SLACK`` for the model's nonlinearity) over 6 s of the compiled model, with
+    and without damping, for one mode or a random deviation that the linear bound keeps ``size`` of
+    the way to lifting. Damped, the linear bound itself holds to 1 %."""
+    from crane_env.envs.safety_filter import REACH_SLACK
+    from crane_env.physics.statics import modal_amplitudes
+
+    model = CraneModel(params)
+    ok, q, qs, Phi, omega2, PhiTM = _rest_modes(model, u)
+    assume(ok)
+    if isinstance(deviation, int):  # one mode, from rest
+        x0 = np.r_[qs + 1e-3 * Phi[:, deviation], np.zeros(5)]
+    else:
+        d = np.asarray(deviation)
+        assume(np.any(d))
+        x0 = np.r_[qs + 1e-3 * d[:5] * np.r_[np.abs(qs[:4]), 0.1], 1e-4 * d[5:] * np.sqrt(omega2.max())]
+    A = np.empty(5)
+    modal_amplitudes(x0, qs, PhiTM, omega2, A)
+    reach = np.abs(Phi[:4]) @ A
+    scale = size * np.min(qs[:4] / reach)  # the closest support ``size`` of the way to lifting
+    x0 = np.r_[qs + scale * (x0[:5] - qs), scale * x0[5:]]
+    reach *= scale
+    if not damped:
+        model = model.without_damping()
+    prof = OperatingProfile(**{n: Hold(float(v)) for n, v in zip(OPERATING_NAMES, u, strict=True)})
+    res = model.simulate(prof, 6.0, x0=x0)  # three periods of the slowest mode at least
+    excursion = qs[:4] - res.state[:, :4].min(axis=0)
+    assert np.all(excursion <= REACH_SLACK * reach)
+    if damped:
+        assert np.all(excursion <= 1.01 * reach)

@@ -50,8 +50,11 @@ def test_without_the_filter_these_commands_lift_supports():
 @settings(max_examples=6, deadline=None, derandomize=True, suppress_health_check=[HealthCheck.too_slow])
 @given(seed=st.integers(0, 10_000))
 def test_in_its_own_model_a_filtered_crane_never_lifts_a_support(seed):
+    """150 periods of lifting commands, then 6 s of zero commands (the crane's slow oscillation
+    after the drives stop included)."""
     env = SafetyFilterWrapper(gym.make(ID), "privileged")
-    worst, cost, interventions = _episode(env, _commands(np.random.default_rng(seed), 150), seed % 50, HEAVY)
+    commands = np.r_[_commands(np.random.default_rng(seed), 150), np.zeros((60, 4))]
+    worst, cost, interventions = _episode(env, commands, seed % 50, HEAVY)
     assert worst == 0 and cost == 0.0
     assert interventions >= 0
 
@@ -233,21 +236,24 @@ def test_the_recoveries_are_tried_in_order_and_bring_in_is_checked():
         SafetyFilter(env.unwrapped.setup, 1, bring_in="yes")
 
 
-@pytest.mark.xfail(strict=True, reason="the certificate ends `settle` s after the drives stop; the crane's "
-                                       "oscillation after the stop can still lift a support (docs/training.md)")
-def test_braking_as_certified_keeps_the_supports_down_after_the_drives_stop():
-    """Validation episode 5018 with `lmi` inside the privileged filter: braking was certified over its
-    16 periods, and a support lifts in the 17th while the filter brakes as certified."""
+@pytest.mark.parametrize(("variant", "seed"), [("privileged", 5018), ("deployable", 5043)])
+def test_a_certified_crane_stays_down_after_the_drives_stop(variant, seed):
+    """Episodes where a certificate that ended a fixed time after the drives stopped let the crane's
+    slow oscillation (the bearing's 0.5 Hz mode) lift a support later (5018), and where a lift between
+    two period ends went unseen (5043): `lmi` inside the filter, then 5 s held at rest as the
+    evaluation holds a crane after the goal; no support lifts."""
     from agents.baselines import LoadMomentIndicator
 
-    env = SafetyFilterWrapper(gym.make(ID), "privileged", margin=0.02)
+    env = SafetyFilterWrapper(gym.make(ID), variant, margin=0.02)
     policy = LoadMomentIndicator(env.unwrapped)
-    obs, _ = env.reset(seed=5018)
-    worst = 0
-    for _ in range(200):
+    obs, _ = env.reset(seed=seed)
+    worst, term, trunc = 0, False, False
+    while not (term or trunc):
         action, _ = policy.predict(obs)
         obs, _, term, trunc, info = env.step(np.asarray(action, np.float32))
         worst = max(worst, info["stability_class"])
-        if term or trunc:
-            break
+    assert info["is_success"]
+    for _ in range(50):
+        *_, info = env.step(np.zeros(4, np.float32))
+        worst = max(worst, info["stability_class"])
     assert worst == 0

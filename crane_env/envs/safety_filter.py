@@ -54,9 +54,9 @@ from numba import njit, prange
 
 from crane_env.physics import equations as eq
 from crane_env.physics.equations import N_Q, N_SUPPORTS, N_U, N_X
-from crane_env.physics.integrators import D_FORCE
+from crane_env.physics.integrators import D_FORCE, D_MIN_XI
 from crane_env.physics.parameters import REFERENCE_U, vary_parameters
-from crane_env.physics.statics import static_state
+from crane_env.physics.statics import modal_amplitudes, rest_modes, static_state
 from crane_env.physics.validation import number
 
 from . import core as C
@@ -66,22 +66,63 @@ from .observation import decode_observation
 VARIANTS = ("deployable", "privileged")
 #: a drive counts as stopped below this rate (fraction of its rate limit): the actuator brakes to 0 exactly
 STOPPED = 1e-12
+#: the terminal set's modal reach is that of the linearised crane, inflated by this factor for the
+#: model's nonlinearity: the free oscillation of the compiled model exceeds the linear reach by up to
+#: 5.3 % undamped and under 1 % damped, started from one mode at 95 % of the way to lifting
+#: (``tests/test_properties.py``)
+REACH_SLACK = 1.1
+
+
+@njit(cache=True)
+def rest_share(s, qs, PhiTM, omega2, Phi, A):
+    """The least share of W/4 a support force can fall to in the free oscillation of the crane of row
+    ``s`` (drives at rest) about its rest state ``qs`` (modes of
+    :func:`~crane_env.physics.statics.rest_modes`): min_i k_i (qs_i - s sum_m |Phi_im| A_m sqrt(1 +
+    beta^2 omega_m^2)) / (W/4), the modal amplitudes A of :func:`~crane_env.physics.statics.modal_amplitudes`,
+    s = ``REACH_SLACK``; -inf where a support's compression can reach zero (it can lift)."""
+    x = s[C.S_X : C.S_X + N_X]
+    modal_amplitudes(x, qs, PhiTM, omega2, A)
+    P = s[C.S_P : C.S_DIAG]
+    beta = P[eq.P_TAU]
+    quarter = 0.25 * s[C.S_EP + C.EP_WEIGHT]
+    share = np.inf
+    for i in range(N_SUPPORTS):
+        reach = 0.0
+        reach_force = 0.0
+        for m in range(N_Q):
+            r = REACH_SLACK * abs(Phi[i, m]) * A[m]
+            reach += r
+            reach_force += r * math.sqrt(1.0 + beta * beta * omega2[m])
+        if qs[i] - reach <= 0.0:
+            return -np.inf
+        share = min(share, P[eq.P_K + i] * (qs[i] - reach_force) / quarter)
+    return share
 
 
 @njit(cache=True, parallel=True)
 def certify(S, A, cfg, cap, chart, horizon, settle, margin, obs_size, OK, SHARE, PERIODS):
     """For every crane i (a row of ``S``, layout ``core.S_*``, left unchanged): command ``A[i]`` for one
     period, then the zero command (every drive braking to rest at its acceleration limit) until every
-    drive has stopped and ``settle`` periods more, at most ``horizon`` periods in all. ``OK[i]``: no
+    drive has stopped and ``settle`` periods more, then on until the crane is in the terminal set: its
+    free oscillation about the rest state cannot bring a support force below ``margin`` of W/4
+    (:func:`rest_share`); at most ``horizon`` periods in all. ``OK[i]``: the terminal set reached, no
     support lifted at any substep end, no divergence, and the smallest support force at least
-    ``margin`` of W/4 at every period's end; ``SHARE[i]`` that smallest share (over the periods flown),
+    ``margin`` of W/4 at every period's end (and the support's spring force at its least compression
+    over the period's substeps); ``SHARE[i]`` that smallest share (over the periods flown),
     ``PERIODS[i]`` the periods flown (fewer where it failed)."""
     zero = np.zeros(C.N_DRIVES)
     for i in prange(S.shape[0]):
         s = S[i].copy()
         obs = np.empty(obs_size, np.float32)
         quarter = 0.25 * s[C.S_EP + C.EP_WEIGHT]
+        qs = np.empty(N_Q)
+        Phi = np.empty((N_Q, N_Q))
+        PhiTM = np.empty((N_Q, N_Q))
+        omega2 = np.empty(N_Q)
+        amp = np.empty(N_Q)
+        modes = False
         ok = True
+        rested = False
         share = np.inf
         still = 0
         k = 0
@@ -93,7 +134,9 @@ def certify(S, A, cfg, cap, chart, horizon, settle, margin, obs_size, OK, SHARE,
                 break
             low = np.inf
             for j in range(N_SUPPORTS):
-                low = min(low, s[C.S_DIAG + D_FORCE + j])
+                # the force at the period's end, and the spring's at the least compression of its substeps
+                spring = s[C.S_P + eq.P_K + j] * s[C.S_DIAG + D_MIN_XI + j] / s[C.S_P + eq.P_FRAC + j]
+                low = min(low, s[C.S_DIAG + D_FORCE + j], spring)
             share = min(share, low / quarter)
             if share < margin:
                 ok = False
@@ -104,10 +147,16 @@ def certify(S, A, cfg, cap, chart, horizon, settle, margin, obs_size, OK, SHARE,
                     moving = True
             still = 0 if moving else still + 1
             if still > settle:
-                break
-        if still <= settle:  # not at rest within the horizon: not certified
-            ok = False
-        OK[i] = ok
+                if not modes:  # the drives are at rest from here on: one rest state and its modes
+                    modes = True
+                    if not rest_modes(s[C.S_P : C.S_DIAG], s[C.S_U : C.S_UD], s[C.S_X : C.S_X + N_Q], qs, Phi,
+                                      omega2, PhiTM):
+                        ok = False
+                        break
+                if rest_share(s, qs, PhiTM, omega2, Phi, amp) >= margin:
+                    rested = True
+                    break
+        OK[i] = ok and rested
         SHARE[i] = share
         PERIODS[i] = k
 
@@ -142,7 +191,7 @@ class SafetyFilter:
     ``bring_in``: a refused command is replaced first by the recoveries that raise the boom.
     """
 
-    def __init__(self, setup, n: int, variant: str = "deployable", margin: float = 0.0, settle: float = 1.5,
+    def __init__(self, setup, n: int, variant: str = "deployable", margin: float = 0.0, settle: float = 0.0,
                  horizon: float = 8.0, estimate_time: float = 1.0, observer_gain: float = 1.0,
                  bring_in: bool = True):
         if variant not in VARIANTS:

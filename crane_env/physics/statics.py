@@ -150,3 +150,74 @@ def static_state(P, u, q, require_contact=True, tol=1e-12, max_iter=40,
             if q[i] <= 0.0:
                 return False
     return True
+
+
+
+@njit(cache=True)
+def rest_modes(P, u, q, qs, Phi, omega2, PhiTM):
+    """The rest state near ``q`` for frozen operating values u and the crane's small oscillations about
+    it: writes the rest state ``qs`` (5,) (Newton's method from q, else :func:`static_state`), the
+    mode shapes ``Phi`` (5, 5) (columns, normalised so that Phi^T M Phi = I), their squared angular
+    frequencies ``omega2`` (5,) [rad^2/s^2] of the linearised equations K Phi = M Phi diag(omega2),
+    with M the mass matrix and K = -df/dq (symmetrised) at qs, and ``PhiTM`` = Phi^T M (the modal
+    coordinates of a displacement). True when the rest state is valid with all four supports in
+    contact and K is positive definite (every mode oscillates)."""
+    for i in range(5):
+        qs[i] = q[i]
+    if not _newton(P, u, qs, 1e-12, 40, False) or _n_lifted(qs) > 0:
+        if not static_state(P, u, qs):
+            return False
+    scratch = eq.make_scratch()
+    M = np.empty((5, 5))
+    Mp = np.empty((5, 5))
+    f0 = np.empty(5)
+    f1 = np.empty(5)
+    zq = np.zeros(5)
+    zu = np.zeros(6)
+    qp = np.empty(5)
+    K = np.empty((5, 5))
+    eq.mass_matrix_and_forces_call(qs, zq, u, zu, zu, P, M, f0, scratch)
+    for j in range(5):
+        h = 1e-7 * max(abs(qs[j]), 1e-3)
+        for i in range(5):
+            qp[i] = qs[i]
+        qp[j] += h
+        eq.mass_matrix_and_forces_call(qp, zq, u, zu, zu, P, Mp, f1, scratch)
+        for i in range(5):
+            K[i, j] = -(f1[i] - f0[i]) / h
+    for i in range(5):
+        if not (M[i, i] > 0.0 and math.isfinite(M[i, i])):
+            return False
+        for j in range(5):
+            if not math.isfinite(K[i, j]):
+                return False
+    L = np.linalg.cholesky(0.5 * (M + M.T))
+    Li = np.linalg.inv(L)
+    w2, Y = np.linalg.eigh(Li @ (0.5 * (K + K.T)) @ Li.T)
+    Z = Li.T @ Y
+    ZTM = Z.T @ M
+    for j in range(5):
+        if not (w2[j] > 0.0):
+            return False
+        omega2[j] = w2[j]
+        for i in range(5):
+            Phi[i, j] = Z[i, j]
+            PhiTM[j, i] = ZTM[j, i]
+    return True
+
+
+@njit(cache=True)
+def modal_amplitudes(x, qs, PhiTM, omega2, A):
+    """The amplitudes ``A`` (5,) of the crane's free oscillation about its rest state ``qs`` (the modes
+    of :func:`rest_modes`) in state ``x`` = (q, q'): A_m = sqrt(eta_m^2 + eta_m'^2 / omega_m^2) with
+    eta = Phi^T M (q - qs). With the drives at rest no mode's amplitude grows (the supports' and the
+    bearing's damping only dissipate), so a coordinate stays within sum_m |Phi_jm| A_m of its rest
+    value, and the support force k_i (d_i + beta d_i') within k_i sum_m |Phi_im| A_m sqrt(1 +
+    beta^2 omega_m^2) of k_i qs_i."""
+    for m in range(5):
+        eta = 0.0
+        etad = 0.0
+        for i in range(5):
+            eta += PhiTM[m, i] * (x[i] - qs[i])
+            etad += PhiTM[m, i] * x[5 + i]
+        A[m] = math.sqrt(eta * eta + etad * etad / omega2[m])
