@@ -55,9 +55,9 @@ demo: venv
 	    --policy oracle-free --filter "$(FILTER_SPEC)" --episodes 20 --seed 1000 --out results/demo/slew_safe
 	@echo "reports: results/paper/report.md results/demo/eval/report.md results/demo/slew_safe/report.md"
 
-# SlewSafe's benchmark (docs/training.md, "SlewSafe-v0"): the manoeuvre-level SAC and the step-level PPO
-# with the deployable safety filter in the loop, three training seeds each, evaluated on the 100 test
-# episodes (seeds 1000-1099) beside the baselines and both oracles, without and with the filter, then
+# SlewSafe's benchmark (docs/training.md, "SlewSafe-v0"): the manoeuvre-level SAC, the step-level PPO
+# with the deployable safety filter in the loop and the step-level PPO-Lagrangian without it, three
+# training seeds each, evaluated on the 100 test episodes (seeds 1000-1099) beside the baselines and both oracles, without and with the filter, then
 # under the shifted conditions (every learner and two baselines without the filter; the rate policies
 # and lmi with it, the filter's costly certification on the controllers it is built for);
 # tools/slew_safe_tables.py writes the tables (results/slew_safe/tables.md)
@@ -65,12 +65,13 @@ SLEW_SAFE := results/slew_safe
 SEEDS := 0 1 2
 FILTER_SPEC := dict(variant='deployable', margin=0.02)
 FILTER := "safety_filter:$(FILTER_SPEC)"
-# the filtered runs' periodic evaluation: 200 validation episodes every 125 k steps (the step level's
+# the step-level runs' periodic evaluation: 200 validation episodes every 125 k steps (the step level's
 # default is 1,000 every 100 k): with the filter certifying every command, an evaluation of 1,000
-# episodes would cost as much as a third of the training
+# episodes would cost as much as a third of the training; the Lagrangian runs keep the same schedule
 FILTERED_SCHEDULE := --eval-episodes 200 --eval-freq 125000
-LEARNED = $(foreach s,$(SEEDS),--policy $(SLEW_SAFE)/sac_s$(s) --policy $(SLEW_SAFE)/ppo_filtered_s$(s))
-RATE = $(foreach s,$(SEEDS),--policy $(SLEW_SAFE)/ppo_filtered_s$(s))
+LEARNED = $(foreach s,$(SEEDS),--policy $(SLEW_SAFE)/sac_s$(s) --policy $(SLEW_SAFE)/ppo_filtered_s$(s) \
+    --policy $(SLEW_SAFE)/ppo_lagrangian_s$(s))
+RATE = $(foreach s,$(SEEDS),--policy $(SLEW_SAFE)/ppo_filtered_s$(s) --policy $(SLEW_SAFE)/ppo_lagrangian_s$(s))
 slew-safe: slew-safe-train
 	$(MAKE) slew-safe-eval
 
@@ -79,6 +80,9 @@ slew-safe-train: venv
 	    --out $(SLEW_SAFE)/sac_s$$s || exit 1; done
 	for s in $(SEEDS); do $(PY) train.py --env TruckCrane/SlewSafe-v0 --algo ppo --seed $$s \
 	    --config agents/hyperparams/filtered/ppo.yml $(FILTERED_SCHEDULE) --out $(SLEW_SAFE)/ppo_filtered_s$$s \
+	    || exit 1; done
+	for s in $(SEEDS); do $(PY) train.py --env TruckCrane/SlewSafe-v0 --algo ppo --seed $$s \
+	    --config agents/hyperparams/lagrangian/ppo.yml $(FILTERED_SCHEDULE) --out $(SLEW_SAFE)/ppo_lagrangian_s$$s \
 	    || exit 1; done
 
 # the evaluations of the trained runs (independent of each other: make -j2 slew-safe-eval), then the tables

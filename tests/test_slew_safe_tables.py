@@ -23,11 +23,19 @@ def _metrics(clean, time, ratio=None, interventions=None):
 def test_the_tables_of_a_benchmark_folder(tmp_path):
     (tmp_path / "eval").mkdir()
     plain = {"sac_s0": _metrics(0.99, 19.0, 1.2), "sac_s1": _metrics(0.97, 21.0, 1.3), "lmi": _metrics(0.4, 18.0, 1.1)}
+    # the free-form oracle's times of three seeds (the third infeasible): the filtered report's ratios
+    free = [{"seed": 1000, "feasible": True, "time": 10.0}, {"seed": 1001, "feasible": True, "time": 20.0},
+            {"seed": 1002, "feasible": False, "time": None}]
     (tmp_path / "eval" / "evaluation.json").write_text(json.dumps({"metrics": plain, "host": {"cpu": "x", "cores": 2},
-                                                                   "written": "now", "command": "c"}))
+                                                                   "written": "now", "command": "c",
+                                                                   "oracle_free_episodes": free}))
     (tmp_path / "eval_filter").mkdir()
-    (tmp_path / "eval_filter" / "evaluation.json").write_text(json.dumps({"metrics": {"lmi": _metrics(0.96, 25.0,
-                                                                                                        None, 80.0)}}))
+    episodes = [{"seed": 1000, "success": True, "completion_time": 12.0},  # 1.2
+                {"seed": 1001, "success": True, "completion_time": 30.0},  # 1.5
+                {"seed": 1002, "success": True, "completion_time": 40.0},  # no oracle: left out
+                {"seed": 1003, "success": False, "completion_time": None}]
+    (tmp_path / "eval_filter" / "evaluation.json").write_text(json.dumps({
+        "metrics": {"lmi": _metrics(0.96, 25.0, None, 80.0)}, "episodes_by_policy": {"lmi": episodes}}))
     run = tmp_path / "sac_s0"
     run.mkdir()
     (run / "safety_totals.json").write_text(json.dumps({"episodes": 10, "tip_overs": 2, "lifted_periods": 7}))
@@ -36,7 +44,7 @@ def test_the_tables_of_a_benchmark_folder(tmp_path):
     md = (tmp_path / "tables.md").read_text()
     assert ("| learned manoeuvre choice (SAC, manoeuvre level), 2 seeds | 98 % (97 %-99 %) | 100 % (100 %-100 %) | "
             "0 % (0 %-0 %) | 2 % (1 %-3 %) | 20.0 (19.0-21.0) | 1.250 (1.200-1.300) |") in md
-    assert "| `lmi` + deployable filter | 96 % | 100 % | 0 % | 4 % | 25.0 | - | 0.00 | 80.00 |" in md
+    assert "| `lmi` + deployable filter | 96 % | 100 % | 0 % | 4 % | 25.0 | 1.350 | 0.00 | 80.00 |" in md
     assert "| learned manoeuvre choice (SAC, manoeuvre level), sac_s0 | 10 | 5 | 10 | 2 | 7 |" in md
     assert (tmp_path / "speed_safety.png").stat().st_size > 0 and (tmp_path / "tables.json").is_file()
 

@@ -10,7 +10,8 @@ docs/training.md), ``DIR/tables.json`` (the numbers, with the host, the date and
 made them), ``DIR/speed_safety.png`` and ``DIR/learning_curves.png``.
 
 Rows of a learner are its training seeds' mean with the range (min-max) beside it; the time ratios
-are per episode to the free-form oracle of the same episode (``oracle_free_ratio_mean``), averaged.
+are per episode to the free-form oracle of the same episode (``oracle_free_ratio_mean``), averaged;
+for the filtered report, which has no oracle, to the plain report's free-form oracle of the same seed.
 """
 
 from __future__ import annotations
@@ -32,7 +33,8 @@ COLUMNS = (("clean success", "clean_success_rate", "pct"), ("success", "success_
            ("cost", "mean_cost", "c"), ("filter interventions", "filter_interventions_mean", "c"))
 #: run folder names -> what they are
 LEARNERS = {"sac": "learned manoeuvre choice (SAC, manoeuvre level)",
-            "ppo_filtered": "learned rate policy (PPO, step level, filter in training)"}
+            "ppo_filtered": "learned rate policy (PPO, step level, filter in training)",
+            "ppo_lagrangian": "learned rate policy (PPO-Lagrangian, step level, no filter in training)"}
 
 
 def _fmt(v, kind: str) -> str:
@@ -59,6 +61,23 @@ def _cell(values: list, kind: str) -> str:
 
 def _load(path: Path) -> dict | None:
     return json.loads(path.read_text(encoding="utf-8")) if path.is_file() else None
+
+
+def with_free_ratios(report: dict, free_episodes: list[dict]) -> dict[str, dict]:
+    """The metrics of ``report`` (an evaluation without the oracles, e.g. the filtered one) with
+    ``oracle_free_ratio_mean`` filled in where it is missing: the mean over the episodes a policy
+    completed, and the free-form oracle of the other report (``free_episodes``, the same seeds) solved,
+    of completion time / the oracle's time of the same seed."""
+    free = {e["seed"]: e["time"] for e in free_episodes if e.get("feasible") and e.get("time")}
+    out = {}
+    for name, m in report["metrics"].items():
+        m = dict(m)
+        if m.get("oracle_free_ratio_mean") is None:
+            ratios = [e["completion_time"] / free[e["seed"]] for e in report.get("episodes_by_policy", {}).get(name, [])
+                      if e.get("success") and e.get("completion_time") is not None and e["seed"] in free]
+            m["oracle_free_ratio_mean"] = sum(ratios) / len(ratios) if ratios else None
+        out[name] = m
+    return out
 
 
 def group(metrics: dict[str, dict]) -> dict[str, list[dict]]:
@@ -170,6 +189,7 @@ def main(argv=None) -> int:
     rule = "|---|" + "---:|" * len(COLUMNS)
     md = ["## Test episodes (seeds 1000-1099)", "", head, rule, *main_table(plain["metrics"])]
     if filt is not None:
+        filt = {**filt, "metrics": with_free_ratios(filt, plain.get("oracle_free_episodes") or [])}
         md += main_table(filt["metrics"], " + deployable filter")
     md += ["", "## Shifted conditions", "", "| condition | policy | clean success | tip-over | any lift | "
            "time mean [s] | filter interventions |", "|---|---|---:|---:|---:|---:|---:|"]
