@@ -5,18 +5,24 @@ The filter is Wabersich & Zeilinger's model predictive safety certification with
 has: **brake every drive to rest at its acceleration limit, then hold** (the zero command of the
 joystick law). Every control period, for every crane, the filter simulates on the compiled model (the
 environments' own step, :func:`certify`) "the proposed command for one period, then the back-up until
-every drive has stopped and ``settle`` seconds more", and certifies the command when no support lifts
-over it and the smallest support force keeps ``margin`` of its share W/4. A certified command is
-applied. Otherwise the filter tries, each certified the same way, the recoveries of an operator who
-meets the limit: with ``bring_in``, the proposed command with the boom raising at its rate limit (the
-load comes in, the load moment falls), then the current rates held with the boom raising; then the
-current rates held; and else it commands the back-up. Braking from the current state is the rest of
-the trajectory certified one period before, so in its own model a filtered crane lifts no support
-over a certificate's horizon. The horizon ends ``settle`` seconds after every drive has stopped, and
-the crane's oscillation after the stop can still lift a support later: a known gap
-(``tests/test_safety_filter.py`` keeps a case as an expected failure). Without the recoveries
-that raise the boom, a policy that does not bring the load in itself is held at the edge of the
-weak sector until the episode ends.
+the crane is in the terminal set", and certifies the command when no support lifts over it and the
+smallest support force keeps ``margin`` of its share W/4, at every period's end and at the least
+compression of each period's substeps. **The terminal set** is the crane at rest whose free
+oscillation cannot lift a support: every drive stopped (and ``settle`` seconds more), the rest state
+of that pose and its five modes found on the compiled model
+(:func:`~crane_env.physics.statics.rest_modes`), and each support's compression, less the reach of
+every mode's amplitude (the linear bound, inflated by ``REACH_SLACK`` for the model's nonlinearity),
+still carrying ``margin`` of W/4 (:func:`rest_share`). No mode's amplitude grows while the drives rest
+(damping only dissipates), so a crane in the set stays down for good; the slowest mode, the bearing's
+tilt near 0.5 Hz, decays over several seconds, and a back-up that stops near the limit flies on
+until it has (at most ``horizon`` seconds; not in the set by then: not certified). A certified
+command is applied. Otherwise the filter tries, each certified the same way, the recoveries of an
+operator who meets the limit: with ``bring_in``, the proposed command with the boom raising at its
+rate limit (the load comes in, the load moment falls), then the current rates held with the boom
+raising; then the current rates held; and else it commands the back-up. Braking from the current
+state is the rest of the trajectory certified one period before, so in its own model a filtered
+crane never lifts a support. Without the recoveries that raise the boom, a policy that does not
+bring the load in itself is held at the edge of the weak sector until the episode ends.
 
 **What the filter knows** (``variant``):
 
@@ -185,8 +191,9 @@ def bearing_rigidity_at_rest(P, u, xi4, c_L0, iterations):
 class SafetyFilter:
     """The filter (module doc) on the ``n`` cranes of environments built on ``setup``.
 
-    ``margin``: the share of W/4 the smallest support force must keep over the back-up (0: no support
-    lifts); ``settle`` [s]: how long the back-up holds at rest; ``horizon`` [s]: the longest back-up;
+    ``margin``: the share of W/4 the smallest support force must keep over the back-up and in the
+    terminal set (0: no support lifts); ``settle`` [s]: how long the back-up holds at rest before the
+    terminal set is checked (0: from the first period at rest); ``horizon`` [s]: the longest back-up;
     ``estimate_time`` [s] and ``observer_gain``: the deployable variant's estimator (module doc);
     ``bring_in``: a refused command is replaced first by the recoveries that raise the boom.
     """
