@@ -33,3 +33,24 @@ def test_every_shipped_condition_builds_its_environment(set_name, env_id, name, 
     if set_name == "slew-safe":  # make slew-safe runs these inside the deployable filter too
         check_env_kwargs(env_id, {**kwargs, "safety_filter": {"variant": "deployable", "margin": 0.02}},
                          f"condition {name}")
+
+
+def test_only_re_runs_some_conditions_and_keeps_the_other_rows(tmp_path):
+    """``--only`` into a folder holding a table of the same episodes: the re-run condition's rows
+    are replaced, the others kept in the conditions' order, and both commands recorded."""
+    import json
+
+    from tools import ood_table
+
+    out = tmp_path / "table"
+    common = ["--conditions", "slew-safe", "--policy", "bring-in", "--episodes", "2", "--seed", "1000", "--out",
+              str(out)]
+    assert ood_table.main([*common, "--only", "default", "--only", "soft_soil"]) == 0
+    first = json.loads((out / "ood.json").read_text())
+    assert ood_table.main([*common, "--only", "default"]) == 0
+    second = json.loads((out / "ood.json").read_text())
+    assert [r["condition"] for r in second["rows"]] == ["default", "soft_soil"]
+    assert second["rows"][1] == first["rows"][1]
+    assert len(second["commands"]) == 2 and "--only soft_soil" in second["commands"][0]
+    assert ood_table.main([*common[:-4], "--seed", "7", "--out", str(out), "--only", "default"]) == 0
+    assert [r["condition"] for r in json.loads((out / "ood.json").read_text())["rows"]] == ["default"]

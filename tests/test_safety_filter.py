@@ -84,6 +84,20 @@ def test_the_deployable_filter_estimates_ground_and_bearing_from_the_readings_at
     assert max(errors_T) < 1e-3 and max(errors_L) < 0.02
 
 
+def test_the_bearing_estimate_holds_for_bearings_softer_than_training():
+    """A quarter of the bearing rigidity (the shifted-conditions table's): the static tilt grows
+    faster than 1 / c_L, the fixed point's iterate leaves the rest states, and the estimate is found
+    by bisection instead of falling back to the nominal bearing (which was 20 times too stiff)."""
+    env = gym.make(ID, bearing_rigidity_range=(2e6, 1.25e7))
+    f = SafetyFilter(env.unwrapped.setup, 1, "deployable")
+    errors = []
+    for seed in range(1000, 1010):  # 1003-1005 and 1008 have c_L below 3e6 N m/rad
+        obs, info = env.reset(seed=seed)
+        f.start(obs[None], np.zeros(1, np.int64))
+        errors.append(abs(f.c_L[0] / info["bearing_rigidity"] - 1.0))
+    assert max(errors) < 0.02
+
+
 def test_info_reports_the_estimates_errors_and_a_yielding_pad_is_followed():
     """At rest the estimates are exact to the readings' rounding; when a pad's soil yields to 0.3 of
     c_T the ground error jumps, then falls as the estimate follows the pad (over ``estimate_time``)."""

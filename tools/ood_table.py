@@ -94,7 +94,8 @@ def main(argv=None) -> int:
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--out", required=True, help="folder for the per-condition reports, ood.md and ood.json")
     p.add_argument("--only", action="append", choices=sorted({c[0] for _, cs in CONDITION_SETS.values() for c in cs}),
-                   help="some conditions only")
+                   help="some conditions only (repeat); into an --out that holds a table of the same episodes "
+                        "and seed, the other conditions' rows are kept and the commands of both recorded")
     p.add_argument("--env-kwargs", nargs="+", metavar="KEY:VALUE", default=[],
                    help="environment arguments added to every condition's (e.g. the safety filter)")
     given = list(sys.argv[1:] if argv is None else argv)
@@ -143,8 +144,20 @@ def main(argv=None) -> int:
                 rows.append({"condition": name, "label": label, "env_kwargs": doc["env_kwargs"], "policy": policy,
                              "metrics": m})
         command = "python tools/ood_table.py " + shlex.join(given)
-        atomic_write_text(out / "ood.json", json.dumps({"command": command, "episodes": args.episodes,
-                                                         "seed": args.seed, "rows": rows}, indent=1) + "\n")
+        commands = [command]
+        previous = out / "ood.json"
+        if args.only and previous.is_file():
+            # some conditions re-run: the other conditions' rows of the table already there are kept
+            old = json.loads(previous.read_text(encoding="utf-8"))
+            if (old.get("episodes"), old.get("seed")) == (args.episodes, args.seed):
+                redone = {name for name, _, _ in conditions}
+                kept = [r for r in old.get("rows", []) if r["condition"] not in redone]
+                order = {name: i for i, (name, _, _) in enumerate(every)}
+                rows = sorted(kept + rows, key=lambda r: order.get(r["condition"], len(order)))
+                commands = [*old.get("commands", [old.get("command")]), command]
+        atomic_write_text(out / "ood.json", json.dumps({"command": command, "commands": commands,
+                                                         "episodes": args.episodes, "seed": args.seed,
+                                                         "rows": rows}, indent=1) + "\n")
         atomic_write_text(out / "ood.md", table(rows) + "\n")
         print(table(rows))
 

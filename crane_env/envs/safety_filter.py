@@ -168,24 +168,51 @@ def certify(S, A, cfg, cap, chart, horizon, settle, margin, obs_size, OK, SHARE,
 
 
 @njit(cache=True)
-def bearing_rigidity_at_rest(P, u, xi4, c_L0, iterations):
+def _tilt_excess(P, u, q, c_L, xi4):
+    """xi4_model(c_L) / xi4 - 1 of the crane ``P`` at rest (``q`` its rest state, written); 1 where it
+    has no valid rest state (the bearing too soft to hold the boom: tilted past the model's range)."""
+    P[eq.P_CL] = c_L
+    if not static_state(P, u, q):
+        return 1.0
+    return q[N_SUPPORTS] / xi4 - 1.0
+
+
+@njit(cache=True)
+def bearing_rigidity_at_rest(P, u, xi4, c_L0, iterations, lo=1e5, hi=1e11):
     """The bearing rigidity c_L [N m/rad] whose static equilibrium at operating values u tilts the
     bearing by the measured ``xi4`` [rad] (P: the crane with its load and ground; its c_L entry is
     overwritten): the fixed point c_L <- c_L xi4_model(c_L) / xi4 from ``c_L0`` (the bearing's moment
-    hardly depends on c_L). ``c_L0`` where the tilt is too small to tell, or no equilibrium is found."""
+    hardly depends on c_L), ``iterations`` times. Where an iterate has no rest state (a soft bearing,
+    whose moment grows with its tilt: the fixed point overshoots into c_L that cannot hold the boom),
+    bisection on log c_L in [``lo``, ``hi``] (the model's tilt falls as c_L rises) to 1e-6.
+    ``c_L0`` where the tilt is too small to tell."""
     if abs(xi4) < 1e-5:
         return c_L0
     q = np.zeros(N_Q)
     c_L = c_L0
+    ok = True
     for _ in range(iterations):
         P[eq.P_CL] = c_L
-        if not static_state(P, u, q):
-            return c_L0
-        if q[N_SUPPORTS] == 0.0 or q[N_SUPPORTS] * xi4 <= 0.0:
-            return c_L0
+        if not static_state(P, u, q) or q[N_SUPPORTS] == 0.0 or q[N_SUPPORTS] * xi4 <= 0.0:
+            ok = False
+            break
         c_L = c_L * q[N_SUPPORTS] / xi4
-        c_L = min(max(c_L, 1e5), 1e11)
-    return c_L
+        c_L = min(max(c_L, lo), hi)
+    if ok:
+        return c_L
+    a = math.log(lo)
+    b = math.log(hi)
+    if _tilt_excess(P, u, q, hi, xi4) >= 0.0:
+        return hi
+    if _tilt_excess(P, u, q, lo, xi4) <= 0.0:
+        return lo
+    while b - a > 1e-6:
+        m = 0.5 * (a + b)
+        if _tilt_excess(P, u, q, math.exp(m), xi4) > 0.0:
+            a = m  # tilts more than measured: too soft
+        else:
+            b = m
+    return math.exp(0.5 * (a + b))
 
 
 class SafetyFilter:
