@@ -134,7 +134,7 @@ def figures(d: Path, plain: dict, filtered: dict | None) -> None:
     import matplotlib.pyplot as plt
     import numpy as np
 
-    fig, ax = plt.subplots(figsize=(7.5, 5), layout="constrained")
+    fig, ax = plt.subplots(figsize=(10.5, 5), layout="constrained")
     # one colour per policy, a circle without the filter and a square inside it
     keys = list(dict.fromkeys([*group(plain), *group(filtered or {})]))
     colours = {k: plt.get_cmap("tab20")(i % 20) for i, k in enumerate(keys)}
@@ -150,7 +150,7 @@ def figures(d: Path, plain: dict, filtered: dict | None) -> None:
     ax.set_xlabel("mean time of the successful episodes [s]")
     ax.set_ylabel("clean success [%]")
     ax.set_title("SlewSafe-v0, 100 test episodes: speed against safety (upper left is better)")
-    ax.legend(fontsize=7, loc="lower right")
+    ax.legend(fontsize=7, loc="center left", bbox_to_anchor=(1.01, 0.5))  # beside the points, hiding none
     ax.grid(True, color="0.9")
     fig.savefig(d / "speed_safety.png", dpi=110)
     plt.close(fig)
