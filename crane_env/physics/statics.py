@@ -152,7 +152,6 @@ def static_state(P, u, q, require_contact=True, tol=1e-12, max_iter=40,
     return True
 
 
-
 @njit(cache=True)
 def rest_modes(P, u, q, qs, Phi, omega2, PhiTM):
     """The rest state near ``q`` for frozen operating values u and the crane's small oscillations about
