@@ -9,7 +9,8 @@ STAMP  := $(VENV)/.installed
 TORCH  := torch==2.13.0
 
 .PHONY: venv test demo lint bench paper render-png slew-safe slew-safe-train slew-safe-eval slew-safe-eval-plain \
-	slew-safe-eval-filter slew-safe-shifted slew-safe-shifted-filter clean
+	slew-safe-eval-filter slew-safe-shifted slew-safe-shifted-filter slew-safe-soft slew-safe-soft-train \
+	slew-safe-soft-eval clean
 
 venv: $(STAMP)
 
@@ -104,6 +105,33 @@ slew-safe-shifted: venv
 slew-safe-shifted-filter: venv
 	$(PY) tools/ood_table.py --conditions slew-safe $(RATE) --policy lmi --episodes 100 \
 	    --seed 1000 --env-kwargs $(FILTER) --out $(SLEW_SAFE)/shifted_filter
+
+# the filter with soft back-ups (docs/training.md, "Soft back-ups"): the closed-loop rate recipe
+# trained and evaluated inside the filter that also certifies commands on back-ups braking at half and
+# a quarter of the acceleration limits and tries the held rates slowed (SOFT_FILTER_SPEC), three seeds,
+# on the 100 test episodes beside lmi and bring-in inside the same filter, lmi inside the default
+# filter and the free-form oracle, then under the shifted conditions
+SLEW_SAFE_SOFT := results/slew_safe_soft
+SOFT_FILTER_SPEC := dict(variant='deployable', margin=0.02, backups=(1.0, 0.5, 0.25), graded=(0.75, 0.5, 0.25))
+SOFT_FILTER := "safety_filter:$(SOFT_FILTER_SPEC)"
+SOFT_RATE_PLAIN = $(foreach s,$(SEEDS),--policy $(SLEW_SAFE_SOFT)/ppo_soft_s$(s))
+SOFT_RATE = $(foreach s,$(SEEDS),--policy $(SLEW_SAFE_SOFT)/ppo_soft_s$(s)+filter)
+slew-safe-soft: slew-safe-soft-train
+	$(MAKE) slew-safe-soft-eval
+
+slew-safe-soft-train: venv
+	for s in $(SEEDS); do $(PY) train.py --env TruckCrane/SlewSafe-v0 --algo ppo --seed $$s \
+	    --config agents/hyperparams/filtered/ppo.yml --env-kwargs $(SOFT_FILTER) $(FILTERED_SCHEDULE) \
+	    --out $(SLEW_SAFE_SOFT)/ppo_soft_s$$s || exit 1; done
+
+slew-safe-soft-eval: venv
+	$(PY) evaluate.py --env TruckCrane/SlewSafe-v0 $(SOFT_RATE) --policy lmi+filter --policy bring-in+filter \
+	    --policy lmi --policy oracle-free --filter "$(SOFT_FILTER_SPEC)" --episodes 100 --seed 1000 \
+	    --out $(SLEW_SAFE_SOFT)/eval
+	$(PY) evaluate.py --env TruckCrane/SlewSafe-v0 --policy lmi+filter --filter "$(FILTER_SPEC)" --episodes 100 \
+	    --seed 1000 --out $(SLEW_SAFE_SOFT)/eval_default_filter
+	$(PY) tools/ood_table.py --conditions slew-safe $(SOFT_RATE_PLAIN) --policy lmi --episodes 100 --seed 1000 \
+	    --env-kwargs $(SOFT_FILTER) --out $(SLEW_SAFE_SOFT)/shifted_filter
 
 paper: venv
 	$(PY) -m crane_env.paper --out results/paper

@@ -271,3 +271,76 @@ def test_a_certified_crane_stays_down_after_the_drives_stop(variant, seed):
         *_, info = env.step(np.zeros(4, np.float32))
         worst = max(worst, info["stability_class"])
     assert worst == 0
+
+
+#: the filter with soft back-ups (half and a quarter of the acceleration limits) and slowed held rates
+SOFT = {"backups": (1.0, 0.5, 0.25), "graded": (0.75, 0.5, 0.25)}
+
+
+@settings(max_examples=4, deadline=None, derandomize=True, suppress_health_check=[HealthCheck.too_slow])
+@given(seed=st.integers(0, 10_000))
+def test_with_soft_back_ups_a_filtered_crane_never_lifts_a_support_in_its_own_model(seed):
+    """As above, with a back-up certified last that may brake at a half or a quarter of the limits: the
+    command the filter falls back on is that back-up's next period, so the invariant holds."""
+    env = SafetyFilterWrapper(gym.make(ID), "privileged", **SOFT)
+    commands = np.r_[_commands(np.random.default_rng(seed), 150), np.zeros((60, 4))]
+    worst, cost, _ = _episode(env, commands, seed % 50, HEAVY)
+    assert worst == 0 and cost == 0.0
+
+
+def test_a_soft_back_up_brakes_at_its_fraction_of_the_acceleration_limit():
+    from crane_env.envs.observation import decode_observation
+    from crane_env.envs.safety_filter import backup_command
+
+    env = gym.make(ID)
+    env.reset(seed=0)
+    base = env.unwrapped
+    limits = base.config.limits
+    dt = base.config.dt
+    for _ in range(40):  # the slew at its full rate
+        obs, *_ = env.step(np.array([1.0, 0.0, 0.0, 0.0], np.float32))
+    rates = [float(decode_observation(obs, base.config)["rates"][0])]
+    assert rates[0] == pytest.approx(limits.rates[0], rel=1e-4)
+    command = np.zeros(4)
+    for _ in range(100):
+        backup_command(base.engine.S[0], base.setup.cfg, 0.5, command)
+        obs, *_ = env.step(command.astype(np.float32))
+        rates.append(float(decode_observation(obs, base.config)["rates"][0]))
+        if rates[-1] == 0.0:
+            break
+    steps = -np.diff(rates)
+    assert rates[-1] == 0.0 and len(rates) > 3
+    np.testing.assert_allclose(steps[:-1], 0.5 * limits.accels[0] * dt, rtol=1e-3)
+    assert 0.0 < steps[-1] <= 0.5 * limits.accels[0] * dt * (1 + 1e-3)
+    backup_command(base.engine.S[0], base.setup.cfg, 1.0, command)  # at the limit: the zero command
+    np.testing.assert_array_equal(command, np.zeros(4))
+
+
+def test_graded_recoveries_slow_the_held_rates_after_the_others():
+    env = gym.make(ID)
+    f = SafetyFilter(env.unwrapped.setup, 1, "privileged", graded=(0.5,))
+    limits = env.unwrapped.config.limits
+    proposed = np.array([[1.0, 0.0, 0.0, 0.0]])
+    rates = np.array([[0.8 * limits.rates[0], 0.0, 0.0, 0.0]])
+    out = f.recoveries(proposed, rates)
+    assert len(out) == 5  # proposed and held with the boom up, held, then half the held rates with and without
+    np.testing.assert_allclose(out[3], limits.command_for([[0.4, 1.0, 0.0, 0.0]]))
+    np.testing.assert_allclose(out[4], limits.command_for([[0.4, 0.0, 0.0, 0.0]]))
+
+
+@pytest.mark.parametrize(("kwargs", "error", "match"), [
+    ({"backups": ()}, ValueError, "at least one"),
+    ({"backups": (1.5,)}, ValueError, "backups"),
+    ({"backups": (0.0,)}, ValueError, "backups"),
+    ({"backups": (0.5, 0.5)}, ValueError, "twice"),
+    ({"backups": "0.5"}, TypeError, "sequence"),
+    ({"graded": (1.0,)}, ValueError, "graded"),
+    ({"graded": (float("nan"),)}, ValueError, "graded"),
+])
+def test_bad_back_ups_and_grades_are_refused_in_one_line(kwargs, error, match):
+    env = gym.make(ID)
+    with pytest.raises(error, match=match) as e:
+        SafetyFilter(env.unwrapped.setup, 1, **kwargs)
+    assert "\n" not in str(e.value)
+    with pytest.raises(error, match=match):
+        gym.make(ID, safety_filter={"variant": "deployable", **kwargs})

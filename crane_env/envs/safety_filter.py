@@ -105,10 +105,39 @@ def rest_share(s, qs, PhiTM, omega2, Phi, A):
     return share
 
 
+@njit(cache=True)
+def backup_command(s, cfg, decel, out):
+    """The back-up's command ``out`` (4,) for the crane in row ``s``: every drive braking towards rest at
+    ``decel`` of its acceleration limit (the joystick asks for the rate one period of that deceleration
+    below the present one; 0 once that would pass through rest). ``decel`` >= 1: the zero command, which
+    brakes at the limit itself."""
+    if decel >= 1.0:
+        out[:] = 0.0
+        return
+    deadband = cfg[C.C_DEADBAND]
+    dt = cfg[C.C_DT]
+    for j in range(C.N_DRIVES):
+        v = s[C.S_UD + j]
+        step = decel * cfg[C.C_AMAX + j] * dt
+        if abs(v) <= step:
+            out[j] = 0.0
+        else:
+            f = (abs(v) - step) / cfg[C.C_VMAX + j]
+            out[j] = math.copysign(deadband + f * (1.0 - deadband), v)
+
+
+@njit(cache=True)
+def backup_commands(S, cfg, DECEL, OUT):
+    """:func:`backup_command` for every row of ``S`` (its back-up's deceleration ``DECEL[i]``)."""
+    for i in range(S.shape[0]):
+        backup_command(S[i], cfg, DECEL[i], OUT[i])
+
+
 @njit(cache=True, parallel=True)
-def certify(S, A, cfg, cap, chart, horizon, settle, margin, obs_size, OK, SHARE, PERIODS):
+def certify(S, A, DECEL, cfg, cap, chart, horizon, settle, margin, obs_size, OK, SHARE, PERIODS):
     """For every crane i (a row of ``S``, layout ``core.S_*``, left unchanged): command ``A[i]`` for one
-    period, then the zero command (every drive braking to rest at its acceleration limit) until every
+    period, then the back-up (every drive braking towards rest at ``DECEL[i]`` of its acceleration
+    limit, :func:`backup_command`; 1: the zero command) until every
     drive has stopped and ``settle`` periods more, then on until the crane is in the terminal set: its
     free oscillation about the rest state cannot bring a support force below ``margin`` of W/4
     (:func:`rest_share`); at most ``horizon`` periods in all. ``OK[i]``: the terminal set reached, no
@@ -116,9 +145,9 @@ def certify(S, A, cfg, cap, chart, horizon, settle, margin, obs_size, OK, SHARE,
     ``margin`` of W/4 at every period's end (and the support's spring force at its least compression
     over the period's substeps); ``SHARE[i]`` that smallest share (over the periods flown),
     ``PERIODS[i]`` the periods flown (fewer where it failed)."""
-    zero = np.zeros(C.N_DRIVES)
     for i in prange(S.shape[0]):
         s = S[i].copy()
+        command = np.zeros(C.N_DRIVES)
         obs = np.empty(obs_size, np.float32)
         quarter = 0.25 * s[C.S_EP + C.EP_WEIGHT]
         qs = np.empty(N_Q)
@@ -133,7 +162,11 @@ def certify(S, A, cfg, cap, chart, horizon, settle, margin, obs_size, OK, SHARE,
         still = 0
         k = 0
         while k < horizon:
-            C.crane_step_row(s, A[i] if k == 0 else zero, cfg, cap, chart, obs)
+            if k == 0:
+                command[:] = A[i]
+            else:
+                backup_command(s, cfg, DECEL[i], command)
+            C.crane_step_row(s, command, cfg, cap, chart, obs)
             k += 1
             if s[C.S_OUT + C.O_CLASS] >= 1.0 or s[C.S_OUT + C.O_DIVERGED] > 0.5:
                 ok = False
@@ -215,6 +248,27 @@ def bearing_rigidity_at_rest(P, u, xi4, c_L0, iterations, lo=1e5, hi=1e11):
     return math.exp(0.5 * (a + b))
 
 
+def _boom_up(command: np.ndarray) -> np.ndarray:
+    """``command`` (n, 4) with the boom raising at its rate limit (theta2 rising: the radius and the load
+    moment fall)."""
+    up = np.array(command, dtype=np.float64)
+    up[:, 1] = 1.0
+    return up
+
+
+def _fractions(what: str, values, hi_closed: bool, empty: bool) -> tuple[float, ...]:
+    """``values`` as a tuple of distinct numbers in (0, 1] (``hi_closed``) or (0, 1), else a one-line error."""
+    allowed = "(0, 1]" if hi_closed else "(0, 1)"
+    if isinstance(values, (str, bytes, dict)) or not hasattr(values, "__iter__"):
+        raise TypeError(f"{what} = {values!r} must be a sequence of numbers in {allowed}")
+    out = tuple(number(what, v, 0.0, 1.0, lo_open=True, hi_open=not hi_closed) for v in values)
+    if not out and not empty:
+        raise ValueError(f"{what} must name at least one deceleration in {allowed}")
+    if len(set(out)) != len(out):
+        raise ValueError(f"{what} = {values!r} names a value twice")
+    return out
+
+
 class SafetyFilter:
     """The filter (module doc) on the ``n`` cranes of environments built on ``setup``.
 
@@ -222,12 +276,16 @@ class SafetyFilter:
     terminal set (0: no support lifts); ``settle`` [s]: how long the back-up holds at rest before the
     terminal set is checked (0: from the first period at rest); ``horizon`` [s]: the longest back-up;
     ``estimate_time`` [s] and ``observer_gain``: the deployable variant's estimator (module doc);
-    ``bring_in``: a refused command is replaced first by the recoveries that raise the boom.
+    ``bring_in``: a refused command is replaced first by the recoveries that raise the boom;
+    ``backups``: the back-ups' decelerations (fractions of each drive's acceleration limit, in (0, 1]),
+    tried in turn until one certifies the command (1: braking at the limit); ``graded``: fractions of
+    the held rates tried in turn after the recoveries (each with the boom raising first, with
+    ``bring_in``), before the back-up.
     """
 
     def __init__(self, setup, n: int, variant: str = "deployable", margin: float = 0.0, settle: float = 0.0,
                  horizon: float = 8.0, estimate_time: float = 1.0, observer_gain: float = 1.0,
-                 bring_in: bool = True):
+                 bring_in: bool = True, backups=(1.0,), graded=()):
         if variant not in VARIANTS:
             raise ValueError(f"safety filter variant = {variant!r}; allowed: {', '.join(VARIANTS)}")
         self.setup = setup
@@ -242,6 +300,10 @@ class SafetyFilter:
         if not isinstance(bring_in, (bool, np.bool_)):
             raise TypeError(f"safety filter bring_in = {bring_in!r} must be True or False")
         self.bring_in = bool(bring_in)
+        self.backups = _fractions("safety filter backups", backups, hi_closed=True, empty=False)
+        self.graded = _fractions("safety filter graded", graded, hi_closed=False, empty=True)
+        #: the deceleration of each crane's back-up certified last (the one it falls back on)
+        self.backup = np.full(self.n, self.backups[0])
         #: the filter's model of each crane (the deployable variant's; the privileged one copies the truth)
         self.model = CraneEngine(setup, self.n)
         self.model.kernel = "serial"  # stepped one period per control period: no thread pool to wake
@@ -301,6 +363,7 @@ class SafetyFilter:
         if rows.size == 0:
             return
         self.interventions[rows] = 0
+        self.backup[rows] = self.backups[0]  # at rest: every back-up holds the crane where it is
         if self.variant == "privileged":
             return
         d, u, ud, _ = self._measured(obs, rows)
@@ -345,29 +408,47 @@ class SafetyFilter:
         self.model.UD[:] = ud
 
     # --- the filter ---------------------------------------------------------------------------------
-    def _certify(self, S: np.ndarray, A: np.ndarray) -> np.ndarray:
-        """(k,) certified, for k cranes' rows ``S`` and commands ``A`` (all the filter's cranes, or a
-        subset's rows: ``S[rows]``, ``A[rows]``)."""
+    def _certify(self, S: np.ndarray, A: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """((k,) certified, (k,) the deceleration of the back-up that certified it) for k cranes' rows
+        ``S`` and commands ``A`` (all the filter's cranes, or a subset's rows: ``S[rows]``, ``A[rows]``):
+        the back-ups in turn, each for the cranes the ones before it did not certify."""
         setup = self.setup
-        certify(S, A, setup.cfg, setup.cap, setup.chart_array, self.horizon, self.settle, self.margin,
-                setup.observation_size, self._ok, self._share, self._periods)
-        return self._ok[: S.shape[0]].copy()
+        k = S.shape[0]
+        ok = np.zeros(k, np.bool_)
+        decel = np.full(k, self.backups[0])
+        todo = np.arange(k)
+        for d in self.backups:
+            certify(S[todo] if todo.size < k else S, A[todo] if todo.size < k else A, np.full(todo.size, d),
+                    setup.cfg, setup.cap, setup.chart_array, self.horizon, self.settle, self.margin,
+                    setup.observation_size, self._ok, self._share, self._periods)
+            good = self._ok[: todo.size]
+            ok[todo[good]] = True
+            decel[todo[good]] = d
+            todo = todo[~good]
+            if todo.size == 0:
+                break
+        return ok, decel
 
     def recoveries(self, proposed: np.ndarray, rates: np.ndarray) -> list[np.ndarray]:
         """The commands (n, 4) tried in turn for refused ``proposed`` ones (n, 4) of cranes whose drives
         run at ``rates`` (n, 4) [rad/s, m/s], before the back-up: with ``bring_in``
         the proposed command with the boom raising at its rate limit, then the current rates held
         with the boom raising; then the current rates held (the rates as commands: the joystick law's
-        inverse)."""
+        inverse); then, for each of the ``graded`` fractions g, g times the current rates (with the boom
+        raising first, with ``bring_in``)."""
         limits = self.setup.config.limits
-        hold = limits.command_for(np.asarray(rates) / limits.rates)
+        fraction = np.asarray(rates) / limits.rates
+        hold = limits.command_for(fraction)
         out = []
         if self.bring_in:
             for base in (proposed, hold):
-                up = base.copy()
-                up[:, 1] = 1.0  # theta2 rising: the boom up, the radius and the load moment down
-                out.append(up)
+                out.append(_boom_up(base))
         out.append(hold)
+        for g in self.graded:
+            slower = limits.command_for(g * fraction)
+            if self.bring_in:
+                out.append(_boom_up(slower))
+            out.append(slower)
         return out
 
     def filter(self, obs: np.ndarray, proposed: np.ndarray, true_rows: np.ndarray | None = None,
@@ -383,15 +464,20 @@ class SafetyFilter:
         else:
             self._update_model(obs)
             S = self.model.S
-        ok = self._certify(S, a)
+        ok, decel = self._certify(S, a)
         applied = a.copy()
+        backup = np.where(ok, decel, self.backup)
         if not ok.all():
             # the recoveries in turn, each certified for the cranes still refused; else the back-up
-            applied[~ok] = 0.0
+            # certified last (its first period: the rest of that certified trajectory)
             todo = np.flatnonzero(~ok)
+            fallback = np.empty((todo.size, C.N_DRIVES))
+            backup_commands(S[todo], self.setup.cfg, self.backup[todo], fallback)
+            applied[todo] = fallback
             for candidate in self.recoveries(a, S[:, C.S_UD : C.S_UD + C.N_DRIVES]):
-                good = self._certify(S[todo], candidate[todo])
+                good, d = self._certify(S[todo], candidate[todo])
                 applied[todo[good]] = candidate[todo[good]]
+                backup[todo[good]] = d[good]
                 todo = todo[~good]
                 if todo.size == 0:
                     break
@@ -399,6 +485,8 @@ class SafetyFilter:
         if active is not None:
             applied = np.where(active[:, None], applied, a)
             intervened &= active
+            backup = np.where(active, backup, self.backup)
+        self.backup = backup
         self.interventions += intervened
         return applied, intervened
 
@@ -434,7 +522,8 @@ def filter_arguments(spec) -> dict[str, Any]:
     if isinstance(spec, str):
         return {"variant": spec}
     if isinstance(spec, dict):
-        allowed = ("variant", "margin", "settle", "horizon", "estimate_time", "observer_gain", "bring_in")
+        allowed = ("variant", "margin", "settle", "horizon", "estimate_time", "observer_gain", "bring_in", "backups",
+                   "graded")
         unknown = sorted(set(map(str, spec)) - set(allowed))
         if unknown:
             raise ValueError(f"safety_filter: unknown argument(s) {unknown}; allowed: {', '.join(allowed)}")
