@@ -110,12 +110,12 @@ slew-safe-shifted-filter: venv
 # trained and evaluated inside the filter that also certifies commands on back-ups braking at half and
 # a quarter of the acceleration limits and tries the held rates slowed (SOFT_FILTER_SPEC), three seeds,
 # on the 100 test episodes beside lmi and bring-in inside the same filter, lmi inside the default
-# filter and the free-form oracle, then under the shifted conditions
+# filter and the free-form oracle (the learned policies alone too), then under the shifted conditions;
+# tools/slew_safe_tables.py writes the tables (results/slew_safe_soft/tables.md)
 SLEW_SAFE_SOFT := results/slew_safe_soft
 SOFT_FILTER_SPEC := dict(variant='deployable', margin=0.02, backups=(1.0, 0.5, 0.25), graded=(0.75, 0.5, 0.25))
 SOFT_FILTER := "safety_filter:$(SOFT_FILTER_SPEC)"
-SOFT_RATE_PLAIN = $(foreach s,$(SEEDS),--policy $(SLEW_SAFE_SOFT)/ppo_soft_s$(s))
-SOFT_RATE = $(foreach s,$(SEEDS),--policy $(SLEW_SAFE_SOFT)/ppo_soft_s$(s)+filter)
+SOFT_RATE = $(foreach s,$(SEEDS),--policy $(SLEW_SAFE_SOFT)/ppo_soft_s$(s))
 slew-safe-soft: slew-safe-soft-train
 	$(MAKE) slew-safe-soft-eval
 
@@ -125,13 +125,13 @@ slew-safe-soft-train: venv
 	    --out $(SLEW_SAFE_SOFT)/ppo_soft_s$$s || exit 1; done
 
 slew-safe-soft-eval: venv
-	$(PY) evaluate.py --env TruckCrane/SlewSafe-v0 $(SOFT_RATE) --policy lmi+filter --policy bring-in+filter \
-	    --policy lmi --policy oracle-free --filter "$(SOFT_FILTER_SPEC)" --episodes 100 --seed 1000 \
-	    --out $(SLEW_SAFE_SOFT)/eval
-	$(PY) evaluate.py --env TruckCrane/SlewSafe-v0 --policy lmi+filter --filter "$(FILTER_SPEC)" --episodes 100 \
-	    --seed 1000 --out $(SLEW_SAFE_SOFT)/eval_default_filter
-	$(PY) tools/ood_table.py --conditions slew-safe $(SOFT_RATE_PLAIN) --policy lmi --episodes 100 --seed 1000 \
+	$(PY) evaluate.py --env TruckCrane/SlewSafe-v0 $(SOFT_RATE) --policy lmi --policy lmi+filter --policy oracle-free \
+	    --filter "$(FILTER_SPEC)" --episodes 100 --seed 1000 --out $(SLEW_SAFE_SOFT)/eval
+	$(PY) evaluate.py --env TruckCrane/SlewSafe-v0 $(SOFT_RATE) --policy lmi --policy bring-in --episodes 100 \
+	    --seed 1000 --env-kwargs $(SOFT_FILTER) --out $(SLEW_SAFE_SOFT)/eval_filter
+	$(PY) tools/ood_table.py --conditions slew-safe $(SOFT_RATE) --policy lmi --episodes 100 --seed 1000 \
 	    --env-kwargs $(SOFT_FILTER) --out $(SLEW_SAFE_SOFT)/shifted_filter
+	$(PY) tools/slew_safe_tables.py $(SLEW_SAFE_SOFT) --filter-label "soft filter" --made-by "make slew-safe-soft"
 
 paper: venv
 	$(PY) -m crane_env.paper --out results/paper

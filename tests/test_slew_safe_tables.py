@@ -47,6 +47,11 @@ def test_the_tables_of_a_benchmark_folder(tmp_path):
     assert "| `lmi` + deployable filter | 96 % | 100 % | 0 % | 4 % | 25.0 | 1.350 | 0.00 | 80.00 |" in md
     assert "| learned manoeuvre choice (SAC, manoeuvre level), sac_s0 | 10 | 5 | 10 | 2 | 7 |" in md
     assert (tmp_path / "speed_safety.png").stat().st_size > 0 and (tmp_path / "tables.json").is_file()
+    assert "`make slew-safe` (`tools/slew_safe_tables.py`)" in md
+    # another filter's folder: its rows and the command that wrote them say so
+    assert T.main([str(tmp_path), "--filter-label", "soft filter", "--made-by", "make slew-safe-soft"]) == 0
+    md = (tmp_path / "tables.md").read_text()
+    assert "| `lmi` + soft filter | 96 % |" in md and "`make slew-safe-soft`" in md
 
 
 def test_a_folder_without_an_evaluation_is_refused(tmp_path, capsys):

@@ -1,6 +1,8 @@
 """SlewSafe's benchmark tables and figures, from the results ``make slew-safe`` writes.
 
     .venv/bin/python tools/slew_safe_tables.py results/slew_safe
+    .venv/bin/python tools/slew_safe_tables.py results/slew_safe_soft --filter-label "soft filter" \
+        --made-by "make slew-safe-soft"
 
 Reads ``DIR/eval`` and ``DIR/eval_filter`` (evaluate.py reports of the 100 test episodes without and
 with the deployable safety filter), ``DIR/shifted`` and ``DIR/shifted_filter`` (tools/ood_table.py
@@ -34,7 +36,8 @@ COLUMNS = (("clean success", "clean_success_rate", "pct"), ("success", "success_
 #: run folder names -> what they are
 LEARNERS = {"sac": "learned manoeuvre choice (SAC, manoeuvre level)",
             "ppo_filtered": "learned rate policy (PPO, step level, filter in training)",
-            "ppo_lagrangian": "learned rate policy (PPO-Lagrangian, step level, no filter in training)"}
+            "ppo_lagrangian": "learned rate policy (PPO-Lagrangian, step level, no filter in training)",
+            "ppo_soft": "learned rate policy (PPO, step level, soft filter in training)"}
 
 
 def _fmt(v, kind: str) -> str:
@@ -127,7 +130,7 @@ def training_table(d: Path) -> list[str]:
     return lines
 
 
-def figures(d: Path, plain: dict, filtered: dict | None) -> None:
+def figures(d: Path, plain: dict, filtered: dict | None, filter_label: str = "filter") -> None:
     import matplotlib
 
     matplotlib.use("Agg")
@@ -138,7 +141,7 @@ def figures(d: Path, plain: dict, filtered: dict | None) -> None:
     # one colour per policy, a circle without the filter and a square inside it
     keys = list(dict.fromkeys([*group(plain), *group(filtered or {})]))
     colours = {k: plt.get_cmap("tab20")(i % 20) for i, k in enumerate(keys)}
-    for metrics, marker, suffix in ((plain, "o", ""), (filtered or {}, "s", " + filter")):
+    for metrics, marker, suffix in ((plain, "o", ""), (filtered or {}, "s", f" + {filter_label}")):
         for key, ms in group(metrics).items():
             t = [m.get("completion_time_mean") for m in ms]
             c = [m.get("clean_success_rate") for m in ms]
@@ -176,11 +179,18 @@ def figures(d: Path, plain: dict, filtered: dict | None) -> None:
 
 
 def main(argv=None) -> int:
-    args = sys.argv[1:] if argv is None else argv
-    if len(args) != 1 or not Path(args[0]).is_dir():
-        print("usage: python tools/slew_safe_tables.py DIR (the folder make slew-safe writes)", file=sys.stderr)
+    import argparse
+
+    p = argparse.ArgumentParser(prog="tools/slew_safe_tables.py", description="SlewSafe's benchmark tables.")
+    p.add_argument("dir", help="the folder make slew-safe (or make slew-safe-soft) writes")
+    p.add_argument("--filter-label", default="deployable filter",
+                   help="what the filtered report's rows are inside (default: %(default)s)")
+    p.add_argument("--made-by", default="make slew-safe", help="the command named under the tables")
+    args = p.parse_args(sys.argv[1:] if argv is None else argv)
+    d = Path(args.dir)
+    if not d.is_dir():
+        print(f"slew_safe_tables.py: {d}: no such folder (the folder make slew-safe writes)", file=sys.stderr)
         return 2
-    d = Path(args[0])
     plain, filt = _load(d / "eval" / "evaluation.json"), _load(d / "eval_filter" / "evaluation.json")
     if plain is None:
         print(f"slew_safe_tables.py: {d / 'eval' / 'evaluation.json'}: no evaluation report", file=sys.stderr)
@@ -190,10 +200,10 @@ def main(argv=None) -> int:
     md = ["## Test episodes (seeds 1000-1099)", "", head, rule, *main_table(plain["metrics"])]
     if filt is not None:
         filt = {**filt, "metrics": with_free_ratios(filt, plain.get("oracle_free_episodes") or [])}
-        md += main_table(filt["metrics"], " + deployable filter")
+        md += main_table(filt["metrics"], f" + {args.filter_label}")
     md += ["", "## Shifted conditions", "", "| condition | policy | clean success | tip-over | any lift | "
            "time mean [s] | filter interventions |", "|---|---|---:|---:|---:|---:|---:|"]
-    for name, suffix in (("shifted", ""), ("shifted_filter", " + deployable filter")):
+    for name, suffix in (("shifted", ""), ("shifted_filter", f" + {args.filter_label}")):
         ood = _load(d / name / "ood.json")
         if ood is not None:
             md += shifted_table(ood, suffix)
@@ -206,12 +216,12 @@ def main(argv=None) -> int:
             "oracle_free_episodes": len(free)}
     h = meta["host"] or {}
     md += ["", f"Evaluated on {h.get('cpu', '?')}, {h.get('cores', '?')} cores ({meta['evaluated']}); written by "
-           "`make slew-safe` (`tools/slew_safe_tables.py`)."]
+           f"`{args.made_by}` (`tools/slew_safe_tables.py`)."]
     (d / "tables.md").write_text("\n".join(md) + "\n", encoding="utf-8")
     (d / "tables.json").write_text(json.dumps({**meta, "plain": plain["metrics"],
                                                "filter": (filt or {}).get("metrics")}, indent=1) + "\n",
                                    encoding="utf-8")
-    figures(d, plain["metrics"], (filt or {}).get("metrics"))
+    figures(d, plain["metrics"], (filt or {}).get("metrics"), args.filter_label)
     print("\n".join(md))
     return 0
 

@@ -19,10 +19,14 @@ until it has (at most ``horizon`` seconds; not in the set by then: not certified
 command is applied. Otherwise the filter tries, each certified the same way, the recoveries of an
 operator who meets the limit: with ``bring_in``, the proposed command with the boom raising at its
 rate limit (the load comes in, the load moment falls), then the current rates held with the boom
-raising; then the current rates held; and else it commands the back-up. Braking from the current
-state is the rest of the trajectory certified one period before, so in its own model a filtered
-crane never lifts a support. Without the recoveries that raise the boom, a policy that does not
-bring the load in itself is held at the edge of the weak sector until the episode ends.
+raising; then the current rates held; then (``graded``) the current rates slowed by steps; and else it
+commands the back-up. Braking from the current state is the rest of the trajectory certified one
+period before, so in its own model a filtered crane never lifts a support. Without the recoveries
+that raise the boom, a policy that does not bring the load in itself is held at the edge of the weak
+sector until the episode ends. **Soft back-ups** (``backups``): braking hard from speed is itself
+what excites the crane, so the filter may certify a command on back-ups that brake at fractions of
+the acceleration limits (:func:`backup_command`), tried in turn; it remembers per crane the back-up
+that certified its last command and falls back on that one's next period, which keeps the invariant.
 
 **What the filter knows** (``variant``):
 
