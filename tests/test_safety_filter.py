@@ -344,3 +344,25 @@ def test_bad_back_ups_and_grades_are_refused_in_one_line(kwargs, error, match):
     assert "\n" not in str(e.value)
     with pytest.raises(error, match=match):
         gym.make(ID, safety_filter={"variant": "deployable", **kwargs})
+
+
+def _support_state_error(gain: float) -> float:
+    """RMS error [m] of the deployable filter's model of the four support coordinates against the true
+    crane's over a slew with noisy stability readings."""
+    from crane_env.envs import core
+
+    noise = {k: 0.05 for k in ("xi", "xi4", "xi_rate", "xi4_rate", "support_force_share")}
+    env = SafetyFilterWrapper(gym.make(ID, observation_noise=noise), "deployable", observer_gain=gain)
+    env.reset(seed=7)
+    errors = []
+    for k in range(80):
+        env.step(np.array([0.6 if k < 40 else 0.0, 0.0, 0.0, 0.0], np.float32))
+        supports = slice(core.S_X, core.S_X + 4)
+        errors.append(env.filter.model.S[0, supports] - env.unwrapped.engine.S[0, supports])
+    return float(np.sqrt(np.mean(np.square(errors))))
+
+
+def test_a_low_observer_gain_keeps_the_model_state_closer_to_the_crane_under_sensor_noise():
+    """The observer corrects the model's prediction by ``observer_gain`` of the measured difference: under
+    noisy readings a tenth of it follows the supports' state more closely than the raw measurement."""
+    assert _support_state_error(0.1) < 0.75 * _support_state_error(1.0)
