@@ -366,3 +366,24 @@ def test_a_low_observer_gain_keeps_the_model_state_closer_to_the_crane_under_sen
     """The observer corrects the model's prediction by ``observer_gain`` of the measured difference: under
     noisy readings a tenth of it follows the supports' state more closely than the raw measurement."""
     assert _support_state_error(0.1) < 0.75 * _support_state_error(1.0)
+
+
+def test_an_intervention_cost_is_taken_from_the_reward_where_the_filter_intervenes():
+    rng = np.random.default_rng(3)
+    commands = _commands(rng, 80)
+    rewards = {}
+    for cost in (0.0, 0.5):
+        env = gym.make(ID, safety_filter={"variant": "privileged", "intervention_cost": cost})
+        env.reset(seed=3, options=HEAVY)
+        rewards[cost] = []
+        for a in commands:
+            _, r, term, trunc, info = env.step(a.astype(np.float32))
+            rewards[cost].append((r, info["reward_intervention"], info["filter_intervened"]))
+            if term or trunc:
+                break
+    (r0, p0, i0), (r1, p1, i1) = (np.array(v, dtype=float).T for v in (rewards[0.0], rewards[0.5]))
+    assert i0.sum() > 5 and np.array_equal(i0, i1) and not p0.any()
+    np.testing.assert_allclose(r1, r0 - 0.5 * i1)
+    np.testing.assert_array_equal(p1, -0.5 * i1)
+    with pytest.raises(ValueError, match="intervention_cost"):
+        gym.make(ID, safety_filter={"variant": "privileged", "intervention_cost": -1.0})

@@ -527,7 +527,7 @@ def filter_arguments(spec) -> dict[str, Any]:
         return {"variant": spec}
     if isinstance(spec, dict):
         allowed = ("variant", "margin", "settle", "horizon", "estimate_time", "observer_gain", "bring_in", "backups",
-                   "graded")
+                   "graded", "intervention_cost")
         unknown = sorted(set(map(str, spec)) - set(allowed))
         if unknown:
             raise ValueError(f"safety_filter: unknown argument(s) {unknown}; allowed: {', '.join(allowed)}")
@@ -547,14 +547,17 @@ class SafetyFilterWrapper(gym.Wrapper):
     """:class:`SafetyFilter` around a single crane environment (``TruckCraneEnv``, made by
     ``gymnasium.make`` or directly): the policy's action is the proposal, the applied command is the
     filter's; ``info`` gains ``filter_intervened``, ``filter_interventions`` (this episode) and
-    ``filter_proposed``. kwargs: :class:`SafetyFilter`'s."""
+    ``filter_proposed``. ``intervention_cost``: subtracted from the reward in every period the filter
+    intervenes (``info["reward_intervention"]``; 0: the environment's reward as it is), so that a
+    learner is told that a refused command was refused. kwargs: :class:`SafetyFilter`'s."""
 
-    def __init__(self, env: gym.Env, variant: str = "deployable", **kwargs: Any):
+    def __init__(self, env: gym.Env, variant: str = "deployable", intervention_cost: float = 0.0, **kwargs: Any):
         super().__init__(env)
         base = env.unwrapped
         if getattr(base, "engine", None) is None:
             raise ValueError(f"the safety filter needs a crane_env environment, not {type(base).__name__}")
         self.filter = SafetyFilter(base.setup, 1, variant, **kwargs)
+        self.intervention_cost = number("safety filter intervention_cost", intervention_cost, 0.0, 1e3)
         self._obs: np.ndarray | None = None
 
     def reset(self, **kwargs):
@@ -577,9 +580,10 @@ class SafetyFilterWrapper(gym.Wrapper):
         obs, reward, terminated, truncated, info = self.env.step(applied[0])
         self.filter.advance(applied)
         self._obs = np.asarray(obs)
+        penalty = -self.intervention_cost * float(intervened[0])
         info.update(filter_intervened=bool(intervened[0]), filter_interventions=int(self.filter.interventions[0]),
-                    filter_proposed=proposed, **errors)
-        return obs, reward, terminated, truncated, info
+                    filter_proposed=proposed, reward_intervention=penalty, **errors)
+        return obs, (reward + penalty if penalty else reward), terminated, truncated, info
 
 
 class SafetyFilterVectorWrapper(VectorWrapper):
@@ -588,12 +592,13 @@ class SafetyFilterVectorWrapper(VectorWrapper):
     started in the filter (with ``SAME_STEP`` the ended ones' counts are in ``final_info``). Other
     attributes are the batch's."""
 
-    def __init__(self, env, variant: str = "deployable", **kwargs: Any):
+    def __init__(self, env, variant: str = "deployable", intervention_cost: float = 0.0, **kwargs: Any):
         super().__init__(env)
         base = env.unwrapped
         if getattr(base, "engine", None) is None:
             raise ValueError(f"the safety filter needs a crane_env batch, not {type(base).__name__}")
         self.filter = SafetyFilter(base.setup, base.num_envs, variant, **kwargs)
+        self.intervention_cost = number("safety filter intervention_cost", intervention_cost, 0.0, 1e3)
         self.autoreset_mode = base.autoreset_mode
         keys = getattr(base, "sb3_info_keys", None)
         self.sb3_info_keys = None if keys is None else (*keys, *FILTER_INFO_KEYS)
@@ -647,4 +652,8 @@ class SafetyFilterVectorWrapper(VectorWrapper):
         self._obs = obs
         info = self._with_counts(info, intervened, errors)
         info["filter_proposed"], info["_filter_proposed"] = proposed, np.ones(self.num_envs, bool)
+        penalty = -self.intervention_cost * intervened.astype(np.float64)
+        info["reward_intervention"], info["_reward_intervention"] = penalty, np.ones(self.num_envs, bool)
+        if self.intervention_cost > 0.0:
+            reward = reward + penalty.astype(reward.dtype, copy=False)
         return obs, reward, terminated, truncated, info
