@@ -131,13 +131,14 @@ def test_the_deployable_filter_keeps_heavy_slews_clean_without_knowing_the_crane
     assert unfiltered >= 3 and filtered == 0
 
 
-def test_the_batched_wrapper_filters_as_the_single_one():
+@pytest.mark.parametrize("kwargs", [{}, {"backups": (1.0, 0.5), "graded": (0.5,), "intervention_cost": 0.3}])
+def test_the_batched_wrapper_filters_as_the_single_one(kwargs):
     n = 3
     vec = SafetyFilterVectorWrapper(gym.make_vec(ID, num_envs=n, vectorization_mode="vector_entry_point",
-                                                 autoreset_mode="Disabled"), "privileged")
+                                                 autoreset_mode="Disabled"), "privileged", **kwargs)
     obs, _ = vec.reset(seed=4, options={"utilisation": np.full(n, 1.25)})
     params = vec.episode_parameters
-    single = SafetyFilterWrapper(gym.make(ID), "privileged")
+    single = SafetyFilterWrapper(gym.make(ID), "privileged", **kwargs)
     from crane_env.envs.setup import episode_options
 
     rng = np.random.default_rng(2)
@@ -158,6 +159,8 @@ def test_the_batched_wrapper_filters_as_the_single_one():
                 s = outs[i][k]
                 np.testing.assert_array_equal(o[i], s[0])
                 assert info["filter_intervened"][i] == s[4]["filter_intervened"]
+                assert r[i] == pytest.approx(s[1], rel=1e-6, abs=1e-9)
+                assert info["reward_intervention"][i] == s[4]["reward_intervention"]
 
 
 def test_an_environment_argument_puts_the_filter_around_the_crane_and_the_batch():
