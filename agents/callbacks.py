@@ -15,6 +15,7 @@ from types import SimpleNamespace
 
 import numpy as np
 from stable_baselines3.common.callbacks import BaseCallback, CallbackList, EvalCallback
+from stable_baselines3.common.running_mean_std import RunningMeanStd
 
 from .io import atomic_save, atomic_write_text
 from .runs import EVAL_SEED_OFFSET, RunConfig, save_checkpoint, save_model
@@ -36,6 +37,20 @@ def freeze_actor(model, frozen: bool) -> None:
 
     for p in actor_parameters(model.policy):
         p.requires_grad_(not frozen)
+
+
+class FrozenRunningMeanStd(RunningMeanStd):
+    """SB3's running mean and variance that no longer updates: VecNormalize's observation statistics
+    kept as they are (``freeze_obs_normalization``); it pickles with the VecNormalize it belongs to."""
+
+    @classmethod
+    def of(cls, rms: RunningMeanStd) -> FrozenRunningMeanStd:
+        frozen = cls(shape=rms.mean.shape)
+        frozen.mean, frozen.var, frozen.count = rms.mean.copy(), rms.var.copy(), rms.count
+        return frozen
+
+    def update(self, arr) -> None:
+        return None
 
 
 class BehaviourCloning(BaseCallback):
@@ -106,6 +121,8 @@ class BehaviourCloning(BaseCallback):
         norm = self.model.get_vec_normalize_env()
         if norm is not None:
             self.model._last_original_obs = norm.get_original_obs()
+            if self.config.freeze_obs_normalization and norm.norm_obs:
+                norm.obs_rms = FrozenRunningMeanStd.of(norm.obs_rms)
         last = stats["rounds"][-1]
         for key in ("success_rate", "tip_rate", "loss"):
             self.logger.record(f"pretrain/{key}", last[key])

@@ -91,6 +91,9 @@ class PretrainConfig:
     #: cranes stepped side by side in the compiled batch while collecting (episodes are counted as
     #: they end, so the data also depend on it)
     collect_envs: int = 64
+    #: keep the VecNormalize observation statistics of the demonstrations through the training that
+    #: follows (else the rollouts update them, and the cloned policy's inputs drift with them)
+    freeze_obs_normalization: bool = False
 
     def __post_init__(self) -> None:
         from agents.baselines import BASELINES
@@ -111,6 +114,9 @@ class PretrainConfig:
         if len(noise) not in (1, 4) or not all(isinstance(v, (int, float)) and not isinstance(v, bool)
                                                and math.isfinite(v) and v >= 0 for v in noise):
             raise ValueError(f"pretrain.noise = {self.noise!r} must be a number >= 0 or a list of 4 (one per drive)")
+        if not isinstance(self.freeze_obs_normalization, bool):
+            raise ValueError(f"pretrain.freeze_obs_normalization = {self.freeze_obs_normalization!r} must be true "
+                             "or false")
         lr = self.learning_rate
         if not (isinstance(lr, (int, float)) and not isinstance(lr, bool) and math.isfinite(lr) and lr > 0):
             raise ValueError(f"pretrain.learning_rate = {lr!r} must be a number > 0")

@@ -328,3 +328,35 @@ def test_the_cloning_callback_finds_the_environment_of_a_vec_env(tmp_path):
     assert env_description("CartPole-v1") is None
     with pytest.raises(ValueError, match="collect_envs"):
         PretrainConfig(collect_envs=0)
+
+
+@pytest.mark.parametrize("freeze", [False, True])
+def test_the_observation_statistics_of_the_demonstrations_can_be_kept_through_ppo(tmp_path, monkeypatch, freeze):
+    """With ``freeze_obs_normalization`` the rollouts no longer move VecNormalize's observation statistics
+    (the cloned policy's inputs stay as it was cloned on), and the frozen statistics save and load with
+    the model's VecNormalize; without it they move."""
+    from stable_baselines3.common.callbacks import BaseCallback
+    from stable_baselines3.common.vec_env import VecNormalize
+
+    from agents.callbacks import BehaviourCloning
+
+    monkeypatch.setenv("CRANE_ENV_CACHE", "off")
+    model = _model(n_envs=4)
+    seen = {}
+
+    class AfterCloning(BaseCallback):
+        def _on_training_start(self):
+            seen["mean"] = self.model.get_vec_normalize_env().obs_rms.mean.copy()
+
+        def _on_step(self):
+            return True
+
+    cb = BehaviourCloning(progress=False, **{**FEW, "freeze_obs_normalization": freeze})
+    model.learn(3 * 32 * 4, callback=[cb, AfterCloning()])
+    norm = model.get_vec_normalize_env()
+    assert np.array_equal(norm.obs_rms.mean, seen["mean"]) == freeze
+    norm.save(tmp_path / "vecnormalize.pkl")
+    loaded = VecNormalize.load(tmp_path / "vecnormalize.pkl", make_sb3_vec_env(ENV, n_envs=1))
+    np.testing.assert_array_equal(loaded.obs_rms.mean, norm.obs_rms.mean)
+    with pytest.raises(ValueError, match="freeze_obs_normalization"):
+        PretrainConfig(freeze_obs_normalization="yes")
