@@ -108,14 +108,12 @@ slew-safe-shifted-filter: venv
 
 # the filter with soft back-ups (docs/training.md, "Soft back-ups"): the closed-loop rate recipe
 # trained and evaluated inside the filter that also certifies commands on back-ups braking at half and
-# a quarter of the acceleration limits, tries the held rates slowed and corrects its model's state by a
-# tenth of the measured difference each period (SOFT_FILTER_SPEC), three seeds,
+# a quarter of the acceleration limits and tries the held rates slowed (SOFT_FILTER_SPEC), three seeds,
 # on the 100 test episodes beside lmi and bring-in inside the same filter, lmi inside the default
 # filter and the free-form oracle (the learned policies alone too), then under the shifted conditions;
 # tools/slew_safe_tables.py writes the tables (results/slew_safe_soft/tables.md)
 SLEW_SAFE_SOFT := results/slew_safe_soft
-SOFT_FILTER_SPEC := dict(variant='deployable', margin=0.02, observer_gain=0.1, backups=(1.0, 0.5, 0.25), \
-	graded=(0.75, 0.5, 0.25))
+SOFT_FILTER_SPEC := dict(variant='deployable', margin=0.02, backups=(1.0, 0.5, 0.25), graded=(0.75, 0.5, 0.25))
 SOFT_FILTER := "safety_filter:$(SOFT_FILTER_SPEC)"
 SOFT_RATE = $(foreach s,$(SEEDS),--policy $(SLEW_SAFE_SOFT)/ppo_soft_s$(s))
 slew-safe-soft: slew-safe-soft-train
