@@ -107,8 +107,9 @@ slew-safe-shifted-filter: venv
 	    --seed 1000 --env-kwargs $(FILTER) --out $(SLEW_SAFE)/shifted_filter
 
 # the filter with soft back-ups (docs/training.md, "Soft back-ups"): the closed-loop rate recipe
-# trained and evaluated inside the filter that also certifies commands on back-ups braking at half and
-# a quarter of the acceleration limits and tries the held rates slowed (SOFT_FILTER_SPEC), three seeds,
+# (agents/hyperparams/soft/ppo.yml) trained and evaluated inside the filter that also certifies commands
+# on back-ups braking at half and a quarter of the acceleration limits and tries the held rates slowed
+# (SOFT_FILTER_SPEC, the config's env_kwargs), three seeds,
 # on the 100 test episodes beside lmi and bring-in inside the same filter, lmi inside the default
 # filter and the free-form oracle (the learned policies alone too), then under the shifted conditions;
 # tools/slew_safe_tables.py writes the tables (results/slew_safe_soft/tables.md)
@@ -121,8 +122,8 @@ slew-safe-soft: slew-safe-soft-train
 
 slew-safe-soft-train: venv
 	for s in $(SEEDS); do $(PY) train.py --env TruckCrane/SlewSafe-v0 --algo ppo --seed $$s \
-	    --config agents/hyperparams/filtered/ppo.yml --env-kwargs $(SOFT_FILTER) $(FILTERED_SCHEDULE) \
-	    --out $(SLEW_SAFE_SOFT)/ppo_soft_s$$s || exit 1; done
+	    --config agents/hyperparams/soft/ppo.yml $(FILTERED_SCHEDULE) --out $(SLEW_SAFE_SOFT)/ppo_soft_s$$s \
+	    || exit 1; done
 
 slew-safe-soft-eval: venv
 	$(PY) evaluate.py --env TruckCrane/SlewSafe-v0 $(SOFT_RATE) --policy lmi --policy lmi+filter --policy oracle-free \
