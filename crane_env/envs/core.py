@@ -202,6 +202,15 @@ def command_to_rate_fraction(c, deadband):
     return f if c > 0.0 else -f
 
 
+@njit(cache=True, inline="always")
+def rate_fraction_to_command(f, deadband):
+    """The joystick law's inverse: the command that asks for the signed fraction ``f`` of the rate
+    limit (0 for 0; ``ActuatorLimits.command_for`` is the same on arrays)."""
+    if f == 0.0:
+        return 0.0
+    return math.copysign(deadband + abs(f) * (1.0 - deadband), f)
+
+
 @njit(cache=True)
 def actuate(u, ud, action, cfg, udd):
     """Actuator model: set udd (constant over the period) from the rate commands in [-1, 1].

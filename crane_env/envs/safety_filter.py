@@ -126,8 +126,7 @@ def backup_command(s, cfg, decel, out):
         if abs(v) <= step:
             out[j] = 0.0
         else:
-            f = (abs(v) - step) / cfg[C.C_VMAX + j]
-            out[j] = math.copysign(deadband + f * (1.0 - deadband), v)
+            out[j] = C.rate_fraction_to_command(math.copysign((abs(v) - step) / cfg[C.C_VMAX + j], v), deadband)
 
 
 @njit(cache=True)
