@@ -339,8 +339,15 @@ def test_graded_recoveries_slow_the_held_rates_after_the_others():
     ({"backups": "0.5"}, TypeError, "sequence"),
     ({"graded": (1.0,)}, ValueError, "graded"),
     ({"graded": (float("nan"),)}, ValueError, "graded"),
+    ({"sensor_noise": {"xii": 0.1}}, ValueError, "sensor_noise.*unknown"),
+    ({"sensor_noise": -0.1}, ValueError, "sensor_noise"),
+    ({"sensor_noise": "loud"}, ValueError, "sensor_noise"),
+    ({"gate": 0.0}, ValueError, "gate"),
+    ({"confidence": -1.0}, ValueError, "confidence"),
+    ({"calibration": 30.0}, ValueError, "calibration"),
+    ({"retract": "yes"}, TypeError, "retract"),
 ])
-def test_bad_back_ups_and_grades_are_refused_in_one_line(kwargs, error, match):
+def test_bad_back_ups_grades_and_noise_settings_are_refused_in_one_line(kwargs, error, match):
     env = gym.make(ID)
     with pytest.raises(error, match=match) as e:
         SafetyFilter(env.unwrapped.setup, 1, **kwargs)
@@ -390,3 +397,97 @@ def test_an_intervention_cost_is_taken_from_the_reward_where_the_filter_interven
     np.testing.assert_array_equal(p1, -0.5 * i1)
     with pytest.raises(ValueError, match="intervention_cost"):
         gym.make(ID, safety_filter={"variant": "privileged", "intervention_cost": -1.0})
+
+
+#: noise of std 0.05 (observation units) on every stability reading: the shifted conditions' sensors
+NOISE = {k: 0.05 for k in ("xi", "xi4", "xi_rate", "xi4_rate", "support_force_share")}
+#: the noise-aware deployable filter: told its sensors' noise, a second at rest to calibrate
+NOISE_AWARE = {"sensor_noise": NOISE, "calibration": 1.0, "observer_gain": 0.1}
+
+
+def _at_rest(seed, periods=50, **kwargs):
+    """(bearing errors, ground errors, model-wrong flags) of the deployable filter over ``periods`` of a
+    crane held at rest under noisy stability readings."""
+    env = SafetyFilterWrapper(gym.make(ID, observation_noise=NOISE), "deployable", **kwargs)
+    env.reset(seed=seed)
+    rows = []
+    for _ in range(periods):
+        *_, info = env.step(np.zeros(4, np.float32))
+        rows.append((info["filter_bearing_error"], info["filter_ground_error"], env.filter.model_wrong[0]))
+    return np.array(rows, dtype=float).T
+
+
+def test_calibration_averages_the_bearing_estimate_and_the_ground_is_a_ratio_of_means_under_noise():
+    """One noisy tilt reading gives the bearing estimate its noise; the mean of ten readings at rest
+    shrinks it by about the root of ten. Under noise the ground estimate is a ratio of running means,
+    which a lightly loaded pad (a compression near the noise) does not blow up."""
+    plain = [_at_rest(seed) for seed in range(8)]
+    aware = [_at_rest(seed, **NOISE_AWARE) for seed in range(8)]
+    bearing = [np.mean([r[0][-1] for r in rows]) for rows in (plain, aware)]
+    assert bearing[1] < 0.5 * bearing[0]
+    worst_ground = [max(r[1][10:].max() for r in rows) for rows in (plain, aware)]
+    assert worst_ground[1] < 0.7 * worst_ground[0]
+    # the model is right (the crane at rest, its estimates close): the innovation test passes
+    assert max(r[2][10:].mean() for r in aware) < 0.05
+
+
+def test_calibration_holds_the_crane_at_rest_for_its_readings_then_lets_the_command_through():
+    env = SafetyFilterWrapper(gym.make(ID), "deployable", calibration=1.0)
+    env.reset(seed=2, options={"utilisation": 0.3})
+    intervened = []
+    for _ in range(14):
+        obs, _, _, _, info = env.step(np.array([0.3, 0.0, 0.0, 0.0], np.float32))
+        intervened.append(info["filter_intervened"])
+    assert all(intervened[:9]) and not any(intervened[9:])  # ten readings: the reset's and nine held
+    assert info["filter_interventions"] == 9
+    from crane_env.envs.observation import decode_observation
+
+    assert decode_observation(obs, env.unwrapped.config)["rates"][0] > 0.0  # slewing now
+
+
+def test_the_innovation_test_fails_when_a_pad_sinks_and_the_margin_follows_the_uncertainty():
+    """A filter told of noise trusts its model (a tenth of the innovation) while the running mean of
+    the innovation stays within the noise; when the soil under a pad yields the test fails and the
+    readings are taken as they are. The margin certified against is ``margin`` plus ``confidence``
+    standard deviations of the estimated support force: wider under noise, ``margin`` without."""
+    yielding = {"fraction": (0.3, 0.3), "onset": (3.0, 3.0), "duration": (0.5, 0.5)}
+    env = SafetyFilterWrapper(gym.make(ID, soil_yield=yielding), "deployable", margin=0.02, **NOISE_AWARE)
+    env.reset(seed=3)
+    wrong, margins = [], []
+    for _ in range(60):
+        env.step(np.zeros(4, np.float32))
+        wrong.append(bool(env.filter.model_wrong[0]))
+        margins.append(float(env.filter.margins[0]))
+    assert not any(wrong[10:30]) and any(wrong[30:45])  # the onset at 3 s (period 30), found within 1.5 s
+    assert min(margins) >= 0.02 and max(margins[10:29]) > 0.025
+    exact = SafetyFilterWrapper(gym.make(ID), "deployable", margin=0.02)
+    exact.reset(seed=3)
+    for _ in range(5):
+        exact.step(np.zeros(4, np.float32))
+        assert exact.filter.margins[0] == 0.02 and not exact.filter.model_wrong[0]
+
+
+def test_without_sensor_noise_the_noise_settings_change_nothing():
+    rng = np.random.default_rng(5)
+    commands = _commands(rng, 60)
+    runs = []
+    for kwargs in ({}, {"gate": 2.0, "confidence": 9.0}):
+        env = SafetyFilterWrapper(gym.make(ID), "deployable", margin=0.02, **kwargs)
+        env.reset(seed=5, options=HEAVY)
+        runs.append([env.step(a.astype(np.float32))[0] for a in commands])
+    np.testing.assert_array_equal(np.array(runs[0]), np.array(runs[1]))
+
+
+def test_retract_adds_the_telescope_coming_in_to_the_recoveries():
+    env = gym.make(ID)
+    limits = env.unwrapped.config.limits
+    proposed = np.array([[1.0, 0.0, 0.3, 0.0]])
+    rates = np.array([[0.5 * limits.rates[0], 0.0, 0.0, 0.0]])
+    plain = SafetyFilter(env.unwrapped.setup, 1, "privileged").recoveries(proposed, rates)
+    out = SafetyFilter(env.unwrapped.setup, 1, "privileged", retract=True).recoveries(proposed, rates)
+    assert len(out) == len(plain) + 1
+    held = limits.command_for([[0.5, 0.0, 0.0, 0.0]])
+    np.testing.assert_allclose(out[2], held + np.array([[0.0, 0.0, -1.0, 0.0]]))
+    np.testing.assert_allclose(out[3], held)
+    no_bring_in = SafetyFilter(env.unwrapped.setup, 1, "privileged", retract=True, bring_in=False)
+    assert len(no_bring_in.recoveries(proposed, rates)) == 1

@@ -40,6 +40,25 @@ that certified its last command and falls back on that one's next period, which 
   under the known load at the first period (the static equilibrium of the model solved for c_L). Its
   model's state is an observer: the model's own prediction of the last period, corrected towards the
   measured state by ``observer_gain`` (1: the measurement as it is).
+
+  **Told its sensors' noise** (``sensor_noise``: the std of each stability reading, in the
+  environments' ``observation_noise`` format, a datasheet figure; off by default), the deployable
+  variant estimates as a controller on noisy sensors must: each loaded support's compression is the
+  inverse-variance mean of the deflection's reading (xi_i / frac_i) and the force's (F_i / k_i - beta
+  d_i'); the ground stiffness is a ratio of running means, ``mean(F_i) / mean(xi_i + beta xi_i')``
+  (the noise enters both linearly and averages out; the mean of ratios is blown up by a lightly
+  loaded pad), with a pad whose compression is within the noise forgetting more slowly; with
+  ``calibration`` seconds the crane is held at rest at the episode's start and the bearing is
+  estimated from the mean of those tilt readings (one reading's noise shrinks by the root of their
+  number). The observer corrects the model by ``observer_gain`` of the innovation unless the
+  innovation test fails: the innovation's running mean (over ``estimate_time``) beyond ``gate`` times
+  its spread under white noise of the readings' std says that the model is wrong (a pad that sinks),
+  and the readings are then taken as they are. The margin certified against grows by ``confidence``
+  standard deviations of the estimated support force (the observer's steady-state error), but not
+  above ``margin`` below the estimated present least force, so that a crane standing near it may still
+  be commanded whatever keeps its forces within ``margin`` of where they are (the load brought in).
+  With ``retract`` the recoveries also bring the load in by retracting the telescope (the boom's
+  raising lifts the load, which itself unloads the light side for a moment).
 * ``"privileged"``: the episode's true crane (load, c_L, c_T, the state): a reference, not a controller.
 
 :class:`SafetyFilter` is the filter on n cranes; :class:`SafetyFilterWrapper` puts it around a single
@@ -70,8 +89,8 @@ from crane_env.physics.statics import modal_amplitudes, rest_modes, static_state
 from crane_env.physics.validation import number
 
 from . import core as C
-from .engine import CraneEngine, check_actions
-from .observation import decode_observation
+from .engine import CraneEngine, check_actions, observation_noise_std
+from .observation import decode_observation, entry
 
 VARIANTS = ("deployable", "privileged")
 #: a drive counts as stopped below this rate (fraction of its rate limit): the actuator brakes to 0 exactly
@@ -137,19 +156,20 @@ def backup_commands(S, cfg, DECEL, OUT):
 
 
 @njit(cache=True, parallel=True)
-def certify(S, A, DECEL, cfg, cap, chart, horizon, settle, margin, obs_size, OK, SHARE, PERIODS):
+def certify(S, A, DECEL, cfg, cap, chart, horizon, settle, MARGIN, obs_size, OK, SHARE, PERIODS):
     """For every crane i (a row of ``S``, layout ``core.S_*``, left unchanged): command ``A[i]`` for one
     period, then the back-up (every drive braking towards rest at ``DECEL[i]`` of its acceleration
     limit, :func:`backup_command`; 1: the zero command) until every
     drive has stopped and ``settle`` periods more, then on until the crane is in the terminal set: its
-    free oscillation about the rest state cannot bring a support force below ``margin`` of W/4
+    free oscillation about the rest state cannot bring a support force below ``MARGIN[i]`` of W/4
     (:func:`rest_share`); at most ``horizon`` periods in all. ``OK[i]``: the terminal set reached, no
     support lifted at any substep end, no divergence, and the smallest support force at least
-    ``margin`` of W/4 at every period's end (and the support's spring force at its least compression
+    ``MARGIN[i]`` of W/4 at every period's end (and the support's spring force at its least compression
     over the period's substeps); ``SHARE[i]`` that smallest share (over the periods flown),
     ``PERIODS[i]`` the periods flown (fewer where it failed)."""
     for i in prange(S.shape[0]):
         s = S[i].copy()
+        margin = MARGIN[i]
         command = np.zeros(C.N_DRIVES)
         obs = np.empty(obs_size, np.float32)
         quarter = 0.25 * s[C.S_EP + C.EP_WEIGHT]
@@ -251,12 +271,49 @@ def bearing_rigidity_at_rest(P, u, xi4, c_L0, iterations, lo=1e5, hi=1e11):
     return math.exp(0.5 * (a + b))
 
 
+#: the readings the deployable filter's state estimate is made of
+STABILITY_READINGS = ("xi", "xi4", "xi_rate", "xi4_rate", "support_force_share")
+
+
+def _sensor_noise(value, setup) -> dict[str, np.ndarray] | None:
+    """The filter's ``sensor_noise`` (the environments' ``observation_noise`` format: observation units)
+    as the decoded std of each stability reading (:data:`STABILITY_READINGS`), or None for none."""
+    try:
+        std = observation_noise_std(value, setup.task_type.observes_chart)
+    except (TypeError, ValueError) as err:
+        raise type(err)(f"safety filter sensor_noise: {err}") from None
+    if std is None:
+        return None
+    out = {}
+    for name in STABILITY_READINGS:
+        e = entry(name)
+        out[name] = std[e.start : e.start + e.length].astype(np.float64) * np.asarray(e.factor(setup.config), float)
+    if not any(v.any() for v in out.values()):
+        return None
+    return out
+
+
+def _share_sigma(sigma, K, beta, weight, shrink) -> np.ndarray:
+    """(k,) the largest std over the supports of the estimated support force k_i (d_i + beta d_i') as a
+    share of W/4, from the state's std ``sigma`` (k, N_X) shrunk by ``shrink`` (the observer's)."""
+    s = np.sqrt(sigma[:, :N_SUPPORTS] ** 2 + (beta[:, None] * sigma[:, N_Q : N_Q + N_SUPPORTS]) ** 2)
+    return (K * s).max(axis=1) / (0.25 * weight) * shrink
+
+
 def _boom_up(command: np.ndarray) -> np.ndarray:
     """``command`` (n, 4) with the boom raising at its rate limit (theta2 rising: the radius and the load
     moment fall)."""
     up = np.array(command, dtype=np.float64)
     up[:, 1] = 1.0
     return up
+
+
+def _retracting(command: np.ndarray) -> np.ndarray:
+    """``command`` (n, 4) with the telescope retracting at its rate limit (eta1 falling: the radius and
+    the load moment fall without the load being lifted, as it is when the boom raises)."""
+    short = np.array(command, dtype=np.float64)
+    short[:, 2] = -1.0
+    return short
 
 
 def _fractions(what: str, values, hi_closed: bool, empty: bool) -> tuple[float, ...]:
@@ -283,12 +340,16 @@ class SafetyFilter:
     ``backups``: the back-ups' decelerations (fractions of each drive's acceleration limit, in (0, 1]),
     tried in turn until one certifies the command (1: braking at the limit); ``graded``: fractions of
     the held rates tried in turn after the recoveries (each with the boom raising first, with
-    ``bring_in``), before the back-up.
+    ``bring_in``), before the back-up. ``sensor_noise`` (observation units, a number or a mapping of
+    stability readings to numbers), ``gate`` and ``confidence`` (standard deviations),
+    ``calibration`` [s] and ``retract``: the deployable variant told its sensors' noise (module doc);
+    without ``sensor_noise`` the gate and confidence change nothing.
     """
 
     def __init__(self, setup, n: int, variant: str = "deployable", margin: float = 0.0, settle: float = 0.0,
                  horizon: float = 8.0, estimate_time: float = 1.0, observer_gain: float = 1.0,
-                 bring_in: bool = True, backups=(1.0,), graded=()):
+                 bring_in: bool = True, backups=(1.0,), graded=(), sensor_noise=0.0, gate: float = 8.0,
+                 confidence: float = 4.0, calibration: float = 0.0, retract: bool = False):
         if variant not in VARIANTS:
             raise ValueError(f"safety filter variant = {variant!r}; allowed: {', '.join(VARIANTS)}")
         self.setup = setup
@@ -303,8 +364,28 @@ class SafetyFilter:
         if not isinstance(bring_in, (bool, np.bool_)):
             raise TypeError(f"safety filter bring_in = {bring_in!r} must be True or False")
         self.bring_in = bool(bring_in)
+        if not isinstance(retract, (bool, np.bool_)):
+            raise TypeError(f"safety filter retract = {retract!r} must be True or False")
+        self.retract = bool(retract)
         self.backups = _fractions("safety filter backups", backups, hi_closed=True, empty=False)
         self.graded = _fractions("safety filter graded", graded, hi_closed=False, empty=True)
+        self.gate = number("safety filter gate", gate, 0.0, 1e3, lo_open=True)
+        self.confidence = number("safety filter confidence", confidence, 0.0, 100.0)
+        #: readings the deployable variant averages at rest for its bearing estimate (the crane held meanwhile)
+        calibration = number("safety filter calibration", calibration, 0.0, 10.0, unit="s")
+        self.calibration = max(1, int(round(calibration / dt)))
+        self._readings = np.zeros(self.n, np.int64)
+        self._tilt = np.zeros(self.n)
+        #: the readings' noise std the filter is built for, decoded (name -> (length,)); None: exact readings
+        self.sensor_noise = _sensor_noise(sensor_noise, setup)
+        #: per crane: the margin certified against (``margin`` plus the state estimate's uncertainty)
+        self.margins = np.full(self.n, self.margin)
+        #: per crane: the innovation's running mean (state units) and whether its test failed last period
+        self.innovation = np.zeros((self.n, N_X))
+        self.model_wrong = np.zeros(self.n, np.bool_)
+        #: per crane and pad: running means of F and z = xi + beta xi' (the ground estimate under noise)
+        self._force_mean = np.zeros((self.n, N_SUPPORTS))
+        self._z_mean = np.ones((self.n, N_SUPPORTS))
         #: the deceleration of each crane's back-up certified last (the one it falls back on)
         self.backup = np.full(self.n, self.backups[0])
         #: the filter's model of each crane (the deployable variant's; the privileged one copies the truth)
@@ -341,13 +422,18 @@ class SafetyFilter:
         x[:, N_Q + N_SUPPORTS] = d["xi4_rate"]
         return d, u, ud, x
 
-    def _ground_reading(self, d, beta) -> tuple[np.ndarray, np.ndarray]:
-        """(c_T (k, 4) as F_i / (xi_i + beta xi_i'), mask (k, 4) where the pad is loaded enough to tell)
-        of decoded readings ``d`` of k cranes; ``beta`` (k,): the supports' damping time constant."""
+    def _ground_terms(self, d, beta) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(F_i [N], xi_i + beta xi_i' [m], mask where the pad is loaded enough to tell), each (k, 4), of
+        decoded readings ``d`` of k cranes; ``beta`` (k,): the supports' damping time constant."""
         weight = (self._mass_without_load + d["load_mass"]) * self.setup.params.gravity
         force = d["support_force_share"] * (weight / 4.0)[:, None]
         xi = d["xi"] + np.asarray(beta)[:, None] * d["xi_rate"]
-        ok = (xi > 1e-5) & (force > 0.02 * (weight / 4.0)[:, None])
+        return force, xi, (xi > 1e-5) & (force > 0.02 * (weight / 4.0)[:, None])
+
+    def _ground_reading(self, d, beta) -> tuple[np.ndarray, np.ndarray]:
+        """(c_T (k, 4) as F_i / (xi_i + beta xi_i'), mask (k, 4) where the pad is loaded enough to tell)
+        of decoded readings ``d`` of k cranes; ``beta`` (k,): the supports' damping time constant."""
+        force, xi, ok = self._ground_terms(d, beta)
         with np.errstate(divide="ignore", invalid="ignore"):
             c = np.where(ok, force / np.where(ok, xi, 1.0), np.nan)
         return np.clip(c, 1e5, 1e10), ok
@@ -367,6 +453,11 @@ class SafetyFilter:
             return
         self.interventions[rows] = 0
         self.backup[rows] = self.backups[0]  # at rest: every back-up holds the crane where it is
+        self.innovation[rows] = 0.0
+        self.model_wrong[rows] = False
+        self._readings[rows] = 0
+        self._tilt[rows] = 0.0
+        self.margins[rows] = self.margin
         if self.variant == "privileged":
             return
         d, u, ud, _ = self._measured(obs, rows)
@@ -375,6 +466,10 @@ class SafetyFilter:
         c_T, ok = self._ground_reading(d, np.zeros(rows.size))  # at rest: no damping force
         mean = np.where(ok.any(axis=1), np.nanmean(np.where(ok, c_T, np.nan), axis=1), p.ground_stiffness)
         self.c_T[rows] = np.where(ok, c_T, mean[:, None])
+        if self.sensor_noise is not None:  # the least-squares ground estimate's sums, from this reading
+            _, z, _ = self._ground_terms(d, np.zeros(rows.size))
+            self._z_mean[rows] = np.maximum(z, 1e-4)
+            self._force_mean[rows] = self.c_T[rows] * self._z_mean[rows]
         P = np.empty((rows.size, eq.P_SIZE))
         for j, i in enumerate(rows):
             vary_parameters(setup.P_base, P[j], self.load[i], p.bearing_rigidity, float(mean[j]), self._c_sup,
@@ -393,28 +488,124 @@ class SafetyFilter:
         EP[:, C.EP_GOAL_TH] = u[:, 0]
         EP[:, C.EP_YIELD_SUPPORT] = -1.0
         EP[:, C.EP_NSUB] = setup.substeps(self.c_T[rows].max(axis=1), self.c_L[rows], self.load[rows])
-        _, _, _, x = self._measured(obs, rows)  # with these cranes' ground fractions
+        d, _, _, x = self._measured(obs, rows)  # with these cranes' ground fractions
+        if self.sensor_noise is not None:
+            x, sigma = self._fused(d, x, P[:, eq.P_K : eq.P_K + N_SUPPORTS], P[:, eq.P_FRAC : eq.P_FRAC + N_SUPPORTS],
+                                   P[:, eq.P_TAU], EP[:, C.EP_WEIGHT])
+            self.margins[rows] = self.margin + self.confidence * _share_sigma(
+                sigma, P[:, eq.P_K : eq.P_K + N_SUPPORTS], P[:, eq.P_TAU], EP[:, C.EP_WEIGHT], 1.0)
         self.model.set_rows(rows, P, x, EP, u, ud)
 
     def _update_model(self, obs: np.ndarray) -> None:
         """The deployable model corrected by this period's readings: the ground estimates (an exponential
         average over ``estimate_time``), the state (the observer), the pose and rates (measured)."""
         d, u, ud, x = self._measured(obs)
-        c_T, ok = self._ground_reading(d, self.model.P[:, eq.P_TAU])
+        if self.calibration > 1:
+            self._calibrate(d, u)
         a = min(self.setup.config.dt / self.estimate_time, 1.0)
-        self.c_T = np.where(ok, (1.0 - a) * self.c_T + a * c_T, self.c_T)
+        if self.sensor_noise is None:
+            c_T, ok = self._ground_reading(d, self.model.P[:, eq.P_TAU])
+            self.c_T = np.where(ok, (1.0 - a) * self.c_T + a * c_T, self.c_T)
+        else:
+            # under noise a ratio of running means: the ground is a massless spring, F_i = c_T,i z_i at
+            # every instant, and the readings' noise enters both means linearly, so it averages out
+            # (the running mean of ratios, above, is blown up by a small z)
+            beta = self.model.P[:, eq.P_TAU]
+            force, z, ok = self._ground_terms(d, beta)
+            sn = self.sensor_noise
+            var_z = sn["xi"] ** 2 + (beta[:, None] * sn["xi_rate"]) ** 2
+            # a pad whose compression is within the noise tells little: it forgets at a rate that falls
+            # with z^2 / (z^2 + 9 var_z), and its estimate stays where the better-loaded readings left it
+            rate = a * z * z / (z * z + 9.0 * var_z)
+            self._force_mean = np.where(ok, self._force_mean + rate * (force - self._force_mean), self._force_mean)
+            self._z_mean = np.where(ok, self._z_mean + rate * (z - self._z_mean), self._z_mean)
+            good = self._z_mean > 1e-5
+            c = self._force_mean / np.where(good, self._z_mean, 1.0)
+            self.c_T = np.where(good, np.clip(c, 1e5, 1e10), self.c_T)
         self._write_ground()
         X = self.model.X
         g = self.observer_gain
-        X[:] = x if g == 1.0 else (1.0 - g) * X + g * x
+        if self.sensor_noise is None:
+            X[:] = x if g == 1.0 else (1.0 - g) * X + g * x
+        else:
+            P = self.model.P
+            K, frac, beta = P[:, eq.P_K : eq.P_K + N_SUPPORTS], P[:, eq.P_FRAC : eq.P_FRAC + N_SUPPORTS], P[:, eq.P_TAU]
+            weight = self.model.S[:, C.S_EP + C.EP_WEIGHT]
+            x, sigma = self._fused(d, x, K, frac, beta, weight)
+            e = x - X
+            self.innovation += a * (e - self.innovation)
+            # the innovation test: white measurement noise of std sigma leaves the running mean within
+            # sigma sqrt(a / (2 - a)); beyond ``gate`` of that, the model is wrong and the reading is taken
+            bound = self.gate * sigma * math.sqrt(a / (2.0 - a))
+            self.model_wrong = (np.abs(self.innovation) > bound).any(axis=1)
+            gain = np.where(self.model_wrong, 1.0, g)
+            X[:] = X + gain[:, None] * e
+            # the margin grows by ``confidence`` standard deviations of the estimated support force, but
+            # not above ``margin`` below the estimated present least share: a crane that stands near it
+            # (a marginal pose at rest, a heavy load) may still be commanded whatever keeps its forces
+            # within ``margin`` of where they are (bringing the load in), instead of being held there
+            shrink = np.sqrt(gain / (2.0 - gain))  # the observer's steady state under white noise
+            robust = self.margin + self.confidence * _share_sigma(sigma, K, beta, weight, shrink)
+            present = (K * (X[:, :N_SUPPORTS] + beta[:, None] * X[:, N_Q : N_Q + N_SUPPORTS])).min(axis=1)
+            self.margins = np.maximum(self.margin, np.minimum(robust, present / (0.25 * weight) - self.margin))
         self.model.U[:] = u
         self.model.UD[:] = ud
 
+    def _calibrate(self, d, u) -> None:
+        """The bearing estimate of the cranes whose ``calibration`` readings at rest are complete this
+        period, from the mean of their tilt readings (one reading's noise shrinks by the root of their
+        number); the readings of the others still at rest summed."""
+        counting = self._readings < self.calibration
+        self._tilt += np.where(counting, d["xi4"], 0.0)
+        self._readings += counting
+        for i in np.flatnonzero(counting & (self._readings == self.calibration)):
+            P = self.model.P[i]
+            tilt = float(self._tilt[i] / self.calibration)
+            c_L = bearing_rigidity_at_rest(P.copy(), u[i], tilt, float(self.c_L[i]), 3)
+            P[eq.P_BL] *= math.sqrt(c_L / self.c_L[i])
+            P[eq.P_CL] = self.c_L[i] = c_L
+
+    def calibrating(self) -> np.ndarray:
+        """(n,) the cranes the filter holds at rest this period to average their readings
+        (``calibration``)."""
+        if self.calibration == 1 or self.variant != "deployable":
+            return np.zeros(self.n, np.bool_)
+        return self._readings < self.calibration
+
+    def _fused(self, d, x, K, frac, beta, weight) -> tuple[np.ndarray, np.ndarray]:
+        """(x (k, N_X), its std (k, N_X)): the measured state with each loaded support's compression
+        the inverse-variance mean of the deflection's reading (xi_i / frac_i) and the support force's
+        (F_i / k_i - beta d_i'), under the sensor noise the filter is built for; the model's support
+        stiffness ``K`` (k, 4), ground fractions ``frac`` (k, 4), damping time constant ``beta`` (k,) and
+        weights ``weight`` (k,) [N]."""
+        sn = self.sensor_noise
+        x = x.copy()
+        sigma = np.empty_like(x)
+        s_xi = sn["xi"] / frac
+        sigma[:, :N_SUPPORTS] = s_xi
+        sigma[:, N_SUPPORTS] = sn["xi4"][0]
+        sigma[:, N_Q : N_Q + N_SUPPORTS] = sn["xi_rate"] / frac
+        sigma[:, N_Q + N_SUPPORTS] = sn["xi4_rate"][0]
+        quarter = (weight / 4.0)[:, None]
+        force = d["support_force_share"] * quarter
+        loaded = (force > 0.02 * quarter) & (x[:, :N_SUPPORTS] > 0.0)
+        s_force = np.sqrt((sn["support_force_share"] * quarter / K) ** 2
+                          + (beta[:, None] * sigma[:, N_Q : N_Q + N_SUPPORTS]) ** 2)
+        d_force = force / K - beta[:, None] * x[:, N_Q : N_Q + N_SUPPORTS]
+        v_xi, v_force = s_xi**2, s_force**2
+        total = v_xi + v_force
+        with np.errstate(divide="ignore", invalid="ignore"):
+            w = np.where(loaded & (total > 0.0), v_force / np.where(total > 0.0, total, 1.0), 1.0)
+        x[:, :N_SUPPORTS] = w * x[:, :N_SUPPORTS] + (1.0 - w) * d_force
+        sigma[:, :N_SUPPORTS] = np.sqrt(w * w * v_xi + (1.0 - w) ** 2 * v_force)
+        return x, sigma
+
     # --- the filter ---------------------------------------------------------------------------------
-    def _certify(self, S: np.ndarray, A: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    def _certify(self, S: np.ndarray, A: np.ndarray, margins: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """((k,) certified, (k,) the deceleration of the back-up that certified it) for k cranes' rows
-        ``S`` and commands ``A`` (all the filter's cranes, or a subset's rows: ``S[rows]``, ``A[rows]``):
-        the back-ups in turn, each for the cranes the ones before it did not certify."""
+        ``S``, commands ``A`` and margins (all the filter's cranes, or a subset's rows: ``S[rows]``,
+        ``A[rows]``, ``margins[rows]``): the back-ups in turn, each for the cranes the ones before it did
+        not certify."""
         setup = self.setup
         k = S.shape[0]
         ok = np.zeros(k, np.bool_)
@@ -422,7 +613,8 @@ class SafetyFilter:
         todo = np.arange(k)
         for d in self.backups:
             certify(S[todo] if todo.size < k else S, A[todo] if todo.size < k else A, np.full(todo.size, d),
-                    setup.cfg, setup.cap, setup.chart_array, self.horizon, self.settle, self.margin,
+                    setup.cfg, setup.cap, setup.chart_array, self.horizon, self.settle,
+                    margins[todo] if todo.size < k else margins,
                     setup.observation_size, self._ok, self._share, self._periods)
             good = self._ok[: todo.size]
             ok[todo[good]] = True
@@ -436,9 +628,10 @@ class SafetyFilter:
         """The commands (n, 4) tried in turn for refused ``proposed`` ones (n, 4) of cranes whose drives
         run at ``rates`` (n, 4) [rad/s, m/s], before the back-up: with ``bring_in``
         the proposed command with the boom raising at its rate limit, then the current rates held
-        with the boom raising; then the current rates held (the rates as commands: the joystick law's
-        inverse); then, for each of the ``graded`` fractions g, g times the current rates (with the boom
-        raising first, with ``bring_in``)."""
+        with the boom raising (and, with ``retract``, with the telescope retracting instead); then the
+        current rates held (the rates as commands: the joystick law's inverse); then, for each of the
+        ``graded`` fractions g, g times the current rates (with the boom raising first, with
+        ``bring_in``)."""
         limits = self.setup.config.limits
         fraction = np.asarray(rates) / limits.rates
         hold = limits.command_for(fraction)
@@ -446,6 +639,8 @@ class SafetyFilter:
         if self.bring_in:
             for base in (proposed, hold):
                 out.append(_boom_up(base))
+        if self.bring_in and self.retract:
+            out.append(_retracting(hold))
         out.append(hold)
         for g in self.graded:
             slower = limits.command_for(g * fraction)
@@ -467,7 +662,9 @@ class SafetyFilter:
         else:
             self._update_model(obs)
             S = self.model.S
-        ok, decel = self._certify(S, a)
+        ok, decel = self._certify(S, a, self.margins)
+        if self.calibration > 1:
+            ok &= ~self.calibrating()
         applied = a.copy()
         backup = np.where(ok, decel, self.backup)
         if not ok.all():
@@ -477,8 +674,13 @@ class SafetyFilter:
             fallback = np.empty((todo.size, C.N_DRIVES))
             backup_commands(S[todo], self.setup.cfg, self.backup[todo], fallback)
             applied[todo] = fallback
+            hold = self.calibrating()[todo]
+            backup[todo[hold]] = self.backups[0]
+            todo = todo[~hold]  # held at rest: the back-up's command
             for candidate in self.recoveries(a, S[:, C.S_UD : C.S_UD + C.N_DRIVES]):
-                good, d = self._certify(S[todo], candidate[todo])
+                if todo.size == 0:
+                    break
+                good, d = self._certify(S[todo], candidate[todo], self.margins[todo])
                 applied[todo[good]] = candidate[todo[good]]
                 backup[todo[good]] = d[good]
                 todo = todo[~good]
@@ -526,7 +728,7 @@ def filter_arguments(spec) -> dict[str, Any]:
         return {"variant": spec}
     if isinstance(spec, dict):
         allowed = ("variant", "margin", "settle", "horizon", "estimate_time", "observer_gain", "bring_in", "backups",
-                   "graded", "intervention_cost")
+                   "graded", "sensor_noise", "gate", "confidence", "calibration", "retract", "intervention_cost")
         unknown = sorted(set(map(str, spec)) - set(allowed))
         if unknown:
             raise ValueError(f"safety_filter: unknown argument(s) {unknown}; allowed: {', '.join(allowed)}")
