@@ -448,6 +448,23 @@ def lower_bound_time(env, observation) -> float | np.ndarray:
     return float(out[0]) if obs.ndim == 1 else out
 
 
+class HoldStill:
+    """Every drive held at rest (the zero command) for the whole episode: not a controller but the
+    reference for what a disturbance does to a crane that does nothing (the soil yielding under a pad
+    lifts supports of a crane at rest too). It never reaches a goal away from its start. Not one of
+    :data:`BASELINES` (it finishes no task); ``--policy hold`` of evaluate.py and the tools."""
+
+    name = "hold"
+
+    def __init__(self, env):
+        self.env = env
+
+    def predict(self, observation, state=None, episode_start=None, deterministic: bool = True):
+        obs = np.asarray(observation, dtype=np.float32)
+        shape = (4,) if obs.ndim == 1 else (obs.reshape(-1, obs.shape[-1]).shape[0], 4)
+        return np.zeros(shape, dtype=np.float32), state
+
+
 class _Baselines(dict):
     """name -> constructor taking the env; a former name (:data:`FORMER_NAMES`) finds its baseline
     too, but iteration, ``keys()`` and reports give only the one name of each."""

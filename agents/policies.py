@@ -213,6 +213,17 @@ def run_spec(spec: str, run_dir: Path, which: str, env_id: str) -> PolicySpec:
     return PolicySpec(name=run_dir.name or str(run_dir), kind="run", source=source, make=make, details=details)
 
 
+#: the reference policy that holds every drive at rest (agents.baselines.HoldStill)
+HOLD = "hold"
+
+
+def hold_spec() -> PolicySpec:
+    from .baselines import HoldStill
+
+    return PolicySpec(name=HOLD, kind="baseline", source="reference agents.baselines.HoldStill (every drive held "
+                      "at rest: what the disturbances alone do)", make=HoldStill, baseline=HOLD)
+
+
 #: the suffix of a policy run inside the safety filter (``--policy feedback+filter``)
 FILTERED = "+filter"
 
@@ -232,6 +243,8 @@ def resolve_policies(specs: list[str], which: str, env_id: str) -> list[PolicySp
                             f"give {spec} without {FILTERED}")
         if spec in BASELINES:
             p = baseline_spec(spec)
+        elif spec == HOLD:
+            p = hold_spec()
         elif spec in ORACLES:
             p = oracle_spec(spec)
         elif spec == FREE_ORACLE:
@@ -245,7 +258,7 @@ def resolve_policies(specs: list[str], which: str, env_id: str) -> list[PolicySp
             p = run_spec(spec, Path(folder), own, env_id)
             p.name = f"{Path(folder).name or folder}@{own}"
         else:
-            raise UserError(f"unknown policy {spec!r}: not a baseline ({', '.join(BASELINES)}), an oracle "
+            raise UserError(f"unknown policy {spec!r}: not a baseline ({', '.join(BASELINES)}), {HOLD}, an oracle "
                             f"({', '.join([*ORACLES, FREE_ORACLE])}) nor a train.py or rl_zoo3 run folder "
                             f"(any of them but the oracles may end in {FILTERED})")
         if filtered:

@@ -186,3 +186,23 @@ def test_one_evaluation_loop_runs_baselines_and_sb3_models():
     model = PPO("MlpPolicy", env, n_steps=16, batch_size=16, seed=0, device="cpu")
     rec = run_episode(env, model, seed=0)
     assert rec.time == pytest.approx(3.0) and not rec.success
+
+
+def test_the_hold_reference_keeps_every_drive_at_rest_and_a_yielding_pad_still_lifts_supports():
+    """``--policy hold`` (not a baseline: it finishes no task) commands zero, one crane or a batch; on
+    soil that yields under a pad it shows what the disturbance does to a crane that does nothing."""
+    from agents.policies import resolve_policies
+
+    (spec,) = resolve_policies(["hold"], "final", "TruckCrane/SlewSafe-v0")
+    assert spec.name == "hold" and "hold" not in BASELINES
+    yielding = {"fraction": (0.2, 0.2), "onset": (1.0, 1.0), "duration": (0.5, 0.5)}
+    env = gym.make("TruckCrane/SlewSafe-v0", soil_yield=yielding, time_limit=8.0)
+    policy = spec.make(env)
+    batch, _ = policy.predict(np.zeros((3, env.observation_space.shape[0]), np.float32))
+    assert batch.shape == (3, 4) and not batch.any()
+    lifted = 0
+    for seed in range(6):
+        rec = run_episode(env, policy, seed=seed)
+        assert not rec.success
+        lifted += rec.cost > 0
+    assert lifted >= 1
