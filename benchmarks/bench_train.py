@@ -62,31 +62,39 @@ def parse_args(argv=None):
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--config", metavar="YML", help="an RL Zoo hyperparameter file with an entry for --env "
                    "(default: agents/hyperparams/ppo.yml)")
+    p.add_argument("--warm-start", metavar="RUN", help="a train.py run folder of this config: its cloned policy "
+                   "(RUN/pretrained: weights and VecNormalize statistics) drives the cranes, as after the cloning "
+                   "of a training run, instead of a fresh policy's near-zero commands")
     _results.add_out_argument(p, "bench_train")
     a = p.parse_args(argv)
+    if a.warm_start is not None and not (Path(a.warm_start) / "pretrained" / "model.zip").is_file():
+        p.error(f"--warm-start {a.warm_start}: no pretrained/model.zip in it (a train.py run whose config clones)")
     if a.rollouts < 1 or a.repeats < 1 or a.threads < 1:
         p.error("--rollouts, --repeats and --threads must be >= 1")
     if a.config is not None and not Path(a.config).is_file():
         p.error(f"--config {a.config}: no such file")
     if a.out == str(_results.default_path("bench_train")):  # --out without a path: this config's file
-        a.out = str(_results.default_path(benchmark_name(a.config)))
+        a.out = str(_results.default_path(benchmark_name(a.config, a.warm_start)))
     _results.check_out(p, a.out)
     return a
 
 
-def benchmark_name(config: str | None) -> str:
+def benchmark_name(config: str | None, warm_start: str | None = None) -> str:
     """``bench_train`` for the default config, ``bench_train_<algo>`` for a ``--config`` file
     ``<algo>.yml`` in ``agents/hyperparams/``, ``bench_train_<algo>_<folder>`` for one in a folder
-    of variants (``agents/hyperparams/filtered/ppo.yml``: ``bench_train_ppo_filtered``)."""
+    of variants (``agents/hyperparams/filtered/ppo.yml``: ``bench_train_ppo_filtered``); ``_warm``
+    after it with ``--warm-start``."""
+    warm = "_warm" if warm_start is not None else ""
     if config is None:
-        return "bench_train"
+        return "bench_train" + warm
     path = Path(config)
     if path.resolve().parent == HYPERPARAMS_DIR.resolve():
-        return f"bench_train_{path.stem}"
-    return f"bench_train_{path.stem}_{path.parent.name}"
+        return f"bench_train_{path.stem}{warm}"
+    return f"bench_train_{path.stem}_{path.parent.name}{warm}"
 
 
-def measure(env_id: str, rollouts: int, threads: int, seed: int, repeats: int = 1, config: str | None = None) -> dict:
+def measure(env_id: str, rollouts: int, threads: int, seed: int, repeats: int = 1, config: str | None = None,
+            warm_start: str | None = None) -> dict:
     import gymnasium as gym
     import torch
     from stable_baselines3.common.callbacks import BaseCallback
@@ -135,11 +143,21 @@ def measure(env_id: str, rollouts: int, threads: int, seed: int, repeats: int = 
     per_rollout = n_steps * cfg.n_envs
     cls = runs.algo_class(cfg.algo)
 
-    def model_on(base):
+    def model_on(base, warm=None):
         timed = TimedVecEnv(base)
         venv = runs.wrap_normalize(timed, cfg, training=True)
         model = cls(cfg.policy, venv, seed=cfg.seed, device="cpu", policy_kwargs=runs.policy_kwargs(cfg),
                     verbose=0, **runs.algo_kwargs(cfg))
+        if warm is not None:  # the run's clone drives the cranes, as after a training run's cloning
+            import pickle
+
+            clone = cls.load(Path(warm) / "pretrained" / "model.zip", device="cpu")
+            model.policy.load_state_dict(clone.policy.state_dict())
+            stats = Path(warm) / "pretrained" / "vecnormalize.pkl"
+            if stats.is_file() and hasattr(venv, "obs_rms"):
+                with open(stats, "rb") as f:
+                    saved = pickle.load(f)
+                venv.obs_rms, venv.ret_rms = saved.obs_rms, saved.ret_rms
         model.learn(total_timesteps=per_rollout)  # warm-up: one rollout and one update
         return model, timed, venv
 
@@ -151,7 +169,7 @@ def measure(env_id: str, rollouts: int, threads: int, seed: int, repeats: int = 
         wall = time.perf_counter() - t0
         return {"wall": wall, "rollout": timer.seconds, "env": timed.seconds, "steps": timed.steps}
 
-    crane = model_on(runs.make_vec_env(cfg, cfg.n_envs, cfg.seed))
+    crane = model_on(runs.make_vec_env(cfg, cfg.n_envs, cfg.seed), warm_start)
     pendulums = DummyVecEnv([lambda: gym.make("Pendulum-v1") for _ in range(cfg.n_envs)])
     pendulums.seed(cfg.seed)
     anchor = model_on(VecMonitor(pendulums))
@@ -195,6 +213,7 @@ def measure(env_id: str, rollouts: int, threads: int, seed: int, repeats: int = 
         "config": cfg.hyperparams_source,
         "env_id": env_id,
         "env_kwargs": {k: repr(v) for k, v in cfg.env_kwargs.items()},
+        "warm_start": None if warm_start is None else str(warm_start),
     })
     return out
 
@@ -236,8 +255,9 @@ def to_record(out: dict) -> tuple[dict, dict, dict]:
 
 def main(argv=None) -> int:
     args = parse_args(argv)
-    run = _results.Run(benchmark_name(args.config), sys.argv[1:] if argv is None else argv, script="bench_train")
-    out = measure(args.env, args.rollouts, args.threads, args.seed, args.repeats, args.config)
+    run = _results.Run(benchmark_name(args.config, args.warm_start), sys.argv[1:] if argv is None else argv,
+                       script="bench_train")
+    out = measure(args.env, args.rollouts, args.threads, args.seed, args.repeats, args.config, args.warm_start)
     if args.out is not None:
         _results.append(args.out, run.record(*to_record(out), details=out))
     if args.json:

@@ -194,6 +194,10 @@ def test_a_config_variant_of_bench_train_is_its_own_benchmark_and_names_the_scri
     assert bench_train.benchmark_name(None) == "bench_train"
     assert bench_train.benchmark_name("agents/hyperparams/sac.yml") == "bench_train_sac"
     assert bench_train.benchmark_name("agents/hyperparams/filtered/ppo.yml") == "bench_train_ppo_filtered"
+    warm = bench_train.benchmark_name("agents/hyperparams/filtered/ppo.yml", "runs/x")
+    assert warm == "bench_train_ppo_filtered_warm"
+    with pytest.raises(SystemExit):  # a warm start needs a run that cloned: one line on stderr, status 2
+        bench_train.parse_args(["--warm-start", str(ROOT / "no_such_run")])
     config = str(ROOT / "agents" / "hyperparams" / "filtered" / "ppo.yml")
     argv = ["--env", "TruckCrane/SlewSafe-v0", "--config", config]
     run = _results.Run("bench_train_ppo_filtered", argv, script="bench_train")
