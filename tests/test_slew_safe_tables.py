@@ -58,3 +58,35 @@ def test_a_folder_without_an_evaluation_is_refused(tmp_path, capsys):
     assert T.main([str(tmp_path)]) == 2
     assert "no evaluation report" in capsys.readouterr().err
     assert T.main([str(tmp_path / "missing")]) == 2
+
+
+def _shifted(folder: Path, clean: dict[str, list[float]], hold_lift: float | None = None) -> None:
+    """``folder/shifted_filter/ood.json`` with a learner's seeds' clean success per condition, and
+    ``folder/shifted/ood.json`` with the hold reference's lift rate on the last condition."""
+    rows = [{"label": c, "policy": f"ppo_robust_s{i}", "metrics": _metrics(v, 20.0)}
+            for c, vs in clean.items() for i, v in enumerate(vs)]
+    rows.append({"label": "x", "policy": "lmi", "metrics": _metrics(1.0, 20.0)})  # not a learner: not drawn
+    (folder / "shifted_filter").mkdir(parents=True)
+    (folder / "shifted_filter" / "ood.json").write_text(json.dumps({"rows": rows}))
+    if hold_lift is not None:
+        (folder / "shifted").mkdir()
+        hold = {**_metrics(0.0, None), "lift_rate": hold_lift}
+        (folder / "shifted" / "ood.json").write_text(json.dumps({"rows": [{"label": "b", "policy": "hold",
+                                                                           "metrics": hold}]}))
+
+
+def test_the_shifted_rows_of_two_filters_are_drawn_side_by_side_with_the_hold_reference(tmp_path):
+    mine, other = tmp_path / "robust", tmp_path / "soft"
+    _shifted(mine, {"a": [0.99, 1.0], "b": [0.7, 0.6]}, hold_lift=0.2)
+    _shifted(other, {"a": [0.98], "b": [0.5]})
+    assert T._learned_by_condition(T._load(mine / "shifted_filter" / "ood.json")) == {"a": [0.99, 1.0],
+                                                                                       "b": [0.7, 0.6]}
+    out = T.shifted_figure(mine, "noise-aware filter", [(other, "soft filter")])
+    assert out == mine / "shifted_compare.png" and out.stat().st_size > 0
+    assert T.shifted_figure(tmp_path, "x", []) is None  # no filtered table: nothing to draw
+    import pytest
+
+    with pytest.raises(SystemExit, match="compare"):
+        T.shifted_figure(mine, "x", [(tmp_path / "missing", "y")])
+    with pytest.raises(SystemExit):  # DIR=LABEL, with DIR a folder
+        T.main([str(mine), "--compare", str(other)])

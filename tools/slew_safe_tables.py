@@ -9,7 +9,8 @@ with the deployable safety filter), ``DIR/shifted`` and ``DIR/shifted_filter`` (
 --conditions slew-safe) and the training runs ``DIR/<name>_s<seed>`` (their ``safety_totals.json``,
 ``train_summary.json``, ``eval/evaluations.npz``), and writes ``DIR/tables.md`` (the tables of
 docs/training.md), ``DIR/tables.json`` (the numbers, with the host, the date and the commands that
-made them), ``DIR/speed_safety.png`` and ``DIR/learning_curves.png``.
+made them), ``DIR/speed_safety.png``, ``DIR/learning_curves.png`` and ``DIR/shifted_compare.png`` (the learned
+rate policy's shifted rows, beside those of other results folders with ``--compare DIR=LABEL``).
 
 Rows of a learner are its training seeds' mean with the range (min-max) beside it; the time ratios
 are per episode to the free-form oracle of the same episode (``oracle_free_ratio_mean``), averaged;
@@ -21,6 +22,7 @@ from __future__ import annotations
 import json
 import re
 import sys
+import textwrap
 import time
 from pathlib import Path
 
@@ -37,7 +39,8 @@ COLUMNS = (("clean success", "clean_success_rate", "pct"), ("success", "success_
 LEARNERS = {"sac": "learned manoeuvre choice (SAC, manoeuvre level)",
             "ppo_filtered": "learned rate policy (PPO, step level, filter in training)",
             "ppo_lagrangian": "learned rate policy (PPO-Lagrangian, step level, no filter in training)",
-            "ppo_soft": "learned rate policy (PPO, step level, soft filter in training)"}
+            "ppo_soft": "learned rate policy (PPO, step level, soft filter in training)",
+            "ppo_robust": "learned rate policy (PPO, step level, noise-aware filter in training)"}
 
 
 def _fmt(v, kind: str) -> str:
@@ -178,6 +181,69 @@ def figures(d: Path, plain: dict, filtered: dict | None, filter_label: str = "fi
     plt.close(fig)
 
 
+def _learned_by_condition(ood: dict) -> dict[str, list[float]]:
+    """condition label -> the learned rate policy's clean success of each seed (the first learner of
+    the shifted table)."""
+    out: dict[str, list[float]] = {}
+    for r in ood["rows"]:
+        base = re.sub(r"_s\d+$", "", r["policy"])
+        if base in LEARNERS and r["metrics"].get("clean_success_rate") is not None:
+            out.setdefault(r["label"], []).append(r["metrics"]["clean_success_rate"])
+    return out
+
+
+def shifted_figure(d: Path, label: str, others: list[tuple[Path, str]]) -> Path | None:
+    """``d/shifted_compare.png``: per shifted condition the learned rate policy's clean success inside
+    the filter of ``d`` and of each other results folder (mean of the seeds, their range as the bar's
+    whisker), and, where ``d/shifted`` has the ``hold`` reference, the share of cranes held at rest
+    that lift a support (what the condition alone does). None where ``d`` has no filtered table."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    import numpy as np
+
+    mine = _load(d / "shifted_filter" / "ood.json")
+    if mine is None:
+        return None
+    series = [(label, _learned_by_condition(mine))]
+    for other, other_label in others:
+        ood = _load(other / "shifted_filter" / "ood.json")
+        if ood is None:
+            raise SystemExit(f"slew_safe_tables.py: --compare {other}: no shifted_filter/ood.json in it")
+        series.append((other_label, _learned_by_condition(ood)))
+    conditions = list(series[0][1])
+    hold = {}
+    plain = _load(d / "shifted" / "ood.json")
+    for r in (plain or {}).get("rows", []):
+        if r["policy"] == "hold":
+            hold[r["label"]] = r["metrics"].get("lift_rate")
+    fig, ax = plt.subplots(figsize=(10.5, 4.8), layout="constrained")
+    x = np.arange(len(conditions))
+    width = 0.8 / len(series)
+    for i, (name, by) in enumerate(series):
+        values = [100 * np.array(by.get(c, [np.nan])) for c in conditions]
+        mean = np.array([v.mean() for v in values])
+        err = np.array([[m - v.min() for m, v in zip(mean, values, strict=True)],
+                        [v.max() - m for m, v in zip(mean, values, strict=True)]])
+        ax.bar(x + (i - (len(series) - 1) / 2) * width, mean, width, yerr=err, capsize=3,
+               label=f"learned rate policy + {name}")
+    if hold:
+        ax.scatter(x, [100 * hold.get(c, np.nan) for c in conditions], marker="v", color="k", zorder=3,
+                   label="drives held at rest, no filter: any lift")
+    ax.axhline(98, color="0.5", lw=0.8, ls="--")
+    ax.set_xticks(x, [textwrap.fill(c, 22) for c in conditions], fontsize=7)
+    ax.set_ylabel("clean success [%] (markers: any lift [%])")
+    ax.set_ylim(0, 105)
+    ax.set_title("SlewSafe-v0, 100 test episodes per condition, 3 training seeds (whiskers: their range)")
+    ax.legend(fontsize=7, loc="lower left")
+    ax.grid(True, axis="y", color="0.9")
+    out = d / "shifted_compare.png"
+    fig.savefig(out, dpi=110)
+    plt.close(fig)
+    return out
+
+
 def main(argv=None) -> int:
     import argparse
 
@@ -186,7 +252,16 @@ def main(argv=None) -> int:
     p.add_argument("--filter-label", default="deployable filter",
                    help="what the filtered report's rows are inside (default: %(default)s)")
     p.add_argument("--made-by", default="make slew-safe", help="the command named under the tables")
+    p.add_argument("--compare", action="append", default=[], metavar="DIR=LABEL",
+                   help="another results folder whose learned rate policy's shifted rows go beside this one's in "
+                        "DIR/shifted_compare.png, inside its filter LABEL (repeatable)")
     args = p.parse_args(sys.argv[1:] if argv is None else argv)
+    others = []
+    for item in args.compare:
+        folder, sep, label = item.partition("=")
+        if not sep or not label or not Path(folder).is_dir():
+            p.error(f"--compare {item!r}: give DIR=LABEL with DIR a results folder")
+        others.append((Path(folder), label))
     d = Path(args.dir)
     if not d.is_dir():
         print(f"slew_safe_tables.py: {d}: no such folder (the folder make slew-safe writes)", file=sys.stderr)
@@ -222,6 +297,7 @@ def main(argv=None) -> int:
                                                "filter": (filt or {}).get("metrics")}, indent=1) + "\n",
                                    encoding="utf-8")
     figures(d, plain["metrics"], (filt or {}).get("metrics"), args.filter_label)
+    shifted_figure(d, args.filter_label, others)
     print("\n".join(md))
     return 0
 
