@@ -235,8 +235,9 @@ def to_record(out: dict) -> tuple[dict, dict, dict]:
     S = _results.summary
     t = {k.removesuffix("_trials"): v for k, v in out.items() if k.endswith("_trials")}
     n = out["n_envs"]
+    warm = ", a run's clone driving them" if out.get("warm_start") else ""
     figures = {
-        "env_steps_per_s": S(t["env_steps_per_s"], f"PPO training, {_what(out)} ({n} cranes), environment "
+        "env_steps_per_s": S(t["env_steps_per_s"], f"PPO training, {_what(out)} ({n} cranes{warm}), environment "
                              "steps per second end to end", "1/s"),
         "rollout_env_steps_per_s": S(t["rollout_env_steps_per_s"], "the same over the rollouts only "
                                      "(environment and policy)", "1/s"),
