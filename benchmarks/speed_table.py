@@ -224,7 +224,10 @@ def summary_line(sessions: dict[str, list[dict]], page_link: str | None = "bench
 
 
 def readme_block(sessions: dict[str, list[dict]]) -> str:
-    return f"{table(sessions)}\n\n{summary_line(sessions, dates=False)}"
+    """The README's table and the line below it, of the benchmarks its rows quote (others, measured by
+    hand such as ``bench_train.py --warm-start``, are on the results page only)."""
+    quoted = {bench for bench, _, _ in README_ROWS}
+    return f"{table(sessions)}\n\n{summary_line({k: v for k, v in sessions.items() if k in quoted}, dates=False)}"
 
 
 def _entry_rows(entries: dict) -> list[str]:
@@ -244,7 +247,7 @@ def page(sessions: dict[str, list[dict]]) -> str:
            "each run's median of the per-repeat ratios of a figure to the anchor timed beside it in the same "
            "process. How to read them: [`benchmarks/README.md`](../README.md).", "",
            table(sessions), "", summary_line(sessions, page_link=None)]
-    for name in BENCHMARKS:
+    for name in (*BENCHMARKS, *sorted(set(sessions) - set(BENCHMARKS))):  # then those measured by hand
         records = sessions.get(name)
         out += ["", f"## {name}", ""]
         if not records:
