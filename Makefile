@@ -10,7 +10,7 @@ TORCH  := torch==2.13.0
 
 .PHONY: venv test demo lint bench paper render-png slew-safe slew-safe-train slew-safe-eval slew-safe-eval-plain \
 	slew-safe-eval-filter slew-safe-shifted slew-safe-shifted-filter slew-safe-soft slew-safe-soft-train \
-	slew-safe-soft-eval clean
+	slew-safe-soft-eval slew-safe-robust slew-safe-robust-train slew-safe-robust-eval clean
 
 venv: $(STAMP)
 
@@ -133,6 +133,42 @@ slew-safe-soft-eval: venv
 	$(PY) tools/ood_table.py --conditions slew-safe $(SOFT_RATE) --policy lmi --episodes 100 --seed 1000 \
 	    --env-kwargs $(SOFT_FILTER) --out $(SLEW_SAFE_SOFT)/shifted_filter
 	$(PY) tools/slew_safe_tables.py $(SLEW_SAFE_SOFT) --filter-label "soft filter" --made-by "make slew-safe-soft"
+
+# the noise-aware filter (docs/training.md, "Sensor noise"): the soft filter told its sensors' noise
+# (std 0.05 on the stability readings), so that it fuses the deflection and force readings, estimates the
+# ground by a ratio of running means, holds the crane at rest for a second to average its bearing
+# estimate, corrects its model by a tenth of the innovation unless an innovation test fails, widens the
+# margin by the estimate's uncertainty, and may bring the load in by retracting the telescope; the soft
+# recipe (agents/hyperparams/soft/ppo.yml) trained inside it (ROBUST_FILTER replaces the config's
+# filter), evaluated as slew-safe-soft, with the drives held at rest (hold) under the shifted conditions
+# as the reference of what they do to a crane that does nothing (results/slew_safe_robust/tables.md)
+SLEW_SAFE_ROBUST := results/slew_safe_robust
+SENSORS := dict(xi=0.05, xi4=0.05, xi_rate=0.05, xi4_rate=0.05, support_force_share=0.05)
+ROBUST_FILTER_SPEC := dict(variant='deployable', margin=0.02, backups=(1.0, 0.5, 0.25), graded=(0.75, 0.5, 0.25), \
+    sensor_noise=$(SENSORS), observer_gain=0.1, calibration=1.0, retract=True)
+ROBUST_FILTER := "safety_filter:$(ROBUST_FILTER_SPEC)"
+ROBUST_RATE = $(foreach s,$(SEEDS),--policy $(SLEW_SAFE_ROBUST)/ppo_robust_s$(s))
+
+slew-safe-robust: slew-safe-robust-train
+	$(MAKE) slew-safe-robust-eval
+
+slew-safe-robust-train: venv
+	for s in $(SEEDS); do $(PY) train.py --env TruckCrane/SlewSafe-v0 --algo ppo --seed $$s \
+	    --config agents/hyperparams/soft/ppo.yml --env-kwargs $(ROBUST_FILTER) $(FILTERED_SCHEDULE) \
+	    --out $(SLEW_SAFE_ROBUST)/ppo_robust_s$$s || exit 1; done
+
+slew-safe-robust-eval: venv
+	$(PY) evaluate.py --env TruckCrane/SlewSafe-v0 $(ROBUST_RATE) --policy lmi --policy lmi+filter --policy oracle-free \
+	    --filter "$(FILTER_SPEC)" --episodes 100 --seed 1000 --out $(SLEW_SAFE_ROBUST)/eval
+	$(PY) evaluate.py --env TruckCrane/SlewSafe-v0 $(ROBUST_RATE) --policy lmi --policy bring-in --episodes 100 \
+	    --seed 1000 --env-kwargs $(ROBUST_FILTER) --out $(SLEW_SAFE_ROBUST)/eval_filter
+	$(PY) tools/ood_table.py --conditions slew-safe --policy hold --episodes 100 --seed 1000 \
+	    --out $(SLEW_SAFE_ROBUST)/shifted
+	$(PY) tools/ood_table.py --conditions slew-safe $(ROBUST_RATE) --policy lmi --episodes 100 \
+	    --seed 1000 --env-kwargs $(ROBUST_FILTER) --out $(SLEW_SAFE_ROBUST)/shifted_filter
+	$(PY) tools/slew_safe_tables.py $(SLEW_SAFE_ROBUST) --filter-label "noise-aware filter" \
+	    --made-by "make slew-safe-robust" \
+	    $(if $(wildcard $(SLEW_SAFE_SOFT)/shifted_filter/ood.json),--compare "$(SLEW_SAFE_SOFT)=soft filter")
 
 paper: venv
 	$(PY) -m crane_env.paper --out results/paper
