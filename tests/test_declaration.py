@@ -1,6 +1,7 @@
 """crane_env.physics.declaration: a model declared once, its equations derived by sympy's Kane's
 method and generated as a numba kernel; checked on the spherical pendulum (the load on its rope)
-against its equations derived by hand, its small-swing period and its energy."""
+against its equations derived by hand, its small-swing period and its energy, and on the rope below
+a slewing arm against the conical pendulum of a steady slew."""
 
 from __future__ import annotations
 
@@ -13,7 +14,12 @@ from hypothesis import strategies as st
 
 pytest.importorskip("sympy")
 
-from crane_env.physics.declaration import compile_source, generate, spherical_pendulum  # noqa: E402
+from crane_env.physics.declaration import (  # noqa: E402
+    compile_source,
+    generate,
+    slewing_pendulum,
+    spherical_pendulum,
+)
 
 DECLARED = spherical_pendulum()
 SOURCE = generate(DECLARED)
@@ -32,9 +38,12 @@ def by_hand(q, qd, p):
     return M, f
 
 
+NONE = np.zeros(0)  # the spherical pendulum has no prescribed operation
+
+
 def kernel(q, qd, p):
     M, f = np.empty((2, 2)), np.empty(2)
-    KERNEL(np.asarray(q, float), np.asarray(qd, float), np.asarray(p, float), M, f)
+    KERNEL(np.asarray(q, float), np.asarray(qd, float), NONE, NONE, NONE, np.asarray(p, float), M, f)
     return M, f
 
 
@@ -102,4 +111,54 @@ def test_without_damping_the_energy_is_conserved_and_damping_dissipates_it():
 
 def test_the_generated_source_is_the_same_text_each_time_and_names_its_model():
     assert generate(spherical_pendulum()) == SOURCE
-    assert SOURCE.startswith("def kernel(q, qd, p, M, f):") and "spherical pendulum" in SOURCE
+    assert SOURCE.startswith("def kernel(q, qd, u, ud, udd, p, M, f):") and "spherical pendulum" in SOURCE
+
+
+SLEWING = compile_source(generate(slewing_pendulum()))
+
+
+@pytest.mark.parametrize(("omega", "R", "L"), [(0.15, 10.0, 8.0), (0.3, 6.0, 3.0), (-0.2, 15.0, 20.0)])
+def test_in_a_steady_slew_the_load_settles_at_the_conical_pendulum_angle(omega, R, L):
+    """The arm slewing at a constant rate from rest: with damping the swing settles outward at the
+    angle phi of tan phi = omega^2 r / g, r = R + L sin phi the load's radius (the conical pendulum),
+    with no swing along the slew."""
+    m, g = 1000.0, 9.81
+    c = 2 * 0.3 * m * L * L * math.sqrt(g / L)  # 30 % of critical damping on the small swing
+    p = np.array([m, L, R, g, c])
+    ud, udd = np.array([omega]), np.zeros(1)
+    M, f = np.empty((2, 2)), np.empty(2)
+
+    def deriv(t, x):
+        SLEWING(x[:2], x[2:], np.array([omega * t]), ud, udd, p, M, f)
+        return np.r_[x[2:], np.linalg.solve(M, f)]
+
+    x, dt = np.zeros(4), 0.01
+    for k in range(int(90.0 / dt)):
+        t = k * dt
+        k1 = deriv(t, x)
+        k2 = deriv(t + dt / 2, x + dt / 2 * k1)
+        k3 = deriv(t + dt / 2, x + dt / 2 * k2)
+        k4 = deriv(t + dt, x + dt * k3)
+        x = x + dt / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+    alpha, beta = x[:2]
+    phi = -beta  # outward
+    assert abs(alpha) < 1e-6 and np.abs(x[2:]).max() < 1e-6
+    assert phi > 0 and math.tan(phi) == pytest.approx(omega**2 * (R + L * math.sin(phi)) / g, rel=1e-5)
+    assert math.tan(phi) == pytest.approx(omega**2 * R / g, rel=0.25)  # to first order: the tip's radius
+
+
+def test_a_declaration_that_moves_with_an_undeclared_function_is_refused_in_one_line():
+    from crane_env.physics.declaration import Declaration, Parts
+
+    def build(sm, q, qd, u, p):
+        N = sm.ReferenceFrame("N")
+        O = sm.Point("O")
+        O.set_vel(N, 0)
+        drift = sm.dynamicsymbols("drift")  # neither a coordinate nor a prescribed operation
+        load = O.locatenew("load", q["x"] * N.x + drift * N.y)
+        load.set_vel(N, qd["x"] * N.x + drift.diff(sm.dynamicsymbols._t) * N.y)
+        return Parts(frame=N, bodies=(sm.Particle("m", load, p["m"]),), loads=((load, -p["m"] * drift * N.x),))
+
+    with pytest.raises(ValueError, match="drift") as e:
+        generate(Declaration("bad", ("x",), ("m",), build))
+    assert "\n" not in str(e.value)

@@ -1,23 +1,26 @@
 """Mechanical models declared once, their equations derived symbolically and generated as code.
 
-A :class:`Declaration` names a model's generalized coordinates, its parameters and its parts the
+A :class:`Declaration` names a model's generalized coordinates, its prescribed operations (motions
+imposed as functions of time, as the crane's drives impose theirs), its parameters and its parts the
 way the physics reads: the bodies (a mass at a point, with an inertia where it is a rigid body), the
-springs and dampers (as potential and dissipation functions), gravity. ``sympy.physics.mechanics``
-derives the equations of motion from it (Kane's method, :meth:`Declaration.equations`):
+springs and dampers (as loads), gravity. ``sympy.physics.mechanics`` derives the equations of motion
+from it (Kane's method, :meth:`Declaration.equations`):
 
-    M(q, p) q'' = f(q, q', p),
+    M(q, u, p) q'' = f(q, q', u, u', u'', p),
 
 and :func:`generate` writes them as the source of one plain-Python function with common
 subexpressions eliminated (``sympy.cse``), which :func:`compile_source` turns into a numba kernel
-``kernel(q, qd, p, M, f)`` (arrays: coordinates, rates, parameters; M and f written in place).
-Adding a coordinate is a change to the declaration, not to the kernel.
+``kernel(q, qd, u, ud, udd, p, M, f)`` (arrays: coordinates, rates, the prescribed values and their
+first and second derivatives, parameters; M and f written in place). Adding a coordinate is a change
+to the declaration, not to the kernel.
 
 The source is generated here in memory; a model whose kernel the package runs is to be generated
 once and checked in, with a test that regenerating it gives the same text (sympy is a development
 dependency, not one of the package's).
 
-Signs and units: SI throughout; ``z`` up, gravity ``-g`` along z. :func:`spherical_pendulum` is the
-first declared model, the load on its rope (two swing angles).
+Signs and units: SI throughout; ``z`` up, gravity ``-g`` along z. The declared models:
+:func:`spherical_pendulum`, the load on its rope (two swing angles), and :func:`slewing_pendulum`,
+the same rope hanging from an arm that slews by a prescribed angle.
 """
 
 from __future__ import annotations
@@ -28,28 +31,32 @@ from typing import Any
 
 @dataclass
 class Declaration:
-    """A model: ``coordinates`` (names of q), ``parameters`` (names of p) and ``build``, a function
-    ``build(sm, q, qd, p) -> Parts`` that declares its parts with ``sm`` (``sympy.physics.mechanics``)
-    in terms of the coordinate functions ``q`` (``dynamicsymbols``), their rates ``qd`` and the
+    """A model: ``coordinates`` (names of q), ``parameters`` (names of p), ``prescribed`` (names of
+    the operations u, functions of time) and ``build``, a function ``build(sm, q, qd, u, p) -> Parts``
+    that declares its parts with ``sm`` (``sympy.physics.mechanics``) in terms of the coordinate
+    functions ``q`` (``dynamicsymbols``), their rates ``qd``, the prescribed functions ``u`` and the
     parameter symbols ``p`` (dicts by name)."""
 
     name: str
     coordinates: tuple[str, ...]
     parameters: tuple[str, ...]
     build: Any
+    prescribed: tuple[str, ...] = ()
     _derived: dict = field(default_factory=dict, repr=False)
 
     def equations(self):
-        """(M, f, q, qd, p): the mass matrix and forcing (sympy matrices) of M q'' = f, with the
-        coordinate functions, their rates and the parameter symbols (tuples in declaration order)."""
+        """(M, f, q, qd, u, p): the mass matrix and forcing (sympy matrices) of M q'' = f, with the
+        coordinate functions, their rates, the prescribed functions and the parameter symbols (tuples
+        in declaration order)."""
         if not self._derived:
             import sympy as sp
             from sympy.physics import mechanics as sm
 
             q = {n: sm.dynamicsymbols(n) for n in self.coordinates}
             qd = {n: sm.dynamicsymbols(n + "_d") for n in self.coordinates}
+            u = {n: sm.dynamicsymbols(n) for n in self.prescribed}
             p = {n: sp.Symbol(n, real=True) for n in self.parameters}
-            parts = self.build(sm, q, qd, p)
+            parts = self.build(sm, q, qd, u, p)
             qs = [q[n] for n in self.coordinates]
             us = [qd[n] for n in self.coordinates]
             kanes = sm.KanesMethod(parts.frame, q_ind=qs, u_ind=us,
@@ -58,9 +65,10 @@ class Declaration:
             kanes.kanes_equations(list(parts.bodies), loads)
             M = sp.simplify(kanes.mass_matrix)
             f = sp.simplify(kanes.forcing)
-            self._derived.update(M=M, f=f, q=tuple(qs), qd=tuple(us), p=tuple(p[n] for n in self.parameters))
+            self._derived.update(M=M, f=f, q=tuple(qs), qd=tuple(us), u=tuple(u[n] for n in self.prescribed),
+                                 p=tuple(p[n] for n in self.parameters))
         d = self._derived
-        return d["M"], d["f"], d["q"], d["qd"], d["p"]
+        return d["M"], d["f"], d["q"], d["qd"], d["u"], d["p"]
 
 
 @dataclass(frozen=True)
@@ -75,15 +83,23 @@ class Parts:
 
 
 def generate(declaration: Declaration, name: str = "kernel") -> str:
-    """The source of ``def name(q, qd, p, M, f)``: the declaration's M and f at coordinates ``q``,
-    rates ``qd`` and parameters ``p`` (in declaration order), written into ``M`` (n, n) and ``f``
-    (n,), common subexpressions computed once."""
+    """The source of ``def name(q, qd, u, ud, udd, p, M, f)``: the declaration's M and f at
+    coordinates ``q``, rates ``qd``, prescribed values ``u`` with their derivatives ``ud``, ``udd`` and
+    parameters ``p`` (in declaration order), written into ``M`` (n, n) and ``f`` (n,), common
+    subexpressions computed once."""
     import sympy as sp
+    from sympy.core.function import AppliedUndef
+    from sympy.physics.mechanics import dynamicsymbols
     from sympy.printing.pycode import PythonCodePrinter
 
-    M, f, q, qd, p = declaration.equations()
+    M, f, q, qd, u, p = declaration.equations()
     n = len(q)
-    names = {}
+    t = dynamicsymbols._t
+    names = {}  # a derivative of a prescribed function is matched before the function inside it
+    for i, s in enumerate(u):
+        names[s.diff(t, 2)] = sp.Symbol(f"udd_{i}")
+        names[s.diff(t)] = sp.Symbol(f"ud_{i}")
+        names[s] = sp.Symbol(f"u_{i}")
     for i, s in enumerate(q):
         names[s] = sp.Symbol(f"q_{i}")
     for i, s in enumerate(qd):
@@ -92,12 +108,18 @@ def generate(declaration: Declaration, name: str = "kernel") -> str:
         names[s] = sp.Symbol(f"p_{i}")
     entries = [M[i, j] for i in range(n) for j in range(n)] + [f[i] for i in range(n)]
     entries = [sp.sympify(e).xreplace(names) for e in entries]
+    left = set().union(*(e.atoms(AppliedUndef, sp.Derivative) for e in entries))
+    if left:
+        raise ValueError(f"{declaration.name}: the equations depend on {sorted(map(str, left))}, which are neither "
+                         "coordinates, their rates nor prescribed operations")
     common, reduced = sp.cse(entries, symbols=sp.numbered_symbols("c_"), optimizations="basic")
     printer = PythonCodePrinter({"standard": "python3", "fully_qualified_modules": True})
-    lines = [f"def {name}(q, qd, p, M, f):",
+    lines = [f"def {name}(q, qd, u, ud, udd, p, M, f):",
              f'    """{declaration.name}: M q\'\' = f (generated by crane_env.physics.declaration)."""']
     lines += [f"    q_{i} = q[{i}]" for i in range(n)]
     lines += [f"    qd_{i} = qd[{i}]" for i in range(n)]
+    for i in range(len(u)):
+        lines += [f"    u_{i} = u[{i}]", f"    ud_{i} = ud[{i}]", f"    udd_{i} = udd[{i}]"]
     lines += [f"    p_{i} = p[{i}]" for i in range(len(p))]
     lines += [f"    {s} = {printer.doprint(e)}" for s, e in common]
     for k, e in enumerate(reduced):
@@ -123,7 +145,7 @@ def spherical_pendulum() -> Declaration:
     (both 0 hanging straight down), under gravity ``g`` [m/s^2], with a linear damping ``c``
     [N m s/rad] on each swing angle."""
 
-    def build(sm, q, qd, p):
+    def build(sm, q, qd, u, p):
         N = sm.ReferenceFrame("N")
         A = N.orientnew("A", "Axis", (q["alpha"], N.x))
         B = A.orientnew("B", "Axis", (q["beta"], A.y))
@@ -141,3 +163,35 @@ def spherical_pendulum() -> Declaration:
         return Parts(frame=N, bodies=(body,), loads=(gravity, *damping))
 
     return Declaration("spherical pendulum", ("alpha", "beta"), ("m", "L", "g", "c"), build)
+
+
+def slewing_pendulum() -> Declaration:
+    """The load on its rope below the tip of an arm that slews: the suspension point at radius ``R``
+    [m] from the vertical slewing axis, turned by the prescribed angle ``theta`` [rad] about it (z up,
+    counter-clockwise); rope length ``L`` [m], load mass ``m`` [kg], gravity ``g``, damping ``c``
+    [N m s/rad] on each swing angle. The swing angles are the arm's: ``alpha`` about the arm's radial
+    axis (the load swings along the slew, forward and back), then ``beta`` about the swung tangential
+    axis (negative: the load swings outward)."""
+
+    def build(sm, q, qd, u, p):
+        N = sm.ReferenceFrame("N")
+        S = N.orientnew("S", "Axis", (u["theta"], N.z))  # the arm, x radial
+        A = S.orientnew("A", "Axis", (q["alpha"], S.x))
+        B = A.orientnew("B", "Axis", (q["beta"], A.y))
+        O = sm.Point("O")
+        O.set_vel(N, 0)
+        tip = O.locatenew("tip", p["R"] * S.x)
+        load = tip.locatenew("load", -p["L"] * B.z)
+        t = sm.dynamicsymbols._t
+        kd = {q[n].diff(t): qd[n] for n in ("alpha", "beta")}
+        load.set_vel(N, load.pos_from(O).dt(N).subs(kd))
+        S.set_ang_vel(N, u["theta"].diff(t) * N.z)
+        A.set_ang_vel(S, qd["alpha"] * S.x)
+        B.set_ang_vel(A, qd["beta"] * A.y)
+        body = sm.Particle("m", load, p["m"])
+        gravity = (load, -p["m"] * p["g"] * N.z)
+        damping = ((A, -p["c"] * qd["alpha"] * S.x), (B, -p["c"] * qd["beta"] * A.y),
+                   (A, p["c"] * qd["beta"] * A.y))
+        return Parts(frame=N, bodies=(body,), loads=(gravity, *damping))
+
+    return Declaration("slewing pendulum", ("alpha", "beta"), ("m", "L", "R", "g", "c"), build, prescribed=("theta",))
