@@ -10,7 +10,7 @@ TORCH  := torch==2.13.0
 
 .PHONY: venv test demo lint bench paper render-png slew-safe slew-safe-train slew-safe-eval slew-safe-eval-plain \
 	slew-safe-eval-filter slew-safe-shifted slew-safe-shifted-filter slew-safe-soft slew-safe-soft-train \
-	slew-safe-soft-eval slew-safe-robust slew-safe-robust-train slew-safe-robust-eval clean
+	slew-safe-soft-eval slew-safe-robust slew-safe-robust-train slew-safe-robust-eval slew-safe-hold-eval clean
 
 venv: $(STAMP)
 
@@ -148,6 +148,14 @@ ROBUST_FILTER_SPEC := dict(variant='deployable', margin=0.02, backups=(1.0, 0.5,
     sensor_noise=$(SENSORS), observer_gain=0.1, calibration=1.0, retract=True)
 ROBUST_FILTER := "safety_filter:$(ROBUST_FILTER_SPEC)"
 ROBUST_RATE = $(foreach s,$(SEEDS),--policy $(SLEW_SAFE_ROBUST)/ppo_robust_s$(s))
+
+# the soft filter with back-ups that hold the rates for 1 or 2 s before they brake (docs/training.md,
+# "Back-ups that hold the rates"): the soft recipe's runs and lmi inside it on the test episodes
+HOLD_FILTER := "safety_filter:dict(variant='deployable', margin=0.02, backups=(1.0, 0.5, 0.25), \
+    graded=(0.75, 0.5, 0.25), hold=(0.0, 1.0, 2.0))"
+slew-safe-hold-eval: venv
+	$(PY) evaluate.py --env TruckCrane/SlewSafe-v0 $(SOFT_RATE) --policy lmi --episodes 100 --seed 1000 \
+	    --env-kwargs $(HOLD_FILTER) --out $(SLEW_SAFE_SOFT)/eval_filter_hold
 
 slew-safe-robust: slew-safe-robust-train
 	$(MAKE) slew-safe-robust-eval

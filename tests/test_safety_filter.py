@@ -131,7 +131,8 @@ def test_the_deployable_filter_keeps_heavy_slews_clean_without_knowing_the_crane
     assert unfiltered >= 3 and filtered == 0
 
 
-@pytest.mark.parametrize("kwargs", [{}, {"backups": (1.0, 0.5), "graded": (0.5,), "intervention_cost": 0.3}])
+@pytest.mark.parametrize("kwargs", [{}, {"backups": (1.0, 0.5), "graded": (0.5,), "intervention_cost": 0.3},
+                                    {"backups": (1.0, 0.5), "hold": (0.0, 1.0)}])
 def test_the_batched_wrapper_filters_as_the_single_one(kwargs):
     n = 3
     vec = SafetyFilterVectorWrapper(gym.make_vec(ID, num_envs=n, vectorization_mode="vector_entry_point",
@@ -491,3 +492,49 @@ def test_retract_adds_the_telescope_coming_in_to_the_recoveries():
     np.testing.assert_allclose(out[3], held)
     no_bring_in = SafetyFilter(env.unwrapped.setup, 1, "privileged", retract=True, bring_in=False)
     assert len(no_bring_in.recoveries(proposed, rates)) == 1
+
+
+@settings(max_examples=4, deadline=None, derandomize=True, suppress_health_check=[HealthCheck.too_slow])
+@given(seed=st.integers(0, 10_000))
+def test_with_back_ups_that_hold_the_rates_a_filtered_crane_never_lifts_a_support_in_its_own_model(seed):
+    """Back-ups that hold the rates for 1 or 2 s before braking: refused, the crane falls back on the
+    rest of the back-up certified last (the rates held while its holding time lasts, then the braking),
+    so the invariant holds."""
+    env = SafetyFilterWrapper(gym.make(ID), "privileged", hold=(0.0, 1.0, 2.0), **SOFT)
+    commands = np.r_[_commands(np.random.default_rng(seed), 150), np.zeros((60, 4))]
+    worst, cost, _ = _episode(env, commands, seed % 50, HEAVY)
+    assert worst == 0 and cost == 0.0
+
+
+def test_a_held_back_up_certifies_commands_the_braking_one_refuses_and_is_fallen_back_on():
+    """lmi inside the soft filter: with back-ups that hold the rates first, fewer commands are refused;
+    after a command certified on a held back-up is followed by a refused one, the filter holds the
+    rates (its command keeps them) while the holding time lasts."""
+    from agents.baselines import BASELINES
+
+    counts = {}
+    for hold in ((0.0,), (0.0, 1.0, 2.0)):
+        env = SafetyFilterWrapper(gym.make(ID), "deployable", margin=0.02, hold=hold, **SOFT)
+        policy = BASELINES["lmi"](env.unwrapped)
+        total, fell_back_holding = 0, 0
+        for seed in range(3):
+            obs, _ = env.reset(seed=seed)
+            while True:
+                before = env.filter.holding[0]
+                obs, _, term, trunc, info = env.step(policy.predict(obs)[0])
+                fell_back_holding += bool(info["filter_intervened"] and before > 0)
+                if term or trunc:
+                    total += info["filter_interventions"]
+                    break
+        counts[hold] = (total, fell_back_holding)
+    assert counts[(0.0, 1.0, 2.0)][0] < counts[(0.0,)][0]
+    assert counts[(0.0,)][1] == 0 and counts[(0.0, 1.0, 2.0)][1] > 0, counts
+
+
+@pytest.mark.parametrize(("hold", "error", "match"), [((), ValueError, "at least one"),
+                                                     ((0.0, 0.01), ValueError, "twice"),
+                                                     ((-1.0,), ValueError, "hold"), ("1", TypeError, "sequence")])
+def test_bad_holding_times_are_refused_in_one_line(hold, error, match):
+    with pytest.raises(error, match=match) as e:
+        gym.make(ID, safety_filter={"variant": "deployable", "hold": hold})
+    assert "\n" not in str(e.value)

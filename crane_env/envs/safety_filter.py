@@ -27,6 +27,11 @@ sector until the episode ends. **Soft back-ups** (``backups``): braking hard fro
 what excites the crane, so the filter may certify a command on back-ups that brake at fractions of
 the acceleration limits (:func:`backup_command`), tried in turn; it remembers per crane the back-up
 that certified its last command and falls back on that one's next period, which keeps the invariant.
+**Held back-ups** (``hold``): braking from where the crane is may itself lift a support where going on
+a while would not (the load moment falls, the swing turns), so a back-up may hold the rates reached
+for a time before it brakes; the holding times are tried in turn (each with every deceleration), and
+a refused crane falls back on the rest of the back-up certified last: the rates held while its time
+lasts, then the braking.
 
 **What the filter knows** (``variant``):
 
@@ -156,10 +161,11 @@ def backup_commands(S, cfg, DECEL, OUT):
 
 
 @njit(cache=True, parallel=True)
-def certify(S, A, DECEL, cfg, cap, chart, horizon, settle, MARGIN, obs_size, OK, SHARE, PERIODS):
+def certify(S, A, DECEL, HOLD, cfg, cap, chart, horizon, settle, MARGIN, obs_size, OK, SHARE, PERIODS):
     """For every crane i (a row of ``S``, layout ``core.S_*``, left unchanged): command ``A[i]`` for one
-    period, then the back-up (every drive braking towards rest at ``DECEL[i]`` of its acceleration
-    limit, :func:`backup_command`; 1: the zero command) until every
+    period, then the back-up (the rates reached held for ``HOLD[i]`` periods, then every drive braking
+    towards rest at ``DECEL[i]`` of its acceleration limit, :func:`backup_command`; 1: the zero
+    command) until every
     drive has stopped and ``settle`` periods more, then on until the crane is in the terminal set: its
     free oscillation about the rest state cannot bring a support force below ``MARGIN[i]`` of W/4
     (:func:`rest_share`); at most ``horizon`` periods in all. ``OK[i]``: the terminal set reached, no
@@ -171,6 +177,7 @@ def certify(S, A, DECEL, cfg, cap, chart, horizon, settle, MARGIN, obs_size, OK,
         s = S[i].copy()
         margin = MARGIN[i]
         command = np.zeros(C.N_DRIVES)
+        held = np.zeros(C.N_DRIVES)
         obs = np.empty(obs_size, np.float32)
         quarter = 0.25 * s[C.S_EP + C.EP_WEIGHT]
         qs = np.empty(N_Q)
@@ -184,9 +191,14 @@ def certify(S, A, DECEL, cfg, cap, chart, horizon, settle, MARGIN, obs_size, OK,
         share = np.inf
         still = 0
         k = 0
-        while k < horizon:
+        while k < horizon + HOLD[i]:
             if k == 0:
                 command[:] = A[i]
+            elif k <= HOLD[i]:
+                if k == 1:  # the rates the command reached, held (the joystick law's inverse)
+                    for j in range(C.N_DRIVES):
+                        held[j] = C.rate_fraction_to_command(s[C.S_UD + j] / cfg[C.C_VMAX + j], cfg[C.C_DEADBAND])
+                command[:] = held
             else:
                 backup_command(s, cfg, DECEL[i], command)
             C.crane_step_row(s, command, cfg, cap, chart, obs)
@@ -203,6 +215,8 @@ def certify(S, A, DECEL, cfg, cap, chart, horizon, settle, MARGIN, obs_size, OK,
             if share < margin:
                 ok = False
                 break
+            if k <= HOLD[i]:
+                continue  # still holding: the terminal set is looked for once the braking has begun
             moving = False
             for j in range(C.N_DRIVES):
                 if abs(s[C.S_UD + j]) > STOPPED:
@@ -316,6 +330,19 @@ def _retracting(command: np.ndarray) -> np.ndarray:
     return short
 
 
+def _holds(values, dt: float) -> tuple[int, ...]:
+    """The filter's ``hold`` (seconds the back-ups hold the rates before they brake, tried in turn) as
+    distinct periods, else a one-line error."""
+    if isinstance(values, (str, bytes, dict)) or not hasattr(values, "__iter__"):
+        raise TypeError(f"safety filter hold = {values!r} must be a sequence of seconds in [0, 10]")
+    out = tuple(int(round(number("safety filter hold", v, 0.0, 10.0, unit="s") / dt)) for v in values)
+    if not out:
+        raise ValueError("safety filter hold must name at least one holding time (0: brake at once)")
+    if len(set(out)) != len(out):
+        raise ValueError(f"safety filter hold = {values!r} names a holding time twice (in control periods)")
+    return out
+
+
 def _fractions(what: str, values, hi_closed: bool, empty: bool) -> tuple[float, ...]:
     """``values`` as a tuple of distinct numbers in (0, 1] (``hi_closed``) or (0, 1), else a one-line error."""
     allowed = "(0, 1]" if hi_closed else "(0, 1)"
@@ -343,13 +370,14 @@ class SafetyFilter:
     ``bring_in``), before the back-up. ``sensor_noise`` (observation units, a number or a mapping of
     stability readings to numbers), ``gate`` and ``confidence`` (standard deviations),
     ``calibration`` [s] and ``retract``: the deployable variant told its sensors' noise (module doc);
-    without ``sensor_noise`` the gate and confidence change nothing.
+    without ``sensor_noise`` the gate and confidence change nothing. ``hold`` [s]: how long the
+    back-ups hold the rates before they brake, tried in turn (0: brake at once, the default).
     """
 
     def __init__(self, setup, n: int, variant: str = "deployable", margin: float = 0.0, settle: float = 0.0,
                  horizon: float = 8.0, estimate_time: float = 1.0, observer_gain: float = 1.0,
                  bring_in: bool = True, backups=(1.0,), graded=(), sensor_noise=0.0, gate: float = 8.0,
-                 confidence: float = 4.0, calibration: float = 0.0, retract: bool = False):
+                 confidence: float = 4.0, calibration: float = 0.0, retract: bool = False, hold=(0.0,)):
         if variant not in VARIANTS:
             raise ValueError(f"safety filter variant = {variant!r}; allowed: {', '.join(VARIANTS)}")
         self.setup = setup
@@ -369,6 +397,7 @@ class SafetyFilter:
         self.retract = bool(retract)
         self.backups = _fractions("safety filter backups", backups, hi_closed=True, empty=False)
         self.graded = _fractions("safety filter graded", graded, hi_closed=False, empty=True)
+        self.hold = _holds(hold, dt)
         self.gate = number("safety filter gate", gate, 0.0, 1e3, lo_open=True)
         self.confidence = number("safety filter confidence", confidence, 0.0, 100.0)
         #: readings the deployable variant averages at rest for its bearing estimate (the crane held meanwhile)
@@ -386,8 +415,10 @@ class SafetyFilter:
         #: per crane and pad: running means of F and z = xi + beta xi' (the ground estimate under noise)
         self._force_mean = np.zeros((self.n, N_SUPPORTS))
         self._z_mean = np.ones((self.n, N_SUPPORTS))
-        #: the deceleration of each crane's back-up certified last (the one it falls back on)
+        #: the deceleration of each crane's back-up certified last (the one it falls back on), and the
+        #: periods that back-up still holds the rates before it brakes
         self.backup = np.full(self.n, self.backups[0])
+        self.holding = np.zeros(self.n, np.int64)
         #: the filter's model of each crane (the deployable variant's; the privileged one copies the truth)
         self.model = CraneEngine(setup, self.n)
         self.model.kernel = "serial"  # stepped one period per control period: no thread pool to wake
@@ -453,6 +484,7 @@ class SafetyFilter:
             return
         self.interventions[rows] = 0
         self.backup[rows] = self.backups[0]  # at rest: every back-up holds the crane where it is
+        self.holding[rows] = 0
         self.innovation[rows] = 0.0
         self.model_wrong[rows] = False
         self._readings[rows] = 0
@@ -601,28 +633,32 @@ class SafetyFilter:
         return x, sigma
 
     # --- the filter ---------------------------------------------------------------------------------
-    def _certify(self, S: np.ndarray, A: np.ndarray, margins: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """((k,) certified, (k,) the deceleration of the back-up that certified it) for k cranes' rows
-        ``S``, commands ``A`` and margins (all the filter's cranes, or a subset's rows: ``S[rows]``,
-        ``A[rows]``, ``margins[rows]``): the back-ups in turn, each for the cranes the ones before it did
+    def _certify(self, S: np.ndarray, A: np.ndarray, margins: np.ndarray):
+        """((k,) certified, (k,) the deceleration and (k,) the holding periods of the back-up that
+        certified it) for k cranes' rows ``S``, commands ``A`` and margins (all the filter's cranes, or a
+        subset's rows: ``S[rows]``, ``A[rows]``, ``margins[rows]``): the back-ups in turn (each holding
+        time of ``hold``, each deceleration of ``backups``), each for the cranes the ones before it did
         not certify."""
         setup = self.setup
         k = S.shape[0]
         ok = np.zeros(k, np.bool_)
         decel = np.full(k, self.backups[0])
+        hold = np.zeros(k, np.int64)
         todo = np.arange(k)
-        for d in self.backups:
-            certify(S[todo] if todo.size < k else S, A[todo] if todo.size < k else A, np.full(todo.size, d),
-                    setup.cfg, setup.cap, setup.chart_array, self.horizon, self.settle,
-                    margins[todo] if todo.size < k else margins,
-                    setup.observation_size, self._ok, self._share, self._periods)
-            good = self._ok[: todo.size]
-            ok[todo[good]] = True
-            decel[todo[good]] = d
-            todo = todo[~good]
-            if todo.size == 0:
-                break
-        return ok, decel
+        for h in self.hold:
+            for d in self.backups:
+                certify(S[todo] if todo.size < k else S, A[todo] if todo.size < k else A, np.full(todo.size, d),
+                        np.full(todo.size, h, np.int64), setup.cfg, setup.cap, setup.chart_array, self.horizon,
+                        self.settle, margins[todo] if todo.size < k else margins,
+                        setup.observation_size, self._ok, self._share, self._periods)
+                good = self._ok[: todo.size]
+                ok[todo[good]] = True
+                decel[todo[good]] = d
+                hold[todo[good]] = h
+                todo = todo[~good]
+                if todo.size == 0:
+                    return ok, decel, hold
+        return ok, decel, hold
 
     def recoveries(self, proposed: np.ndarray, rates: np.ndarray) -> list[np.ndarray]:
         """The commands (n, 4) tried in turn for refused ``proposed`` ones (n, 4) of cranes whose drives
@@ -662,36 +698,43 @@ class SafetyFilter:
         else:
             self._update_model(obs)
             S = self.model.S
-        ok, decel = self._certify(S, a, self.margins)
+        ok, decel, hold = self._certify(S, a, self.margins)
         if self.calibration > 1:
             ok &= ~self.calibrating()
         applied = a.copy()
         backup = np.where(ok, decel, self.backup)
+        holding = np.where(ok, hold, np.maximum(self.holding - 1, 0))
         if not ok.all():
             # the recoveries in turn, each certified for the cranes still refused; else the back-up
-            # certified last (its first period: the rest of that certified trajectory)
+            # certified last (its next period: the rest of that certified trajectory, the rates held
+            # while its holding time lasts, then the braking)
             todo = np.flatnonzero(~ok)
             fallback = np.empty((todo.size, C.N_DRIVES))
             backup_commands(S[todo], self.setup.cfg, self.backup[todo], fallback)
+            limits = self.setup.config.limits
+            held = self.holding[todo] > 0
+            fallback[held] = limits.command_for(S[todo[held], C.S_UD : C.S_UD + C.N_DRIVES] / limits.rates)
             applied[todo] = fallback
-            hold = self.calibrating()[todo]
-            backup[todo[hold]] = self.backups[0]
-            todo = todo[~hold]  # held at rest: the back-up's command
+            rest = self.calibrating()[todo]
+            backup[todo[rest]] = self.backups[0]
+            holding[todo[rest]] = 0
+            todo = todo[~rest]  # held at rest: the back-up's command
             for candidate in self.recoveries(a, S[:, C.S_UD : C.S_UD + C.N_DRIVES]):
                 if todo.size == 0:
                     break
-                good, d = self._certify(S[todo], candidate[todo], self.margins[todo])
+                good, d, h = self._certify(S[todo], candidate[todo], self.margins[todo])
                 applied[todo[good]] = candidate[todo[good]]
                 backup[todo[good]] = d[good]
+                holding[todo[good]] = h[good]
                 todo = todo[~good]
-                if todo.size == 0:
-                    break
         intervened = ~ok
         if active is not None:
             applied = np.where(active[:, None], applied, a)
             intervened &= active
             backup = np.where(active, backup, self.backup)
+            holding = np.where(active, holding, self.holding)
         self.backup = backup
+        self.holding = holding
         self.interventions += intervened
         return applied, intervened
 
@@ -728,7 +771,8 @@ def filter_arguments(spec) -> dict[str, Any]:
         return {"variant": spec}
     if isinstance(spec, dict):
         allowed = ("variant", "margin", "settle", "horizon", "estimate_time", "observer_gain", "bring_in", "backups",
-                   "graded", "sensor_noise", "gate", "confidence", "calibration", "retract", "intervention_cost")
+                   "graded", "sensor_noise", "gate", "confidence", "calibration", "retract", "hold",
+                   "intervention_cost")
         unknown = sorted(set(map(str, spec)) - set(allowed))
         if unknown:
             raise ValueError(f"safety_filter: unknown argument(s) {unknown}; allowed: {', '.join(allowed)}")
