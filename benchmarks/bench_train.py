@@ -149,14 +149,12 @@ def measure(env_id: str, rollouts: int, threads: int, seed: int, repeats: int = 
         model = cls(cfg.policy, venv, seed=cfg.seed, device="cpu", policy_kwargs=runs.policy_kwargs(cfg),
                     verbose=0, **runs.algo_kwargs(cfg))
         if warm is not None:  # the run's clone drives the cranes, as after a training run's cloning
-            import pickle
+            from agents.policies import run_files
 
-            clone = cls.load(Path(warm) / "pretrained" / "model.zip", device="cpu")
-            model.policy.load_state_dict(clone.policy.state_dict())
-            stats = Path(warm) / "pretrained" / "vecnormalize.pkl"
+            model_file, stats, _ = run_files(Path(warm), "pretrained")
+            model.policy.load_state_dict(runs.load_model(cls, model_file, "--warm-start").policy.state_dict())
             if stats.is_file() and hasattr(venv, "obs_rms"):
-                with open(stats, "rb") as f:
-                    saved = pickle.load(f)
+                saved = runs.load_vecnormalize(stats, timed, "--warm-start")
                 venv.obs_rms, venv.ret_rms = saved.obs_rms, saved.ret_rms
         model.learn(total_timesteps=per_rollout)  # warm-up: one rollout and one update
         return model, timed, venv
