@@ -104,12 +104,17 @@ def main_table(metrics: dict[str, dict], suffix: str = "") -> list[str]:
     return lines
 
 
-def shifted_table(ood: dict, suffix: str = "") -> list[str]:
-    by = {}
+def by_condition(ood: dict) -> dict[str, dict[str, dict]]:
+    """condition label -> policy -> metrics of a tools/ood_table.py report."""
+    by: dict[str, dict[str, dict]] = {}
     for r in ood["rows"]:
         by.setdefault(r["label"], {})[r["policy"]] = r["metrics"]
+    return by
+
+
+def shifted_table(ood: dict, suffix: str = "") -> list[str]:
     lines = []
-    for label, metrics in by.items():
+    for label, metrics in by_condition(ood).items():
         for key, ms in group(metrics).items():
             name = LEARNERS.get(key, f"`{key}`") + suffix + (f", {len(ms)} seeds" if len(ms) > 1 else "")
             cells = [_cell([m.get(c) for m in ms], k) for c, k in (("clean_success_rate", "pct"),
@@ -185,10 +190,11 @@ def _learned_by_condition(ood: dict) -> dict[str, list[float]]:
     """condition label -> the learned rate policy's clean success of each seed (the first learner of
     the shifted table)."""
     out: dict[str, list[float]] = {}
-    for r in ood["rows"]:
-        base = re.sub(r"_s\d+$", "", r["policy"])
-        if base in LEARNERS and r["metrics"].get("clean_success_rate") is not None:
-            out.setdefault(r["label"], []).append(r["metrics"]["clean_success_rate"])
+    for label, metrics in by_condition(ood).items():
+        for key, ms in group(metrics).items():
+            values = [m["clean_success_rate"] for m in ms if m.get("clean_success_rate") is not None]
+            if key in LEARNERS and values:
+                out.setdefault(label, []).extend(values)
     return out
 
 

@@ -498,7 +498,7 @@ class SafetyFilter:
         c_T, ok = self._ground_reading(d, np.zeros(rows.size))  # at rest: no damping force
         mean = np.where(ok.any(axis=1), np.nanmean(np.where(ok, c_T, np.nan), axis=1), p.ground_stiffness)
         self.c_T[rows] = np.where(ok, c_T, mean[:, None])
-        if self.sensor_noise is not None:  # the least-squares ground estimate's sums, from this reading
+        if self.sensor_noise is not None:  # the running means of F and z behind the ground estimate under noise
             _, z, _ = self._ground_terms(d, np.zeros(rows.size))
             self._z_mean[rows] = np.maximum(z, 1e-4)
             self._force_mean[rows] = self.c_T[rows] * self._z_mean[rows]
