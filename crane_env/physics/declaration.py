@@ -42,58 +42,85 @@ class Declaration:
     parameters: tuple[str, ...]
     build: Any
     prescribed: tuple[str, ...] = ()
+    #: simplify M and f (small models; a large one takes long and gains little over the CSE)
+    simplify: bool = True
     _derived: dict = field(default_factory=dict, repr=False)
 
     def equations(self):
         """(M, f, q, qd, u, p): the mass matrix and forcing (sympy matrices) of M q'' = f, with the
         coordinate functions, their rates, the prescribed functions and the parameter symbols (tuples
         in declaration order)."""
-        if not self._derived:
-            import sympy as sp
-            from sympy.physics import mechanics as sm
-
-            q = {n: sm.dynamicsymbols(n) for n in self.coordinates}
-            qd = {n: sm.dynamicsymbols(n + "_d") for n in self.coordinates}
-            u = {n: sm.dynamicsymbols(n) for n in self.prescribed}
-            p = {n: sp.Symbol(n, real=True) for n in self.parameters}
-            parts = self.build(sm, q, qd, u, p)
-            qs = [q[n] for n in self.coordinates]
-            us = [qd[n] for n in self.coordinates]
-            kanes = sm.KanesMethod(parts.frame, q_ind=qs, u_ind=us,
-                                   kd_eqs=[q[n].diff(sm.dynamicsymbols._t) - qd[n] for n in self.coordinates])
-            loads = list(parts.loads)
-            kanes.kanes_equations(list(parts.bodies), loads)
-            M = sp.simplify(kanes.mass_matrix)
-            f = sp.simplify(kanes.forcing)
-            self._derived.update(M=M, f=f, q=tuple(qs), qd=tuple(us), u=tuple(u[n] for n in self.prescribed),
-                                 p=tuple(p[n] for n in self.parameters))
-        d = self._derived
+        d = self._derive()
         return d["M"], d["f"], d["q"], d["qd"], d["u"], d["p"]
+
+    def energies(self):
+        """(T, V): the kinetic energy (the bodies' and the declared ``energy``) and the declared
+        ``potential`` energy [J], sympy expressions in the symbols of :meth:`equations`."""
+        d = self._derive()
+        return d["T"], d["V"]
+
+    def _derive(self) -> dict:
+        if self._derived:
+            return self._derived
+        import sympy as sp
+        from sympy.physics import mechanics as sm
+
+        t = sm.dynamicsymbols._t
+        q = {n: sm.dynamicsymbols(n) for n in self.coordinates}
+        qd = {n: sm.dynamicsymbols(n + "_d") for n in self.coordinates}
+        u = {n: sm.dynamicsymbols(n) for n in self.prescribed}
+        p = {n: sp.Symbol(n, real=True) for n in self.parameters}
+        parts = self.build(sm, q, qd, u, p)
+        qs = [q[n] for n in self.coordinates]
+        us = [qd[n] for n in self.coordinates]
+        kanes = sm.KanesMethod(parts.frame, q_ind=qs, u_ind=us, kd_eqs=[q[n].diff(t) - qd[n] for n in self.coordinates])
+        kanes.kanes_equations(list(parts.bodies), list(parts.loads))
+        M = sp.Matrix(kanes.mass_matrix)
+        f = sp.Matrix(kanes.forcing)
+        # the parts declared by their energies: Lagrange's equations, d/dt dT/dq' - dT/dq + dV/dq = 0,
+        # the part of d/dt dT/dq' proportional to q'' into M, the rest into f
+        T, V = sp.sympify(parts.energy), sp.sympify(parts.potential)
+        rates = {q[n].diff(t): qd[n] for n in self.coordinates}
+        no_accelerations = {qd[n].diff(t): 0 for n in self.coordinates}
+        for j, name in enumerate(self.coordinates):
+            momentum = T.diff(qd[name])
+            for k, other in enumerate(self.coordinates):
+                M[j, k] += momentum.diff(qd[other])
+            f[j] += (-momentum.diff(t).subs(rates).subs(no_accelerations) + T.diff(q[name]).subs(rates)
+                     - V.diff(q[name]).subs(rates))
+        if self.simplify:
+            M, f = sp.simplify(M), sp.simplify(f)
+        kinetic = T + sum((sm.kinetic_energy(parts.frame, b) for b in parts.bodies), sp.S.Zero)
+        self._derived.update(M=M, f=f, q=tuple(qs), qd=tuple(us), u=tuple(u[n] for n in self.prescribed),
+                             p=tuple(p[n] for n in self.parameters), T=kinetic.subs(rates), V=V.subs(rates))
+        return self._derived
 
 
 @dataclass(frozen=True)
 class Parts:
     """What a declaration's ``build`` returns: the inertial ``frame``, the ``bodies`` (``Particle`` or
     ``RigidBody``) and the ``loads`` ((point, force) and (frame, torque) pairs: gravity, springs,
-    dampers)."""
+    dampers); and the parts declared by their energies, as the paper declares them: ``energy``, a
+    kinetic energy beside the bodies' (a quadratic form in the coordinates' rates, with the prescribed
+    rates), and ``potential``, a potential energy (a spring's), both in terms of ``q``, ``qd`` and
+    ``u`` and entering by Lagrange's equations."""
 
     frame: Any
     bodies: tuple
     loads: tuple
+    energy: Any = 0
+    potential: Any = 0
 
 
-def generate(declaration: Declaration, name: str = "kernel") -> str:
-    """The source of ``def name(q, qd, u, ud, udd, p, M, f)``: the declaration's M and f at
-    coordinates ``q``, rates ``qd``, prescribed values ``u`` with their derivatives ``ud``, ``udd`` and
-    parameters ``p`` (in declaration order), written into ``M`` (n, n) and ``f`` (n,), common
-    subexpressions computed once."""
+def _printed(declaration: Declaration, entries: list, signature: str, targets: list[str], doc: str) -> str:
+    """The source of ``def signature:`` computing the sympy ``entries`` of the declaration into
+    ``targets`` (one assignment each), common subexpressions computed once."""
     import sympy as sp
     from sympy.core.function import AppliedUndef
     from sympy.physics.mechanics import dynamicsymbols
     from sympy.printing.pycode import PythonCodePrinter
 
-    M, f, q, qd, u, p = declaration.equations()
-    n = len(q)
+    _, _, q, qd, u, p = declaration.equations()
     t = dynamicsymbols._t
     names = {}  # a derivative of a prescribed function is matched before the function inside it
     for i, s in enumerate(u):
@@ -106,26 +133,57 @@ def generate(declaration: Declaration, name: str = "kernel") -> str:
         names[s] = sp.Symbol(f"qd_{i}")
     for i, s in enumerate(p):
         names[s] = sp.Symbol(f"p_{i}")
-    entries = [M[i, j] for i in range(n) for j in range(n)] + [f[i] for i in range(n)]
     entries = [sp.sympify(e).xreplace(names) for e in entries]
     left = set().union(*(e.atoms(AppliedUndef, sp.Derivative) for e in entries))
     if left:
         raise ValueError(f"{declaration.name}: the equations depend on {sorted(map(str, left))}, which are neither "
                          "coordinates, their rates nor prescribed operations")
-    common, reduced = sp.cse(entries, symbols=sp.numbered_symbols("c_"), optimizations="basic")
+    # no preprocessing ("basic" factors terms first: ten times the time for about as many operations)
+    common, reduced = sp.cse(entries, symbols=sp.numbered_symbols("c_"), optimizations=None)
+    used = set().union(*(e.free_symbols for _, e in common), *(e.free_symbols for e in reduced))
     printer = PythonCodePrinter({"standard": "python3", "fully_qualified_modules": True})
-    lines = [f"def {name}(q, qd, u, ud, udd, p, M, f):",
-             f'    """{declaration.name}: M q\'\' = f (generated by crane_env.physics.declaration)."""']
-    lines += [f"    q_{i} = q[{i}]" for i in range(n)]
-    lines += [f"    qd_{i} = qd[{i}]" for i in range(n)]
-    for i in range(len(u)):
-        lines += [f"    u_{i} = u[{i}]", f"    ud_{i} = ud[{i}]", f"    udd_{i} = udd[{i}]"]
-    lines += [f"    p_{i} = p[{i}]" for i in range(len(p))]
+    lines = [f"def {signature}:", f'    """{doc}"""']
+    for prefix, values in (("q", q), ("qd", qd), ("u", u), ("ud", u), ("udd", u), ("p", p)):
+        lines += [f"    {prefix}_{i} = {prefix}[{i}]" for i in range(len(values)) if sp.Symbol(f"{prefix}_{i}") in used]
     lines += [f"    {s} = {printer.doprint(e)}" for s, e in common]
-    for k, e in enumerate(reduced):
-        target = f"M[{k // n}, {k % n}]" if k < n * n else f"f[{k - n * n}]"
-        lines.append(f"    {target} = {printer.doprint(e)}")
+    lines += [f"    {target} = {printer.doprint(e)}" for target, e in zip(targets, reduced, strict=True)]
     return "\n".join(lines) + "\n"
+
+
+def generate(declaration: Declaration, name: str = "kernel") -> str:
+    """The source of ``def name(q, qd, u, ud, udd, p, M, f)``: the declaration's M and f at
+    coordinates ``q``, rates ``qd``, prescribed values ``u`` with their derivatives ``ud``, ``udd`` and
+    parameters ``p`` (in declaration order), written into ``M`` (n, n) and ``f`` (n,), common
+    subexpressions computed once."""
+    M, f, q, *_ = declaration.equations()
+    n = len(q)
+    lower = [(i, j) for i in range(n) for j in range(i + 1)]  # M is symmetric: its lower triangle, mirrored
+    entries = [M[i, j] for i, j in lower] + [f[i] for i in range(n)]
+    targets = [f"M[{i}, {j}]" for i, j in lower] + [f"f[{i}]" for i in range(n)]
+    source = _printed(declaration, entries, f"{name}(q, qd, u, ud, udd, p, M, f)", targets,
+                      f"{declaration.name}: M q'' = f (generated by crane_env.physics.declaration).")
+    mirror = [f"    M[{j}, {i}] = M[{i}, {j}]" for i, j in lower if i != j]
+    return source + "\n".join(mirror) + ("\n" if mirror else "")
+
+
+def generate_energy(declaration: Declaration, name: str = "energy") -> str:
+    """The source of ``def name(q, qd, u, ud, p, out)``: the declaration's kinetic energy ``out[0]``
+    and potential energy ``out[1]`` [J] (:meth:`Declaration.energies`)."""
+    T, V = declaration.energies()
+    return _printed(declaration, [T, V], f"{name}(q, qd, u, ud, p, out)", ["out[0]", "out[1]"],
+                    f"{declaration.name}: kinetic and potential energy (generated by crane_env.physics.declaration).")
+
+
+def module_source(declaration: Declaration, name: str, origin: str) -> str:
+    """A module of the declaration's compiled kernels: ``name`` (:func:`generate`) and ``name_energy``
+    (:func:`generate_energy`), each ``numba.njit(cache=True)``; ``origin`` names the command that
+    writes it."""
+    header = (f'"""{declaration.name}: generated from its declaration by {origin}; do not edit.\n\n'
+              f"Coordinates {', '.join(declaration.coordinates)}; prescribed "
+              f"{', '.join(declaration.prescribed) or 'none'}; parameters in declaration order.\n"
+              '"""\n\n# ruff: noqa\nimport math\n\nfrom numba import njit\n\n\n')
+    return (header + "@njit(cache=True)\n" + generate(declaration, name) + "\n\n@njit(cache=True)\n"
+            + generate_energy(declaration, name + "_energy"))
 
 
 def compile_source(source: str, name: str = "kernel"):
