@@ -1,0 +1,1 @@
+"""Kernels generated from the declared models (crane_env.physics.declared_crane); do not edit."""
