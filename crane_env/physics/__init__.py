@@ -8,7 +8,7 @@ clear_stale_numba_cache()
 
 from .model import CraneModel, SimulationDiverged, SimulationResult
 from .params import CraneParams
-from .profiles import Hold, OperatingProfile, SmoothRamp
+from .profiles import Hold, OperatingProfile, ShapedRamp, SmoothRamp
 from .stability import STABILITY_NAMES, stability_class, summarize_stability
 
 __all__ = [
@@ -19,6 +19,7 @@ __all__ = [
     "STABILITY_NAMES",
     "SimulationDiverged",
     "SimulationResult",
+    "ShapedRamp",
     "SmoothRamp",
     "stability_class",
     "summarize_stability",

@@ -36,6 +36,9 @@ WORK_TOO_SMALL = 3
 #: linearised chassis kinematics are meaningless there; a real crane has long tipped over).
 MAX_DEFLECTION = 0.5
 MAX_TILT = 0.5
+#: |phi_t|, |phi_r| above this [rad] leave the seven-DOF model's range (its two swing angles are a
+#: gimbal, singular at phi_r = +-pi/2; a load swung this far has long hit the boom)
+MAX_SWING = 1.2
 
 #: numba options of the hot-path kernels that take arrays but neither allocate nor return one: no
 #: reference counting. With it, numba's runtime (NRT) increments and decrements an atomic counter

@@ -1,7 +1,7 @@
 """The truck-crane model: parameter vector, static equilibrium, simulation, linearisation.
 
-``CraneModel(params, supports="outriggers" | "tyres", contact="unilateral" | "bilateral")`` is the
-entry point. ``simulate(profile, t_end)`` integrates the paper's eq. (6)-(7) from the static
+``CraneModel(params, supports="outriggers" | "tyres", contact="unilateral" | "bilateral", load="hook" |
+"pendulum")`` is the entry point. ``simulate(profile, t_end)`` integrates the paper's eq. (6)-(7) from the static
 equilibrium at the initial operating values, with the fast fixed-step RK4 (``method="fixed"``) or
 ``scipy.integrate.solve_ivp`` (``method="reference"``), and returns a :class:`SimulationResult`.
 """
@@ -15,7 +15,7 @@ import numpy as np
 from scipy import integrate
 
 from . import equations as eq
-from .integrators import DIVERGED, MAX_DEFLECTION, MAX_TILT, NOT_SPD, OK, integrate_table, observe_many
+from .integrators import DIVERGED, MAX_DEFLECTION, MAX_SWING, MAX_TILT, NOT_SPD, OK, integrate_table, observe_many
 from .parameters import (  # noqa: F401  (SupportGeometry, chassis_mass_points: re-exported)
     REFERENCE_U,
     SupportGeometry,
@@ -34,7 +34,8 @@ from .validation import instance, number
 #: most RK4 steps of one ``simulate`` run (its tables take about 370 bytes per step: 1.5 GB)
 MAX_SIM_STEPS = 4_000_000
 
-STATE_NAMES = ("d0", "d1", "d2", "d3", "xi4")
+STATE_NAMES = ("d0", "d1", "d2", "d3", "xi4", "phi_t", "phi_r")
+LOADS = ("hook", "pendulum")
 
 
 class SimulationDiverged(RuntimeError):
@@ -52,7 +53,7 @@ class SimulationResult:
     """
 
     t: np.ndarray
-    state: np.ndarray
+    state: np.ndarray  # (n, 10): d0..d3, xi4 and their rates; (n, 14) with the swing angles after xi4
     xi: np.ndarray
     forces: np.ndarray
     stability: np.ndarray
@@ -69,6 +70,13 @@ class SimulationResult:
         return self.state[:, 4]
 
     @property
+    def swing(self) -> np.ndarray:
+        """(n, 2): the load's swing angles phi_t, phi_r [rad] (``load="pendulum"``; zero on the hook)."""
+        if self.state.shape[1] == 14:
+            return self.state[:, 5:7]
+        return np.zeros((len(self.t), 2))
+
+    @property
     def xi_all(self) -> np.ndarray:
         """(n, 5): xi0..xi3 [m] and xi4 [rad], the paper's generalized coordinates."""
         return np.column_stack([self.xi, self.state[:, 4]])
@@ -77,7 +85,8 @@ class SimulationResult:
     def xi_dot(self) -> np.ndarray:
         """(n, 5): rates of xi0..xi3 [m/s] and xi4 [rad/s] (xi_i is d_i times a constant per contact state)."""
         ratio = np.divide(self.xi, self.d, out=np.ones_like(self.xi), where=self.d != 0)
-        return np.column_stack([ratio * self.state[:, 5:9], self.state[:, 9]])
+        n = self.state.shape[1] // 2
+        return np.column_stack([ratio * self.state[:, n : n + 4], self.state[:, n + 4]])
 
     def summary(self) -> StabilitySummary:
         return summarize_stability(self.t, self.xi, self.forces)
@@ -159,6 +168,13 @@ class CraneModel:
     supports: ``"outriggers"`` (working operations) or ``"tyres"`` (travel).
     contact: ``"unilateral"`` (a lifted support carries no force; default) or ``"bilateral"``
         (linear springs that may pull: the paper's reading, where negative xi means lift-off).
+    load: ``"hook"`` (the paper's five DOF: the load hangs plumb below the boom tip; default) or
+        ``"pendulum"`` (seven DOF: the load swings on its rope, eta2 long, as a spherical pendulum; the
+        swing angles phi_t, phi_r follow xi4 in the coordinates, :mod:`crane_env.physics.sway`). The
+        five-DOF equations are the hand-written kernels (:mod:`crane_env.physics.equations`), the
+        seven-DOF ones generated from the declaration (:mod:`crane_env.physics.declared_crane`).
+    swing_damping_ratio: the swing's viscous damping ratio zeta (``load="pendulum"``; the rope's and
+        the air's), 0..0.2; default 0.005, within the 0.1-2 % of lightly damped rope pendulums.
     substep: RK4 substep [s] of the fixed-step integrator. Default (None): the largest
         ``SUBSTEP_GRID / n`` (n whole) with ``rate_max * substep <= STABILITY_MARGIN``, where
         rate_max is the crane's fastest rate (the largest eigenvalue modulus of its linearised
@@ -177,8 +193,15 @@ class CraneModel:
     MAX_SUBSTEPS = MAX_SUBSTEPS
 
     def __init__(self, params: CraneParams | None = None, supports: str = "outriggers",
-                 contact: str = "unilateral", substep: float | None = None):
+                 contact: str = "unilateral", substep: float | None = None, load: str = "hook",
+                 swing_damping_ratio: float = 0.005):
         self.params = instance("params", params, CraneParams, from_dict=False)
+        if load not in LOADS:
+            raise ValueError(f"load = {load!r}; allowed: {', '.join(map(repr, LOADS))}")
+        self.load = load
+        #: the free coordinates: d0..d3, xi4 (and phi_t, phi_r with the pendulum)
+        self.n_q = 7 if load == "pendulum" else 5
+        self.swing_damping_ratio = number("swing_damping_ratio", swing_damping_ratio, 0.0, 0.2)
         if substep is not None:
             substep = number("substep", substep, 1e-5, 0.05, unit="s")
         self.supports = supports
@@ -186,6 +209,7 @@ class CraneModel:
         self.geometry = support_geometry(self.params, supports)
         self.P = parameter_vector(self.params, supports, contact)
         self._scratch = eq.make_scratch()
+        self._sway_p = None
         self.omega_max, self.rate_max = _rates(self.params, self.geometry, self.P)
         if substep is None:
             n = check_substeps(substeps_per_period(self.rate_max, self.SUBSTEP_GRID), self.SUBSTEP_GRID,
@@ -221,12 +245,36 @@ class CraneModel:
         other.P = self.P.copy()
         other.P[eq.P_TAU] = 0.0
         other.P[eq.P_BL] = 0.0
+        other.swing_damping_ratio = 0.0
+        other._sway_p = None
         other._scratch = eq.make_scratch()
         return other
 
+    @property
+    def sway_parameters(self) -> np.ndarray:
+        """The seven-DOF equations' parameter vector (``P`` and the swing's damping ratio)."""
+        from . import sway
+
+        if self._sway_p is None or self._sway_p[:-1].shape != self.P.shape or np.any(self._sway_p[:-1] != self.P):
+            self._sway_p = sway.parameters(self.P, self.swing_damping_ratio)
+        return self._sway_p
+
+    def _five_dof_only(self, what: str) -> None:
+        if self.load != "hook":
+            raise ValueError(f"{what} is the five-DOF model's (load='hook'); with load={self.load!r} use "
+                             "total_energy and mass_matrix_and_forces")
+
     # --- equations of motion ---------------------------------------------------------------------
     def mass_matrix_and_forces(self, q, qd, u, ud, udd):
-        """(M, f) with M q'' = f at one state (q = d0..d3, xi4)."""
+        """(M, f) with M q'' = f at one state (q = d0..d3, xi4; and phi_t, phi_r with the pendulum)."""
+        if self.load == "pendulum":
+            from . import sway
+
+            M = np.zeros((7, 7))
+            f = np.zeros(7)
+            sway.equations(*(self._coordinates(a, n) for a, n in ((q, 7), (qd, 7), (u, 6), (ud, 6), (udd, 6))),
+                           self.sway_parameters, M, f)
+            return M, f
         M = np.zeros((5, 5))
         f = np.zeros(5)
         eq.mass_matrix_and_forces_call(np.asarray(q, float), np.asarray(qd, float), np.asarray(u, float),
@@ -234,12 +282,20 @@ class CraneModel:
                                        self._scratch)
         return M, f
 
+    @staticmethod
+    def _coordinates(a, n: int) -> np.ndarray:
+        a = np.ascontiguousarray(a, dtype=float)
+        if a.shape != (n,):
+            raise ValueError(f"expected {n} values, got shape {a.shape}")
+        return a
+
     def accelerations(self, q, qd, u, ud, udd) -> np.ndarray:
         M, f = self.mass_matrix_and_forces(q, qd, u, ud, udd)
         return np.linalg.solve(M, f)
 
     def energy_terms(self, q, qd, u, ud) -> dict[str, float]:
         """The paper's named energy terms (J) and dissipation functions (W) at one state."""
+        self._five_dof_only("energy_terms")
         vals = eq.energy_terms(np.asarray(q, float), np.asarray(qd, float), np.asarray(u, float),
                                np.asarray(ud, float), self.P)
         names = ["Ek1", "Ek2", "Ek3", "Ek4", "Ek5", "Ek6", "Ep1", "Ep2", "Ep3", "Ep4", "Ep5", "Ep6",
@@ -247,29 +303,40 @@ class CraneModel:
         return dict(zip(names, map(float, vals), strict=True))
 
     def total_energy(self, q, qd, u, ud) -> float:
+        """Kinetic plus potential energy [J] (the five-DOF model: Ek1..Ek6 + Ep1..Ep8; the pendulum:
+        the declaration's, whose potential has another zero: compare differences)."""
+        if self.load == "pendulum":
+            from . import sway
+
+            T, V = sway.energy(*(self._coordinates(a, n) for a, n in ((q, 7), (qd, 7), (u, 6), (ud, 6))),
+                               self.sway_parameters)
+            return float(T + V)
         e = eq.energy_terms(np.asarray(q, float), np.asarray(qd, float), np.asarray(u, float),
                             np.asarray(ud, float), self.P)
         return float(e[:14].sum())
 
     def dissipated_power(self, q, qd) -> float:
+        self._five_dof_only("dissipated_power")
         return float(eq.dissipated_power(np.asarray(q, float), np.asarray(qd, float), self.P))
 
     def drive_forces(self, q, qd, qdd, u, ud, udd) -> np.ndarray:
+        self._five_dof_only("drive_forces")
         return eq.drive_forces(*(np.asarray(a, float) for a in (q, qd, qdd, u, ud, udd)), self.P)
 
     def ground_deflection(self, q) -> np.ndarray:
         out = np.zeros(4)
-        eq.ground_deflection(np.asarray(q, float), self.P, out)
+        eq.ground_deflection(np.asarray(q, float)[:5], self.P, out)
         return out
 
     def support_forces(self, q, qd) -> np.ndarray:
         out = np.zeros(4)
-        eq.support_forces(np.asarray(q, float), np.asarray(qd, float), self.P, out)
+        eq.support_forces(np.asarray(q, float)[:5], np.asarray(qd, float)[:5], self.P, out)
         return out
 
     # --- statics -----------------------------------------------------------------------------------
     def static_equilibrium(self, u) -> np.ndarray:
-        """q = (d0..d3 [m], xi4 [rad]) at rest under gravity for frozen operating values u.
+        """q = (d0..d3 [m], xi4 [rad]; and phi_t = phi_r = 0 with the pendulum) at rest under gravity for
+        frozen operating values u.
 
         Solved by :func:`crane_env.physics.statics.static_state` (Newton's method on the compiled
         equations, the solver the environments' resets use); one lifted support is allowed. Raises
@@ -286,7 +353,8 @@ class CraneModel:
         q = np.zeros(5)
         found = static_state(self.P, u, q, False)
         if found and np.sum(q[:4] <= 0) < 2:
-            return q
+            # the load on its rope hangs plumb at rest: the same equilibrium, no swing
+            return np.r_[q, 0.0, 0.0] if self.load == "pendulum" else q
         raise ValueError(self._no_rest_state(u))
 
     def _no_rest_state(self, u) -> str:
@@ -325,14 +393,16 @@ class CraneModel:
 
     def linearize(self, q, u, eps: float = 1e-7):
         """(M, C, K) of the linearised motion about the rest state q with frozen operating values."""
-        z = np.zeros(5)
+        n = self.n_q
+        q = np.asarray(q, dtype=float)
+        z = np.zeros(n)
         zu = np.zeros(6)
         M, f0 = self.mass_matrix_and_forces(q, z, u, zu, zu)
-        K = np.zeros((5, 5))
-        C = np.zeros((5, 5))
-        scale = np.r_[np.full(4, 1e-6), 1e-6]
-        for j in range(5):
-            dq = np.zeros(5)
+        K = np.zeros((n, n))
+        C = np.zeros((n, n))
+        scale = np.full(n, 1e-6)
+        for j in range(n):
+            dq = np.zeros(n)
             dq[j] = scale[j]
             _, fp = self.mass_matrix_and_forces(q + dq, z, u, zu, zu)
             _, fm = self.mass_matrix_and_forces(q - dq, z, u, zu, zu)
@@ -382,18 +452,23 @@ class CraneModel:
                 f"(or a longer substep, or several runs from x0)")
         table = self.stage_table(profile, 0.0, n_steps)
         validate_operating_values(self.params, table[:, :6], where="profile")
+        n = self.n_q
         if x0 is None:
             q0 = self.static_equilibrium(table[0, :6])
-            x0 = np.r_[q0, np.zeros(5)]
+            x0 = np.r_[q0, np.zeros(n)]
         x0 = np.asarray(x0, dtype=float)
-        if x0.shape != (10,) or not np.all(np.isfinite(x0)):
-            raise ValueError(
-                f"x0 must be 10 finite values (d0..d3 [m], xi4 [rad] and their rates), got {x0!r}"
-            )
+        if x0.shape != (2 * n,) or not np.all(np.isfinite(x0)):
+            names = "d0..d3 [m], xi4 [rad]" + (", phi_t, phi_r [rad]" if n == 7 else "")
+            raise ValueError(f"x0 must be {2 * n} finite values ({names} and their rates), got {x0!r}")
         t = h * np.arange(n_steps + 1)
         if method == "fixed":
-            X = np.zeros((n_steps + 1, 10))
-            status, k = integrate_table(x0, table, self.P, h, n_steps, X)
+            X = np.zeros((n_steps + 1, 2 * n))
+            if self.load == "pendulum":
+                from . import sway
+
+                status, k = sway.integrate_table(x0, table, self.sway_parameters, h, n_steps, X)
+            else:
+                status, k = integrate_table(x0, table, self.P, h, n_steps, X)
             if status != OK:
                 self._raise_diverged(status, (k + 1) * h, X[k + 1])
         elif method == "reference":
@@ -406,30 +481,42 @@ class CraneModel:
             X, t, U = X[::stride], t[::stride], U[::stride]
         XI = np.zeros((len(t), 4))
         F = np.zeros((len(t), 4))
-        observe_many(np.ascontiguousarray(X), self.P, XI, F)
+        observe_many(np.ascontiguousarray(np.hstack([X[:, :5], X[:, n : n + 5]])), self.P, XI, F)
         return SimulationResult(t=t, state=X, xi=XI, forces=F, stability=stability_class(XI),
                                 u=U[:, :6], ud=U[:, 6:12], method=method)
 
     def _reference(self, profile, x0, t, rtol, atol, ref_method):
         scratch = eq.make_scratch()
-        M = np.zeros((5, 5))
-        f = np.zeros(5)
-        qdd = np.zeros(5)
+        n = self.n_q
+        M = np.zeros((n, n))
+        f = np.zeros(n)
+        qdd = np.zeros(n)
         P = self.P
+        if self.load == "pendulum":
+            from . import sway
+
+            p, work = self.sway_parameters, np.zeros((n, n))
+
+            def solved(x, u, ud, udd):
+                return sway.accelerations(x[:n], x[n:], u, ud, udd, p, M, f, qdd, work)
+        else:
+            def solved(x, u, ud, udd):
+                return eq.accelerations_call(x[:5], x[5:], u, ud, udd, P, scratch, M, f, qdd)
 
         def rhs(tt, x):
             u, ud, udd = profile.evaluate(tt)
-            if not eq.accelerations_call(x[:5], x[5:], u, ud, udd, P, scratch, M, f, qdd):
+            if not solved(np.ascontiguousarray(x), u, ud, udd):
                 raise SimulationDiverged(f"mass matrix not positive definite at t = {tt:.4f} s")
-            return np.concatenate((x[5:], qdd))
+            return np.concatenate((x[n:], qdd))
 
         # stop where the state leaves the model's range, as the fixed step does (integrating a
         # tipped-over crane on to t_end took the solver thousands of tiny steps); the event adds
         # no step, so a run that stays in range is the same as without it
         def leaves_range(tt, x):
-            if not np.all(np.isfinite(x[:5])):
+            if not np.all(np.isfinite(x[:n])):
                 return -1.0
-            return min(MAX_DEFLECTION - np.abs(x[:4]).max(), MAX_TILT - abs(x[4]))
+            out = min(MAX_DEFLECTION - np.abs(x[:4]).max(), MAX_TILT - abs(x[4]))
+            return min(out, MAX_SWING - np.abs(x[5:7]).max()) if n == 7 else out
 
         leaves_range.terminal = True
         leaves_range.direction = -1.0
@@ -444,6 +531,8 @@ class CraneModel:
         X = sol.y.T
         bad = (~np.isfinite(X).all(axis=1) | (np.abs(X[:, :4]) > MAX_DEFLECTION).any(axis=1)
                | (np.abs(X[:, 4]) > MAX_TILT))
+        if n == 7:
+            bad |= (np.abs(X[:, 5:7]) > MAX_SWING).any(axis=1)
         if bad.any():
             k = int(np.argmax(bad))
             self._raise_diverged(DIVERGED, t[k], X[k])
@@ -454,14 +543,15 @@ class CraneModel:
         if status == NOT_SPD:
             raise SimulationDiverged(f"mass matrix not positive definite at t = {t:.4f} s")
         x = np.asarray(x)
-        limits = np.r_[np.full(4, MAX_DEFLECTION), MAX_TILT]
-        bad = [i for i in range(5) if not np.isfinite(x[i]) or abs(x[i]) > limits[i]]
+        n = len(x) // 2
+        limits = np.r_[np.full(4, MAX_DEFLECTION), MAX_TILT, np.full(n - 5, MAX_SWING)]
+        bad = [i for i in range(n) if not np.isfinite(x[i]) or abs(x[i]) > limits[i]]
         if not bad:  # a rate went non-finite: name the coordinate closest to its limit
             with np.errstate(invalid="ignore"):
-                bad = [int(np.nanargmax(np.abs(x[:5]) / limits))]
+                bad = [int(np.nanargmax(np.abs(x[:n]) / limits))]
         names = ", ".join(STATE_NAMES[i] for i in bad)
         raise SimulationDiverged(
             f"simulation diverged at t = {t:.4f} s: {names} left the model's range "
-            f"(|d_i| <= {MAX_DEFLECTION} m, |xi4| <= {MAX_TILT} rad) or became NaN "
+            f"(|d_i| <= {MAX_DEFLECTION} m, |xi4| <= {MAX_TILT} rad, |phi| <= {MAX_SWING} rad) or became NaN "
             f"(the crane has tipped over); state = {np.array2string(x[:5], precision=4)}"
         )

@@ -128,6 +128,74 @@ class SmoothRamp:
 
 
 @dataclass(frozen=True)
+class ShapedRamp:
+    """A :class:`SmoothRamp` through an input shaper: the ramp's move split into impulses' shares,
+    ``amplitudes[i]`` of it started ``times[i]`` seconds late (ZV, ZVD: the amplitudes sum to 1, so
+    the value still ends at ``ramp.end``; :func:`crane_env.control.planning.zv_shaper`). A mode of
+    the frequency the shaper is tuned to is left at rest after the move."""
+
+    ramp: SmoothRamp
+    amplitudes: tuple[float, ...]
+    times: tuple[float, ...]
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.ramp, SmoothRamp):
+            raise InputTypeError(f"ShapedRamp.ramp must be a SmoothRamp, got {show(self.ramp)}")
+        amps = tuple(number("ShapedRamp.amplitudes[]", a, 0.0, 1.0, lo_open=True) for a in self.amplitudes)
+        times = tuple(number("ShapedRamp.times[]", t, 0.0, TIME_BOUND, unit="s") for t in self.times)
+        if not amps or len(amps) != len(times) or len(amps) > 16:
+            raise ValueError(f"ShapedRamp needs 1-16 impulses with as many times as amplitudes, got "
+                             f"{len(amps)} amplitudes and {len(times)} times")
+        if abs(sum(amps) - 1.0) > 1e-9:
+            raise ValueError(f"ShapedRamp.amplitudes must sum to 1 (the move's shares), got {sum(amps):.12g}")
+        if any(b < a for a, b in zip(times, times[1:], strict=False)) or times[0] != 0.0:
+            raise ValueError(f"ShapedRamp.times must start at 0 and not decrease, got {times}")
+        object.__setattr__(self, "amplitudes", amps)
+        object.__setattr__(self, "times", times)
+
+    @property
+    def start(self) -> float:
+        return self.ramp.start
+
+    @property
+    def end(self) -> float:
+        return self.ramp.end
+
+    @property
+    def t_end(self) -> float:
+        """Time at which the value has stopped at ``end`` [s]."""
+        return self.ramp.t_end + self.times[-1]
+
+    def _delayed(self, ti: float) -> SmoothRamp:
+        r = self.ramp
+        return SmoothRamp(r.start, r.end, r.max_rate, r.t_ramp, r.t_start + ti)
+
+    def __call__(self, t):
+        """(value, rate, acceleration) at time(s) ``t``."""
+        if np.ndim(t) == 0:
+            return self._at(float(t))
+        t = np.asarray(t, dtype=float)
+        x = np.full_like(t, self.start)
+        v = np.zeros_like(t)
+        a = np.zeros_like(t)
+        for amp, ti in zip(self.amplitudes, self.times, strict=True):
+            xi, vi, ai = self._delayed(ti)(t)
+            x += amp * (xi - self.start)
+            v += amp * vi
+            a += amp * ai
+        return x, v, a
+
+    def _at(self, t: float):
+        x, v, a = self.start, 0.0, 0.0
+        for amp, ti in zip(self.amplitudes, self.times, strict=True):
+            xi, vi, ai = self._delayed(ti)._at(t)
+            x += amp * (float(xi) - self.start)
+            v += amp * float(vi)
+            a += amp * float(ai)
+        return np.float64(x), np.float64(v), np.float64(a)
+
+
+@dataclass(frozen=True)
 class Hold:
     """An operating value held constant."""
 
@@ -156,19 +224,19 @@ class OperatingProfile:
     theta1, theta2, eta1, eta2, eta3, eta4.
     """
 
-    theta1: SmoothRamp | Hold = field(default_factory=lambda: Hold(0.0))
-    theta2: SmoothRamp | Hold = field(default_factory=lambda: Hold(math.radians(45.0)))
-    eta1: SmoothRamp | Hold = field(default_factory=lambda: Hold(12.342))
-    eta2: SmoothRamp | Hold = field(default_factory=lambda: Hold(3.0))
-    eta3: SmoothRamp | Hold = field(default_factory=lambda: Hold(0.0))
-    eta4: SmoothRamp | Hold = field(default_factory=lambda: Hold(0.0))
+    theta1: SmoothRamp | ShapedRamp | Hold = field(default_factory=lambda: Hold(0.0))
+    theta2: SmoothRamp | ShapedRamp | Hold = field(default_factory=lambda: Hold(math.radians(45.0)))
+    eta1: SmoothRamp | ShapedRamp | Hold = field(default_factory=lambda: Hold(12.342))
+    eta2: SmoothRamp | ShapedRamp | Hold = field(default_factory=lambda: Hold(3.0))
+    eta3: SmoothRamp | ShapedRamp | Hold = field(default_factory=lambda: Hold(0.0))
+    eta4: SmoothRamp | ShapedRamp | Hold = field(default_factory=lambda: Hold(0.0))
 
     def __post_init__(self) -> None:
         for name in OPERATING_NAMES:
             v = getattr(self, name)
-            if not isinstance(v, (SmoothRamp, Hold)):
-                raise InputTypeError(f"OperatingProfile.{name} must be a SmoothRamp or a Hold, got {show(v)} "
-                                     f"({type(v).__name__})")
+            if not isinstance(v, (SmoothRamp, ShapedRamp, Hold)):
+                raise InputTypeError(f"OperatingProfile.{name} must be a SmoothRamp, a ShapedRamp or a Hold, got "
+                                     f"{show(v)} ({type(v).__name__})")
 
     def components(self):
         return [getattr(self, n) for n in OPERATING_NAMES]
