@@ -1,0 +1,168 @@
+"""The generated equations of the declared crane against the hand-written ones.
+
+    python benchmarks/bench_declared.py [--json] [--repeats 5] [--out [PATH]]
+
+Figures (medians of ``--repeats`` trials, the anchor timed after each trial in the same process):
+
+* ``hand_evals_per_s``: evaluations per second of ``M`` and ``f`` by the hand-written Kane sums
+  (``equations.mass_matrix_and_forces_trig``, inlined in a compiled loop as the integrators inline it);
+* ``generated_evals_per_s``: the same by the kernel generated from the declaration
+  (``generated/truck_crane.py``, ``crane_env.physics.declared_crane``), in the same loop;
+* ``pendulum_evals_per_s``: the seven-DOF kernel (``generated/truck_crane_pendulum.py``);
+* ``hook_sim_s_per_s`` and ``pendulum_sim_s_per_s``: simulated seconds per second of
+  ``CraneModel().simulate`` and ``CraneModel(load="pendulum").simulate`` on the paper's slew;
+* ``generated_over_hand`` (in the record's details): the median of the trials' generated over
+  hand-written evaluations per second, what replacing the hand-written kernels would cost;
+* ratios: every figure over the anchor, :data:`ANCHOR_STEPS` steps of Gymnasium's
+  ``Pendulum-v1`` per second (``env.unwrapped.step``).
+
+``--out [PATH]`` appends the run's record (figures with the host and the date) to
+``benchmarks/results/bench_declared.json`` or PATH (``benchmarks/_results.py``).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import statistics
+import sys
+import time
+
+import _results
+import numpy as np
+from numba import njit
+
+from crane_env.physics import CraneModel
+from crane_env.physics import equations as eq
+from crane_env.physics.cases import paper_profile
+from crane_env.physics.generated import truck_crane, truck_crane_pendulum
+
+ANCHOR_STEPS = 20_000
+EVALS = 200_000
+LABELS = {
+    "hand_evals_per_s": "five-DOF M and f, hand-written Kane sums, evaluations per second",
+    "generated_evals_per_s": "five-DOF M and f, generated from the declaration, evaluations per second",
+    "pendulum_evals_per_s": "seven-DOF M and f (load on its rope), generated, evaluations per second",
+    "hook_sim_s_per_s": "CraneModel().simulate, the paper's slew, simulated seconds per second",
+    "pendulum_sim_s_per_s": "CraneModel(load='pendulum').simulate, the paper's slew, simulated seconds per second",
+}
+
+
+@njit(cache=True)
+def _hand(q, qd, u, ud, udd, P, M, f, n):
+    My = np.zeros((4, 4))
+    fy = np.zeros(4)
+    s = 0.0
+    for _ in range(n):
+        q[4] += 1e-15  # a new state each time: nothing hoisted out of the loop
+        eq.mass_matrix_and_forces_trig(q, qd, u, ud, udd, P, M, f, My, fy, eq.kinematics_trig(q, u, P))
+        s += f[0]
+    return s
+
+
+@njit(cache=True)
+def _generated(q, qd, u, ud, udd, P, M, f, n):
+    s = 0.0
+    for _ in range(n):
+        q[4] += 1e-15
+        truck_crane.equations(q, qd, u, ud, udd, P, M, f)
+        s += f[0]
+    return s
+
+
+@njit(cache=True)
+def _pendulum(q, qd, u, ud, udd, P, M, f, n):
+    s = 0.0
+    for _ in range(n):
+        q[4] += 1e-15
+        truck_crane_pendulum.equations(q, qd, u, ud, udd, P, M, f)
+        s += f[0]
+    return s
+
+
+def _anchor():
+    import gymnasium as gym
+
+    pend = gym.make("Pendulum-v1").unwrapped
+    pend.reset(seed=0)
+    actions = np.random.default_rng(0).uniform(-2.0, 2.0, size=(ANCHOR_STEPS, 1)).astype(np.float32)
+
+    def run() -> float:
+        t0 = time.perf_counter()
+        for a in actions:
+            pend.step(a)
+        return ANCHOR_STEPS / (time.perf_counter() - t0)
+
+    run()
+    return run
+
+
+def measure(repeats: int) -> dict:
+    hook = CraneModel()
+    sway = CraneModel(load="pendulum")
+    u = np.array([0.4, 0.7, 12.342, 3.0, 0.0, 0.0])
+    q5 = hook.static_equilibrium(u)
+    args5 = (q5.copy(), np.full(5, 1e-3), u, np.full(6, 0.01), np.full(6, 0.01))
+    args7 = (np.r_[q5, 0.01, -0.01], np.full(7, 1e-3), u, np.full(6, 0.01), np.full(6, 0.01))
+    M5, f5, M7, f7 = np.zeros((5, 5)), np.zeros(5), np.zeros((7, 7)), np.zeros(7)
+    profile, t_end = paper_profile("slewing")
+    kinds = {
+        "hand_evals_per_s": lambda: EVALS / _timed(_hand, *args5, hook.P, M5, f5, EVALS),
+        "generated_evals_per_s": lambda: EVALS / _timed(_generated, *args5, hook.P, M5, f5, EVALS),
+        "pendulum_evals_per_s": lambda: EVALS / _timed(_pendulum, *args7, sway.sway_parameters, M7, f7, EVALS),
+        "hook_sim_s_per_s": lambda: t_end / _timed(hook.simulate, profile, t_end),
+        "pendulum_sim_s_per_s": lambda: t_end / _timed(sway.simulate, profile, t_end),
+    }
+    for k in kinds.values():  # compile, or load from the cache
+        k()
+    anchor = _anchor()
+    runs = {k: [] for k in (*kinds, "anchor_steps_per_s")}
+    for _ in range(repeats):
+        for k, fn in kinds.items():
+            runs[k].append(fn())
+        runs["anchor_steps_per_s"].append(anchor())
+    return runs
+
+
+def _timed(fn, *args) -> float:
+    t0 = time.perf_counter()
+    fn(*args)
+    return time.perf_counter() - t0
+
+
+def to_record(runs: dict) -> tuple[dict, dict, dict]:
+    figures = {k: _results.summary(runs[k], LABELS[k], "1/s") for k in LABELS}
+    anchors = {"anchor_steps_per_s": _results.summary(runs["anchor_steps_per_s"], "`Pendulum-v1` "
+                                                      "`env.unwrapped.step` calls per second", "1/s")}
+    ratios = {k.removesuffix("_per_s") + "_ratio_to_pendulum": _results.ratio(
+        runs[k], runs["anchor_steps_per_s"], k, "anchor_steps_per_s", f"{LABELS[k]} over Pendulum-v1 steps per second")
+        for k in LABELS}
+    return figures, anchors, ratios
+
+
+def main(argv=None) -> None:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--json", action="store_true", help="print only the JSON line")
+    ap.add_argument("--repeats", type=int, default=5, help="timing trials (default 5)")
+    _results.add_out_argument(ap, "bench_declared")
+    args = ap.parse_args(argv)
+    if args.repeats < 1:
+        ap.error(f"--repeats {args.repeats}: must be >= 1")
+    _results.check_out(ap, args.out)
+    run = _results.Run("bench_declared", sys.argv[1:] if argv is None else argv)
+    runs = measure(args.repeats)
+    result = {k: statistics.median(v) for k, v in runs.items()}
+    result["generated_over_hand"] = statistics.median(
+        g / h for g, h in zip(runs["generated_evals_per_s"], runs["hand_evals_per_s"], strict=True))
+    if args.out is not None:
+        details = {"runs": runs, "evals": EVALS, "generated_over_hand": result["generated_over_hand"]}
+        _results.append(args.out, run.record(*to_record(runs), details=details))
+    if args.json:
+        print(json.dumps(result))
+        return
+    for k, v in result.items():
+        print(f"{k}: {v:,.3f}" if v < 100 else f"{k}: {v:,.0f}")
+
+
+if __name__ == "__main__":
+    main()
