@@ -10,7 +10,7 @@ TORCH  := torch==2.13.0
 
 .PHONY: venv test demo lint bench paper render-png slew-safe slew-safe-train slew-safe-eval slew-safe-eval-plain \
 	slew-safe-eval-filter slew-safe-shifted slew-safe-shifted-filter slew-safe-soft slew-safe-soft-train \
-	slew-safe-soft-eval slew-safe-robust slew-safe-robust-train slew-safe-robust-eval slew-safe-hold-eval clean
+	slew-safe-soft-eval slew-safe-robust slew-safe-robust-train slew-safe-robust-eval slew-safe-hold-eval sway clean
 
 venv: $(STAMP)
 
@@ -180,6 +180,11 @@ slew-safe-robust-eval: venv
 
 paper: venv
 	$(PY) -m crane_env.paper --out results/paper
+
+# the seven-DOF crane's checks and the slews with the load on its rope (docs/model.md, section 14):
+# results/sway/sway.json (with the host and the date), sway.md and docs/img/sway_bearing.png
+sway: venv
+	$(PY) tools/sway_report.py
 
 # the speed table: BENCH_RUNS runs of each benchmark (each with its own repeats and same-process
 # anchors), interleaved, appended to benchmarks/results/*.json with the host and date, then the
