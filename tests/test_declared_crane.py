@@ -64,7 +64,7 @@ def test_the_declared_energies_are_the_papers_terms(d, xi4, qd, th1, th2, ud):
     out, ref = np.zeros(2), np.zeros(2)
     generated.equations_energy(q, qd, u, ud, model.P, out)
     e = model.energy_terms(q, qd, u, ud)
-    q0 = model.static_equilibrium(u)
+    q0 = np.array([0.01, 0.01, 0.01, 0.01, 0.0])  # a reference state (any one: the zero of V is arbitrary)
     generated.equations_energy(q0, np.zeros(5), u, Z6, model.P, ref)
     e0 = model.energy_terms(q0, np.zeros(5), u, Z6)
     kinetic = sum(e[f"Ek{i}"] for i in range(1, 7))
