@@ -10,7 +10,7 @@ TORCH  := torch==2.13.0
 
 .PHONY: venv test demo lint bench paper render-png slew-safe slew-safe-train slew-safe-eval slew-safe-eval-plain \
 	slew-safe-eval-filter slew-safe-shifted slew-safe-shifted-filter slew-safe-soft slew-safe-soft-train \
-	slew-safe-soft-eval slew-safe-robust slew-safe-robust-train slew-safe-robust-eval slew-safe-hold-eval sway clean
+	slew-safe-soft-eval slew-safe-robust slew-safe-robust-train slew-safe-robust-eval slew-safe-hold-eval slew-safe-sway sway clean
 
 venv: $(STAMP)
 
@@ -156,6 +156,16 @@ HOLD_FILTER := "safety_filter:dict(variant='deployable', margin=0.02, backups=(1
 slew-safe-hold-eval: venv
 	$(PY) evaluate.py --env TruckCrane/SlewSafe-v0 $(SOFT_RATE) --policy lmi --episodes 100 --seed 1000 \
 	    --env-kwargs $(HOLD_FILTER) --out $(SLEW_SAFE_SOFT)/eval_filter_hold
+
+# SlewSafe with the load swinging on its rope (load_sway, docs/training.md "The load on its rope"): the
+# baselines and the family oracle on the test episodes, with the load on its rope and on the hook
+SLEW_SAFE_SWAY ?= results/slew_safe_sway
+SWAY_POLICIES := --policy bring-in --policy lmi --policy max-rate --policy feedback --policy shaped --policy oracle
+slew-safe-sway: venv
+	$(PY) evaluate.py --env TruckCrane/SlewSafe-v0 $(SWAY_POLICIES) --episodes 100 --seed 1000 \
+	    --env-kwargs load_sway:True --out $(SLEW_SAFE_SWAY)/eval
+	$(PY) evaluate.py --env TruckCrane/SlewSafe-v0 $(SWAY_POLICIES) --episodes 100 --seed 1000 \
+	    --out $(SLEW_SAFE_SWAY)/eval_hook
 
 slew-safe-robust: slew-safe-robust-train
 	$(MAKE) slew-safe-robust-eval

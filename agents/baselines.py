@@ -284,7 +284,8 @@ class ShapedLimitProfile(ProfilePolicy):
 
     The mode is that of the nominal crane (the environment's ``CraneParams``: the randomised bearing
     and ground are not observed) carrying the observed load at the start pose, from the model's
-    linearisation (:func:`dominant_mode`): frequency and modal damping.
+    linearisation (:func:`dominant_mode`): frequency and modal damping; with ``load_sway`` that of
+    the seven-DOF crane, the load on its rope (the slew excites its swing most).
     """
 
     name = "shaped"
@@ -300,7 +301,10 @@ class ShapedLimitProfile(ProfilePolicy):
         start, _ = self.drive_moves(obs)
         u = (round(float(start[0]), 6), round(float(start[1]), 6), round(float(start[2]), 5),
              round(float(start[3]), 5))
-        f, zeta = dominant_mode(self.env.params, round(float(obs["load_mass"]), 3), u)
+        setup = self.env.setup
+        load = "pendulum" if setup.load_sway else "hook"
+        f, zeta = dominant_mode(self.env.params, round(float(obs["load_mass"]), 3), u, load,
+                                setup.config.swing_damping_ratio)
         return zvd_shaper(f, zeta) if self.kind == "zvd" else zv_shaper(f, zeta)
 
 
@@ -408,21 +412,24 @@ class LoadMomentIndicator(BrakingFeedback):
 
 
 @lru_cache(maxsize=1024)
-def dominant_mode(params: CraneParams, load_mass: float, u4: tuple[float, float, float, float]):
-    """(frequency [Hz], damping ratio) of the mode the slew excites most, at rest in pose u4.
+def dominant_mode(params: CraneParams, load_mass: float, u4: tuple[float, float, float, float], load: str = "hook",
+                  swing_damping_ratio: float = 0.005):
+    """(frequency [Hz], damping ratio) of the mode the slew excites most, at rest in pose u4, of the
+    crane with its ``load`` (``CraneModel``'s: ``"pendulum"``, the load swinging on its rope, with
+    ``swing_damping_ratio``).
 
     Modes from the linearised model (``CraneModel.linearize``: M, C, K at the static state). The
     slew drive enters through the generalized force of a unit slew acceleration, b; a mode's share
     of the support response is |phi^T b| / omega^2 (mass-normalised phi) times its largest support
     displacement. The damping ratio is phi^T C phi / (2 omega).
     """
-    model = CraneModel(params.replace(load_mass=load_mass))
+    model = CraneModel(params.replace(load_mass=load_mass), load=load, swing_damping_ratio=swing_damping_ratio)
     u = np.array([u4[0], u4[1], u4[2], u4[3], 0.0, 0.0])
     q = model.static_equilibrium(u)
     M, Cd, K = model.linearize(q, u)
     w2, phi = eigh(K, M)
     w = np.sqrt(np.clip(w2, 1e-12, None))
-    zq, zu = np.zeros(5), np.zeros(6)
+    zq, zu = np.zeros(model.n_q), np.zeros(6)
     acc = np.zeros(6)
     acc[0] = 1.0
     _, f1 = model.mass_matrix_and_forces(q, zq, u, zu, acc)

@@ -295,6 +295,8 @@ class EnvConfig:
     dt: float
     time_limit: float
     reward: str = "goal_pose"  # the compiled step's reward and termination (core.REWARDS)
+    load_sway: bool = False  # the load swings on its rope (the seven-DOF crane, crane_env.physics.sway)
+    swing_damping_ratio: float = 0.005  # the swing's damping ratio (load_sway)
 
     def __post_init__(self) -> None:
         for name, cls in (("params", CraneParams), ("limits", ActuatorLimits), ("rewards", RewardWeights),
@@ -306,6 +308,11 @@ class EnvConfig:
                                                       TIME_LIMIT_RANGE[1], unit="s"))
         if self.reward not in C.REWARDS:
             raise ValueError(f"EnvConfig.reward = {self.reward!r}; allowed: {', '.join(C.REWARDS)}")
+        if not isinstance(self.load_sway, (bool, np.bool_)):
+            raise InputTypeError(f"load_sway = {self.load_sway!r} must be True or False")
+        object.__setattr__(self, "load_sway", bool(self.load_sway))
+        object.__setattr__(self, "swing_damping_ratio", number("swing_damping_ratio", self.swing_damping_ratio,
+                                                               0.0, 0.2))
 
     @property
     def max_steps(self) -> int:
@@ -347,4 +354,6 @@ class EnvConfig:
         cfg[C.C_DEADBAND] = self.limits.command_deadband
         cfg[C.C_REWARD] = C.REWARDS[self.reward]
         cfg[C.C_CSUP] = self.params.outrigger_stiffness
+        cfg[C.C_SWAY] = 1.0 if self.load_sway else 0.0
+        cfg[C.C_ZETA_SWING] = self.swing_damping_ratio
         return cfg

@@ -10,7 +10,8 @@ capacity lookup; nothing mechanical is derived here.
 
 Per-crane data live in flat float64 arrays so that a batch is a 2-D array with one row per crane:
 
-* ``x`` (``N_X``): the physics state (d0..d3, xi4 and their rates);
+* ``x`` (``N_X + 4``): the physics state (d0..d3, xi4 and their rates), then the load's swing on its
+  rope (phi_t, phi_r and their rates: :mod:`crane_env.physics.sway`; zero and unused on the hook);
 * ``u``, ``ud`` (``N_U``): operating values theta1, theta2, eta1, eta2, eta3, eta4 and their rates;
 * ``ep`` (``EP_SIZE``): the episode record (goal, task, counters, minimum xi so far), layout below;
 * ``P`` (``P_SIZE``): the crane's parameter vector (:mod:`crane_env.physics.equations`);
@@ -35,6 +36,7 @@ from numba import get_thread_id, njit, prange
 
 from crane_env.physics import batch as BT
 from crane_env.physics import equations as eq
+from crane_env.physics import sway as SW
 from crane_env.physics.capacity import capacity_lookup
 from crane_env.physics.equations import N_Q, N_SUPPORTS, N_U, N_X
 from crane_env.physics.integrators import D_FORCE, D_LIFTED, D_MAX_TILT, D_MIN_XI, DIAG_SIZE, OK, step_period, work_size
@@ -45,7 +47,7 @@ from crane_env.physics.parameters import vary_parameters
 from crane_env.physics.statics import static_state
 
 from . import info as I
-from .observation import FINE_CLIP, LMI_LAYOUT, OBS_CLIP, entry
+from .observation import FINE_CLIP, LMI_LAYOUT, OBS_CLIP, OBS_SIZE, SWAY_LAYOUT, entry
 
 #: working drives commanded by an action: theta1, theta2, eta1, eta2 (eta3, eta4, travel, stay at rest)
 N_DRIVES = 4
@@ -83,6 +85,8 @@ C_PHI = CFG_LAYOUT.field(3)  # 3 potential scales (theta1 [rad/s], radius [m/s],
 C_DEADBAND = CFG_LAYOUT.field()  # command deadband (fraction of full stick)
 C_REWARD = CFG_LAYOUT.field()  # reward and termination variant (REWARDS)
 C_CSUP = CFG_LAYOUT.field()  # axial stiffness of one outrigger c_S [N/m] (the series partner of the ground)
+C_SWAY = CFG_LAYOUT.field()  # 1.0: the load swings on its rope (load_sway, the seven-DOF crane), 0.0: on the hook
+C_ZETA_SWING = CFG_LAYOUT.field()  # the swing's damping ratio (load_sway)
 C_SIZE = CFG_LAYOUT.seal(globals(), "C_")
 
 # ------------------------------------------------------------------------------------------------
@@ -147,6 +151,11 @@ OB_ERR_FINE = entry("goal_error_fine").start
 OB_STOP_TH = entry("stopping_error").start
 OB_RATE_FINE = entry("rates_fine").start
 OB_RATED = LMI_LAYOUT[0].start  # load-moment indicator (tasks with a rated chart): now, ahead
+LMI_SIZE = sum(e.length for e in LMI_LAYOUT)
+OB_SWING = SWAY_LAYOUT[0].start  # the swing (load_sway), from the end of the entries before it
+OB_SWING_RATE = SWAY_LAYOUT[1].start
+SWING_SCALE = SWAY_LAYOUT[0].scale
+SWING_RATE_SCALE = SWAY_LAYOUT[1].scale
 XI_SCALE = entry("xi").scale
 TILT_SCALE = entry("xi4").scale
 XI_RATE_SCALE = entry("xi_rate").scale
@@ -163,7 +172,7 @@ assert entry("goal_error").scale == entry("task").scale == (ANGLE_SCALE, LENGTH_
 # batch goes to the step kernel as one 2-D array (each array argument costs a compiled call time)
 # ------------------------------------------------------------------------------------------------
 ROW_LAYOUT = Layout("crane row")
-S_X = ROW_LAYOUT.field(N_X)  # x: physics state
+S_X = ROW_LAYOUT.field(N_X + SW.N_SWING)  # x: physics state (the swing after the five-DOF state, load_sway)
 S_U = ROW_LAYOUT.field(N_U)  # u: operating values
 S_UD = ROW_LAYOUT.field(N_U)  # u': their rates
 S_EP = ROW_LAYOUT.field(EP_SIZE)  # episode record (EP_*)
@@ -366,10 +375,17 @@ def observe(x, u, ud, ep, P, cfg, cap, chart, forces, obs):
     obs[OB_STOP_TH] = _clip((e_th - v * abs(v) / (2.0 * cfg[C_AMAX])) / cfg[C_TOL_TH], FINE_CLIP)
     for j in range(N_DRIVES):
         obs[OB_RATE_FINE + j] = _clip(ud[j] / (cfg[C_TOL_RATE] * cfg[C_VMAX + j]), FINE_CLIP)
+    o = OBS_SIZE
     if chart.shape[0] > RC_HEADER:
         # the load-moment indicator: utilisation of the rated load here, and the largest one ahead
         obs[OB_RATED] = _utilisation(ep[EP_LOAD], rated_lookup(chart, u[0], u[1], u[2]))
         obs[OB_RATED + 1] = _utilisation(ep[EP_LOAD], rated_ahead(chart, u[0], ep[EP_GOAL_TH], u[1], u[2]))
+        o += LMI_SIZE
+    if cfg[C_SWAY] > 0.5:
+        # the load's swing on its rope, after the entries above (observation.SWAY_LAYOUT)
+        for j in range(2):
+            obs[o + OB_SWING + j] = _clip(x[N_X + j] / SWING_SCALE)
+            obs[o + OB_SWING_RATE + j] = _clip(x[N_X + 2 + j] / SWING_RATE_SCALE)
 
 
 @njit(cache=True, inline="always")
@@ -409,7 +425,10 @@ def crane_step(x, u, ud, action, ep, P, cfg, cap, chart, work, diag, obs, out):
     actuate(u, ud, action, cfg, udd)
     x_prev = x.copy()
     n_sub = int(ep[EP_NSUB])
-    status, _ = step_period(x, u, ud, udd, P, cfg[C_DT] / n_sub, n_sub, work, diag)
+    if cfg[C_SWAY] > 0.5:
+        status, _ = SW.step_period(x, u, ud, udd, P, cfg[C_ZETA_SWING], cfg[C_DT] / n_sub, n_sub, work, diag)
+    else:
+        status, _ = step_period(x, u, ud, udd, P, cfg[C_DT] / n_sub, n_sub, work, diag)
     _after_period(x, u, ud, udd, ep, P, cfg, cap, chart, diag, obs, out, phi0, x_prev, status)
 
 
@@ -596,7 +615,7 @@ def _step_if_active(S, A, cfg, cap, chart, OBS, active, i):
 #: per crane of a block, beside the block work array
 EX_LAYOUT = Layout("block extras")
 EX_UDD = EX_LAYOUT.field(N_U)  # u'' of the period
-EX_XPREV = EX_LAYOUT.field(N_X)  # the state before it
+EX_XPREV = EX_LAYOUT.field(N_X + SW.N_SWING)  # the state before it (the row's x, swing included)
 EX_PHI0 = EX_LAYOUT.field()  # the potential before it
 EX_SIZE = EX_LAYOUT.seal(globals(), "EX_")
 #: length of one thread's scratch of :func:`step_many_blocks` (the block work array, then the above)
@@ -695,8 +714,8 @@ def _step_block(S, A, cfg, cap, chart, OBS, cranes, scratch):
         x, u, ud, ep, P = s[S_X:S_U], s[S_U:S_UD], s[S_UD:S_EP], s[S_EP:S_P], s[S_P:S_DIAG]
         diag = s[S_DIAG:S_OUT]
         udd = EX[c, EX_UDD : EX_UDD + N_U]
-        x_prev = EX[c, EX_XPREV : EX_XPREV + N_X]
-        for j in range(N_X):
+        x_prev = EX[c, EX_XPREV : EX_XPREV + N_X + SW.N_SWING]
+        for j in range(N_X + SW.N_SWING):
             x_prev[j] = x[j]
         if FAIL[0, c] != 0.0:
             status, _ = step_period(x, u, ud, udd, P, h, n_sub, s[S_SIZE:], diag)

@@ -131,7 +131,8 @@ class TruckCraneEnv(gym.Env):
                    success_bonus=50.0, goal_tolerance=None, time_limit=None, task_distribution=None,
                    load_mass_range=None, utilisation_range=None, bearing_rigidity_range=None,
                    ground_stiffness_range=None, slew_angle_range=None, soil_yield=None,
-                   render_mode=None, observation_noise=0.0, safety_filter=None)
+                   load_sway=False, swing_damping_ratio=0.005, render_mode=None,
+                   observation_noise=0.0, safety_filter=None)
     ```
 
     ``params``: crane data (``CraneParams``, default AD-16-like); ``actuator_limits``,
@@ -161,6 +162,13 @@ class TruckCraneEnv(gym.Env):
     the episode is the same crane with and without it; ``reset`` reports them (``yield_support``,
     -1 for none, ``yield_onset``, ``yield_duration``, ``yield_fraction``) and ``reset(options=...)``
     fixes them. Nothing observes the yield but its effects (the deflection and the support forces).
+    ``load_sway`` (default False: the paper's five DOF, the load plumb below the boom tip): the load
+    swings on its rope, the seven-DOF crane of :mod:`crane_env.physics.sway` (docs/model.md section
+    14), with the swing's viscous damping ratio ``swing_damping_ratio`` (0-0.2); the observation gains
+    the swing angles and their rates last (the table above), the load hangs still and plumb at every
+    start, and one step integrates the seven-DOF equations (generated from the model's declaration:
+    several times the five-DOF step's cost; the batched environment then steps crane by crane, not in
+    blocks). The safety filter refuses it (its terminal set does not bound the swing).
     ``safety_filter`` (``gymnasium.make`` only, default None): puts the model-predictive safety filter
     around the environment (:mod:`crane_env.envs.safety_filter`; ``True`` or ``"deployable"``: what a
     crane's controller knows, ``"privileged"``: the true crane, or a dict of the filter's arguments);
@@ -178,6 +186,7 @@ class TruckCraneEnv(gym.Env):
 
     * SlewSafe-v0: initial version (observation 44 entries: the 42 of every task and the two of the
       load-moment indicator).
+    * ``load_sway`` added to every id, off by default (the observation is unchanged without it).
     * v0: initial version.
     """
 
@@ -194,7 +203,7 @@ class TruckCraneEnv(gym.Env):
         self.render_mode = render_mode
         self.config = self.setup.config
         self.action_space = action_space()
-        self.observation_space = observation_space(self.setup.task_type.observes_chart)
+        self.observation_space = observation_space(self.setup.task_type.observes_chart, self.setup.load_sway)
         self._reset_done = False
         self._viewer = None
         self._renderer = None  # built at the first render() (render_mode None: never)

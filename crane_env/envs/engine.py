@@ -81,13 +81,13 @@ def _checked_actions(action, shape, finite: bool, what: str) -> np.ndarray:
     return a
 
 
-def observation_noise_std(value, observes_chart: bool = False) -> np.ndarray | None:
+def observation_noise_std(value, observes_chart: bool = False, load_sway: bool = False) -> np.ndarray | None:
     """The ``observation_noise`` argument as a float32 std per observation entry, or None for no noise:
     a number >= 0 (the same std for every entry), one number per entry, or a mapping of entry names
     (:data:`~crane_env.envs.observation.OBSERVATION_LAYOUT`, and the load-moment indicator's
-    :data:`~crane_env.envs.observation.LMI_LAYOUT` where the task observes it) to a std for the
-    entries of that name (others noise-free); in observation units."""
-    entries = observation_entries(observes_chart)
+    :data:`~crane_env.envs.observation.LMI_LAYOUT` where the task observes it, the swing's with
+    ``load_sway``) to a std for the entries of that name (others noise-free); in observation units."""
+    entries = observation_entries(observes_chart, load_sway)
     size = sum(e.length for e in entries)
     if isinstance(value, Mapping):
         layout = {e.name: e for e in entries}
@@ -115,9 +115,9 @@ class ObservationNoise:
     ``reset(seed=...)``), so the noise is seeded by the environment's seed and never takes a number
     from ``np_random`` itself: the cranes, loads and goals drawn are the same with and without noise."""
 
-    def __init__(self, value, observes_chart: bool = False):
-        self.std = observation_noise_std(value, observes_chart)
-        space = observation_space(observes_chart)
+    def __init__(self, value, observes_chart: bool = False, load_sway: bool = False):
+        self.std = observation_noise_std(value, observes_chart, load_sway)
+        space = observation_space(observes_chart, load_sway)
         self._low, self._high = space.low, space.high
         self._source = None
         self._rng: np.random.Generator | None = None
@@ -146,7 +146,7 @@ class CraneEngine:
         n = number("num_envs", n, 1, MAX_CRANES, integer=True)
         self.setup = setup
         self.n = n
-        self.noise = ObservationNoise(observation_noise, setup.task_type.observes_chart)
+        self.noise = ObservationNoise(observation_noise, setup.task_type.observes_chart, setup.load_sway)
         self.S = np.zeros((n, C.S_SIZE + make_work().size))  # work grown at reset if cranes need more substeps
         self.OBS = np.zeros((n, setup.observation_size), dtype=np.float32)
         #: what reset drew for each crane (episode_parameters)
@@ -157,7 +157,9 @@ class CraneEngine:
         # parallel for large batches (a small one would wait for threads more than it gains); blocks of
         # cranes integrated together for larger ones (one scratch per thread)
         self._block_scratch = None
-        self.kernel = "blocks" if n >= BLOCK_MIN_CRANES else "parallel" if n >= PARALLEL_MIN_CRANES else "serial"
+        # (the blocks integrate the five-DOF crane only: with the load on its rope, crane by crane)
+        big = "parallel" if setup.load_sway else "blocks"
+        self.kernel = big if n >= BLOCK_MIN_CRANES else "parallel" if n >= PARALLEL_MIN_CRANES else "serial"
         self.all = np.ones(n, dtype=np.bool_)
         self.all.flags.writeable = False
         # the return records of step_one (the first crane alone): one column each, kept
@@ -176,6 +178,9 @@ class CraneEngine:
     def kernel(self, name: str) -> None:
         if name not in self.KERNELS:
             raise ValueError(f"kernel = {name!r}; allowed: {', '.join(self.KERNELS)}")
+        if name == "blocks" and self.setup.load_sway:
+            raise ValueError("kernel = 'blocks' integrates the five-DOF crane only; with load_sway=True allowed: "
+                             "'serial', 'parallel'")
         self._kernel_name = name
         self._kernel = C.step_many_serial if name == "serial" else C.step_many
         if name == "blocks" and self._block_scratch is None:
@@ -207,7 +212,8 @@ class CraneEngine:
         """Put cranes ``rows`` in the given parameter vectors, states, episode records, operating values
         and rates (a longer work array where one needs more substeps) and observe them at rest."""
         S = self.S
-        S[rows, C.S_P : C.S_DIAG], S[rows, C.S_X : C.S_U], S[rows, C.S_EP : C.S_P] = P, X, EP
+        S[rows, C.S_P : C.S_DIAG], S[rows, C.S_X : C.S_X + N_X], S[rows, C.S_EP : C.S_P] = P, X, EP
+        S[rows, C.S_X + N_X : C.S_U] = 0.0  # the load hangs still and plumb at the start (load_sway)
         S[rows, C.S_U : C.S_UD], S[rows, C.S_UD : C.S_EP] = U, UD
         need = work_size(int(np.max(EP[:, C.EP_NSUB])))
         if need > S.shape[1] - C.S_SIZE:  # a longer work array (zeroed, as a new one was before)
@@ -251,7 +257,9 @@ class CraneEngine:
         return self.noise(self.OBS.copy(), rng)
 
     # --- views of the state rows (layout core.S_*) ---------------------------------------------
-    X = _rows(C.S_X, C.S_U, "(n, N_X) physics state: d0..d3, xi4 and their rates")
+    X = _rows(C.S_X, C.S_X + N_X, "(n, N_X) physics state: d0..d3, xi4 and their rates")
+    SWING = _rows(C.S_X + N_X, C.S_U, "(n, 4) the load's swing on its rope: phi_t, phi_r [rad] and their rates "
+                                      "(load_sway; zero on the hook)")
     U = _rows(C.S_U, C.S_UD, "(n, N_U) operating values theta1, theta2, eta1, eta2, eta3, eta4")
     UD = _rows(C.S_UD, C.S_EP, "(n, N_U) their rates")
     EP = _rows(C.S_EP, C.S_P, "(n, EP_SIZE) episode records (layout core.EP_*)")

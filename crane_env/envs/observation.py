@@ -2,7 +2,8 @@
 
 :data:`OBSERVATION_LAYOUT` is the one table of the observation every task returns, in index order;
 :data:`LMI_LAYOUT` the two entries the tasks with a rated chart add after it (the load-moment
-indicator, ``TruckCrane/SlewSafe-v0``). Everything else is generated from these declarations: the
+indicator, ``TruckCrane/SlewSafe-v0``); :data:`SWAY_LAYOUT` the four every task adds last with
+``load_sway=True`` (the load's swing on its rope). Everything else is generated from these declarations: the
 compiled kernels' offsets and scales (:mod:`crane_env.envs.core` reads ``start`` and ``scale`` of
 each entry), the observation space's bounds (:func:`observation_space`), the decoding back to SI
 units (:func:`decode_observation`), the observation-noise names and the table in ``TruckCraneEnv``'s
@@ -132,56 +133,72 @@ LMI_LAYOUT = _layout((
     E("rated_utilisation_ahead", 1, "the largest rated utilisation over the slew still to go, at the current "
                                     "boom pose [-]", 1.0, low=0.0),
 ), OBS_SIZE)
+#: the entries every task adds with ``load_sway=True`` (the load swinging on its rope, the seven-DOF
+#: crane), after all the others; ``start`` counts from their first index (:func:`observation_entries`)
+SWAY_LAYOUT = _layout((
+    E("swing", 2, "the load's swing on its rope: phi_t along the slew, phi_r radial (negative: outward) [rad]",
+      0.1, "rad"),
+    E("swing_rate", 2, "d(phi_t, phi_r)/dt [rad/s]", 0.1, "rad/s"),
+))
 del E
 
 
-def observation_entries(observes_chart: bool = False) -> tuple[ObservationEntry, ...]:
+def observation_entries(observes_chart: bool = False, load_sway: bool = False) -> tuple[ObservationEntry, ...]:
     """The entries of a task's observation, in index order."""
-    return OBSERVATION_LAYOUT + (LMI_LAYOUT if observes_chart else ())
+    entries = OBSERVATION_LAYOUT + (LMI_LAYOUT if observes_chart else ())
+    if load_sway:
+        entries += _layout(SWAY_LAYOUT, sum(e.length for e in entries))
+    return entries
 
 
 def entry(name: str) -> ObservationEntry:
-    """The declared entry ``name`` (common or load-moment indicator)."""
-    for e in OBSERVATION_LAYOUT + LMI_LAYOUT:
+    """The declared entry ``name`` (common or load-moment indicator; the swing's with its ``start``
+    counted from the swing's first index)."""
+    for e in OBSERVATION_LAYOUT + LMI_LAYOUT + SWAY_LAYOUT:
         if e.name == name:
             return e
     raise KeyError(name)
 
 
-def observation_table(observes_chart: bool = True) -> str:
+def observation_table(observes_chart: bool = True, load_sway: bool = True) -> str:
     """The Markdown table of the entries (in ``TruckCraneEnv``'s docstring)."""
     rows = ["| index | observation | observed as |", "|-------|-------------|-------------|"]
-    for e in observation_entries(observes_chart):
+    sway = {e.name for e in SWAY_LAYOUT}
+    for e in observation_entries(observes_chart, load_sway):
         idx = str(e.start) if e.length == 1 else f"{e.start}-{e.start + e.length - 1}"
         only = " (tasks with a rated chart only)" if e in LMI_LAYOUT else ""
+        if e.name in sway:
+            only = " (``load_sway=True`` only; 4 indices lower on a task without a rated chart)"
         rows.append(f"| {idx} | {e.description}{only} | {e.observed_as} |")
     return "\n".join(rows)
 
 
-def observation_space(observes_chart: bool = False) -> spaces.Box:
+def observation_space(observes_chart: bool = False, load_sway: bool = False) -> spaces.Box:
     """The Box of a task's observation (the declared bounds)."""
-    entries = observation_entries(observes_chart)
+    entries = observation_entries(observes_chart, load_sway)
     low = np.concatenate([np.full(e.length, e.low, np.float32) for e in entries])
     high = np.concatenate([np.full(e.length, e.high, np.float32) for e in entries])
     return spaces.Box(low, high, dtype=np.float32)
 
 
 def decode_observation(obs, config) -> dict[str, np.ndarray]:
-    """Physical quantities (SI) from one observation (shape (42,), with a rated chart (44,)) or a batch
+    """Physical quantities (SI) from one observation (shape (42,), with a rated chart (44,), with
+    ``load_sway`` four more) or a batch
     (shape (n, 42)), for the environment's ``config`` (``env.config``).
 
-    Keys are the entries' names (:data:`OBSERVATION_LAYOUT`, then :data:`LMI_LAYOUT`); each value has
+    Keys are the entries' names (:data:`OBSERVATION_LAYOUT`, :data:`LMI_LAYOUT`, :data:`SWAY_LAYOUT`); each value has
     the batch shape plus the entry's length (no trailing axis for length 1). Values are exact up to
     the clip at the entry's bounds (xi at +-``OBS_CLIP`` scaled units, the fine entries at
     +-``FINE_CLIP``).
     """
     o = np.asarray(obs, dtype=np.float64)
-    sizes = (OBS_SIZE, OBS_SIZE + len(LMI_LAYOUT))
-    if o.ndim == 0 or o.shape[-1] not in sizes:
-        raise ValueError(f"observation must have {sizes[0]} (with a rated chart: {sizes[1]}) entries in its last "
-                         f"axis, got shape {o.shape}")
+    chart, sway = sum(e.length for e in LMI_LAYOUT), sum(e.length for e in SWAY_LAYOUT)
+    kinds = {OBS_SIZE + c + w: (bool(c), bool(w)) for c in (0, chart) for w in (0, sway)}
+    if o.ndim == 0 or o.shape[-1] not in kinds:
+        raise ValueError(f"observation must have {OBS_SIZE} (with a rated chart: {OBS_SIZE + chart}; with "
+                         f"load_sway {sway} more) entries in its last axis, got shape {o.shape}")
     out = {}
-    for e in observation_entries(o.shape[-1] == sizes[1]):
+    for e in observation_entries(*kinds[o.shape[-1]]):
         v = o[..., e.start : e.start + e.length]
         if e.scale == "angle":
             out[e.name] = np.arctan2(v[..., 0], v[..., 1])

@@ -380,6 +380,9 @@ class SafetyFilter:
                  confidence: float = 4.0, calibration: float = 0.0, retract: bool = False, hold=(0.0,)):
         if variant not in VARIANTS:
             raise ValueError(f"safety filter variant = {variant!r}; allowed: {', '.join(VARIANTS)}")
+        if setup.load_sway:
+            raise ValueError("the safety filter is for the load on the hook (load_sway=False): its terminal set "
+                             "bounds the crane's five modes, not the load's swing on its rope")
         self.setup = setup
         self.n = int(n)
         self.variant = variant

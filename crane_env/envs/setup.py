@@ -118,7 +118,8 @@ class CraneSetup:
     def __init__(self, task: type[Task] | str = "slew", params: CraneParams | None = None,
                  actuator_limits: ActuatorLimits | None = None, rewards: RewardWeights | None = None,
                  goal_tolerance: GoalTolerance | None = None, time_limit: float | None = None,
-                 distribution: TaskDistribution | None = None, soil_yield: SoilYield | None = None):
+                 distribution: TaskDistribution | None = None, soil_yield: SoilYield | None = None,
+                 load_sway: bool = False, swing_damping_ratio: float = 0.005):
         from .registry import task_named
 
         task_type = task if isinstance(task, type) and issubclass(task, Task) else task_named(task)
@@ -142,7 +143,11 @@ class CraneSetup:
             dt=CONTROL_PERIOD,
             time_limit=time_limit,
             reward=task_type.reward,
+            load_sway=load_sway,
+            swing_damping_ratio=swing_damping_ratio,
         )
+        #: the load swings on its rope (the seven-DOF crane; the observation gains the swing)
+        self.load_sway = self.config.load_sway
         self.cfg = self.config.vector()
         self.capacity = capacity_table(params)
         self.cap = self.capacity.array
@@ -151,7 +156,7 @@ class CraneSetup:
         #: the chart as the compiled step takes it (an empty header for tasks without one)
         self.chart_array = self.chart.array if self.chart is not None else C.NO_CHART
         #: length of the task's observation
-        self.observation_size = len(observation_space(task_type.observes_chart).low)
+        self.observation_size = len(observation_space(task_type.observes_chart, self.load_sway).low)
         self.P_base = self.model.P
         loads = distribution.load_mass if distribution.load_mass is not None else distribution.load_mass_limits
         self._substeps = substep_table(params, self.config.dt, distribution.ground_stiffness,
@@ -376,7 +381,7 @@ SETUP_ARGUMENTS = {
     "conditional_stability_cost": 10.0, "tip_over_cost": 200.0, "success_bonus": 50.0, "goal_tolerance": None,
     "time_limit": None, "task_distribution": None, "load_mass_range": None, "utilisation_range": None,
     "bearing_rigidity_range": None, "ground_stiffness_range": None, "slew_angle_range": None,
-    "soil_yield": None,
+    "soil_yield": None, "load_sway": False, "swing_damping_ratio": 0.005,
 }
 #: the ``<field>_range`` arguments: argument -> TaskDistribution field
 RANGE_ARGUMENTS = {"load_mass_range": "load_mass", "utilisation_range": "utilisation",
@@ -447,7 +452,8 @@ def make_setup(task: type[Task] | str = "slew", **kwargs: Any) -> CraneSetup:
                             tip_over_cost=weights["tip_over_cost"], success_bonus=weights["success_bonus"])
     return CraneSetup(task=task_type, params=params, actuator_limits=a["actuator_limits"], rewards=rewards,
                       goal_tolerance=a["goal_tolerance"], time_limit=a["time_limit"], distribution=dist,
-                      soil_yield=a["soil_yield"])
+                      soil_yield=a["soil_yield"], load_sway=a["load_sway"],
+                      swing_damping_ratio=a["swing_damping_ratio"])
 
 
 def _range_argument(arg: str, field: str, value) -> tuple[float, float]:

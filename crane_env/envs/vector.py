@@ -102,7 +102,7 @@ class TruckCraneVectorEnv(VectorEnv):
         self.metadata = dict(self.metadata, autoreset_mode=mode)
         self.autoreset_mode = mode
         self.single_action_space = action_space()
-        self.single_observation_space = observation_space(self.setup.task_type.observes_chart)
+        self.single_observation_space = observation_space(self.setup.task_type.observes_chart, self.setup.load_sway)
         self.action_space = batch_space(self.single_action_space, self.num_envs)
         self.observation_space = batch_space(self.single_observation_space, self.num_envs)
         n = self.num_envs

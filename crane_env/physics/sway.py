@@ -14,8 +14,25 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
+from .equations import ground_deflection, support_forces
 from .generated.truck_crane_pendulum import equations, equations_energy
-from .integrators import DIVERGED, MAX_DEFLECTION, MAX_SWING, MAX_TILT, NOT_SPD, OK
+from .integrators import (
+    D_FORCE,
+    D_LIFTED,
+    D_MAX_TILT,
+    D_MIN_XI,
+    DIVERGED,
+    MAX_DEFLECTION,
+    MAX_SWING,
+    MAX_TILT,
+    NOT_SPD,
+    OK,
+    TABLE_COLS,
+    W_TABLE,
+    WORK_TOO_SMALL,
+    constant_acceleration_table,
+    work_size,
+)
 
 N_Q = 7
 N_X = 2 * N_Q
@@ -112,3 +129,96 @@ def energy(q, qd, u, ud, p):
     out = np.empty(2)
     equations_energy(q, qd, u, ud, p, out)
     return out[0], out[1]
+
+
+#: the swing's part of the environments' physics state, after the five-DOF x (d0..d3, xi4, their
+#: rates): phi_t, phi_r, phi_t', phi_r'
+N_SWING = 4
+
+
+@njit(cache=True, error_model="numpy")
+def step_period(x, u0, ud0, udd, P, zeta, h, n_sub, work, diag):
+    """:func:`crane_env.physics.integrators.step_period` for the seven-DOF crane, what the environments
+    call with ``load_sway``: ``x`` (14) the five-DOF state then the swing (``N_SWING``: phi_t, phi_r and
+    their rates), advanced in place over one control period of ``n_sub`` RK4 substeps of ``h`` [s]
+    with the operating values moving at the constant acceleration ``udd``; ``P`` the parameter vector,
+    ``zeta`` the swing's damping ratio; ``work`` the five-DOF integrator's work array (its stage table
+    is used); ``diag`` (layout ``D_*``) the same diagnostics. Returns (status, failing substep or -1)."""
+    if work.shape[0] < work_size(n_sub):
+        return WORK_TOO_SMALL, -1
+    U = work[W_TABLE : W_TABLE + (2 * n_sub + 1) * TABLE_COLS].reshape((2 * n_sub + 1, TABLE_COLS))
+    constant_acceleration_table(u0, ud0, udd, h, n_sub, U)
+    p = np.empty(P.shape[0] + 1)
+    p[: P.shape[0]] = P
+    p[P.shape[0]] = zeta
+    # the seven-DOF state: q (d0..d3, xi4, phi_t, phi_r), then the rates
+    z = np.empty(N_X)
+    z[0:5] = x[0:5]
+    z[5:7] = x[10:12]
+    z[7:12] = x[5:10]
+    z[12:14] = x[12:14]
+    M = np.empty((N_Q, N_Q))
+    work7 = np.zeros((N_Q, N_Q))
+    f = np.empty(N_Q)
+    qdd = np.empty(N_Q)
+    K = np.empty((4, N_X))
+    zt = np.empty(N_X)
+    xi = np.empty(4)
+    for i in range(4):
+        diag[D_MIN_XI + i] = np.inf
+    diag[D_MAX_TILT] = 0.0
+    diag[D_LIFTED] = 0.0
+    status = OK
+    failed = -1
+    for k in range(n_sub):
+        for st in range(4):
+            c = 0.0 if st == 0 else (h if st == 3 else 0.5 * h)
+            for i in range(N_X):
+                zt[i] = z[i] + (c * K[st - 1, i] if st > 0 else 0.0)
+            row = 2 * k + (0 if st == 0 else (2 if st == 3 else 1))
+            if not accelerations(zt[:N_Q], zt[N_Q:], U[row, 0:6], U[row, 6:12], U[row, 12:18], p, M, f, qdd, work7):
+                status = NOT_SPD
+                break
+            for i in range(N_Q):
+                K[st, i] = zt[N_Q + i]
+                K[st, N_Q + i] = qdd[i]
+        if status != OK:
+            failed = k
+            break
+        for i in range(N_X):
+            z[i] += h / 6.0 * (K[0, i] + 2.0 * K[1, i] + 2.0 * K[2, i] + K[3, i])
+        bad = False
+        for i in range(N_X):
+            if not np.isfinite(z[i]):
+                bad = True
+        for i in range(4):
+            if abs(z[i]) > MAX_DEFLECTION:
+                bad = True
+        if bad or abs(z[4]) > MAX_TILT or abs(z[5]) > MAX_SWING or abs(z[6]) > MAX_SWING:
+            status = DIVERGED
+            failed = k
+            break
+        ground_deflection(z[:5], P, xi)
+        lifted = 0
+        for i in range(4):
+            if xi[i] < diag[D_MIN_XI + i]:
+                diag[D_MIN_XI + i] = xi[i]
+            if xi[i] <= 0.0:
+                lifted += 1
+        if lifted > diag[D_LIFTED]:
+            diag[D_LIFTED] = lifted
+        if abs(z[4]) > diag[D_MAX_TILT]:
+            diag[D_MAX_TILT] = abs(z[4])
+    x[0:5] = z[0:5]
+    x[10:12] = z[5:7]
+    x[5:10] = z[7:12]
+    x[12:14] = z[12:14]
+    if status != OK:
+        return status, failed
+    q5 = np.empty(10)
+    q5[:] = x[0:10]
+    F = np.empty(4)
+    support_forces(q5[:5], q5[5:], P, F)
+    for i in range(4):
+        diag[D_FORCE + i] = F[i]
+    return OK, -1

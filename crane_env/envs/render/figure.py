@@ -16,6 +16,7 @@ import math
 import numpy as np
 
 from crane_env.physics import equations as eq
+from crane_env.physics.equations import N_X
 from crane_env.physics.integrators import D_FORCE
 from crane_env.physics.kinematics import hook_height, radius, tip_height
 from crane_env.physics.stability import STABILITY_NAMES
@@ -471,8 +472,14 @@ class CraneRenderer:
         hb = float(P[eq.P_HB])
         zt = float(tip_height(u, P))
         self.side_boom.set_data([ax_pivot, R], [hb + float(P[eq.P_AZ]), zt])
-        self.side_rope.set_data([R, R], [zt, hh])
-        self.side_load.set_data([R], [hh])
+        r_load, z_load = R, hh
+        if x.shape[0] > N_X and (x[N_X] != 0.0 or x[N_X + 1] != 0.0):
+            # the load swinging on its rope (load_sway): its radial offset and height in the boom plane
+            rope = float(u[3])
+            r_load = R - rope * math.sin(float(x[N_X + 1]))
+            z_load = zt - rope * math.cos(float(x[N_X])) * math.cos(float(x[N_X + 1]))
+        self.side_rope.set_data([R, r_load], [zt, z_load])
+        self.side_load.set_data([r_load], [z_load])
         self.side_goal.set_data([gr], [float(ep[C.EP_GOAL_H])])
         for i in range(4):
             ri = float(np.dot(pts[i] - b0, e))

@@ -1,0 +1,120 @@
+"""``load_sway=True``: every task with the load swinging on its rope (the seven-DOF crane of
+crane_env.physics.sway). Off by default; on, the observation gains the swing last, the start is the
+same crane with the load still and plumb, a slew swings the load, and the batched environment steps
+as the single one."""
+
+from __future__ import annotations
+
+import gymnasium as gym
+import numpy as np
+import pytest
+from gymnasium.utils.env_checker import check_env
+
+import crane_env  # noqa: F401
+from crane_env.envs.observation import OBS_SIZE, decode_observation, observation_entries
+
+SLEW = np.array([1.0, 0.0, 0.0, 0.0], np.float32)
+
+
+@pytest.mark.parametrize("env_id, base", [("TruckCrane/Slew-v0", OBS_SIZE), ("TruckCrane/SlewSafe-v0", OBS_SIZE + 2)])
+def test_the_swing_is_observed_last_and_only_with_load_sway(env_id, base):
+    plain = gym.make(env_id)
+    sway = gym.make(env_id, load_sway=True)
+    assert plain.observation_space.shape == (base,)
+    assert sway.observation_space.shape == (base + 4,)
+    names = [e.name for e in observation_entries(base > OBS_SIZE, True)]
+    assert names[-2:] == ["swing", "swing_rate"]
+    o_plain, _ = plain.reset(seed=11)
+    o_sway, _ = sway.reset(seed=11)
+    # the same crane, load and goal: every entry before the swing is the hook's, and the load hangs still
+    np.testing.assert_array_equal(o_sway[:base], o_plain)
+    np.testing.assert_array_equal(o_sway[base:], 0.0)
+    d = decode_observation(o_sway, sway.unwrapped.config)
+    assert d["swing"].shape == (2,) and d["swing_rate"].shape == (2,)
+    assert "swing" not in decode_observation(o_plain, plain.unwrapped.config)
+
+
+def test_the_environment_checker_passes_with_load_sway():
+    env = gym.make("TruckCrane/SlewSafe-v0", load_sway=True)
+    check_env(env.unwrapped, skip_render_check=True)
+
+
+def test_a_slew_swings_the_load_behind_then_ahead_and_unloads_a_support_more():
+    """Full slew command for 4 s then zero: the load lags (phi_t < 0) as the slew speeds up, swings
+    ahead as it brakes, and the least ground deflection over the run is lower than on the hook (the
+    swing adds to the load's moment)."""
+    runs = {}
+    for sway in (False, True):
+        env = gym.make("TruckCrane/SlewSafe-v0", load_sway=sway)
+        obs, _ = env.reset(seed=5)
+        swing, least = [], np.inf
+        for k in range(70):
+            obs, _, terminated, truncated, info = env.step(SLEW if k < 40 else 0.0 * SLEW)
+            d = decode_observation(obs, env.unwrapped.config)
+            least = min(least, float(d["xi"].min()))
+            if sway:
+                swing.append(d["swing"][0])
+            if terminated or truncated:
+                break
+        runs[sway] = (np.array(swing), least)
+    swing, least = runs[True]
+    assert swing[:15].min() < -np.radians(1.0)  # behind while the slew speeds up
+    assert swing.max() > np.radians(1.0)  # ahead after the brake
+    assert least < runs[False][1]
+
+
+def test_the_serial_and_the_parallel_kernels_step_the_swinging_load_alike():
+    """The batched environment with the load on its rope: the serial and the parallel kernel give the
+    same observations bit for bit (a batch large enough for blocks steps crane by crane instead)."""
+    n = 3
+    out = []
+    for kernel in ("serial", "parallel"):
+        vec = gym.make_vec("TruckCrane/SlewSafe-v0", num_envs=n, vectorization_mode="vector_entry_point",
+                           load_sway=True)
+        vec.unwrapped.engine.kernel = kernel
+        obs, _ = vec.reset(seed=40)
+        rng = np.random.default_rng(0)
+        for _ in range(25):
+            obs, *_ = vec.step(rng.uniform(-1, 1, (n, 4)).astype(np.float32))
+        out.append(obs)
+    assert out[0].shape == (n, OBS_SIZE + 2 + 4) and np.isfinite(out[0]).all()
+    assert np.abs(out[0][:, -4:]).max() > 0.0
+    np.testing.assert_array_equal(out[0], out[1])
+    big = gym.make_vec("TruckCrane/Slew-v0", num_envs=512, vectorization_mode="vector_entry_point", load_sway=True)
+    assert big.unwrapped.engine.kernel == "parallel"
+
+
+def test_load_sway_refusals():
+    with pytest.raises(TypeError, match="load_sway = 'yes' must be True or False"):
+        gym.make("TruckCrane/Slew-v0", load_sway="yes")
+    with pytest.raises(ValueError, match="swing_damping_ratio"):
+        gym.make("TruckCrane/Slew-v0", load_sway=True, swing_damping_ratio=0.5)
+    with pytest.raises(ValueError, match="the safety filter is for the load on the hook"):
+        gym.make("TruckCrane/SlewSafe-v0", load_sway=True, safety_filter=True)
+    vec = gym.make_vec("TruckCrane/Slew-v0", num_envs=2, vectorization_mode="vector_entry_point", load_sway=True)
+    with pytest.raises(ValueError, match="kernel = 'blocks' integrates the five-DOF crane only"):
+        vec.unwrapped.engine.kernel = "blocks"
+    noisy = gym.make("TruckCrane/Slew-v0", load_sway=True, observation_noise={"swing": 0.1})
+    o, _ = noisy.reset(seed=1)
+    assert np.abs(o[-4:-2]).max() > 0.0 and np.all(o[-2:] == 0.0)
+
+
+def test_the_shaped_baseline_is_tuned_to_the_swing_with_load_sway():
+    """ShapedLimitProfile's ZVD: on the hook tuned to the crane's dominant mode (a few Hz), with the
+    load on its rope to the swing, the pendulum's sqrt(g / L) / (2 pi) within 3 %."""
+    import math
+
+    from agents.baselines import BASELINES
+
+    for sway in (False, True):
+        env = gym.make("TruckCrane/SlewSafe-v0", load_sway=sway)
+        obs, _ = env.reset(seed=2)
+        shaped = BASELINES["shaped"](env)
+        d = decode_observation(obs, env.unwrapped.config)
+        shaper = shaped.shaper(d)
+        period = 2.0 * (shaper.times[1] - shaper.times[0])  # ZVD: impulses half a damped period apart
+        pendulum = 2 * math.pi * math.sqrt(float(d["eta2"]) / env.unwrapped.setup.params.gravity)
+        if sway:
+            assert period == pytest.approx(pendulum, rel=0.03)
+        else:
+            assert period < 0.2 * pendulum
