@@ -157,7 +157,7 @@ slew-safe-hold-eval: venv
 	$(PY) evaluate.py --env TruckCrane/SlewSafe-v0 $(SOFT_RATE) --policy lmi --episodes 100 --seed 1000 \
 	    --env-kwargs $(HOLD_FILTER) --out $(SLEW_SAFE_SOFT)/eval_filter_hold
 
-# SlewSafe with the load swinging on its rope (load_sway, docs/training.md "The load on its rope"): the
+# SlewSafe with the load swinging on its rope (load_sway; docs/training.md, "The load on its rope"): the
 # baselines and the family oracle on the test episodes, with the load on its rope and on the hook
 SLEW_SAFE_SWAY ?= results/slew_safe_sway
 SWAY_POLICIES := --policy bring-in --policy lmi --policy max-rate --policy feedback --policy shaped --policy oracle

@@ -4,7 +4,8 @@ Each baseline is a fixed plan in time, decoded from the observation alone (no hi
 observation carries the time since reset and the task as set (goal minus start pose), so the plan
 and the progress along it are known at every step, and one evaluation loop runs these and SB3 models
 alike. ``predict(obs, state=None, episode_start=None, deterministic=True) -> (action, state)`` takes
-one observation (42,) or a batch (n, 42); ``state`` is passed through.
+one observation (42,) or a batch (n, 42) (44 with a rated chart, four more with ``load_sway``); ``state``
+is passed through.
 
 Which drives move (the goal is a pose, the drives are the baseline's choice):
 

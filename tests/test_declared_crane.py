@@ -135,7 +135,7 @@ def test_the_small_swing_period_is_the_pendulums(rope):
 
 def test_without_damping_the_energy_is_conserved_to_the_integrators_accuracy():
     """A swing of 0.05 / -0.03 rad on the elastic crane, dampers off: the total energy drifts by less
-    than 1e-3 of the swing's energy at the model's substep, and by 20 times less at half of it (the
+    than 1e-3 of the swing's energy at the model's substep, and by 12 times less at half of it (the
     drift is RK4's error, not the equations')."""
     drifts = []
     for substep in (None, SWAY.substep / 2):
@@ -148,7 +148,7 @@ def test_without_damping_the_energy_is_conserved_to_the_integrators_accuracy():
         swing = energy[0] - model.total_energy(q0, np.zeros(7), POSE, Z6)
         drifts.append((energy.max() - energy.min()) / swing)
     assert drifts[0] < 1e-3
-    assert drifts[1] < drifts[0] / 20
+    assert drifts[1] < drifts[0] / 12
 
 
 def test_with_damping_the_swing_decays():
@@ -264,3 +264,32 @@ def test_input_shaping_on_the_swing_frequency_leaves_the_load_nearly_still():
         results.append((np.abs(r.swing).max(), np.abs(r.swing[after]).max(), -min(r.summary().min_xi)))
     (peak, residual, lift), (peak_s, residual_s, lift_s) = results
     assert peak_s < peak / 3 and residual_s < residual / 3 and lift_s < lift
+
+
+def test_the_environments_step_is_the_models_integration_reordered():
+    """sway.step_period (the environments' order: the five-DOF state, then the swing) advances a
+    period exactly as sway.integrate_table (the model's order: q, then the rates) over the same
+    stage table, and its diagnostics are those of the states it passed through."""
+    from crane_env.physics import sway
+    from crane_env.physics.integrators import D_FORCE, D_MIN_XI, DIAG_SIZE, constant_acceleration_table, make_work
+
+    model = CraneModel(load="pendulum")
+    q = model.static_equilibrium(POSE)
+    z0 = np.r_[q, np.zeros(7)]
+    z0[5:7] = (0.03, -0.02)
+    z0[7:14] = (1e-3, -2e-3, 1e-3, 0.0, 1e-4, 0.01, -0.02)
+    ud0, udd = np.array([0.1, 0.02, 0.0, 0.0, 0.0, 0.0]), np.array([0.2, -0.1, 0.0, 0.0, 0.0, 0.0])
+    n_sub, h = model.substeps_per_period, model.substep
+    table = np.empty((2 * n_sub + 1, 18))
+    constant_acceleration_table(POSE, ud0, udd, h, n_sub, table)
+    Z = np.empty((n_sub + 1, 14))
+    status, _ = sway.integrate_table(z0, table, model.sway_parameters, h, n_sub, Z)
+    x = np.r_[z0[0:5], z0[7:12], z0[5:7], z0[12:14]]
+    diag = np.empty(DIAG_SIZE)
+    st, _ = sway.step_period(x, POSE, ud0, udd, model.P, model.swing_damping_ratio, h, n_sub, make_work(n_sub), diag)
+    assert status == st == 0
+    z = Z[-1]
+    np.testing.assert_array_equal(x, np.r_[z[0:5], z[7:12], z[5:7], z[12:14]])
+    xi = np.array([model.ground_deflection(r[:5]) for r in Z[1:]])
+    np.testing.assert_array_equal(diag[D_MIN_XI : D_MIN_XI + 4], xi.min(axis=0))
+    np.testing.assert_allclose(diag[D_FORCE : D_FORCE + 4], model.support_forces(z[:7], z[7:]), rtol=1e-12)

@@ -60,6 +60,22 @@ def period_check(rope: float) -> dict:
     return {"rope_m": rope, "period_s": measured, "pendulum_s": expected, "error": measured / expected - 1}
 
 
+def energy_check(substeps: int) -> dict:
+    """The total energy's drift over 20 s of free swing (0.05 / -0.03 rad) on the elastic crane with
+    every damper off, at ``substeps`` RK4 substeps per 0.1 s, over the swing's energy."""
+    u = np.array([0.3, 0.7, 12.342, 8.0, 0.0, 0.0])
+    model = CraneModel(load="pendulum", swing_damping_ratio=0.0, substep=0.1 / substeps).without_damping()
+    q0 = model.static_equilibrium(u)
+    x0 = np.r_[q0, np.zeros(7)]
+    x0[5], x0[6] = 0.05, -0.03
+    profile = OperatingProfile(theta1=Hold(u[0]), theta2=Hold(u[1]), eta1=Hold(u[2]), eta2=Hold(u[3]))
+    r = model.simulate(profile, 20.0, x0=x0, sample_dt=0.1)
+    z6 = np.zeros(6)
+    energy = np.array([model.total_energy(x[:7], x[7:], u, z6) for x in r.state])
+    swing = energy[0] - model.total_energy(q0, np.zeros(7), u, z6)
+    return {"substeps_per_0.1s": substeps, "drift_over_swing_energy": float((energy.max() - energy.min()) / swing)}
+
+
 def conical_check(rate: float) -> dict:
     model = CraneModel(load="pendulum", swing_damping_ratio=0.2)
     th2, e1, rope = 0.7, 12.342, 8.0
@@ -99,7 +115,8 @@ def slew(c_L: float, rate: float) -> dict:
                      "peak_tilt_mrad": float(1e3 * np.abs(r.xi4).max()),
                      "peak_swing_deg": float(np.degrees(np.abs(r.swing).max())),
                      "peak_outward_deg": float(np.degrees(max(0.0, -r.swing[:, 1].min()))),
-                     "peak_along_deg": float(np.degrees(np.abs(r.swing[:, 0]).max()))}
+                     "peak_along_deg": float(np.degrees(np.abs(r.swing[:, 0]).max())),
+                     "peak_behind_deg": float(np.degrees(max(0.0, -r.swing[:, 0].min())))}
         runs[load] = r
     return out, runs
 
@@ -127,6 +144,8 @@ def shaped_slews(c_L: float = 5.0e7, rate: float = FAST_SLEW) -> list[dict]:
         out.append({"shaper": name, "swing_hz": swing_hz, "rate_rad_s": rate, "c_L": c_L, "slew_s": stop - 1.0,
                     "peak_swing_deg": float(np.degrees(np.abs(r.swing).max())),
                     "residual_swing_deg": float(np.degrees(np.abs(r.swing[after]).max())),
+                    "residual_along_deg": float(np.degrees(np.abs(r.swing[after, 0]).max())),
+                    "residual_radial_deg": float(np.degrees(np.abs(r.swing[after, 1]).max())),
                     "peak_lift_mm": float(1e3 * max(0.0, -min(summary.min_xi))),
                     "lifted_s": float(summary.time_conditionally_stable)})
     return out
@@ -183,10 +202,17 @@ def tables(doc: dict) -> str:
                      f"{p['peak_outward_deg']:.2f} | {p['peak_lift_mm']:.1f} / {h['peak_lift_mm']:.1f} | "
                      f"{p['lifted_s']:.1f} / {h['lifted_s']:.1f} | "
                      f"{p['peak_tilt_mrad']:.1f} / {h['peak_tilt_mrad']:.1f} |")
-    lines += ["", "| slew, 0.25 rad/s, c_L 5e7 | slew time [s] | peak swing [deg] | residual swing after the slew "
-              "[deg] | peak lift of a support [mm] | time lifted [s] |", "|---|---:|---:|---:|---:|---:|"]
+    lines += ["", "| slew, 0.25 rad/s, c_L 5e7 | slew time [s] | peak swing [deg] | residual swing after the slew, "
+              "along / radial [deg] | peak lift of a support [mm] | time lifted [s] |",
+              "|---|---:|---:|---:|---:|---:|"]
     lines += [f"| {s['shaper']} ({s['swing_hz']:.3f} Hz) | {s['slew_s']:.1f} | {s['peak_swing_deg']:.2f} | "
-              f"{s['residual_swing_deg']:.2f} | {s['peak_lift_mm']:.1f} | {s['lifted_s']:.1f} |" for s in doc["shaped"]]
+              f"{s['residual_along_deg']:.2f} / {s['residual_radial_deg']:.2f} | {s['peak_lift_mm']:.1f} | "
+              f"{s['lifted_s']:.1f} |" for s in doc["shaped"]]
+    lines += ["", "| substeps per 0.1 s | energy drift / swing energy (no damping, 20 s) |", "|---:|---:|"]
+    lines += [f"| {e['substeps_per_0.1s']} | {e['drift_over_swing_energy']:.1e} |" for e in doc["energy"]]
+    lines += ["", f"Peak swing behind at the paper's slew's start (c_L 5e7): "
+              f"{next(s for s in doc['slew'] if s['c_L'] == 5.0e7)['pendulum']['peak_behind_deg']:.2f} deg; "
+              f"conical pendulum at {FAST_SLEW:g} rad/s, first order: {doc['conical_at_fast_slew_deg']:.2f} deg."]
     return "\n".join(lines) + "\n"
 
 
@@ -198,6 +224,13 @@ def main(argv=None) -> int:
     args = parser.parse_args(argv)
     if args.figure.suffix.lower() != ".png":
         parser.error(f"--figure {args.figure}: a .png path expected")
+    try:  # before minutes of simulation: a folder that can be written
+        args.out.mkdir(parents=True, exist_ok=True)
+        probe = args.out / ".write_test"
+        probe.write_text("")
+        probe.unlink()
+    except OSError as e:
+        parser.error(f"--out {args.out}: not a folder that can be written ({e.strerror or e})")
     started = time.time()
     doc = {"written": time.strftime("%Y-%m-%d %H:%M:%S %z"),
            "host": f"{platform.node()} ({platform.processor() or platform.machine()})",
@@ -206,6 +239,10 @@ def main(argv=None) -> int:
     doc["period"] = [period_check(rope) for rope in (3.0, 8.0)]
     print("steady slews against the conical pendulum ...", flush=True)
     doc["conical"] = [conical_check(rate) for rate in (0.1, 0.2)]
+    print("energy without damping at 8, 16, 32 substeps ...", flush=True)
+    doc["energy"] = [energy_check(n) for n in (8, 16, 32)]
+    g, radius = CraneParams().gravity, doc["conical"][0]["radius_m"]
+    doc["conical_at_fast_slew_deg"] = math.degrees(math.atan(FAST_SLEW ** 2 * radius / g))
     doc["slew"] = []
     runs = {}
     for rate in (SLEW_RATE_PAPER, FAST_SLEW):

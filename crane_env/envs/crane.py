@@ -57,7 +57,8 @@ class TruckCraneEnv(gym.Env):
 
     ## Observation Space
 
-    ``Box(42,)`` float32; the tasks with a rated chart (SlewSafe) ``Box(44,)``. Scaled to order one,
+    ``Box(42,)`` float32; the tasks with a rated chart (SlewSafe) ``Box(44,)``; four more with
+    ``load_sway=True`` (the swing, last). Scaled to order one,
     declared once in :data:`crane_env.envs.observation.OBSERVATION_LAYOUT` (and ``LMI_LAYOUT``);
     :meth:`decode_observation` returns SI values under these names:
 

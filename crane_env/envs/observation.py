@@ -168,7 +168,8 @@ def observation_table(observes_chart: bool = True, load_sway: bool = True) -> st
         idx = str(e.start) if e.length == 1 else f"{e.start}-{e.start + e.length - 1}"
         only = " (tasks with a rated chart only)" if e in LMI_LAYOUT else ""
         if e.name in sway:
-            only = " (``load_sway=True`` only; 4 indices lower on a task without a rated chart)"
+            only = (f" (``load_sway=True`` only; {sum(x.length for x in LMI_LAYOUT)} indices lower on a task without "
+                    "a rated chart)")
         rows.append(f"| {idx} | {e.description}{only} | {e.observed_as} |")
     return "\n".join(rows)
 

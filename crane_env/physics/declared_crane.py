@@ -30,8 +30,8 @@ What is declared, in the paper's order (x rear, y right, z up; SI units):
   ``phi_t`` about the slew's radial axis (positive: the load swings ahead in the slewing direction of
   positive theta1) and then ``phi_r`` about the swung tangential axis (negative: the load swings
   outward, away from the slewing axis), both measured from the world vertical in the heading theta1,
-  with a viscous damping of each swing angle of ``2 zeta m L^2 sqrt(g / L)`` (the rope's and the
-  air's; :data:`SWING_DAMPING`).
+  with a viscous damping of each swing angle's rate of ``2 zeta m L^2 sqrt(g / L)`` (the swing
+  relative to the slew's heading; :data:`SWING_DAMPING`).
 """
 
 from __future__ import annotations

@@ -173,8 +173,9 @@ class CraneModel:
         swing angles phi_t, phi_r follow xi4 in the coordinates, :mod:`crane_env.physics.sway`). The
         five-DOF equations are the hand-written kernels (:mod:`crane_env.physics.equations`), the
         seven-DOF ones generated from the declaration (:mod:`crane_env.physics.declared_crane`).
-    swing_damping_ratio: the swing's viscous damping ratio zeta (``load="pendulum"``; the rope's and
-        the air's), 0..0.2; default 0.005, within the 0.1-2 % of lightly damped rope pendulums.
+    swing_damping_ratio: the swing's viscous damping ratio zeta (``load="pendulum"``; on the swing
+        relative to the slew's heading), 0..0.2; default 0.005, within the 0.1-2 % of lightly damped
+        rope pendulums.
     substep: RK4 substep [s] of the fixed-step integrator. Default (None): the largest
         ``SUBSTEP_GRID / n`` (n whole) with ``rate_max * substep <= STABILITY_MARGIN``, where
         rate_max is the crane's fastest rate (the largest eigenvalue modulus of its linearised
@@ -255,7 +256,9 @@ class CraneModel:
         """The seven-DOF equations' parameter vector (``P`` and the swing's damping ratio)."""
         from . import sway
 
-        if self._sway_p is None or self._sway_p[:-1].shape != self.P.shape or np.any(self._sway_p[:-1] != self.P):
+        p = self._sway_p
+        if (p is None or p[:-1].shape != self.P.shape or np.any(p[:-1] != self.P)
+                or p[-1] != self.swing_damping_ratio):
             self._sway_p = sway.parameters(self.P, self.swing_damping_ratio)
         return self._sway_p
 
@@ -272,7 +275,8 @@ class CraneModel:
 
             M = np.zeros((7, 7))
             f = np.zeros(7)
-            sway.equations(*(self._coordinates(a, n) for a, n in ((q, 7), (qd, 7), (u, 6), (ud, 6), (udd, 6))),
+            sway.equations(*(self._coordinates(a, n, name) for a, n, name in
+                             ((q, 7, "q"), (qd, 7, "qd"), (u, 6, "u"), (ud, 6, "ud"), (udd, 6, "udd"))),
                            self.sway_parameters, M, f)
             return M, f
         M = np.zeros((5, 5))
@@ -282,11 +286,11 @@ class CraneModel:
                                        self._scratch)
         return M, f
 
-    @staticmethod
-    def _coordinates(a, n: int) -> np.ndarray:
+    def _coordinates(self, a, n: int, name: str) -> np.ndarray:
         a = np.ascontiguousarray(a, dtype=float)
         if a.shape != (n,):
-            raise ValueError(f"expected {n} values, got shape {a.shape}")
+            what = ("d0..d3, xi4, phi_t, phi_r" if name in ("q", "qd") else "theta1, theta2, eta1..eta4")
+            raise ValueError(f"{name} must have {n} values ({what}) for load={self.load!r}, got shape {a.shape}")
         return a
 
     def accelerations(self, q, qd, u, ud, udd) -> np.ndarray:
@@ -308,8 +312,8 @@ class CraneModel:
         if self.load == "pendulum":
             from . import sway
 
-            T, V = sway.energy(*(self._coordinates(a, n) for a, n in ((q, 7), (qd, 7), (u, 6), (ud, 6))),
-                               self.sway_parameters)
+            T, V = sway.energy(*(self._coordinates(a, n, name) for a, n, name in
+                                 ((q, 7, "q"), (qd, 7, "qd"), (u, 6, "u"), (ud, 6, "ud"))), self.sway_parameters)
             return float(T + V)
         e = eq.energy_terms(np.asarray(q, float), np.asarray(qd, float), np.asarray(u, float),
                             np.asarray(ud, float), self.P)

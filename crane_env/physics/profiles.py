@@ -141,8 +141,13 @@ class ShapedRamp:
     def __post_init__(self) -> None:
         if not isinstance(self.ramp, SmoothRamp):
             raise InputTypeError(f"ShapedRamp.ramp must be a SmoothRamp, got {show(self.ramp)}")
-        amps = tuple(number("ShapedRamp.amplitudes[]", a, 0.0, 1.0, lo_open=True) for a in self.amplitudes)
-        times = tuple(number("ShapedRamp.times[]", t, 0.0, TIME_BOUND, unit="s") for t in self.times)
+        for name in ("amplitudes", "times"):
+            v = getattr(self, name)
+            if isinstance(v, (str, bytes)) or not hasattr(v, "__len__"):
+                raise InputTypeError(f"ShapedRamp.{name} must be a sequence of numbers, got {show(v)}")
+        amps = tuple(number(f"ShapedRamp.amplitudes[{i}]", a, 0.0, 1.0, lo_open=True)
+                     for i, a in enumerate(self.amplitudes))
+        times = tuple(number(f"ShapedRamp.times[{i}]", t, 0.0, TIME_BOUND, unit="s") for i, t in enumerate(self.times))
         if not amps or len(amps) != len(times) or len(amps) > 16:
             raise ValueError(f"ShapedRamp needs 1-16 impulses with as many times as amplitudes, got "
                              f"{len(amps)} amplitudes and {len(times)} times")
