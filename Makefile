@@ -158,12 +158,15 @@ slew-safe-hold-eval: venv
 	    --env-kwargs $(HOLD_FILTER) --out $(SLEW_SAFE_SOFT)/eval_filter_hold
 
 # SlewSafe with the load swinging on its rope (load_sway; docs/training.md, "The load on its rope"): the
-# baselines and the family oracle on the test episodes, with the load on its rope and on the hook
+# manoeuvre-level SAC recipe retrained with it (one seed), the baselines and the family oracle on the test
+# episodes, with the load on its rope and on the hook
 SLEW_SAFE_SWAY ?= results/slew_safe_sway
 SWAY_POLICIES := --policy bring-in --policy lmi --policy max-rate --policy feedback --policy shaped --policy oracle
 slew-safe-sway: venv
-	$(PY) evaluate.py --env TruckCrane/SlewSafe-v0 $(SWAY_POLICIES) --episodes 100 --seed 1000 \
-	    --env-kwargs load_sway:True --out $(SLEW_SAFE_SWAY)/eval
+	$(PY) train.py --env TruckCrane/SlewSafeManoeuvre-v0 --algo sac --seed 0 --env-kwargs load_sway:True \
+	    --out $(SLEW_SAFE_SWAY)/sac_s0
+	$(PY) evaluate.py --env TruckCrane/SlewSafe-v0 --policy $(SLEW_SAFE_SWAY)/sac_s0 $(SWAY_POLICIES) --episodes 100 \
+	    --seed 1000 --env-kwargs load_sway:True --out $(SLEW_SAFE_SWAY)/eval
 	$(PY) evaluate.py --env TruckCrane/SlewSafe-v0 $(SWAY_POLICIES) --episodes 100 --seed 1000 \
 	    --out $(SLEW_SAFE_SWAY)/eval_hook
 

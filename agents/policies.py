@@ -194,7 +194,10 @@ def run_spec(spec: str, run_dir: Path, which: str, env_id: str) -> PolicySpec:
         model = load_model(cls, model_file, what)
         vecnorm = None
         if normalize:
-            vecnorm = load_vecnormalize(stats_file, DummyVecEnv([lambda: gym.make(trained_on)]), what)
+            # the statistics' space is the evaluated environment's (the swing's four entries with load_sway)
+            setup = getattr(getattr(env, "unwrapped", env), "setup", None)
+            shape = {"load_sway": True} if getattr(setup, "load_sway", False) else {}
+            vecnorm = load_vecnormalize(stats_file, DummyVecEnv([lambda: gym.make(trained_on, **shape)]), what)
             vecnorm.training = False
             vecnorm.norm_reward = False
         if model.observation_space.shape != env.observation_space.shape:

@@ -118,3 +118,43 @@ def test_the_shaped_baseline_is_tuned_to_the_swing_with_load_sway():
             assert period == pytest.approx(pendulum, rel=0.03)
         else:
             assert period < 0.2 * pendulum
+
+
+def test_a_manoeuvre_run_trained_with_the_swing_is_evaluated_with_it(tmp_path, capsys):
+    """train.py on the manoeuvre-level id with load_sway, then evaluate.py on the step-level task with
+    it: the run's observation statistics (48 entries) load beside the swinging environment."""
+    import json
+    import sys
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parents[1]
+    if str(root) not in sys.path:
+        sys.path.insert(0, str(root))
+    import evaluate as ev
+    import train
+
+    env_id = "TruckCrane/SlewSafeManoeuvre-v0"
+    cfg = tmp_path / "sac.yml"
+    cfg.write_text(f"""{env_id}:
+  n_timesteps: 16
+  policy: MlpPolicy
+  n_envs: 4
+  normalize: "dict(norm_obs=True, norm_reward=False)"
+  learning_starts: 8
+  batch_size: 8
+  gamma: 0.0
+  train_freq: 1
+  gradient_steps: 1
+  policy_kwargs: "dict(net_arch=[8, 8])"
+  env_kwargs: {{time_limit: 30.0, load_sway: true}}
+""")
+    out = tmp_path / "run"
+    assert train.main(["--env", env_id, "--algo", "sac", "--config", str(cfg), "--out", str(out),
+                       "--no-progress"]) == 0
+    capsys.readouterr()
+    rep = tmp_path / "rep"
+    assert ev.main(["--env", "TruckCrane/SlewSafe-v0", "--policy", str(out), "--episodes", "2", "--seed", "1000",
+                    "--out", str(rep), "--no-progress", "--env-kwargs", "time_limit:30.0", "load_sway:True"]) == 0
+    doc = json.loads((rep / "evaluation.json").read_text())
+    assert doc["metrics"]["run"]["episodes"] == 2
+    assert doc["env_kwargs"]["load_sway"] is True

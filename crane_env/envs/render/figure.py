@@ -410,7 +410,13 @@ class CraneRenderer:
         cw = b0 + self.params.counterweight_x * e
         self.cw_line.set_data([b0[0], cw[0]], [b0[1], cw[1]])
         inside = R < ray_exit(self.view_box, b0, e) - 0.4
-        self.top_load.set_data(([p1[0]], [p1[1]]) if inside else ([], []))
+        load = p1
+        if x.shape[0] > N_X and (x[N_X] != 0.0 or x[N_X + 1] != 0.0):
+            # the load swinging on its rope (load_sway): out along the boom by -L sin(phi_r), ahead along
+            # the slew by L sin(phi_t) cos(phi_r)
+            rope, phi_t, phi_r = float(u[3]), float(x[N_X]), float(x[N_X + 1])
+            load = p1 - rope * math.sin(phi_r) * e + rope * math.sin(phi_t) * math.cos(phi_r) * np.array([-e[1], e[0]])
+        self.top_load.set_data(([load[0]], [load[1]]) if inside else ([], []))
         lab = b0 + min(R - 1.3, ray_exit(self.view_box, b0, e) - 1.6) * e + 0.8 * np.array([-e[1], e[0]])
         self.boom_label.set_position(lab)
         self.boom_label.set_text(f"load {float(ep[C.EP_LOAD]) / 1e3:.1f} t\nR {R:.1f} m" + ("" if inside else " →"))
@@ -461,7 +467,7 @@ class CraneRenderer:
 
         # overview
         self.ov_boom.set_data([b0[0], p1[0]], [b0[1], p1[1]])
-        self.ov_load.set_data([p1[0]], [p1[1]])
+        self.ov_load.set_data([load[0]], [load[1]])
         gr = float(ep[C.EP_GOAL_R])
         gp = b0 + gr * g
         self.ov_goal.set_data([gp[0]], [gp[1]])
