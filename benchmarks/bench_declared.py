@@ -61,21 +61,12 @@ def _hand(q, qd, u, ud, udd, P, M, f, n):
 
 
 @njit(cache=True)
-def _generated(q, qd, u, ud, udd, P, M, f, n):
+def _generated(kernel, q, qd, u, ud, udd, P, M, f, n):
+    """The loop of :func:`_hand` over a generated ``kernel`` (compiled once per kernel)."""
     s = 0.0
     for _ in range(n):
         q[4] += 1e-15
-        truck_crane.equations(q, qd, u, ud, udd, P, M, f)
-        s += f[0]
-    return s
-
-
-@njit(cache=True)
-def _pendulum(q, qd, u, ud, udd, P, M, f, n):
-    s = 0.0
-    for _ in range(n):
-        q[4] += 1e-15
-        truck_crane_pendulum.equations(q, qd, u, ud, udd, P, M, f)
+        kernel(q, qd, u, ud, udd, P, M, f)
         s += f[0]
     return s
 
@@ -108,8 +99,10 @@ def measure(repeats: int) -> dict:
     profile, t_end = paper_profile("slewing")
     kinds = {
         "hand_evals_per_s": lambda: EVALS / _timed(_hand, *args5, hook.P, M5, f5, EVALS),
-        "generated_evals_per_s": lambda: EVALS / _timed(_generated, *args5, hook.P, M5, f5, EVALS),
-        "pendulum_evals_per_s": lambda: EVALS / _timed(_pendulum, *args7, sway.sway_parameters, M7, f7, EVALS),
+        "generated_evals_per_s": lambda: EVALS / _timed(_generated, truck_crane.equations, *args5, hook.P, M5, f5,
+                                                        EVALS),
+        "pendulum_evals_per_s": lambda: EVALS / _timed(_generated, truck_crane_pendulum.equations, *args7,
+                                                       sway.sway_parameters, M7, f7, EVALS),
         "hook_sim_s_per_s": lambda: t_end / _timed(hook.simulate, profile, t_end),
         "pendulum_sim_s_per_s": lambda: t_end / _timed(sway.simulate, profile, t_end),
     }

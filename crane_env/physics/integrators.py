@@ -180,6 +180,32 @@ def _views(work):
             work[W_XI : W_XI + 4], work[W_FEND : W_FEND + 4], work[W_TH : W_TH + 12])
 
 
+@njit(cache=True, inline="always", **NO_REFCOUNT)
+def start_diagnostics(diag):
+    """Reset the period's diagnostics ``diag`` (layout ``D_*``) before its first substep."""
+    for i in range(4):
+        diag[D_MIN_XI + i] = np.inf
+    diag[D_MAX_TILT] = 0.0
+    diag[D_LIFTED] = 0.0
+
+
+@njit(cache=True, inline="always", **NO_REFCOUNT)
+def record_substep(x, P, xi, diag):
+    """Fold the state ``x`` (d0..d3, xi4 first) at a substep's end into the period's diagnostics
+    ``diag``: least xi0..xi3, most |xi4|, most supports lifted at once (``xi``: scratch (4,))."""
+    ground_deflection(x[:5], P, xi)
+    lifted = 0
+    for i in range(4):
+        if xi[i] < diag[D_MIN_XI + i]:
+            diag[D_MIN_XI + i] = xi[i]
+        if xi[i] <= 0.0:
+            lifted += 1
+    if lifted > diag[D_LIFTED]:
+        diag[D_LIFTED] = lifted
+    if abs(x[4]) > diag[D_MAX_TILT]:
+        diag[D_MAX_TILT] = abs(x[4])
+
+
 @njit(cache=True, error_model="numpy", **NO_REFCOUNT)
 def step_period(x, u0, ud0, udd, P, h, n_sub, work, diag):
     """Advance x in place over one control period of ``n_sub`` RK4 substeps of ``h`` [s], the
@@ -198,25 +224,12 @@ def step_period(x, u0, ud0, udd, P, h, n_sub, work, diag):
     U = work[W_TABLE : W_TABLE + (2 * n_sub + 1) * TABLE_COLS].reshape((2 * n_sub + 1, TABLE_COLS))
     constant_acceleration_table(u0, ud0, udd, h, n_sub, U)
     scratch, M, f, qdd, K, xt, xi, F, th = _views(work)
-    for i in range(4):
-        diag[D_MIN_XI + i] = np.inf
-    diag[D_MAX_TILT] = 0.0
-    diag[D_LIFTED] = 0.0
+    start_diagnostics(diag)
     for k in range(n_sub):
         st = _rk4_substep(x, U, k, h, P, scratch, M, f, qdd, K, xt, th)
         if st != OK:
             return st, k
-        ground_deflection(x[:5], P, xi)
-        lifted = 0
-        for i in range(4):
-            if xi[i] < diag[D_MIN_XI + i]:
-                diag[D_MIN_XI + i] = xi[i]
-            if xi[i] <= 0.0:
-                lifted += 1
-        if lifted > diag[D_LIFTED]:
-            diag[D_LIFTED] = lifted
-        if abs(x[4]) > diag[D_MAX_TILT]:
-            diag[D_MAX_TILT] = abs(x[4])
+        record_substep(x, P, xi, diag)
     support_forces(x[:5], x[5:], P, F)
     for i in range(4):
         diag[D_FORCE + i] = F[i]

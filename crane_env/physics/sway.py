@@ -17,13 +17,10 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from .equations import ground_deflection, support_forces
+from .equations import support_forces
 from .generated.truck_crane_pendulum import equations, equations_energy
 from .integrators import (
     D_FORCE,
-    D_LIFTED,
-    D_MAX_TILT,
-    D_MIN_XI,
     DIVERGED,
     MAX_DEFLECTION,
     MAX_SWING,
@@ -34,6 +31,8 @@ from .integrators import (
     W_TABLE,
     WORK_TOO_SMALL,
     constant_acceleration_table,
+    record_substep,
+    start_diagnostics,
     work_size,
 )
 
@@ -83,6 +82,35 @@ def accelerations(q, qd, u, ud, udd, p, M, f, qdd, work):
     return solve_spd(M, f, qdd, work)
 
 
+@njit(cache=True, inline="always", error_model="numpy")
+def _substep(x, U, k, h, p, M, work, f, qdd, K, xt):
+    """Advance the seven-DOF state ``x`` (q, then the rates) in place by RK4 substep ``k`` of ``h``
+    (stage-table rows 2k, 2k+1, 2k+2 of ``U``). Returns the status: NOT_SPD leaves ``x`` as it was,
+    DIVERGED (non-finite or out of the model's range) the advanced state."""
+    for st in range(4):
+        c = 0.0 if st == 0 else (h if st == 3 else 0.5 * h)
+        for i in range(N_X):
+            xt[i] = x[i] + (c * K[st - 1, i] if st > 0 else 0.0)
+        row = 2 * k + (0 if st == 0 else (2 if st == 3 else 1))
+        if not accelerations(xt[:N_Q], xt[N_Q:], U[row, 0:6], U[row, 6:12], U[row, 12:18], p, M, f, qdd, work):
+            return NOT_SPD
+        for i in range(N_Q):
+            K[st, i] = xt[N_Q + i]
+            K[st, N_Q + i] = qdd[i]
+    for i in range(N_X):
+        x[i] += h / 6.0 * (K[0, i] + 2.0 * K[1, i] + 2.0 * K[2, i] + K[3, i])
+    bad = False
+    for i in range(N_X):
+        if not np.isfinite(x[i]):
+            bad = True
+    for i in range(4):
+        if abs(x[i]) > MAX_DEFLECTION:
+            bad = True
+    if bad or abs(x[4]) > MAX_TILT or abs(x[5]) > MAX_SWING or abs(x[6]) > MAX_SWING:
+        return DIVERGED
+    return OK
+
+
 @njit(cache=True, error_model="numpy")
 def integrate_table(x0, U, p, h, n_steps, X):
     """:func:`crane_env.physics.integrators.integrate_table` for the seven-DOF crane: n_steps RK4
@@ -97,31 +125,10 @@ def integrate_table(x0, U, p, h, n_steps, X):
     x = x0.copy()
     X[0, :] = x
     for k in range(n_steps):
-        for st in range(4):
-            c = 0.0 if st == 0 else (h if st == 3 else 0.5 * h)
-            for i in range(N_X):
-                xt[i] = x[i] + (c * K[st - 1, i] if st > 0 else 0.0)
-            row = 2 * k + (0 if st == 0 else (2 if st == 3 else 1))
-            if not accelerations(xt[:N_Q], xt[N_Q:], U[row, 0:6], U[row, 6:12], U[row, 12:18], p, M, f, qdd, work):
-                X[k + 1, :] = x
-                return NOT_SPD, k
-            for i in range(N_Q):
-                K[st, i] = xt[N_Q + i]
-                K[st, N_Q + i] = qdd[i]
-        for i in range(N_X):
-            x[i] += h / 6.0 * (K[0, i] + 2.0 * K[1, i] + 2.0 * K[2, i] + K[3, i])
+        status = _substep(x, U, k, h, p, M, work, f, qdd, K, xt)
         X[k + 1, :] = x
-        bad = False
-        for i in range(N_X):
-            if not np.isfinite(x[i]):
-                bad = True
-        for i in range(4):
-            if abs(x[i]) > MAX_DEFLECTION:
-                bad = True
-        if abs(x[4]) > MAX_TILT or abs(x[5]) > MAX_SWING or abs(x[6]) > MAX_SWING:
-            bad = True
-        if bad:
-            return DIVERGED, k
+        if status != OK:
+            return status, k
     return OK, -1
 
 
@@ -167,61 +174,20 @@ def step_period(x, u0, ud0, udd, P, zeta, h, n_sub, work, diag):
     K = np.empty((4, N_X))
     zt = np.empty(N_X)
     xi = np.empty(4)
-    for i in range(4):
-        diag[D_MIN_XI + i] = np.inf
-    diag[D_MAX_TILT] = 0.0
-    diag[D_LIFTED] = 0.0
+    start_diagnostics(diag)
     status = OK
     failed = -1
     for k in range(n_sub):
-        for st in range(4):
-            c = 0.0 if st == 0 else (h if st == 3 else 0.5 * h)
-            for i in range(N_X):
-                zt[i] = z[i] + (c * K[st - 1, i] if st > 0 else 0.0)
-            row = 2 * k + (0 if st == 0 else (2 if st == 3 else 1))
-            if not accelerations(zt[:N_Q], zt[N_Q:], U[row, 0:6], U[row, 6:12], U[row, 12:18], p, M, f, qdd, work7):
-                status = NOT_SPD
-                break
-            for i in range(N_Q):
-                K[st, i] = zt[N_Q + i]
-                K[st, N_Q + i] = qdd[i]
+        status = _substep(z, U, k, h, p, M, work7, f, qdd, K, zt)
         if status != OK:
             failed = k
             break
-        for i in range(N_X):
-            z[i] += h / 6.0 * (K[0, i] + 2.0 * K[1, i] + 2.0 * K[2, i] + K[3, i])
-        bad = False
-        for i in range(N_X):
-            if not np.isfinite(z[i]):
-                bad = True
-        for i in range(4):
-            if abs(z[i]) > MAX_DEFLECTION:
-                bad = True
-        if bad or abs(z[4]) > MAX_TILT or abs(z[5]) > MAX_SWING or abs(z[6]) > MAX_SWING:
-            status = DIVERGED
-            failed = k
-            break
-        ground_deflection(z[:5], P, xi)
-        lifted = 0
-        for i in range(4):
-            if xi[i] < diag[D_MIN_XI + i]:
-                diag[D_MIN_XI + i] = xi[i]
-            if xi[i] <= 0.0:
-                lifted += 1
-        if lifted > diag[D_LIFTED]:
-            diag[D_LIFTED] = lifted
-        if abs(z[4]) > diag[D_MAX_TILT]:
-            diag[D_MAX_TILT] = abs(z[4])
+        record_substep(z, P, xi, diag)
     x[0:5] = z[0:5]
     x[10:12] = z[5:7]
     x[5:10] = z[7:12]
     x[12:14] = z[12:14]
     if status != OK:
         return status, failed
-    q5 = np.empty(10)
-    q5[:] = x[0:10]
-    F = np.empty(4)
-    support_forces(q5[:5], q5[5:], P, F)
-    for i in range(4):
-        diag[D_FORCE + i] = F[i]
+    support_forces(x[0:5], x[5:10], P, diag[D_FORCE : D_FORCE + 4])
     return OK, -1
