@@ -10,7 +10,7 @@ TORCH  := torch==2.13.0
 
 .PHONY: venv test demo lint bench paper render-png slew-safe slew-safe-train slew-safe-eval slew-safe-eval-plain \
 	slew-safe-eval-filter slew-safe-shifted slew-safe-shifted-filter slew-safe-soft slew-safe-soft-train \
-	slew-safe-soft-eval slew-safe-robust slew-safe-robust-train slew-safe-robust-eval slew-safe-hold-eval slew-safe-sway sway clean
+	slew-safe-soft-eval slew-safe-robust slew-safe-robust-train slew-safe-robust-eval slew-safe-hold-eval slew-safe-sway slew-safe-sway-eval sway clean
 
 venv: $(STAMP)
 
@@ -158,17 +158,36 @@ slew-safe-hold-eval: venv
 	    --env-kwargs $(HOLD_FILTER) --out $(SLEW_SAFE_SOFT)/eval_filter_hold
 
 # SlewSafe with the load swinging on its rope (load_sway; docs/training.md, "The load on its rope"): the
-# manoeuvre-level SAC recipe retrained with it (one seed), the baselines and the family oracle on the test
-# episodes, with the load on its rope and on the hook
+# manoeuvre-level SAC recipe and the two closed-loop rate recipes retrained with it (one seed each: the
+# soft-filter recipe with 32,768 PPO steps instead of 500,000 and one evaluation of 100 episodes, since
+# the seven-DOF filter certifies about ten times slower), the baselines and the family oracle on the test episodes, with the load on its rope and on the
+# hook, and the learned rate policies, lmi and bring-in inside the soft filter
 SLEW_SAFE_SWAY ?= results/slew_safe_sway
 SWAY_POLICIES := --policy bring-in --policy lmi --policy max-rate --policy feedback --policy shaped --policy oracle
+SWAY_RATE := --policy $(SLEW_SAFE_SWAY)/ppo_lagrangian_s0 --policy $(SLEW_SAFE_SWAY)/ppo_soft_s0
 slew-safe-sway: venv
 	$(PY) train.py --env TruckCrane/SlewSafeManoeuvre-v0 --algo sac --seed 0 --env-kwargs load_sway:True \
 	    --out $(SLEW_SAFE_SWAY)/sac_s0
+	$(PY) train.py --env TruckCrane/SlewSafe-v0 --algo ppo --seed 0 --config agents/hyperparams/lagrangian/ppo.yml \
+	    $(FILTERED_SCHEDULE) --env-kwargs conditional_stability_cost:0.0 load_sway:True \
+	    --out $(SLEW_SAFE_SWAY)/ppo_lagrangian_s0
+	$(PY) train.py --env TruckCrane/SlewSafe-v0 --algo ppo --seed 0 --config agents/hyperparams/soft/ppo.yml \
+	    --timesteps 32768 --eval-episodes 100 --eval-freq 32768 --env-kwargs $(SOFT_FILTER) load_sway:True \
+	    --out $(SLEW_SAFE_SWAY)/ppo_soft_s0
+	$(MAKE) slew-safe-sway-eval
+
+slew-safe-sway-eval: venv
 	$(PY) evaluate.py --env TruckCrane/SlewSafe-v0 --policy $(SLEW_SAFE_SWAY)/sac_s0 $(SWAY_POLICIES) --episodes 100 \
 	    --seed 1000 --env-kwargs load_sway:True --out $(SLEW_SAFE_SWAY)/eval
 	$(PY) evaluate.py --env TruckCrane/SlewSafe-v0 $(SWAY_POLICIES) --episodes 100 --seed 1000 \
 	    --out $(SLEW_SAFE_SWAY)/eval_hook
+	$(PY) evaluate.py --env TruckCrane/SlewSafe-v0 $(SWAY_RATE) --episodes 100 --seed 1000 \
+	    --env-kwargs load_sway:True --out $(SLEW_SAFE_SWAY)/eval_rate
+	$(PY) evaluate.py --env TruckCrane/SlewSafe-v0 --policy $(SLEW_SAFE_SWAY)/ppo_lagrangian_s0 --policy lmi \
+	    --policy bring-in --episodes 100 --seed 1000 --env-kwargs load_sway:True $(SOFT_FILTER) \
+	    --out $(SLEW_SAFE_SWAY)/eval_filter
+	$(PY) evaluate.py --env TruckCrane/SlewSafe-v0 --policy $(SLEW_SAFE_SWAY)/ppo_soft_s0 --episodes 100 \
+	    --seed 1000 --env-kwargs load_sway:True $(SOFT_FILTER) --out $(SLEW_SAFE_SWAY)/eval_filter_soft
 
 slew-safe-robust: slew-safe-robust-train
 	$(MAKE) slew-safe-robust-eval

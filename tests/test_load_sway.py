@@ -12,6 +12,7 @@ from gymnasium.utils.env_checker import check_env
 
 import crane_env  # noqa: F401
 from crane_env.envs.observation import OBS_SIZE, decode_observation, observation_entries
+from crane_env.physics import CraneModel, CraneParams
 
 SLEW = np.array([1.0, 0.0, 0.0, 0.0], np.float32)
 
@@ -89,8 +90,12 @@ def test_load_sway_refusals():
         gym.make("TruckCrane/Slew-v0", load_sway="yes")
     with pytest.raises(ValueError, match="swing_damping_ratio"):
         gym.make("TruckCrane/Slew-v0", load_sway=True, swing_damping_ratio=0.5)
-    with pytest.raises(ValueError, match="the safety filter is for the load on the hook"):
-        gym.make("TruckCrane/SlewSafe-v0", load_sway=True, safety_filter=True)
+    with pytest.raises(ValueError, match="load_sway=True needs loads above 0 kg"):
+        gym.make("TruckCrane/SlewSafe-v0", load_sway=True, load_mass_range=(0.0, 1000.0))
+    with pytest.raises(ValueError, match=r"reset option load_mass = 0 kg is outside the allowed range \(0, "):
+        gym.make("TruckCrane/SlewSafe-v0", load_sway=True).reset(seed=0, options={"load_mass": 0.0})
+    with pytest.raises(ValueError, match="load = 'pendulum' needs params.load_mass > 0 kg"):
+        CraneModel(CraneParams(load_mass=0.0), load="pendulum")
     vec = gym.make_vec("TruckCrane/Slew-v0", num_envs=2, vectorization_mode="vector_entry_point", load_sway=True)
     with pytest.raises(ValueError, match="kernel = 'blocks' integrates the five-DOF crane only"):
         vec.unwrapped.engine.kernel = "blocks"
@@ -158,3 +163,43 @@ def test_a_manoeuvre_run_trained_with_the_swing_is_evaluated_with_it(tmp_path, c
     doc = json.loads((rep / "evaluation.json").read_text())
     assert doc["metrics"]["run"]["episodes"] == 2
     assert doc["env_kwargs"]["load_sway"] is True
+
+
+def _filtered_swinging_slew(variant, seed, options=None):
+    """A full-stick slew of the swinging crane inside the filter for 15 s, then 10 s of zero commands:
+    (worst stability class, lifted periods, interventions, the largest swing [rad])."""
+    from crane_env.envs.safety_filter import SafetyFilterWrapper
+
+    env = SafetyFilterWrapper(gym.make("TruckCrane/SlewSafe-v0", load_sway=True, time_limit=60.0), variant)
+    env.reset(seed=seed, options=options)
+    worst, cost, swing = 0, 0.0, 0.0
+    for k in range(250):
+        a = np.array([1.0, 0.0, 0.0, 0.0] if k < 150 else [0.0] * 4, np.float32)
+        _, _, term, trunc, info = env.step(a)
+        worst, cost = max(worst, info["stability_class"]), cost + info["cost"]
+        swing = max(swing, float(np.abs(env.unwrapped.engine.SWING[0, :2]).max()))
+        if term or trunc:
+            break
+    return worst, cost, info["filter_interventions"], swing
+
+
+@pytest.mark.parametrize("seed", [0, 3])
+def test_the_safety_filter_certifies_the_swinging_crane(seed):
+    """With the load on its rope the filter certifies on the seven-DOF model (its terminal set bounds
+    the swing's modes): the privileged filter, whose model is the crane itself, never lets a support
+    lift, where the same slews unfiltered lift supports; the deployable filter takes the swing from
+    the readings and keeps these cranes down too."""
+    heavy = {"utilisation": 1.25}
+    bare = gym.make("TruckCrane/SlewSafe-v0", load_sway=True)
+    bare.reset(seed=seed, options=heavy)
+    lifted = 0.0
+    for _ in range(150):
+        _, _, term, trunc, info = bare.step(np.array([1.0, 0.0, 0.0, 0.0], np.float32))
+        lifted += info["cost"]
+        if term or trunc:
+            break
+    assert lifted > 0.0  # the property below is not vacuous
+    for variant in ("privileged", "deployable"):
+        worst, cost, interventions, swing = _filtered_swinging_slew(variant, seed, heavy)
+        assert worst == 0 and cost == 0.0
+        assert interventions > 0 and swing > 0.005  # the filter acted, and the load swung

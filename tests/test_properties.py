@@ -12,6 +12,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
+import pytest
 from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
 
@@ -180,6 +181,117 @@ def test_rest_modes_are_the_linearised_model_s(params, u):
     hz, _ = model.natural_frequencies(u, q)
     np.testing.assert_allclose(np.sqrt(omega2) / (2 * math.pi), hz, rtol=1e-4)
     np.testing.assert_allclose(PhiTM @ Phi, np.eye(5), atol=1e-8)
+
+
+@pytest.mark.xfail(strict=True, reason="the five-DOF terminal set has no term for the damping's coupling of the modes")
+def test_a_damped_stiff_mode_can_hand_energy_to_the_bearing_s_tilt_beyond_the_five_dof_bound():
+    """A known gap of the five-DOF terminal set: the damping is not proportional, so a damped mode
+    hands part of its energy to the others, and on this crane of the design ranges the third mode,
+    started alone, takes support 0 to 1.7 times its modal reach (which is 1.4 % of its rest
+    compression) while the reach's slack is 1.1. The seven-DOF set adds a share of the energy bound
+    for it (``DAMPING_COUPLING``); the five-DOF one does not yet, so that its results stand."""
+    from crane_env.envs.safety_filter import REACH_SLACK
+    from crane_env.physics.statics import modal_amplitudes
+
+    params = CraneParams(outrigger_half_span_x=2.0015832719822946, outrigger_half_span_y=2.456882155249887,
+                         ground_stiffness=17677609.818618838, outrigger_stiffness=191519695.24182743,
+                         support_damping_ratio=0.036772329434188414, tyre_stiffness=800001.0,
+                         beam_rear_mass=1003.6463093903693, beam_front_mass=946.0684448924799, beam_long_mass=8118.0,
+                         driver_cab_mass=1620.8111183337883, bearing_x=0.8302518606622008,
+                         bearing_height=1.2090895593304551, bearing_rigidity=12579932.896351032, upper_mass=3999.96,
+                         upper_cg_x=-0.3955867742180191, upper_cg_z=0.6783243297865692,
+                         counterweight_mass=2108.7546035865494, counterweight_x=-1.952756316404865,
+                         counterweight_z=0.6898172225504052, boom_pivot_x=-0.4932810550941527,
+                         boom_pivot_z=1.9549756384971197, boom_base_mass=1481.5107239406418,
+                         load_mass=831.3536986662011)
+    u = np.array([0.05, 0.9815783278613026, 13.791372410187183, 3.0, 0.0, 0.0])
+    model = CraneModel(params)
+    ok, q, qs, Phi, omega2, PhiTM = _rest_modes(model, u)
+    assert ok
+    x0 = np.r_[qs + 1e-3 * Phi[:, 2], np.zeros(5)]
+    A = np.empty(5)
+    modal_amplitudes(x0, qs, PhiTM, omega2, A)
+    reach = np.abs(Phi[:4]) @ A
+    scale = 0.45 * np.min(qs[:4] / reach)
+    x0 = np.r_[qs + scale * (x0[:5] - qs), scale * x0[5:]]
+    prof = OperatingProfile(**{n: Hold(float(v)) for n, v in zip(OPERATING_NAMES, u, strict=True)})
+    res = model.simulate(prof, 6.0, x0=x0)
+    excursion = qs[:4] - res.state[:, :4].min(axis=0)
+    assert np.all(excursion <= REACH_SLACK * scale * reach)
+
+
+def _sway_rest_modes(model, u):
+    from crane_env.physics import sway
+
+    qs, Phi, omega2, PhiTM = np.empty(7), np.empty((7, 7)), np.empty(7), np.empty((7, 7))
+    q = model.static_equilibrium(u)
+    ok = sway.rest_modes(model.P, model.swing_damping_ratio, u, q[:5] * 1.01, qs, Phi, omega2, PhiTM)
+    return ok, q, qs, Phi, omega2, PhiTM
+
+
+@settings(SETTINGS, max_examples=30)
+@given(crane_data(), pose())
+def test_the_seven_dof_rest_modes_are_the_linearised_model_s(params, u):
+    """The safety filter's terminal set with the load on its rope: the rest state is the seven-DOF
+    static state (the five-DOF one, the load plumb), the seven frequencies and mode shapes those of
+    the model's own linearisation, mass-normalised."""
+    assume(params.load_mass > 0.0)  # the pendulum is the load
+    model = CraneModel(params, load="pendulum")
+    ok, q, qs, Phi, omega2, PhiTM = _sway_rest_modes(model, u)
+    assume(np.all(q[:4] > 0.0))
+    assert ok
+    np.testing.assert_allclose(qs, q, rtol=1e-8, atol=1e-12)
+    hz, _ = model.natural_frequencies(u, q)
+    np.testing.assert_allclose(np.sqrt(omega2) / (2 * math.pi), hz, rtol=1e-4)
+    np.testing.assert_allclose(PhiTM @ Phi, np.eye(7), atol=1e-8)
+
+
+@settings(SETTINGS, max_examples=30)
+@given(crane_data(), pose(), st.one_of(st.integers(0, 6), st.lists(st.floats(-1.0, 1.0), min_size=14, max_size=14)),
+       st.floats(0.2, 0.95), st.booleans())
+def test_free_oscillation_with_the_load_swinging_stays_inside_the_modal_bound(params, u, deviation, size, damped):
+    """The terminal set is invariant with the load on its rope too: with the drives at rest every
+    support's compression stays above qs_i (1 - SWING_SLACK phi_A^2) - s r_i - c e_i, r_i the linear
+    reach of the seven modal amplitudes of the initial state
+    (:func:`crane_env.physics.sway.modal_amplitudes`; the swing's two modes bounded together by their
+    energy), phi_A the swing angles' reach and e_i the energy bound of the crane's modes (c =
+    DAMPING_COUPLING: the damping hands energy between the modes), over 11 s (three periods of the
+    swing), for one mode or a random deviation (the swing's included) kept ``size`` of the way to
+    lifting by the linear bound and within the set's largest swing."""
+    from crane_env.envs.safety_filter import DAMPING_COUPLING, MAX_TERMINAL_SWING, REACH_SLACK, SWING_SLACK
+    from crane_env.physics import sway
+
+    assume(params.load_mass >= 100.0)
+    model = CraneModel(params, load="pendulum")
+    ok, q, qs, Phi, omega2, PhiTM = _sway_rest_modes(model, u)
+    assume(ok)
+    if isinstance(deviation, int):  # one mode, from rest
+        z0 = np.r_[qs + 1e-3 * Phi[:, deviation], np.zeros(7)]
+    else:
+        d = np.asarray(deviation)
+        assume(np.any(d))
+        z0 = np.r_[qs + 1e-3 * d[:7] * np.r_[np.abs(qs[:4]), 0.1, 10.0, 10.0], 1e-4 * d[7:] * np.sqrt(omega2.max())]
+    env_order = lambda z: np.r_[z[0:5], z[7:12], z[5:7], z[12:14]]  # noqa: E731
+    A = np.empty(7)
+    sway.modal_amplitudes(env_order(z0), qs, PhiTM, omega2, A)
+    # the documented bound: the swing pair (the two modes with the most modal mass in the swing
+    # angles) bounded together by their energy, every other mode by its amplitude
+    pair = np.argsort(np.einsum("mj,jm->m", PhiTM[:, 5:7], Phi[5:7]))[-2:]
+    rest = np.setdiff1d(np.arange(7), pair)
+    bound = (np.abs(Phi[:, rest]) @ A[rest]
+             + np.sqrt((Phi[:, pair] ** 2 / omega2[pair]).sum(axis=1)) * np.sqrt((omega2[pair] * A[pair] ** 2).sum()))
+    reach, swing = bound[:4], bound[5:7].max()
+    scale = size * min(np.min(qs[:4] / reach), MAX_TERMINAL_SWING / (REACH_SLACK * swing))
+    z0 = np.r_[qs + scale * (z0[:7] - qs), scale * z0[7:]]
+    reach, swing = scale * reach, scale * swing
+    if not damped:
+        model = model.without_damping()
+    prof = OperatingProfile(**{n: Hold(float(v)) for n, v in zip(OPERATING_NAMES, u, strict=True)})
+    res = model.simulate(prof, 11.0, x0=z0)
+    excursion = qs[:4] - res.state[:, :4].min(axis=0)
+    energy = np.sqrt((Phi[:4] ** 2 / omega2).sum(axis=1)) * np.sqrt((omega2[rest] * (scale * A[rest]) ** 2).sum())
+    assert np.all(excursion <= REACH_SLACK * reach + SWING_SLACK * swing**2 * qs[:4] + DAMPING_COUPLING * energy)
+    assert np.abs(res.state[:, 5:7]).max() <= MAX_TERMINAL_SWING  # inside the range the slack was checked in
 
 
 @settings(SETTINGS, max_examples=30)

@@ -169,7 +169,8 @@ class TruckCraneEnv(gym.Env):
     the swing angles and their rates last (the table above), the load hangs still and plumb at every
     start, and one step integrates the seven-DOF equations (generated from the model's declaration:
     several times the five-DOF step's cost; the batched environment then steps crane by crane, not in
-    blocks). The safety filter refuses it (its terminal set does not bound the swing).
+    blocks). The safety filter then certifies on the seven-DOF crane (its terminal set bounds the
+    swing's modes with the crane's).
     ``safety_filter`` (``gymnasium.make`` only, default None): puts the model-predictive safety filter
     around the environment (:mod:`crane_env.envs.safety_filter`; ``True`` or ``"deployable"``: what a
     crane's controller knows, ``"privileged"``: the true crane, or a dict of the filter's arguments);

@@ -12,10 +12,16 @@ oscillation cannot lift a support: every drive stopped (and ``settle`` seconds m
 of that pose and its five modes found on the compiled model
 (:func:`~crane_env.physics.statics.rest_modes`), and each support's compression, less the reach of
 every mode's amplitude (the linear bound, inflated by ``REACH_SLACK`` for the model's nonlinearity),
-still carrying ``margin`` of W/4 (:func:`rest_share`). No mode's amplitude grows while the drives rest
-(damping only dissipates), so a crane in the set stays down for good; the slowest mode, the bearing's
+still carrying ``margin`` of W/4 (:func:`rest_share`). While the drives rest the energy only falls
+and, where the damping couples the modes little, no mode's amplitude grows, so a crane in the set
+stays down for good (the five-DOF bound has no term for the coupling: ``tests/test_properties.py``
+pins a crane on which it is exceeded, within the margin; the seven-DOF one has); the slowest mode, the bearing's
 tilt near 0.5 Hz, decays over several seconds, and a back-up that stops near the limit flies on
-until it has (at most ``horizon`` seconds; not in the set by then: not certified). A certified
+until it has (at most ``horizon`` seconds; not in the set by then: not certified). With the load on
+its rope (``load_sway``) the modes are the seven of the seven-DOF crane
+(:func:`~crane_env.physics.sway.rest_modes`, the model's own step certifying): the load's swing,
+which its light damping lets decay over minutes, is bounded with the rest, so a crane enters the set
+once the swing it still has cannot lift a support, swinging or not. A certified
 command is applied. Otherwise the filter tries, each certified the same way, the recoveries of an
 operator who meets the limit: with ``bring_in``, the proposed command with the boom raising at its
 rate limit (the load comes in, the load moment falls), then the current rates held with the boom
@@ -38,7 +44,8 @@ lasts, then the braking.
 * ``"deployable"``: what a crane's controller has. The crane's own data (``CraneParams``: masses,
   geometry, the outriggers' stiffness), the load from the load cell, the pose and the drive rates from
   the encoders, the stability readings (ground deflections, bearing tilt and their rates, support
-  forces: the observation, with its sensor noise where the environment has some). Unknown to it, and
+  forces: the observation, with its sensor noise where the environment has some; with ``load_sway``
+  the rope's angles and their rates, as a rope-angle sensor gives them). Unknown to it, and
   estimated: the ground stiffness under each pad, ``c_T,i = F_i / (xi_i + beta xi_i')`` (the ground is
   a massless spring; an exponential average over ``estimate_time`` seconds while the pad is loaded, so
   a pad that sinks during the episode is followed), and the bearing rigidity c_L, from the tilt at rest
@@ -87,6 +94,7 @@ from gymnasium.vector import AutoresetMode, VectorWrapper
 from numba import njit, prange
 
 from crane_env.physics import equations as eq
+from crane_env.physics import sway as SW
 from crane_env.physics.equations import N_Q, N_SUPPORTS, N_U, N_X
 from crane_env.physics.integrators import D_FORCE, D_MIN_XI
 from crane_env.physics.parameters import REFERENCE_U, vary_parameters
@@ -105,32 +113,134 @@ STOPPED = 1e-12
 #: 5.3 % undamped and under 1 % damped, started from one mode at 95 % of the way to lifting
 #: (``tests/test_properties.py``)
 REACH_SLACK = 1.1
+#: with the load on its rope (load_sway), the swing's second-order forces (the rope's tension varies by
+#: about m g phi^2 over a swing of amplitude phi, the horizontal pull as tan phi) add up to
+#: ``SWING_SLACK`` phi_A^2 of a support's rest compression to its reach, phi_A the swing angles' bound;
+#: the terminal set holds swings up to ``MAX_TERMINAL_SWING`` [rad] only, where both were checked
+#: against the compiled seven-DOF model's free oscillation (``tests/test_properties.py``)
+SWING_SLACK = 2.0
+MAX_TERMINAL_SWING = 0.35
+#: with the load on its rope, the reach also grows by this share of the energy bound of the crane's
+#: modes, sqrt(sum_m Phi_im^2 / omega_m^2) sqrt(sum_m' omega_m'^2 A_m'^2) (m' every mode but the swing's
+#: two, which are bounded by their own energy): the damping is not proportional, so a damped mode hands
+#: some of its energy to others (a stiff mode of the chassis to the bearing's tilt and the swing) while
+#: the total only falls; the seven-DOF free oscillation of random cranes needed up to 0.06
+#: (``tests/test_properties.py``)
+DAMPING_COUPLING = 0.15
 
 
 @njit(cache=True)
-def rest_share(s, qs, PhiTM, omega2, Phi, A):
+def _swing_pair(Phi, PhiTM):
+    """The two modes of the seven-DOF crane (:func:`~crane_env.physics.sway.rest_modes`) with the largest
+    share of their modal mass in the swing angles (the load's pendulum pair: its two modes, of nearly
+    equal frequency, trade energy as the swing precesses)."""
+    best, second = -1, -1
+    fb, fs = -np.inf, -np.inf
+    for m in range(Phi.shape[1]):
+        f = 0.0
+        for j in range(N_SUPPORTS + 1, N_SUPPORTS + 3):
+            f += PhiTM[m, j] * Phi[j, m]
+        if f > fb:
+            second, fs = best, fb
+            best, fb = m, f
+        elif f > fs:
+            second, fs = m, f
+    return best, second
+
+
+@njit(cache=True)
+def _reach(Phi, A, omega2, j, g0, g1, beta, slack):
+    """(the reach of coordinate j's free oscillation, that of k_j (q_j + beta q_j') / k_j), times
+    ``slack``: sum_m |Phi_jm| A_m (sqrt(1 + beta^2 omega_m^2)), with the modes g0, g1 (>= 0: the
+    seven-DOF swing pair, whose energy the swing's precession moves between them) bounded together by
+    their energy,
+    sqrt((Phi_jg0 / w_g0)^2 + (Phi_jg1 / w_g1)^2) sqrt(w_g0^2 A_g0^2 + w_g1^2 A_g1^2)."""
+    reach = 0.0
+    reach_rate = 0.0
+    for m in range(A.shape[0]):
+        if m == g0 or m == g1:
+            continue
+        r = slack * abs(Phi[j, m]) * A[m]
+        reach += r
+        reach_rate += r * math.sqrt(1.0 + beta * beta * omega2[m])
+    if g0 >= 0:
+        shape = math.sqrt(Phi[j, g0] ** 2 / omega2[g0] + Phi[j, g1] ** 2 / omega2[g1])
+        r = slack * shape * math.sqrt(omega2[g0] * A[g0] ** 2 + omega2[g1] * A[g1] ** 2)
+        reach += r
+        reach_rate += r * math.sqrt(1.0 + beta * beta * max(omega2[g0], omega2[g1]))
+    return reach, reach_rate
+
+
+@njit(cache=True)
+def rest_share(s, qs, PhiTM, omega2, Phi, A, sway=False):
     """The least share of W/4 a support force can fall to in the free oscillation of the crane of row
     ``s`` (drives at rest) about its rest state ``qs`` (modes of
-    :func:`~crane_env.physics.statics.rest_modes`): min_i k_i (qs_i - s sum_m |Phi_im| A_m sqrt(1 +
-    beta^2 omega_m^2)) / (W/4), the modal amplitudes A of :func:`~crane_env.physics.statics.modal_amplitudes`,
-    s = ``REACH_SLACK``; -inf where a support's compression can reach zero (it can lift)."""
-    x = s[C.S_X : C.S_X + N_X]
-    modal_amplitudes(x, qs, PhiTM, omega2, A)
+    :func:`~crane_env.physics.statics.rest_modes`, with ``sway`` the seven of
+    :func:`~crane_env.physics.sway.rest_modes`): min_i k_i (qs_i - s sum_m |Phi_im| A_m sqrt(1 +
+    beta^2 omega_m^2)) / (W/4), the modal amplitudes A of :func:`~crane_env.physics.statics.modal_amplitudes`
+    (written into ``A``), s = ``REACH_SLACK``. With ``sway`` the swing's two modes are bounded together
+    by their energy (:func:`_reach`), the reach grows by ``SWING_SLACK`` phi_A^2 qs_i (phi_A the swing
+    angles' reach) and by ``DAMPING_COUPLING`` of the crane's modes' energy bound, and a swing beyond
+    ``MAX_TERMINAL_SWING`` is outside the set. -inf where a support's compression can reach zero (it
+    can lift)."""
+    if sway:
+        SW.modal_amplitudes(s[C.S_X : C.S_X + N_X + SW.N_SWING], qs, PhiTM, omega2, A)
+    else:
+        modal_amplitudes(s[C.S_X : C.S_X + N_X], qs, PhiTM, omega2, A)
+    return share_of_amplitudes(s, qs, PhiTM, omega2, Phi, A, sway)
+
+
+@njit(cache=True)
+def share_of_amplitudes(s, qs, PhiTM, omega2, Phi, A, sway):
+    """:func:`rest_share` of the modal amplitudes ``A`` as given."""
+    if sway:
+        g0, g1 = _swing_pair(Phi, PhiTM)
+    else:
+        g0, g1 = -1, -1
     P = s[C.S_P : C.S_DIAG]
     beta = P[eq.P_TAU]
     quarter = 0.25 * s[C.S_EP + C.EP_WEIGHT]
+    second = 0.0  # the swing's second-order reach, a share of the rest compression
+    energy = 0.0  # sqrt(sum_m omega_m^2 A_m^2) over the crane's modes (with sway: the damping's coupling)
+    if sway:
+        for m in range(A.shape[0]):
+            if m != g0 and m != g1:
+                energy += omega2[m] * A[m] * A[m]
+        energy = math.sqrt(energy)
+        swing = 0.0
+        for j in range(N_SUPPORTS + 1, N_SUPPORTS + 3):
+            swing = max(swing, _reach(Phi, A, omega2, j, g0, g1, 0.0, 1.0)[0])
+        if REACH_SLACK * swing > MAX_TERMINAL_SWING:
+            return -np.inf
+        second = SWING_SLACK * swing * swing
     share = np.inf
     for i in range(N_SUPPORTS):
-        reach = 0.0
-        reach_force = 0.0
-        for m in range(N_Q):
-            r = REACH_SLACK * abs(Phi[i, m]) * A[m]
-            reach += r
-            reach_force += r * math.sqrt(1.0 + beta * beta * omega2[m])
-        if qs[i] - reach <= 0.0:
+        reach, reach_force = _reach(Phi, A, omega2, i, g0, g1, beta, REACH_SLACK)
+        if sway:
+            shape = 0.0
+            shape_rate = 0.0
+            for m in range(A.shape[0]):
+                shape += Phi[i, m] * Phi[i, m] / omega2[m]
+                shape_rate += Phi[i, m] * Phi[i, m]
+            reach += DAMPING_COUPLING * math.sqrt(shape) * energy
+            reach_force += DAMPING_COUPLING * (math.sqrt(shape) + beta * math.sqrt(shape_rate)) * energy
+        if qs[i] - (second * qs[i] + reach) <= 0.0:
             return -np.inf
-        share = min(share, P[eq.P_K + i] * (qs[i] - reach_force) / quarter)
+        share = min(share, P[eq.P_K + i] * (qs[i] - second * qs[i] - reach_force) / quarter)
     return share
+
+
+@njit(cache=True)
+def swing_left_share(s, qs, PhiTM, omega2, Phi, A, zeta, seconds):
+    """With the load on its rope: the share :func:`rest_share` would give ``seconds`` later if every mode
+    but the swing's two had died out and these had decayed at the swing's own damping ratio ``zeta``
+    (A: the modal amplitudes :func:`rest_share` wrote). The swing decays over minutes; where even this
+    share misses the margin, the terminal set is out of reach within the back-up's horizon."""
+    g0, g1 = _swing_pair(Phi, PhiTM)
+    left = np.zeros(A.shape[0])
+    left[g0] = A[g0] * math.exp(-zeta * math.sqrt(omega2[g0]) * seconds)
+    left[g1] = A[g1] * math.exp(-zeta * math.sqrt(omega2[g1]) * seconds)
+    return share_of_amplitudes(s, qs, PhiTM, omega2, Phi, left, True)
 
 
 @njit(cache=True)
@@ -180,11 +290,13 @@ def certify(S, A, DECEL, HOLD, cfg, cap, chart, horizon, settle, MARGIN, obs_siz
         held = np.zeros(C.N_DRIVES)
         obs = np.empty(obs_size, np.float32)
         quarter = 0.25 * s[C.S_EP + C.EP_WEIGHT]
-        qs = np.empty(N_Q)
-        Phi = np.empty((N_Q, N_Q))
-        PhiTM = np.empty((N_Q, N_Q))
-        omega2 = np.empty(N_Q)
-        amp = np.empty(N_Q)
+        sway = cfg[C.C_SWAY] > 0.5
+        n_modes = SW.N_Q if sway else N_Q
+        qs = np.empty(n_modes)
+        Phi = np.empty((n_modes, n_modes))
+        PhiTM = np.empty((n_modes, n_modes))
+        omega2 = np.empty(n_modes)
+        amp = np.empty(n_modes)
         modes = False
         ok = True
         rested = False
@@ -225,12 +337,21 @@ def certify(S, A, DECEL, HOLD, cfg, cap, chart, horizon, settle, MARGIN, obs_siz
             if still > settle:
                 if not modes:  # the drives are at rest from here on: one rest state and its modes
                     modes = True
-                    if not rest_modes(s[C.S_P : C.S_DIAG], s[C.S_U : C.S_UD], s[C.S_X : C.S_X + N_Q], qs, Phi,
-                                      omega2, PhiTM):
+                    if sway:
+                        found = SW.rest_modes(s[C.S_P : C.S_DIAG], cfg[C.C_ZETA_SWING], s[C.S_U : C.S_UD],
+                                              s[C.S_X : C.S_X + N_Q], qs, Phi, omega2, PhiTM)
+                    else:
+                        found = rest_modes(s[C.S_P : C.S_DIAG], s[C.S_U : C.S_UD], s[C.S_X : C.S_X + N_Q], qs, Phi,
+                                           omega2, PhiTM)
+                    if not found:
                         ok = False
                         break
-                if rest_share(s, qs, PhiTM, omega2, Phi, amp) >= margin:
+                if rest_share(s, qs, PhiTM, omega2, Phi, amp, sway) >= margin:
                     rested = True
+                    break
+                if sway and swing_left_share(s, qs, PhiTM, omega2, Phi, amp, cfg[C.C_ZETA_SWING],
+                                             (horizon + HOLD[i] - k) * cfg[C.C_DT]) < margin:
+                    ok = False  # the swing left alone keeps the crane out of the set until the horizon
                     break
         OK[i] = ok and rested
         SHARE[i] = share
@@ -380,9 +501,6 @@ class SafetyFilter:
                  confidence: float = 4.0, calibration: float = 0.0, retract: bool = False, hold=(0.0,)):
         if variant not in VARIANTS:
             raise ValueError(f"safety filter variant = {variant!r}; allowed: {', '.join(VARIANTS)}")
-        if setup.load_sway:
-            raise ValueError("the safety filter is for the load on the hook (load_sway=False): its terminal set "
-                             "bounds the crane's five modes, not the load's swing on its rope")
         self.setup = setup
         self.n = int(n)
         self.variant = variant
@@ -530,6 +648,14 @@ class SafetyFilter:
             self.margins[rows] = self.margin + self.confidence * _share_sigma(
                 sigma, P[:, eq.P_K : eq.P_K + N_SUPPORTS], P[:, eq.P_TAU], EP[:, C.EP_WEIGHT], 1.0)
         self.model.set_rows(rows, P, x, EP, u, ud)
+        if self.setup.load_sway:
+            self.model.SWING[rows] = self._swing(d)
+
+    @staticmethod
+    def _swing(d) -> np.ndarray:
+        """(k, 4) the swing of the load on its rope (phi_t, phi_r, their rates) of decoded readings ``d``
+        (the rope-angle sensor's: the observation's swing entries, load_sway)."""
+        return np.concatenate([d["swing"], d["swing_rate"]], axis=1)
 
     def _update_model(self, obs: np.ndarray) -> None:
         """The deployable model corrected by this period's readings: the ground estimates (an exponential
@@ -583,6 +709,8 @@ class SafetyFilter:
             robust = self.margin + self.confidence * _share_sigma(sigma, K, beta, weight, shrink)
             present = (K * (X[:, :N_SUPPORTS] + beta[:, None] * X[:, N_Q : N_Q + N_SUPPORTS])).min(axis=1)
             self.margins = np.maximum(self.margin, np.minimum(robust, present / (0.25 * weight) - self.margin))
+        if self.setup.load_sway:
+            self.model.SWING[:] = self._swing(d)
         self.model.U[:] = u
         self.model.UD[:] = ud
 

@@ -159,6 +159,10 @@ class CraneSetup:
         self.observation_size = len(observation_space(task_type.observes_chart, self.load_sway).low)
         self.P_base = self.model.P
         loads = distribution.load_mass if distribution.load_mass is not None else distribution.load_mass_limits
+        if self.load_sway and not loads[0] > 0.0:
+            which = "load_mass" if distribution.load_mass is not None else "load_mass_limits"
+            raise ValueError(f"load_sway=True needs loads above 0 kg (the rope's pendulum is the load), and the task "
+                             f"distribution's {which} starts at {float(loads[0]):g} kg")
         self._substeps = substep_table(params, self.config.dt, distribution.ground_stiffness,
                                        distribution.bearing_rigidity, (float(loads[0]), float(loads[1])))
 
@@ -197,6 +201,8 @@ class CraneSetup:
             return float(lim_lo[3]), float(lim_hi[3]), "m", False
         if name in ("start_angle", "goal_angle"):
             return (*ANGLE_RANGE, "rad", False)
+        if name == "load_mass" and self.load_sway:  # the rope's pendulum is the load
+            return (*_distribution_range(name)[:3], True)
         if name == "yield_support":
             return -1.0, 3.0, "", False
         if name == "yield_fraction":

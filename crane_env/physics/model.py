@@ -200,6 +200,9 @@ class CraneModel:
         if load not in LOADS:
             raise ValueError(f"load = {load!r}; allowed: {', '.join(map(repr, LOADS))}")
         self.load = load
+        if load == "pendulum" and not self.params.load_mass > 0.0:
+            raise ValueError(f"load = 'pendulum' needs params.load_mass > 0 kg (the rope's pendulum is the load), got "
+                             f"{self.params.load_mass:g} kg; an empty hook: load = 'hook'")
         #: the free coordinates: d0..d3, xi4 (and phi_t, phi_r with the pendulum)
         self.n_q = 7 if load == "pendulum" else 5
         self.swing_damping_ratio = number("swing_damping_ratio", swing_damping_ratio, 0.0, 0.2)

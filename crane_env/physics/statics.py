@@ -153,6 +153,18 @@ def static_state(P, u, q, require_contact=True, tol=1e-12, max_iter=40,
 
 
 @njit(cache=True)
+def rest_state(P, u, q, qs):
+    """The rest state ``qs`` (5,) near ``q`` for frozen operating values u: Newton's method from q,
+    else :func:`static_state`. True when it is valid with all four supports in contact."""
+    for i in range(5):
+        qs[i] = q[i]
+    if not _newton(P, u, qs, 1e-12, 40, False) or _n_lifted(qs) > 0:
+        if not static_state(P, u, qs):
+            return False
+    return True
+
+
+@njit(cache=True)
 def rest_modes(P, u, q, qs, Phi, omega2, PhiTM):
     """The rest state near ``q`` for frozen operating values u and the crane's small oscillations about
     it: writes the rest state ``qs`` (5,) (Newton's method from q, else :func:`static_state`), the
@@ -161,11 +173,8 @@ def rest_modes(P, u, q, qs, Phi, omega2, PhiTM):
     with M the mass matrix and K = -df/dq (symmetrised) at qs, and ``PhiTM`` = Phi^T M (the modal
     coordinates of a displacement). True when the rest state is valid with all four supports in
     contact and K is positive definite (every mode oscillates)."""
-    for i in range(5):
-        qs[i] = q[i]
-    if not _newton(P, u, qs, 1e-12, 40, False) or _n_lifted(qs) > 0:
-        if not static_state(P, u, qs):
-            return False
+    if not rest_state(P, u, q, qs):
+        return False
     scratch = eq.make_scratch()
     M = np.empty((5, 5))
     Mp = np.empty((5, 5))
@@ -184,22 +193,31 @@ def rest_modes(P, u, q, qs, Phi, omega2, PhiTM):
         eq.mass_matrix_and_forces_call(qp, zq, u, zu, zu, P, Mp, f1, scratch)
         for i in range(5):
             K[i, j] = -(f1[i] - f0[i]) / h
-    for i in range(5):
+    return normal_modes(M, K, Phi, omega2, PhiTM)
+
+
+@njit(cache=True)
+def normal_modes(M, K, Phi, omega2, PhiTM):
+    """The undamped modes of M q'' + K q = 0 (n x n, both symmetrised here): the mode shapes ``Phi``
+    (columns, Phi^T M Phi = I), their squared angular frequencies ``omega2`` (ascending) and ``PhiTM``
+    = Phi^T M. True when M and K are finite, M's diagonal positive and K positive definite."""
+    n = M.shape[0]
+    for i in range(n):
         if not (M[i, i] > 0.0 and math.isfinite(M[i, i])):
             return False
-        for j in range(5):
-            if not math.isfinite(K[i, j]):
+        for j in range(n):
+            if not (math.isfinite(K[i, j]) and math.isfinite(M[i, j])):
                 return False
     L = np.linalg.cholesky(0.5 * (M + M.T))
     Li = np.linalg.inv(L)
     w2, Y = np.linalg.eigh(Li @ (0.5 * (K + K.T)) @ Li.T)
     Z = Li.T @ Y
     ZTM = Z.T @ M
-    for j in range(5):
+    for j in range(n):
         if not (w2[j] > 0.0):
             return False
         omega2[j] = w2[j]
-        for i in range(5):
+        for i in range(n):
             Phi[i, j] = Z[i, j]
             PhiTM[j, i] = ZTM[j, i]
     return True

@@ -35,6 +35,7 @@ from .integrators import (
     start_diagnostics,
     work_size,
 )
+from .statics import normal_modes, rest_state
 
 N_Q = 7
 N_X = 2 * N_Q
@@ -191,3 +192,59 @@ def step_period(x, u0, ud0, udd, P, zeta, h, n_sub, work, diag):
         return status, failed
     support_forces(x[0:5], x[5:10], P, diag[D_FORCE : D_FORCE + 4])
     return OK, -1
+
+
+@njit(cache=True)
+def rest_modes(P, zeta, u, q, qs, Phi, omega2, PhiTM):
+    """:func:`crane_env.physics.statics.rest_modes` for the seven-DOF crane: the rest state ``qs`` (7,)
+    (d0..d3, xi4, phi_t, phi_r) near the five-DOF state ``q`` (5,) for frozen operating values u: the
+    five-DOF rest state with the load hanging plumb (the seven-DOF crane's static state), and the
+    seven modes of the linearised equations about it (``Phi`` (7, 7), ``omega2`` (7,), ``PhiTM``
+    (7, 7); K = -df/dq by forward differences of the generated equations; ``P`` the parameter vector,
+    ``zeta`` the swing's damping ratio). True when the rest state is valid with all four supports in
+    contact and every mode oscillates."""
+    qs5 = np.empty(5)
+    if not rest_state(P, u, q, qs5):
+        return False
+    for i in range(5):
+        qs[i] = qs5[i]
+    qs[5] = 0.0
+    qs[6] = 0.0
+    p = np.empty(P.shape[0] + 1)
+    p[: P.shape[0]] = P
+    p[P.shape[0]] = zeta
+    M = np.empty((N_Q, N_Q))
+    Mp = np.empty((N_Q, N_Q))
+    f0 = np.empty(N_Q)
+    f1 = np.empty(N_Q)
+    zq = np.zeros(N_Q)
+    zu = np.zeros(6)
+    qp = np.empty(N_Q)
+    K = np.empty((N_Q, N_Q))
+    equations(qs, zq, u, zu, zu, p, M, f0)
+    for j in range(N_Q):
+        h = 1e-7 * max(abs(qs[j]), 1e-3)
+        for i in range(N_Q):
+            qp[i] = qs[i]
+        qp[j] += h
+        equations(qp, zq, u, zu, zu, p, Mp, f1)
+        for i in range(N_Q):
+            K[i, j] = -(f1[i] - f0[i]) / h
+    return normal_modes(M, K, Phi, omega2, PhiTM)
+
+
+@njit(cache=True)
+def modal_amplitudes(x, qs, PhiTM, omega2, A):
+    """:func:`crane_env.physics.statics.modal_amplitudes` for the seven-DOF crane: the amplitudes
+    ``A`` (7,) of its free oscillation about the rest state ``qs`` (:func:`rest_modes`) in the
+    environments' state ``x`` (14: the five-DOF state, then the swing, :func:`step_period`'s order)."""
+    for m in range(N_Q):
+        eta = 0.0
+        etad = 0.0
+        for i in range(5):
+            eta += PhiTM[m, i] * (x[i] - qs[i])
+            etad += PhiTM[m, i] * x[5 + i]
+        for i in range(2):
+            eta += PhiTM[m, 5 + i] * (x[10 + i] - qs[5 + i])
+            etad += PhiTM[m, 5 + i] * x[12 + i]
+        A[m] = np.sqrt(eta * eta + etad * etad / omega2[m])
