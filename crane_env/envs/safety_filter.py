@@ -172,31 +172,29 @@ def _reach(Phi, A, omega2, j, g0, g1, beta, slack):
 
 
 @njit(cache=True)
-def rest_share(s, qs, PhiTM, omega2, Phi, A, sway=False):
+def rest_share(s, qs, PhiTM, omega2, Phi, A, g0=-1, g1=-1):
     """The least share of W/4 a support force can fall to in the free oscillation of the crane of row
     ``s`` (drives at rest) about its rest state ``qs`` (modes of
-    :func:`~crane_env.physics.statics.rest_modes`, with ``sway`` the seven of
-    :func:`~crane_env.physics.sway.rest_modes`): min_i k_i (qs_i - s sum_m |Phi_im| A_m sqrt(1 +
+    :func:`~crane_env.physics.statics.rest_modes`; with the load on its rope the seven of
+    :func:`~crane_env.physics.sway.rest_modes`, ``g0``, ``g1`` their swing pair, :func:`_swing_pair`;
+    -1: the five-DOF crane): min_i k_i (qs_i - s sum_m |Phi_im| A_m sqrt(1 +
     beta^2 omega_m^2)) / (W/4), the modal amplitudes A of :func:`~crane_env.physics.statics.modal_amplitudes`
-    (written into ``A``), s = ``REACH_SLACK``. With ``sway`` the swing's two modes are bounded together
+    (written into ``A``), s = ``REACH_SLACK``. With the swing its two modes are bounded together
     by their energy (:func:`_reach`), the reach grows by ``SWING_SLACK`` phi_A^2 qs_i (phi_A the swing
     angles' reach) and by ``DAMPING_COUPLING`` of the crane's modes' energy bound, and a swing beyond
     ``MAX_TERMINAL_SWING`` is outside the set. -inf where a support's compression can reach zero (it
     can lift)."""
-    if sway:
+    if g0 >= 0:
         SW.modal_amplitudes(s[C.S_X : C.S_X + N_X + SW.N_SWING], qs, PhiTM, omega2, A)
     else:
         modal_amplitudes(s[C.S_X : C.S_X + N_X], qs, PhiTM, omega2, A)
-    return share_of_amplitudes(s, qs, PhiTM, omega2, Phi, A, sway)
+    return share_of_amplitudes(s, qs, omega2, Phi, A, g0, g1)
 
 
 @njit(cache=True)
-def share_of_amplitudes(s, qs, PhiTM, omega2, Phi, A, sway):
+def share_of_amplitudes(s, qs, omega2, Phi, A, g0, g1):
     """:func:`rest_share` of the modal amplitudes ``A`` as given."""
-    if sway:
-        g0, g1 = _swing_pair(Phi, PhiTM)
-    else:
-        g0, g1 = -1, -1
+    sway = g0 >= 0
     P = s[C.S_P : C.S_DIAG]
     beta = P[eq.P_TAU]
     quarter = 0.25 * s[C.S_EP + C.EP_WEIGHT]
@@ -231,16 +229,16 @@ def share_of_amplitudes(s, qs, PhiTM, omega2, Phi, A, sway):
 
 
 @njit(cache=True)
-def swing_left_share(s, qs, PhiTM, omega2, Phi, A, zeta, seconds):
+def swing_left_share(s, qs, omega2, Phi, A, g0, g1, zeta, seconds):
     """With the load on its rope: the share :func:`rest_share` would give ``seconds`` later if every mode
     but the swing's two had died out and these had decayed at the swing's own damping ratio ``zeta``
-    (A: the modal amplitudes :func:`rest_share` wrote). The swing decays over minutes; where even this
-    share misses the margin, the terminal set is out of reach within the back-up's horizon."""
-    g0, g1 = _swing_pair(Phi, PhiTM)
+    (A: the modal amplitudes :func:`rest_share` wrote; g0, g1 the swing pair). The swing decays over
+    minutes; where even this share misses the margin, the terminal set is out of reach within the
+    back-up's horizon."""
     left = np.zeros(A.shape[0])
     left[g0] = A[g0] * math.exp(-zeta * math.sqrt(omega2[g0]) * seconds)
     left[g1] = A[g1] * math.exp(-zeta * math.sqrt(omega2[g1]) * seconds)
-    return share_of_amplitudes(s, qs, PhiTM, omega2, Phi, left, True)
+    return share_of_amplitudes(s, qs, omega2, Phi, left, g0, g1)
 
 
 @njit(cache=True)
@@ -297,6 +295,7 @@ def certify(S, A, DECEL, HOLD, cfg, cap, chart, horizon, settle, MARGIN, obs_siz
         PhiTM = np.empty((n_modes, n_modes))
         omega2 = np.empty(n_modes)
         amp = np.empty(n_modes)
+        g0, g1 = -1, -1  # the swing pair of the seven modes (load_sway)
         modes = False
         ok = True
         rested = False
@@ -346,10 +345,12 @@ def certify(S, A, DECEL, HOLD, cfg, cap, chart, horizon, settle, MARGIN, obs_siz
                     if not found:
                         ok = False
                         break
-                if rest_share(s, qs, PhiTM, omega2, Phi, amp, sway) >= margin:
+                    if sway:
+                        g0, g1 = _swing_pair(Phi, PhiTM)
+                if rest_share(s, qs, PhiTM, omega2, Phi, amp, g0, g1) >= margin:
                     rested = True
                     break
-                if sway and swing_left_share(s, qs, PhiTM, omega2, Phi, amp, cfg[C.C_ZETA_SWING],
+                if sway and swing_left_share(s, qs, omega2, Phi, amp, g0, g1, cfg[C.C_ZETA_SWING],
                                              (horizon + HOLD[i] - k) * cfg[C.C_DT]) < margin:
                     ok = False  # the swing left alone keeps the crane out of the set until the horizon
                     break
