@@ -37,6 +37,7 @@ import platform
 import statistics
 import subprocess
 import sys
+import time
 from importlib import metadata
 from pathlib import Path
 
@@ -81,6 +82,54 @@ def ratio(figure_trials, anchor_trials, figure: str, anchor: str, label: str) ->
     """The per-repeat ratios of a figure to the anchor timed beside it, summarised as a figure."""
     pairs = list(zip(figure_trials, anchor_trials, strict=True))
     return {**summary([f / a for f, a in pairs], label, "x"), "figure": figure, "anchor": anchor}
+
+
+def pendulum_anchor(steps: int):
+    """The benchmarks' anchor: a callable that times ``steps`` calls of Gymnasium's ``Pendulum-v1``
+    ``env.unwrapped.step`` (seconds; the same seeded actions each time), warmed up once."""
+    import gymnasium as gym
+    import numpy as np
+
+    pend = gym.make("Pendulum-v1").unwrapped
+    pend.reset(seed=0)
+    actions = np.random.default_rng(0).uniform(-2.0, 2.0, size=(steps, 1)).astype(np.float32)
+
+    def run() -> float:
+        t0 = time.perf_counter()
+        for a in actions:
+            pend.step(a)  # Pendulum never ends by itself
+        return time.perf_counter() - t0
+
+    run()
+    return run
+
+
+ANCHOR_RATE = "anchor_steps_per_s"
+
+
+def interleaved_rates(kinds: dict, repeats: int, anchor_steps: int) -> dict:
+    """Per key of ``kinds`` (callables returning a rate [1/s]), ``repeats`` trials, each round followed
+    by the anchor's rate (:func:`pendulum_anchor` of ``anchor_steps``, key :data:`ANCHOR_RATE`); every
+    callable is called once before (compiling, or loading from the cache)."""
+    for fn in kinds.values():
+        fn()
+    anchor = pendulum_anchor(anchor_steps)
+    runs = {k: [] for k in (*kinds, ANCHOR_RATE)}
+    for _ in range(repeats):
+        for k, fn in kinds.items():
+            runs[k].append(fn())
+        runs[ANCHOR_RATE].append(anchor_steps / anchor())
+    return runs
+
+
+def rates_record(runs: dict, labels: dict) -> tuple[dict, dict, dict]:
+    """(figures, anchors, ratios) of :func:`interleaved_rates`' runs: every rate of ``labels`` (key ->
+    label), the anchor, and each rate over the anchor (``<key without _per_s>_ratio_to_pendulum``)."""
+    figures = {k: summary(runs[k], labels[k], "1/s") for k in labels}
+    anchors = {ANCHOR_RATE: summary(runs[ANCHOR_RATE], "`Pendulum-v1` `env.unwrapped.step` calls per second", "1/s")}
+    ratios = {k.removesuffix("_per_s") + "_ratio_to_pendulum": ratio(
+        runs[k], runs[ANCHOR_RATE], k, ANCHOR_RATE, f"{labels[k]} over Pendulum-v1 steps per second") for k in labels}
+    return figures, anchors, ratios
 
 
 def _cpu_model() -> str:

@@ -26,7 +26,6 @@ import sys
 import time
 
 import _results
-import numpy as np
 
 from crane_env.physics import CraneParams
 
@@ -52,24 +51,6 @@ def _time(build) -> float:
     t0 = time.perf_counter()
     build()
     return time.perf_counter() - t0
-
-
-def _anchor():
-    """A callable that times :data:`ANCHOR_STEPS` Pendulum-v1 steps (seconds)."""
-    import gymnasium as gym
-
-    pend = gym.make("Pendulum-v1").unwrapped
-    pend.reset(seed=0)
-    actions = np.random.default_rng(0).uniform(-2.0, 2.0, size=(ANCHOR_STEPS, 1)).astype(np.float32)
-
-    def run() -> float:
-        t0 = time.perf_counter()
-        for a in actions:
-            pend.step(a)  # Pendulum never ends by itself
-        return time.perf_counter() - t0
-
-    run()  # warm up
-    return run
 
 
 def to_record(result: dict) -> tuple[dict, dict, dict]:
@@ -104,7 +85,7 @@ def main(argv=None) -> None:
                  "chart_tipping_only_s": lambda: rating.RatedChart(params, first_lift=False)}
     except TypeError:  # an implementation without first_lift=False
         kinds = {"chart_full_s": lambda: rating.RatedChart(params)}
-    anchor = _anchor()
+    anchor = _results.pendulum_anchor(ANCHOR_STEPS)
     runs = {k: [] for k in (*kinds, "anchor_s")}
     for _ in range(args.repeats):
         for k, build in kinds.items():

@@ -71,23 +71,6 @@ def _generated(kernel, q, qd, u, ud, udd, P, M, f, n):
     return s
 
 
-def _anchor():
-    import gymnasium as gym
-
-    pend = gym.make("Pendulum-v1").unwrapped
-    pend.reset(seed=0)
-    actions = np.random.default_rng(0).uniform(-2.0, 2.0, size=(ANCHOR_STEPS, 1)).astype(np.float32)
-
-    def run() -> float:
-        t0 = time.perf_counter()
-        for a in actions:
-            pend.step(a)
-        return ANCHOR_STEPS / (time.perf_counter() - t0)
-
-    run()
-    return run
-
-
 def measure(repeats: int) -> dict:
     hook = CraneModel()
     sway = CraneModel(load="pendulum")
@@ -106,31 +89,13 @@ def measure(repeats: int) -> dict:
         "hook_sim_s_per_s": lambda: t_end / _timed(hook.simulate, profile, t_end),
         "pendulum_sim_s_per_s": lambda: t_end / _timed(sway.simulate, profile, t_end),
     }
-    for k in kinds.values():  # compile, or load from the cache
-        k()
-    anchor = _anchor()
-    runs = {k: [] for k in (*kinds, "anchor_steps_per_s")}
-    for _ in range(repeats):
-        for k, fn in kinds.items():
-            runs[k].append(fn())
-        runs["anchor_steps_per_s"].append(anchor())
-    return runs
+    return _results.interleaved_rates(kinds, repeats, ANCHOR_STEPS)
 
 
 def _timed(fn, *args) -> float:
     t0 = time.perf_counter()
     fn(*args)
     return time.perf_counter() - t0
-
-
-def to_record(runs: dict) -> tuple[dict, dict, dict]:
-    figures = {k: _results.summary(runs[k], LABELS[k], "1/s") for k in LABELS}
-    anchors = {"anchor_steps_per_s": _results.summary(runs["anchor_steps_per_s"], "`Pendulum-v1` "
-                                                      "`env.unwrapped.step` calls per second", "1/s")}
-    ratios = {k.removesuffix("_per_s") + "_ratio_to_pendulum": _results.ratio(
-        runs[k], runs["anchor_steps_per_s"], k, "anchor_steps_per_s", f"{LABELS[k]} over Pendulum-v1 steps per second")
-        for k in LABELS}
-    return figures, anchors, ratios
 
 
 def main(argv=None) -> None:
@@ -149,7 +114,7 @@ def main(argv=None) -> None:
         g / h for g, h in zip(runs["generated_evals_per_s"], runs["hand_evals_per_s"], strict=True))
     if args.out is not None:
         details = {"runs": runs, "evals": EVALS, "generated_over_hand": result["generated_over_hand"]}
-        _results.append(args.out, run.record(*to_record(runs), details=details))
+        _results.append(args.out, run.record(*_results.rates_record(runs, LABELS), details=details))
     if args.json:
         print(json.dumps(result))
         return

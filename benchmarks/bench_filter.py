@@ -63,42 +63,9 @@ def _filtered(sway: bool, cranes: int, steps: int):
     return run
 
 
-def _anchor():
-    pend = gym.make("Pendulum-v1").unwrapped
-    pend.reset(seed=0)
-    actions = np.random.default_rng(0).uniform(-2.0, 2.0, size=(ANCHOR_STEPS, 1)).astype(np.float32)
-
-    def run() -> float:
-        t0 = time.perf_counter()
-        for a in actions:
-            pend.step(a)
-        return ANCHOR_STEPS / (time.perf_counter() - t0)
-
-    run()
-    return run
-
-
 def measure(repeats: int, cranes: int, steps: int) -> dict:
     kinds = {"hook_steps_per_s": _filtered(False, cranes, steps), "sway_steps_per_s": _filtered(True, cranes, steps)}
-    for fn in kinds.values():  # compile, or load from the cache
-        fn()
-    anchor = _anchor()
-    runs = {k: [] for k in (*kinds, "anchor_steps_per_s")}
-    for _ in range(repeats):
-        for k, fn in kinds.items():
-            runs[k].append(fn())
-        runs["anchor_steps_per_s"].append(anchor())
-    return runs
-
-
-def to_record(runs: dict) -> tuple[dict, dict, dict]:
-    figures = {k: _results.summary(runs[k], LABELS[k], "1/s") for k in LABELS}
-    anchors = {"anchor_steps_per_s": _results.summary(runs["anchor_steps_per_s"], "`Pendulum-v1` "
-                                                      "`env.unwrapped.step` calls per second", "1/s")}
-    ratios = {k.removesuffix("_per_s") + "_ratio_to_pendulum": _results.ratio(
-        runs[k], runs["anchor_steps_per_s"], k, "anchor_steps_per_s", f"{LABELS[k]} over Pendulum-v1 steps per second")
-        for k in LABELS}
-    return figures, anchors, ratios
+    return _results.interleaved_rates(kinds, repeats, ANCHOR_STEPS)
 
 
 def main(argv=None) -> None:
@@ -120,7 +87,7 @@ def main(argv=None) -> None:
         s / h for s, h in zip(runs["sway_steps_per_s"], runs["hook_steps_per_s"], strict=True))
     if args.out is not None:
         details = {"runs": runs, "cranes": args.cranes, "steps": args.steps, "sway_over_hook": result["sway_over_hook"]}
-        _results.append(args.out, run.record(*to_record(runs), details=details))
+        _results.append(args.out, run.record(*_results.rates_record(runs, LABELS), details=details))
     if args.json:
         print(json.dumps(result))
         return

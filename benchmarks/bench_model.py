@@ -62,11 +62,7 @@ def time_step_period(periods: int, repeats: int) -> dict:
     work = make_work()
     diag = np.zeros(DIAG_SIZE)
     P = model.P
-    import gymnasium as gym
-
-    pend = gym.make("Pendulum-v1").unwrapped
-    pend.reset(seed=0)
-    pend_actions = np.random.default_rng(0).uniform(-2.0, 2.0, size=(periods, 1)).astype(np.float32)
+    anchor = _results.pendulum_anchor(periods)
     rates = []
     pend_rates = []
     for _ in range(repeats + 1):  # the first trial compiles / warms up
@@ -84,10 +80,7 @@ def time_step_period(periods: int, repeats: int) -> dict:
             u += ud * dt + 0.5 * udd * dt * dt
             ud += udd * dt
         rates.append(periods / (time.perf_counter() - t0))
-        t0 = time.perf_counter()
-        for a in pend_actions:
-            pend.step(a)  # Pendulum never ends by itself
-        pend_rates.append(periods / (time.perf_counter() - t0))
+        pend_rates.append(periods / anchor())
     rates = rates[1:]
     pend_rates = pend_rates[1:]
     med = statistics.median(rates)

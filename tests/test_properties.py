@@ -139,11 +139,10 @@ def test_undamped_frozen_run_conserves_energy(params, u, kick):
     model = CraneModel(params, contact="bilateral", substep=min(0.001, 0.15 / w_max)).without_damping()
     q = model.static_equilibrium(u)
     x0 = np.r_[q, kick, -kick, 0.5 * kick, 0.0, 0.3 * kick]
-    prof = OperatingProfile(**{n: Hold(float(v)) for n, v in zip(OPERATING_NAMES, u, strict=True)})
-    res = model.simulate(prof, 1.5, x0=x0)
-    E = np.array([model.total_energy(x[:5], x[5:], u, ZERO6) for x in res.state])
+    state = _held(model, u, 1.5, x0)
+    E = np.array([model.total_energy(x[:5], x[5:], u, ZERO6) for x in state])
     T = np.array([sum(v for k, v in model.energy_terms(x[:5], x[5:], u, ZERO6).items()
-                      if k.startswith("Ek")) for x in res.state])
+                      if k.startswith("Ek")) for x in state])
     assert np.ptp(E) < 1e-3 * T.max()
 
 
@@ -156,6 +155,12 @@ def test_static_tilt_grows_as_bearing_rigidity_falls(params, u, rigidities):
     tilt = [CraneModel(params.replace(bearing_rigidity=c)).static_equilibrium(u)[4] for c in c_L]
     assert tilt[0] != 0.0 and np.all(np.sign(tilt) == np.sign(tilt[0]))
     assert np.all(np.diff(np.abs(tilt)) < 0), (c_L, tilt)
+
+
+def _held(model, u, t_end, x0):
+    """The model's states over ``t_end`` seconds from ``x0`` with every operation held at ``u``."""
+    prof = OperatingProfile(**{n: Hold(float(v)) for n, v in zip(OPERATING_NAMES, u, strict=True)})
+    return model.simulate(prof, t_end, x0=x0).state
 
 
 def _rest_modes(model, u):
@@ -214,9 +219,8 @@ def test_a_damped_stiff_mode_can_hand_energy_to_the_bearing_s_tilt_beyond_the_fi
     reach = np.abs(Phi[:4]) @ A
     scale = 0.45 * np.min(qs[:4] / reach)
     x0 = np.r_[qs + scale * (x0[:5] - qs), scale * x0[5:]]
-    prof = OperatingProfile(**{n: Hold(float(v)) for n, v in zip(OPERATING_NAMES, u, strict=True)})
-    res = model.simulate(prof, 6.0, x0=x0)
-    excursion = qs[:4] - res.state[:, :4].min(axis=0)
+    state = _held(model, u, 6.0, x0)
+    excursion = qs[:4] - state[:, :4].min(axis=0)
     assert np.all(excursion <= REACH_SLACK * scale * reach)
 
 
@@ -286,12 +290,11 @@ def test_free_oscillation_with_the_load_swinging_stays_inside_the_modal_bound(pa
     reach, swing = scale * reach, scale * swing
     if not damped:
         model = model.without_damping()
-    prof = OperatingProfile(**{n: Hold(float(v)) for n, v in zip(OPERATING_NAMES, u, strict=True)})
-    res = model.simulate(prof, 11.0, x0=z0)
-    excursion = qs[:4] - res.state[:, :4].min(axis=0)
+    state = _held(model, u, 11.0, z0)
+    excursion = qs[:4] - state[:, :4].min(axis=0)
     energy = np.sqrt((Phi[:4] ** 2 / omega2).sum(axis=1)) * np.sqrt((omega2[rest] * (scale * A[rest]) ** 2).sum())
     assert np.all(excursion <= REACH_SLACK * reach + SWING_SLACK * swing**2 * qs[:4] + DAMPING_COUPLING * energy)
-    assert np.abs(res.state[:, 5:7]).max() <= MAX_TERMINAL_SWING  # inside the range the slack was checked in
+    assert np.abs(state[:, 5:7]).max() <= MAX_TERMINAL_SWING  # inside the range the slack was checked in
 
 
 @settings(SETTINGS, max_examples=30)
@@ -323,9 +326,8 @@ def test_free_oscillation_stays_inside_the_modal_bound(params, u, deviation, siz
     reach *= scale
     if not damped:
         model = model.without_damping()
-    prof = OperatingProfile(**{n: Hold(float(v)) for n, v in zip(OPERATING_NAMES, u, strict=True)})
-    res = model.simulate(prof, 6.0, x0=x0)  # three periods of the slowest mode at least
-    excursion = qs[:4] - res.state[:, :4].min(axis=0)
+    state = _held(model, u, 6.0, x0)  # three periods of the slowest mode at least
+    excursion = qs[:4] - state[:, :4].min(axis=0)
     assert np.all(excursion <= REACH_SLACK * reach)
     if damped:
         assert np.all(excursion <= 1.01 * reach)
