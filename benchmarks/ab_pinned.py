@@ -24,7 +24,11 @@ efficiency per core):
 Only the public API (``gymnasium.make`` of the registered id) is used for ``single`` and ``vec``, so
 any commit since the environments were registered can be compared. The JSON has, per quantity, the
 medians of A and B over all rounds, B/A per session and per core-swapped pair, and the geometric
-mean of the pairs (``ratio``: above 1, B is faster). Needs Linux ``taskset`` and 2 cores.
+mean of the pairs (``ratio``: above 1, B is faster). ``--out [PATH]`` appends the comparison as a
+record (B's rates the figures, A's the anchors, B / A per pair the ratios, both commits, the host
+and the date) to ``benchmarks/results/ab_pinned.json`` or PATH. Each checkout imports its own
+crane_env (``PYTHONPATH``), whatever the interpreter has installed. Needs Linux ``taskset`` and 2
+cores.
 """
 
 from __future__ import annotations
@@ -72,8 +76,22 @@ print(json.dumps(out))
 """
 
 
+def _results_module():
+    """The benchmarks' results records (``benchmarks/_results.py``, beside this script; imported by
+    path so that this module also loads where benchmarks/ is not on the path)."""
+    here = str(Path(__file__).resolve().parent)
+    if here not in sys.path:
+        sys.path.insert(0, here)
+    import _results
+
+    return _results
+
+
 def _launch(checkout: Path, core: int, args: list[str]) -> subprocess.Popen:
-    env = {**os.environ, "NUMBA_NUM_THREADS": "1"}
+    # the checkout's own crane_env first on the path: a script in benchmarks/ would otherwise import
+    # whatever crane_env the interpreter has installed (an editable install of another checkout)
+    path = os.pathsep.join(p for p in (str(checkout.resolve()), os.environ.get("PYTHONPATH", "")) if p)
+    env = {**os.environ, "NUMBA_NUM_THREADS": "1", "PYTHONPATH": path}
     return subprocess.Popen(["taskset", "-c", str(core), str(checkout / ".venv" / "bin" / "python"), *args],
                             cwd=checkout, env=env, stdin=subprocess.PIPE, stdout=subprocess.PIPE,
                             stderr=subprocess.DEVNULL, text=True)
@@ -126,7 +144,10 @@ def compare(a: Path, b: Path, sessions: int, rounds: int, progress=None) -> dict
         series["model"][1].append(mb["steps_per_s_trials"])
         if progress is not None:
             progress(s + 1)
-    result = {"a": str(a), "b": str(b), "sessions": sessions, "rounds": rounds}
+    git = _results_module().git_info
+    result = {"a": str(a), "b": str(b), "sessions": sessions, "rounds": rounds,
+              "commits": {"a": git(a)["commit"], "b": git(b)["commit"]},
+              "dirty": {"a": git(a)["dirty"], "b": git(b)["dirty"]}}
     for key, (sa, sb) in series.items():
         per_session = [statistics.median(y) / statistics.median(x) for x, y in zip(sa, sb, strict=True)]
         pairs = [math.sqrt(per_session[i] * per_session[i + 1]) for i in range(0, len(per_session) - 1, 2)]
@@ -136,8 +157,34 @@ def compare(a: Path, b: Path, sessions: int, rounds: int, progress=None) -> dict
             "ratio_per_session": [round(r, 4) for r in per_session],
             "ratio_per_pair": [round(r, 4) for r in pairs],
             "ratio": round(math.exp(statistics.fmean(math.log(r) for r in pairs)), 4) if pairs else None,
+            "a_session_medians": [statistics.median(x) for x in sa],
+            "b_session_medians": [statistics.median(y) for y in sb],
         }
     return result
+
+
+#: the quantities of a comparison: (key, what is counted per second)
+QUANTITIES = {"single": "`env.step` calls of `TruckCrane/Slew-v0` per second",
+              "vec": "environment steps per second of the batched `TruckCrane/Slew-v0`, 256 cranes",
+              "model": "control periods per second of one crane in `integrators.step_period`"}
+
+
+def record_of(run, result: dict) -> dict:
+    """The comparison as a results record (``benchmarks/_results.py``): checkout B's rates as the
+    figures, checkout A's as the anchors (each a session's median, one number per session), B / A per
+    core-swapped pair as the ratios; the commits of both in the details."""
+    _results = _results_module()
+    figures, anchors, ratios = {}, {}, {}
+    for key, what in QUANTITIES.items():
+        r = result[key]
+        figures[f"b_{key}_per_s"] = _results.summary(r["b_session_medians"], f"checkout B: {what}", "1/s")
+        anchors[f"a_{key}_per_s"] = _results.summary(r["a_session_medians"], f"checkout A: {what}", "1/s")
+        ratios[f"{key}_b_over_a"] = {**_results.summary(r["ratio_per_pair"], f"B / A, {what}, per core-swapped "
+                                                        "pair", "x"), "figure": f"b_{key}_per_s",
+                                     "anchor": f"a_{key}_per_s"}
+    details = {k: result[k] for k in ("a", "b", "sessions", "rounds", "commits", "dirty")}
+    details["ratio"] = {key: result[key]["ratio"] for key in QUANTITIES}
+    return run.record(figures, anchors, ratios, details)
 
 
 def main(argv=None) -> None:
@@ -148,7 +195,11 @@ def main(argv=None) -> None:
                     help="sessions, cores swapped each, launch order each pair (a multiple of 4; default 8)")
     ap.add_argument("--rounds", type=int, default=10, help="timing rounds per session and quantity")
     ap.add_argument("--json", action="store_true", help="print only the JSON object")
+    _results = _results_module()
+    _results.add_out_argument(ap, "ab_pinned")
     args = ap.parse_args(argv)
+    _results.check_out(ap, args.out)
+    run = _results.Run("ab_pinned", sys.argv[1:] if argv is None else argv)
     if args.sessions < 4 or args.sessions % 4:
         ap.error(f"--sessions must be a multiple of 4 (core-swapped pairs, each launch order once), got "
                  f"{args.sessions}")
@@ -162,6 +213,8 @@ def main(argv=None) -> None:
         ap.error("needs 2 cores (one per checkout)")
     done = None if args.json else (lambda s: print(f"session {s}/{args.sessions} done", file=sys.stderr))
     result = compare(args.a.resolve(), args.b.resolve(), args.sessions, args.rounds, done)
+    if args.out is not None:
+        _results.append(args.out, record_of(run, result))
     if not args.json:
         for key in ("single", "vec", "model"):
             r = result[key]

@@ -2,8 +2,9 @@
 
 ``tests/data/golden_rollouts.npz`` holds 120 steps of scripted actions (half full-stick, half noise) of
 two seeds of every step-level id, a tipping slew, and a batch of four cranes per id. Every rollout must
-equal the recording to ``GOLDEN_RTOL`` (relative, with ``GOLDEN_ATOL`` beside zero), its episode length,
-done flags and stability classes exactly.
+equal the recording to ``GOLDEN_RTOL`` (relative, with ``GOLDEN_ATOL`` beside zero; an entry recorded from
+a float32 observation to one float32 ulp, the rounding of a float64 state that moved in its last bits),
+its episode length, done flags and stability classes exactly.
 
 Why a tolerance and not the last bit: the same seed gives results some 1e-11 apart on CPUs whose
 libraries pick other code (numpy's float64 ``exp``/``log``/``sin``/``cos``/``arctan2`` loops differ in the
@@ -128,8 +129,15 @@ def compare(key: str, got: np.ndarray, want: np.ndarray, exact: bool = False) ->
     assert got.shape == want.shape, f"{key}: episode of {got.shape} rows, recorded {want.shape}"
     if exact:
         np.testing.assert_array_equal(got, want, err_msg=key)
-    else:
-        np.testing.assert_allclose(got, want, rtol=GOLDEN_RTOL, atol=GOLDEN_ATOL, err_msg=key)
+        return
+    # an entry recorded from a float32 observation may round the other way when the float64 state
+    # beneath it moves by 1e-15: one float32 ulp; every other entry to GOLDEN_RTOL
+    single = want == want.astype(np.float32).astype(np.float64)
+    ulp = np.spacing(np.abs(want).astype(np.float32)).astype(np.float64)
+    tolerance = np.where(single, np.maximum(ulp, GOLDEN_RTOL * np.abs(want)), GOLDEN_RTOL * np.abs(want)) + GOLDEN_ATOL
+    bad = ~(np.abs(got - want) <= tolerance)
+    assert not bad.any(), (f"{key}: {bad.sum()} entries differ from the recording, e.g. at "
+                           f"{np.argwhere(bad)[0].tolist()}: {got[bad][0]!r} against {want[bad][0]!r}")
 
 
 def test_rollouts_equal_the_recording(recorded):
@@ -156,6 +164,19 @@ def test_the_comparison_catches_a_changed_rollout():
         compare(key, changed, want)
     with pytest.raises(AssertionError):
         compare(key, want[:-1], want)
+    # an observation entry (a float32 value): one float32 ulp is rounding, two are a change
+    row, col = np.argwhere((want == want.astype(np.float32)) & (np.abs(want) > 1e-3))[0]
+    for ulps, fails in ((1, False), (2, True)):
+        moved = want.copy()
+        x = np.float32(want[row, col])
+        for _ in range(ulps):
+            x = np.nextafter(x, np.float32(np.inf))
+        moved[row, col] = np.float64(x)
+        if fails:
+            with pytest.raises(AssertionError):
+                compare(key, moved, want)
+        else:
+            compare(key, moved, want)
 
 
 if __name__ == "__main__":

@@ -35,7 +35,15 @@ class Declaration:
     the operations u, functions of time) and ``build``, a function ``build(sm, q, qd, u, p) -> Parts``
     that declares its parts with ``sm`` (``sympy.physics.mechanics``) in terms of the coordinate
     functions ``q`` (``dynamicsymbols``), their rates ``qd``, the prescribed functions ``u`` and the
-    parameter symbols ``p`` (dicts by name)."""
+    parameter symbols ``p`` (dicts by name).
+
+    ``reduced`` (optional) names coordinates through which a group of parts moves, each a linear
+    combination of the coordinates with constant coefficients: ``reduced(q, p) -> {name: expression}``
+    (the crane's upper assembly moves with the chassis at the bearing, three combinations of the four
+    support compressions). ``build`` then finds them in ``q`` and ``qd`` like the coordinates, and the
+    equations are derived in the coordinates and these together, then mapped onto the coordinates by
+    the combination's matrix J (M = J^T M' J, f = J^T f'): Kane's sums run over the fewer columns the
+    parts move in, which is what makes the generated kernel as cheap as sums written by hand."""
 
     name: str
     coordinates: tuple[str, ...]
@@ -44,6 +52,10 @@ class Declaration:
     prescribed: tuple[str, ...] = ()
     #: simplify M and f (small models; a large one takes long and gains little over the CSE)
     simplify: bool = True
+    reduced: Any = None
+    #: names (coordinates, reduced coordinates or prescribed operations) whose cosine and sine the
+    #: ``_trig`` kernel takes as inputs, (cos, sin) of each in this order (:func:`generate`)
+    angles: tuple[str, ...] = ()
     _derived: dict = field(default_factory=dict, repr=False)
 
     def equations(self):
@@ -51,49 +63,366 @@ class Declaration:
         coordinate functions, their rates, the prescribed functions and the parameter symbols (tuples
         in declaration order)."""
         d = self._derive()
-        return d["M"], d["f"], d["q"], d["qd"], d["u"], d["p"]
+        q, qd, u, p, _ = self.symbols()
+        return (d["M"], d["f"], tuple(q[n] for n in self.coordinates), tuple(qd[n] for n in self.coordinates),
+                tuple(u[n] for n in self.prescribed), tuple(p[n] for n in self.parameters))
 
     def energies(self):
         """(T, V): the kinetic energy (the bodies' and the declared ``energy``) and the declared
-        ``potential`` energy [J], sympy expressions in the symbols of :meth:`equations`."""
-        d = self._derive()
-        return d["T"], d["V"]
+        ``potential`` energy [J], sympy expressions in the coordinates, their rates, the prescribed
+        functions and the parameters."""
+        import sympy as sp
+        from sympy.physics import mechanics as sm
+
+        q, qd, _, _, parts = self.symbols()
+        t = sm.dynamicsymbols._t
+        T = sp.sympify(parts.energy) + sum((sm.kinetic_energy(parts.frame, b) for b in parts.bodies), sp.S.Zero)
+        V = sp.sympify(parts.potential)
+        rates = {q[n].diff(t): qd[n] for n in self._extended()}
+        onto = self._onto()
+        return T.subs(rates).subs(onto), V.subs(rates).subs(onto)
+
+    def _names(self) -> tuple[str, ...]:
+        return tuple(self._derived["reduced"]) if self.reduced is not None else ()
+
+    def _extended(self) -> tuple[str, ...]:
+        """The coordinates the parts are derived in: the coordinates, then the reduced ones."""
+        self.symbols()
+        return self.coordinates + self._names()
+
+    def symbols(self):
+        """(q, qd, u, p, parts): the coordinate functions and their rates (the reduced coordinates'
+        too), the prescribed functions and the parameter symbols (dicts by name), and the
+        declaration's :class:`Parts` built on them."""
+        if "parts" not in self._derived:
+            import sympy as sp
+            from sympy.physics import mechanics as sm
+
+            q = {n: sm.dynamicsymbols(n) for n in self.coordinates}
+            qd = {n: sm.dynamicsymbols(n + "_d") for n in self.coordinates}
+            u = {n: sm.dynamicsymbols(n) for n in self.prescribed}
+            p = {n: sp.Symbol(n, real=True) for n in self.parameters}
+            reduced = {}
+            if self.reduced is not None:
+                reduced = dict(self.reduced(dict(q), p))
+                for name, value in reduced.items():
+                    if name in q or name in u or name in p:
+                        raise ValueError(f"{self.name}: the reduced coordinate {name!r} is already a name of the model")
+                    value = sp.sympify(value)
+                    coefficients = [value.diff(q[c]) for c in self.coordinates]
+                    if any(c.has(*q.values()) for c in coefficients) or value.subs({v: 0 for v in q.values()}) != 0:
+                        raise ValueError(f"{self.name}: the reduced coordinate {name!r} = {value} is not a linear "
+                                         "combination of the coordinates")
+                    reduced[name] = coefficients
+                q.update({n: sm.dynamicsymbols(n) for n in reduced})
+                qd.update({n: sm.dynamicsymbols(n + "_d") for n in reduced})
+            self._derived.update(symbols=(q, qd, u, p), reduced=reduced, parts=self.build(sm, q, qd, u, p))
+        return (*self._derived["symbols"], self._derived["parts"])
+
+    def _onto(self) -> dict:
+        """The reduced coordinates and their rates as the combinations of the coordinates (a subs dict)."""
+        q, qd, _, _, _ = self.symbols()
+        out = {}
+        for name, c in self._derived["reduced"].items():
+            out[q[name]] = sum((a * q[k] for a, k in zip(c, self.coordinates, strict=True)), 0)
+            out[qd[name]] = sum((a * qd[k] for a, k in zip(c, self.coordinates, strict=True)), 0)
+        return out
+
+    def _jacobian(self) -> list[list]:
+        """J: the extended coordinates' rates (:meth:`_extended`) per coordinate rate."""
+        n = len(self.coordinates)
+        J = [[1 if j == i else 0 for j in range(n)] for i in range(n)]
+        return J + [list(c) for c in self._derived["reduced"].values()]
+
+    def _mapped(self, M_ext, f_ext):
+        """M = J^T M' J and f = J^T f' (nested lists) of the extended coordinates' M', f'."""
+        import sympy as sp
+
+        self.symbols()
+        J = self._jacobian()
+        m, n = len(J), len(self.coordinates)
+        rows = [[sp.Add(*(J[r][a] * M_ext[r][s] for r in range(m) if J[r][a] != 0 and M_ext[r][s] != 0))
+                 for s in range(m)] for a in range(n)]  # (J^T M')[a][s]
+        M = [[sp.Add(*(rows[a][s] * J[s][b] for s in range(m) if J[s][b] != 0)) if b >= a else None
+              for b in range(n)] for a in range(n)]
+        for a in range(n):
+            for b in range(a):
+                M[a][b] = M[b][a]
+        f = [sp.Add(*(J[r][a] * f_ext[r] for r in range(m) if J[r][a] != 0)) for a in range(n)]
+        return M, f
 
     def _derive(self) -> dict:
-        if self._derived:
+        if "M" in self._derived:
             return self._derived
         import sympy as sp
         from sympy.physics import mechanics as sm
 
         t = sm.dynamicsymbols._t
-        q = {n: sm.dynamicsymbols(n) for n in self.coordinates}
-        qd = {n: sm.dynamicsymbols(n + "_d") for n in self.coordinates}
-        u = {n: sm.dynamicsymbols(n) for n in self.prescribed}
-        p = {n: sp.Symbol(n, real=True) for n in self.parameters}
-        parts = self.build(sm, q, qd, u, p)
-        qs = [q[n] for n in self.coordinates]
-        us = [qd[n] for n in self.coordinates]
-        kanes = sm.KanesMethod(parts.frame, q_ind=qs, u_ind=us, kd_eqs=[q[n].diff(t) - qd[n] for n in self.coordinates])
+        q, qd, u, p, parts = self.symbols()
+        names = self._extended()
+        qs = [q[n] for n in names]
+        us = [qd[n] for n in names]
+        kanes = sm.KanesMethod(parts.frame, q_ind=qs, u_ind=us, kd_eqs=[q[n].diff(t) - qd[n] for n in names])
         kanes.kanes_equations(list(parts.bodies), list(parts.loads))
-        M = sp.Matrix(kanes.mass_matrix)
-        f = sp.Matrix(kanes.forcing)
-        # the parts declared by their energies: Lagrange's equations, d/dt dT/dq' - dT/dq + dV/dq = 0,
-        # the part of d/dt dT/dq' proportional to q'' into M, the rest into f
-        T, V = sp.sympify(parts.energy), sp.sympify(parts.potential)
-        rates = {q[n].diff(t): qd[n] for n in self.coordinates}
-        no_accelerations = {qd[n].diff(t): 0 for n in self.coordinates}
-        for j, name in enumerate(self.coordinates):
-            momentum = T.diff(qd[name])
-            for k, other in enumerate(self.coordinates):
-                M[j, k] += momentum.diff(qd[other])
-            f[j] += (-momentum.diff(t).subs(rates).subs(no_accelerations) + T.diff(q[name]).subs(rates)
-                     - V.diff(q[name]).subs(rates))
+        M_energy, f_energy = self._energy_terms()
+        m = len(names)
+        M_ext = [[kanes.mass_matrix[i, j] + M_energy[i][j] for j in range(m)] for i in range(m)]
+        f_ext = [kanes.forcing[i] + f_energy[i] for i in range(m)]
+        M, f = self._mapped(M_ext, f_ext)
+        onto = self._onto()
+        M, f = sp.Matrix(M).subs(onto), sp.Matrix(f).subs(onto)
         if self.simplify:
             M, f = sp.simplify(M), sp.simplify(f)
-        kinetic = T + sum((sm.kinetic_energy(parts.frame, b) for b in parts.bodies), sp.S.Zero)
-        self._derived.update(M=M, f=f, q=tuple(qs), qd=tuple(us), u=tuple(u[n] for n in self.prescribed),
-                             p=tuple(p[n] for n in self.parameters), T=kinetic.subs(rates), V=V.subs(rates))
+        self._derived.update(M=M, f=f)
         return self._derived
+
+    def _energy_terms(self):
+        """The parts declared by their energies, by Lagrange's equations d/dt dT/dq' - dT/dq + dV/dq =
+        0, in the extended coordinates (:meth:`_extended`): (their terms of M, of f) as nested lists,
+        the part of d/dt dT/dq' proportional to q'' in M, the rest in f."""
+        import sympy as sp
+        from sympy.physics.mechanics import dynamicsymbols
+
+        t = dynamicsymbols._t
+        q, qd, _, _, parts = self.symbols()
+        names = self._extended()
+        T, V = sp.sympify(parts.energy), sp.sympify(parts.potential)
+        rates = {q[n].diff(t): qd[n] for n in names}
+        no_accelerations = {qd[n].diff(t): 0 for n in names}
+        n = len(names)
+        M = [[sp.S.Zero] * n for _ in range(n)]
+        f = [sp.S.Zero] * n
+        for j, name in enumerate(names):
+            momentum = T.diff(qd[name])
+            for k, other in enumerate(names):
+                M[j][k] = momentum.diff(qd[other])
+            f[j] = (-momentum.diff(t).subs(rates).subs(no_accelerations) + T.diff(q[name]).subs(rates)
+                    - V.diff(q[name]).subs(rates))
+        return M, f
+
+    def assembly(self):
+        """Kane's equations as the numeric sums they are, M q'' = f with
+
+            M_jk = sum_B m V_j.V_k + W_j.(I W_k),   f_j = sum_B V_j.(-m a0) - W_j.(I alpha0 + w x I w)
+                   + sum_loads V_j.F (W_j.T for a torque) + (the parts declared by their energies),
+
+        V_j, W_j the partial velocities and angular velocities of every body (of a load's point or
+        frame) with respect to q_j', a0 and alpha0 the accelerations with q'' = 0, the rigid bodies'
+        terms in their own frames (where their inertia is constant); with ``reduced`` coordinates
+        the sums run over the extended coordinates and are mapped by J. Returns (kinematics, M, f):
+        ``kinematics`` a list of (symbol, expression) pairs, the reduced coordinates and their rates
+        first, then the components of those vectors, and M (n x n nested lists) and f (n) in terms of
+        those symbols. Equal to :meth:`equations` (which expands the same sums symbolically) and the
+        source of the generated kernels: the sums of products stay sums, so the kernel costs what the
+        kinematics cost."""
+        import sympy as sp
+
+        kinematics, groups = self.assembly_groups()
+        m = len(self._extended())
+        M = [[sp.Add(*(g[0][j][k] for g in groups)) for k in range(m)] for j in range(m)]
+        f = [sp.Add(*(g[1][j] for g in groups)) for j in range(m)]
+        M, f = self._mapped(M, f)
+        return kinematics, M, f
+
+    def assembly_groups(self):
+        """:meth:`assembly` before its sums: (kinematics, groups), each group (M', f') one part's terms
+        in the extended coordinates (nested lists, zeros where it has none): the parts declared by their
+        energies, then each body, then the loads. The generated kernel adds them up group by group,
+        each just after the kinematics it needs, so that few values are alive at once."""
+        if "assembly" in self._derived:
+            return self._derived["assembly"]
+        import sympy as sp
+        from sympy.physics import mechanics as sm
+
+        t = sm.dynamicsymbols._t
+        q, qd, _, _, parts = self.symbols()
+        N = parts.frame
+        names = self._extended()
+        rates = [qd[n] for n in names]
+        first = {q[n].diff(t): qd[n] for n in names}
+        at_rest = {**first, **{r.diff(t): 0 for r in rates}}  # q' as the rates, q'' = 0
+        kinematics = list(self._onto().items())
+        named, components = _namer(kinematics)
+
+        def partials(vector, frame, stem):
+            return [components(vector.diff(r, N), frame, stem) for r in rates]
+
+        n = len(rates)
+
+        def group():
+            return [[sp.S.Zero] * n for _ in range(n)], [sp.S.Zero] * n
+
+        def dot(a, b):
+            return sp.Add(*(x * y for x, y in zip(a, b, strict=True)))
+
+        def mirrored(M, f):
+            for j in range(n):
+                for k in range(j):
+                    M[j][k] = M[k][j]
+            return M, f
+
+        M_energy, f_energy = self._energy_terms()
+        M, f = group()
+        for j in range(n):
+            f[j] = named(f_energy[j], "e")
+            for k in range(j, n):
+                M[j][k] = named(M_energy[j][k], "e")
+        groups = [mirrored(M, f)]
+        for body in parts.bodies:
+            M, f = group()
+            v = body.masscenter.vel(N).subs(first)
+            V = partials(v, N, "v")
+            a0 = components(v.dt(N).subs(at_rest), N, "a")
+            m = body.mass
+            for j in range(n):
+                for k in range(j, n):
+                    M[j][k] += m * dot(V[j], V[k])
+                f[j] -= m * dot(V[j], a0)
+            if isinstance(body, sm.RigidBody):
+                B = body.frame
+                w = B.ang_vel_in(N).subs(first)
+                W = partials(w, B, "w")
+                wB = components(w, B, "w")
+                al0 = components(w.dt(N).subs(at_rest), B, "al")
+                inertia = body.inertia[0].to_matrix(B)
+                I = [[named(inertia[r, c], "i") for c in range(3)] for r in range(3)]
+
+                def times(x, I=I):
+                    return [dot(I[r], x) for r in range(3)]
+
+                Iw = times(wB)
+                gyro = [wB[1] * Iw[2] - wB[2] * Iw[1], wB[2] * Iw[0] - wB[0] * Iw[2], wB[0] * Iw[1] - wB[1] * Iw[0]]
+                torque = [x + y for x, y in zip(times(al0), gyro, strict=True)]
+                for j in range(n):
+                    IW = times(W[j])
+                    for k in range(j, n):
+                        M[j][k] += dot(W[k], IW)
+                    f[j] -= dot(W[j], torque)
+            groups.append(mirrored(M, f))
+        M, f = group()
+        for where, load in parts.loads:
+            if isinstance(where, sm.ReferenceFrame):
+                partial = partials(where.ang_vel_in(N).subs(first), N, "w")
+            else:
+                partial = partials(where.vel(N).subs(first), N, "v")
+            F = components(load.subs(first), N, "l")
+            for j in range(n):
+                f[j] += dot(partial[j], F)
+        groups.append(mirrored(M, f))
+        self._derived["assembly"] = (kinematics, groups)
+        return self._derived["assembly"]
+
+    def drives(self):
+        """The generalized forces the prescribed operations take from their drives, Q_j along u_j, at
+        given coordinate accelerations: Kane's sums with the partial velocities with respect to u_j'
+        and the bodies' whole accelerations,
+
+            Q_j = sum_B V_j.(m a) + W_j.(I alpha + w x I w) - sum_loads V_j.F (W_j.T)
+                  + d/dt dT_e/du_j' - dT_e/du_j + dV/du_j
+
+        (T_e, V the parts declared by their energies). Returns (kinematics, Q) as
+        :meth:`assembly`, in terms of the symbols ``qdd_i`` of the coordinates' accelerations as well."""
+        if "drives" in self._derived:
+            return self._derived["drives"]
+        import sympy as sp
+        from sympy.physics import mechanics as sm
+
+        t = sm.dynamicsymbols._t
+        q, qd, u, _, parts = self.symbols()
+        N = parts.frame
+        names = self._extended()
+        J = self._jacobian()
+        n = len(self.coordinates)
+        qdd = [sp.Symbol(f"qdd_{i}") for i in range(n)]
+        first = {q[k].diff(t): qd[k] for k in names}
+        whole = {**first, **{qd[k].diff(t): sum((J[r][i] * qdd[i] for i in range(n)), 0)
+                             for r, k in enumerate(names)}}
+        rates = [u[k].diff(t) for k in self.prescribed]
+        kinematics = list(self._onto().items())
+        named, components = _namer(kinematics)
+
+        def partials(vector, frame, stem):
+            return [components(vector.diff(r, N), frame, stem) for r in rates]
+
+        def dot(a, b):
+            return sp.Add(*(x * y for x, y in zip(a, b, strict=True)))
+
+        T, V = sp.sympify(parts.energy), sp.sympify(parts.potential)
+        Q = []
+        for j, k in enumerate(self.prescribed):
+            momentum = T.diff(rates[j])
+            Q.append(named(momentum.diff(t).subs(whole).subs(first) - T.diff(u[k]).subs(first)
+                           + V.diff(u[k]).subs(first), "e"))
+        for body in parts.bodies:
+            v = body.masscenter.vel(N).subs(first)
+            Vu = partials(v, N, "v")
+            a = components(v.dt(N).subs(whole), N, "a")
+            for j in range(len(rates)):
+                Q[j] += body.mass * dot(Vu[j], a)
+            if isinstance(body, sm.RigidBody):
+                B = body.frame
+                w = B.ang_vel_in(N).subs(first)
+                Wu = partials(w, B, "w")
+                wB = components(w, B, "w")
+                al = components(w.dt(N).subs(whole), B, "al")
+                inertia = body.inertia[0].to_matrix(B)
+                I = [[named(inertia[r, c], "i") for c in range(3)] for r in range(3)]
+                Iw = [dot(I[r], wB) for r in range(3)]
+                gyro = [wB[1] * Iw[2] - wB[2] * Iw[1], wB[2] * Iw[0] - wB[0] * Iw[2], wB[0] * Iw[1] - wB[1] * Iw[0]]
+                torque = [dot(I[r], al) + gyro[r] for r in range(3)]
+                for j in range(len(rates)):
+                    Q[j] += dot(Wu[j], torque)
+        for where, load in parts.loads:
+            if isinstance(where, sm.ReferenceFrame):
+                partial = partials(where.ang_vel_in(N).subs(first), N, "w")
+            else:
+                partial = partials(where.vel(N).subs(first), N, "v")
+            F = components(load.subs(first), N, "l")
+            for j in range(len(rates)):
+                Q[j] -= dot(partial[j], F)
+        self._derived["drives"] = (kinematics, Q)
+        return self._derived["drives"]
+
+    def bodies(self):
+        """Per body, in declaration order: its kinetic energy [J] and the height of its mass centre
+        above the frame's origin [m] (along the frame's z: its gravity's potential is m g z), sympy
+        expressions in the coordinates, their rates, the prescribed functions and the parameters."""
+        import sympy as sp
+        from sympy.physics import mechanics as sm
+
+        q, qd, _, _, parts = self.symbols()
+        t = sm.dynamicsymbols._t
+        N = parts.frame
+        origin = parts.origin
+        if origin is None:
+            raise ValueError(f"{self.name}: its parts name no origin, the point heights are measured from")
+        rates = {q[n].diff(t): qd[n] for n in self._extended()}
+        onto = self._onto()
+        out = []
+        for b in parts.bodies:
+            kinetic = sp.sympify(sm.kinetic_energy(N, b)).subs(rates).subs(onto)
+            height = sp.sympify(b.masscenter.pos_from(origin).dot(N.z)).subs(onto)
+            out.append((b.name, kinetic, height))
+        return out
+
+
+def _namer(kinematics: list):
+    """(named, components): ``named(value, stem)`` appends (a new symbol, value) to ``kinematics``
+    and returns the symbol (0 for a zero); ``components(vector, frame, stem)`` names a vector's three."""
+    import sympy as sp
+
+    def named(value, stem):
+        value = sp.sympify(value)
+        if value == 0:
+            return sp.S.Zero
+        s = sp.Symbol(f"{stem}_{len(kinematics)}")
+        kinematics.append((s, value))
+        return s
+
+    def components(vector, frame, stem):
+        return [named(vector.dot(e), stem) for e in (frame.x, frame.y, frame.z)]
+
+    return named, components
 
 
 @dataclass(frozen=True)
@@ -110,19 +439,38 @@ class Parts:
     loads: tuple
     energy: Any = 0
     potential: Any = 0
+    #: the point fixed in ``frame`` that heights are measured from (:meth:`Declaration.bodies`)
+    origin: Any = None
 
 
-def _printed(declaration: Declaration, entries: list, signature: str, targets: list[str], doc: str) -> str:
+def _printed(declaration: Declaration, entries: list, signature: str, targets: list[str], doc: str,
+             kinematics: list | None = None, trig: str | None = None, groups: list | None = None) -> str:
     """The source of ``def signature:`` computing the sympy ``entries`` of the declaration into
-    ``targets`` (one assignment each), common subexpressions computed once."""
+    ``targets`` (one assignment each), common subexpressions computed once; ``kinematics``: (symbol,
+    expression) pairs the entries are written in (:meth:`Declaration.assembly`), with their own
+    common subexpressions; ``trig``: the name of the argument holding the cosines and sines of the
+    declaration's ``angles``, read instead of computed; ``groups``: instead of ``entries`` and
+    ``targets``, lists of (target, expression) assignments made in this order, each list with its own
+    common subexpressions (a target may be a local name that later expressions read as a symbol).
+
+    Every value is computed just before the first assignment that needs it, in the order of the
+    assignments: a kernel whose parts are added group by group then keeps few values alive at once
+    (spilled registers cost most where a loop over cranes vectorises it)."""
     import sympy as sp
     from sympy.core.function import AppliedUndef
     from sympy.physics.mechanics import dynamicsymbols
     from sympy.printing.pycode import PythonCodePrinter
 
-    _, _, q, qd, u, p = declaration.equations()
-    t = dynamicsymbols._t
+    if groups is None:
+        groups = [list(zip(targets, entries, strict=True))]
+    q, qd, u, p, _ = declaration.symbols()
     names = {}  # a derivative of a prescribed function is matched before the function inside it
+    for i, n in enumerate(declaration._names()):  # the reduced coordinates: computed first (kinematics)
+        names[q[n]] = sp.Symbol(f"r_{i}")
+        names[qd[n]] = sp.Symbol(f"rd_{i}")
+    q, qd = (tuple(d[n] for n in declaration.coordinates) for d in (q, qd))
+    u, p = tuple(u.values()), tuple(p.values())
+    t = dynamicsymbols._t
     for i, s in enumerate(u):
         names[s.diff(t, 2)] = sp.Symbol(f"udd_{i}")
         names[s.diff(t)] = sp.Symbol(f"ud_{i}")
@@ -133,35 +481,112 @@ def _printed(declaration: Declaration, entries: list, signature: str, targets: l
         names[s] = sp.Symbol(f"qd_{i}")
     for i, s in enumerate(p):
         names[s] = sp.Symbol(f"p_{i}")
-    entries = [sp.sympify(e).xreplace(names) for e in entries]
-    left = set().union(*(e.atoms(AppliedUndef, sp.Derivative) for e in entries))
+    given = {}  # with ``trig``: cos and sin of the declared angles, read from it
+    if trig is not None:
+        q_, _, u_, _, _ = declaration.symbols()
+        for k, a in enumerate(declaration.angles):
+            x = {**q_, **u_}[a].xreplace(names)
+            given[sp.cos(x)] = sp.Symbol(f"cos_{k}")
+            given[sp.sin(x)] = sp.Symbol(f"sin_{k}")
+
+    def mapped(e):
+        return sp.sympify(e).xreplace(names).xreplace(given)
+
+    kinematics = [(k.xreplace(names), mapped(e)) for k, e in kinematics or ()]
+    groups = [[(target, mapped(e)) for target, e in g] for g in groups]
+    every = [e for _, e in kinematics] + [e for g in groups for _, e in g]
+    left = set().union(*(e.atoms(AppliedUndef, sp.Derivative) for e in every))
     if left:
         raise ValueError(f"{declaration.name}: the equations depend on {sorted(map(str, left))}, which are neither "
                          "coordinates, their rates nor prescribed operations")
-    # no preprocessing ("basic" factors terms first: ten times the time for about as many operations)
-    common, reduced = sp.cse(entries, symbols=sp.numbered_symbols("c_"), optimizations=None)
-    used = set().union(*(e.free_symbols for _, e in common), *(e.free_symbols for e in reduced))
+    # the definitions: the kinematics (one elimination of common subexpressions over all of them), then
+    # each group's own; no preprocessing ("basic" factors terms first: ten times the time for as many
+    # operations)
+    defined = {}  # symbol -> expression, in definition order
+    q_all, qd_all = declaration.symbols()[:2]
+    reduced = {names[v[n]] for n in declaration._names() for v in (q_all, qd_all)}
+    defined.update((k, e) for k, e in kinematics if k in reduced)
+    rest = [(k, e) for k, e in kinematics if k not in reduced]
+    if rest:
+        common, values = sp.cse([e for _, e in rest], symbols=sp.numbered_symbols("c_"), optimizations=None)
+        defined.update(common)
+        defined.update((k, v) for (k, _), v in zip(rest, values, strict=True))
+    assignments = []
+    stem = "s" if kinematics else "c"
+    for i, g in enumerate(groups):
+        common, values = sp.cse([e for _, e in g], symbols=sp.numbered_symbols(f"{stem}{i}_" if len(groups) > 1
+                                                                                  else f"{stem}_"), optimizations=None)
+        defined.update(common)
+        assignments += [(target, v) for (target, _), v in zip(g, values, strict=True)]
+    order = {k: i for i, k in enumerate(defined)}
+    # plain Python: x**2 stays a power (numba's lowering of it vectorises in the batched kernel, where
+    # a product written out did not: 0.6 x the batched environment's throughput)
     printer = PythonCodePrinter({"standard": "python3", "fully_qualified_modules": True})
+    body, done = [], set()
+
+    def emit(expr):  # the definitions expr needs and not yet computed, each after its own (depth first)
+        stack = [(expr, False)]
+        while stack:
+            e, ready = stack.pop()
+            if ready:
+                if e not in done:
+                    done.add(e)
+                    body.append(f"    {e} = {printer.doprint(defined[e])}")
+                continue
+            need = sorted((s for s in e.free_symbols if s in defined and s not in done), key=order.get, reverse=True)
+            for s in need:
+                stack.append((s, True))
+                stack.append((defined[s], False))
+
+    for target, value in assignments:
+        emit(value)
+        body.append(f"    {target} = {printer.doprint(value)}")
+    used = set().union(*(defined[s].free_symbols for s in done), *(v.free_symbols for _, v in assignments))
     lines = [f"def {signature}:", f'    """{doc}"""']
-    for prefix, values in (("q", q), ("qd", qd), ("u", u), ("ud", u), ("udd", u), ("p", p)):
+    for prefix, values in (("q", q), ("qd", qd), ("qdd", q), ("u", u), ("ud", u), ("udd", u), ("p", p)):
         lines += [f"    {prefix}_{i} = {prefix}[{i}]" for i in range(len(values)) if sp.Symbol(f"{prefix}_{i}") in used]
-    lines += [f"    {s} = {printer.doprint(e)}" for s, e in common]
-    lines += [f"    {target} = {printer.doprint(e)}" for target, e in zip(targets, reduced, strict=True)]
-    return "\n".join(lines) + "\n"
+    for k in range(len(declaration.angles) if trig is not None else 0):
+        lines += [f"    {fn}_{k} = {trig}[{2 * k + j}]" for j, fn in enumerate(("cos", "sin"))
+                  if sp.Symbol(f"{fn}_{k}") in used]
+    return "\n".join(lines + body) + "\n"
 
 
-def generate(declaration: Declaration, name: str = "kernel") -> str:
+def generate(declaration: Declaration, name: str = "kernel", trig: bool = False) -> str:
     """The source of ``def name(q, qd, u, ud, udd, p, M, f)``: the declaration's M and f at
     coordinates ``q``, rates ``qd``, prescribed values ``u`` with their derivatives ``ud``, ``udd`` and
-    parameters ``p`` (in declaration order), written into ``M`` (n, n) and ``f`` (n,), common
-    subexpressions computed once."""
-    M, f, q, *_ = declaration.equations()
-    n = len(q)
+    parameters ``p`` (in declaration order), written into ``M`` (n, n) and ``f`` (n,): Kane's sums
+    (:meth:`Declaration.assembly`) added up part by part in the extended coordinates, each part just
+    after the components of its partial velocities and accelerations (common subexpressions computed
+    once), then mapped onto the coordinates. With ``trig``, ``def name(q, qd, u, ud, udd, p, M, f,
+    trig)``: the cosines and sines of the declaration's ``angles`` are read from ``trig`` (cos, sin of
+    each in turn), so that a caller computes them as it needs (once per row of a table, or as plain
+    arithmetic that vectorises)."""
+    import sympy as sp
+
+    kinematics, parts = declaration.assembly_groups()
+    m, n = len(parts[0][1]), len(declaration.coordinates)
+    A = [[sp.Symbol(f"A_{min(j, k)}_{max(j, k)}") for k in range(m)] for j in range(m)]
+    B = [sp.Symbol(f"B_{j}") for j in range(m)]
+    started: set = set()
+    groups = []
+    for M_part, f_part in parts:  # the accumulators of the extended coordinates' M' and f'
+        g = []
+        entries = [(A[j][k], M_part[j][k]) for j in range(m) for k in range(j, m)] + list(zip(B, f_part, strict=True))
+        for acc, value in entries:
+            if value != 0:
+                g.append((str(acc), acc + value if acc in started else value))
+                started.add(acc)
+        groups.append(g)
+    zero = {s: 0 for row in A for s in row if s not in started} | {s: 0 for s in B if s not in started}
+    M, f = declaration._mapped([[a.xreplace(zero) for a in row] for row in A], [b.xreplace(zero) for b in B])
     lower = [(i, j) for i in range(n) for j in range(i + 1)]  # M is symmetric: its lower triangle, mirrored
-    entries = [M[i, j] for i, j in lower] + [f[i] for i in range(n)]
-    targets = [f"M[{i}, {j}]" for i, j in lower] + [f"f[{i}]" for i in range(n)]
-    source = _printed(declaration, entries, f"{name}(q, qd, u, ud, udd, p, M, f)", targets,
-                      f"{declaration.name}: M q'' = f (generated by crane_env.physics.declaration).")
+    groups.append([(f"M[{i}, {j}]", M[i][j]) for i, j in lower] + [(f"f[{i}]", f[i]) for i in range(n)])
+    doc = f"{declaration.name}: M q'' = f (generated by crane_env.physics.declaration)."
+    if trig:
+        angles = ", ".join(declaration.angles)
+        doc = doc[:-1] + f", the cosines and sines of {angles} given in ``trig``."
+    source = _printed(declaration, [], f"{name}(q, qd, u, ud, udd, p, M, f{', trig' if trig else ''})", [], doc,
+                      kinematics, "trig" if trig else None, groups=groups)
     mirror = [f"    M[{j}, {i}] = M[{i}, {j}]" for i, j in lower if i != j]
     return source + "\n".join(mirror) + ("\n" if mirror else "")
 
@@ -174,16 +599,44 @@ def generate_energy(declaration: Declaration, name: str = "energy") -> str:
                     f"{declaration.name}: kinetic and potential energy (generated by crane_env.physics.declaration).")
 
 
+def generate_drives(declaration: Declaration, name: str = "drives") -> str:
+    """The source of ``def name(q, qd, qdd, u, ud, udd, p, Q)``: the generalized forces the prescribed
+    operations take from their drives (:meth:`Declaration.drives`) at coordinate accelerations
+    ``qdd``, written into ``Q`` (one per prescribed operation)."""
+    kinematics, Q = declaration.drives()
+    return _printed(declaration, Q, f"{name}(q, qd, qdd, u, ud, udd, p, Q)", [f"Q[{j}]" for j in range(len(Q))],
+                    f"{declaration.name}: the drives' generalized forces (generated by crane_env.physics.declaration).",
+                    kinematics)
+
+
+def generate_bodies(declaration: Declaration, name: str = "bodies") -> str:
+    """The source of ``def name(q, qd, u, ud, p, out)``: per body b in declaration order its kinetic
+    energy ``out[2 b]`` [J] and the height of its mass centre ``out[2 b + 1]`` [m]
+    (:meth:`Declaration.bodies`)."""
+    rows = declaration.bodies()
+    entries = [e for _, kinetic, height in rows for e in (kinetic, height)]
+    names = ", ".join(n for n, _, _ in rows)
+    return _printed(declaration, entries, f"{name}(q, qd, u, ud, p, out)", [f"out[{i}]" for i in range(len(entries))],
+                    f"{declaration.name}: per body ({names}) its kinetic energy and the height of its mass "
+                    "centre (generated by crane_env.physics.declaration).")
+
+
 def module_source(declaration: Declaration, name: str, origin: str) -> str:
-    """A module of the declaration's compiled kernels: ``name`` (:func:`generate`) and ``name_energy``
-    (:func:`generate_energy`), each ``numba.njit(cache=True)``; ``origin`` names the command that
-    writes it."""
+    """A module of the declaration's compiled kernels: ``name`` (:func:`generate`), ``name_trig`` (the
+    same given the cosines and sines of the declared ``angles``, inlined into its callers; only where
+    the declaration names angles), ``name_energy`` (:func:`generate_energy`), ``name_drives``
+    (:func:`generate_drives`) and ``name_bodies`` (:func:`generate_bodies`), each
+    ``numba.njit(cache=True)``; ``origin`` names the command that writes it."""
     header = (f'"""{declaration.name}: generated from its declaration by {origin}; do not edit.\n\n'
               f"Coordinates {', '.join(declaration.coordinates)}; prescribed "
               f"{', '.join(declaration.prescribed) or 'none'}; parameters in declaration order.\n"
               '"""\n\n# ruff: noqa\nimport math\n\nfrom numba import njit\n\n\n')
-    return (header + "@njit(cache=True)\n" + generate(declaration, name) + "\n\n@njit(cache=True)\n"
-            + generate_energy(declaration, name + "_energy"))
+    trig = ("\n\n@njit(cache=True, inline=\"always\")\n" + generate(declaration, name + "_trig", trig=True)
+            if declaration.angles else "")
+    return (header + "@njit(cache=True)\n" + generate(declaration, name) + trig + "\n\n@njit(cache=True)\n"
+            + generate_energy(declaration, name + "_energy") + "\n\n@njit(cache=True)\n"
+            + generate_drives(declaration, name + "_drives") + "\n\n@njit(cache=True)\n"
+            + generate_bodies(declaration, name + "_bodies"))
 
 
 def compile_source(source: str, name: str = "kernel"):
@@ -218,7 +671,7 @@ def spherical_pendulum() -> Declaration:
         # the damping torques on the two swing joints (the rope's and the air's, as a linear law)
         damping = ((A, -p["c"] * qd["alpha"] * N.x), (B, -p["c"] * qd["beta"] * A.y),
                    (A, p["c"] * qd["beta"] * A.y))
-        return Parts(frame=N, bodies=(body,), loads=(gravity, *damping))
+        return Parts(frame=N, bodies=(body,), loads=(gravity, *damping), origin=O)
 
     return Declaration("spherical pendulum", ("alpha", "beta"), ("m", "L", "g", "c"), build)
 
@@ -250,6 +703,6 @@ def slewing_pendulum() -> Declaration:
         gravity = (load, -p["m"] * p["g"] * N.z)
         damping = ((A, -p["c"] * qd["alpha"] * S.x), (B, -p["c"] * qd["beta"] * A.y),
                    (A, p["c"] * qd["beta"] * A.y))
-        return Parts(frame=N, bodies=(body,), loads=(gravity, *damping))
+        return Parts(frame=N, bodies=(body,), loads=(gravity, *damping), origin=O)
 
     return Declaration("slewing pendulum", ("alpha", "beta"), ("m", "L", "R", "g", "c"), build, prescribed=("theta",))

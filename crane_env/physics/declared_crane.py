@@ -50,6 +50,12 @@ SWING_DAMPING = "swing_damping_ratio"
 OPERATIONS = ("theta1", "theta2", "eta1", "eta2", "eta3", "eta4")
 FIVE = ("d0", "d1", "d2", "d3", "xi4")
 SWING = ("phi_t", "phi_r")
+#: the chassis at the bearing, the reduced coordinates of the upper assembly (each a combination of d)
+CHASSIS = ("w_B", "alpha_B", "beta_B")
+#: the angles whose cosines and sines the ``equations_trig`` kernel takes (in the order of
+#: :func:`crane_env.physics.equations.kinematics_trig`): the integrators take those of the slew and the
+#: luff once per row of the operating values' table, the batched one those of the small angles as series
+ANGLES = ("alpha_B", "beta_B", "theta1", "xi4", "theta2")
 
 
 def parameter_names() -> tuple[str, ...]:
@@ -76,13 +82,13 @@ def truck_crane(load: str = "hook") -> Declaration:
         import sympy as sp
 
         t = sm.dynamicsymbols._t
-        rates = {q[n].diff(t): qd[n] for n in coordinates}
+        rates = {q[n].diff(t): qd[n] for n in q}  # the coordinates' and the chassis's at the bearing
         d = [q[f"d{i}"] for i in range(4)]
         dd = [qd[f"d{i}"] for i in range(4)]
         th1, th2, e1, e2, e3, e4 = (u[n] for n in OPERATIONS)
 
-        def chassis(row):  # (w_B, alpha_B, beta_B) = G d
-            return sum(p[f"P_G3_{4 * row + i}"] * d[i] for i in range(4))
+        def chassis(row):  # (w_B, alpha_B, beta_B) = G d: the reduced coordinates the upper assembly moves by
+            return q[CHASSIS[row]]
 
         N = sm.ReferenceFrame("N")
         F0 = N.orientnew("F0", "Axis", (chassis(1), N.x))
@@ -167,10 +173,14 @@ def truck_crane(load: str = "hook") -> Declaration:
         potential += p["P_CL"] * q["xi4"] ** 2 / 2
         torque = -p["P_BL"] * qd["xi4"]
         loads += [(F3, torque * F2.y), (F2, -torque * F2.y)]
-        return Parts(frame=N, bodies=tuple(bodies), loads=tuple(loads), energy=energy, potential=potential)
+        return Parts(frame=N, bodies=tuple(bodies), loads=tuple(loads), energy=energy, potential=potential, origin=O)
+
+    def reduced(q, p):  # the chassis at the bearing: its heave, roll and pitch, (w_B, alpha_B, beta_B) = G d
+        return {name: sum(p[f"P_G3_{4 * row + i}"] * q[f"d{i}"] for i in range(4)) for row, name in enumerate(CHASSIS)}
 
     name = "truck crane, load on the rope (seven DOF)" if pendulum else "truck crane (five DOF)"
-    return Declaration(name, coordinates, parameters, build, prescribed=OPERATIONS, simplify=False)
+    return Declaration(name, coordinates, parameters, build, prescribed=OPERATIONS, simplify=False, reduced=reduced,
+                       angles=ANGLES)
 
 
 #: the generated modules (``crane_env/physics/generated/``) by load
