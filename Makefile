@@ -178,8 +178,8 @@ slew-safe-sway: venv
 	$(MAKE) slew-safe-sway-eval
 
 slew-safe-sway-eval: venv
-	$(PY) evaluate.py --env TruckCrane/SlewSafe-v0 --policy $(SLEW_SAFE_SWAY)/sac_s0 $(SWAY_POLICIES) --episodes 100 \
-	    --seed 1000 --env-kwargs load_sway:True --out $(SLEW_SAFE_SWAY)/eval
+	$(PY) evaluate.py --env TruckCrane/SlewSafe-v0 --policy $(SLEW_SAFE_SWAY)/sac_s0 $(SWAY_POLICIES) --policy oracle-free \
+	    --episodes 100 --seed 1000 --env-kwargs load_sway:True --out $(SLEW_SAFE_SWAY)/eval
 	$(PY) evaluate.py --env TruckCrane/SlewSafe-v0 $(SWAY_POLICIES) --episodes 100 --seed 1000 \
 	    --out $(SLEW_SAFE_SWAY)/eval_hook
 	$(PY) evaluate.py --env TruckCrane/SlewSafe-v0 $(SWAY_RATE) --episodes 100 --seed 1000 \
