@@ -160,7 +160,7 @@ slew-safe-hold-eval: venv
 # SlewSafe with the load swinging on its rope (load_sway; docs/training.md, "The load on its rope"): the
 # manoeuvre-level SAC recipe and the two closed-loop rate recipes retrained with it (one seed each: the
 # soft-filter recipe with 32,768 PPO steps instead of 500,000 and one evaluation of 100 episodes, since
-# the seven-DOF filter steps about thirty times slower at full slew, benchmarks/bench_filter.py), the
+# the seven-DOF filter steps about ten times slower at full slew, benchmarks/bench_filter.py), the
 # baselines and the family oracle on the test episodes, with the load on its rope and on the hook, and
 # the learned rate policies, lmi and bring-in inside the soft filter
 SLEW_SAFE_SWAY ?= results/slew_safe_sway

@@ -4,11 +4,13 @@ A :class:`Declaration` names a model's generalized coordinates, its prescribed o
 imposed as functions of time, as the crane's drives impose theirs), its parameters and its parts the
 way the physics reads: the bodies (a mass at a point, with an inertia where it is a rigid body), the
 springs and dampers (as loads), gravity. ``sympy.physics.mechanics`` derives the equations of motion
-from it (Kane's method, :meth:`Declaration.equations`):
+from it by Kane's method,
 
     M(q, u, p) q'' = f(q, q', u, u', u'', p),
 
-and :func:`generate` writes them as the source of one plain-Python function with common
+as numeric sums of the bodies' partial velocities and accelerations (:meth:`Declaration.assembly`;
+:meth:`Declaration.equations` expands them symbolically, the check of a small model), and
+:func:`generate` writes them as the source of one plain-Python function with common
 subexpressions eliminated (``sympy.cse``), which :func:`compile_source` turns into a numba kernel
 ``kernel(q, qd, u, ud, udd, p, M, f)`` (arrays: coordinates, rates, the prescribed values and their
 first and second derivatives, parameters; M and f written in place). Adding a coordinate is a change
@@ -43,7 +45,8 @@ class Declaration:
     support compressions). ``build`` then finds them in ``q`` and ``qd`` like the coordinates, and the
     equations are derived in the coordinates and these together, then mapped onto the coordinates by
     the combination's matrix J (M = J^T M' J, f = J^T f'): Kane's sums run over the fewer columns the
-    parts move in, which is what makes the generated kernel as cheap as sums written by hand."""
+    parts move in (the truck crane's kernel evaluates faster so than the hand-written sums,
+    ``benchmarks/bench_declared.py``)."""
 
     name: str
     coordinates: tuple[str, ...]

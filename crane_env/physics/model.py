@@ -114,7 +114,8 @@ def _rate_at(params: CraneParams, geometry: SupportGeometry, P: np.ndarray, u: n
     from scipy.linalg import eigh
 
     M = np.zeros((5, 5))
-    eq.mass_matrix_and_forces_call(np.zeros(5), np.zeros(5), u, np.zeros(6), np.zeros(6), P, M, np.zeros(5))
+    eq.mass_matrix_and_forces_call(np.zeros(5), np.zeros(5), u, np.zeros(6), np.zeros(6), P, M,
+                                   np.zeros(5), eq.make_scratch())
     K = np.zeros((5, 5))
     K[:4, :4] = np.diag(geometry.stiffness)
     dtau = np.array([-1.0, 1.0, -1.0, 1.0]) / (2.0 * geometry.half_width)
@@ -211,6 +212,7 @@ class CraneModel:
         self.contact = contact
         self.geometry = support_geometry(self.params, supports)
         self.P = parameter_vector(self.params, supports, contact)
+        self._scratch = eq.make_scratch()
         self._sway_p = None
         self.omega_max, self.rate_max = _rates(self.params, self.geometry, self.P)
         if substep is None:
@@ -249,6 +251,7 @@ class CraneModel:
         other.P[eq.P_BL] = 0.0
         other.swing_damping_ratio = 0.0
         other._sway_p = None
+        other._scratch = eq.make_scratch()
         return other
 
     @property
@@ -282,7 +285,8 @@ class CraneModel:
         M = np.zeros((5, 5))
         f = np.zeros(5)
         eq.mass_matrix_and_forces_call(np.asarray(q, float), np.asarray(qd, float), np.asarray(u, float),
-                                       np.asarray(ud, float), np.asarray(udd, float), self.P, M, f)
+                                       np.asarray(ud, float), np.asarray(udd, float), self.P, M, f,
+                                       self._scratch)
         return M, f
 
     def _coordinates(self, a, n: int, name: str) -> np.ndarray:
@@ -489,6 +493,7 @@ class CraneModel:
                                 u=U[:, :6], ud=U[:, 6:12], method=method)
 
     def _reference(self, profile, x0, t, rtol, atol, ref_method):
+        scratch = eq.make_scratch()
         n = self.n_q
         M = np.zeros((n, n))
         f = np.zeros(n)
@@ -503,7 +508,7 @@ class CraneModel:
                 return sway.accelerations(x[:n], x[n:], u, ud, udd, p, M, f, qdd, work)
         else:
             def solved(x, u, ud, udd):
-                return eq.accelerations_call(x[:5], x[5:], u, ud, udd, P, M, f, qdd)
+                return eq.accelerations_call(x[:5], x[5:], u, ud, udd, P, scratch, M, f, qdd)
 
         def rhs(tt, x):
             u, ud, udd = profile.evaluate(tt)
