@@ -239,7 +239,6 @@ class Declaration:
 
         t = sm.dynamicsymbols._t
         q, qd, _, _, parts = self.symbols()
-        N = parts.frame
         names = self._extended()
         rates = [qd[n] for n in names]
         first = {q[n].diff(t): qd[n] for n in names}
@@ -247,16 +246,10 @@ class Declaration:
         kinematics = list(self._onto().items())
         named, components = _namer(kinematics)
 
-        def partials(vector, frame, stem):
-            return [components(vector.diff(r, N), frame, stem) for r in rates]
-
         n = len(rates)
 
         def group():
             return [[sp.S.Zero] * n for _ in range(n)], [sp.S.Zero] * n
-
-        def dot(a, b):
-            return sp.Add(*(x * y for x, y in zip(a, b, strict=True)))
 
         def mirrored(M, f):
             for j in range(n):
@@ -271,46 +264,24 @@ class Declaration:
             for k in range(j, n):
                 M[j][k] = named(M_energy[j][k], "e")
         groups = [mirrored(M, f)]
-        for body in parts.bodies:
+        bodies, loads = _kane_terms(parts, rates, first, at_rest, named, components)
+        for m, V, a0, W, I, torque in bodies:
             M, f = group()
-            v = body.masscenter.vel(N).subs(first)
-            V = partials(v, N, "v")
-            a0 = components(v.dt(N).subs(at_rest), N, "a")
-            m = body.mass
             for j in range(n):
                 for k in range(j, n):
-                    M[j][k] += m * dot(V[j], V[k])
-                f[j] -= m * dot(V[j], a0)
-            if isinstance(body, sm.RigidBody):
-                B = body.frame
-                w = B.ang_vel_in(N).subs(first)
-                W = partials(w, B, "w")
-                wB = components(w, B, "w")
-                al0 = components(w.dt(N).subs(at_rest), B, "al")
-                inertia = body.inertia[0].to_matrix(B)
-                I = [[named(inertia[r, c], "i") for c in range(3)] for r in range(3)]
-
-                def times(x, I=I):
-                    return [dot(I[r], x) for r in range(3)]
-
-                Iw = times(wB)
-                gyro = [wB[1] * Iw[2] - wB[2] * Iw[1], wB[2] * Iw[0] - wB[0] * Iw[2], wB[0] * Iw[1] - wB[1] * Iw[0]]
-                torque = [x + y for x, y in zip(times(al0), gyro, strict=True)]
+                    M[j][k] += m * _dot(V[j], V[k])
+                f[j] -= m * _dot(V[j], a0)
+            if W is not None:
                 for j in range(n):
-                    IW = times(W[j])
+                    IW = _times(I, W[j])
                     for k in range(j, n):
-                        M[j][k] += dot(W[k], IW)
-                    f[j] -= dot(W[j], torque)
+                        M[j][k] += _dot(W[k], IW)
+                    f[j] -= _dot(W[j], torque)
             groups.append(mirrored(M, f))
         M, f = group()
-        for where, load in parts.loads:
-            if isinstance(where, sm.ReferenceFrame):
-                partial = partials(where.ang_vel_in(N).subs(first), N, "w")
-            else:
-                partial = partials(where.vel(N).subs(first), N, "v")
-            F = components(load.subs(first), N, "l")
+        for partial, F in loads:
             for j in range(n):
-                f[j] += dot(partial[j], F)
+                f[j] += _dot(partial[j], F)
         groups.append(mirrored(M, f))
         self._derived["assembly"] = (kinematics, groups)
         return self._derived["assembly"]
@@ -332,7 +303,6 @@ class Declaration:
 
         t = sm.dynamicsymbols._t
         q, qd, u, _, parts = self.symbols()
-        N = parts.frame
         names = self._extended()
         J = self._jacobian()
         n = len(self.coordinates)
@@ -344,45 +314,21 @@ class Declaration:
         kinematics = list(self._onto().items())
         named, components = _namer(kinematics)
 
-        def partials(vector, frame, stem):
-            return [components(vector.diff(r, N), frame, stem) for r in rates]
-
-        def dot(a, b):
-            return sp.Add(*(x * y for x, y in zip(a, b, strict=True)))
-
         T, V = sp.sympify(parts.energy), sp.sympify(parts.potential)
         Q = []
         for j, k in enumerate(self.prescribed):
             momentum = T.diff(rates[j])
             Q.append(named(momentum.diff(t).subs(whole).subs(first) - T.diff(u[k]).subs(first)
                            + V.diff(u[k]).subs(first), "e"))
-        for body in parts.bodies:
-            v = body.masscenter.vel(N).subs(first)
-            Vu = partials(v, N, "v")
-            a = components(v.dt(N).subs(whole), N, "a")
+        bodies, loads = _kane_terms(parts, rates, first, whole, named, components)
+        for m, Vu, a, Wu, _, torque in bodies:
             for j in range(len(rates)):
-                Q[j] += body.mass * dot(Vu[j], a)
-            if isinstance(body, sm.RigidBody):
-                B = body.frame
-                w = B.ang_vel_in(N).subs(first)
-                Wu = partials(w, B, "w")
-                wB = components(w, B, "w")
-                al = components(w.dt(N).subs(whole), B, "al")
-                inertia = body.inertia[0].to_matrix(B)
-                I = [[named(inertia[r, c], "i") for c in range(3)] for r in range(3)]
-                Iw = [dot(I[r], wB) for r in range(3)]
-                gyro = [wB[1] * Iw[2] - wB[2] * Iw[1], wB[2] * Iw[0] - wB[0] * Iw[2], wB[0] * Iw[1] - wB[1] * Iw[0]]
-                torque = [dot(I[r], al) + gyro[r] for r in range(3)]
-                for j in range(len(rates)):
-                    Q[j] += dot(Wu[j], torque)
-        for where, load in parts.loads:
-            if isinstance(where, sm.ReferenceFrame):
-                partial = partials(where.ang_vel_in(N).subs(first), N, "w")
-            else:
-                partial = partials(where.vel(N).subs(first), N, "v")
-            F = components(load.subs(first), N, "l")
+                Q[j] += m * _dot(Vu[j], a)
+                if Wu is not None:
+                    Q[j] += _dot(Wu[j], torque)
+        for partial, F in loads:
             for j in range(len(rates)):
-                Q[j] -= dot(partial[j], F)
+                Q[j] -= _dot(partial[j], F)
         self._derived["drives"] = (kinematics, Q)
         return self._derived["drives"]
 
@@ -407,6 +353,60 @@ class Declaration:
             height = sp.sympify(b.masscenter.pos_from(origin).dot(N.z)).subs(onto)
             out.append((b.name, kinetic, height))
         return out
+
+
+def _dot(a, b):
+    import sympy as sp
+
+    return sp.Add(*(x * y for x, y in zip(a, b, strict=True)))
+
+
+def _times(I, x):
+    """The 3 x 3 ``I`` times the vector ``x`` (nested lists)."""
+    return [_dot(I[r], x) for r in range(3)]
+
+
+def _kane_terms(parts, rates, first, accelerations, named, components):
+    """What Kane's sums take of the parts, with respect to the speeds ``rates``: per body (m, V, a, W,
+    I, T), its partial velocities V[j] (components in the inertial frame), its mass centre's
+    acceleration a (with ``first``, then ``accelerations`` substituted: the coordinates' rates, and
+    what their accelerations are), and for a rigid body in its own frame its partial angular
+    velocities W[j], its inertia I and its inertia torque T = I alpha + w x I w (None for a particle);
+    then per load (partial, F), the partial velocities of its point (angular velocities of its frame)
+    and its force (torque). Every component a symbol of ``named`` / ``components``."""
+    from sympy.physics import mechanics as sm
+
+    N = parts.frame
+
+    def partials(vector, frame, stem):
+        return [components(vector.diff(r, N), frame, stem) for r in rates]
+
+    bodies = []
+    for body in parts.bodies:
+        v = body.masscenter.vel(N).subs(first)
+        V = partials(v, N, "v")
+        a = components(v.dt(N).subs(accelerations), N, "a")
+        W = I = torque = None
+        if isinstance(body, sm.RigidBody):
+            B = body.frame
+            w = B.ang_vel_in(N).subs(first)
+            W = partials(w, B, "w")
+            wB = components(w, B, "w")
+            al = components(w.dt(N).subs(accelerations), B, "al")
+            inertia = body.inertia[0].to_matrix(B)
+            I = [[named(inertia[r, c], "i") for c in range(3)] for r in range(3)]
+            Iw = _times(I, wB)
+            gyro = [wB[1] * Iw[2] - wB[2] * Iw[1], wB[2] * Iw[0] - wB[0] * Iw[2], wB[0] * Iw[1] - wB[1] * Iw[0]]
+            torque = [x + y for x, y in zip(_times(I, al), gyro, strict=True)]
+        bodies.append((body.mass, V, a, W, I, torque))
+    loads = []
+    for where, load in parts.loads:
+        if isinstance(where, sm.ReferenceFrame):
+            partial = partials(where.ang_vel_in(N).subs(first), N, "w")
+        else:
+            partial = partials(where.vel(N).subs(first), N, "v")
+        loads.append((partial, components(load.subs(first), N, "l")))
+    return bodies, loads
 
 
 def _namer(kinematics: list):
