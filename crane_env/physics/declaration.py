@@ -212,26 +212,15 @@ class Declaration:
         V_j, W_j the partial velocities and angular velocities of every body (of a load's point or
         frame) with respect to q_j', a0 and alpha0 the accelerations with q'' = 0, the rigid bodies'
         terms in their own frames (where their inertia is constant); with ``reduced`` coordinates
-        the sums run over the extended coordinates and are mapped by J. Returns (kinematics, M, f):
-        ``kinematics`` a list of (symbol, expression) pairs, the reduced coordinates and their rates
-        first, then the components of those vectors, and M (n x n nested lists) and f (n) in terms of
-        those symbols. Equal to :meth:`equations` (which expands the same sums symbolically) and the
-        source of the generated kernels: the sums of products stay sums, so the kernel costs what the
-        kinematics cost."""
-        import sympy as sp
-
-        kinematics, groups = self.assembly_groups()
-        m = len(self._extended())
-        M = [[sp.Add(*(g[0][j][k] for g in groups)) for k in range(m)] for j in range(m)]
-        f = [sp.Add(*(g[1][j] for g in groups)) for j in range(m)]
-        M, f = self._mapped(M, f)
-        return kinematics, M, f
-
-    def assembly_groups(self):
-        """:meth:`assembly` before its sums: (kinematics, groups), each group (M', f') one part's terms
-        in the extended coordinates (nested lists, zeros where it has none): the parts declared by their
-        energies, then each body, then the loads. The generated kernel adds them up group by group,
-        each just after the kinematics it needs, so that few values are alive at once."""
+        the sums run over the extended coordinates (:meth:`_extended`) and are mapped onto the
+        coordinates by J (:meth:`_mapped`). Returns (kinematics, groups): ``kinematics`` a list of
+        (symbol, expression) pairs, the reduced coordinates and their rates first, then the
+        components of those vectors; each group (M', f') one part's terms in the extended coordinates,
+        in terms of those symbols (nested lists, zeros where it has none): the parts declared by their
+        energies, then each body, then the loads. Their sum is :meth:`equations` (which expands the
+        same sums symbolically); the generated kernels add them up group by group, each just after the
+        kinematics it needs, so that few values are alive at once, and the sums of products stay sums:
+        the kernel costs what the kinematics cost."""
         if "assembly" in self._derived:
             return self._derived["assembly"]
         import sympy as sp
@@ -566,7 +555,7 @@ def generate(declaration: Declaration, name: str = "kernel", trig: bool = False)
     arithmetic that vectorises)."""
     import sympy as sp
 
-    kinematics, parts = declaration.assembly_groups()
+    kinematics, parts = declaration.assembly()
     m, n = len(parts[0][1]), len(declaration.coordinates)
     A = [[sp.Symbol(f"A_{min(j, k)}_{max(j, k)}") for k in range(m)] for j in range(m)]
     B = [sp.Symbol(f"B_{j}") for j in range(m)]
