@@ -132,6 +132,24 @@ def rates_record(runs: dict, labels: dict) -> tuple[dict, dict, dict]:
     return figures, anchors, ratios
 
 
+def report_rates(run: Run, out: str | None, as_json: bool, runs: dict, labels: dict, ratio_of: tuple[str, str, str],
+                 details: dict) -> None:
+    """The end of a benchmark of :func:`interleaved_rates`: the medians of its ``runs`` and, as
+    ``ratio_of`` = (name, numerator, denominator), the median of the trials' ratio of two of them;
+    the run's record (:func:`rates_record`, with the runs, ``details`` and that ratio in its details)
+    appended to ``out`` where given; printed as one JSON line (``as_json``) or one line each."""
+    name, numerator, denominator = ratio_of
+    result = {k: statistics.median(v) for k, v in runs.items()}
+    result[name] = statistics.median(a / b for a, b in zip(runs[numerator], runs[denominator], strict=True))
+    if out is not None:
+        append(out, run.record(*rates_record(runs, labels), details={"runs": runs, **details, name: result[name]}))
+    if as_json:
+        print(json.dumps(result))
+        return
+    for k, v in result.items():
+        print(f"{k}: {v:,.3f}" if v < 100 else f"{k}: {v:,.0f}")
+
+
 def _cpu_model() -> str:
     try:
         for line in Path("/proc/cpuinfo").read_text(encoding="utf-8", errors="replace").splitlines():

@@ -23,8 +23,6 @@ Figures (medians of ``--repeats`` trials, the anchor timed after each trial in t
 from __future__ import annotations
 
 import argparse
-import json
-import statistics
 import sys
 import time
 
@@ -109,17 +107,8 @@ def main(argv=None) -> None:
     _results.check_out(ap, args.out)
     run = _results.Run("bench_declared", sys.argv[1:] if argv is None else argv)
     runs = measure(args.repeats)
-    result = {k: statistics.median(v) for k, v in runs.items()}
-    result["generated_over_hand"] = statistics.median(
-        g / h for g, h in zip(runs["generated_evals_per_s"], runs["hand_evals_per_s"], strict=True))
-    if args.out is not None:
-        details = {"runs": runs, "evals": EVALS, "generated_over_hand": result["generated_over_hand"]}
-        _results.append(args.out, run.record(*_results.rates_record(runs, LABELS), details=details))
-    if args.json:
-        print(json.dumps(result))
-        return
-    for k, v in result.items():
-        print(f"{k}: {v:,.3f}" if v < 100 else f"{k}: {v:,.0f}")
+    _results.report_rates(run, args.out, args.json, runs, LABELS,
+                          ("generated_over_hand", "generated_evals_per_s", "hand_evals_per_s"), {"evals": EVALS})
 
 
 if __name__ == "__main__":

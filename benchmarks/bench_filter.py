@@ -24,8 +24,6 @@ Figures (medians of ``--repeats`` trials, the anchor timed after each trial in t
 from __future__ import annotations
 
 import argparse
-import json
-import statistics
 import sys
 import time
 
@@ -82,17 +80,9 @@ def main(argv=None) -> None:
     _results.check_out(ap, args.out)
     run = _results.Run("bench_filter", sys.argv[1:] if argv is None else argv)
     runs = measure(args.repeats, args.cranes, args.steps)
-    result = {k: statistics.median(v) for k, v in runs.items()}
-    result["sway_over_hook"] = statistics.median(
-        s / h for s, h in zip(runs["sway_steps_per_s"], runs["hook_steps_per_s"], strict=True))
-    if args.out is not None:
-        details = {"runs": runs, "cranes": args.cranes, "steps": args.steps, "sway_over_hook": result["sway_over_hook"]}
-        _results.append(args.out, run.record(*_results.rates_record(runs, LABELS), details=details))
-    if args.json:
-        print(json.dumps(result))
-        return
-    for k, v in result.items():
-        print(f"{k}: {v:,.3f}" if v < 100 else f"{k}: {v:,.0f}")
+    _results.report_rates(run, args.out, args.json, runs, LABELS,
+                          ("sway_over_hook", "sway_steps_per_s", "hook_steps_per_s"),
+                          {"cranes": args.cranes, "steps": args.steps})
 
 
 if __name__ == "__main__":
