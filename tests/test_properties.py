@@ -224,6 +224,18 @@ def test_a_damped_stiff_mode_can_hand_energy_to_the_bearing_s_tilt_beyond_the_fi
     assert np.all(excursion <= REACH_SLACK * scale * reach)
 
 
+def _deviated(deviation, qs, Phi, omega2, scale):
+    """A state about the rest state ``qs`` (coordinates, then rates): mode ``deviation`` (an int) from
+    rest, or a random deviation (2 n numbers in [-1, 1]) of 1e-3 ``scale`` in the coordinates and
+    1e-4 of the fastest mode's angular frequency in their rates."""
+    n = len(qs)
+    if isinstance(deviation, int):  # one mode, from rest
+        return np.r_[qs + 1e-3 * Phi[:, deviation], np.zeros(n)]
+    d = np.asarray(deviation)
+    assume(np.any(d))
+    return np.r_[qs + 1e-3 * d[:n] * scale, 1e-4 * d[n:] * np.sqrt(omega2.max())]
+
+
 def _sway_rest_modes(model, u):
     from crane_env.physics import sway
 
@@ -269,12 +281,7 @@ def test_free_oscillation_with_the_load_swinging_stays_inside_the_modal_bound(pa
     model = CraneModel(params, load="pendulum")
     ok, q, qs, Phi, omega2, PhiTM = _sway_rest_modes(model, u)
     assume(ok)
-    if isinstance(deviation, int):  # one mode, from rest
-        z0 = np.r_[qs + 1e-3 * Phi[:, deviation], np.zeros(7)]
-    else:
-        d = np.asarray(deviation)
-        assume(np.any(d))
-        z0 = np.r_[qs + 1e-3 * d[:7] * np.r_[np.abs(qs[:4]), 0.1, 10.0, 10.0], 1e-4 * d[7:] * np.sqrt(omega2.max())]
+    z0 = _deviated(deviation, qs, Phi, omega2, np.r_[np.abs(qs[:4]), 0.1, 10.0, 10.0])
     env_order = lambda z: np.r_[z[0:5], z[7:12], z[5:7], z[12:14]]  # noqa: E731
     A = np.empty(7)
     sway.modal_amplitudes(env_order(z0), qs, PhiTM, omega2, A)
@@ -312,12 +319,7 @@ def test_free_oscillation_stays_inside_the_modal_bound(params, u, deviation, siz
     model = CraneModel(params)
     ok, q, qs, Phi, omega2, PhiTM = _rest_modes(model, u)
     assume(ok)
-    if isinstance(deviation, int):  # one mode, from rest
-        x0 = np.r_[qs + 1e-3 * Phi[:, deviation], np.zeros(5)]
-    else:
-        d = np.asarray(deviation)
-        assume(np.any(d))
-        x0 = np.r_[qs + 1e-3 * d[:5] * np.r_[np.abs(qs[:4]), 0.1], 1e-4 * d[5:] * np.sqrt(omega2.max())]
+    x0 = _deviated(deviation, qs, Phi, omega2, np.r_[np.abs(qs[:4]), 0.1])
     A = np.empty(5)
     modal_amplitudes(x0, qs, PhiTM, omega2, A)
     reach = np.abs(Phi[:4]) @ A
