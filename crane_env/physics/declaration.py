@@ -9,9 +9,15 @@ from it by Kane's method,
     M(q, u, p) q'' = f(q, q', u, u', u'', p),
 
 as numeric sums of the bodies' partial velocities and accelerations (:meth:`Declaration.assembly`;
-:meth:`Declaration.equations` expands them symbolically, the check of a small model), and
-:func:`generate` writes them as the source of one plain-Python function with common
-subexpressions eliminated (``sympy.cse``), which :func:`compile_source` turns into a numba kernel
+:meth:`Declaration.equations` expands them symbolically, the check of a small model). What makes
+the generated code as cheap as sums written by hand: the kinematics are computed frame by frame
+along the chain of orientations (each frame's axes from its parent's, each point's velocity and
+acceleration by the transport theorem, :class:`_Kinematics`) instead of expanded into products of
+rotations; bodies that move as one rigid assembly in the coordinates are summed through the
+assembly's mass, moments, inertia and resultant about a point they share (:func:`_rigid_assemblies`,
+found by the generator); gravity enters that resultant (``Parts.gravity``). :func:`generate` writes
+them as the source of one plain-Python function with common subexpressions eliminated
+(``sympy.cse``), which :func:`compile_source` turns into a numba kernel
 ``kernel(q, qd, u, ud, udd, p, M, f)`` (arrays: coordinates, rates, the prescribed values and their
 first and second derivatives, parameters; M and f written in place). Adding a coordinate is a change
 to the declaration, not to the kernel.
@@ -28,7 +34,7 @@ the same rope hanging from an arm that slews by a prescribed angle.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, NamedTuple
 
 
 @dataclass
@@ -45,8 +51,7 @@ class Declaration:
     support compressions). ``build`` then finds them in ``q`` and ``qd`` like the coordinates, and the
     equations are derived in the coordinates and these together, then mapped onto the coordinates by
     the combination's matrix J (M = J^T M' J, f = J^T f'): Kane's sums run over the fewer columns the
-    parts move in (the truck crane's kernel evaluates faster so than the hand-written sums,
-    ``benchmarks/bench_declared.py``)."""
+    parts move in."""
 
     name: str
     coordinates: tuple[str, ...]
@@ -81,6 +86,8 @@ class Declaration:
         t = sm.dynamicsymbols._t
         T = sp.sympify(parts.energy) + sum((sm.kinetic_energy(parts.frame, b) for b in parts.bodies), sp.S.Zero)
         V = sp.sympify(parts.potential)
+        if parts.gravity is not None:
+            V -= sum((b.mass * parts.gravity.dot(b.masscenter.pos_from(parts.origin)) for b in parts.bodies), sp.S.Zero)
         rates = {q[n].diff(t): qd[n] for n in self._extended()}
         onto = self._onto()
         return T.subs(rates).subs(onto), V.subs(rates).subs(onto)
@@ -166,7 +173,8 @@ class Declaration:
         qs = [q[n] for n in names]
         us = [qd[n] for n in names]
         kanes = sm.KanesMethod(parts.frame, q_ind=qs, u_ind=us, kd_eqs=[q[n].diff(t) - qd[n] for n in names])
-        kanes.kanes_equations(list(parts.bodies), list(parts.loads))
+        weights = [(b.masscenter, b.mass * parts.gravity) for b in parts.bodies] if parts.gravity is not None else []
+        kanes.kanes_equations(list(parts.bodies), list(parts.loads) + weights)
         M_energy, f_energy = self._energy_terms()
         m = len(names)
         M_ext = [[kanes.mass_matrix[i, j] + M_energy[i][j] for j in range(m)] for i in range(m)]
@@ -233,7 +241,7 @@ class Declaration:
         first = {q[n].diff(t): qd[n] for n in names}
         at_rest = {**first, **{r.diff(t): 0 for r in rates}}  # q' as the rates, q'' = 0
         kinematics = list(self._onto().items())
-        named, components = _namer(kinematics)
+        named = _namer(kinematics)
 
         n = len(rates)
 
@@ -253,19 +261,26 @@ class Declaration:
             for k in range(j, n):
                 M[j][k] = named(M_energy[j][k], "e")
         groups = [mirrored(M, f)]
-        bodies, loads = _kane_terms(parts, rates, first, at_rest, named, components)
-        for m, V, a0, W, I, torque in bodies:
+        bodies, loads, kin = _kane_terms(parts, rates, first, at_rest, named)
+        assemblies = _rigid_assemblies(parts, rates, first, [q[n] for n in names])
+        for members, reference, offsets in assemblies:
+            M, f = group()
+            _assembly_sums([bodies[b] for b in members], reference, offsets, kin, named, M, f)
+            groups.append(mirrored(M, f))
+        alone = sorted(set(range(len(bodies))) - {b for members, _, _ in assemblies for b in members})
+        for b in (bodies[i] for i in alone):
             M, f = group()
             for j in range(n):
                 for k in range(j, n):
-                    M[j][k] += m * _dot(V[j], V[k])
-                f[j] -= m * _dot(V[j], a0)
-            if W is not None:
+                    M[j][k] += b.mass * _dot(b.V[j], b.V[k])
+                f[j] += b.mass * _dot(b.V[j], [x - y for x, y in zip(kin.gravity, b.a, strict=True)])
+            if b.W is not None:
+                torque = _inertia_torque(b.I, b.w, b.al)
                 for j in range(n):
-                    IW = _times(I, W[j])
+                    IW = _times(b.I, b.W[j])
                     for k in range(j, n):
-                        M[j][k] += _dot(W[k], IW)
-                    f[j] -= _dot(W[j], torque)
+                        M[j][k] += _dot(b.W[k], IW)
+                    f[j] -= _dot(b.W[j], torque)
             groups.append(mirrored(M, f))
         M, f = group()
         for partial, F in loads:
@@ -301,7 +316,7 @@ class Declaration:
                              for r, k in enumerate(names)}}
         rates = [u[k].diff(t) for k in self.prescribed]
         kinematics = list(self._onto().items())
-        named, components = _namer(kinematics)
+        named = _namer(kinematics)
 
         T, V = sp.sympify(parts.energy), sp.sympify(parts.potential)
         Q = []
@@ -309,12 +324,13 @@ class Declaration:
             momentum = T.diff(rates[j])
             Q.append(named(momentum.diff(t).subs(whole).subs(first) - T.diff(u[k]).subs(first)
                            + V.diff(u[k]).subs(first), "e"))
-        bodies, loads = _kane_terms(parts, rates, first, whole, named, components)
-        for m, Vu, a, Wu, _, torque in bodies:
+        bodies, loads, kin = _kane_terms(parts, rates, first, whole, named)
+        for b in bodies:
+            torque = _inertia_torque(b.I, b.w, b.al) if b.W is not None else None
             for j in range(len(rates)):
-                Q[j] += m * _dot(Vu[j], a)
-                if Wu is not None:
-                    Q[j] += _dot(Wu[j], torque)
+                Q[j] += b.mass * _dot(b.V[j], [x - y for x, y in zip(b.a, kin.gravity, strict=True)])
+                if torque is not None:
+                    Q[j] += _dot(b.W[j], torque)
         for partial, F in loads:
             for j in range(len(rates)):
                 Q[j] -= _dot(partial[j], F)
@@ -355,66 +371,362 @@ def _times(I, x):
     return [_dot(I[r], x) for r in range(3)]
 
 
-def _kane_terms(parts, rates, first, accelerations, named, components):
-    """What Kane's sums take of the parts, with respect to the speeds ``rates``: per body (m, V, a, W,
-    I, T), its partial velocities V[j] (components in the inertial frame), its mass centre's
-    acceleration a (with ``first``, then ``accelerations`` substituted: the coordinates' rates, and
-    what their accelerations are), and for a rigid body in its own frame its partial angular
-    velocities W[j], its inertia I and its inertia torque T = I alpha + w x I w (None for a particle);
-    then per load (partial, F), the partial velocities of its point (angular velocities of its frame)
-    and its force (torque). Every component a symbol of ``named`` / ``components``."""
+class _Kinematics:
+    """The parts' kinematics frame by frame, in the inertial frame's components, every value a
+    symbol of ``named``: per frame (from the inertial one along the chain of orientations) its axes R
+    (R[r][c]: axis c's component r), angular velocity w, partial angular velocities W[j] with
+    respect to the speeds ``rates`` and its angular acceleration al (with ``first``, then
+    ``accelerations`` substituted: the rates of the coordinates, and what their accelerations are)
+    from the parent's and the relative rotation,
+
+        R = R_p L,   w = w_p + R_p l,   al = al_p + R_p l' + w_p x R_p l
+
+    (L the parent's components of the frame's axes, l the relative angular velocity in the parent);
+    per point, from the terms m_F (measure numbers in frame F) of its position from the origin,
+
+        r = sum R m,   v = sum R m' + w x R m,   a = sum R m'' + 2 w x R m' + al x R m + w x (w x R m),
+
+    the transport theorem term by term: the products of rotations are never expanded (what sympy's
+    ``Vector.dot`` and ``dt`` do, which the code would then evaluate term by term)."""
+
+    def __init__(self, parts, rates, first, accelerations, named):
+        from sympy.physics import mechanics as sm
+
+        self.N, self.origin = parts.frame, parts.origin
+        self.rates, self.first, self.accelerations, self.named = rates, first, accelerations, named
+        self.t = sm.dynamicsymbols._t
+        zero = [0, 0, 0]
+        self._frames = {self.N: ([[1, 0, 0], [0, 1, 0], [0, 0, 1]], zero, [zero] * len(rates), zero)}
+        self._parent = {}
+        seen, todo = {self.N}, [self.N]
+        while todo:  # the orientation tree from the inertial frame (sympy keeps each frame's neighbours)
+            F = todo.pop()
+            for G in F._dcm_dict:
+                if G not in seen:
+                    seen.add(G)
+                    self._parent[G] = F
+                    todo.append(G)
+
+    def _vector(self, values, stem):
+        return [self.named(x, stem) for x in values]
+
+    def frame(self, F):
+        """(R, w, W, al) of the frame ``F``."""
+        if F not in self._frames:
+            if F not in self._parent:
+                raise ValueError(f"the frame {F} is not oriented from the inertial frame {self.N}")
+            P = self._parent[F]
+            Rp, wp, Wp, alp = self.frame(P)
+            L = P.dcm(F)
+            R = [[self.named(sum(Rp[r][k] * L[k, c] for k in range(3)), "x") for c in range(3)] for r in range(3)]
+            local = F.ang_vel_in(P).subs(self.first).to_matrix(P)
+            lN = _times(Rp, list(local))
+            w = self._vector([x + y for x, y in zip(wp, lN, strict=True)], "w")
+            W = [self._vector([x + y for x, y in zip(Wp[j], _times(Rp, [e.diff(rate) for e in local]), strict=True)],
+                              "w") for j, rate in enumerate(self.rates)]
+            rate = _times(Rp, [e.diff(self.t).subs(self.accelerations) for e in local])
+            al = self._vector([x + y + z for x, y, z in zip(alp, rate, _cross(wp, lN), strict=True)], "al")
+            self._frames[F] = (R, w, W, al)
+        return self._frames[F]
+
+    def components(self, vector, stem="o"):
+        """A vector's components in the inertial frame (each frame's term named: positions share
+        them with :meth:`point`)."""
+        out = [0, 0, 0]
+        for measures, F in vector.args:
+            R = self.frame(F)[0]
+            out = [x + y for x, y in zip(out, self._vector(_times(R, list(measures)), stem), strict=True)]
+        return out
+
+    def point(self, where):
+        """(r, V, a): the point's (or the position vector's from the origin) position, partial
+        velocities V[j] and acceleration, components in the inertial frame. With the parts'
+        ``origin``, from the point's position (its velocity is its position's rate); without, from
+        its declared velocity (and no position)."""
+        from sympy.physics import mechanics as sm
+
+        t, n = self.t, len(self.rates)
+        if self.origin is None:  # no origin to measure positions from: the point's declared velocity
+            v = where.vel(self.N).subs(self.first)
+            V = [[self.named(x, "v") for x in self.components(v.diff(rate, self.N), "v")] for rate in self.rates]
+            a = [self.named(x, "a") for x in self.components(v.dt(self.N).subs(self.accelerations), "a")]
+            return None, V, a
+        r, V, a = [0, 0, 0], [[0, 0, 0] for _ in range(n)], [0, 0, 0]
+        position = where.pos_from(self.origin) if isinstance(where, sm.Point) else where
+        for measures, F in position.args:
+            R, w, W, al = self.frame(F)
+            m = list(measures)
+            md = [x.diff(t).subs(self.first) for x in m]
+            mdd = [x.diff(t).subs(self.accelerations) for x in md]
+            Rm = self._vector(_times(R, m), "o")
+            Rmd = self._vector(_times(R, md), "v")
+            r = [x + y for x, y in zip(r, Rm, strict=True)]
+            for j, rate in enumerate(self.rates):
+                term = [x + y for x, y in zip(_times(R, [e.diff(rate) for e in md]), _cross(W[j], Rm), strict=True)]
+                V[j] = [x + y for x, y in zip(V[j], term, strict=True)]
+            wRm = _cross(w, Rm)
+            term = [x + 2 * y + z + u for x, y, z, u in zip(_times(R, mdd), _cross(w, Rmd), _cross(al, Rm),
+                                                            _cross(w, wRm), strict=True)]
+            a = [x + y for x, y in zip(a, term, strict=True)]
+        return (self._vector(r, "o"), [self._vector(v, "v") for v in V], self._vector(a, "a"))
+
+
+class _Body(NamedTuple):
+    """What Kane's sums take of a body (:func:`_kane_terms`), components in the inertial frame."""
+
+    mass: Any
+    V: list  # partial velocities of the mass centre, per speed
+    a: list  # the mass centre's acceleration
+    W: list | None  # partial angular velocities (a rigid body's), per speed
+    I: list | None  # inertia tensor about the mass centre
+    w: list | None  # angular velocity
+    al: list | None  # angular acceleration
+    frame: Any  # the rigid body's frame (None for a particle)
+    point: Any  # the mass centre
+
+
+def _inertia_torque(I, w, al):
+    """I alpha + w x I w."""
+    return [x + y for x, y in zip(_times(I, al), _cross(w, _times(I, w)), strict=True)]
+
+
+def _kane_terms(parts, rates, first, accelerations, named):
+    """What Kane's sums take of the parts, with respect to the speeds ``rates`` (accelerations with
+    ``first``, then ``accelerations`` substituted: the coordinates' rates, and what their
+    accelerations are): (bodies, loads, kinematics), a :class:`_Body` per body; per load (partial,
+    F), the partial velocities of its point (angular velocities of its frame) and its force
+    (torque); the :class:`_Kinematics` they were computed with. Components in the inertial frame,
+    each a symbol of ``named``."""
     from sympy.physics import mechanics as sm
 
-    N = parts.frame
-
-    def partials(vector, frame, stem):
-        return [components(vector.diff(r, N), frame, stem) for r in rates]
-
+    kin = _Kinematics(parts, rates, first, accelerations, named)
+    kin.gravity = kin.components(parts.gravity, "l") if parts.gravity is not None else [0, 0, 0]
     bodies = []
     for body in parts.bodies:
-        v = body.masscenter.vel(N).subs(first)
-        V = partials(v, N, "v")
-        a = components(v.dt(N).subs(accelerations), N, "a")
-        W = I = torque = None
+        _, V, a = kin.point(body.masscenter)
         if isinstance(body, sm.RigidBody):
-            B = body.frame
-            w = B.ang_vel_in(N).subs(first)
-            W = partials(w, B, "w")
-            wB = components(w, B, "w")
-            al = components(w.dt(N).subs(accelerations), B, "al")
-            inertia = body.inertia[0].to_matrix(B)
-            I = [[named(inertia[r, c], "i") for c in range(3)] for r in range(3)]
-            Iw = _times(I, wB)
-            gyro = [wB[1] * Iw[2] - wB[2] * Iw[1], wB[2] * Iw[0] - wB[0] * Iw[2], wB[0] * Iw[1] - wB[1] * Iw[0]]
-            torque = [x + y for x, y in zip(_times(I, al), gyro, strict=True)]
-        bodies.append((body.mass, V, a, W, I, torque))
+            R, w, W, al = kin.frame(body.frame)
+            inertia = body.inertia[0].to_matrix(body.frame)
+            own = [[named(inertia[x, y], "i") for y in range(3)] for x in range(3)]
+            axes = [[R[x][c] for x in range(3)] for c in range(3)]
+            I = [[named(_rotated(own, axes, min(x, y), max(x, y)), "i") for y in range(3)] for x in range(3)]
+            bodies.append(_Body(body.mass, V, a, W, I, w, al, body.frame, body.masscenter))
+        else:
+            bodies.append(_Body(body.mass, V, a, None, None, None, None, None, body.masscenter))
     loads = []
     for where, load in parts.loads:
         if isinstance(where, sm.ReferenceFrame):
-            partial = partials(where.ang_vel_in(N).subs(first), N, "w")
+            partial = kin.frame(where)[2]
         else:
-            partial = partials(where.vel(N).subs(first), N, "v")
-        loads.append((partial, components(load.subs(first), N, "l")))
-    return bodies, loads
+            partial = kin.point(where)[1]
+        loads.append((partial, [named(x, "l") for x in kin.components(load.subs(first), "l")]))
+    return bodies, loads, kin
+
+
+def _numeric_values(expressions, seed: int = 0) -> dict:
+    """Random values (a substitution) for every coordinate, rate, prescribed function, derivative and
+    parameter in ``expressions``: where an identity is checked numerically."""
+    import numpy as np
+    import sympy as sp
+    from sympy.core.function import AppliedUndef
+
+    rng = np.random.default_rng(seed)
+    atoms = set()
+    for e in expressions:
+        atoms |= sp.sympify(e).atoms(sp.Derivative, AppliedUndef, sp.Symbol)
+    return {a: sp.Float(rng.uniform(0.2, 1.2)) for a in sorted(atoms, key=str) if str(a) != "t"}
+
+
+def _rigid_assemblies(parts, rates, first, coordinates, tolerance: float = 1e-10) -> list:
+    """The groups of bodies (two or more, one a rigid body) whose partial velocities with respect to
+    the speeds ``rates`` are those of points of one rigid body: their rigid bodies' partial angular
+    velocities W_j are the same, and every member's V_j = V0_j + W_j x r, r its offset from the
+    group's reference point and V0_j the reference point's. Returns per group (members, reference,
+    offsets): indices of ``parts.bodies``, the reference point's position from the origin, and each
+    member's offset (sympy vectors).
+
+    A member's position counts here by its partial velocities only, so the terms in the inertial
+    frame are taken without what does not depend on the ``coordinates`` (a load hanging a prescribed
+    rope length below a point of the assembly moves, in the sums, as that point), and the reference
+    point is what the members' positions have in common (the crane's bearing centre): the partial
+    velocities of the assembly are simplest there. Checked numerically at two random states;
+    :func:`_assembly_sums` then writes the group's sums exactly."""
+    import numpy as np
+    import sympy as sp
+    from sympy.physics import mechanics as sm
+
+    N, origin = parts.frame, parts.origin
+    if origin is None:
+        return []
+    zero = {c: 0 for c in coordinates}
+
+    def effective(body):
+        out = sm.Vector(0)
+        for measures, F in body.masscenter.pos_from(origin).args:
+            if F == N:
+                measures = measures - measures.xreplace(zero)
+            out += sm.Vector([(measures, F)])
+        return out
+
+    def partials(vector):
+        return [vector.diff(r, N).to_matrix(N) for r in rates]
+
+    def velocity(position):
+        return partials(position.dt(N).subs(first))
+
+    positions = [effective(b) for b in parts.bodies]
+    terms = []
+    for body, r in zip(parts.bodies, positions, strict=True):
+        w = partials(body.frame.ang_vel_in(N).subs(first)) if isinstance(body, sm.RigidBody) else None
+        terms.append((w, partials(body.masscenter.vel(N).subs(first)), r.to_matrix(N)))
+    every = [x for w, v, r in terms for x in ([*(w or []), *v, r])]
+    values = [_numeric_values(every, seed) for seed in (0, 1)]
+
+    def number(m, at):
+        return np.array([float(sp.sympify(x).xreplace(values[at])) for x in m], dtype=float)
+
+    points = [[([number(x, at) for x in w] if w is not None else None, [number(x, at) for x in v], number(r, at))
+               for w, v, r in terms] for at in (0, 1)]
+
+    def close(a, b):
+        return np.allclose(a, b, rtol=tolerance, atol=tolerance * max(1.0, np.abs(a).max(), np.abs(b).max()))
+
+    def rigid(W0, V0, r0, W, V, r):
+        if W is not None and not all(close(a, b) for a, b in zip(W, W0, strict=True)):
+            return False
+        return all(close(v, v0 + np.cross(w0, r - r0)) for v, v0, w0 in zip(V, V0, W0, strict=True))
+
+    def moves_with(lead, other):
+        for at in points:
+            W0, V0, r0 = at[lead]
+            if not any(np.abs(x).max() > 0 for x in V0 + W0):
+                return False
+            if not rigid(W0, V0, r0, *at[other]):
+                return False
+        return True
+
+    groups, taken = [], set()
+    for lead, body in enumerate(parts.bodies):
+        if lead in taken or not isinstance(body, sm.RigidBody):
+            continue
+        members = [lead] + [b for b in range(lead + 1, len(parts.bodies)) if b not in taken and moves_with(lead, b)]
+        if len(members) < 2:
+            continue
+        taken.update(members)
+        reference = _common(N, [positions[b] for b in members])
+        V = velocity(reference)
+        if not all(rigid(at[lead][0], at[lead][1], at[lead][2], None, [number(x, i) for x in V],
+                         number(reference.to_matrix(N), i)) for i, at in enumerate(points)):
+            reference = positions[lead]  # what they share does not move with them: the lead's mass centre
+        groups.append((members, reference, {b: positions[b] - reference for b in members}))
+    return groups
+
+
+def _common(N, positions):
+    """The vector of the terms, frame by frame and component by component, that all ``positions``
+    (sympy vectors) have in common."""
+    from sympy.physics import mechanics as sm
+
+    by_frame = [dict((F, m) for m, F in p.args) for p in positions]
+    out = sm.Vector(0)
+    for F, m in by_frame[0].items():
+        if all(F in other for other in by_frame[1:]):
+            shared = [m[c] if all(other[F][c] == m[c] for other in by_frame[1:]) else 0 for c in range(3)]
+            out += shared[0] * F.x + shared[1] * F.y + shared[2] * F.z
+    return out
+
+
+def _assembly_sums(members, reference, offsets, kin, named, M, f):
+    """Add to ``M`` and ``f`` (upper triangle) Kane's sums over the ``members`` of a rigid assembly
+    (their :class:`_Body` terms, the first a rigid body; :func:`_rigid_assemblies`) through its mass,
+    first and second moments about the reference point, its inertia tensor and resultant: with V0_j
+    the reference point's partial velocities, W_j the assembly's partial angular velocities, r the
+    members' ``offsets`` from the reference (components in the inertial frame),
+
+        M_jk = m V0_j.V0_k + V0_j.(W_k x S) + V0_k.(W_j x S) + (W_j.W_k) tr J - W_j.J W_k + W_j.I W_k,
+        f_j = V0_j.F + W_j.T,
+
+    m = sum m_b, S = sum m_b r_b, J = sum m_b r_b r_b^T, I = sum I_b, F = sum m_b (g - a_b), T = sum
+    r_b x m_b (g - a_b) - (I_F alpha_F + w_F x I_F w_F) (g gravity, I_F the summed inertia of the
+    members in the frame F): O(bodies) work instead of O(bodies x columns^2), the sums the
+    hand-written kernels of a composite body make."""
+    import sympy as sp
+
+    lead = members[0]
+    W = lead.W
+    V0 = kin.point(reference)[1]
+    n = len(V0)
+    mt = sp.Add(*(b.mass for b in members))
+    zero = sp.S.Zero
+    S, F, T = [zero] * 3, [zero] * 3, [zero] * 3
+    J = [[zero] * 3 for _ in range(3)]
+    for b, offset in zip(members, offsets.values(), strict=True):
+        r = kin.components(offset)
+        Fb = [b.mass * (g - x) for g, x in zip(kin.gravity, b.a, strict=True)]
+        rxF = _cross(r, Fb)
+        for x in range(3):
+            S[x] += b.mass * r[x]
+            F[x] += Fb[x]
+            T[x] += rxF[x]
+            for y in range(x, 3):
+                J[x][y] += b.mass * r[x] * r[y]
+    I = [[zero] * 3 for _ in range(3)]
+    frames = {b.frame: b for b in members if b.frame is not None}
+    for frame, first in frames.items():  # the members in one frame turn together: one inertia torque
+        IF = [[named(sp.Add(*(b.I[min(x, y)][max(x, y)] for b in members if b.frame is frame)), "g")
+               for y in range(3)] for x in range(3)]
+        T = [x - y for x, y in zip(T, _inertia_torque(IF, first.w, first.al), strict=True)]
+        I = [[I[x][y] + IF[x][y] for y in range(3)] for x in range(3)]
+    S, F, T = ([named(x, "g") for x in v] for v in (S, F, T))
+    J = [[named(J[min(x, y)][max(x, y)], "g") for y in range(3)] for x in range(3)]
+    I = [[named(I[x][y], "g") for y in range(3)] for x in range(3)]
+    trace = J[0][0] + J[1][1] + J[2][2]
+    WxS = [_cross(W[j], S) for j in range(n)]
+    for j in range(n):
+        for k in range(j, n):
+            M[j][k] += (mt * _dot(V0[j], V0[k]) + _dot(V0[j], WxS[k]) + _dot(V0[k], WxS[j])
+                        + _dot(W[j], W[k]) * trace - _dot(W[j], _times(J, W[k])) + _dot(W[j], _times(I, W[k])))
+        f[j] += _dot(V0[j], F) + _dot(W[j], T)
+
+
+def _cross(a, b):
+    return [a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]]
+
+
+def _rotated(inertia, axes, x, y):
+    """Component (x, y) in the inertial frame of a body's inertia given in its own frame, R I R^T
+    with R's columns the body's ``axes``; a diagonal one as c E + (a - c) e_x e_x^T + (b - c) e_y
+    e_y^T (c a repeated diagonal value: an isotropic body adds c E, a slender rod c (E - e_x e_x^T))."""
+    import sympy as sp
+
+    diagonal = all(inertia[r][c] == 0 for r in range(3) for c in range(3) if r != c)
+    if not diagonal:
+        return sp.Add(*(axes[a][x] * inertia[a][b] * axes[b][y] for a in range(3) for b in range(3)))
+    d = [inertia[i][i] for i in range(3)]
+    c = next((v for v in d if d.count(v) > 1), d[2])
+    rest = [i for i in range(3) if d[i] != c]
+    return (c if x == y else sp.S.Zero) + sp.Add(*((d[i] - c) * axes[i][x] * axes[i][y] for i in rest))
 
 
 def _namer(kinematics: list):
-    """(named, components): ``named(value, stem)`` appends (a new symbol, value) to ``kinematics``
-    and returns the symbol (0 for a zero); ``components(vector, frame, stem)`` names a vector's three."""
+    """``named(value, stem)``: appends (a new symbol, value) to ``kinematics`` and returns the symbol
+    (a number for a number; the same symbol for a value named before)."""
     import sympy as sp
+
+    seen: dict = {}
 
     def named(value, stem):
         value = sp.sympify(value)
-        if value == 0:
-            return sp.S.Zero
+        if value.is_Number:
+            return value
+        if value in seen:
+            return seen[value]
         s = sp.Symbol(f"{stem}_{len(kinematics)}")
         kinematics.append((s, value))
+        seen[value] = s
         return s
 
-    def components(vector, frame, stem):
-        return [named(vector.dot(e), stem) for e in (frame.x, frame.y, frame.z)]
-
-    return named, components
+    return named
 
 
 @dataclass(frozen=True)
@@ -424,13 +736,18 @@ class Parts:
     dampers); and the parts declared by their energies, as the paper declares them: ``energy``, a
     kinetic energy beside the bodies' (a quadratic form in the coordinates' rates, with the prescribed
     rates), and ``potential``, a potential energy (a spring's), both in terms of ``q``, ``qd`` and
-    ``u`` and entering by Lagrange's equations."""
+    ``u`` and entering by Lagrange's equations. ``gravity`` (a vector of ``frame``, the acceleration
+    of gravity) pulls on every body's mass: a force m g at its mass centre, and a potential energy
+    -m g.r (:meth:`Declaration.energies`); the generator adds it to the bodies' inertia forces, so
+    that a rigid assembly's resultant carries it (declared as a load or a potential instead, it
+    would be one more sum over the bodies per coordinate)."""
 
     frame: Any
     bodies: tuple
     loads: tuple
     energy: Any = 0
     potential: Any = 0
+    gravity: Any = None
     #: the point fixed in ``frame`` that heights are measured from (:meth:`Declaration.bodies`)
     origin: Any = None
 

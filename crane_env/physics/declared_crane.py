@@ -144,9 +144,8 @@ def truck_crane(load: str = "hook") -> Declaration:
         bodies.append(sm.Particle("load", hook, p["P_MQ"]))
         for fr in frames:
             fr.set_ang_vel(N, fr.ang_vel_in(N).subs(rates))
-        # gravity, and the chassis frame by its energies (its mass points' sums in P) and its torsion
-        potential = sum(b.mass * p["P_G"] * b.masscenter.pos_from(O).dot(N.z) for b in bodies)
-        potential -= sum(p[f"P_GC_{i}"] * d[i] for i in range(4))
+        # the chassis frame by its energies (its mass points' sums in P: their weight's and its own) and its torsion
+        potential = -sum(p[f"P_GC_{i}"] * d[i] for i in range(4))
         twist = (d[1] - d[2] - d[0] + d[3]) / (2 * p["P_BS"])
         potential += p["P_KT"] * twist ** 2 / 2
 
@@ -173,7 +172,8 @@ def truck_crane(load: str = "hook") -> Declaration:
         potential += p["P_CL"] * q["xi4"] ** 2 / 2
         torque = -p["P_BL"] * qd["xi4"]
         loads += [(F3, torque * F2.y), (F2, -torque * F2.y)]
-        return Parts(frame=N, bodies=tuple(bodies), loads=tuple(loads), energy=energy, potential=potential, origin=O)
+        return Parts(frame=N, bodies=tuple(bodies), loads=tuple(loads), energy=energy, potential=potential, origin=O,
+                     gravity=-p["P_G"] * N.z)
 
     def reduced(q, p):  # the chassis at the bearing: its heave, roll and pitch, (w_B, alpha_B, beta_B) = G d
         return {name: sum(p[f"P_G3_{4 * row + i}"] * q[f"d{i}"] for i in range(4)) for row, name in enumerate(CHASSIS)}
