@@ -1,18 +1,20 @@
-"""The generated equations of the declared crane against the hand-written ones.
+"""The equations generated from the declared crane: what an evaluation costs, five and seven DOF.
 
     python benchmarks/bench_declared.py [--json] [--repeats 5] [--out [PATH]]
 
 Figures (medians of ``--repeats`` trials, the anchor timed after each trial in the same process):
 
-* ``hand_evals_per_s``: evaluations per second of ``M`` and ``f`` by the hand-written Kane sums
+* ``integrators_evals_per_s``: evaluations per second of the five-DOF ``M`` and ``f`` as the
+  integrators evaluate them: the kernel generated from the declaration (``generated/truck_crane.py``,
+  ``equations_trig``) given the cosines and sines of ``equations.kinematics_trig``
   (``equations.mass_matrix_and_forces_trig``, inlined in a compiled loop as the integrators inline it);
-* ``generated_evals_per_s``: the same by the kernel generated from the declaration
-  (``generated/truck_crane.py``, ``crane_env.physics.declared_crane``), in the same loop;
+* ``generated_evals_per_s``: the same kernel computing its own cosines and sines (``equations``), in
+  the same loop;
 * ``pendulum_evals_per_s``: the seven-DOF kernel (``generated/truck_crane_pendulum.py``);
 * ``hook_sim_s_per_s`` and ``pendulum_sim_s_per_s``: simulated seconds per second of
   ``CraneModel().simulate`` and ``CraneModel(load="pendulum").simulate`` on the paper's slew;
-* ``generated_over_hand`` (in the record's details): the median of the trials' generated over
-  hand-written evaluations per second, what replacing the hand-written kernels would cost;
+* ``pendulum_over_hook`` (in the record's details): the median of the trials' seven-DOF over
+  five-DOF evaluations per second (``pendulum`` over ``generated``);
 * ratios: every figure over the anchor, :data:`ANCHOR_STEPS` steps of Gymnasium's
   ``Pendulum-v1`` per second (``env.unwrapped.step``).
 
@@ -38,8 +40,9 @@ from crane_env.physics.generated import truck_crane, truck_crane_pendulum
 ANCHOR_STEPS = 20_000
 EVALS = 200_000
 LABELS = {
-    "hand_evals_per_s": "five-DOF M and f, hand-written Kane sums, evaluations per second",
-    "generated_evals_per_s": "five-DOF M and f, generated from the declaration, evaluations per second",
+    "integrators_evals_per_s": "five-DOF M and f as the integrators evaluate them (generated, cosines and sines "
+                               "given), evaluations per second",
+    "generated_evals_per_s": "five-DOF M and f, generated, computing its own cosines and sines, evaluations per second",
     "pendulum_evals_per_s": "seven-DOF M and f (load on its rope), generated, evaluations per second",
     "hook_sim_s_per_s": "CraneModel().simulate, the paper's slew, simulated seconds per second",
     "pendulum_sim_s_per_s": "CraneModel(load='pendulum').simulate, the paper's slew, simulated seconds per second",
@@ -47,20 +50,18 @@ LABELS = {
 
 
 @njit(cache=True)
-def _hand(q, qd, u, ud, udd, P, M, f, n):
-    My = np.zeros((4, 4))
-    fy = np.zeros(4)
+def _integrators(q, qd, u, ud, udd, P, M, f, n):
     s = 0.0
     for _ in range(n):
         q[4] += 1e-15  # a new state each time: nothing hoisted out of the loop
-        eq.mass_matrix_and_forces_trig(q, qd, u, ud, udd, P, M, f, My, fy, eq.kinematics_trig(q, u, P))
+        eq.mass_matrix_and_forces_trig(q, qd, u, ud, udd, P, M, f, eq.kinematics_trig(q, u, P))
         s += f[0]
     return s
 
 
 @njit(cache=True)
 def _generated(kernel, q, qd, u, ud, udd, P, M, f, n):
-    """The loop of :func:`_hand` over a generated ``kernel`` (compiled once per kernel)."""
+    """The loop of :func:`_integrators` over a generated ``kernel`` (compiled once per kernel)."""
     s = 0.0
     for _ in range(n):
         q[4] += 1e-15
@@ -79,7 +80,7 @@ def measure(repeats: int) -> dict:
     M5, f5, M7, f7 = np.zeros((5, 5)), np.zeros(5), np.zeros((7, 7)), np.zeros(7)
     profile, t_end = paper_profile("slewing")
     kinds = {
-        "hand_evals_per_s": lambda: EVALS / _timed(_hand, *args5, hook.P, M5, f5, EVALS),
+        "integrators_evals_per_s": lambda: EVALS / _timed(_integrators, *args5, hook.P, M5, f5, EVALS),
         "generated_evals_per_s": lambda: EVALS / _timed(_generated, truck_crane.equations, *args5, hook.P, M5, f5,
                                                         EVALS),
         "pendulum_evals_per_s": lambda: EVALS / _timed(_generated, truck_crane_pendulum.equations, *args7,
@@ -108,7 +109,7 @@ def main(argv=None) -> None:
     run = _results.Run("bench_declared", sys.argv[1:] if argv is None else argv)
     runs = measure(args.repeats)
     _results.report_rates(run, args.out, args.json, runs, LABELS,
-                          ("generated_over_hand", "generated_evals_per_s", "hand_evals_per_s"), {"evals": EVALS})
+                          ("pendulum_over_hook", "pendulum_evals_per_s", "generated_evals_per_s"), {"evals": EVALS})
 
 
 if __name__ == "__main__":

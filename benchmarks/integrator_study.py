@@ -75,7 +75,7 @@ from numba import njit
 
 from crane_env._io import atomic_save, atomic_write_text, check_out_dir, run_main
 from crane_env.physics import equations as EQ
-from crane_env.physics.equations import accelerations_call, make_scratch
+from crane_env.physics.equations import accelerations_call
 from crane_env.physics.integrators import DIVERGED, MAX_DEFLECTION, MAX_TILT, NOT_SPD, OK
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -161,7 +161,6 @@ def run_periods(scheme, x0, U, P, h, X):
     (status, failing period or -1, evaluations of the equations of motion).
     """
     n = (U.shape[1] - 1) // 2
-    scratch = make_scratch()
     M = np.empty((5, 5))
     f = np.empty(5)
     qdd = np.empty(5)
@@ -179,7 +178,7 @@ def run_periods(scheme, x0, U, P, h, X):
     for p in range(U.shape[0]):
         T = U[p]
         if scheme == VV or scheme == NM or ((scheme == VV_CARRY or scheme == NM_CARRY) and not have_a):
-            if not accelerations_call(x[:5], x[5:], T[0, 0:6], T[0, 6:12], T[0, 12:18], P, scratch, M, f, qdd):
+            if not accelerations_call(x[:5], x[5:], T[0, 0:6], T[0, 6:12], T[0, 12:18], P, M, f, qdd):
                 return NOT_SPD, p, evals
             evals += 1
             for i in range(5):
@@ -206,8 +205,7 @@ def run_periods(scheme, x0, U, P, h, X):
                         row = 2 * k + 1
                         for i in range(10):
                             xt[i] = x[i] + 0.25 * h * (K[0, i] + K[1, i])
-                    if not accelerations_call(xt[:5], xt[5:], T[row, 0:6], T[row, 6:12], T[row, 12:18], P,
-                                              scratch, M, f, qdd):
+                    if not accelerations_call(xt[:5], xt[5:], T[row, 0:6], T[row, 6:12], T[row, 12:18], P, M, f, qdd):
                         return NOT_SPD, p, evals
                     evals += 1
                     for i in range(5):
@@ -224,7 +222,7 @@ def run_periods(scheme, x0, U, P, h, X):
                     qp[i] = x[i] + h * x[5 + i] + 0.25 * h * h * a[i]
                     vp[i] = x[5 + i] + 0.5 * h * a[i]
                 row = 2 * k + 2
-                EQ.mass_matrix_and_forces_call(qp, vp, T[row, 0:6], T[row, 6:12], T[row, 12:18], P, M, f, scratch)
+                EQ.mass_matrix_and_forces_call(qp, vp, T[row, 0:6], T[row, 6:12], T[row, 12:18], P, M, f)
                 stiff_parts(qp, vp, P, Ks, Cs)
                 for i in range(5):
                     for j in range(5):
@@ -241,7 +239,7 @@ def run_periods(scheme, x0, U, P, h, X):
                     x[i] += h * x[5 + i] + 0.5 * h * h * a[i]
                     vp[i] = x[5 + i] + h * a[i]
                 row = 2 * k + 2
-                if not accelerations_call(x[:5], vp, T[row, 0:6], T[row, 6:12], T[row, 12:18], P, scratch, M, f,
+                if not accelerations_call(x[:5], vp, T[row, 0:6], T[row, 6:12], T[row, 12:18], P, M, f,
                                           qdd):
                     return NOT_SPD, p, evals
                 evals += 1
@@ -519,7 +517,6 @@ def manoeuvre_reference(model, x0, U0, V0, udd, key: str, cache: Cache):
     from crane_env.physics import equations as eq
 
     def compute():
-        scratch = eq.make_scratch()
         M, f, qdd = np.zeros((5, 5)), np.zeros(5), np.zeros(5)
         P = model.P
         X = np.full((udd.shape[0] + 1, 10), np.nan)
@@ -530,8 +527,8 @@ def manoeuvre_reference(model, x0, U0, V0, udd, key: str, cache: Cache):
             u0, v0, a0 = U0[p], V0[p], udd[p]
 
             def rhs(t, y, u0=u0, v0=v0, a0=a0):
-                if not eq.accelerations_call(y[:5], y[5:], u0 + v0 * t + 0.5 * a0 * t * t, v0 + a0 * t, a0, P,
-                                             scratch, M, f, qdd):
+                u = u0 + v0 * t + 0.5 * a0 * t * t
+                if not eq.accelerations_call(y[:5], y[5:], u, v0 + a0 * t, a0, P, M, f, qdd):
                     raise RuntimeError("mass matrix not SPD in the reference")
                 return np.concatenate((y[5:], qdd))
 

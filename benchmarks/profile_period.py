@@ -8,10 +8,8 @@ through the states of a recorded ``TruckCrane/Slew-v0`` episode (random actions,
 result is summed so that nothing is optimised away. Parts (nanoseconds per call, median of
 ``--repeats``):
 
-* ``kinematics``: ``upper_kinematics`` (rotations, body positions, velocities, bias accelerations);
-* ``kin+assembly``: the above plus ``upper_generalized4`` (Kane sums of the upper assembly);
-* ``mass_matrix_and_forces``: the above plus the map to the five coordinates through G, the
-  support forces (contact) and the frame twist;
+* ``mass_matrix_and_forces``: the kernel generated from the crane's declaration (its kinematics,
+  Kane's sums, the map to the five coordinates through G, the support forces and the frame twist);
 * ``solve_spd5``: the 5x5 LDL^T solve alone;
 * ``accelerations``: one evaluation of the equations of motion (the two above);
 * ``period_evaluations``: the ``4 n_sub`` evaluations of one period alone, at the very stage
@@ -56,39 +54,12 @@ from crane_env.physics import integrators as it
 
 
 @njit(cache=False)
-def _kin(XS, US, P, calls, scratch):
-    pos, vel, omg, ab, alb, ax, Vs, My, fy = scratch
+def _mass_forces(XS, US, P, calls, M, f):
     acc = 0.0
     n = XS.shape[0]
     for c in range(calls):
         r = c % n
-        eq.upper_kinematics(XS[r, :5], XS[r, 5:], US[r, 0:6], US[r, 6:12], US[r, 12:18], P, pos, vel, omg, ab,
-                            alb, ax)
-        acc += ab[4, 2]
-    return acc
-
-
-@njit(cache=False)
-def _kin_assembly(XS, US, P, calls, scratch):
-    pos, vel, omg, ab, alb, ax, Vs, My, fy = scratch
-    acc = 0.0
-    n = XS.shape[0]
-    for c in range(calls):
-        r = c % n
-        eq.upper_kinematics(XS[r, :5], XS[r, 5:], US[r, 0:6], US[r, 6:12], US[r, 12:18], P, pos, vel, omg, ab,
-                            alb, ax)
-        eq.upper_generalized4(P, pos, omg, ab, alb, ax, My, fy)
-        acc += My[3, 3] + fy[3]
-    return acc
-
-
-@njit(cache=False)
-def _mass_forces(XS, US, P, calls, scratch, M, f):
-    acc = 0.0
-    n = XS.shape[0]
-    for c in range(calls):
-        r = c % n
-        eq.mass_matrix_and_forces(XS[r, :5], XS[r, 5:], US[r, 0:6], US[r, 6:12], US[r, 12:18], P, M, f, scratch)
+        eq.mass_matrix_and_forces(XS[r, :5], XS[r, 5:], US[r, 0:6], US[r, 6:12], US[r, 12:18], P, M, f)
         acc += M[4, 4] + f[0]
     return acc
 
@@ -105,12 +76,12 @@ def _solve(MS, FS, calls, out):
 
 
 @njit(cache=False)
-def _accel(XS, US, P, calls, scratch, M, f, qdd):
+def _accel(XS, US, P, calls, M, f, qdd):
     acc = 0.0
     n = XS.shape[0]
     for c in range(calls):
         r = c % n
-        eq.accelerations(XS[r, :5], XS[r, 5:], US[r, 0:6], US[r, 6:12], US[r, 12:18], P, scratch, M, f, qdd)
+        eq.accelerations(XS[r, :5], XS[r, 5:], US[r, 0:6], US[r, 6:12], US[r, 12:18], P, M, f, qdd)
         acc += qdd[0]
     return acc
 
@@ -133,7 +104,7 @@ def _record_stages(XP, UP, UDP, UDDP, P, h, n_sub, XT, UT, XE, work):
     """The inputs of every evaluation of every period (stage state XT, operating values UT, one row
     per evaluation) and the state at every substep end (XE), integrating as ``_rk4_substep`` does."""
     U = work[it.W_TABLE : it.W_TABLE + (2 * n_sub + 1) * it.TABLE_COLS].reshape((2 * n_sub + 1, it.TABLE_COLS))
-    scratch, M, f, qdd, K, xt, xi, F, th = it._views(work)
+    M, f, qdd, K, xt, xi, F, th = it._views(work)
     x = np.empty(10)
     e = 0
     for r in range(XP.shape[0]):
@@ -152,7 +123,7 @@ def _record_stages(XP, UP, UDP, UDDP, P, h, n_sub, XT, UT, XE, work):
                 XT[e] = xt
                 UT[e] = U[row]
                 e += 1
-                eq.accelerations(xt[:5], xt[5:], U[row, 0:6], U[row, 6:12], U[row, 12:18], P, scratch, M, f, qdd)
+                eq.accelerations(xt[:5], xt[5:], U[row, 0:6], U[row, 6:12], U[row, 12:18], P, M, f, qdd)
                 for i in range(5):
                     K[st, i] = xt[5 + i]
                     K[st, 5 + i] = qdd[i]
@@ -162,13 +133,13 @@ def _record_stages(XP, UP, UDP, UDDP, P, h, n_sub, XT, UT, XE, work):
 
 
 @njit(cache=False)
-def _period_evals(XT, UT, P, n_eval, calls, scratch, M, f, qdd):
+def _period_evals(XT, UT, P, n_eval, calls, M, f, qdd):
     acc = 0.0
     n = XT.shape[0] // n_eval
     for c in range(calls):
         r = c % n
         for e in range(r * n_eval, (r + 1) * n_eval):
-            eq.accelerations(XT[e, :5], XT[e, 5:], UT[e, 0:6], UT[e, 6:12], UT[e, 12:18], P, scratch, M, f, qdd)
+            eq.accelerations(XT[e, :5], XT[e, 5:], UT[e, 0:6], UT[e, 6:12], UT[e, 12:18], P, M, f, qdd)
             acc += qdd[0]
     return acc
 
@@ -219,13 +190,13 @@ def _rk4(XP, UP, UDP, UDDP, P, h, n_sub, calls, work):
     n = XP.shape[0]
     x = np.empty(10)
     U = work[it.W_TABLE : it.W_TABLE + (2 * n_sub + 1) * it.TABLE_COLS].reshape((2 * n_sub + 1, it.TABLE_COLS))
-    scratch, M, f, qdd, K, xt, xi, F, th = it._views(work)
+    M, f, qdd, K, xt, xi, F, th = it._views(work)
     for c in range(calls):
         r = c % n
         x[:] = XP[r]
         it.constant_acceleration_table(UP[r], UDP[r], UDDP[r], h, n_sub, U)
         for k in range(n_sub):
-            it._rk4_substep(x, U, k, h, P, scratch, M, f, qdd, K, xt, th)
+            it._rk4_substep(x, U, k, h, P, M, f, qdd, K, xt, th)
         acc += x[0]
     return acc
 
@@ -362,7 +333,6 @@ def profile(calls: int, repeats: int, periods: int) -> dict:
     cfg, cap, chart = env.setup.cfg, env.setup.cap, env.setup.chart_array
     ep = env.engine.EP[0].copy()
     XS, US = d["XS"], d["US"]
-    scratch = eq.make_scratch()
     M = np.empty((5, 5))
     f = np.empty(5)
     qdd = np.empty(5)
@@ -370,7 +340,7 @@ def profile(calls: int, repeats: int, periods: int) -> dict:
     MS = np.empty((len(XS), 5, 5))
     FS = np.empty((len(XS), 5))
     for r in range(len(XS)):
-        eq.mass_matrix_and_forces(XS[r, :5], XS[r, 5:], US[r, 0:6], US[r, 6:12], US[r, 12:18], P, M, f, scratch)
+        eq.mass_matrix_and_forces(XS[r, :5], XS[r, 5:], US[r, 0:6], US[r, 6:12], US[r, 12:18], P, M, f)
         MS[r], FS[r] = M, f
     work = it.make_work(d["n_sub"])
     diag = np.zeros(it.DIAG_SIZE)
@@ -393,13 +363,11 @@ def profile(calls: int, repeats: int, periods: int) -> dict:
                 and np.array_equal(diag, diag_rc)):
             raise RuntimeError(f"period {r}: step_period, its refcounted compile and _record_stages disagree")
     parts = {
-        "kinematics": (lambda k: _kin(XS, US, P, k, scratch), calls),
-        "kin+assembly": (lambda k: _kin_assembly(XS, US, P, k, scratch), calls),
-        "mass_matrix_and_forces": (lambda k: _mass_forces(XS, US, P, k, scratch, M, f), calls),
+        "mass_matrix_and_forces": (lambda k: _mass_forces(XS, US, P, k, M, f), calls),
         "solve_spd5": (lambda k: _solve(MS, FS, k, np.empty(5)), calls),
-        "accelerations": (lambda k: _accel(XS, US, P, k, scratch, M, f, qdd), calls),
-        "period_evaluations": (lambda k: _period_evals(XT, UT, P, n_eval, k, scratch, M, f, qdd), n_period),
-        "period_evaluations_norc": (lambda k: _period_evals_norc(XT, UT, P, n_eval, k, scratch, M, f, qdd),
+        "accelerations": (lambda k: _accel(XS, US, P, k, M, f, qdd), calls),
+        "period_evaluations": (lambda k: _period_evals(XT, UT, P, n_eval, k, M, f, qdd), n_period),
+        "period_evaluations_norc": (lambda k: _period_evals_norc(XT, UT, P, n_eval, k, M, f, qdd),
                                     n_period),
         "table": (lambda k: _table(d["UP"], d["UDP"], d["UDDP"], h, n_sub, k, U_tab), n_period),
         "rk4_substeps": (lambda k: _rk4(d["XP"], d["UP"], d["UDP"], d["UDDP"], P, h, n_sub, k, work), n_period),

@@ -1,12 +1,14 @@
 """The truck crane declared once (crane_env.physics.declared_crane): its generated five-DOF equations,
-drive forces and bodies' energies are the hand-written model's, the checked-in kernels are what the
-declaration generates, and the seven-DOF variant (the load on its rope) passes a pendulum's
-checks: the rest state of the five-DOF model, the small-swing period 2 pi sqrt(L / g), energy
-conserved to the integrator's accuracy, and the conical pendulum of a steady slew."""
+drive forces and energies reproduce the hand-written kernels they replaced (a recording), the
+checked-in kernels are what the declaration generates, and the seven-DOF variant (the load on its
+rope) passes a pendulum's checks: the rest state of the five-DOF model, the small-swing period
+2 pi sqrt(L / g), energy conserved to the integrator's accuracy, and the conical pendulum of a
+steady slew."""
 
 from __future__ import annotations
 
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -32,52 +34,32 @@ settle = st.floats(-0.02, 0.04)  # compressions [m]: lifted (negative) to deep i
 small = st.floats(-0.3, 0.3)
 
 
-@settings(max_examples=80, deadline=None)
-@given(key=st.sampled_from(sorted(MODELS)), d=st.lists(settle, min_size=4, max_size=4), xi4=st.floats(-0.02, 0.02),
-       qd=st.lists(small, min_size=5, max_size=5), th1=st.floats(-math.pi, math.pi), th2=st.floats(0.0, 1.3),
-       e1=st.floats(9.0, 20.0), e2=st.floats(1.0, 12.0), e34=st.lists(st.floats(-0.5, 0.5), min_size=2, max_size=2),
-       ud=st.lists(small, min_size=6, max_size=6), udd=st.lists(small, min_size=6, max_size=6))
-def test_the_declared_crane_is_the_hand_written_model(key, d, xi4, qd, th1, th2, e1, e2, e34, ud, udd):
-    """M and f of the generated equations (computing their own cosines and sines, and given those of
-    ``equations.kinematics_trig``) and the drives' forces equal the hand-written Kane sums (within
-    1e-9 of their largest entries) at any state, lifted supports, dampers pulling and the bilateral
-    mode included."""
+#: M, f, the drive forces and the paper's energy terms of the hand-written five-DOF kernels the
+#: generated ones replaced (the last commit with them: 3f7685d), at 300 seeded states of each model
+#: (supports lifted, deep in contact and in the bilateral mode, any slew, luff, boom and rope)
+HAND_WRITTEN = Path(__file__).parent / "data" / "hand_written_equations.npz"
+
+
+@pytest.mark.parametrize("key", sorted(MODELS))
+def test_the_generated_equations_are_the_hand_written_kernels(key):
+    """The kernels generated from the declaration reproduce the hand-written Kane sums they replaced:
+    M and f within 1e-12 of their largest entries, the drives' forces and the energy terms alike."""
     model = MODELS[key]
-    q = state([*d, xi4])
-    u = state([th1, th2, e1, e2, *e34])
-    qd, ud, udd = state(qd), state(ud), state(udd)
-    M, f = np.zeros((5, 5)), np.zeros(5)
-    generated.equations(q, qd, u, ud, udd, model.P, M, f)
-    Mh, fh = model.mass_matrix_and_forces(q, qd, u, ud, udd)
-    assert np.abs(M - Mh).max() <= 1e-9 * np.abs(Mh).max()
-    assert np.abs(f - fh).max() <= 1e-9 * np.abs(fh).max()
-    generated.equations_trig(q, qd, u, ud, udd, model.P, M, f, np.array(eq.kinematics_trig(q, u, model.P)))
-    assert np.abs(M - Mh).max() <= 1e-9 * np.abs(Mh).max()
-    assert np.abs(f - fh).max() <= 1e-9 * np.abs(fh).max()
-    Q, Qh = np.zeros(6), model.drive_forces(q, qd, udd[:5], u, ud, udd)
-    generated.equations_drives(q, qd, udd[:5], u, ud, udd, model.P, Q)
-    assert np.abs(Q - Qh).max() <= 1e-9 * np.abs(Qh).max()
-
-
-@settings(max_examples=40, deadline=None)
-@given(d=st.lists(settle, min_size=4, max_size=4), xi4=st.floats(-0.02, 0.02),
-       qd=st.lists(small, min_size=5, max_size=5), th1=st.floats(-math.pi, math.pi), th2=st.floats(0.0, 1.3),
-       e1=st.floats(9.0, 20.0), e2=st.floats(1.0, 12.0), ud=st.lists(small, min_size=6, max_size=6))
-def test_the_declared_bodies_are_the_papers_energy_terms(d, xi4, qd, th1, th2, e1, e2, ud):
-    """Each declared body's kinetic energy and the height of its mass centre give the paper's terms of
-    the upper assembly: Ek3..Ek6 and Ep5..Ep8 = m g z (the boom's two sections together)."""
-    model = MODELS[("outriggers", "unilateral")]
-    q, qd, ud = state([*d, xi4]), state(qd), state(ud)
-    u = np.array([th1, th2, e1, e2, 0.1, -0.1])
-    out = np.zeros(10)
-    generated.equations_bodies(q, qd, u, ud, model.P, out)
-    e = model.energy_terms(q, qd, u, ud)
-    P, g = model.P, model.P[eq.P_G]
-    kinetic = [out[0], out[2], out[4] + out[6], out[8]]
-    heights = [P[eq.P_MU] * g * out[1], P[eq.P_MCW] * g * out[3],
-               (P[eq.P_MB0] * out[5] + P[eq.P_MB1] * out[7]) * g, P[eq.P_MQ] * g * out[9]]
-    np.testing.assert_allclose(kinetic, [e[f"Ek{i}"] for i in range(3, 7)], rtol=1e-9, atol=1e-9)
-    np.testing.assert_allclose(heights, [e[f"Ep{i}"] for i in range(5, 9)], rtol=1e-9, atol=1e-6)
+    with np.load(HAND_WRITTEN) as rec:
+        r = {k.split("|")[-1]: rec[k] for k in rec.files if k.startswith(f"{key[0]}|{key[1]}|")}
+        names = list(rec["energy_names"])
+    assert len(r["q"]) == 300
+    for i in range(len(r["q"])):
+        args = [r[k][i] for k in ("q", "qd", "u", "ud", "udd")]
+        M, f = model.mass_matrix_and_forces(*args)
+        assert np.abs(M - r["M"][i]).max() <= 1e-12 * np.abs(r["M"][i]).max()
+        assert np.abs(f - r["f"][i]).max() <= 1e-12 * np.abs(r["f"][i]).max()
+        Q = model.drive_forces(r["q"][i], r["qd"][i], r["qdd"][i], r["u"][i], r["ud"][i], r["udd"][i])
+        assert np.abs(Q - r["drives"][i]).max() <= 1e-12 * np.abs(r["drives"][i]).max()
+        e = model.energy_terms(r["q"][i], r["qd"][i], r["u"][i], r["ud"][i])
+        assert list(e) == names
+        np.testing.assert_allclose(list(e.values()), r["energies"][i], rtol=1e-12,
+                                   atol=1e-12 * np.abs(r["energies"][i]).max())
 
 
 @settings(max_examples=40, deadline=None)

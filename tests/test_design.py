@@ -21,7 +21,7 @@ from crane_env.physics import CraneModel, CraneParams, OperatingProfile, capacit
 from crane_env.physics.layout import Layout
 from crane_env.physics.substeps import substeps_per_period
 
-LAYOUTS = [equations.P_LAYOUT, equations.SCRATCH_LAYOUT, integrators.WORK_LAYOUT, integrators.DIAG_LAYOUT,
+LAYOUTS = [equations.P_LAYOUT, integrators.WORK_LAYOUT, integrators.DIAG_LAYOUT,
            capacity.CAP_LAYOUT, C.CFG_LAYOUT, C.EP_LAYOUT, C.OUT_LAYOUT, C.ROW_LAYOUT, C.EX_LAYOUT, I.F_LAYOUT,
            I.B_LAYOUT, I.K_LAYOUT]
 

@@ -1,5 +1,6 @@
 """The numerical building blocks of an evaluation of the equations of motion, checked against
-numpy's and libm's: the small angles' cosines and sines by series, and the 5x5 LDL^T solve."""
+numpy's and libm's: the small angles' cosines and sines by series, the 5x5 LDL^T solve, and the
+generated equations as the integrators inline them."""
 
 from __future__ import annotations
 
@@ -122,28 +123,32 @@ def test_ldlt_on_the_crane_mass_matrix(theta1_deg):
     np.testing.assert_allclose(x, np.linalg.solve(M, f), rtol=1e-11, atol=1e-11 * np.max(np.abs(x)))
 
 
-# --- the equations of motion by values (the integrators' path) and by arrays -----------------------
-def _by_values(q, qd, u, ud, udd, P):
-    """The equations of motion as the integrators and the Python model compute them (the kinematics
-    as values; ``mass_matrix_and_forces_call`` is in the kernels' cache)."""
+# --- the equations of motion as the integrators inline them and as the callers off their path call them
+def _called(q, qd, u, ud, udd, P):
+    """The equations of motion as the Python model and the statics compute them
+    (``mass_matrix_and_forces_call``, compiled on its own)."""
     M = np.zeros((5, 5))
     f = np.zeros(5)
-    eq.mass_matrix_and_forces_call(q, qd, u, ud, udd, P, M, f, eq.make_scratch())
+    eq.mass_matrix_and_forces_call(q, qd, u, ud, udd, P, M, f)
     return M, f
 
 
 @njit(cache=False)
-def _by_arrays(q, qd, u, ud, udd, P, ncol):
-    """upper_kinematics into arrays, then the fast (ncol 4) or the general Kane assembly on them."""
-    pos, vel, omg, ab, alb, ax, Vs, My, fy = eq.make_scratch()
-    eq.upper_kinematics(q, qd, u, ud, udd, P, pos, vel, omg, ab, alb, ax)
-    if ncol == 4:
-        eq.upper_generalized4(P, pos, omg, ab, alb, ax, My, fy)
-    else:
-        eq.upper_generalized(P, 4, pos, omg, ab, alb, ax, Vs, My, fy)
+def _inlined(q, qd, u, ud, udd, P):
+    """As the integrators compute them: the generated kernel inlined, given the cosines and sines."""
     M = np.zeros((5, 5))
     f = np.zeros(5)
-    eq._to_free_coordinates(q, qd, udd, P, My, fy, M, f)
+    eq.mass_matrix_and_forces_trig(q, qd, u, ud, udd, P, M, f, eq.kinematics_trig(q, u, P))
+    return M, f
+
+
+def _own_trig(q, qd, u, ud, udd, P):
+    """The generated kernel computing its own cosines and sines (libm's)."""
+    from crane_env.physics.generated import truck_crane
+
+    M = np.zeros((5, 5))
+    f = np.zeros(5)
+    truck_crane.equations(q, qd, u, ud, udd, P, M, f)
     return M, f
 
 
@@ -159,22 +164,19 @@ _STATE = st.tuples(
 
 @settings(max_examples=100, deadline=None, derandomize=True)
 @given(_STATE)
-def test_equations_by_values_equal_the_array_path_to_the_last_bit(state):
-    # the integrators keep the bodies' kinematics in values (registers); the callers that keep them
-    # (energies, drive forces) write them into arrays: the Kane sums and the map to the five
-    # coordinates must give the same bits from either (that the values are the previous code's, the
-    # golden rollouts check)
+def test_the_inlined_equations_equal_the_called_ones_to_the_last_bit(state):
+    # the integrators inline the generated kernel, the batched one into a loop over its cranes; the
+    # callers off their path call it compiled on its own: the same bits from either, and within
+    # rounding of the kernel that takes libm's cosines and sines of the small angles too
     d, xi4, rates, th1, th2, e1, e2, ud_udd = state
     P = _DEFAULT_P
     q = np.array([*d, xi4])
     qd = np.array(rates)
     u = np.array([th1, th2, e1, e2, 0.0, 0.0])
     ud, udd = np.array(ud_udd[:6]), np.array(ud_udd[6:])
-    M, f = _by_values(q, qd, u, ud, udd, P)
-    Ma, fa = _by_arrays(q, qd, u, ud, udd, P, 4)
-    assert np.array_equal(M, Ma) and np.array_equal(f, fa)
-    # and the fast assembly (moments about O1) is the general Kane sum over the bodies' partial
-    # velocities, to rounding
-    Mg, fg = _by_arrays(q, qd, u, ud, udd, P, 0)
-    np.testing.assert_allclose(M, Mg, rtol=1e-10, atol=1e-10 * np.abs(M).max())
-    np.testing.assert_allclose(f, fg, rtol=1e-10, atol=1e-10 * np.abs(f).max())
+    M, f = _called(q, qd, u, ud, udd, P)
+    Mi, fi = _inlined(q, qd, u, ud, udd, P)
+    assert np.array_equal(M, Mi) and np.array_equal(f, fi)
+    Mo, fo = _own_trig(q, qd, u, ud, udd, P)
+    assert np.abs(M - Mo).max() <= 1e-13 * np.abs(M).max()
+    assert np.abs(f - fo).max() <= 1e-12 * np.abs(f).max()

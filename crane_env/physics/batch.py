@@ -3,7 +3,7 @@
 :func:`~crane_env.physics.integrators.step_period` advances one crane; a batch of cranes runs it
 crane after crane. Here a block of up to ``BLOCK`` cranes sharing their substep count is advanced
 together: every quantity of the RK4 substeps (state, stage states, stage derivatives, operating
-values of the stage, parameters, the equations' scratch) is a row of ``BLOCK`` values, one per crane,
+values of the stage, parameters, mass matrix and forces) is a row of ``BLOCK`` values, one per crane,
 in one flat block work array, and every step of the integration is a loop over the cranes with the
 crane index innermost. The compiler turns those loops into SIMD instructions (several cranes per
 instruction): the cosines and sines of the small angles (chassis roll and pitch, bearing tilt) are
@@ -27,11 +27,12 @@ loops then run over whole SIMD vectors (a crane in a loop's scalar remainder cos
 in a vector lane).
 
 The arithmetic of a crane is the scalar code itself: the loop over the cranes calls the same inlined
-functions of :mod:`crane_env.physics.equations` on views of the block's rows (the crane's column), so
-the operations and their order are the same and the results the same to the last bit
-(``tests/test_batch.py`` checks it against :func:`step_period`). A crane whose period fails (mass
-matrix not positive definite, divergence) is flagged; the caller runs that crane's period again with
-:func:`step_period`, which gives its status, its failing substep and its partial diagnostics exactly.
+functions of :mod:`crane_env.physics.equations` (the generated kernel among them) on views of the
+block's rows (the crane's column), so the operations and their order are the same and the results
+the same to the last bit (``tests/test_batch.py`` checks it against :func:`step_period`). A crane
+whose period fails (mass matrix not positive definite, divergence) is flagged; the caller runs that
+crane's period again with :func:`step_period`, which gives its status, its failing substep and its
+partial diagnostics exactly.
 """
 
 from __future__ import annotations
@@ -42,13 +43,11 @@ from numba import njit, types
 from . import _numba_compat
 from .equations import (
     P_CP,
-    SCRATCH_SIZE,
     SMALL_ANGLE,
     accelerations_call,
     chassis_angles,
     ground_deflection,
     mass_matrix_and_forces_trig,
-    scratch_views,
     small_cos_sin,
     solve_spd5,
     support_forces,
@@ -75,8 +74,6 @@ B_KA = BLOCK_LAYOUT.field(10)  # RK4's sum k1 + 2 k2 + 2 k3 + k4 of the stages s
 B_KAP = BLOCK_LAYOUT.field(10)  # the sum before the stage
 B_UR = BLOCK_LAYOUT.field(18)  # the stage's row of the table: u, u', u''
 B_TH = BLOCK_LAYOUT.field(12)  # cos, sin of theta1 and of theta2 at the substep's three table rows
-B_MY = BLOCK_LAYOUT.field(16)  # the Kane sums of the upper assembly, My (4 x 4): the equations' only scratch
-B_FY = BLOCK_LAYOUT.field(4)  # and fy (4)
 B_M = BLOCK_LAYOUT.field(25)  # mass matrix (5x5)
 B_F = BLOCK_LAYOUT.field(5)  # generalized forces
 B_QDD = BLOCK_LAYOUT.field(5)  # accelerations
@@ -94,7 +91,6 @@ L_P = LANE_LAYOUT.field(P_CP)  # the parameter vector's part the equations read
 L_M = LANE_LAYOUT.field(25)  # mass matrix (5x5)
 L_F = LANE_LAYOUT.field(5)  # generalized forces
 L_QDD = LANE_LAYOUT.field(5)  # accelerations
-L_SCRATCH = LANE_LAYOUT.field(SCRATCH_SIZE)  # equations.scratch_views
 LANE_SIZE = LANE_LAYOUT.seal(globals(), "L_")
 B_LANE = BLOCK_LAYOUT.field(-(-LANE_SIZE // BLOCK))
 B_ROWS = BLOCK_LAYOUT.seal(globals(), "B_")
@@ -153,7 +149,7 @@ def _stage_with_libm(bw, c, XT, UR, PB, MM, FF, QDD):
         udd[j] = UR[12 + j, c]
     for j in range(P_CP):
         P[j] = PB[j, c]
-    ok = accelerations_call(q, qd, u, ud, udd, P, scratch_views(bw, o + L_SCRATCH), M, f, qdd)
+    ok = accelerations_call(q, qd, u, ud, udd, P, M, f, qdd)
     for i in range(5):
         for j in range(5):
             MM[i, j, c] = M[i, j]
@@ -183,8 +179,6 @@ def step_period_block(bw, nb, n_sub, h):
     KAP = block_rows(bw, B_KAP, 10)
     UR = block_rows(bw, B_UR, 18)
     TH = block_rows(bw, B_TH, 12)
-    MY = _block3(bw, B_MY, 4, 4)
-    FY = block_rows(bw, B_FY, 4)
     MM = _block3(bw, B_M, 5, 5)
     FF = block_rows(bw, B_F, 5)
     QDD = block_rows(bw, B_QDD, 5)
@@ -256,7 +250,7 @@ def step_period_block(bw, nb, n_sub, h):
                 BIG[c] = 0.0 if small else 1.0
                 trig = (ca, sa, cb, sb, TH[o, c], TH[o + 1, c], c4, s4, TH[o + 2, c], TH[o + 3, c])
                 mass_matrix_and_forces_trig(XT[0:5, c], XT[5:10, c], UR[0:6, c], UR[6:12, c], UR[12:18, c],
-                                            PB[:, c], MM[:, :, c], FF[:, c], MY[:, :, c], FY[:, c], trig)
+                                            PB[:, c], MM[:, :, c], FF[:, c], trig)
                 STF[c] = 0.0 if solve_spd5(MM[:, :, c], FF[:, c], QDD[:, c]) else 1.0
                 # the stage derivative and RK4's running sum (k1 + 2 k2 + 2 k3 + k4, in this order)
                 for i in range(5):

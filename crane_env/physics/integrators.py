@@ -18,12 +18,9 @@ import numpy as np
 from numba import njit
 
 from .equations import (
-    SCRATCH_SIZE,
     accelerations_trig,
     ground_deflection,
     kinematics_trig_th,
-    make_scratch,
-    scratch_views,
     support_forces,
 )
 from .layout import Layout
@@ -51,7 +48,7 @@ NO_REFCOUNT = {"_nrt": False}
 
 
 @njit(cache=True, error_model="numpy", **NO_REFCOUNT)
-def _rk4_substep(x, U, k, h, P, scratch, M, f, qdd, K, xt, th):
+def _rk4_substep(x, U, k, h, P, M, f, qdd, K, xt, th):
     """Advance x in place by one RK4 substep using table rows 2k, 2k+1, 2k+2. Returns status.
 
     The four stages run in one loop so that the (inlined) equations of motion are compiled once
@@ -81,8 +78,7 @@ def _rk4_substep(x, U, k, h, P, scratch, M, f, qdd, K, xt, th):
         r = 0 if st == 0 else (2 if st == 3 else 1)
         row = 2 * k + r
         trig = kinematics_trig_th(xt[:5], P, th[4 * r], th[4 * r + 1], th[4 * r + 2], th[4 * r + 3])
-        if not accelerations_trig(xt[:5], xt[5:], U[row, 0:6], U[row, 6:12], U[row, 12:18], P,
-                                  scratch[7], scratch[8], M, f, qdd, trig):
+        if not accelerations_trig(xt[:5], xt[5:], U[row, 0:6], U[row, 6:12], U[row, 12:18], P, M, f, qdd, trig):
             return NOT_SPD
         for i in range(5):
             K[st, i] = xt[5 + i]
@@ -107,7 +103,6 @@ def integrate_table(x0, U, P, h, n_steps, X):
     Writes the state after every substep into X (n_steps + 1 rows, row 0 = x0). Returns
     (status, index of the failing substep or -1); on failure row k + 1 holds the offending state.
     """
-    scratch = make_scratch()
     M = np.empty((5, 5))
     f = np.empty(5)
     qdd = np.empty(5)
@@ -117,7 +112,7 @@ def integrate_table(x0, U, P, h, n_steps, X):
     x = x0.copy()
     X[0, :] = x
     for k in range(n_steps):
-        st = _rk4_substep(x, U, k, h, P, scratch, M, f, qdd, K, xt, th)
+        st = _rk4_substep(x, U, k, h, P, M, f, qdd, K, xt, th)
         X[k + 1, :] = x
         if st != OK:
             return st, k
@@ -135,12 +130,11 @@ def constant_acceleration_table(u0, ud0, udd, h, n_sub, U):
             U[r, 12 + j] = udd[j]
 
 
-#: Layout of the flat work array of :func:`step_period`: the kernels' scratch, the integrator's
+#: Layout of the flat work array of :func:`step_period`: the integrator's
 #: own arrays, then the stage table, whose length depends on the substep count (so the table
 #: comes last and :func:`work_size` sizes it for any count). One work array per crane, reused
 #: across calls: no allocation on the hot path.
 WORK_LAYOUT = Layout("work")
-W_SCRATCH = WORK_LAYOUT.field(SCRATCH_SIZE)  # equations.scratch_views
 W_M = WORK_LAYOUT.field(25)  # mass matrix (5x5)
 W_F = WORK_LAYOUT.field(5)  # generalized forces
 W_QDD = WORK_LAYOUT.field(5)  # accelerations
@@ -175,7 +169,7 @@ def make_work(n_sub: int = 64) -> np.ndarray:
 
 @njit(cache=True, inline="always")
 def _views(work):
-    return (scratch_views(work, W_SCRATCH), work[W_M : W_M + 25].reshape((5, 5)), work[W_F : W_F + 5],
+    return (work[W_M : W_M + 25].reshape((5, 5)), work[W_F : W_F + 5],
             work[W_QDD : W_QDD + 5], work[W_K : W_K + 40].reshape((4, 10)), work[W_XT : W_XT + 10],
             work[W_XI : W_XI + 4], work[W_FEND : W_FEND + 4], work[W_TH : W_TH + 12])
 
@@ -223,10 +217,10 @@ def step_period(x, u0, ud0, udd, P, h, n_sub, work, diag):
         return WORK_TOO_SMALL, -1
     U = work[W_TABLE : W_TABLE + (2 * n_sub + 1) * TABLE_COLS].reshape((2 * n_sub + 1, TABLE_COLS))
     constant_acceleration_table(u0, ud0, udd, h, n_sub, U)
-    scratch, M, f, qdd, K, xt, xi, F, th = _views(work)
+    M, f, qdd, K, xt, xi, F, th = _views(work)
     start_diagnostics(diag)
     for k in range(n_sub):
-        st = _rk4_substep(x, U, k, h, P, scratch, M, f, qdd, K, xt, th)
+        st = _rk4_substep(x, U, k, h, P, M, f, qdd, K, xt, th)
         if st != OK:
             return st, k
         record_substep(x, P, xi, diag)

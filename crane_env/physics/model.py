@@ -114,8 +114,7 @@ def _rate_at(params: CraneParams, geometry: SupportGeometry, P: np.ndarray, u: n
     from scipy.linalg import eigh
 
     M = np.zeros((5, 5))
-    eq.mass_matrix_and_forces_call(np.zeros(5), np.zeros(5), u, np.zeros(6), np.zeros(6), P, M,
-                                   np.zeros(5), eq.make_scratch())
+    eq.mass_matrix_and_forces_call(np.zeros(5), np.zeros(5), u, np.zeros(6), np.zeros(6), P, M, np.zeros(5))
     K = np.zeros((5, 5))
     K[:4, :4] = np.diag(geometry.stiffness)
     dtau = np.array([-1.0, 1.0, -1.0, 1.0]) / (2.0 * geometry.half_width)
@@ -170,9 +169,9 @@ class CraneModel:
         (linear springs that may pull: the paper's reading, where negative xi means lift-off).
     load: ``"hook"`` (the paper's five DOF: the load hangs plumb below the boom tip; default) or
         ``"pendulum"`` (seven DOF: the load swings on its rope, eta2 long, as a spherical pendulum; the
-        swing angles phi_t, phi_r follow xi4 in the coordinates, :mod:`crane_env.physics.sway`). The
-        five-DOF equations are the hand-written kernels (:mod:`crane_env.physics.equations`), the
-        seven-DOF ones generated from the declaration (:mod:`crane_env.physics.declared_crane`).
+        swing angles phi_t, phi_r follow xi4 in the coordinates, :mod:`crane_env.physics.sway`). Both
+        models' equations are generated from the crane's declaration
+        (:mod:`crane_env.physics.declared_crane`).
     swing_damping_ratio: the swing's viscous damping ratio zeta (``load="pendulum"``; on the swing
         relative to the slew's heading), 0..0.2; default 0.005, within the 0.1-2 % of lightly damped
         rope pendulums.
@@ -212,7 +211,6 @@ class CraneModel:
         self.contact = contact
         self.geometry = support_geometry(self.params, supports)
         self.P = parameter_vector(self.params, supports, contact)
-        self._scratch = eq.make_scratch()
         self._sway_p = None
         self.omega_max, self.rate_max = _rates(self.params, self.geometry, self.P)
         if substep is None:
@@ -251,7 +249,6 @@ class CraneModel:
         other.P[eq.P_BL] = 0.0
         other.swing_damping_ratio = 0.0
         other._sway_p = None
-        other._scratch = eq.make_scratch()
         return other
 
     @property
@@ -285,8 +282,7 @@ class CraneModel:
         M = np.zeros((5, 5))
         f = np.zeros(5)
         eq.mass_matrix_and_forces_call(np.asarray(q, float), np.asarray(qd, float), np.asarray(u, float),
-                                       np.asarray(ud, float), np.asarray(udd, float), self.P, M, f,
-                                       self._scratch)
+                                       np.asarray(ud, float), np.asarray(udd, float), self.P, M, f)
         return M, f
 
     def _coordinates(self, a, n: int, name: str) -> np.ndarray:
@@ -493,7 +489,6 @@ class CraneModel:
                                 u=U[:, :6], ud=U[:, 6:12], method=method)
 
     def _reference(self, profile, x0, t, rtol, atol, ref_method):
-        scratch = eq.make_scratch()
         n = self.n_q
         M = np.zeros((n, n))
         f = np.zeros(n)
@@ -508,7 +503,7 @@ class CraneModel:
                 return sway.accelerations(x[:n], x[n:], u, ud, udd, p, M, f, qdd, work)
         else:
             def solved(x, u, ud, udd):
-                return eq.accelerations_call(x[:5], x[5:], u, ud, udd, P, scratch, M, f, qdd)
+                return eq.accelerations_call(x[:5], x[5:], u, ud, udd, P, M, f, qdd)
 
         def rhs(tt, x):
             u, ud, udd = profile.evaluate(tt)

@@ -175,12 +175,11 @@ def set_damping(P, total_mass, zeta_s, zeta_L, ref_u):
     k_sum = (P[eq.P_K] + P[eq.P_K + 1]) + (P[eq.P_K + 2] + P[eq.P_K + 3])
     omega_b = math.sqrt(k_sum / total_mass)
     P[eq.P_TAU] = 2.0 * zeta_s / omega_b
-    scratch = eq.make_scratch()
     M = np.zeros((5, 5))
     f = np.zeros(5)
     z5 = np.zeros(5)
     z6 = np.zeros(6)
-    eq.mass_matrix_and_forces_call(z5, z5, ref_u, z6, z6, P, M, f, scratch)
+    eq.mass_matrix_and_forces_call(z5, z5, ref_u, z6, z6, P, M, f)
     P[eq.P_BL] = 2.0 * zeta_L * math.sqrt(P[eq.P_CL] * M[4, 4])
 
 

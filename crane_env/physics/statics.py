@@ -34,8 +34,8 @@ MAX_STATIC_TILT = 0.5 * MAX_TILT
 
 
 @njit(cache=True)
-def _static_residual(q, u, P, scratch, M, f, zq, zu, res):
-    eq.mass_matrix_and_forces_call(q, zq, u, zu, zu, P, M, f, scratch)
+def _static_residual(q, u, P, M, f, zq, zu, res):
+    eq.mass_matrix_and_forces_call(q, zq, u, zu, zu, P, M, f)
     for i in range(4):
         k = P[eq.P_K + i]
         if k > 0.0:
@@ -57,7 +57,6 @@ def _newton(P, u, q, tol, max_iter, cold):
     Jacobian is a forward difference of the compiled equations. True when the scaled residual is
     below ``tol`` (q the solution); False when it does not converge, leaves the model's range
     (|xi4| > MAX_TILT) or meets a non-finite value."""
-    scratch = eq.make_scratch()
     M = np.empty((5, 5))
     f = np.empty(5)
     zq = np.zeros(5)
@@ -72,14 +71,14 @@ def _newton(P, u, q, tol, max_iter, cold):
         for i in range(4):
             w += P[eq.P_K + i]
         mass_guess = 0.0
-        eq.mass_matrix_and_forces_call(zq, zq, u, zu, zu, P, M, f, scratch)
+        eq.mass_matrix_and_forces_call(zq, zq, u, zu, zu, P, M, f)
         for i in range(4):
             mass_guess += f[i]
         for i in range(4):
             q[i] = max(mass_guess, 1.0) / w
         q[4] = 0.0
     for _ in range(max_iter):
-        _static_residual(q, u, P, scratch, M, f, zq, zu, r0)
+        _static_residual(q, u, P, M, f, zq, zu, r0)
         err = 0.0
         for i in range(5):
             err = max(err, abs(r0[i]))
@@ -92,7 +91,7 @@ def _newton(P, u, q, tol, max_iter, cold):
             for i in range(5):
                 qp[i] = q[i]
             qp[j] += step
-            _static_residual(qp, u, P, scratch, M, f, zq, zu, r1)
+            _static_residual(qp, u, P, M, f, zq, zu, r1)
             for i in range(5):
                 J[i, j] = (r1[i] - r0[i]) / step
         dq = np.linalg.solve(J, -r0)
@@ -175,7 +174,6 @@ def rest_modes(P, u, q, qs, Phi, omega2, PhiTM):
     contact and K is positive definite (every mode oscillates)."""
     if not rest_state(P, u, q, qs):
         return False
-    scratch = eq.make_scratch()
     M = np.empty((5, 5))
     Mp = np.empty((5, 5))
     f0 = np.empty(5)
@@ -184,13 +182,13 @@ def rest_modes(P, u, q, qs, Phi, omega2, PhiTM):
     zu = np.zeros(6)
     qp = np.empty(5)
     K = np.empty((5, 5))
-    eq.mass_matrix_and_forces_call(qs, zq, u, zu, zu, P, M, f0, scratch)
+    eq.mass_matrix_and_forces_call(qs, zq, u, zu, zu, P, M, f0)
     for j in range(5):
         h = 1e-7 * max(abs(qs[j]), 1e-3)
         for i in range(5):
             qp[i] = qs[i]
         qp[j] += h
-        eq.mass_matrix_and_forces_call(qp, zq, u, zu, zu, P, Mp, f1, scratch)
+        eq.mass_matrix_and_forces_call(qp, zq, u, zu, zu, P, Mp, f1)
         for i in range(5):
             K[i, j] = -(f1[i] - f0[i]) / h
     return normal_modes(M, K, Phi, omega2, PhiTM)
