@@ -15,6 +15,8 @@ from hypothesis import strategies as st
 pytest.importorskip("sympy")
 
 from crane_env.physics.declaration import (  # noqa: E402
+    Declaration,
+    Parts,
     compile_source,
     generate,
     slewing_pendulum,
@@ -162,3 +164,87 @@ def test_a_declaration_that_moves_with_an_undeclared_function_is_refused_in_one_
     with pytest.raises(ValueError, match="drift") as e:
         generate(Declaration("bad", ("x",), ("m",), build))
     assert "\n" not in str(e.value)
+
+
+def mast() -> Declaration:
+    """A mast on a soft base (heave ``z`` on a spring and damper, roll ``a`` on a torsion spring about
+    an axis ``d`` below the base) that slews by the prescribed ``theta``, carrying a cab, a
+    counterweight with an anisotropic inertia, a boom luffed by the prescribed ``psi`` and a load
+    hanging plumb the prescribed ``rope`` below the boom's tip, under ``Parts.gravity``: four bodies
+    the generator sums as one rigid assembly."""
+
+    def build(sm, q, qd, u, p):
+        t = sm.dynamicsymbols._t
+        kd = {q[n].diff(t): qd[n] for n in q}
+        N = sm.ReferenceFrame("N")
+        R = N.orientnew("R", "Axis", (q["a"], N.x))
+        S = R.orientnew("S", "Axis", (u["theta"], R.z))
+        B = S.orientnew("B", "Axis", (-u["psi"], S.y))
+        for F in (R, S, B):
+            F.set_ang_vel(N, F.ang_vel_in(N).subs(kd))
+        O = sm.Point("O")
+        O.set_vel(N, 0)
+
+        def point(name, r):
+            P = O.locatenew(name, r)
+            P.set_vel(N, r.dt(N).subs(kd))
+            return P
+
+        base = q["z"] * N.z + p["d"] * R.z
+        pivot = base + p["h"] * S.z + p["e"] * S.x
+        tip = pivot + p["l"] * B.x
+        iso = p["k"] * (sm.outer(S.x, S.x) + sm.outer(S.y, S.y) + sm.outer(S.z, S.z))
+        aniso = p["i1"] * sm.outer(S.x, S.x) + p["i2"] * sm.outer(S.y, S.y) + p["i3"] * sm.outer(S.z, S.z)
+        rod = p["mb"] * p["l"] ** 2 / 12 * (sm.outer(B.y, B.y) + sm.outer(B.z, B.z))
+        cab, weight = point("cab", base + p["h"] / 2 * S.z), point("weight", base - p["w"] * S.x + p["h"] * S.z)
+        boom, hook = point("boom", pivot + p["l"] / 2 * B.x), point("hook", tip - u["rope"] * N.z)
+        bodies = (sm.RigidBody("cab", cab, S, p["mc"], (iso, cab)),
+                  sm.RigidBody("weight", weight, S, p["mw"], (aniso, weight)),
+                  sm.RigidBody("boom", boom, B, p["mb"], (rod, boom)), sm.Particle("load", hook, p["mq"]))
+        base_point = point("base", base)
+        potential = p["kz"] * q["z"] ** 2 / 2 + p["ka"] * q["a"] ** 2 / 2
+        return Parts(frame=N, bodies=bodies, loads=((base_point, -p["cz"] * qd["z"] * N.z),), potential=potential,
+                     origin=O, gravity=-p["g"] * N.z)
+
+    parameters = ("mc", "mw", "mb", "mq", "k", "i1", "i2", "i3", "h", "e", "l", "w", "d", "kz", "ka", "cz", "g")
+    return Declaration("mast", ("z", "a"), parameters, build, prescribed=("theta", "psi", "rope"), simplify=False)
+
+
+MAST = mast()
+MAST_KERNEL = compile_source(generate(MAST))
+
+
+def _evaluated(expressions, q, qd, u, ud, udd, p):
+    """The declaration's sympy expressions at a state (derivatives of the prescribed functions first)."""
+    import sympy as sp
+
+    qs, qds, us, ps = MAST.symbols()[:4]
+    t = sp.Symbol("t")
+    values = {}
+    for k, name in enumerate(MAST.prescribed):
+        values[us[name].diff(t, 2)] = udd[k]
+        values[us[name].diff(t)] = ud[k]
+        values[us[name]] = u[k]
+    for k, name in enumerate(MAST.coordinates):
+        values[qds[name]] = qd[k]
+        values[qs[name]] = q[k]
+    values.update({ps[name]: v for name, v in zip(MAST.parameters, p, strict=True)})
+    return np.array([[float(e.xreplace(values)) for e in row] for row in expressions.tolist()])
+
+
+@settings(max_examples=15, deadline=None)
+@given(q=st.lists(st.floats(-0.3, 0.3), min_size=2, max_size=2), qd=st.lists(rate, min_size=2, max_size=2),
+       u=st.tuples(st.floats(-3.1, 3.1), st.floats(0.0, 1.3), st.floats(1.0, 12.0)),
+       ud=st.lists(rate, min_size=3, max_size=3), udd=st.lists(rate, min_size=3, max_size=3))
+def test_a_rigid_assembly_summed_as_one_body_is_kanes_method(q, qd, u, ud, udd):
+    """The generator sums the four bodies moving with the mast as one rigid assembly (one group of
+    Kane's sums besides the energies' and the loads'), with gravity in its resultant; its kernel equals
+    sympy's ``KanesMethod`` expanded over every body (:meth:`Declaration.equations`)."""
+    assert len(MAST.assembly()[1]) == 3
+    p = (900.0, 1500.0, 400.0, 2500.0, 350.0, 120.0, 800.0, 300.0, 2.5, 0.6, 9.0, 1.8, 0.7, 4e6, 9e6, 2e4, 9.81)
+    M, f = np.empty((2, 2)), np.empty(2)
+    MAST_KERNEL(np.array(q), np.array(qd), np.array(u), np.array(ud), np.array(udd), np.array(p), M, f)
+    Mk, fk, *_ = MAST.equations()
+    Me, fe = _evaluated(Mk, q, qd, u, ud, udd, p), _evaluated(fk, q, qd, u, ud, udd, p)[:, 0]
+    np.testing.assert_allclose(M, Me, rtol=1e-10, atol=1e-10 * np.abs(Me).max())
+    np.testing.assert_allclose(f, fe, rtol=1e-9, atol=1e-9 * np.abs(fe).max())

@@ -218,17 +218,19 @@ class Declaration:
                    + sum_loads V_j.F (W_j.T for a torque) + (the parts declared by their energies),
 
         V_j, W_j the partial velocities and angular velocities of every body (of a load's point or
-        frame) with respect to q_j', a0 and alpha0 the accelerations with q'' = 0, the rigid bodies'
-        terms in their own frames (where their inertia is constant); with ``reduced`` coordinates
-        the sums run over the extended coordinates (:meth:`_extended`) and are mapped onto the
-        coordinates by J (:meth:`_mapped`). Returns (kinematics, groups): ``kinematics`` a list of
-        (symbol, expression) pairs, the reduced coordinates and their rates first, then the
-        components of those vectors; each group (M', f') one part's terms in the extended coordinates,
-        in terms of those symbols (nested lists, zeros where it has none): the parts declared by their
-        energies, then each body, then the loads. Their sum is :meth:`equations` (which expands the
-        same sums symbolically); the generated kernels add them up group by group, each just after the
-        kinematics it needs, so that few values are alive at once, and the sums of products stay sums:
-        the kernel costs what the kinematics cost."""
+        frame) with respect to q_j', a0 and alpha0 the accelerations with q'' = 0 (components in the
+        inertial frame, computed frame by frame: :class:`_Kinematics`), gravity with the inertia
+        forces where the parts declare it (``Parts.gravity``: -m a0 is then m (g - a0)); with
+        ``reduced`` coordinates the sums run over the extended coordinates (:meth:`_extended`) and
+        are mapped onto the coordinates by J (:meth:`_mapped`). Returns (kinematics, groups):
+        ``kinematics`` a list of (symbol, expression) pairs, the reduced coordinates and their rates
+        first, then the components of those vectors; each group (M', f') one part's terms in the
+        extended coordinates, in terms of those symbols (nested lists, zeros where it has none): the
+        parts declared by their energies, then each rigid assembly (its members summed as one body,
+        :func:`_assembly_sums`) and each other body, then the loads. Their sum is :meth:`equations`
+        (which expands the same sums symbolically); the generated kernels add them up group by
+        group, each just after the kinematics it needs, so that few values are alive at once, and
+        the sums of products stay sums: the kernel costs what the kinematics cost."""
         if "assembly" in self._derived:
             return self._derived["assembly"]
         import sympy as sp
