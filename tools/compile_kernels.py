@@ -117,10 +117,47 @@ def batch_parallel():
     _batch(BLOCK_MIN_CRANES, "TruckCrane/SlewSafe-v0")
 
 
+def sway_model():
+    """The seven-DOF crane (the load on its rope): its rest state, integration, equations and energy
+    (three test files need them; each of two test workers would otherwise compile them)."""
+    from crane_env.physics import CraneModel, OperatingProfile, SmoothRamp
+
+    model = CraneModel(load="pendulum")
+    profile = OperatingProfile(theta1=SmoothRamp(0.0, 0.05, 0.05, t_ramp=0.2))
+    model.simulate(profile, 0.2)
+    q = model.static_equilibrium(U_REF)
+    z, z6 = np.zeros(len(q)), np.zeros(6)
+    model.mass_matrix_and_forces(q, z, U_REF, z6, z6)
+    model.total_energy(q, z, U_REF, z6)
+
+
+def sway_environments():
+    """The environments with ``load_sway=True``, single and batched (after :func:`sway_model`, whose
+    kernels they load)."""
+    import gymnasium as gym
+
+    import crane_env  # noqa: F401
+
+    for env_id in ("TruckCrane/Slew-v0", "TruckCrane/SlewSafe-v0"):
+        env = gym.make(env_id, load_sway=True)
+        env.reset(seed=0)
+        env.step(env.action_space.sample())
+        env.close()
+    vec = gym.make_vec("TruckCrane/Slew-v0", num_envs=2, vectorization_mode="vector_entry_point", load_sway=True)
+    vec.reset(seed=0)
+    vec.step(vec.action_space.sample())
+    vec.close()
+
+
+def idle():
+    """Nothing: the other job's stage needs what this one would compile."""
+
+
 #: two jobs, one stage after another; a stage of one job shares no compiled callee with the same
 #: stage of the other (the environments need the integrator of job 0 and the statics of job 1:
-#: both are in the cache by stage 2)
-JOBS = ((integrator, environments, batch_serial), (statics, model_physics, batch_parallel))
+#: both are in the cache by stage 2; the swinging load's environments need its model's kernels)
+JOBS = ((integrator, environments, batch_serial, sway_model, idle),
+        (statics, model_physics, batch_parallel, idle, sway_environments))
 
 
 def _stage(job: int, k: int) -> None:
