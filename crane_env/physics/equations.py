@@ -10,11 +10,12 @@ energies), and its kernels are generated from that declaration by
 :mod:`crane_env.physics.declaration` (``generated/truck_crane.py``): Kane's sums of the bodies'
 partial velocities, M_jk = sum_B m V_j.V_k + W_j.(I W_k) and f_j = sum_B V_j.(m g - m a_bias) -
 W_j.(I alpha_bias + w x I w) + the generalized forces of the springs, dampers and the chassis's
-energies, with the upper assembly's sums over the four columns it moves in (w_B, alpha_B, beta_B,
-xi4) and mapped onto d by G. This module holds the parameter vector's layout, the entry points the
-integrators and the rest of the package call (which take the cosines and sines of the angles as
-the integrators compute them, :func:`kinematics_trig`), the support forces and ground deflections,
-the 5x5 solve and the paper's named energy terms. The tests check the kernels against Lagrange's
+energies, the upper assembly summed as one rigid assembly about the bearing centre over the four
+columns it moves in (w_B, alpha_B, beta_B, xi4) and mapped onto d by G. This module holds the
+parameter vector's layout, the entry points the integrators and the rest of the package call (which
+take the cosines and sines of the angles as the integrators compute them, :func:`kinematics_trig`),
+the support forces and ground deflections, the 5x5 solve and the paper's named energy terms. The
+tests check the kernels against Lagrange's
 equations evaluated by finite differences of the named energy functions below
 (:mod:`crane_env.physics.lagrange`), and against energy conservation.
 
