@@ -396,6 +396,27 @@ def test_generalized_forces_are_lagrange_equations_of_the_energies(supports, see
     np.testing.assert_allclose(acc, acc_l, rtol=0, atol=1e-6 * np.abs(acc).max())
 
 
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_the_load_on_its_rope_is_lagrange_equations_of_the_declared_energies(seed):
+    """The seven-DOF Kane sums (generated from the declaration) against Lagrange's equations of the
+    declaration's kinetic and potential energy (sympy's energies of the bodies, a path of their own)
+    and the named dissipation functions with the swing's dampers, the load swung and swinging."""
+    model = CraneModel(contact="bilateral", load="pendulum", swing_damping_ratio=0.05)
+    q, qd, u, ud, udd = random_state(np.random.default_rng(200 + seed), model.params)
+    rng = np.random.default_rng(300 + seed)
+    q, qd = np.r_[q, rng.uniform(-0.4, 0.4, 2)], np.r_[qd, rng.uniform(-0.3, 0.3, 2)]  # swung, swinging
+    M, f = model.mass_matrix_and_forces(q, qd, u, ud, udd)
+    np.testing.assert_allclose(M, lagrange_mass_matrix(model, q, qd, u, ud), rtol=0, atol=1e-9 * np.abs(M).max())
+    f_lagrange, dV_dq = _lagrange_forces(model, q, qd, u, ud, udd)
+    np.testing.assert_allclose(f, f_lagrange, rtol=0, atol=1e-6 * np.abs(dV_dq).max())
+    zero = np.zeros(7)
+    # the motion's part alone (the swing's centrifugal and Coriolis terms, its dampers) at its own size
+    dyn = f - model.mass_matrix_and_forces(q, zero, u, ZERO6, ZERO6)[1]
+    dyn_l = f_lagrange - _lagrange_forces(model, q, zero, u, ZERO6, ZERO6)[0]
+    assert np.abs(dyn[5:]).max() > 1.0
+    np.testing.assert_allclose(dyn, dyn_l, rtol=0, atol=1e-6 * np.abs(dyn).max())
+
+
 def test_unilateral_contact_forces_are_lagrange_equations_while_in_contact():
     model = CraneModel(contact="unilateral")
     q, qd, u, ud, udd = random_state(np.random.default_rng(7), model.params)

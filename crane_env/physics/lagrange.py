@@ -1,12 +1,17 @@
 """Lagrange's equations of the named energy terms, evaluated by finite differences.
 
-The compiled equations of motion (:mod:`crane_env.physics.equations`) assemble the paper's
-Lagrange equations with Kane's method. This module derives the same equations the paper's way,
-directly from the energy functions Ek1..Ek6, Ep1..Ep8 and Phi1, Phi2, by differentiating them
-numerically:
+The compiled equations of motion (generated from the crane's declaration,
+:mod:`crane_env.physics.declared_crane`) assemble the paper's Lagrange equations with Kane's
+method. This module derives the same equations the paper's way, directly from the energy functions
+Ek1..Ek6, Ep1..Ep8 and Phi1, Phi2, by differentiating them numerically:
 
     d/dt dT/dq' - dT/dq + dV/dq + dPhi/dq' = 0,    M = d2T/dq'2,
     f = dT/dq - dV/dq - dPhi/dq' - [(d/dq dT/dq') q' + (d/du dT/dq') u' + (d/du' dT/dq') u'']
+
+With the load on its rope (``CraneModel(load="pendulum")``, seven coordinates) T and V are the
+declaration's energies (:func:`crane_env.physics.sway.energy`: sympy's kinetic energy of each body
+and the potential of the springs and of gravity, not Kane's sums), and Phi adds the swing's
+dampers, ``c (phi_t'^2 + phi_r'^2) / 2`` with ``c = 2 zeta m L^2 sqrt(g / L)``.
 
 It is slow (hundreds of energy evaluations) and serves as the reproducible derivation and its
 check: ``python -m crane_env.physics.lagrange`` compares both at random states and prints JSON.
@@ -27,30 +32,50 @@ _Z5 = np.zeros(5)
 _Z6 = np.zeros(6)
 
 
+def _swinging(model) -> bool:
+    return getattr(model, "load", "hook") == "pendulum"
+
+
 def kinetic_energy(model, q, qd, u, ud) -> float:
-    """T = Ek1 + ... + Ek6 [J]."""
+    """T = Ek1 + ... + Ek6 [J] (the declaration's T with the load on its rope)."""
+    if _swinging(model):
+        from .sway import energy
+
+        return float(energy(q, qd, u, ud, model.sway_parameters)[0])
     e = model.energy_terms(q, qd, u, ud)
     return sum(e[k] for k in EK)
 
 
 def potential_energy(model, q, u) -> float:
-    """V = Ep1 + ... + Ep8 [J]."""
+    """V = Ep1 + ... + Ep8 [J] (the declaration's V with the load on its rope)."""
+    if _swinging(model):
+        from .sway import energy
+
+        return float(energy(q, np.zeros(len(q)), u, _Z6, model.sway_parameters)[1])
     e = model.energy_terms(q, _Z5, u, _Z6)
     return sum(e[k] for k in EP)
 
 
 def dissipation_function(model, q, qd, u) -> float:
-    """Phi = Phi1 + Phi2 [W]."""
+    """Phi = Phi1 + Phi2 [W] (and the swing's dampers with the load on its rope)."""
+    if _swinging(model):
+        from . import equations as eq
+
+        e = eq.energy_terms(np.asarray(q[:5], float), np.asarray(qd[:5], float), np.asarray(u, float), _Z6, model.P)
+        L, m, g = u[3], model.P[eq.P_MQ], model.P[eq.P_G]
+        c = 2 * model.swing_damping_ratio * m * L * L * math.sqrt(g / L)
+        return float(e[14] + e[15]) + c * (qd[5] ** 2 + qd[6] ** 2) / 2
     e = model.energy_terms(q, qd, u, _Z6)
     return e["Phi1"] + e["Phi2"]
 
 
 def _gradient(fun, x, step):
-    """Central-difference gradient of fun at x (5 values). Along the velocities the functions are
-    quadratic, so any step is exact up to rounding (a large one keeps the rounding small)."""
-    out = np.zeros(5)
-    for j in range(5):
-        e = np.zeros(5)
+    """Central-difference gradient of fun at x. Along the velocities the functions are quadratic,
+    so any step is exact up to rounding (a large one keeps the rounding small)."""
+    n = len(x)
+    out = np.zeros(n)
+    for j in range(n):
+        e = np.zeros(n)
         e[j] = step
         out[j] = (fun(x + e) - fun(x - e)) / (2 * step)
     return out
@@ -58,10 +83,11 @@ def _gradient(fun, x, step):
 
 def lagrange_mass_matrix(model, q, qd, u, ud, dv: float = 1.0) -> np.ndarray:
     """M = d2T/dq'2 by central second differences (exact: T is quadratic in q')."""
-    H = np.zeros((5, 5))
-    eye = np.eye(5) * dv
-    for j in range(5):
-        for k in range(5):
+    n = len(qd)
+    H = np.zeros((n, n))
+    eye = np.eye(n) * dv
+    for j in range(n):
+        for k in range(n):
             H[j, k] = (kinetic_energy(model, q, qd + eye[j] + eye[k], u, ud)
                        - kinetic_energy(model, q, qd + eye[j] - eye[k], u, ud)
                        - kinetic_energy(model, q, qd - eye[j] + eye[k], u, ud)
@@ -92,10 +118,13 @@ def lagrange_forces(model, q, qd, u, ud, udd):
     return dT_dq - dV_dq - dPhi_dqd - D, dV_dq
 
 
-def random_state(rng, params):
-    """A random state and operating point inside the crane's ranges (supports pressed)."""
+def random_state(rng, params, swing: bool = False):
+    """A random state and operating point inside the crane's ranges (supports pressed; with
+    ``swing``, the load swung and swinging on its rope)."""
     q = np.r_[rng.uniform(2e-3, 8e-3, 4), rng.uniform(-0.02, 0.02)]
     qd = np.r_[rng.uniform(-0.02, 0.02, 4), rng.uniform(-0.05, 0.05)]
+    if swing:
+        q, qd = np.r_[q, rng.uniform(-0.4, 0.4, 2)], np.r_[qd, rng.uniform(-0.3, 0.3, 2)]
     u = np.array([rng.uniform(-math.pi, math.pi),
                   rng.uniform(params.boom_angle_min + 0.1, params.boom_angle_max - 0.1),
                   rng.uniform(params.boom_base_length, params.boom_length_max),
@@ -126,10 +155,11 @@ def main(argv=None) -> int:
         p.error("--states must be >= 1")
     rng = np.random.default_rng(a.seed)
     rows = []
-    for supports in ("outriggers", "tyres"):
-        model = CraneModel(supports=supports, contact="bilateral")
+    for supports, load in (("outriggers", "hook"), ("tyres", "hook"), ("outriggers", "pendulum")):
+        model = CraneModel(supports=supports, contact="bilateral", load=load, swing_damping_ratio=0.05)
         for _ in range(a.states):
-            rows.append({"supports": supports, **compare(model, *random_state(rng, model.params))})
+            state = random_state(rng, model.params, swing=load == "pendulum")
+            rows.append({"supports": supports, "load": load, **compare(model, *state)})
     out = {"max_mass_matrix_rel_diff": max(r["mass_matrix"] for r in rows),
            "max_force_rel_diff": max(r["forces"] for r in rows), "states": rows}
     print(json.dumps(out, indent=1))
