@@ -650,8 +650,8 @@ def _assembly_sums(members, reference, offsets, kin, named, M, f):
 
     m = sum m_b, S = sum m_b r_b, J = sum m_b r_b r_b^T, I = sum I_b, F = sum m_b (g - a_b), T = sum
     r_b x m_b (g - a_b) - (I_F alpha_F + w_F x I_F w_F) (g gravity, I_F the summed inertia of the
-    members in the frame F): O(bodies) work instead of O(bodies x columns^2), the sums the
-    hand-written kernels of a composite body make."""
+    members in the frame F): O(bodies) work instead of O(bodies x columns^2), the sums
+    one writes by hand for a composite body."""
     import sympy as sp
 
     lead = members[0]
