@@ -214,22 +214,85 @@ MAST = mast()
 MAST_KERNEL = compile_source(generate(MAST))
 
 
-def _evaluated(expressions, q, qd, u, ud, udd, p):
+def _evaluated(expressions, q, qd, u, ud, udd, p, declaration=MAST):
     """The declaration's sympy expressions at a state (derivatives of the prescribed functions first)."""
     import sympy as sp
 
-    qs, qds, us, ps = MAST.symbols()[:4]
+    qs, qds, us, ps = declaration.symbols()[:4]
     t = sp.Symbol("t")
     values = {}
-    for k, name in enumerate(MAST.prescribed):
+    for k, name in enumerate(declaration.prescribed):
         values[us[name].diff(t, 2)] = udd[k]
         values[us[name].diff(t)] = ud[k]
         values[us[name]] = u[k]
-    for k, name in enumerate(MAST.coordinates):
+    for k, name in enumerate(declaration.coordinates):
         values[qds[name]] = qd[k]
         values[qs[name]] = q[k]
-    values.update({ps[name]: v for name, v in zip(MAST.parameters, p, strict=True)})
+    values.update({ps[name]: v for name, v in zip(declaration.parameters, p, strict=True)})
     return np.array([[float(e.xreplace(values)) for e in row] for row in expressions.tolist()])
+
+
+def _is_kanes_method(declaration, seed=0):
+    """The generated kernel of ``declaration`` equals sympy's KanesMethod at a random state."""
+    rng = np.random.default_rng(seed)
+    n, m, k = len(declaration.coordinates), len(declaration.prescribed), len(declaration.parameters)
+    q, qd = rng.uniform(-0.5, 0.5, n), rng.uniform(-0.5, 0.5, n)
+    u, ud, udd = rng.uniform(0.5, 1.5, m), rng.uniform(-0.5, 0.5, m), rng.uniform(-0.5, 0.5, m)
+    p = rng.uniform(0.5, 2.0, k)
+    M, f = np.empty((n, n)), np.empty(n)
+    compile_source(generate(declaration))(q, qd, u, ud, udd, p, M, f)
+    Mk, fk, *_ = declaration.equations()
+    Me, fe = _evaluated(Mk, q, qd, u, ud, udd, p, declaration), _evaluated(fk, q, qd, u, ud, udd, p, declaration)[:, 0]
+    np.testing.assert_allclose(M, Me, rtol=1e-12, atol=1e-12 * np.abs(Me).max())
+    np.testing.assert_allclose(f, fe, rtol=1e-12, atol=1e-12 * np.abs(fe).max())
+
+
+def gimbal(case: str) -> Declaration:
+    """A rigid body and a particle on a two-axis gimbal (``a`` about z, then ``b`` about the turned
+    x), under gravity along -y: ``case`` "about the pivot" gives the body's inertia tensor, with
+    products of inertia, about the pivot instead of its mass centre; "velocity only" adds a spring
+    on a point declared by its velocity alone (no position); "moving origin" moves the origin."""
+
+    def build(sm, q, qd, u, p):
+        t = sm.dynamicsymbols._t
+        kd = {q[n].diff(t): qd[n] for n in q}
+        N = sm.ReferenceFrame("N")
+        A = N.orientnew("A", "Axis", (q["a"], N.z))
+        B = A.orientnew("B", "Axis", (q["b"], A.x))
+        A.set_ang_vel(N, qd["a"] * N.z)
+        B.set_ang_vel(A, qd["b"] * A.x)
+        O = sm.Point("O")
+        O.set_vel(N, u["s"].diff(t) * N.x if case == "moving origin" else 0)
+        G = O.locatenew("G", p["l"] * B.y + p["h"] * A.x)
+        G.set_vel(N, G.pos_from(O).dt(N).subs(kd))
+        H = O.locatenew("H", p["l"] * B.y - u["s"] * N.y)
+        H.set_vel(N, H.pos_from(O).dt(N).subs(kd))
+        I = sm.inertia(B, p["i1"], p["i2"], p["i3"], p["i12"], p["i23"], 0)
+        bodies = (sm.RigidBody("b", G, B, p["m"], (I, O if case == "about the pivot" else G)),
+                  sm.Particle("hook", H, p["mq"]))
+        loads = ()
+        if case == "velocity only":
+            S = sm.Point("S")
+            S.set_vel(N, qd["a"] * p["l"] * N.y)
+            loads = ((S, -p["k"] * N.y),)
+        return Parts(frame=N, bodies=bodies, loads=loads, origin=O, gravity=-p["g"] * N.y)
+
+    return Declaration(f"gimbal, {case}", ("a", "b"), ("m", "mq", "l", "h", "i1", "i2", "i3", "i12", "i23", "k", "g"),
+                       build, prescribed=("s",), simplify=False)
+
+
+@pytest.mark.parametrize("case", ["about the centre", "about the pivot", "velocity only"])
+def test_bodies_declared_every_way_sympy_allows_give_kanes_method(case):
+    """An inertia tensor with products of inertia, given about the mass centre or about another
+    point; a particle hanging a prescribed length below a point of the rigid body (one assembly); a
+    load on a point declared by its velocity alone: the kernel is sympy's KanesMethod."""
+    _is_kanes_method(gimbal(case))
+
+
+def test_a_moving_origin_is_refused_in_one_line():
+    with pytest.raises(ValueError, match="origin O is not fixed in the inertial frame") as e:
+        generate(gimbal("moving origin"))
+    assert "\n" not in str(e.value)
 
 
 @settings(max_examples=15, deadline=None)

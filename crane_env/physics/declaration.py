@@ -86,6 +86,9 @@ class Declaration:
         t = sm.dynamicsymbols._t
         T = sp.sympify(parts.energy) + sum((sm.kinetic_energy(parts.frame, b) for b in parts.bodies), sp.S.Zero)
         V = sp.sympify(parts.potential)
+        if parts.gravity is not None and parts.origin is None:
+            raise ValueError(f"{self.name}: its parts declare gravity but no origin, the positions of its weight's "
+                             "potential are measured from")
         if parts.gravity is not None:
             V -= sum((b.mass * parts.gravity.dot(b.masscenter.pos_from(parts.origin)) for b in parts.bodies), sp.S.Zero)
         rates = {q[n].diff(t): qd[n] for n in self._extended()}
@@ -397,6 +400,14 @@ class _Kinematics:
         self.N, self.origin = parts.frame, parts.origin
         self.rates, self.first, self.accelerations, self.named = rates, first, accelerations, named
         self.t = sm.dynamicsymbols._t
+        if self.origin is not None:
+            try:
+                moving = self.origin.vel(self.N) != sm.Vector(0)
+            except ValueError:
+                moving = True
+            if moving:
+                raise ValueError(f"the parts' origin {self.origin} is not fixed in the inertial frame {self.N} "
+                                 "(its velocity there must be declared 0)")
         zero = [0, 0, 0]
         self._frames = {self.N: ([[1, 0, 0], [0, 1, 0], [0, 0, 1]], zero, [zero] * len(rates), zero)}
         self._parent = {}
@@ -419,6 +430,13 @@ class _Kinematics:
                 raise ValueError(f"the frame {F} is not oriented from the inertial frame {self.N}")
             P = self._parent[F]
             Rp, wp, Wp, alp = self.frame(P)
+            # the frame's angular velocity as declared in the inertial frame is its parent's and its own
+            # relative to the parent (the chain this computes): otherwise the declaration is inconsistent
+            odd = (F.ang_vel_in(self.N) - P.ang_vel_in(self.N) - F.ang_vel_in(P)).subs(self.first)
+            if _numerically_zero(list(odd.to_matrix(self.N)), scale=list(F.ang_vel_in(self.N).to_matrix(self.N))) \
+                    is False:
+                raise ValueError(f"the angular velocity declared for the frame {F} in {self.N} is not its parent "
+                                 f"{P}'s and its own relative to {P}")
             L = P.dcm(F)
             R = [[self.named(sum(Rp[r][k] * L[k, c] for k in range(3)), "x") for c in range(3)] for r in range(3)]
             local = F.ang_vel_in(P).subs(self.first).to_matrix(P)
@@ -440,15 +458,33 @@ class _Kinematics:
             out = [x + y for x, y in zip(out, self._vector(_times(R, list(measures)), stem), strict=True)]
         return out
 
+    def _from_origin(self, point) -> bool:
+        """Whether the point's kinematics follow from its position from the origin: there is an
+        origin, a position from it, and the point's velocity is declared as that position's rate
+        (or not declared)."""
+        if self.origin is None:
+            return False
+        try:
+            position = point.pos_from(self.origin)
+        except ValueError:
+            return False
+        try:
+            declared = point.vel(self.N)
+        except ValueError:
+            return True
+        rate = position.dt(self.N)
+        odd = (declared - rate).subs(self.first).to_matrix(self.N)
+        return _numerically_zero(list(odd), scale=list(declared.subs(self.first).to_matrix(self.N))) is not False
+
     def point(self, where):
         """(r, V, a): the point's (or the position vector's from the origin) position, partial
-        velocities V[j] and acceleration, components in the inertial frame. With the parts'
-        ``origin``, from the point's position (its velocity is its position's rate); without, from
-        its declared velocity (and no position)."""
+        velocities V[j] and acceleration, components in the inertial frame: from its position from
+        the parts' ``origin`` (:meth:`_from_origin`), or else from its declared velocity (and no
+        position)."""
         from sympy.physics import mechanics as sm
 
         t, n = self.t, len(self.rates)
-        if self.origin is None:  # no origin to measure positions from: the point's declared velocity
+        if isinstance(where, sm.Point) and not self._from_origin(where):  # its declared velocity
             v = where.vel(self.N).subs(self.first)
             V = [[self.named(x, "v") for x in self.components(v.diff(rate, self.N), "v")] for rate in self.rates]
             a = [self.named(x, "a") for x in self.components(v.dt(self.N).subs(self.accelerations), "a")]
@@ -508,7 +544,7 @@ def _kane_terms(parts, rates, first, accelerations, named):
         _, V, a = kin.point(body.masscenter)
         if isinstance(body, sm.RigidBody):
             R, w, W, al = kin.frame(body.frame)
-            inertia = body.inertia[0].to_matrix(body.frame)
+            inertia = body.central_inertia.to_matrix(body.frame)  # about the mass centre, as Kane's sums take it
             own = [[named(inertia[x, y], "i") for y in range(3)] for x in range(3)]
             axes = [[R[x][c] for x in range(3)] for c in range(3)]
             I = [[named(_rotated(own, axes, min(x, y), max(x, y)), "i") for y in range(3)] for x in range(3)]
@@ -536,7 +572,36 @@ def _numeric_values(expressions, seed: int = 0) -> dict:
     atoms = set()
     for e in expressions:
         atoms |= sp.sympify(e).atoms(sp.Derivative, AppliedUndef, sp.Symbol)
-    return {a: sp.Float(rng.uniform(0.2, 1.2)) for a in sorted(atoms, key=str) if str(a) != "t"}
+    from sympy.physics.mechanics import dynamicsymbols
+
+    return {a: sp.Float(rng.uniform(0.2, 1.2)) for a in sorted(atoms, key=str) if a != dynamicsymbols._t}
+
+
+def _numerically_zero(expressions, tolerance: float = 1e-10, scale=None) -> bool | None:
+    """Whether the sympy ``expressions`` vanish at two random states (:func:`_numeric_values`),
+    relative to ``scale`` (expressions of the same size) where given; None where they cannot be
+    evaluated as real numbers at the states drawn (a square root of a negative difference of
+    parameters drawn at random)."""
+    import numpy as np
+    import sympy as sp
+
+    every = list(expressions) + list(scale or [])
+    found = 0
+    for seed in range(8):
+        values = _numeric_values(every, seed)
+        try:
+            x = np.array([complex(sp.sympify(e).xreplace(values)) for e in expressions])
+            ref = np.array([complex(sp.sympify(e).xreplace(values)) for e in scale]) if scale else x
+        except TypeError:
+            continue
+        if np.abs(x.imag).max(initial=0.0) > 0 or np.abs(ref.imag).max(initial=0.0) > 0:
+            continue
+        if np.abs(x.real).max(initial=0.0) > tolerance * max(1.0, np.abs(ref.real).max(initial=0.0)):
+            return False
+        found += 1
+        if found == 2:
+            return True
+    return None
 
 
 def _rigid_assemblies(parts, rates, first, coordinates, tolerance: float = 1e-10) -> list:
@@ -576,19 +641,28 @@ def _rigid_assemblies(parts, rates, first, coordinates, tolerance: float = 1e-10
     def velocity(position):
         return partials(position.dt(N).subs(first))
 
+    def number(m, at):
+        return np.array([float(sp.sympify(x).xreplace(values[at])) for x in m], dtype=float)
+
     positions = [effective(b) for b in parts.bodies]
     terms = []
     for body, r in zip(parts.bodies, positions, strict=True):
         w = partials(body.frame.ang_vel_in(N).subs(first)) if isinstance(body, sm.RigidBody) else None
         terms.append((w, partials(body.masscenter.vel(N).subs(first)), r.to_matrix(N)))
     every = [x for w, v, r in terms for x in ([*(w or []), *v, r])]
-    values = [_numeric_values(every, seed) for seed in (0, 1)]
-
-    def number(m, at):
-        return np.array([float(sp.sympify(x).xreplace(values[at])) for x in m], dtype=float)
-
-    points = [[([number(x, at) for x in w] if w is not None else None, [number(x, at) for x in v], number(r, at))
-               for w, v, r in terms] for at in (0, 1)]
+    values = []
+    for seed in range(8):  # two states at which every term is a real number
+        values.append(_numeric_values(every, seed))
+        try:
+            points = [[([number(x, at) for x in w] if w is not None else None, [number(x, at) for x in v],
+                        number(r, at)) for w, v, r in terms] for at in range(len(values))]
+        except TypeError:  # complex or undefined at these values: draw others
+            values.pop()
+            continue
+        if len(values) == 2:
+            break
+    else:
+        return []  # no assembly found: the bodies are summed one by one (the same equations)
 
     def close(a, b):
         return np.allclose(a, b, rtol=tolerance, atol=tolerance * max(1.0, np.abs(a).max(), np.abs(b).max()))
@@ -617,8 +691,12 @@ def _rigid_assemblies(parts, rates, first, coordinates, tolerance: float = 1e-10
         taken.update(members)
         reference = _common(N, [positions[b] for b in members])
         V = velocity(reference)
-        if not all(rigid(at[lead][0], at[lead][1], at[lead][2], None, [number(x, i) for x in V],
-                         number(reference.to_matrix(N), i)) for i, at in enumerate(points)):
+        try:
+            moves = all(rigid(at[lead][0], at[lead][1], at[lead][2], None, [number(x, i) for x in V],
+                              number(reference.to_matrix(N), i)) for i, at in enumerate(points))
+        except TypeError:
+            moves = False
+        if not moves:
             reference = positions[lead]  # what they share does not move with them: the lead's mass centre
         groups.append((members, reference, {b: positions[b] - reference for b in members}))
     return groups
