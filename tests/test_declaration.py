@@ -19,6 +19,7 @@ from crane_env.physics.declaration import (  # noqa: E402
     Parts,
     compile_source,
     generate,
+    located,
     slewing_pendulum,
     spherical_pendulum,
 )
@@ -186,9 +187,7 @@ def mast() -> Declaration:
         O.set_vel(N, 0)
 
         def point(name, r):
-            P = O.locatenew(name, r)
-            P.set_vel(N, r.dt(N).subs(kd))
-            return P
+            return located(O, N, name, r, kd)
 
         base = q["z"] * N.z + p["d"] * R.z
         pivot = base + p["h"] * S.z + p["e"] * S.x
@@ -263,10 +262,8 @@ def gimbal(case: str) -> Declaration:
         B.set_ang_vel(A, qd["b"] * A.x)
         O = sm.Point("O")
         O.set_vel(N, u["s"].diff(t) * N.x if case == "moving origin" else 0)
-        G = O.locatenew("G", p["l"] * B.y + p["h"] * A.x)
-        G.set_vel(N, G.pos_from(O).dt(N).subs(kd))
-        H = O.locatenew("H", p["l"] * B.y - u["s"] * N.y)
-        H.set_vel(N, H.pos_from(O).dt(N).subs(kd))
+        G = located(O, N, "G", p["l"] * B.y + p["h"] * A.x, kd)
+        H = located(O, N, "H", p["l"] * B.y - u["s"] * N.y, kd)
         I = sm.inertia(B, p["i1"], p["i2"], p["i3"], p["i12"], p["i23"], 0)
         bodies = (sm.RigidBody("b", G, B, p["m"], (I, O if case == "about the pivot" else G)),
                   sm.Particle("hook", H, p["mq"]))

@@ -832,6 +832,15 @@ class Parts:
     origin: Any = None
 
 
+def located(origin, frame, name: str, position, rates: dict):
+    """A point at ``position`` (a vector) from ``origin``, its velocity in ``frame`` declared as that
+    position's rate, with the coordinates' derivatives replaced by their ``rates`` (a dict): what a
+    declaration's ``build`` needs for each point of a body or a load."""
+    point = origin.locatenew(name, position)
+    point.set_vel(frame, position.dt(frame).subs(rates))
+    return point
+
+
 def _printed(declaration: Declaration, entries: list, signature: str, targets: list[str], doc: str,
              kinematics: list | None = None, trig: str | None = None, groups: list | None = None) -> str:
     """The source of ``def signature:`` computing the sympy ``entries`` of the declaration into

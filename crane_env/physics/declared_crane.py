@@ -42,7 +42,7 @@ from functools import cache
 from pathlib import Path
 
 from . import equations as eq
-from .declaration import Declaration, Parts, module_source
+from .declaration import Declaration, Parts, located, module_source
 
 LOADS = ("hook", "pendulum")
 #: the swing's damping ratio zeta (parameter name) the pendulum adds after the vector P
@@ -101,9 +101,7 @@ def truck_crane(load: str = "hook") -> Declaration:
         O.set_vel(N, 0)
 
         def point(name, r):
-            P = O.locatenew(name, r)
-            P.set_vel(N, r.dt(N).subs(rates))
-            return P
+            return located(O, N, name, r, rates)
 
         o1 = (p["P_XB"] + e3) * N.x + e4 * N.y + chassis(0) * N.z  # the chassis at the bearing
         o2 = o1 + p["P_HB"] * F1.z  # the bearing's centre
