@@ -33,6 +33,7 @@ the same rope hanging from an arm that slews by a prescribed angle.
 
 from __future__ import annotations
 
+import itertools
 from dataclasses import dataclass, field
 from typing import Any, NamedTuple
 
@@ -86,10 +87,10 @@ class Declaration:
         t = sm.dynamicsymbols._t
         T = sp.sympify(parts.energy) + sum((sm.kinetic_energy(parts.frame, b) for b in parts.bodies), sp.S.Zero)
         V = sp.sympify(parts.potential)
-        if parts.gravity is not None and parts.origin is None:
-            raise ValueError(f"{self.name}: its parts declare gravity but no origin, the positions of its weight's "
-                             "potential are measured from")
         if parts.gravity is not None:
+            if parts.origin is None:
+                raise ValueError(f"{self.name}: its parts declare gravity but no origin, the positions of its "
+                                 "weight's potential are measured from")
             V -= sum((b.mass * parts.gravity.dot(b.masscenter.pos_from(parts.origin)) for b in parts.bodies), sp.S.Zero)
         rates = {q[n].diff(t): qd[n] for n in self._extended()}
         onto = self._onto()
@@ -419,6 +420,8 @@ class _Kinematics:
                     seen.add(G)
                     self._parent[G] = F
                     todo.append(G)
+        #: the acceleration of gravity's components (zeros where the parts declare none)
+        self.gravity = self.components(parts.gravity, "l") if parts.gravity is not None else [0, 0, 0]
 
     def _vector(self, values, stem):
         return [self.named(x, stem) for x in values]
@@ -538,7 +541,6 @@ def _kane_terms(parts, rates, first, accelerations, named):
     from sympy.physics import mechanics as sm
 
     kin = _Kinematics(parts, rates, first, accelerations, named)
-    kin.gravity = kin.components(parts.gravity, "l") if parts.gravity is not None else [0, 0, 0]
     bodies = []
     for body in parts.bodies:
         _, V, a = kin.point(body.masscenter)
@@ -567,36 +569,46 @@ def _numeric_values(expressions, seed: int = 0) -> dict:
     import numpy as np
     import sympy as sp
     from sympy.core.function import AppliedUndef
+    from sympy.physics.mechanics import dynamicsymbols
 
     rng = np.random.default_rng(seed)
     atoms = set()
     for e in expressions:
         atoms |= sp.sympify(e).atoms(sp.Derivative, AppliedUndef, sp.Symbol)
-    from sympy.physics.mechanics import dynamicsymbols
-
     return {a: sp.Float(rng.uniform(0.2, 1.2)) for a in sorted(atoms, key=str) if a != dynamicsymbols._t}
 
 
-def _numerically_zero(expressions, tolerance: float = 1e-10, scale=None) -> bool | None:
-    """Whether the sympy ``expressions`` vanish at two random states (:func:`_numeric_values`),
-    relative to ``scale`` (expressions of the same size) where given; None where they cannot be
-    evaluated as real numbers at the states drawn (a square root of a negative difference of
-    parameters drawn at random)."""
+def _real_states(expressions):
+    """Random states (:func:`_numeric_values`, seeds 0 to 7), one after another, at which every one
+    of the sympy ``expressions`` is a real number, each as (substitution, the expressions' values
+    there): a state where one is complex or undefined (a square root of a negative difference of
+    parameters drawn at random) is skipped."""
     import numpy as np
     import sympy as sp
 
-    every = list(expressions) + list(scale or [])
-    found = 0
     for seed in range(8):
-        values = _numeric_values(every, seed)
+        values = _numeric_values(expressions, seed)
         try:
             x = np.array([complex(sp.sympify(e).xreplace(values)) for e in expressions])
-            ref = np.array([complex(sp.sympify(e).xreplace(values)) for e in scale]) if scale else x
         except TypeError:
             continue
-        if np.abs(x.imag).max(initial=0.0) > 0 or np.abs(ref.imag).max(initial=0.0) > 0:
+        if np.abs(x.imag).max(initial=0.0) > 0:
             continue
-        if np.abs(x.real).max(initial=0.0) > tolerance * max(1.0, np.abs(ref.real).max(initial=0.0)):
+        yield values, x.real
+
+
+def _numerically_zero(expressions, tolerance: float = 1e-10, scale=None) -> bool | None:
+    """Whether the sympy ``expressions`` vanish at two random states (:func:`_real_states`),
+    relative to ``scale`` (expressions of the same size) where given; None where fewer than two
+    states make them real numbers."""
+    import numpy as np
+
+    expressions = list(expressions)
+    n = len(expressions)
+    found = 0
+    for _, x in _real_states(expressions + list(scale or [])):
+        ref = x[n:] if scale else x[:n]
+        if np.abs(x[:n]).max(initial=0.0) > tolerance * max(1.0, np.abs(ref).max(initial=0.0)):
             return False
         found += 1
         if found == 2:
@@ -649,20 +661,22 @@ def _rigid_assemblies(parts, rates, first, coordinates, tolerance: float = 1e-10
     for body, r in zip(parts.bodies, positions, strict=True):
         w = partials(body.frame.ang_vel_in(N).subs(first)) if isinstance(body, sm.RigidBody) else None
         terms.append((w, partials(body.masscenter.vel(N).subs(first)), r.to_matrix(N)))
-    every = [x for w, v, r in terms for x in ([*(w or []), *v, r])]
-    values = []
-    for seed in range(8):  # two states at which every term is a real number
-        values.append(_numeric_values(every, seed))
-        try:
-            points = [[([number(x, at) for x in w] if w is not None else None, [number(x, at) for x in v],
-                        number(r, at)) for w, v, r in terms] for at in range(len(values))]
-        except TypeError:  # complex or undefined at these values: draw others
-            values.pop()
-            continue
-        if len(values) == 2:
-            break
-    else:
+    every = [x for w, v, r in terms for m in (*(w or []), *v, r) for x in m]
+    states = list(itertools.islice(_real_states(every), 2))  # two states at which every term is real
+    if len(states) < 2:
         return []  # no assembly found: the bodies are summed one by one (the same equations)
+    values = [v for v, _ in states]
+
+    def unflattened(x):  # the terms' values at a state, as the terms are nested
+        it = iter(x)
+
+        def vector():
+            return np.array([next(it) for _ in range(3)])
+
+        return [([vector() for _ in w] if w is not None else None, [vector() for _ in v], vector())
+                for w, v, _ in terms]
+
+    points = [unflattened(x) for _, x in states]
 
     def close(a, b):
         return np.allclose(a, b, rtol=tolerance, atol=tolerance * max(1.0, np.abs(a).max(), np.abs(b).max()))
