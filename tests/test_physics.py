@@ -20,7 +20,7 @@ import math
 import numpy as np
 import pytest
 
-from crane_env.physics import CraneModel, CraneParams, Hold, OperatingProfile, SmoothRamp
+from crane_env.physics import CraneModel, CraneParams, Hold, OperatingProfile, SmoothRamp, lagrange
 from crane_env.physics.cases import paper_cases
 from crane_env.physics.lagrange import kinetic_energy, lagrange_forces, lagrange_mass_matrix, potential_energy
 from crane_env.physics.profiles import OPERATING_NAMES
@@ -402,9 +402,7 @@ def test_the_load_on_its_rope_is_lagrange_equations_of_the_declared_energies(see
     declaration's kinetic and potential energy (sympy's energies of the bodies, a path of their own)
     and the named dissipation functions with the swing's dampers, the load swung and swinging."""
     model = CraneModel(contact="bilateral", load="pendulum", swing_damping_ratio=0.05)
-    q, qd, u, ud, udd = random_state(np.random.default_rng(200 + seed), model.params)
-    rng = np.random.default_rng(300 + seed)
-    q, qd = np.r_[q, rng.uniform(-0.4, 0.4, 2)], np.r_[qd, rng.uniform(-0.3, 0.3, 2)]  # swung, swinging
+    q, qd, u, ud, udd = lagrange.random_state(np.random.default_rng(200 + seed), model.params, swing=True)
     M, f = model.mass_matrix_and_forces(q, qd, u, ud, udd)
     np.testing.assert_allclose(M, lagrange_mass_matrix(model, q, qd, u, ud), rtol=0, atol=1e-9 * np.abs(M).max())
     f_lagrange, dV_dq = _lagrange_forces(model, q, qd, u, ud, udd)

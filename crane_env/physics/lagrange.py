@@ -26,6 +26,9 @@ import sys
 
 import numpy as np
 
+from . import equations as eq
+from .sway import energy
+
 EK = ("Ek1", "Ek2", "Ek3", "Ek4", "Ek5", "Ek6")
 EP = ("Ep1", "Ep2", "Ep3", "Ep4", "Ep5", "Ep6", "Ep7", "Ep8")
 _Z5 = np.zeros(5)
@@ -39,8 +42,6 @@ def _swinging(model) -> bool:
 def kinetic_energy(model, q, qd, u, ud) -> float:
     """T = Ek1 + ... + Ek6 [J] (the declaration's T with the load on its rope)."""
     if _swinging(model):
-        from .sway import energy
-
         return float(energy(q, qd, u, ud, model.sway_parameters)[0])
     e = model.energy_terms(q, qd, u, ud)
     return sum(e[k] for k in EK)
@@ -49,8 +50,6 @@ def kinetic_energy(model, q, qd, u, ud) -> float:
 def potential_energy(model, q, u) -> float:
     """V = Ep1 + ... + Ep8 [J] (the declaration's V with the load on its rope)."""
     if _swinging(model):
-        from .sway import energy
-
         return float(energy(q, np.zeros(len(q)), u, _Z6, model.sway_parameters)[1])
     e = model.energy_terms(q, _Z5, u, _Z6)
     return sum(e[k] for k in EP)
@@ -59,8 +58,6 @@ def potential_energy(model, q, u) -> float:
 def dissipation_function(model, q, qd, u) -> float:
     """Phi = Phi1 + Phi2 [W] (and the swing's dampers with the load on its rope)."""
     if _swinging(model):
-        from . import equations as eq
-
         e = eq.energy_terms(np.asarray(q[:5], float), np.asarray(qd[:5], float), np.asarray(u, float), _Z6, model.P)
         L, m, g = u[3], model.P[eq.P_MQ], model.P[eq.P_G]
         c = 2 * model.swing_damping_ratio * m * L * L * math.sqrt(g / L)
