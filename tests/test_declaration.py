@@ -213,7 +213,7 @@ MAST = mast()
 MAST_KERNEL = compile_source(generate(MAST))
 
 
-def _evaluated(expressions, q, qd, u, ud, udd, p, declaration=MAST):
+def _evaluated(declaration, expressions, q, qd, u, ud, udd, p):
     """The declaration's sympy expressions at a state (derivatives of the prescribed functions first)."""
     import sympy as sp
 
@@ -231,6 +231,17 @@ def _evaluated(expressions, q, qd, u, ud, udd, p, declaration=MAST):
     return np.array([[float(e.xreplace(values)) for e in row] for row in expressions.tolist()])
 
 
+def _kernel_and_kanes(declaration, kernel, q, qd, u, ud, udd, p):
+    """(M, f) of the generated ``kernel`` and of sympy's KanesMethod (:meth:`Declaration.equations`)
+    at one state."""
+    n = len(declaration.coordinates)
+    M, f = np.empty((n, n)), np.empty(n)
+    kernel(*(np.asarray(a, float) for a in (q, qd, u, ud, udd, p)), M, f)
+    Mk, fk, *_ = declaration.equations()
+    state = (q, qd, u, ud, udd, p)
+    return M, f, _evaluated(declaration, Mk, *state), _evaluated(declaration, fk, *state)[:, 0]
+
+
 def _is_kanes_method(declaration, seed=0):
     """The generated kernel of ``declaration`` equals sympy's KanesMethod at a random state."""
     rng = np.random.default_rng(seed)
@@ -238,10 +249,7 @@ def _is_kanes_method(declaration, seed=0):
     q, qd = rng.uniform(-0.5, 0.5, n), rng.uniform(-0.5, 0.5, n)
     u, ud, udd = rng.uniform(0.5, 1.5, m), rng.uniform(-0.5, 0.5, m), rng.uniform(-0.5, 0.5, m)
     p = rng.uniform(0.5, 2.0, k)
-    M, f = np.empty((n, n)), np.empty(n)
-    compile_source(generate(declaration))(q, qd, u, ud, udd, p, M, f)
-    Mk, fk, *_ = declaration.equations()
-    Me, fe = _evaluated(Mk, q, qd, u, ud, udd, p, declaration), _evaluated(fk, q, qd, u, ud, udd, p, declaration)[:, 0]
+    M, f, Me, fe = _kernel_and_kanes(declaration, compile_source(generate(declaration)), q, qd, u, ud, udd, p)
     np.testing.assert_allclose(M, Me, rtol=1e-12, atol=1e-12 * np.abs(Me).max())
     np.testing.assert_allclose(f, fe, rtol=1e-12, atol=1e-12 * np.abs(fe).max())
 
@@ -302,9 +310,6 @@ def test_a_rigid_assembly_summed_as_one_body_is_kanes_method(q, qd, u, ud, udd):
     sympy's ``KanesMethod`` expanded over every body (:meth:`Declaration.equations`)."""
     assert len(MAST.assembly()[1]) == 3
     p = (900.0, 1500.0, 400.0, 2500.0, 350.0, 120.0, 800.0, 300.0, 2.5, 0.6, 9.0, 1.8, 0.7, 4e6, 9e6, 2e4, 9.81)
-    M, f = np.empty((2, 2)), np.empty(2)
-    MAST_KERNEL(np.array(q), np.array(qd), np.array(u), np.array(ud), np.array(udd), np.array(p), M, f)
-    Mk, fk, *_ = MAST.equations()
-    Me, fe = _evaluated(Mk, q, qd, u, ud, udd, p), _evaluated(fk, q, qd, u, ud, udd, p)[:, 0]
+    M, f, Me, fe = _kernel_and_kanes(MAST, MAST_KERNEL, q, qd, u, ud, udd, p)
     np.testing.assert_allclose(M, Me, rtol=1e-10, atol=1e-10 * np.abs(Me).max())
     np.testing.assert_allclose(f, fe, rtol=1e-9, atol=1e-9 * np.abs(fe).max())
