@@ -61,7 +61,7 @@ def dissipation_function(model, q, qd, u) -> float:
         e = eq.energy_terms(np.asarray(q[:5], float), np.asarray(qd[:5], float), np.asarray(u, float), _Z6, model.P)
         L, m, g = u[3], model.P[eq.P_MQ], model.P[eq.P_G]
         c = 2 * model.swing_damping_ratio * m * L * L * math.sqrt(g / L)
-        return float(e[14] + e[15]) + c * (qd[5] ** 2 + qd[6] ** 2) / 2
+        return float(e[len(EK) + len(EP):].sum()) + c * (qd[5] ** 2 + qd[6] ** 2) / 2  # Phi1 + Phi2 follow Ek, Ep
     e = model.energy_terms(q, qd, u, _Z6)
     return e["Phi1"] + e["Phi2"]
 
