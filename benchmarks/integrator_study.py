@@ -688,7 +688,7 @@ def study(args) -> dict:
     # ---- every row
     rows = []
     kernel_check = 0.0
-    work = make_work(64)
+    work = make_work()
     diag = np.zeros(DIAG_SIZE)
     for scheme, n_def in tqdm(ROWS, desc="schemes", file=sys.stderr):
         s = SCHEMES[scheme]

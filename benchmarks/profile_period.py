@@ -17,16 +17,11 @@ result is summed so that nothing is optimised away. Parts (nanoseconds per call,
   compiled with numba's reference counting of arrays (as the other parts above);
 * ``period_evaluations_norc``: the same compiled without it (``integrators.NO_REFCOUNT``, as the
   integrator is);
-* ``table``: the stage table of the operating values of one period (``constant_acceleration_table``);
-* ``rk4_substeps``: the table and the ``n_sub`` RK4 substeps of one period (``_rk4_substep``), without
-  the diagnostics;
 * ``diagnostics``: the diagnostics of one period alone (ground deflections, minima, maxima and lifted
   supports at the ``n_sub`` substep ends, the support forces at the end), on recorded substep ends;
-* ``step_period``: one control period (``n_sub`` RK4 substeps of 4 evaluations, the stage table,
-  diagnostics); minus ``period_evaluations_norc``, the integrator's own work;
-* ``step_period_refcounted``: the same source compiled with reference counting (``step_period``,
-  ``_rk4_substep`` and ``constant_acceleration_table`` as they were before ``NO_REFCOUNT``): the
-  previous code, timed in the same rounds;
+* ``step_period``: one control period (``n_sub`` RK4 substeps of 4 evaluations, the operating values
+  at the stage times, diagnostics); minus ``period_evaluations_norc``, the integrator's own work;
+* ``step_period_refcounted``: the same source compiled with numba's reference counting;
 * ``actuators``: ``actuate`` + ``advance_operating``;
 * ``observation``: ``observe`` (42 entries, capacity lookup);
 * ``reward``: two progress potentials and the goal test;
@@ -100,11 +95,16 @@ def _period(XP, UP, UDP, UDDP, P, h, n_sub, calls, work, diag):
 
 
 @njit(cache=False)
-def _record_stages(XP, UP, UDP, UDDP, P, h, n_sub, XT, UT, XE, work):
+def _record_stages(XP, UP, UDP, UDDP, P, h, n_sub, XT, UT, XE):
     """The inputs of every evaluation of every period (stage state XT, operating values UT, one row
-    per evaluation) and the state at every substep end (XE), integrating as ``_rk4_substep`` does."""
-    U = work[it.W_TABLE : it.W_TABLE + (2 * n_sub + 1) * it.TABLE_COLS].reshape((2 * n_sub + 1, it.TABLE_COLS))
-    M, f, qdd, K, xt, xi, F, th = it._views(work)
+    per evaluation) and the state at every substep end (XE), integrating as ``integrators.rk4_lanes``
+    does (``profile`` checks that the states are the same to the last bit)."""
+    U = np.empty((2 * n_sub + 1, it.TABLE_COLS))
+    M = np.empty((5, 5))
+    f = np.empty(5)
+    qdd = np.empty(5)
+    K = np.empty((4, 10))
+    xt = np.empty(10)
     x = np.empty(10)
     e = 0
     for r in range(XP.shape[0]):
@@ -154,10 +154,7 @@ def _refcounted(fn, name, **callees):
     return njit(cache=False, error_model="numpy")(types.FunctionType(py.__code__, g, name, py.__defaults__))
 
 
-_rk4_substep_rc = _refcounted(it._rk4_substep, "_rk4_substep_rc")
-_table_rc = _refcounted(it.constant_acceleration_table, "_table_rc")
-step_period_rc = _refcounted(it.step_period, "step_period_rc", _rk4_substep=_rk4_substep_rc,
-                             constant_acceleration_table=_table_rc)
+step_period_rc = _refcounted(it.step_period, "step_period_rc")
 
 
 @njit(cache=False)
@@ -169,34 +166,6 @@ def _period_rc(XP, UP, UDP, UDDP, P, h, n_sub, calls, work, diag):
         r = c % n
         x[:] = XP[r]
         step_period_rc(x, UP[r], UDP[r], UDDP[r], P, h, n_sub, work, diag)
-        acc += x[0]
-    return acc
-
-
-@njit(cache=False)
-def _table(UP, UDP, UDDP, h, n_sub, calls, U):
-    acc = 0.0
-    n = UP.shape[0]
-    for c in range(calls):
-        r = c % n
-        it.constant_acceleration_table(UP[r], UDP[r], UDDP[r], h, n_sub, U)
-        acc += U[2 * n_sub, 0]
-    return acc
-
-
-@njit(cache=False)
-def _rk4(XP, UP, UDP, UDDP, P, h, n_sub, calls, work):
-    acc = 0.0
-    n = XP.shape[0]
-    x = np.empty(10)
-    U = work[it.W_TABLE : it.W_TABLE + (2 * n_sub + 1) * it.TABLE_COLS].reshape((2 * n_sub + 1, it.TABLE_COLS))
-    M, f, qdd, K, xt, xi, F, th = it._views(work)
-    for c in range(calls):
-        r = c % n
-        x[:] = XP[r]
-        it.constant_acceleration_table(UP[r], UDP[r], UDDP[r], h, n_sub, U)
-        for k in range(n_sub):
-            it._rk4_substep(x, U, k, h, P, M, f, qdd, K, xt, th)
         acc += x[0]
     return acc
 
@@ -342,7 +311,7 @@ def profile(calls: int, repeats: int, periods: int) -> dict:
     for r in range(len(XS)):
         eq.mass_matrix_and_forces(XS[r, :5], XS[r, 5:], US[r, 0:6], US[r, 6:12], US[r, 12:18], P, M, f)
         MS[r], FS[r] = M, f
-    work = it.make_work(d["n_sub"])
+    work = it.make_work()
     diag = np.zeros(it.DIAG_SIZE)
     obs = np.zeros(env.setup.observation_size, dtype=np.float32)
     out = np.zeros(C.O_SIZE)
@@ -353,12 +322,11 @@ def profile(calls: int, repeats: int, periods: int) -> dict:
     XT = np.empty((len(d["XP"]) * n_eval, 10))
     UT = np.empty((len(d["XP"]) * n_eval, it.TABLE_COLS))
     XE = np.empty((len(d["XP"]) * n_sub, 10))
-    _record_stages(d["XP"], d["UP"], d["UDP"], d["UDDP"], P, h, n_sub, XT, UT, XE, it.make_work(n_sub))
-    U_tab = np.empty((2 * n_sub + 1, it.TABLE_COLS))
+    _record_stages(d["XP"], d["UP"], d["UDP"], d["UDDP"], P, h, n_sub, XT, UT, XE)
     for r in range(len(d["XP"])):  # what is timed is what the integrator computes, to the last bit
         x_new, x_rc, diag_rc = d["XP"][r].copy(), d["XP"][r].copy(), np.zeros(it.DIAG_SIZE)
         it.step_period(x_new, d["UP"][r], d["UDP"][r], d["UDDP"][r], P, h, n_sub, work, diag)
-        step_period_rc(x_rc, d["UP"][r], d["UDP"][r], d["UDDP"][r], P, h, n_sub, it.make_work(n_sub), diag_rc)
+        step_period_rc(x_rc, d["UP"][r], d["UDP"][r], d["UDDP"][r], P, h, n_sub, it.make_work(), diag_rc)
         if not (np.array_equal(x_new, XE[(r + 1) * n_sub - 1]) and np.array_equal(x_new, x_rc)
                 and np.array_equal(diag, diag_rc)):
             raise RuntimeError(f"period {r}: step_period, its refcounted compile and _record_stages disagree")
@@ -369,8 +337,6 @@ def profile(calls: int, repeats: int, periods: int) -> dict:
         "period_evaluations": (lambda k: _period_evals(XT, UT, P, n_eval, k, M, f, qdd), n_period),
         "period_evaluations_norc": (lambda k: _period_evals_norc(XT, UT, P, n_eval, k, M, f, qdd),
                                     n_period),
-        "table": (lambda k: _table(d["UP"], d["UDP"], d["UDDP"], h, n_sub, k, U_tab), n_period),
-        "rk4_substeps": (lambda k: _rk4(d["XP"], d["UP"], d["UDP"], d["UDDP"], P, h, n_sub, k, work), n_period),
         "diagnostics": (lambda k: _diagnostics(XE, P, n_sub, k, np.empty(4), np.empty(4), diag), n_period),
         "step_period": (lambda k: _period(d["XP"], d["UP"], d["UDP"], d["UDDP"], P, d["h"], d["n_sub"], k, work,
                                           diag), n_period),

@@ -1,6 +1,6 @@
 """The batch in blocks of cranes (crane_env.physics.batch, core.step_many_blocks; issue 12) gives the
 crane-by-crane kernel's results bit for bit: cranes of different substep counts and parameters, supports
-lifted, periods that fail (integrated again crane by crane), cranes not stepped."""
+lifted, periods that fail, cranes not stepped."""
 
 from __future__ import annotations
 
@@ -123,7 +123,7 @@ def test_lanes_beyond_the_small_angles_series_step_as_the_scalar_path():
     rows["B_P"][:] = S[:, C.S_P : C.S_P + P_CP].T
     assert BT.step_period_block(bw, BT.BLOCK, n_sub, h) == 0
     assert (np.abs(X0[4]) > SMALL_ANGLE).sum() == 3
-    work, diag = make_work(n_sub), np.zeros(DIAG_SIZE)
+    work, diag = make_work(), np.zeros(DIAG_SIZE)
     for c in range(BT.BLOCK):
         x = X0[:, c].copy()
         status, _ = step_period(x, S[c, C.S_U : C.S_U + 6].copy(), UD0[:, c].copy(), UDD[:, c].copy(),
@@ -133,9 +133,46 @@ def test_lanes_beyond_the_small_angles_series_step_as_the_scalar_path():
         assert _same(rows["B_DIAG"][:, c], diag), c
 
 
+def test_a_failing_lane_ends_as_the_scalar_path_leaves_the_crane():
+    """In a block where one crane tips beyond the model's range and another's mass matrix is no
+    longer positive definite, every crane ends with the state, status, failing substep and partial
+    diagnostics that step_period gives it alone (the support forces of a failed period are not
+    written: B_FAIL says so)."""
+    from crane_env.physics.equations import P_CP, P_MQ
+    from crane_env.physics.integrators import D_FORCE, DIAG_SIZE, DIVERGED, NOT_SPD, OK, make_work, step_period
+
+    bw, n_sub, h = _lanes_block()
+    X0 = BT.block_rows(bw, BT.B_X, 10).copy()
+    X0[0, 2] = 0.49  # far beyond its support's travel within a substep: diverges
+    X0[5, 2] = 50.0
+    BT.block_rows(bw, BT.B_X, 10)[:] = X0
+    PB = BT.block_rows(bw, BT.B_P, P_CP)
+    PB[P_MQ, 6] = -1e7  # a negative load mass: the mass matrix is not positive definite
+    U0, UD0, UDD = (BT.block_rows(bw, r, 6).copy() for r in (BT.B_U0, BT.B_UD0, BT.B_UDD))
+    P_full = np.zeros((BT.BLOCK, 314))
+    P_full[:, :P_CP] = PB.T
+    statuses = []
+    n_fail = BT.step_period_block(bw, BT.BLOCK, n_sub, h)
+    fail = BT.block_rows(bw, BT.B_FAIL, 1)[0]
+    for c in range(BT.BLOCK):
+        x, diag = X0[:, c].copy(), np.full(DIAG_SIZE, 7.0)
+        status, k = step_period(x, U0[:, c].copy(), UD0[:, c].copy(), UDD[:, c].copy(), P_full[c], h, n_sub,
+                                make_work(), diag)
+        statuses.append(status)
+        assert fail[c] == status, c
+        assert _same(BT.block_rows(bw, BT.B_X, 10)[:, c], x), c
+        got = BT.block_rows(bw, BT.B_DIAG, DIAG_SIZE)[:, c]
+        keep = np.ones(DIAG_SIZE, bool) if status == OK else np.r_[np.arange(DIAG_SIZE) < D_FORCE] | (
+            np.arange(DIAG_SIZE) >= D_FORCE + 4)
+        assert _same(got[keep], diag[keep]), c
+        if status != OK:
+            assert np.all(diag[D_FORCE : D_FORCE + 4] == 7.0) and k >= 0
+    assert DIVERGED in statuses and NOT_SPD in statuses and n_fail == sum(s != OK for s in statuses) >= 2
+
+
 def _lanes_block() -> tuple[np.ndarray, int, float]:
     """A block work array of eight cranes as drawn, four with the bearing tilted beyond the small
-    angles' series (the lanes evaluated again through _stage_with_libm's views), and its substep
+    angles' series (the lanes whose stages are evaluated again one by one), and its substep
     count and length."""
     from crane_env.physics.equations import P_CP
 

@@ -282,7 +282,7 @@ def test_the_environments_step_is_the_models_integration_reordered():
     period exactly as sway.integrate_table (the model's order: q, then the rates) over the same
     stage table, and its diagnostics are those of the states it passed through."""
     from crane_env.physics import sway
-    from crane_env.physics.integrators import D_FORCE, D_MIN_XI, DIAG_SIZE, constant_acceleration_table, make_work
+    from crane_env.physics.integrators import D_FORCE, D_MIN_XI, DIAG_SIZE, constant_acceleration_table
 
     model = CraneModel(load="pendulum")
     q = model.static_equilibrium(POSE)
@@ -297,7 +297,7 @@ def test_the_environments_step_is_the_models_integration_reordered():
     status, _ = sway.integrate_table(z0, table, model.sway_parameters, h, n_sub, Z)
     x = np.r_[z0[0:5], z0[7:12], z0[5:7], z0[12:14]]
     diag = np.empty(DIAG_SIZE)
-    st, _ = sway.step_period(x, POSE, ud0, udd, model.P, model.swing_damping_ratio, h, n_sub, make_work(n_sub), diag)
+    st, _ = sway.step_period(x, POSE, ud0, udd, model.P, model.swing_damping_ratio, h, n_sub, sway.make_work(), diag)
     assert status == st == 0
     z = Z[-1]
     np.testing.assert_array_equal(x, np.r_[z[0:5], z[7:12], z[5:7], z[12:14]])

@@ -21,7 +21,8 @@ from crane_env.physics import CraneModel, CraneParams, OperatingProfile, capacit
 from crane_env.physics.layout import Layout
 from crane_env.physics.substeps import substeps_per_period
 
-LAYOUTS = [equations.P_LAYOUT, integrators.WORK_LAYOUT, integrators.DIAG_LAYOUT,
+LAYOUTS = [equations.P_LAYOUT, integrators.lane_layout(5, equations.P_CP, 1), integrators.lane_layout(7, 315, 8),
+           integrators.DIAG_LAYOUT,
            capacity.CAP_LAYOUT, C.CFG_LAYOUT, C.EP_LAYOUT, C.OUT_LAYOUT, C.ROW_LAYOUT, C.EX_LAYOUT, I.F_LAYOUT,
            I.B_LAYOUT, I.K_LAYOUT]
 
@@ -184,20 +185,21 @@ def test_stiff_crane_in_the_env_single_and_batched(params):
     np.testing.assert_array_equal(oobs[0], obs)
 
 
-def test_step_period_refuses_a_short_work_array():
+def test_step_period_refuses_a_short_or_strided_work_array():
     model = CraneModel()
     x = np.r_[model.static_equilibrium(np.array([0.0, 0.8, 10.0, 3.0, 0.0, 0.0])), np.zeros(5)]
     u0 = np.array([0.0, 0.8, 10.0, 3.0, 0.0, 0.0])
     z = np.zeros(6)
-    work = integrators.make_work(8)
-    guard = np.full(16, 7.0)
-    buf = np.concatenate([work, guard])
+    work = integrators.make_work()
+    buf = np.full(2 * work.size + 16, 7.0)
     diag = np.zeros(integrators.DIAG_SIZE)
-    status, k = integrators.step_period(x.copy(), u0, z, z, model.P, 0.1 / 9, 9, buf[: work.size], diag)
-    assert status == integrators.WORK_TOO_SMALL and k == -1
-    assert np.all(buf[work.size:] == 7.0)
+    for short in (buf[: work.size - 1], buf[: 2 * work.size : 2]):
+        x1 = x.copy()
+        status, k = integrators.step_period(x1, u0, z, z, model.P, 0.1 / 8, 8, short, diag)
+        assert status == integrators.WORK_TOO_SMALL and k == -1
+        assert np.all(buf == 7.0) and np.array_equal(x1, x) and np.all(diag == 0.0)
     status, _ = integrators.step_period(x.copy(), u0, z, z, model.P, 0.1 / 8, 8, buf[: work.size], diag)
-    assert status == integrators.OK
+    assert status == integrators.OK and np.all(buf[work.size :] == 7.0)
 
 
 def test_generated_blocks_of_docs_model_md_are_what_the_code_gives_today():

@@ -497,10 +497,11 @@ def test_batched_env_partial_reset_when_autoreset_is_disabled():
     assert pickle.loads(pickle.dumps(venv)).num_envs == 3
 
 
-def test_batched_env_state_rows_survive_pickling_and_a_longer_work_array():
+def test_batched_env_state_rows_survive_pickling_and_a_stiffer_crane():
     """The cranes' state is one array (the engine's rows) with X, U, ... as views of it: a pickled copy steps
-    as the original, and a partial reset that needs a longer work array (a stiffer crane: more
-    substeps) keeps the other cranes' state bit for bit."""
+    as the original, and a partial reset to a crane that needs more substeps (a stiffer one) keeps
+    the other cranes' state bit for bit, in rows of the same length (the work array does not depend
+    on the substep count)."""
     params = CraneParams(chassis_torsional_stiffness=1e12, outrigger_stiffness=1e10, ground_stiffness=1e10,
                          bearing_rigidity=1e11)
     soft = {"bearing_rigidity": 1e7, "ground_stiffness": 1e8}
@@ -521,7 +522,7 @@ def test_batched_env_state_rows_survive_pickling_and_a_longer_work_array():
     work = venvs[0].engine.S.shape[1]
     venvs[0].reset(options={"reset_mask": np.array([False, True]), "bearing_rigidity": 1e11,
                             "ground_stiffness": 1e10})
-    assert venvs[0].engine.S.shape[1] > work  # the rows (their work arrays) have grown
+    assert venvs[0].engine.S.shape[1] == work
     for _ in range(2):
         (obs0, r0, _, _, info0), (obs1, r1, _, _, info1) = (venv.step(action) for venv in venvs)
         np.testing.assert_array_equal(obs0[0], obs1[0])

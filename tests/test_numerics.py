@@ -1,5 +1,6 @@
 """The numerical building blocks of an evaluation of the equations of motion, checked against
-numpy's and libm's: the small angles' cosines and sines by series, the 5x5 LDL^T solve, and the
+numpy's and libm's: the small angles' cosines and sines by series, the 5x5 LDL^T solve and the one of
+any size, and the
 generated equations as the integrators inline them."""
 
 from __future__ import annotations
@@ -89,6 +90,40 @@ def test_ldlt_solve_matches_numpy(Mf):
     # backward stable: the error is of the order of cond(M) times the rounding unit
     assert np.max(np.abs(x - ref)) <= 1e-14 * cond * np.max(np.abs(ref)) + 1e-300
     assert np.max(np.abs(M @ x - f)) <= 1e-12 * np.max(np.abs(M)) * np.max(np.abs(x)) + 1e-12 * np.max(np.abs(f))
+
+
+@njit(cache=False)
+def _solve_n(M, f):
+    out = np.zeros(f.shape[0])
+    ok = eq.solve_spd(M, f, out)
+    return ok, out
+
+
+@SETTINGS
+@given(spd5())
+def test_the_solve_of_any_size_is_the_5x5_solve_to_the_last_bit(Mf):
+    M, f = Mf
+    ok5, x5 = _solve(M, f)
+    upper_garbage = M.copy()
+    upper_garbage[np.triu_indices(5, 1)] = 1e9  # it too reads the lower triangle only
+    ok, x = _solve_n(upper_garbage, f)
+    assert ok and ok5
+    assert np.array_equal(x.view(np.uint64), x5.view(np.uint64))
+
+
+@pytest.mark.parametrize("n", [1, 2, 7, 9])
+def test_the_solve_of_any_size_solves_and_refuses(n):
+    rng = np.random.default_rng(n)
+    Q, _ = np.linalg.qr(rng.normal(size=(n, n)))
+    lam = 10.0 ** rng.uniform(0.0, 6.0, n)
+    M = (Q * lam) @ Q.T
+    M = 0.5 * (M + M.T)
+    f = rng.normal(size=n)
+    ok, x = _solve_n(M.copy(), f)
+    assert ok
+    np.testing.assert_allclose(M @ x, f, rtol=0, atol=1e-9 * np.abs(f).max())
+    lam[n - 1] = -1.0
+    assert not _solve_n(0.5 * ((Q * lam) @ Q.T + ((Q * lam) @ Q.T).T), f)[0]
 
 
 def test_ldlt_reads_only_the_lower_triangle():

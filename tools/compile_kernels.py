@@ -39,7 +39,7 @@ def integrator():
     z6 = np.zeros(6)
     # zero substeps: typed and compiled, nothing integrated
     integrate_table(np.zeros(10), np.zeros((1, 18)), P, 0.01, 0, np.zeros((1, 10)))
-    step_period(np.zeros(10), z6, z6.copy(), z6.copy(), P, 0.01, 0, make_work(1), np.zeros(DIAG_SIZE))
+    step_period(np.zeros(10), z6, z6.copy(), z6.copy(), P, 0.01, 0, make_work(), np.zeros(DIAG_SIZE))
 
 
 def statics():

@@ -36,10 +36,11 @@ from numba import get_thread_id, njit, prange
 
 from crane_env.physics import batch as BT
 from crane_env.physics import equations as eq
+from crane_env.physics import integrators as IT
 from crane_env.physics import sway as SW
 from crane_env.physics.capacity import capacity_lookup
 from crane_env.physics.equations import N_Q, N_SUPPORTS, N_U, N_X
-from crane_env.physics.integrators import D_FORCE, D_LIFTED, D_MAX_TILT, D_MIN_XI, DIAG_SIZE, OK, step_period, work_size
+from crane_env.physics.integrators import D_FORCE, D_LIFTED, D_MAX_TILT, D_MIN_XI, DIAG_SIZE, OK, step_period
 from crane_env.physics.kinematics import hook_height, radius
 from crane_env.physics.layout import Layout
 from crane_env.physics.lmi import RC_HEADER, rated_lookup
@@ -168,7 +169,7 @@ assert entry("goal_error").scale == entry("task").scale == (ANGLE_SCALE, LENGTH_
 
 # ------------------------------------------------------------------------------------------------
 # one crane's row of the batched environment's state (float64): the per-crane records above side by
-# side, then the integrator's work array (as long as the crane needing most substeps wants), so that a
+# side, then the integrator's work array (``WORK_SIZE``: the five-DOF or the seven-DOF one), so that a
 # batch goes to the step kernel as one 2-D array (each array argument costs a compiled call time)
 # ------------------------------------------------------------------------------------------------
 ROW_LAYOUT = Layout("crane row")
@@ -180,6 +181,8 @@ S_P = ROW_LAYOUT.field(eq.P_SIZE)  # parameter vector
 S_DIAG = ROW_LAYOUT.field(DIAG_SIZE)  # step_period's diagnostics (D_*)
 S_OUT = ROW_LAYOUT.field(O_SIZE)  # step output (O_*)
 S_SIZE = ROW_LAYOUT.seal(globals(), "S_")  # the work array follows: S[:, S_SIZE:]
+#: length of the work array after a crane's row (either model's :func:`step_period` fits)
+WORK_SIZE = max(IT.WORK_SIZE, SW.WORK_SIZE)
 
 
 @njit(cache=True)
@@ -673,14 +676,14 @@ def blocks_of(S, active):
 def _step_block(S, A, cfg, cap, chart, OBS, cranes, scratch):
     """:func:`crane_step` of the cranes ``cranes`` (at most ``batch.BLOCK``, one substep count), their
     periods integrated together by :func:`~crane_env.physics.batch.step_period_block`: the same
-    results to the last bit. A crane whose period failed there is integrated again by
-    :func:`step_period` (its status, failing substep and partial diagnostics)."""
+    results to the last bit (a crane whose period failed too: its state, status and partial
+    diagnostics are those of :func:`step_period`)."""
     nb = cranes.shape[0]
     n_sub = int(S[cranes[0], S_EP + EP_NSUB])
     h = cfg[C_DT] / n_sub
     bw = scratch[: BT.BLOCK_WORK_SIZE]
     EX = scratch[BT.BLOCK_WORK_SIZE :].reshape((BT.BLOCK, EX_SIZE))
-    if S.shape[1] - S_SIZE < work_size(n_sub):  # step_period refuses: crane_step reports it
+    if S.shape[1] - S_SIZE < IT.WORK_SIZE:  # step_period refuses: crane_step reports it
         for c in range(nb):
             i = cranes[c]
             crane_step_row(S[i], A[i], cfg, cap, chart, OBS[i])
@@ -690,8 +693,6 @@ def _step_block(S, A, cfg, cap, chart, OBS, cranes, scratch):
     UD0 = BT.block_rows(bw, BT.B_UD0, N_U)
     UDD = BT.block_rows(bw, BT.B_UDD, N_U)
     PB = BT.block_rows(bw, BT.B_P, eq.P_CP)
-    DG = BT.block_rows(bw, BT.B_DIAG, DIAG_SIZE)
-    FAIL = BT.block_rows(bw, BT.B_FAIL, 1)
     for c in range(nb):
         s = S[cranes[c]]
         u, ud, ep, P = s[S_U:S_UD], s[S_UD:S_EP], s[S_EP:S_P], s[S_P:S_DIAG]
@@ -717,14 +718,9 @@ def _step_block(S, A, cfg, cap, chart, OBS, cranes, scratch):
         x_prev = EX[c, EX_XPREV : EX_XPREV + N_X + SW.N_SWING]
         for j in range(N_X + SW.N_SWING):
             x_prev[j] = x[j]
-        if FAIL[0, c] != 0.0:
-            status, _ = step_period(x, u, ud, udd, P, h, n_sub, s[S_SIZE:], diag)
-        else:
-            status = OK
-            for j in range(N_X):
-                x[j] = X[j, c]
-            for j in range(DIAG_SIZE):
-                diag[j] = DG[j, c]
+        for j in range(N_X):
+            x[j] = X[j, c]
+        status, _ = IT.lane_diagnostics(bw, BT.ROWS, c, diag)
         _after_period(x, u, ud, udd, ep, P, cfg, cap, chart, diag, OBS[i], s[S_OUT:S_SIZE], EX[c, EX_PHI0], x_prev,
                       status)
 

@@ -21,7 +21,6 @@ from gymnasium import spaces
 from crane_env.physics import batch as BT
 from crane_env.physics import equations as eq
 from crane_env.physics.equations import N_U, N_X
-from crane_env.physics.integrators import make_work, work_size
 from crane_env.physics.validation import InputTypeError, float_array, number, show
 
 from . import core as C
@@ -147,7 +146,7 @@ class CraneEngine:
         self.setup = setup
         self.n = n
         self.noise = ObservationNoise(observation_noise, setup.task_type.observes_chart, setup.load_sway)
-        self.S = np.zeros((n, C.S_SIZE + make_work().size))  # work grown at reset if cranes need more substeps
+        self.S = np.zeros((n, C.S_SIZE + C.WORK_SIZE))
         self.OBS = np.zeros((n, setup.observation_size), dtype=np.float32)
         #: what reset drew for each crane (episode_parameters)
         self.drawn = {"load_mass": np.zeros(n), "bearing_rigidity": np.zeros(n), "ground_stiffness": np.zeros(n),
@@ -210,16 +209,11 @@ class CraneEngine:
 
     def set_rows(self, rows: np.ndarray, P, X, EP, U, UD) -> None:
         """Put cranes ``rows`` in the given parameter vectors, states, episode records, operating values
-        and rates (a longer work array where one needs more substeps) and observe them at rest."""
+        and rates and observe them at rest."""
         S = self.S
         S[rows, C.S_P : C.S_DIAG], S[rows, C.S_X : C.S_X + N_X], S[rows, C.S_EP : C.S_P] = P, X, EP
         S[rows, C.S_X + N_X : C.S_U] = 0.0  # the load hangs still and plumb at the start (load_sway)
         S[rows, C.S_U : C.S_UD], S[rows, C.S_UD : C.S_EP] = U, UD
-        need = work_size(int(np.max(EP[:, C.EP_NSUB])))
-        if need > S.shape[1] - C.S_SIZE:  # a longer work array (zeroed, as a new one was before)
-            grown = np.zeros((self.n, C.S_SIZE + need))
-            grown[:, : C.S_SIZE] = S[:, : C.S_SIZE]
-            self.S = grown
         C.observe_start_rows(self.S, self._cfg, self._cap, self._chart, self.OBS, np.asarray(rows, np.int64))
 
     def step(self, a: np.ndarray, active: np.ndarray, actions=None) -> tuple:

@@ -300,6 +300,39 @@ def solve_spd5(M, f, out):
 
 
 @njit(cache=True, inline="always")
+def solve_spd(M, f, out):
+    """Solve M x = f for a symmetric positive definite n x n M (lower triangle read) by the LDL^T
+    factorisation of :func:`solve_spd5`, for any n: the same operations in the same order (for n = 5
+    the same result to the last bit), the factor kept in M itself (below the diagonal w_ij, above it
+    l_ij, on it 1 / d_i: M is overwritten). Returns False when M is not positive definite."""
+    n = f.shape[0]
+    for i in range(n):
+        for j in range(i):
+            s = M[i, j]
+            for k in range(j):
+                s = s - M[i, k] * M[k, j]  # w_ij = M_ij - sum_k<j w_ik l_jk
+            M[i, j] = s
+            M[j, i] = s * M[j, j]  # l_ij = w_ij / d_j
+        d = M[i, i]
+        for k in range(i):
+            d = d - M[k, i] * M[i, k]  # d_i = M_ii - sum_k<i l_ik w_ik
+        if d <= 0.0:
+            return False
+        M[i, i] = 1.0 / d
+    for i in range(n):  # L y = f
+        y = f[i]
+        for k in range(i):
+            y = y - M[k, i] * out[k]
+        out[i] = y
+    for i in range(n - 1, -1, -1):  # D z = y, L^T x = z
+        x = out[i] * M[i, i]
+        for k in range(i + 1, n):
+            x = x - M[i, k] * out[k]
+        out[i] = x
+    return True
+
+
+@njit(cache=True, inline="always")
 def accelerations(q, qd, u, ud, udd, P, M, f, qdd):
     """q'' from the equations of motion. Returns False if the mass matrix is not SPD."""
     mass_matrix_and_forces(q, qd, u, ud, udd, P, M, f)

@@ -497,10 +497,10 @@ class CraneModel:
         if self.load == "pendulum":
             from . import sway
 
-            p, work = self.sway_parameters, np.zeros((n, n))
+            p = self.sway_parameters
 
             def solved(x, u, ud, udd):
-                return sway.accelerations(x[:n], x[n:], u, ud, udd, p, M, f, qdd, work)
+                return sway.accelerations(x[:n], x[n:], u, ud, udd, p, M, f, qdd)
         else:
             def solved(x, u, ud, udd):
                 return eq.accelerations_call(x[:5], x[5:], u, ud, udd, P, M, f, qdd)

@@ -1,6 +1,7 @@
 """The seven-DOF crane, the load swinging on its rope: the equations generated from the declaration
-(:mod:`crane_env.physics.declared_crane`, ``load="pendulum"``) integrated by the same fixed-step RK4
-and stage table as the five-DOF model (:mod:`crane_env.physics.integrators`).
+(:mod:`crane_env.physics.declared_crane`, ``load="pendulum"``) integrated by the same RK4 as the
+five-DOF model, :func:`crane_env.physics.integrators.rk4_lanes`, given this model's kernel, solve and
+sizes.
 
 State, two orderings: :func:`integrate_table` (``CraneModel(load="pendulum")``, its
 ``SimulationResult.state``) takes ``(d0..d3, xi4, phi_t, phi_r)`` and then their rates, the generated
@@ -17,24 +18,10 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from .equations import support_forces
-from .generated.truck_crane_pendulum import equations, equations_energy
-from .integrators import (
-    D_FORCE,
-    DIVERGED,
-    MAX_DEFLECTION,
-    MAX_SWING,
-    MAX_TILT,
-    NOT_SPD,
-    OK,
-    TABLE_COLS,
-    W_TABLE,
-    WORK_TOO_SMALL,
-    constant_acceleration_table,
-    record_substep,
-    start_diagnostics,
-    work_size,
-)
+from . import integrators as it
+from .equations import P_SIZE, kinematics_trig, solve_spd
+from .generated.truck_crane_pendulum import equations, equations_energy, equations_trig
+from .integrators import NO_REFCOUNT, TABLE_COLS, WORK_TOO_SMALL, lane_rows, rk4_lanes
 from .statics import normal_modes, rest_state
 
 N_Q = 7
@@ -47,90 +34,48 @@ def parameters(P: np.ndarray, swing_damping_ratio: float) -> np.ndarray:
 
 
 @njit(cache=True)
-def solve_spd(M, f, out, work):
-    """Solve M x = f (M symmetric positive definite, n x n, lower triangle read) by its Cholesky
-    factor, written into ``work`` (n x n); False where M is not positive definite."""
-    n = f.shape[0]
-    for j in range(n):
-        s = M[j, j]
-        for k in range(j):
-            s -= work[j, k] * work[j, k]
-        if not s > 0.0:
-            return False
-        work[j, j] = np.sqrt(s)
-        for i in range(j + 1, n):
-            s = M[i, j]
-            for k in range(j):
-                s -= work[i, k] * work[j, k]
-            work[i, j] = s / work[j, j]
-    for i in range(n):
-        s = f[i]
-        for k in range(i):
-            s -= work[i, k] * out[k]
-        out[i] = s / work[i, i]
-    for i in range(n - 1, -1, -1):
-        s = out[i]
-        for k in range(i + 1, n):
-            s -= work[k, i] * out[k]
-        out[i] = s / work[i, i]
-    return True
+def accelerations(q, qd, u, ud, udd, p, M, f, qdd):
+    """q'' of the seven-DOF crane into ``qdd`` (libm's cosines and sines throughout: the reference
+    solver's right-hand side); False where the mass matrix is not positive definite. M is overwritten
+    by its factor."""
+    equations(q, qd, u, ud, udd, p, M, f)
+    return solve_spd(M, f, qdd)
 
 
 @njit(cache=True)
-def accelerations(q, qd, u, ud, udd, p, M, f, qdd, work):
-    """q'' of the seven-DOF crane into ``qdd``; False where the mass matrix is not positive definite."""
-    equations(q, qd, u, ud, udd, p, M, f)
-    return solve_spd(M, f, qdd, work)
+def accelerations_trig(q, qd, u, ud, udd, p, M, f, qdd):
+    """q'' as the integrator's stages take it (the cosines and sines of the small angles from
+    :func:`~crane_env.physics.equations.cos_sin`), compiled on its own: the evaluation of a lane
+    beyond the small angles' series in :func:`~crane_env.physics.integrators.rk4_lanes`."""
+    equations_trig(q, qd, u, ud, udd, p, M, f, kinematics_trig(q, u, p))
+    return solve_spd(M, f, qdd)
 
 
-@njit(cache=True, inline="always", error_model="numpy")
-def _substep(x, U, k, h, p, M, work, f, qdd, K, xt):
-    """Advance the seven-DOF state ``x`` (q, then the rates) in place by RK4 substep ``k`` of ``h``
-    (stage-table rows 2k, 2k+1, 2k+2 of ``U``). Returns the status: NOT_SPD leaves ``x`` as it was,
-    DIVERGED (non-finite or out of the model's range) the advanced state."""
-    for st in range(4):
-        c = 0.0 if st == 0 else (h if st == 3 else 0.5 * h)
-        for i in range(N_X):
-            xt[i] = x[i] + (c * K[st - 1, i] if st > 0 else 0.0)
-        row = 2 * k + (0 if st == 0 else (2 if st == 3 else 1))
-        if not accelerations(xt[:N_Q], xt[N_Q:], U[row, 0:6], U[row, 6:12], U[row, 12:18], p, M, f, qdd, work):
-            return NOT_SPD
-        for i in range(N_Q):
-            K[st, i] = xt[N_Q + i]
-            K[st, N_Q + i] = qdd[i]
-    for i in range(N_X):
-        x[i] += h / 6.0 * (K[0, i] + 2.0 * K[1, i] + 2.0 * K[2, i] + K[3, i])
-    bad = False
-    for i in range(N_X):
-        if not np.isfinite(x[i]):
-            bad = True
-    for i in range(4):
-        if abs(x[i]) > MAX_DEFLECTION:
-            bad = True
-    if bad or abs(x[4]) > MAX_TILT or abs(x[5]) > MAX_SWING or abs(x[6]) > MAX_SWING:
-        return DIVERGED
-    return OK
+#: the rows of one seven-DOF crane's work array: its equations read the whole parameter vector and
+#: the swing's damping ratio after it
+ROWS = lane_rows(N_Q, P_SIZE + 1, 1)
+#: length of the work array of :func:`step_period`
+WORK_SIZE = ROWS.size
+
+
+def make_work() -> np.ndarray:
+    """Work array for :func:`step_period` (one per crane; reuse it)."""
+    return np.zeros(WORK_SIZE)
 
 
 @njit(cache=True, error_model="numpy")
 def integrate_table(x0, U, p, h, n_steps, X):
     """:func:`crane_env.physics.integrators.integrate_table` for the seven-DOF crane: n_steps RK4
     substeps of ``h`` from ``x0`` (14) with the stage table ``U`` (2 n_steps + 1 rows of u, u', u''),
-    the state after every substep into ``X``. Returns (status, index of the failing substep or -1)."""
-    M = np.empty((N_Q, N_Q))
-    work = np.zeros((N_Q, N_Q))
-    f = np.empty(N_Q)
-    qdd = np.empty(N_Q)
-    K = np.empty((4, N_X))
-    xt = np.empty(N_X)
-    x = x0.copy()
-    X[0, :] = x
-    for k in range(n_steps):
-        status = _substep(x, U, k, h, p, M, work, f, qdd, K, xt)
-        X[k + 1, :] = x
-        if status != OK:
-            return status, k
-    return OK, -1
+    the state after every substep into ``X``; ``p`` from :func:`parameters`. Returns (status, index of
+    the failing substep or -1)."""
+    R = ROWS
+    work = np.zeros(WORK_SIZE)
+    z = np.zeros(6)
+    it.load_lane(work, R, x0, z, z, z, p)
+    X[0, :] = x0
+    rk4_lanes(equations_trig, solve_spd, accelerations_trig, R, work, 1, n_steps, h, U, True, X, True)
+    return it.lane_status(work, R, 0)
 
 
 @njit(cache=True)
@@ -147,51 +92,40 @@ def energy(q, qd, u, ud, p):
 N_SWING = 4
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", **NO_REFCOUNT)
 def step_period(x, u0, ud0, udd, P, zeta, h, n_sub, work, diag):
     """:func:`crane_env.physics.integrators.step_period` for the seven-DOF crane, what the environments
     call with ``load_sway``: ``x`` (14) the five-DOF state then the swing (``N_SWING``: phi_t, phi_r and
     their rates), advanced in place over one control period of ``n_sub`` RK4 substeps of ``h`` [s]
     with the operating values moving at the constant acceleration ``udd``; ``P`` the parameter vector,
-    ``zeta`` the swing's damping ratio; ``work`` the five-DOF integrator's work array (its stage table
-    is used); ``diag`` (layout ``D_*``) the same diagnostics. Returns (status, failing substep or -1)."""
-    if work.shape[0] < work_size(n_sub):
+    ``zeta`` the swing's damping ratio; ``work`` from :func:`make_work`; ``diag`` (layout ``D_*``) the
+    same diagnostics. Returns (status, failing substep or -1)."""
+    if work.shape[0] < WORK_SIZE or work.strides[0] != 8:
         return WORK_TOO_SMALL, -1
-    U = work[W_TABLE : W_TABLE + (2 * n_sub + 1) * TABLE_COLS].reshape((2 * n_sub + 1, TABLE_COLS))
-    constant_acceleration_table(u0, ud0, udd, h, n_sub, U)
-    p = np.empty(P.shape[0] + 1)
-    p[: P.shape[0]] = P
-    p[P.shape[0]] = zeta
-    # the seven-DOF state: q (d0..d3, xi4, phi_t, phi_r), then the rates
-    z = np.empty(N_X)
-    z[0:5] = x[0:5]
-    z[5:7] = x[10:12]
-    z[7:12] = x[5:10]
-    z[12:14] = x[12:14]
-    M = np.empty((N_Q, N_Q))
-    work7 = np.zeros((N_Q, N_Q))
-    f = np.empty(N_Q)
-    qdd = np.empty(N_Q)
-    K = np.empty((4, N_X))
-    zt = np.empty(N_X)
-    xi = np.empty(4)
-    start_diagnostics(diag)
-    status = OK
-    failed = -1
-    for k in range(n_sub):
-        status = _substep(z, U, k, h, p, M, work7, f, qdd, K, zt)
-        if status != OK:
-            failed = k
-            break
-        record_substep(z, P, xi, diag)
-    x[0:5] = z[0:5]
-    x[10:12] = z[5:7]
-    x[5:10] = z[7:12]
-    x[12:14] = z[12:14]
-    if status != OK:
-        return status, failed
-    support_forces(x[0:5], x[5:10], P, diag[D_FORCE : D_FORCE + 4])
-    return OK, -1
+    R = ROWS
+    # the lane's state in the generated equations' order: q (d0..d3, xi4, phi_t, phi_r), then the rates
+    for i in range(5):
+        work[R.X + i] = x[i]
+        work[R.X + N_Q + i] = x[5 + i]
+    for i in range(2):
+        work[R.X + 5 + i] = x[10 + i]
+        work[R.X + N_Q + 5 + i] = x[12 + i]
+    for j in range(6):
+        work[R.U0 + j] = u0[j]
+        work[R.UD0 + j] = ud0[j]
+        work[R.UDD + j] = udd[j]
+    for j in range(P_SIZE):
+        work[R.P + j] = P[j]
+    work[R.P + P_SIZE] = zeta
+    none = it._view(work, 0, (1, TABLE_COLS))  # no table, no history
+    rk4_lanes(equations_trig, solve_spd, accelerations_trig, R, work, 1, n_sub, h, none, False, none, False)
+    for i in range(5):
+        x[i] = work[R.X + i]
+        x[5 + i] = work[R.X + N_Q + i]
+    for i in range(2):
+        x[10 + i] = work[R.X + 5 + i]
+        x[12 + i] = work[R.X + N_Q + 5 + i]
+    return it.lane_diagnostics(work, R, 0, diag)
 
 
 @njit(cache=True)
