@@ -64,25 +64,32 @@ def test_a_slew_swings_the_load_behind_then_ahead_and_unloads_a_support_more():
     assert least < runs[False][1]
 
 
-def test_the_serial_and_the_parallel_kernels_step_the_swinging_load_alike():
-    """The batched environment with the load on its rope: the serial and the parallel kernel give the
-    same observations bit for bit (a batch large enough for blocks steps crane by crane instead)."""
-    n = 3
+def test_every_kernel_steps_the_swinging_load_alike():
+    """The batched environment with the load on its rope: the serial, the parallel and the block
+    kernel (the seven-DOF crane's blocks of eight lanes, the last one short) give the same
+    observations, rewards, flags and costs bit for bit; large batches take the blocks."""
+    n = 11
     out = []
-    for kernel in ("serial", "parallel"):
+    for kernel in ("serial", "parallel", "blocks"):
         vec = gym.make_vec("TruckCrane/SlewSafe-v0", num_envs=n, vectorization_mode="vector_entry_point",
                            load_sway=True)
         vec.unwrapped.engine.kernel = kernel
         obs, _ = vec.reset(seed=40)
         rng = np.random.default_rng(0)
-        for _ in range(25):
-            obs, *_ = vec.step(rng.uniform(-1, 1, (n, 4)).astype(np.float32))
-        out.append(obs)
-    assert out[0].shape == (n, OBS_SIZE + 2 + 4) and np.isfinite(out[0]).all()
-    assert np.abs(out[0][:, -4:]).max() > 0.0
-    np.testing.assert_array_equal(out[0], out[1])
+        rows = []
+        for _ in range(40):
+            obs, reward, term, trunc, info = vec.step(rng.uniform(-1, 1, (n, 4)).astype(np.float32))
+            rows.append((obs, reward, term, trunc, info["cost"]))
+        out.append(rows)
+    first = out[0]
+    assert first[0][0].shape == (n, OBS_SIZE + 2 + 4) and np.isfinite(first[-1][0]).all()
+    assert max(np.abs(o[:, -4:]).max() for o, *_ in first) > 0.0
+    for other in out[1:]:
+        for a, b in zip(first, other, strict=True):
+            for x, y in zip(a, b, strict=True):
+                np.testing.assert_array_equal(x, y)
     big = gym.make_vec("TruckCrane/Slew-v0", num_envs=512, vectorization_mode="vector_entry_point", load_sway=True)
-    assert big.unwrapped.engine.kernel == "parallel"
+    assert big.unwrapped.engine.kernel == "blocks"
 
 
 def test_load_sway_refusals():
@@ -96,9 +103,6 @@ def test_load_sway_refusals():
         gym.make("TruckCrane/SlewSafe-v0", load_sway=True).reset(seed=0, options={"load_mass": 0.0})
     with pytest.raises(ValueError, match="load = 'pendulum' needs params.load_mass > 0 kg"):
         CraneModel(CraneParams(load_mass=0.0), load="pendulum")
-    vec = gym.make_vec("TruckCrane/Slew-v0", num_envs=2, vectorization_mode="vector_entry_point", load_sway=True)
-    with pytest.raises(ValueError, match="kernel = 'blocks' integrates the five-DOF crane only"):
-        vec.unwrapped.engine.kernel = "blocks"
     noisy = gym.make("TruckCrane/Slew-v0", load_sway=True, observation_noise={"swing": 0.1})
     o, _ = noisy.reset(seed=1)
     assert np.abs(o[-4:-2]).max() > 0.0 and np.all(o[-2:] == 0.0)

@@ -86,12 +86,12 @@ def model_physics():
     model.support_forces(q, z5)
 
 
-def _batch(n: int, env_id: str = "TruckCrane/Slew-v0"):
+def _batch(n: int, env_id: str = "TruckCrane/Slew-v0", **kwargs):
     import gymnasium as gym
 
     import crane_env  # noqa: F401
 
-    vec = gym.make_vec(env_id, num_envs=n, vectorization_mode="vector_entry_point")
+    vec = gym.make_vec(env_id, num_envs=n, vectorization_mode="vector_entry_point", **kwargs)
     vec.reset(seed=0)
     vec.step(vec.action_space.sample())
     vec.close()
@@ -149,6 +149,14 @@ def sway_environments():
     vec.close()
 
 
+def sway_blocks():
+    """The batched environment with ``load_sway=True`` at the block threshold (the seven-DOF crane's
+    block kernel)."""
+    from crane_env.envs.setup import BLOCK_MIN_CRANES
+
+    _batch(BLOCK_MIN_CRANES, load_sway=True)
+
+
 def idle():
     """Nothing: the other job's stage needs what this one would compile."""
 
@@ -156,7 +164,7 @@ def idle():
 #: two jobs, one stage after another; a stage of one job shares no compiled callee with the same
 #: stage of the other (the environments need the integrator of job 0 and the statics of job 1:
 #: both are in the cache by stage 2; the swinging load's environments need its model's kernels)
-JOBS = ((integrator, environments, batch_serial, sway_model, idle),
+JOBS = ((integrator, environments, batch_serial, sway_model, sway_blocks),
         (statics, model_physics, batch_parallel, idle, sway_environments))
 
 

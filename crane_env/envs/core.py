@@ -613,7 +613,8 @@ def _step_if_active(S, A, cfg, cap, chart, OBS, active, i):
 
 
 # ------------------------------------------------------------------------------------------------
-# the batch in blocks of cranes: crane_env.physics.batch.step_period_block
+# the batch in blocks of cranes: crane_env.physics.batch.step_period_block (the seven-DOF crane's:
+# sway.step_period_block)
 # ------------------------------------------------------------------------------------------------
 #: per crane of a block, beside the block work array
 EX_LAYOUT = Layout("block extras")
@@ -621,16 +622,19 @@ EX_UDD = EX_LAYOUT.field(N_U)  # u'' of the period
 EX_XPREV = EX_LAYOUT.field(N_X + SW.N_SWING)  # the state before it (the row's x, swing included)
 EX_PHI0 = EX_LAYOUT.field()  # the potential before it
 EX_SIZE = EX_LAYOUT.seal(globals(), "EX_")
+#: length of either model's block work array
+BLOCK_WORK_SIZE = max(BT.BLOCK_WORK_SIZE, SW.BLOCK_WORK_SIZE)
 #: length of one thread's scratch of :func:`step_many_blocks` (the block work array, then the above)
-BLOCK_SCRATCH_SIZE = BT.BLOCK_WORK_SIZE + BT.BLOCK * EX_SIZE
+BLOCK_SCRATCH_SIZE = BLOCK_WORK_SIZE + BT.BLOCK * EX_SIZE
 
 
-def make_block_scratch() -> np.ndarray:
-    """Scratch of :func:`step_many_blocks`: one row per numba thread. Compiles the block kernel first
+def make_block_scratch(load_sway: bool = False) -> np.ndarray:
+    """Scratch of :func:`step_many_blocks` (``load_sway``: of :func:`step_many_blocks_sway`): one row
+    per numba thread. Compiles the model's block kernel first
     (:func:`crane_env.physics.batch.compile_block_kernel`)."""
     from numba import config
 
-    BT.compile_block_kernel()
+    BT.compile_block_kernel(SW.step_period_block if load_sway else BT.step_period_block)
     return np.zeros((config.NUMBA_NUM_THREADS, BLOCK_SCRATCH_SIZE))
 
 
@@ -672,43 +676,41 @@ def blocks_of(S, active):
     return order, starts
 
 
-@njit(cache=True)
-def _step_block(S, A, cfg, cap, chart, OBS, cranes, scratch):
+@njit(cache=True, inline="always")
+def _load5(bw, R, c, x, u, ud, udd, P, cfg):
+    IT.load_lane(bw, R, c, x, u, ud, udd, P)
+
+
+@njit(cache=True, inline="always")
+def _load7(bw, R, c, x, u, ud, udd, P, cfg):
+    SW.load_lane(bw, R, c, x, u, ud, udd, P, cfg[C_ZETA_SWING])
+
+
+@njit(cache=True, inline="always")
+def _block_periods(S, A, cfg, cap, chart, OBS, cranes, scratch, R, step_block, load, unload):
     """:func:`crane_step` of the cranes ``cranes`` (at most ``batch.BLOCK``, one substep count), their
-    periods integrated together by :func:`~crane_env.physics.batch.step_period_block`: the same
-    results to the last bit (a crane whose period failed too: its state, status and partial
-    diagnostics are those of :func:`step_period`)."""
+    periods integrated together by the block kernel ``step_block`` (rows ``R``; ``load`` and ``unload``
+    put a crane into a lane and take it out): the same results to the last bit (a crane whose period
+    failed too: its state, status and partial diagnostics are those of :func:`step_period`)."""
     nb = cranes.shape[0]
     n_sub = int(S[cranes[0], S_EP + EP_NSUB])
     h = cfg[C_DT] / n_sub
-    bw = scratch[: BT.BLOCK_WORK_SIZE]
-    EX = scratch[BT.BLOCK_WORK_SIZE :].reshape((BT.BLOCK, EX_SIZE))
-    if S.shape[1] - S_SIZE < IT.WORK_SIZE:  # step_period refuses: crane_step reports it
+    bw = scratch[:BLOCK_WORK_SIZE]
+    EX = scratch[BLOCK_WORK_SIZE:].reshape((BT.BLOCK, EX_SIZE))
+    if S.shape[1] - S_SIZE < WORK_SIZE:  # step_period refuses: crane_step reports it
         for c in range(nb):
             i = cranes[c]
             crane_step_row(S[i], A[i], cfg, cap, chart, OBS[i])
         return
-    X = BT.block_rows(bw, BT.B_X, N_X)
-    U0 = BT.block_rows(bw, BT.B_U0, N_U)
-    UD0 = BT.block_rows(bw, BT.B_UD0, N_U)
-    UDD = BT.block_rows(bw, BT.B_UDD, N_U)
-    PB = BT.block_rows(bw, BT.B_P, eq.P_CP)
     for c in range(nb):
         s = S[cranes[c]]
-        u, ud, ep, P = s[S_U:S_UD], s[S_UD:S_EP], s[S_EP:S_P], s[S_P:S_DIAG]
+        x, u, ud, ep, P = s[S_X:S_U], s[S_U:S_UD], s[S_UD:S_EP], s[S_EP:S_P], s[S_P:S_DIAG]
         udd = EX[c, EX_UDD : EX_UDD + N_U]
         soil_update(ep, P, cfg)
         EX[c, EX_PHI0] = potential(u, ep, P, cfg)
         actuate(u, ud, A[cranes[c]], cfg, udd)
-        for j in range(N_X):
-            X[j, c] = s[S_X + j]
-        for j in range(N_U):
-            U0[j, c] = u[j]
-            UD0[j, c] = ud[j]
-            UDD[j, c] = udd[j]
-        for j in range(eq.P_CP):
-            PB[j, c] = P[j]
-    BT.step_period_block(bw, nb, n_sub, h)
+        load(bw, R, c, x, u, ud, udd, P, cfg)
+    step_block(bw, nb, n_sub, h)
     for c in range(nb):
         i = cranes[c]
         s = S[i]
@@ -718,11 +720,40 @@ def _step_block(S, A, cfg, cap, chart, OBS, cranes, scratch):
         x_prev = EX[c, EX_XPREV : EX_XPREV + N_X + SW.N_SWING]
         for j in range(N_X + SW.N_SWING):
             x_prev[j] = x[j]
-        for j in range(N_X):
-            x[j] = X[j, c]
-        status, _ = IT.lane_diagnostics(bw, BT.ROWS, c, diag)
+        unload(bw, R, c, x)
+        status, _ = IT.lane_diagnostics(bw, R, c, diag)
         _after_period(x, u, ud, udd, ep, P, cfg, cap, chart, diag, OBS[i], s[S_OUT:S_SIZE], EX[c, EX_PHI0], x_prev,
                       status)
+
+
+@njit(cache=True)
+def _step_block(S, A, cfg, cap, chart, OBS, cranes, scratch):
+    """:func:`_block_periods` of the five-DOF crane."""
+    _block_periods(S, A, cfg, cap, chart, OBS, cranes, scratch, BT.ROWS, BT.step_period_block, _load5,
+                   IT.unload_lane)
+
+
+@njit(cache=True)
+def _step_block_sway(S, A, cfg, cap, chart, OBS, cranes, scratch):
+    """:func:`_block_periods` of the seven-DOF crane (``load_sway``)."""
+    _block_periods(S, A, cfg, cap, chart, OBS, cranes, scratch, SW.BLOCK_ROWS, SW.step_period_block, _load7,
+                   SW.unload_lane)
+
+
+@njit(cache=True, inline="always")
+def _dealt_blocks(S, active, n_threads):
+    """The blocks of :func:`blocks_of` and the order in which ``prange`` takes them: the blocks come by
+    substep count, and prange hands each thread a contiguous range, so they are dealt out (every
+    n_threads-th block to one range) and each thread gets its share of the expensive ones."""
+    order, starts = blocks_of(S, active)
+    n_blocks = starts.shape[0] - 1
+    deal = np.empty(n_blocks, np.int64)
+    m = 0
+    for t in range(n_threads):
+        for b in range(t, n_blocks, n_threads):
+            deal[m] = b
+            m += 1
+    return order, starts, deal
 
 
 @njit(cache=True, parallel=True)
@@ -732,20 +763,24 @@ def step_many_blocks(S, A, cfg, cap, chart, OBS, active, scratch):
     parallel: the same results to the last bit. ``scratch``: :func:`make_block_scratch`."""
     if not finite_actions(A):
         return refused(S, cfg)
-    order, starts = blocks_of(S, active)
-    n_blocks = starts.shape[0] - 1
-    # the blocks come by substep count, and prange hands each thread a contiguous range: dealt out
-    # (every n_threads-th block to one range), each thread gets its share of the expensive ones
-    deal = np.empty(n_blocks, np.int64)
-    n_threads = scratch.shape[0]  # numba's most threads (get_num_threads() would keep numba from caching)
-    m = 0
-    for t in range(n_threads):
-        for b in range(t, n_blocks, n_threads):
-            deal[m] = b
-            m += 1
-    for j in prange(n_blocks):
+    # numba's most threads: scratch's rows (get_num_threads() would keep numba from caching)
+    order, starts, deal = _dealt_blocks(S, active, scratch.shape[0])
+    for j in prange(deal.shape[0]):
         b = deal[j]
         _step_block(S, A, cfg, cap, chart, OBS, order[starts[b] : starts[b + 1]], scratch[get_thread_id()])
+    return returns_of(S, cfg[C_DT])
+
+
+@njit(cache=True, parallel=True)
+def step_many_blocks_sway(S, A, cfg, cap, chart, OBS, active, scratch):
+    """:func:`step_many_blocks` of the seven-DOF crane (``load_sway``; ``scratch``:
+    ``make_block_scratch(load_sway=True)``)."""
+    if not finite_actions(A):
+        return refused(S, cfg)
+    order, starts, deal = _dealt_blocks(S, active, scratch.shape[0])
+    for j in prange(deal.shape[0]):
+        b = deal[j]
+        _step_block_sway(S, A, cfg, cap, chart, OBS, order[starts[b] : starts[b + 1]], scratch[get_thread_id()])
     return returns_of(S, cfg[C_DT])
 
 

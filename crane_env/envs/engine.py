@@ -18,7 +18,6 @@ from collections.abc import Mapping
 import numpy as np
 from gymnasium import spaces
 
-from crane_env.physics import batch as BT
 from crane_env.physics import equations as eq
 from crane_env.physics.equations import N_U, N_X
 from crane_env.physics.validation import InputTypeError, float_array, number, show
@@ -156,9 +155,7 @@ class CraneEngine:
         # parallel for large batches (a small one would wait for threads more than it gains); blocks of
         # cranes integrated together for larger ones (one scratch per thread)
         self._block_scratch = None
-        # (the blocks integrate the five-DOF crane only: with the load on its rope, crane by crane)
-        big = "parallel" if setup.load_sway else "blocks"
-        self.kernel = big if n >= BLOCK_MIN_CRANES else "parallel" if n >= PARALLEL_MIN_CRANES else "serial"
+        self.kernel = "blocks" if n >= BLOCK_MIN_CRANES else "parallel" if n >= PARALLEL_MIN_CRANES else "serial"
         self.all = np.ones(n, dtype=np.bool_)
         self.all.flags.writeable = False
         # the return records of step_one (the first crane alone): one column each, kept
@@ -177,13 +174,10 @@ class CraneEngine:
     def kernel(self, name: str) -> None:
         if name not in self.KERNELS:
             raise ValueError(f"kernel = {name!r}; allowed: {', '.join(self.KERNELS)}")
-        if name == "blocks" and self.setup.load_sway:
-            raise ValueError("kernel = 'blocks' integrates the five-DOF crane only; with load_sway=True allowed: "
-                             "'serial', 'parallel'")
         self._kernel_name = name
         self._kernel = C.step_many_serial if name == "serial" else C.step_many
         if name == "blocks" and self._block_scratch is None:
-            self._block_scratch = C.make_block_scratch()
+            self._block_scratch = C.make_block_scratch(self.setup.load_sway)
         elif name != "blocks":
             self._block_scratch = None
 
@@ -224,8 +218,8 @@ class CraneEngine:
         if self._block_scratch is None:
             ret = self._kernel(self.S, a, self._cfg, self._cap, self._chart, self.OBS, active)
         else:
-            ret = C.step_many_blocks(self.S, a, self._cfg, self._cap, self._chart, self.OBS, active,
-                                     self._block_scratch)
+            blocks = C.step_many_blocks_sway if self.setup.load_sway else C.step_many_blocks
+            ret = blocks(self.S, a, self._cfg, self._cap, self._chart, self.OBS, active, self._block_scratch)
         if ret[3] < 0:
             raise ValueError(f"action contains NaN or inf: {show(a if actions is None else actions)}")
         return ret
@@ -275,4 +269,4 @@ class CraneEngine:
         self.__dict__.update(state)
         self.all.flags.writeable = False
         if self._block_scratch is not None:  # in a new process: the block kernel compiled vectorised first
-            BT.compile_block_kernel()
+            self._block_scratch = C.make_block_scratch(self.setup.load_sway)

@@ -72,14 +72,16 @@ DEFAULT_UNROLL_THRESHOLD = _numba_compat.DEFAULT_UNROLL_THRESHOLD
 BLOCK_UNROLL_THRESHOLD = 5000
 
 
-def compile_block_kernel() -> None:
-    """Compile :func:`step_period_block` (or load it from numba's cache) with LLVM's unrolling
-    threshold raised to ``BLOCK_UNROLL_THRESHOLD`` for this one compilation, then set back
-    (:class:`~crane_env.physics._numba_compat.unroll_threshold`; left alone where llvmlite cannot
-    set it: the kernel is then slower, not different). Call it before the first call of a kernel
-    that calls :func:`step_period_block` (which would otherwise compile it unvectorised);
+def compile_block_kernel(kernel=None) -> None:
+    """Compile the block kernel ``kernel`` (:func:`step_period_block` by default, or the seven-DOF
+    crane's :func:`crane_env.physics.sway.step_period_block`; or load it from numba's cache) with
+    LLVM's unrolling threshold raised to ``BLOCK_UNROLL_THRESHOLD`` for this one compilation, then
+    set back (:class:`~crane_env.physics._numba_compat.unroll_threshold`; left alone where llvmlite
+    cannot set it: the kernel is then slower, not different). Call it before the first call of a
+    kernel that calls the block kernel (which would otherwise compile it unvectorised);
     :func:`crane_env.envs.core.make_block_scratch` does."""
-    if step_period_block.signatures:
+    kernel = step_period_block if kernel is None else kernel
+    if kernel.signatures:
         return
     with _numba_compat.unroll_threshold(BLOCK_UNROLL_THRESHOLD):
-        step_period_block.compile((types.float64[::1], types.int64, types.int64, types.float64))
+        kernel.compile((types.float64[::1], types.int64, types.int64, types.float64))

@@ -204,7 +204,10 @@ def rk4_lanes(equations, solve, evaluate, R, bw, nb, n_sub, h, table, from_table
     udd, P, M, f, trig)`` its generated kernel (M q'' = f, given the cosines and sines of alpha_B,
     beta_B, theta1, xi4, theta2), ``solve(M, f, qdd)`` its linear solve (False where M is not
     positive definite), ``evaluate(q, qd, u, ud, udd, P, M, f, qdd)`` both compiled on their own with
-    :func:`~crane_env.physics.equations.cos_sin` for the small angles (a lane beyond the series).
+    :func:`~crane_env.physics.equations.cos_sin` for the small angles (a lane beyond the series). The
+    model is a truck crane's: its first five coordinates are d0..d3 and xi4 (the small angles, the
+    divergence test and the diagnostics read them, and the parameters up to ``P_CP``), any further
+    ones angles bounded by ``MAX_SWING``.
 
     The operating values at the stage times come from the rows "in" (a constant acceleration) or,
     with ``from_table`` True (one lane), from rows ``2k .. 2k + 2`` of ``table``. With ``to_hist``
@@ -383,17 +386,25 @@ def record_substep(x, P, xi, diag):
 
 
 @njit(cache=True, inline="always", **NO_REFCOUNT)
-def load_lane(bw, R, x, u0, ud0, udd, P):
-    """Copy one crane's state (2 ``R.n_q``), operating values, rates, accelerations and the first
-    ``R.n_p`` parameters into lane 0 of the one-lane work array ``bw``."""
+def load_lane(bw, R, c, x, u0, ud0, udd, P):
+    """Copy one crane's state (2 ``R.n_q``, the model's order), operating values, rates,
+    accelerations and the first ``R.n_p`` parameters into lane ``c`` of the lane work array ``bw``."""
+    L = R.lanes
     for i in range(2 * R.n_q):
-        bw[R.X + i] = x[i]
+        bw[(R.X + i) * L + c] = x[i]
     for j in range(6):
-        bw[R.U0 + j] = u0[j]
-        bw[R.UD0 + j] = ud0[j]
-        bw[R.UDD + j] = udd[j]
+        bw[(R.U0 + j) * L + c] = u0[j]
+        bw[(R.UD0 + j) * L + c] = ud0[j]
+        bw[(R.UDD + j) * L + c] = udd[j]
     for j in range(R.n_p):
-        bw[R.P + j] = P[j]
+        bw[(R.P + j) * L + c] = P[j]
+
+
+@njit(cache=True, inline="always", **NO_REFCOUNT)
+def unload_lane(bw, R, c, x):
+    """The state of lane ``c`` of the lane work array ``bw`` into ``x`` (2 ``R.n_q``)."""
+    for i in range(2 * R.n_q):
+        x[i] = bw[(R.X + i) * R.lanes + c]
 
 
 @njit(cache=True, inline="always")
@@ -445,11 +456,10 @@ def step_period(x, u0, ud0, udd, P, h, n_sub, work, diag):
     if work.shape[0] < WORK_SIZE or work.strides[0] != 8:
         return WORK_TOO_SMALL, -1
     R = ROWS
-    load_lane(work, R, x, u0, ud0, udd, P)
+    load_lane(work, R, 0, x, u0, ud0, udd, P)
     none = _view(work, 0, (1, TABLE_COLS))  # no table, no history
     rk4_lanes(equations_trig, solve_spd5, accelerations_call, R, work, 1, n_sub, h, none, False, none, False)
-    for i in range(2 * N_Q):
-        x[i] = work[R.X + i]
+    unload_lane(work, R, 0, x)
     return lane_diagnostics(work, R, 0, diag)
 
 
@@ -464,7 +474,7 @@ def integrate_table(x0, U, P, h, n_steps, X):
     R = ROWS
     work = np.zeros(WORK_SIZE)
     z = np.zeros(6)
-    load_lane(work, R, x0, z, z, z, P)
+    load_lane(work, R, 0, x0, z, z, z, P)
     X[0, :] = x0
     rk4_lanes(equations_trig, solve_spd5, accelerations_call, R, work, 1, n_steps, h, U, True, X, True)
     return lane_status(work, R, 0)

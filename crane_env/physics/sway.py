@@ -19,6 +19,7 @@ import numpy as np
 from numba import njit
 
 from . import integrators as it
+from .batch import BLOCK
 from .equations import P_SIZE, kinematics_trig, solve_spd
 from .generated.truck_crane_pendulum import equations, equations_energy, equations_trig
 from .integrators import NO_REFCOUNT, TABLE_COLS, WORK_TOO_SMALL, lane_rows, rk4_lanes
@@ -72,7 +73,7 @@ def integrate_table(x0, U, p, h, n_steps, X):
     R = ROWS
     work = np.zeros(WORK_SIZE)
     z = np.zeros(6)
-    it.load_lane(work, R, x0, z, z, z, p)
+    it.load_lane(work, R, 0, x0, z, z, z, p)
     X[0, :] = x0
     rk4_lanes(equations_trig, solve_spd, accelerations_trig, R, work, 1, n_steps, h, U, True, X, True)
     return it.lane_status(work, R, 0)
@@ -92,6 +93,39 @@ def energy(q, qd, u, ud, p):
 N_SWING = 4
 
 
+@njit(cache=True, inline="always", **NO_REFCOUNT)
+def load_lane(bw, R, c, x, u0, ud0, udd, P, zeta):
+    """:func:`crane_env.physics.integrators.load_lane` from the environments' state ``x`` (the
+    five-DOF state, then the swing): lane ``c`` holds it in the generated equations' order (q: d0..d3,
+    xi4, phi_t, phi_r, then the rates), the parameter vector ``P`` and the swing's damping ratio after it."""
+    L = R.lanes
+    for i in range(5):
+        bw[(R.X + i) * L + c] = x[i]
+        bw[(R.X + N_Q + i) * L + c] = x[5 + i]
+    for i in range(2):
+        bw[(R.X + 5 + i) * L + c] = x[10 + i]
+        bw[(R.X + N_Q + 5 + i) * L + c] = x[12 + i]
+    for j in range(6):
+        bw[(R.U0 + j) * L + c] = u0[j]
+        bw[(R.UD0 + j) * L + c] = ud0[j]
+        bw[(R.UDD + j) * L + c] = udd[j]
+    for j in range(P_SIZE):
+        bw[(R.P + j) * L + c] = P[j]
+    bw[(R.P + P_SIZE) * L + c] = zeta
+
+
+@njit(cache=True, inline="always", **NO_REFCOUNT)
+def unload_lane(bw, R, c, x):
+    """The state of lane ``c`` into the environments' order ``x`` (:func:`load_lane`'s inverse)."""
+    L = R.lanes
+    for i in range(5):
+        x[i] = bw[(R.X + i) * L + c]
+        x[5 + i] = bw[(R.X + N_Q + i) * L + c]
+    for i in range(2):
+        x[10 + i] = bw[(R.X + 5 + i) * L + c]
+        x[12 + i] = bw[(R.X + N_Q + 5 + i) * L + c]
+
+
 @njit(cache=True, error_model="numpy", **NO_REFCOUNT)
 def step_period(x, u0, ud0, udd, P, zeta, h, n_sub, work, diag):
     """:func:`crane_env.physics.integrators.step_period` for the seven-DOF crane, what the environments
@@ -103,29 +137,28 @@ def step_period(x, u0, ud0, udd, P, zeta, h, n_sub, work, diag):
     if work.shape[0] < WORK_SIZE or work.strides[0] != 8:
         return WORK_TOO_SMALL, -1
     R = ROWS
-    # the lane's state in the generated equations' order: q (d0..d3, xi4, phi_t, phi_r), then the rates
-    for i in range(5):
-        work[R.X + i] = x[i]
-        work[R.X + N_Q + i] = x[5 + i]
-    for i in range(2):
-        work[R.X + 5 + i] = x[10 + i]
-        work[R.X + N_Q + 5 + i] = x[12 + i]
-    for j in range(6):
-        work[R.U0 + j] = u0[j]
-        work[R.UD0 + j] = ud0[j]
-        work[R.UDD + j] = udd[j]
-    for j in range(P_SIZE):
-        work[R.P + j] = P[j]
-    work[R.P + P_SIZE] = zeta
+    load_lane(work, R, 0, x, u0, ud0, udd, P, zeta)
     none = it._view(work, 0, (1, TABLE_COLS))  # no table, no history
     rk4_lanes(equations_trig, solve_spd, accelerations_trig, R, work, 1, n_sub, h, none, False, none, False)
-    for i in range(5):
-        x[i] = work[R.X + i]
-        x[5 + i] = work[R.X + N_Q + i]
-    for i in range(2):
-        x[10 + i] = work[R.X + 5 + i]
-        x[12 + i] = work[R.X + N_Q + 5 + i]
+    unload_lane(work, R, 0, x)
     return it.lane_diagnostics(work, R, 0, diag)
+
+
+#: the rows of a block work array of ``batch.BLOCK`` seven-DOF cranes
+BLOCK_ROWS = lane_rows(N_Q, P_SIZE + 1, BLOCK)
+#: length of a block work array of the seven-DOF crane
+BLOCK_WORK_SIZE = BLOCK_ROWS.size
+
+
+@njit(cache=True, error_model="numpy", **NO_REFCOUNT)
+def step_period_block(bw, nb, n_sub, h):
+    """:func:`crane_env.physics.batch.step_period_block` for the seven-DOF crane: the first ``nb`` of
+    ``batch.BLOCK`` cranes of the block work array ``bw`` (rows ``BLOCK_ROWS``, filled by
+    :func:`load_lane`) over one control period, as :func:`step_period` does each of them (the same
+    source, the same results to the last bit). Returns the number of failed cranes."""
+    none = it._view(bw, 0, (1, TABLE_COLS))  # no table, no history
+    return rk4_lanes(equations_trig, solve_spd, accelerations_trig, BLOCK_ROWS, bw, nb, n_sub, h, none, False, none,
+                     False)
 
 
 @njit(cache=True)
