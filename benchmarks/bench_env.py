@@ -28,6 +28,11 @@ crane by crane (the kernel the blocks of cranes replaced: ``TruckCraneVectorEnv.
 None``, the same episodes and the same results bit for bit): ``vec_cranes_env_steps_per_s``,
 ``vec_cranes_ratio_to_cartpole`` and ``vec_blocks_ratio_to_cranes`` (median of the per-round ratios).
 
+``--load-sway`` adds, in the same rounds, the batch with the load on its rope (``load_sway=True``,
+the seven-DOF crane) in blocks and the same batch stepped crane by crane:
+``vec_sway_env_steps_per_s``, ``vec_sway_cranes_env_steps_per_s``, ``vec_sway_ratio_to_cartpole`` and
+``vec_sway_blocks_ratio_to_cranes`` (medians of the per-round ratios).
+
 ``--small-batch 1,4,16,64`` adds milliseconds per step of the batched
 environment with few cranes against the same cranes as single environments stepped one by one
 (``small_batch_ms``: medians of ``--repeats`` interleaved rounds, and ``ratio``, the median of the
@@ -127,7 +132,7 @@ def bench_vector(num_envs: int, steps: int, seed: int = 0) -> float:
 
 
 def anchored(steps: int, num_envs: int, vec_steps: int, repeats: int, anchor_steps: int,
-             anchor_vec_steps: int, compare_cranes: bool = False) -> dict:
+             anchor_vec_steps: int, compare_cranes: bool = False, load_sway: bool = False) -> dict:
     """The crane and the anchors, interleaved over ``repeats`` rounds in this process."""
     dt = CONTROL_PERIOD
     crane1, a1 = _single_env(ENV_ID, steps)
@@ -141,7 +146,12 @@ def anchored(steps: int, num_envs: int, vec_steps: int, repeats: int, anchor_ste
         one_by_one.reset(seed=0)
         for k in range(5):
             one_by_one.step(av[k % 8])
-    t = {k: [] for k in ("env", "pend", "vec", "cart", "rhs", "vec_rhs", "vec_cranes")}
+    sway = sway_cranes = None
+    if load_sway:
+        sway, _ = _vector_env(ENV_ID, num_envs, load_sway=True)
+        sway_cranes, _ = _vector_env(ENV_ID, num_envs, load_sway=True)
+        sway_cranes.unwrapped._block_scratch = None  # the crane-by-crane kernel
+    t = {k: [] for k in ("env", "pend", "vec", "cart", "rhs", "vec_rhs", "vec_cranes", "sway", "sway_cranes")}
     for _ in range(repeats):
         t0 = time.perf_counter()
         rate, rhs = time_single(crane1, a1)
@@ -154,6 +164,9 @@ def anchored(steps: int, num_envs: int, vec_steps: int, repeats: int, anchor_ste
         t["vec_rhs"].append(rhs / (time.perf_counter() - t0))
         if one_by_one is not None:
             t["vec_cranes"].append(time_vector(one_by_one, av, vec_steps)[0])
+        if sway is not None:
+            t["sway"].append(time_vector(sway, av, vec_steps)[0])
+            t["sway_cranes"].append(time_vector(sway_cranes, av, vec_steps)[0])
         t["cart"].append(time_vector(poles, ac, anchor_vec_steps)[0])
     med = statistics.median
     def ratios(num, den):
@@ -187,6 +200,15 @@ def anchored(steps: int, num_envs: int, vec_steps: int, repeats: int, anchor_ste
         r["vec_blocks_ratio_to_cranes"] = round(med(ratios("vec", "vec_cranes")), 3)
         r["vec_blocks_ratio_to_cranes_trials"] = [round(v, 3) for v in ratios("vec", "vec_cranes")]
         one_by_one.close()
+    if sway is not None:
+        for key in ("sway", "sway_cranes"):
+            r[f"vec_{key}_env_steps_per_s"] = round(med(t[key]))
+            r[f"vec_{key}_env_steps_per_s_trials"] = [round(v) for v in t[key]]
+        r["vec_sway_ratio_to_cartpole"] = round(med(ratios("sway", "cart")), 5)
+        r["vec_sway_blocks_ratio_to_cranes"] = round(med(ratios("sway", "sway_cranes")), 3)
+        r["vec_sway_blocks_ratio_to_cranes_trials"] = [round(v, 3) for v in ratios("sway", "sway_cranes")]
+        sway.close()
+        sway_cranes.close()
     for e in (crane1, pend, cranes, poles):
         e.close()
     return r
@@ -226,6 +248,20 @@ def to_record(r: dict) -> tuple[dict, dict, dict]:
         ratios["vec_blocks_ratio_to_cranes"] = R(r["vec_env_steps_per_s_trials"],
                                                  r["vec_cranes_env_steps_per_s_trials"], "vec_env_steps_per_s",
                                                  "vec_cranes_env_steps_per_s", "blocks of cranes over crane by crane")
+    if "vec_sway_env_steps_per_s_trials" in r:
+        figures["vec_sway_env_steps_per_s"] = S(r["vec_sway_env_steps_per_s_trials"], "environment steps per "
+                                                f"second, batched environment, {n} cranes, `load_sway=True`", "1/s")
+        anchors["vec_sway_cranes_env_steps_per_s"] = S(r["vec_sway_cranes_env_steps_per_s_trials"], "the same "
+                                                       "batch stepped crane by crane, environment steps per second",
+                                                       "1/s")
+        ratios["vec_sway_blocks_ratio_to_cranes"] = R(r["vec_sway_env_steps_per_s_trials"],
+                                                      r["vec_sway_cranes_env_steps_per_s_trials"],
+                                                      "vec_sway_env_steps_per_s", "vec_sway_cranes_env_steps_per_s",
+                                                      "blocks of seven-DOF cranes over crane by crane")
+        ratios["vec_sway_ratio_to_cartpole"] = R(r["vec_sway_env_steps_per_s_trials"],
+                                                 r["cartpole_vec_steps_per_s_trials"], "vec_sway_env_steps_per_s",
+                                                 "cartpole_vec_steps_per_s",
+                                                 "batched seven-DOF crane steps per batched `CartPole-v1` step")
     return figures, anchors, ratios
 
 
@@ -315,6 +351,9 @@ def main(argv=None) -> None:
     ap.add_argument("--anchor-vec-steps", type=int, default=2000, help="CartPole-v1 batched steps per round")
     ap.add_argument("--compare-cranes", action="store_true", help="also time the batch stepped crane by crane "
                     "(the kernel the blocks of cranes replaced) in the same rounds")
+    ap.add_argument("--load-sway", action="store_true", help="also time the batch with the load on its rope "
+                    "(load_sway=True), in blocks and crane by crane, in the same rounds (--out: "
+                    "benchmarks/results/bench_env_sway.json)")
     ap.add_argument("--small-batch", default="", help="comma-separated crane counts, e.g. 1,4,16,64: batched "
                     "against one by one")
     ap.add_argument("--small-steps", type=int, default=400, help="crane periods per small-batch round "
@@ -325,10 +364,14 @@ def main(argv=None) -> None:
     for name in ("steps", "num_envs", "vec_steps", "repeats", "anchor_steps", "anchor_vec_steps"):
         if getattr(args, name) < 1:
             ap.error(f"--{name.replace('_', '-')} must be >= 1")
+    # with the load on its rope the records are a benchmark of their own (the speed table reads bench_env's)
+    name = "bench_env_sway" if args.load_sway else "bench_env"
+    if args.load_sway and args.out == str(_results.default_path("bench_env")):
+        args.out = str(_results.default_path(name))
     _results.check_out(ap, args.out)
-    run = _results.Run("bench_env", sys.argv[1:] if argv is None else argv)
+    run = _results.Run(name, sys.argv[1:] if argv is None else argv)
     result = anchored(args.steps, args.num_envs, args.vec_steps, args.repeats, args.anchor_steps,
-                      args.anchor_vec_steps, args.compare_cranes)
+                      args.anchor_vec_steps, args.compare_cranes, args.load_sway)
     if args.small_batch:
         try:
             sizes = [int(n) for n in args.small_batch.split(",") if n.strip()]

@@ -67,7 +67,7 @@ def test_a_slew_swings_the_load_behind_then_ahead_and_unloads_a_support_more():
 def test_every_kernel_steps_the_swinging_load_alike():
     """The batched environment with the load on its rope: the serial, the parallel and the block
     kernel (the seven-DOF crane's blocks of eight lanes, the last one short) give the same
-    observations, rewards, flags and costs bit for bit; large batches take the blocks."""
+    observations, rewards, flags and costs bit for bit."""
     n = 11
     out = []
     for kernel in ("serial", "parallel", "blocks"):
@@ -89,7 +89,7 @@ def test_every_kernel_steps_the_swinging_load_alike():
             for x, y in zip(a, b, strict=True):
                 np.testing.assert_array_equal(x, y)
     big = gym.make_vec("TruckCrane/Slew-v0", num_envs=512, vectorization_mode="vector_entry_point", load_sway=True)
-    assert big.unwrapped.engine.kernel == "blocks"
+    assert big.unwrapped.engine.kernel == "parallel"  # the seven-DOF blocks do not vectorise (engine)
 
 
 def test_load_sway_refusals():

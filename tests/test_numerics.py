@@ -1,7 +1,6 @@
 """The numerical building blocks of an evaluation of the equations of motion, checked against
-numpy's and libm's: the small angles' cosines and sines by series, the 5x5 LDL^T solve and the one of
-any size, and the
-generated equations as the integrators inline them."""
+numpy's and libm's: the small angles' cosines and sines by series, the 5x5
+LDL^T solve and the one of any size, and the generated equations as the integrators inline them."""
 
 from __future__ import annotations
 

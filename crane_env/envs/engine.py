@@ -155,7 +155,10 @@ class CraneEngine:
         # parallel for large batches (a small one would wait for threads more than it gains); blocks of
         # cranes integrated together for larger ones (one scratch per thread)
         self._block_scratch = None
-        self.kernel = "blocks" if n >= BLOCK_MIN_CRANES else "parallel" if n >= PARALLEL_MIN_CRANES else "serial"
+        # (with the load on its rope the blocks are no faster than crane by crane: the swing angles'
+        # cosines and sines are libm calls in the stage's loop, which keep it from vectorising)
+        big = "parallel" if setup.load_sway else "blocks"
+        self.kernel = big if n >= BLOCK_MIN_CRANES else "parallel" if n >= PARALLEL_MIN_CRANES else "serial"
         self.all = np.ones(n, dtype=np.bool_)
         self.all.flags.writeable = False
         # the return records of step_one (the first crane alone): one column each, kept
