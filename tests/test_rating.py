@@ -15,6 +15,7 @@ import functools
 import math
 import subprocess
 import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -333,3 +334,29 @@ def test_cli_refuses_a_foreign_folder(tmp_path, capsys):
     err = capsys.readouterr().err.strip()
     assert len(err.splitlines()) == 1 and "refusing to overwrite" in err
     assert (tmp_path / "notes.txt").read_text() == "mine"
+
+
+#: the chart's tipping and first-lift loads [kg] (sector, boom angle, boom length) of the default crane,
+#: of a soft bearing (0.5e7 N m/rad) and soft ground (3 MN/m), recorded with the hand-written Kane sums
+#: (the last commit with them) that the kernels generated from the crane's declaration replaced
+RECORDED_CHART = Path(__file__).parent / "data" / "rated_chart_hand_written.npz"
+
+
+@pytest.mark.parametrize("case", ["default", "soft_bearing", "soft_ground"])
+def test_the_chart_is_the_one_the_hand_written_equations_gave(case):
+    """Every tipping (and first-lift) load within 1e-7 of the recording: the searches stop within
+    LOAD_TOLERANCE (0.5 kg), and where they stop moves with the last bits of the equations, so the
+    loads agree far inside it but not to the last bit; the rated loads rounded down to 0.1 t, as the
+    chart prints them, are the same."""
+    recorded = np.load(RECORDED_CHART)
+    params = {"default": CraneParams(), "soft_bearing": CraneParams(bearing_rigidity=0.5e7),
+              "soft_ground": CraneParams(ground_stiffness=3e6)}[case]
+    chart = RatedChart(params, first_lift=case == "default")
+    kinds = ("tipping", "first_lift") if case == "default" else ("tipping",)
+    for kind in kinds:
+        want, got = recorded[f"{case}_{kind}"], getattr(chart, kind)
+        assert np.array_equal(np.isfinite(want), np.isfinite(got))
+        ok = np.isfinite(want)
+        np.testing.assert_allclose(got[ok], want[ok], rtol=1e-7, atol=0.0)
+    np.testing.assert_array_equal(np.floor(RATING_FACTOR * chart.tipping / 100.0),
+                                  np.floor(RATING_FACTOR * recorded[f"{case}_tipping"] / 100.0))

@@ -86,12 +86,12 @@ def model_physics():
     model.support_forces(q, z5)
 
 
-def _batch(n: int, env_id: str = "TruckCrane/Slew-v0", **kwargs):
+def _batch(n: int, env_id: str = "TruckCrane/Slew-v0"):
     import gymnasium as gym
 
     import crane_env  # noqa: F401
 
-    vec = gym.make_vec(env_id, num_envs=n, vectorization_mode="vector_entry_point", **kwargs)
+    vec = gym.make_vec(env_id, num_envs=n, vectorization_mode="vector_entry_point")
     vec.reset(seed=0)
     vec.step(vec.action_space.sample())
     vec.close()
@@ -150,11 +150,17 @@ def sway_environments():
 
 
 def sway_blocks():
-    """The batched environment with ``load_sway=True`` at the block threshold (the seven-DOF crane's
-    block kernel)."""
-    from crane_env.envs.setup import BLOCK_MIN_CRANES
+    """The batched environment with ``load_sway=True`` in blocks (the seven-DOF crane's block kernel,
+    which it takes only when asked: ``engine.kernel = "blocks"``)."""
+    import gymnasium as gym
 
-    _batch(BLOCK_MIN_CRANES, load_sway=True)
+    import crane_env  # noqa: F401
+
+    vec = gym.make_vec("TruckCrane/SlewSafe-v0", num_envs=3, vectorization_mode="vector_entry_point", load_sway=True)
+    vec.unwrapped.engine.kernel = "blocks"
+    vec.reset(seed=0)
+    vec.step(vec.action_space.sample())
+    vec.close()
 
 
 def idle():
