@@ -169,9 +169,11 @@ def idle():
 
 #: two jobs, one stage after another; a stage of one job shares no compiled callee with the same
 #: stage of the other (the environments need the integrator of job 0 and the statics of job 1:
-#: both are in the cache by stage 2; the swinging load's environments need its model's kernels)
-JOBS = ((integrator, environments, batch_serial, sway_model, sway_blocks),
-        (statics, model_physics, batch_parallel, idle, sway_environments))
+#: both are in the cache by stage 2; the swinging load's environments need its model's kernels),
+#: but for the seven-DOF crane's blocks beside its model (they share one small compiled function,
+#: which both may compile: that costs less than a stage of their own)
+JOBS = ((integrator, environments, batch_serial, sway_model, idle),
+        (statics, model_physics, batch_parallel, sway_blocks, sway_environments))
 
 
 def _stage(job: int, k: int) -> None:
