@@ -139,19 +139,13 @@ def cos_sin(x):
 def kinematics_trig(q, u, P):
     """The cosines and sines the generated kernel takes, (cos, sin) of alpha_B, beta_B, theta1,
     xi4 and theta2 in this order. Those of the small angles alpha_B, beta_B and xi4 come from
-    :func:`cos_sin`, those of the operating values theta1 and theta2 from libm."""
-    return kinematics_trig_th(q, P, np.cos(u[0]), np.sin(u[0]), np.cos(u[1]), np.sin(u[1]))
-
-
-@njit(cache=True, inline="always")
-def kinematics_trig_th(q, P, c1, s1, c2, s2):
-    """:func:`kinematics_trig` given the cosines and sines of theta1 (c1, s1) and theta2 (c2, s2):
-    the integrators take those once per row of the operating values' table, not once per stage."""
+    :func:`cos_sin`, those of the operating values theta1 and theta2 from libm (the integrator takes
+    those once per stage time, :func:`crane_env.physics.integrators.rk4_lanes`)."""
     aB, bB = chassis_angles(q, P)
     ca, sa = cos_sin(aB)
     cb, sb = cos_sin(bB)
     c4, s4 = cos_sin(q[4])
-    return (ca, sa, cb, sb, c1, s1, c4, s4, c2, s2)
+    return (ca, sa, cb, sb, np.cos(u[0]), np.sin(u[0]), c4, s4, np.cos(u[1]), np.sin(u[1]))
 
 
 @njit(cache=True, inline="always")
@@ -214,10 +208,10 @@ def mass_matrix_and_forces(q, qd, u, ud, udd, P, M, f):
 
 @njit(cache=True, inline="always")
 def mass_matrix_and_forces_trig(q, qd, u, ud, udd, P, M, f, trig):
-    """:func:`mass_matrix_and_forces` given the cosines and sines of :func:`kinematics_trig` (the
-    integrators, which take those of the operating values once per table row, and the batched one,
-    which takes those of the small angles as series): the kernel generated from the crane's
-    declaration (``generated/truck_crane.py``, ``equations_trig``), inlined."""
+    """:func:`mass_matrix_and_forces` given the cosines and sines of :func:`kinematics_trig` (or
+    computed as the integrator computes them: those of the operating values once per stage time,
+    those of the small angles as series): the kernel generated from the crane's declaration
+    (``generated/truck_crane.py``, ``equations_trig``), inlined."""
     generated_equations_trig(q, qd, u, ud, udd, P, M, f, trig)
 
 
@@ -336,14 +330,6 @@ def solve_spd(M, f, out):
 def accelerations(q, qd, u, ud, udd, P, M, f, qdd):
     """q'' from the equations of motion. Returns False if the mass matrix is not SPD."""
     mass_matrix_and_forces(q, qd, u, ud, udd, P, M, f)
-    return solve_spd5(M, f, qdd)
-
-
-@njit(cache=True, inline="always")
-def accelerations_trig(q, qd, u, ud, udd, P, M, f, qdd, trig):
-    """:func:`accelerations` given the cosines and sines of :func:`kinematics_trig` (the
-    integrators' hot path; the same operations in the same order)."""
-    mass_matrix_and_forces_trig(q, qd, u, ud, udd, P, M, f, trig)
     return solve_spd5(M, f, qdd)
 
 
