@@ -90,3 +90,32 @@ def test_the_shifted_rows_of_two_filters_are_drawn_side_by_side_with_the_hold_re
         T.shifted_figure(mine, "x", [(tmp_path / "missing", "y")])
     with pytest.raises(SystemExit):  # DIR=LABEL, with DIR a folder
         T.main([str(mine), "--compare", str(other)])
+
+
+def test_the_free_form_oracle_of_another_report_of_the_same_seeds(tmp_path, capsys):
+    """--free-oracle REPORT: the ratios of a plain report evaluated without the oracle come from
+    another report's free-form oracle of the same seeds, with its row; a report that lacks one of the
+    seeds, or has no oracle, is refused."""
+    episodes = [{"seed": 1000, "success": True, "completion_time": 15.0},  # 1.5
+                {"seed": 1001, "success": True, "completion_time": 22.0}]  # 1.1
+    (tmp_path / "eval").mkdir()
+    (tmp_path / "eval" / "evaluation.json").write_text(json.dumps({
+        "metrics": {"lmi": _metrics(1.0, 18.5)}, "episodes_by_policy": {"lmi": episodes},
+        "host": {"cpu": "x", "cores": 2}, "written": "now", "command": "mine"}))
+    other = tmp_path / "other.json"
+    free = [{"seed": 1000, "feasible": True, "time": 10.0}, {"seed": 1001, "feasible": True, "time": 20.0}]
+    other.write_text(json.dumps({"metrics": {"oracle-free": _metrics(1.0, 15.0, 1.0)}, "command": "theirs",
+                                 "oracle_free_episodes": free}))
+    assert T.main([str(tmp_path)]) == 0  # without it: no ratio
+    assert "| `lmi` | 100 % | 100 % | 0 % | 0 % | 18.5 | - |" in (tmp_path / "tables.md").read_text()
+    assert T.main([str(tmp_path), "--free-oracle", str(other)]) == 0
+    md = (tmp_path / "tables.md").read_text()
+    assert "| `lmi` | 100 % | 100 % | 0 % | 0 % | 18.5 | 1.300 |" in md
+    assert "| `oracle-free` | 100 % | 100 % | 0 % | 0 % | 15.0 | 1.000 |" in md
+    assert "`theirs`" in md and json.loads((tmp_path / "tables.json").read_text())["oracle_free_from"] == "theirs"
+    other.write_text(json.dumps({"metrics": {}, "oracle_free_episodes": free[:1]}))
+    assert T.main([str(tmp_path), "--free-oracle", str(other)]) == 2
+    assert "no episode of seed(s) [1001]" in capsys.readouterr().err
+    other.write_text(json.dumps({"metrics": {}}))
+    assert T.main([str(tmp_path), "--free-oracle", str(other)]) == 2
+    assert "no evaluation report with the free-form oracle" in capsys.readouterr().err

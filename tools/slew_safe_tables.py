@@ -15,6 +15,9 @@ rate policy's shifted rows, beside those of other results folders with ``--compa
 Rows of a learner are its training seeds' mean with the range (min-max) beside it; the time ratios
 are per episode to the free-form oracle of the same episode (``oracle_free_ratio_mean``), averaged;
 for the filtered report, which has no oracle, to the plain report's free-form oracle of the same seed.
+With ``--free-oracle REPORT`` the free-form oracle's episodes come from another evaluation.json of the
+same seeds (the oracle knows the episode's true crane and does not depend on the policies evaluated;
+its search costs about 9 s per episode), for a plain report evaluated without ``--policy oracle-free``.
 """
 
 from __future__ import annotations
@@ -40,7 +43,8 @@ LEARNERS = {"sac": "learned manoeuvre choice (SAC, manoeuvre level)",
             "ppo_filtered": "learned rate policy (PPO, step level, filter in training)",
             "ppo_lagrangian": "learned rate policy (PPO-Lagrangian, step level, no filter in training)",
             "ppo_soft": "learned rate policy (PPO, step level, soft filter in training)",
-            "ppo_robust": "learned rate policy (PPO, step level, noise-aware filter in training)"}
+            "ppo_robust": "learned rate policy (PPO, step level, noise-aware filter in training)",
+            "ppo_hold": "learned rate policy (PPO, step level, held back-ups in training, cloned from lmi-keep)"}
 
 
 def _fmt(v, kind: str) -> str:
@@ -261,6 +265,9 @@ def main(argv=None) -> int:
     p.add_argument("--compare", action="append", default=[], metavar="DIR=LABEL",
                    help="another results folder whose learned rate policy's shifted rows go beside this one's in "
                         "DIR/shifted_compare.png, inside its filter LABEL (repeatable)")
+    p.add_argument("--free-oracle", metavar="REPORT",
+                   help="an evaluation.json of the same test seeds with the free-form oracle in it (another "
+                        "results folder's eval/evaluation.json), for a DIR/eval evaluated without it")
     args = p.parse_args(sys.argv[1:] if argv is None else argv)
     others = []
     for item in args.compare:
@@ -276,6 +283,24 @@ def main(argv=None) -> int:
     if plain is None:
         print(f"slew_safe_tables.py: {d / 'eval' / 'evaluation.json'}: no evaluation report", file=sys.stderr)
         return 2
+    free_source = plain.get("command")
+    if args.free_oracle:
+        other = _load(Path(args.free_oracle))
+        if other is None or not other.get("oracle_free_episodes"):
+            print(f"slew_safe_tables.py: --free-oracle {args.free_oracle}: no evaluation report with the free-form "
+                  "oracle's episodes (evaluate.py --policy oracle-free)", file=sys.stderr)
+            return 2
+        mine = sorted(e["seed"] for eps in plain.get("episodes_by_policy", {}).values() for e in eps)
+        theirs = {e["seed"] for e in other["oracle_free_episodes"]}
+        if not set(mine) <= theirs:
+            print(f"slew_safe_tables.py: --free-oracle {args.free_oracle}: its free-form oracle has no episode of "
+                  f"seed(s) {sorted(set(mine) - theirs)[:5]} of {d / 'eval'}", file=sys.stderr)
+            return 2
+        plain = {**plain, "oracle_free_episodes": other["oracle_free_episodes"]}
+        plain = {**plain, "metrics": with_free_ratios(plain, plain["oracle_free_episodes"])}
+        if "oracle-free" in other.get("metrics", {}) and set(mine) == theirs:  # its row: the same episodes
+            plain["metrics"]["oracle-free"] = other["metrics"]["oracle-free"]
+        free_source = other.get("command")
     head = "| policy | " + " | ".join(h for h, _, _ in COLUMNS) + " |"
     rule = "|---|" + "---:|" * len(COLUMNS)
     md = ["## Test episodes (seeds 1000-1099)", "", head, rule, *main_table(plain["metrics"])]
@@ -294,10 +319,12 @@ def main(argv=None) -> int:
     meta = {"written": time.strftime("%Y-%m-%d %H:%M:%S %z"), "host": plain.get("host"),
             "evaluated": plain.get("written"), "commands": [plain.get("command"), (filt or {}).get("command")],
             "family_over_free_mean": plain["metrics"].get("oracle-free", {}).get("family_over_free_mean"),
-            "oracle_free_episodes": len(free)}
+            "oracle_free_episodes": len(free), "oracle_free_from": free_source}
     h = meta["host"] or {}
     md += ["", f"Evaluated on {h.get('cpu', '?')}, {h.get('cores', '?')} cores ({meta['evaluated']}); written by "
            f"`{args.made_by}` (`tools/slew_safe_tables.py`)."]
+    if args.free_oracle:
+        md += ["", f"The time ratios are to the free-form oracle of `{args.free_oracle}` (`{free_source}`)."]
     (d / "tables.md").write_text("\n".join(md) + "\n", encoding="utf-8")
     (d / "tables.json").write_text(json.dumps({**meta, "plain": plain["metrics"],
                                                "filter": (filt or {}).get("metrics")}, indent=1) + "\n",
