@@ -10,7 +10,8 @@ TORCH  := torch==2.13.0
 
 .PHONY: venv test demo lint bench paper render-png slew-safe slew-safe-train slew-safe-eval slew-safe-eval-plain \
 	slew-safe-eval-filter slew-safe-shifted slew-safe-shifted-filter slew-safe-soft slew-safe-soft-train \
-	slew-safe-soft-eval slew-safe-robust slew-safe-robust-train slew-safe-robust-eval slew-safe-hold-eval slew-safe-sway slew-safe-sway-eval sway clean
+	slew-safe-soft-eval slew-safe-robust slew-safe-robust-train slew-safe-robust-eval slew-safe-soft-hold-eval \
+	slew-safe-hold slew-safe-hold-train slew-safe-hold-eval slew-safe-sway slew-safe-sway-eval sway clean
 
 venv: $(STAMP)
 
@@ -151,11 +152,39 @@ ROBUST_RATE = $(foreach s,$(SEEDS),--policy $(SLEW_SAFE_ROBUST)/ppo_robust_s$(s)
 
 # the soft filter with back-ups that hold the rates for 1 or 2 s before they brake (docs/training.md,
 # "Back-ups that hold the rates"): the soft recipe's runs and lmi inside it on the test episodes
-HOLD_FILTER := "safety_filter:dict(variant='deployable', margin=0.02, backups=(1.0, 0.5, 0.25), \
-    graded=(0.75, 0.5, 0.25), hold=(0.0, 1.0, 2.0))"
-slew-safe-hold-eval: venv
+HOLD_FILTER_SPEC := dict(variant='deployable', margin=0.02, backups=(1.0, 0.5, 0.25), graded=(0.75, 0.5, 0.25), \
+    hold=(0.0, 1.0, 2.0))
+HOLD_FILTER := "safety_filter:$(HOLD_FILTER_SPEC)"
+slew-safe-soft-hold-eval: venv
 	$(PY) evaluate.py --env TruckCrane/SlewSafe-v0 $(SOFT_RATE) --policy lmi --episodes 100 --seed 1000 \
 	    --env-kwargs $(HOLD_FILTER) --out $(SLEW_SAFE_SOFT)/eval_filter_hold
+
+# the rate recipe trained inside those held back-ups and cloned from lmi-keep, lmi set to run inside a
+# filter (agents/hyperparams/hold/ppo.yml; docs/training.md, "The rate recipe inside held back-ups"):
+# three seeds, on the 100 test episodes alone and inside the same filter beside lmi-keep, lmi and
+# bring-in, then under the shifted conditions; tools/slew_safe_tables.py writes the tables
+# (results/slew_safe_hold/tables.md), the time ratios to the free-form oracle of make slew-safe-soft's
+# report of the same test episodes (SLEW_SAFE_SOFT/eval; the oracle does not depend on the policies)
+SLEW_SAFE_HOLD := results/slew_safe_hold
+HOLD_RATE = $(foreach s,$(SEEDS),--policy $(SLEW_SAFE_HOLD)/ppo_hold_s$(s))
+slew-safe-hold: slew-safe-hold-train
+	$(MAKE) slew-safe-hold-eval
+
+slew-safe-hold-train: venv
+	for s in $(SEEDS); do $(PY) train.py --env TruckCrane/SlewSafe-v0 --algo ppo --seed $$s \
+	    --config agents/hyperparams/hold/ppo.yml $(FILTERED_SCHEDULE) --out $(SLEW_SAFE_HOLD)/ppo_hold_s$$s \
+	    || exit 1; done
+
+slew-safe-hold-eval: venv
+	$(PY) evaluate.py --env TruckCrane/SlewSafe-v0 $(HOLD_RATE) --policy lmi-keep --policy lmi --episodes 100 \
+	    --seed 1000 --out $(SLEW_SAFE_HOLD)/eval
+	$(PY) evaluate.py --env TruckCrane/SlewSafe-v0 $(HOLD_RATE) --policy lmi-keep --policy lmi --policy bring-in \
+	    --episodes 100 --seed 1000 --env-kwargs $(HOLD_FILTER) --out $(SLEW_SAFE_HOLD)/eval_filter
+	$(PY) tools/ood_table.py --conditions slew-safe $(HOLD_RATE) --policy lmi-keep --episodes 100 --seed 1000 \
+	    --env-kwargs $(HOLD_FILTER) --out $(SLEW_SAFE_HOLD)/shifted_filter
+	$(PY) tools/slew_safe_tables.py $(SLEW_SAFE_HOLD) --filter-label "soft filter with held back-ups" \
+	    --made-by "make slew-safe-hold" --free-oracle $(SLEW_SAFE_SOFT)/eval/evaluation.json \
+	    --compare $(SLEW_SAFE_SOFT)="soft filter"
 
 # SlewSafe with the load swinging on its rope (load_sway; docs/training.md, "The load on its rope"): the
 # manoeuvre-level SAC recipe and the two closed-loop rate recipes retrained with it (one seed each: the

@@ -11,6 +11,10 @@ Policies (--policy, repeatable, at least one):
   shaped     the limit profile through a ZVD shaper tuned to the dominant mode (ShapedLimitProfile)
   bring-in   slew at the limits while luffing up through the weak sector (BringInProfile, slew only)
   feedback   the closed-loop braking-curve law (BrakingFeedback; the default PPO config's demonstrator)
+  lmi        the load-moment-indicator law (LoadMomentIndicator; slew tasks): the braking-curve slew,
+             slowed and with the load brought in as the rated utilisation ahead rises
+  lmi-keep   lmi set to run inside a safety filter (KeepBoomIndicator): the boom is not lowered
+             while far from the goal, so the load the filter brought in stays in
   DIR        the output folder of a train.py run: the algorithm is read from DIR/config.yml and the
              model from DIR/best_model/best_model.zip (--which best), DIR/model.zip (--which final)
              or DIR/pretrained/model.zip (--which pretrained: the policy right after behaviour

@@ -412,6 +412,30 @@ class LoadMomentIndicator(BrakingFeedback):
         return (a[0] if single else a), state
 
 
+
+class KeepBoomIndicator(LoadMomentIndicator):
+    """:class:`LoadMomentIndicator` set to run inside a safety filter (``lmi-keep``).
+
+    Inside the filter a refused command is replaced by a recovery that raises the boom (the load comes
+    in, the load moment falls). ``lmi`` then lowers the boom again once the utilisation ahead falls
+    ``band`` below its target, which undoes the recovery: at the edge of a weak sector the two take
+    turns until the filter holds the crane at rest. While it is farther than ``release`` from the goal's
+    slew angle this law moves the boom only to luff up (``band`` = 10, beyond any utilisation: it holds
+    the boom otherwise), so the load the filter or the law brought in stays in until only the goal's
+    own sector is left; it luffs up
+    above ``u_target`` = 0.7 (``lmi``: 0.6) and releases the boom 0.6 rad (34 deg) before the goal
+    (``lmi``: 25 deg). Its settings were chosen inside the soft filter with held back-ups on
+    validation episodes (``docs/training.md``, "What was tried and not kept"). Alone, without a
+    filter, it lifts supports as ``lmi`` does.
+    """
+
+    name = "lmi-keep"
+
+    def __init__(self, env, u_target: float = 0.7, u_stop: float = 1.0, min_slew: float = 0.02,
+                 band: float = 10.0, beta: float = 0.6, release: float = 0.6):
+        super().__init__(env, u_target=u_target, u_stop=u_stop, min_slew=min_slew, band=band, beta=beta,
+                         release=release)
+
 @lru_cache(maxsize=1024)
 def dominant_mode(params: CraneParams, load_mass: float, u4: tuple[float, float, float, float], load: str = "hook",
                   swing_damping_ratio: float = 0.005):
@@ -501,6 +525,7 @@ BASELINES = _Baselines({
     BringInProfile.name: BringInProfile,
     BrakingFeedback.name: BrakingFeedback,
     LoadMomentIndicator.name: LoadMomentIndicator,
+    KeepBoomIndicator.name: KeepBoomIndicator,
 })
 #: names of earlier versions (keys of BASELINES then), still accepted on input
 FORMER_NAMES = {"paper_profile": "paper", "limit_profile": "max-rate", "zvd_shaped_limit_profile": "shaped",

@@ -14,7 +14,7 @@ from agents.baselines import BASELINES
 from agents.evaluate import run_episode, summarize
 from agents.oracle import OraclePolicy, OracleSettings, plan_episodes
 from crane_env.control.manoeuvre import ManoeuvreLaw
-from crane_env.envs.observation import LMI_LAYOUT, OBS_SIZE, decode_observation
+from crane_env.envs.observation import LMI_LAYOUT, OBS_SIZE, decode_observation, entry
 from crane_env.envs.vector import TruckCraneVectorEnv
 from crane_env.physics.rating import sector_of
 
@@ -108,6 +108,31 @@ def test_lmi_baseline_slows_and_brings_in_when_the_indicator_rises(env):
             assert a[1] != 1.0 and abs(a[0]) > 0.5  # the feedback slews at speed
     with pytest.raises(ValueError, match="u_stop"):
         type(lmi)(env, u_target=0.9, u_stop=0.8)
+
+
+def test_lmi_keep_moves_the_boom_only_up_while_far_from_the_goal(env):
+    """lmi lowers the boom back towards the goal's radius once the utilisation ahead is low; lmi-keep
+    holds it while the goal is farther than its release angle, and near the goal does what lmi does."""
+    lmi, keep = BASELINES["lmi"](env), BASELINES["lmi-keep"](env)
+    obs, _ = env.reset(seed=0)
+    goal = entry("goal_error")
+    for slew_error, far in ((3.0, True), (0.1, False)):
+        for radius_error in (2.0, -2.0):  # the goal's radius beyond the present one (lower the boom), inside it
+            o = np.array(obs)
+            o[goal.start] = slew_error / goal.scale[0]
+            o[goal.start + 1] = radius_error / goal.scale[1]
+            o[OBS_SIZE + 1] = 0.3  # the utilisation ahead, far below either law's target
+            a_lmi, _ = lmi.predict(o)
+            a_keep, _ = keep.predict(o)
+            assert a_lmi[1] == pytest.approx(-1.0 if radius_error > 0 else 1.0)  # the feedback moves the boom
+            assert a_keep[1] == (0.0 if far else pytest.approx(a_lmi[1]))
+            assert a_keep[0] == pytest.approx(a_lmi[0])  # the slew is lmi's
+    o = np.array(obs)
+    o[goal.start], o[goal.start + 1] = 3.0 / goal.scale[0], 2.0 / goal.scale[1]
+    o[OBS_SIZE + 1] = 0.9  # far, above lmi-keep's target (0.7): it luffs up as lmi does, against the feedback
+    assert keep.predict(o)[0][1] == 1.0 and lmi.predict(o)[0][1] == 1.0
+    o[OBS_SIZE + 1] = 0.65  # between the targets: lmi luffs up, lmi-keep holds the boom
+    assert keep.predict(o)[0][1] == 0.0 and lmi.predict(o)[0][1] == 1.0
 
 
 def test_oracle_replay_reproduces_its_time_and_lifts_nothing(env):
