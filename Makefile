@@ -11,7 +11,8 @@ TORCH  := torch==2.13.0
 .PHONY: venv test demo lint bench paper render-png slew-safe slew-safe-train slew-safe-eval slew-safe-eval-plain \
 	slew-safe-eval-filter slew-safe-shifted slew-safe-shifted-filter slew-safe-soft slew-safe-soft-train \
 	slew-safe-soft-eval slew-safe-robust slew-safe-robust-train slew-safe-robust-eval slew-safe-soft-hold-eval \
-	slew-safe-hold slew-safe-hold-train slew-safe-hold-eval slew-safe-sway slew-safe-sway-eval sway clean
+	slew-safe-hold slew-safe-hold-train slew-safe-hold-eval slew-safe-residual slew-safe-residual-train \
+	slew-safe-residual-eval slew-safe-sway slew-safe-sway-eval sway clean
 
 venv: $(STAMP)
 
@@ -185,6 +186,32 @@ slew-safe-hold-eval: venv
 	$(PY) tools/slew_safe_tables.py $(SLEW_SAFE_HOLD) --filter-label "soft filter with held back-ups" \
 	    --made-by "make slew-safe-hold" --free-oracle $(SLEW_SAFE_SOFT)/eval/evaluation.json \
 	    --compare $(SLEW_SAFE_SOFT)="soft filter"
+
+# residual policy learning (agents/hyperparams/residual/ppo.yml; docs/training.md, "A correction to
+# lmi-keep"): PPO learns a correction that the environment adds to lmi-keep's commands
+# (agents.residual.ResidualVecEnv), inside the soft filter with held back-ups, three seeds; evaluated
+# as slew-safe-hold (results/slew_safe_residual/tables.md), its shifted rows beside the soft recipe's
+# and the cloned one's
+SLEW_SAFE_RESIDUAL := results/slew_safe_residual
+RESIDUAL_RATE = $(foreach s,$(SEEDS),--policy $(SLEW_SAFE_RESIDUAL)/ppo_residual_s$(s))
+slew-safe-residual: slew-safe-residual-train
+	$(MAKE) slew-safe-residual-eval
+
+slew-safe-residual-train: venv
+	for s in $(SEEDS); do $(PY) train.py --env TruckCrane/SlewSafe-v0 --algo ppo --seed $$s \
+	    --config agents/hyperparams/residual/ppo.yml $(FILTERED_SCHEDULE) \
+	    --out $(SLEW_SAFE_RESIDUAL)/ppo_residual_s$$s || exit 1; done
+
+slew-safe-residual-eval: venv
+	$(PY) evaluate.py --env TruckCrane/SlewSafe-v0 $(RESIDUAL_RATE) --policy lmi-keep --episodes 100 --seed 1000 \
+	    --out $(SLEW_SAFE_RESIDUAL)/eval
+	$(PY) evaluate.py --env TruckCrane/SlewSafe-v0 $(RESIDUAL_RATE) --policy lmi-keep --policy lmi --episodes 100 \
+	    --seed 1000 --env-kwargs $(HOLD_FILTER) --out $(SLEW_SAFE_RESIDUAL)/eval_filter
+	$(PY) tools/ood_table.py --conditions slew-safe $(RESIDUAL_RATE) --policy lmi-keep --episodes 100 --seed 1000 \
+	    --env-kwargs $(HOLD_FILTER) --out $(SLEW_SAFE_RESIDUAL)/shifted_filter
+	$(PY) tools/slew_safe_tables.py $(SLEW_SAFE_RESIDUAL) --filter-label "soft filter with held back-ups" \
+	    --made-by "make slew-safe-residual" --free-oracle $(SLEW_SAFE_SOFT)/eval/evaluation.json \
+	    --compare $(SLEW_SAFE_SOFT)="soft filter" --compare $(SLEW_SAFE_HOLD)="held back-ups, cloned"
 
 # SlewSafe with the load swinging on its rope (load_sway; docs/training.md, "The load on its rope"): the
 # manoeuvre-level SAC recipe and the two closed-loop rate recipes retrained with it (one seed each: the

@@ -405,11 +405,12 @@ def run_callbacks(cfg: RunConfig, out: Path, eval_env, prior_seconds: float = 0.
     """The callbacks of a train.py run, in this order: checkpoints (first, so that the cloning's time
     counts as training time), the config's ``callback:`` entry (behaviour cloning and value warm-up
     into the run folder, any other callback as the Zoo would build it), the periodic evaluation
-    that keeps the best model (with its VecNormalize statistics; a cloned policy is evaluated before
-    the first step, a candidate for the best model), and the periodic log line (:class:`ProgressLog`,
-    every :func:`log_interval` of ``log_every`` seconds)."""
+    that keeps the best model (with its VecNormalize statistics; a cloned policy, and the base law of a
+    residual learner, are evaluated before the first step, candidates for the best model), and the
+    periodic log line (:class:`ProgressLog`, every :func:`log_interval` of ``log_every`` seconds)."""
     from crane_env.envs.registry import ENVIRONMENTS
 
+    from .residual import residual_settings
     from .runs import zoo_callbacks
 
     out = Path(out)
@@ -420,7 +421,8 @@ def run_callbacks(cfg: RunConfig, out: Path, eval_env, prior_seconds: float = 0.
         cbs.append(cb)
     if cfg.eval_freq > 0:
         cbs.append(FixedEpisodesEval(
-            eval_env, cfg.seed + EVAL_SEED_OFFSET, evaluate_at_start=bool(cfg.pretrain),
+            eval_env, cfg.seed + EVAL_SEED_OFFSET,
+            evaluate_at_start=bool(cfg.pretrain) or residual_settings(cfg.vec_env_wrapper) is not None,
             n_eval_episodes=cfg.eval_episodes, eval_freq=max(cfg.eval_freq // cfg.n_envs, 1),
             best_model_save_path=str(out / "best_model"), log_path=str(out / "eval"), deterministic=True,
             verbose=0, callback_on_new_best=SaveVecNormalizeOnBest(out / "best_model")))

@@ -144,7 +144,8 @@ def read_zoo_run(run_dir: Path, params: Path, what: str) -> dict[str, Any]:
     if not (isinstance(args, dict) and isinstance(args.get("algo"), str) and isinstance(args.get("env"), str)
             and isinstance(hp, dict)):
         raise UserError(f"{what}: {params / 'args.yml'} does not describe an rl_zoo3 run (needs algo and env)")
-    return {"algo": args["algo"], "env_id": args["env"], "normalize": hp.get("normalize") or None}
+    return {"algo": args["algo"], "env_id": args["env"], "normalize": hp.get("normalize") or None,
+            "vec_env_wrapper": hp.get("vec_env_wrapper")}
 
 
 def zoo_run_files(run_dir: Path, params: Path, which: str) -> tuple[Path, Path, str]:
@@ -184,8 +185,11 @@ def run_spec(spec: str, run_dir: Path, which: str, env_id: str) -> PolicySpec:
     normalize = cfg.get("normalize") is not None
     if normalize and not stats_file.is_file():
         raise UserError(f"{what}: the run normalises observations but {stats_file} is missing")
+    from .residual import residual_settings
+
+    residual = residual_settings(cfg.get("vec_env_wrapper"))
     details = {"run": str(run_dir), "algo": cfg["algo"], "model": str(model_file), "which": chosen,
-               "vecnormalize": str(stats_file) if normalize else None}
+               "vecnormalize": str(stats_file) if normalize else None, "residual": residual}
 
     def make(env):
         import gymnasium as gym
@@ -208,11 +212,20 @@ def run_spec(spec: str, run_dir: Path, which: str, env_id: str) -> PolicySpec:
             from .manoeuvre import ManoeuvrePolicy
 
             return ManoeuvrePolicy(env, TrainedPolicy(model, vecnorm))
+        if residual is not None:  # the model learned a correction to a hand-written law: the sum commands
+            from .residual import ResidualPolicy
+
+            try:
+                return ResidualPolicy(env, TrainedPolicy(model, vecnorm), **residual)
+            except (TypeError, ValueError) as e:
+                raise UserError(f"{what}: its residual wrapper: {e}") from None
         return TrainedPolicy(model, vecnorm)
 
     source = f"{cfg['algo']} run {run_dir} ({chosen} model {model_file.relative_to(run_dir)})"
     if manoeuvre_level:
         source += f", trained on {trained_on}: its manoeuvre flown step by step"
+    if residual is not None:
+        source += f", a correction to {residual.get('base', 'lmi-keep')} (agents.residual)"
     return PolicySpec(name=run_dir.name or str(run_dir), kind="run", source=source, make=make, details=details)
 
 

@@ -29,6 +29,7 @@ if str(ROOT) not in sys.path:
     sys.path.insert(0, str(ROOT))
 
 import evaluate as ev  # noqa: E402  (top-level script of the repository)
+from agents.residual import residual_settings  # noqa: E402
 from agents.runs import BEHAVIOUR_CLONING, HYPERPARAMS_DIR  # noqa: E402
 from crane_env.envs.registry import ENVIRONMENTS  # noqa: E402
 
@@ -146,6 +147,8 @@ def test_every_shipped_entry_trains_in_the_zoo_and_its_folder_evaluates(zoo_runs
         metrics = json.loads(capsys.readouterr().out)
         manoeuvre = ENVIRONMENTS[env_id].level == "manoeuvre"
         flown = f", trained on {env_id}: its manoeuvre flown step by step" if manoeuvre else ""
+        if residual_settings(_entry(file, env_id).get("vec_env_wrapper")) is not None:
+            flown += ", a correction to lmi-keep (agents.residual)"  # the base law's command plus the model's
         assert metrics[run.name]["source"] == f"{algo} run {run} (final model {name}.zip){flown}"
         assert metrics[f"{run.name}@best"]["source"] == f"{algo} run {run} (best model best_model.zip){flown}"
         return
