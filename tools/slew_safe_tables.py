@@ -45,7 +45,8 @@ LEARNERS = {"sac": "learned manoeuvre choice (SAC, manoeuvre level)",
             "ppo_soft": "learned rate policy (PPO, step level, soft filter in training)",
             "ppo_robust": "learned rate policy (PPO, step level, noise-aware filter in training)",
             "ppo_hold": "learned rate policy (PPO, step level, held back-ups in training, cloned from lmi-keep)",
-            "ppo_residual": "learned rate policy (PPO, step level, a correction to lmi-keep, held back-ups in training)"}
+            "ppo_residual": "learned rate policy (PPO, step level, a correction to lmi-keep, held back-ups in "
+                            "training)"}
 
 
 def _fmt(v, kind: str) -> str:
