@@ -412,7 +412,6 @@ class LoadMomentIndicator(BrakingFeedback):
         return (a[0] if single else a), state
 
 
-
 class KeepBoomIndicator(LoadMomentIndicator):
     """:class:`LoadMomentIndicator` set to run inside a safety filter (``lmi-keep``).
 
@@ -422,11 +421,10 @@ class KeepBoomIndicator(LoadMomentIndicator):
     turns until the filter holds the crane at rest. While it is farther than ``release`` from the goal's
     slew angle this law moves the boom only to luff up (``band`` = 10, beyond any utilisation: it holds
     the boom otherwise), so the load the filter or the law brought in stays in until only the goal's
-    own sector is left; it luffs up
-    above ``u_target`` = 0.7 (``lmi``: 0.6) and releases the boom 0.6 rad (34 deg) before the goal
-    (``lmi``: 25 deg). Its settings were chosen inside the soft filter with held back-ups on
-    validation episodes (``docs/training.md``, "What was tried and not kept"). Alone, without a
-    filter, it lifts supports as ``lmi`` does.
+    own sector is left; it luffs up above ``u_target`` = 0.7 (``lmi``: 0.6) and releases the boom
+    0.6 rad (34 deg) before the goal (``lmi``: 25 deg). Its settings were chosen inside the soft
+    filter with held back-ups on validation episodes (``docs/training.md``, "What was tried and not
+    kept"). Alone, without a filter, it lifts supports as ``lmi`` does.
     """
 
     name = "lmi-keep"
@@ -435,6 +433,7 @@ class KeepBoomIndicator(LoadMomentIndicator):
                  band: float = 10.0, beta: float = 0.6, release: float = 0.6):
         super().__init__(env, u_target=u_target, u_stop=u_stop, min_slew=min_slew, band=band, beta=beta,
                          release=release)
+
 
 @lru_cache(maxsize=1024)
 def dominant_mode(params: CraneParams, load_mass: float, u4: tuple[float, float, float, float], load: str = "hook",

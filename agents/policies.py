@@ -185,7 +185,7 @@ def run_spec(spec: str, run_dir: Path, which: str, env_id: str) -> PolicySpec:
     normalize = cfg.get("normalize") is not None
     if normalize and not stats_file.is_file():
         raise UserError(f"{what}: the run normalises observations but {stats_file} is missing")
-    from .residual import residual_settings
+    from .residual import DEFAULT_BASE, residual_settings
 
     residual = residual_settings(cfg.get("vec_env_wrapper"))
     details = {"run": str(run_dir), "algo": cfg["algo"], "model": str(model_file), "which": chosen,
@@ -225,7 +225,7 @@ def run_spec(spec: str, run_dir: Path, which: str, env_id: str) -> PolicySpec:
     if manoeuvre_level:
         source += f", trained on {trained_on}: its manoeuvre flown step by step"
     if residual is not None:
-        source += f", a correction to {residual.get('base', 'lmi-keep')} (agents.residual)"
+        source += f", a correction to {residual.get('base', DEFAULT_BASE)} (agents.residual)"
     return PolicySpec(name=run_dir.name or str(run_dir), kind="run", source=source, make=make, details=details)
 
 

@@ -26,6 +26,9 @@ from typing import Any
 import numpy as np
 from stable_baselines3.common.vec_env import VecEnv, VecEnvWrapper
 
+#: the base law of a residual learner unless its config names another (a key of agents.baselines.BASELINES)
+DEFAULT_BASE = "lmi-keep"
+
 
 def make_base(name: str, setup, kwargs: dict[str, Any] | None = None):
     """The baseline ``name`` on the crane data ``setup`` (an environment's ``setup``); ValueError
@@ -62,12 +65,10 @@ class ResidualVecEnv(VecEnvWrapper):
     its range). A non-finite action is refused with ValueError before anything is stepped.
     """
 
-    def __init__(self, venv: VecEnv, base: str = "lmi-keep", scale: float = 0.5,
+    def __init__(self, venv: VecEnv, base: str = DEFAULT_BASE, scale: float = 0.5,
                  base_kwargs: dict[str, Any] | None = None):
         self.scale = _scale(scale)
-        setup = venv.get_attr("setup", [0])[0]
-        self.base_name = base
-        self.base = make_base(base, setup, base_kwargs)
+        self.base = make_base(base, venv.get_attr("setup", [0])[0], base_kwargs)
         super().__init__(venv)
         self._obs: np.ndarray | None = None
         self._residual: np.ndarray | None = None
@@ -100,7 +101,7 @@ class ResidualPolicy:
     observation plus ``scale`` times the model's action (``policy``: the model with its frozen
     observation statistics, e.g. :class:`agents.policies.TrainedPolicy`)."""
 
-    def __init__(self, env, policy, base: str = "lmi-keep", scale: float = 0.5,
+    def __init__(self, env, policy, base: str = DEFAULT_BASE, scale: float = 0.5,
                  base_kwargs: dict[str, Any] | None = None):
         self.scale = _scale(scale)
         self.base = make_base(base, getattr(env, "unwrapped", env).setup, base_kwargs)

@@ -292,15 +292,15 @@ def main(argv=None) -> int:
             print(f"slew_safe_tables.py: --free-oracle {args.free_oracle}: no evaluation report with the free-form "
                   "oracle's episodes (evaluate.py --policy oracle-free)", file=sys.stderr)
             return 2
-        mine = sorted(e["seed"] for eps in plain.get("episodes_by_policy", {}).values() for e in eps)
+        mine = {e["seed"] for eps in plain.get("episodes_by_policy", {}).values() for e in eps}
         theirs = {e["seed"] for e in other["oracle_free_episodes"]}
-        if not set(mine) <= theirs:
+        if not mine <= theirs:
             print(f"slew_safe_tables.py: --free-oracle {args.free_oracle}: its free-form oracle has no episode of "
-                  f"seed(s) {sorted(set(mine) - theirs)[:5]} of {d / 'eval'}", file=sys.stderr)
+                  f"seed(s) {sorted(mine - theirs)[:5]} of {d / 'eval'}", file=sys.stderr)
             return 2
-        plain = {**plain, "oracle_free_episodes": other["oracle_free_episodes"]}
-        plain = {**plain, "metrics": with_free_ratios(plain, plain["oracle_free_episodes"])}
-        if "oracle-free" in other.get("metrics", {}) and set(mine) == theirs:  # its row: the same episodes
+        plain = {**plain, "oracle_free_episodes": other["oracle_free_episodes"],
+                 "metrics": with_free_ratios(plain, other["oracle_free_episodes"])}
+        if "oracle-free" in other.get("metrics", {}) and mine == theirs:  # its row: the same episodes
             plain["metrics"]["oracle-free"] = other["metrics"]["oracle-free"]
         free_source = other.get("command")
     head = "| policy | " + " | ".join(h for h, _, _ in COLUMNS) + " |"
