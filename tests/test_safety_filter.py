@@ -347,6 +347,9 @@ def test_graded_recoveries_slow_the_held_rates_after_the_others():
     ({"confidence": -1.0}, ValueError, "confidence"),
     ({"calibration": 30.0}, ValueError, "calibration"),
     ({"retract": "yes"}, TypeError, "retract"),
+    ({"noise_test": "yes", "sensor_noise": 0.05}, TypeError, "noise_test"),
+    ({"noise_test": True}, ValueError, "noise_test needs the sensor_noise"),
+    ({"noise_test": True, "sensor_noise": {"xi": 0.05}}, ValueError, "noise_test needs the sensor_noise"),
 ])
 def test_bad_back_ups_grades_and_noise_settings_are_refused_in_one_line(kwargs, error, match):
     env = gym.make(ID)
@@ -477,6 +480,67 @@ def test_without_sensor_noise_the_noise_settings_change_nothing():
         env.reset(seed=5, options=HEAVY)
         runs.append([env.step(a.astype(np.float32))[0] for a in commands])
     np.testing.assert_array_equal(np.array(runs[0]), np.array(runs[1]))
+
+
+#: the self-testing filter: the noise-aware one, the telescope's retraction among the recoveries and
+#: back-ups that hold the rates, told to test at rest whether its sensors carry the noise
+TESTED = {**NOISE_AWARE, "retract": True, "hold": (0.0, 1.0), "noise_test": True}
+
+
+def _flight(filter_kwargs, seed, env_kwargs=(), periods=120):
+    """(observations, interventions) of lmi-keep inside a filter of ``filter_kwargs`` over an episode."""
+    from agents.baselines import BASELINES
+
+    env = SafetyFilterWrapper(gym.make(ID, **dict(env_kwargs)), "deployable", margin=0.02, **filter_kwargs)
+    policy = BASELINES["lmi-keep"](env.unwrapped)
+    obs, _ = env.reset(seed=seed)
+    rows = []
+    for _ in range(periods):
+        obs, _, term, trunc, info = env.step(policy.predict(obs, deterministic=True)[0])
+        rows.append(np.append(obs, info["filter_interventions"]))
+        if term or trunc:
+            break
+    return np.array(rows), env.filter
+
+
+@pytest.mark.parametrize("seed", [0, 11])
+def test_a_filter_that_tests_its_sensors_flies_exact_readings_as_one_built_without_noise(seed):
+    """With exact readings the rates read at rest are zero: the noise test passes and the crane is
+    filtered, bit for bit, as by the same filter without sensor_noise, calibration and observer gain."""
+    plain = {"retract": True, "hold": (0.0, 1.0)}
+    tested, f = _flight(TESTED, seed)
+    reference, _ = _flight(plain, seed)
+    assert not f.noisy[0] and not f.calibrating()[0]
+    np.testing.assert_array_equal(tested, reference)
+
+
+@pytest.mark.parametrize("seed", [0, 11])
+def test_a_filter_that_tests_its_sensors_flies_noisy_readings_as_one_told_of_the_noise(seed):
+    """Under the datasheet's noise the test finds it, and the crane is filtered, bit for bit, as by the
+    same filter told of the noise without the test (the calibration at rest included)."""
+    told = {k: v for k, v in TESTED.items() if k != "noise_test"}
+    noisy = {"observation_noise": NOISE}
+    tested, f = _flight(TESTED, seed, noisy)
+    reference, _ = _flight(told, seed, noisy)
+    assert f.noisy[0]
+    assert tested[8, -1] == 9  # held at rest for its ten readings
+    np.testing.assert_array_equal(tested, reference)
+
+
+def test_the_noise_test_finds_the_datasheet_noise_and_lets_a_small_fraction_of_it_pass():
+    """Over 200 episodes' first readings: the datasheet's noise is always found, three tenths of it too,
+    a hundredth of it (under ``NOISE_TEST``'s 3 %) and exact readings never."""
+    from crane_env.envs.safety_filter import NOISE_TEST
+
+    assert 0.0 < NOISE_TEST < 0.01
+    found = {}
+    for share in (1.0, 0.3, 0.01, 0.0):
+        noise = {k: 0.05 * share for k in NOISE} if share else 0.0
+        env = gym.make_vec(ID, num_envs=200, vectorization_mode="vector_entry_point", observation_noise=noise,
+                           safety_filter={"variant": "deployable", "sensor_noise": NOISE, "noise_test": True})
+        env.reset(seed=4)
+        found[share] = env.filter.noisy.mean()
+    assert found == {1.0: 1.0, 0.3: 1.0, 0.01: 0.0, 0.0: 0.0}
 
 
 def test_retract_adds_the_telescope_coming_in_to_the_recoveries():

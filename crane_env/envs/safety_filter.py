@@ -71,6 +71,15 @@ lasts, then the braking.
   be commanded whatever keeps its forces within ``margin`` of where they are (the load brought in).
   With ``retract`` the recoveries also bring the load in by retracting the telescope (the boom's
   raising lifts the load, which itself unloads the light side for a moment).
+
+  **Testing its sensors at rest** (``noise_test``, with ``sensor_noise``): every episode starts with
+  the crane at rest, where the deflections and the tilt do not move, so their rates read at the first
+  period are the sensors' noise alone. The filter compares their mean square with the datasheet's
+  variance: below ``NOISE_TEST`` (a noise under about 3 % of the datasheet's std) the readings
+  are taken as exact for the episode, and the crane is filtered as by a filter built without
+  ``sensor_noise`` and ``calibration``, its readings as they are (no fusion, no averaging at rest, the
+  observer's gain 1, the margin as given); otherwise as told. So one filter pays for the noise only
+  where the sensors have it.
 * ``"privileged"``: the episode's true crane (load, c_L, c_T, the state): a reference, not a controller.
 
 :class:`SafetyFilter` is the filter on n cranes; :class:`SafetyFilterWrapper` puts it around a single
@@ -127,6 +136,11 @@ MAX_TERMINAL_SWING = 0.35
 #: the total only falls; the seven-DOF free oscillation of random cranes needed up to 0.06
 #: (``tests/test_properties.py``)
 DAMPING_COUPLING = 0.15
+#: ``noise_test``: the crane's readings count as exact for an episode when the mean square of the rates
+#: read at rest (the deflections' and the tilt's), in units of the datasheet's variance, is below this
+#: (a noise under about 3 % of the datasheet's std); under the datasheet's white noise the mean of the
+#: five squares is a chi-square over five divided by five, below 0.001 with probability 1e-7
+NOISE_TEST = 0.001
 
 
 @njit(cache=True)
@@ -492,14 +506,16 @@ class SafetyFilter:
     ``bring_in``), before the back-up. ``sensor_noise`` (observation units, a number or a mapping of
     stability readings to numbers), ``gate`` and ``confidence`` (standard deviations),
     ``calibration`` [s] and ``retract``: the deployable variant told its sensors' noise (module doc);
-    without ``sensor_noise`` the gate and confidence change nothing. ``hold`` [s]: how long the
+    without ``sensor_noise`` the gate and confidence change nothing; ``noise_test``: the readings at
+    rest tell per episode whether the sensors are noisy (module doc). ``hold`` [s]: how long the
     back-ups hold the rates before they brake, tried in turn (0: brake at once, the default).
     """
 
     def __init__(self, setup, n: int, variant: str = "deployable", margin: float = 0.0, settle: float = 0.0,
                  horizon: float = 8.0, estimate_time: float = 1.0, observer_gain: float = 1.0,
                  bring_in: bool = True, backups=(1.0,), graded=(), sensor_noise=0.0, gate: float = 8.0,
-                 confidence: float = 4.0, calibration: float = 0.0, retract: bool = False, hold=(0.0,)):
+                 confidence: float = 4.0, calibration: float = 0.0, retract: bool = False, hold=(0.0,),
+                 noise_test: bool = False):
         if variant not in VARIANTS:
             raise ValueError(f"safety filter variant = {variant!r}; allowed: {', '.join(VARIANTS)}")
         self.setup = setup
@@ -529,6 +545,15 @@ class SafetyFilter:
         self._tilt = np.zeros(self.n)
         #: the readings' noise std the filter is built for, decoded (name -> (length,)); None: exact readings
         self.sensor_noise = _sensor_noise(sensor_noise, setup)
+        if not isinstance(noise_test, (bool, np.bool_)):
+            raise TypeError(f"safety filter noise_test = {noise_test!r} must be True or False")
+        self.noise_test = bool(noise_test)
+        if self.noise_test and (self.sensor_noise is None or not (self.sensor_noise["xi_rate"].any()
+                                                                   or self.sensor_noise["xi4_rate"].any())):
+            raise ValueError("safety filter noise_test needs the sensor_noise of xi_rate or xi4_rate (read at rest, "
+                             "they are noise alone)")
+        #: per crane: whether this episode's readings are taken as noisy (``sensor_noise``, ``noise_test``)
+        self.noisy = np.full(self.n, self.sensor_noise is not None)
         #: per crane: the margin certified against (``margin`` plus the state estimate's uncertainty)
         self.margins = np.full(self.n, self.margin)
         #: per crane: the innovation's running mean (state units) and whether its test failed last period
@@ -615,6 +640,10 @@ class SafetyFilter:
         if self.variant == "privileged":
             return
         d, u, ud, _ = self._measured(obs, rows)
+        if self.noise_test:
+            self.noisy[rows] = self._noise_seen(d)
+            self._readings[rows[~self.noisy[rows]]] = self.calibration  # exact readings: nothing to average
+        noisy = self.noisy[rows]
         setup, p = self.setup, self.setup.params
         self.load[rows] = d["load_mass"]
         c_T, ok = self._ground_reading(d, np.zeros(rows.size))  # at rest: no damping force
@@ -643,14 +672,25 @@ class SafetyFilter:
         EP[:, C.EP_YIELD_SUPPORT] = -1.0
         EP[:, C.EP_NSUB] = setup.substeps(self.c_T[rows].max(axis=1), self.c_L[rows], self.load[rows])
         d, _, _, x = self._measured(obs, rows)  # with these cranes' ground fractions
-        if self.sensor_noise is not None:
-            x, sigma = self._fused(d, x, P[:, eq.P_K : eq.P_K + N_SUPPORTS], P[:, eq.P_FRAC : eq.P_FRAC + N_SUPPORTS],
-                                   P[:, eq.P_TAU], EP[:, C.EP_WEIGHT])
-            self.margins[rows] = self.margin + self.confidence * _share_sigma(
-                sigma, P[:, eq.P_K : eq.P_K + N_SUPPORTS], P[:, eq.P_TAU], EP[:, C.EP_WEIGHT], 1.0)
+        if noisy.any():
+            K, frac = P[:, eq.P_K : eq.P_K + N_SUPPORTS], P[:, eq.P_FRAC : eq.P_FRAC + N_SUPPORTS]
+            fused, sigma = self._fused(d, x, K, frac, P[:, eq.P_TAU], EP[:, C.EP_WEIGHT])
+            x = np.where(noisy[:, None], fused, x)
+            robust = self.margin + self.confidence * _share_sigma(sigma, K, P[:, eq.P_TAU], EP[:, C.EP_WEIGHT], 1.0)
+            self.margins[rows] = np.where(noisy, robust, self.margin)
         self.model.set_rows(rows, P, x, EP, u, ud)
         if self.setup.load_sway:
             self.model.SWING[rows] = self._swing(d)
+
+    def _noise_seen(self, d) -> np.ndarray:
+        """(k,) whether the readings ``d`` of k cranes at rest carry the sensors' noise (``noise_test``): the
+        mean square of the deflections' and the tilt's rates, which at rest are noise alone, in units of
+        the datasheet's variance, at least :data:`NOISE_TEST`."""
+        sn = self.sensor_noise
+        rates = np.concatenate([d["xi_rate"], np.reshape(d["xi4_rate"], (-1, 1))], axis=1)
+        std = np.concatenate([sn["xi_rate"], sn["xi4_rate"]])
+        told = std > 0.0
+        return ((rates[:, told] / std[told]) ** 2).mean(axis=1) >= NOISE_TEST
 
     @staticmethod
     def _swing(d) -> np.ndarray:
@@ -665,10 +705,11 @@ class SafetyFilter:
         if self.calibration > 1:
             self._calibrate(d, u)
         a = min(self.setup.config.dt / self.estimate_time, 1.0)
-        if self.sensor_noise is None:
+        noisy = self.noisy
+        if not noisy.all():
             c_T, ok = self._ground_reading(d, self.model.P[:, eq.P_TAU])
-            self.c_T = np.where(ok, (1.0 - a) * self.c_T + a * c_T, self.c_T)
-        else:
+            exact = np.where(ok, (1.0 - a) * self.c_T + a * c_T, self.c_T)
+        if noisy.any():
             # under noise a ratio of running means: the ground is a massless spring, F_i = c_T,i z_i at
             # every instant, and the readings' noise enters both means linearly, so it averages out
             # (the running mean of ratios, above, is blown up by a small z)
@@ -683,25 +724,30 @@ class SafetyFilter:
             self._z_mean = np.where(ok, self._z_mean + rate * (z - self._z_mean), self._z_mean)
             good = self._z_mean > 1e-5
             c = self._force_mean / np.where(good, self._z_mean, 1.0)
-            self.c_T = np.where(good, np.clip(c, 1e5, 1e10), self.c_T)
+            averaged = np.where(good, np.clip(c, 1e5, 1e10), self.c_T)
+            self.c_T = averaged if noisy.all() else np.where(noisy[:, None], averaged, exact)
+        else:
+            self.c_T = exact
         self._write_ground()
         X = self.model.X
         g = self.observer_gain
-        if self.sensor_noise is None:
+        if not noisy.any():
+            g = 1.0 if self.noise_test else g  # readings found exact are taken as they are
             X[:] = x if g == 1.0 else (1.0 - g) * X + g * x
         else:
             P = self.model.P
             K, frac, beta = P[:, eq.P_K : eq.P_K + N_SUPPORTS], P[:, eq.P_FRAC : eq.P_FRAC + N_SUPPORTS], P[:, eq.P_TAU]
             weight = self.model.S[:, C.S_EP + C.EP_WEIGHT]
-            x, sigma = self._fused(d, x, K, frac, beta, weight)
-            e = x - X
+            fused, sigma = self._fused(d, x, K, frac, beta, weight)
+            e = fused - X
             self.innovation += a * (e - self.innovation)
             # the innovation test: white measurement noise of std sigma leaves the running mean within
             # sigma sqrt(a / (2 - a)); beyond ``gate`` of that, the model is wrong and the reading is taken
             bound = self.gate * sigma * math.sqrt(a / (2.0 - a))
-            self.model_wrong = (np.abs(self.innovation) > bound).any(axis=1)
+            self.model_wrong = (np.abs(self.innovation) > bound).any(axis=1) & noisy
             gain = np.where(self.model_wrong, 1.0, g)
-            X[:] = X + gain[:, None] * e
+            # a crane whose readings are exact (noise_test) takes them as they are
+            X[:] = X + gain[:, None] * e if noisy.all() else np.where(noisy[:, None], X + gain[:, None] * e, x)
             # the margin grows by ``confidence`` standard deviations of the estimated support force, but
             # not above ``margin`` below the estimated present least share: a crane that stands near it
             # (a marginal pose at rest, a heavy load) may still be commanded whatever keeps its forces
@@ -709,7 +755,8 @@ class SafetyFilter:
             shrink = np.sqrt(gain / (2.0 - gain))  # the observer's steady state under white noise
             robust = self.margin + self.confidence * _share_sigma(sigma, K, beta, weight, shrink)
             present = (K * (X[:, :N_SUPPORTS] + beta[:, None] * X[:, N_Q : N_Q + N_SUPPORTS])).min(axis=1)
-            self.margins = np.maximum(self.margin, np.minimum(robust, present / (0.25 * weight) - self.margin))
+            robust = np.maximum(self.margin, np.minimum(robust, present / (0.25 * weight) - self.margin))
+            self.margins = np.where(noisy, robust, self.margin)
         if self.setup.load_sway:
             self.model.SWING[:] = self._swing(d)
         self.model.U[:] = u
@@ -904,7 +951,7 @@ def filter_arguments(spec) -> dict[str, Any]:
     if isinstance(spec, dict):
         allowed = ("variant", "margin", "settle", "horizon", "estimate_time", "observer_gain", "bring_in", "backups",
                    "graded", "sensor_noise", "gate", "confidence", "calibration", "retract", "hold",
-                   "intervention_cost")
+                   "noise_test", "intervention_cost")
         unknown = sorted(set(map(str, spec)) - set(allowed))
         if unknown:
             raise ValueError(f"safety_filter: unknown argument(s) {unknown}; allowed: {', '.join(allowed)}")
