@@ -15,6 +15,8 @@ Policies (--policy, repeatable, at least one):
              slowed and with the load brought in as the rated utilisation ahead rises
   lmi-keep   lmi set to run inside a safety filter (KeepBoomIndicator): the boom is not lowered
              while far from the goal, so the load the filter brought in stays in
+  lmi-pass   lmi-keep that slows only towards 1.2 of the rating ahead (PassingIndicator), so
+             the heaviest legal loads do not creep towards the weakest sector
   DIR        the output folder of a train.py run: the algorithm is read from DIR/config.yml and the
              model from DIR/best_model/best_model.zip (--which best), DIR/model.zip (--which final)
              or DIR/pretrained/model.zip (--which pretrained: the policy right after behaviour

@@ -435,6 +435,28 @@ class KeepBoomIndicator(LoadMomentIndicator):
                          release=release)
 
 
+class PassingIndicator(KeepBoomIndicator):
+    """:class:`KeepBoomIndicator` that does not crawl towards a sector rated at its load (``lmi-pass``).
+
+    ``lmi`` slows the slew to ``min_slew`` of its limit as the utilisation ahead reaches ``u_stop`` = 1:
+    a load that is still at the rating of the weakest sector ahead with the boom fully up and the
+    telescope in (the heaviest loads the chart allows where they are lifted and set down) then creeps
+    towards that sector at 2 % of the slew rate, and the episode runs out of time before it gets there.
+    The chart's rating is 85 % of the tipping load; inside a safety filter, which certifies the
+    dynamics, this law slows only towards ``u_stop`` = 1.2 of it. Otherwise it is ``lmi-keep``. Its
+    ``u_stop`` was chosen inside the self-testing filter on validation episodes (``docs/training.md``,
+    "A filter that tests its sensors at rest"). Alone, without a filter, it lifts supports as ``lmi-keep``
+    does.
+    """
+
+    name = "lmi-pass"
+
+    def __init__(self, env, u_target: float = 0.7, u_stop: float = 1.2, min_slew: float = 0.02,
+                 band: float = 10.0, beta: float = 0.6, release: float = 0.6):
+        super().__init__(env, u_target=u_target, u_stop=u_stop, min_slew=min_slew, band=band, beta=beta,
+                         release=release)
+
+
 @lru_cache(maxsize=1024)
 def dominant_mode(params: CraneParams, load_mass: float, u4: tuple[float, float, float, float], load: str = "hook",
                   swing_damping_ratio: float = 0.005):
@@ -525,6 +547,7 @@ BASELINES = _Baselines({
     BrakingFeedback.name: BrakingFeedback,
     LoadMomentIndicator.name: LoadMomentIndicator,
     KeepBoomIndicator.name: KeepBoomIndicator,
+    PassingIndicator.name: PassingIndicator,
 })
 #: names of earlier versions (keys of BASELINES then), still accepted on input
 FORMER_NAMES = {"paper_profile": "paper", "limit_profile": "max-rate", "zvd_shaped_limit_profile": "shaped",

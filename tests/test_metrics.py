@@ -213,4 +213,4 @@ def test_agents_evaluate_refuses_an_unknown_baseline_in_one_line(capsys):
     assert captured.out == ""  # refused before any episode
     assert captured.err.strip().splitlines() == [
         "python -m agents.evaluate: error: unknown baseline 'no-such'; allowed: paper, max-rate, shaped, "
-        "bring-in, feedback, lmi, lmi-keep"]
+        "bring-in, feedback, lmi, lmi-keep, lmi-pass"]

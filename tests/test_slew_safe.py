@@ -135,6 +135,28 @@ def test_lmi_keep_moves_the_boom_only_up_while_far_from_the_goal(env):
     assert keep.predict(o)[0][1] == 0.0 and lmi.predict(o)[0][1] == 1.0
 
 
+def test_lmi_pass_slows_only_towards_more_than_the_rating_ahead(env):
+    """lmi-keep slows the slew to 2 % of its limit as the utilisation ahead reaches the rating (1);
+    lmi-pass only as it reaches 1.2 of it, so at the rating it still slews at 0.4 of the limit; below
+    its target, and beyond 1.2, the two command the same."""
+    keep, passing = BASELINES["lmi-keep"](env), BASELINES["lmi-pass"](env)
+    limits = env.unwrapped.config.limits
+    obs, _ = env.reset(seed=0)
+    goal = entry("goal_error")
+    o = np.array(obs)
+    o[goal.start] = 3.0 / goal.scale[0]  # far from the goal: the feedback slews at full stick
+    for u, keep_frac, pass_frac in ((1.0, 0.02, 0.4), (1.25, 0.02, 0.02), (0.5, None, None)):
+        o[OBS_SIZE + 1] = u
+        a_keep, _ = keep.predict(o)
+        a_pass, _ = passing.predict(o)
+        if keep_frac is None:
+            np.testing.assert_array_equal(a_keep, a_pass)
+            continue
+        assert abs(a_keep[0]) == pytest.approx(float(limits.command_for(keep_frac)), abs=1e-6)
+        assert abs(a_pass[0]) == pytest.approx(float(limits.command_for(pass_frac)), abs=1e-6)
+        assert a_pass[1] == a_keep[1] == 1.0  # above the target both luff up
+
+
 def test_oracle_replay_reproduces_its_time_and_lifts_nothing(env):
     pol = OraclePolicy(env, "clean", TINY)
     params = []

@@ -281,7 +281,7 @@ def test_a_baseline_has_one_name_everywhere():
     from agents.baselines import BASELINES, FORMER_NAMES
     from agents.policies import resolve_policies
 
-    assert list(BASELINES) == ["paper", "max-rate", "shaped", "bring-in", "feedback", "lmi", "lmi-keep"]
+    assert list(BASELINES) == ["paper", "max-rate", "shaped", "bring-in", "feedback", "lmi", "lmi-keep", "lmi-pass"]
     env = gym.make(ENV)
     for name, make in BASELINES.items():
         assert make(env).name == name
