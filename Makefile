@@ -12,7 +12,8 @@ TORCH  := torch==2.13.0
 	slew-safe-eval-filter slew-safe-shifted slew-safe-shifted-filter slew-safe-soft slew-safe-soft-train \
 	slew-safe-soft-eval slew-safe-robust slew-safe-robust-train slew-safe-robust-eval slew-safe-soft-hold-eval \
 	slew-safe-hold slew-safe-hold-train slew-safe-hold-eval slew-safe-residual slew-safe-residual-train \
-	slew-safe-residual-eval slew-safe-sway slew-safe-sway-eval sway clean
+	slew-safe-residual-eval slew-safe-tested slew-safe-tested-train slew-safe-tested-eval slew-safe-sway \
+	slew-safe-sway-eval sway clean
 
 venv: $(STAMP)
 
@@ -212,6 +213,37 @@ slew-safe-residual-eval: venv
 	$(PY) tools/slew_safe_tables.py $(SLEW_SAFE_RESIDUAL) --filter-label "soft filter with held back-ups" \
 	    --made-by "make slew-safe-residual" --free-oracle $(SLEW_SAFE_SOFT)/eval/evaluation.json \
 	    --compare $(SLEW_SAFE_SOFT)="soft filter" --compare $(SLEW_SAFE_HOLD)="held back-ups, cloned"
+
+# the self-testing filter (docs/training.md, "A filter that tests its sensors at rest"): the held
+# back-ups, the telescope's retraction among the recoveries, and the noise-aware estimator built for the
+# datasheet's noise (std 0.05 on the stability readings), which it applies only where the rates read at
+# rest show that noise (noise_test); the residual recipe on lmi-pass inside it
+# (agents/hyperparams/tested/ppo.yml), three seeds, evaluated as slew-safe-residual, with lmi-pass and
+# lmi-keep inside the same filter (results/slew_safe_tested/tables.md), its shifted rows beside the
+# residual recipe's in the soft filter with held back-ups
+SLEW_SAFE_TESTED := results/slew_safe_tested
+TESTED_FILTER_SPEC := dict(variant='deployable', margin=0.02, backups=(1.0, 0.5, 0.25), graded=(0.75, 0.5, 0.25), \
+    hold=(0.0, 1.0, 2.0), retract=True, sensor_noise=$(SENSORS), observer_gain=0.1, calibration=1.0, noise_test=True)
+TESTED_FILTER := "safety_filter:$(TESTED_FILTER_SPEC)"
+TESTED_RATE = $(foreach s,$(SEEDS),--policy $(SLEW_SAFE_TESTED)/ppo_tested_s$(s))
+slew-safe-tested: slew-safe-tested-train
+	$(MAKE) slew-safe-tested-eval
+
+slew-safe-tested-train: venv
+	for s in $(SEEDS); do $(PY) train.py --env TruckCrane/SlewSafe-v0 --algo ppo --seed $$s \
+	    --config agents/hyperparams/tested/ppo.yml $(FILTERED_SCHEDULE) \
+	    --out $(SLEW_SAFE_TESTED)/ppo_tested_s$$s || exit 1; done
+
+slew-safe-tested-eval: venv
+	$(PY) evaluate.py --env TruckCrane/SlewSafe-v0 $(TESTED_RATE) --policy lmi-pass --episodes 100 --seed 1000 \
+	    --out $(SLEW_SAFE_TESTED)/eval
+	$(PY) evaluate.py --env TruckCrane/SlewSafe-v0 $(TESTED_RATE) --policy lmi-pass --policy lmi-keep --episodes 100 \
+	    --seed 1000 --env-kwargs $(TESTED_FILTER) --out $(SLEW_SAFE_TESTED)/eval_filter
+	$(PY) tools/ood_table.py --conditions slew-safe $(TESTED_RATE) --policy lmi-pass --policy lmi-keep --episodes 100 \
+	    --seed 1000 --env-kwargs $(TESTED_FILTER) --out $(SLEW_SAFE_TESTED)/shifted_filter
+	$(PY) tools/slew_safe_tables.py $(SLEW_SAFE_TESTED) --filter-label "self-testing filter" \
+	    --made-by "make slew-safe-tested" --free-oracle $(SLEW_SAFE_SOFT)/eval/evaluation.json \
+	    --compare $(SLEW_SAFE_RESIDUAL)="residual, held back-ups"
 
 # SlewSafe with the load swinging on its rope (load_sway; docs/training.md, "The load on its rope"): the
 # manoeuvre-level SAC recipe and the two closed-loop rate recipes retrained with it (one seed each: the

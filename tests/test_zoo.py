@@ -147,8 +147,9 @@ def test_every_shipped_entry_trains_in_the_zoo_and_its_folder_evaluates(zoo_runs
         metrics = json.loads(capsys.readouterr().out)
         manoeuvre = ENVIRONMENTS[env_id].level == "manoeuvre"
         flown = f", trained on {env_id}: its manoeuvre flown step by step" if manoeuvre else ""
-        if residual_settings(_entry(file, env_id).get("vec_env_wrapper")) is not None:
-            flown += ", a correction to lmi-keep (agents.residual)"  # the base law's command plus the model's
+        residual = residual_settings(_entry(file, env_id).get("vec_env_wrapper"))
+        if residual is not None:  # the base law's command plus the model's
+            flown += f", a correction to {residual['base']} (agents.residual)"
         assert metrics[run.name]["source"] == f"{algo} run {run} (final model {name}.zip){flown}"
         assert metrics[f"{run.name}@best"]["source"] == f"{algo} run {run} (best model best_model.zip){flown}"
         return

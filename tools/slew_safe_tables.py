@@ -46,7 +46,9 @@ LEARNERS = {"sac": "learned manoeuvre choice (SAC, manoeuvre level)",
             "ppo_robust": "learned rate policy (PPO, step level, noise-aware filter in training)",
             "ppo_hold": "learned rate policy (PPO, step level, held back-ups in training, cloned from lmi-keep)",
             "ppo_residual": "learned rate policy (PPO, step level, a correction to lmi-keep, held back-ups in "
-                            "training)"}
+                            "training)",
+            "ppo_tested": "learned rate policy (PPO, step level, a correction to lmi-pass, self-testing filter in "
+                          "training)"}
 
 
 def _fmt(v, kind: str) -> str:
