@@ -506,8 +506,9 @@ def _flight(filter_kwargs, seed, env_kwargs=(), periods=120):
 @pytest.mark.parametrize("seed", [0, 11])
 def test_a_filter_that_tests_its_sensors_flies_exact_readings_as_one_built_without_noise(seed):
     """With exact readings the rates read at rest are zero: the noise test passes and the crane is
-    filtered, bit for bit, as by the same filter without sensor_noise, calibration and observer gain."""
-    plain = {"retract": True, "hold": (0.0, 1.0)}
+    filtered, bit for bit, as by the same filter without sensor_noise, calibration, observer gain and
+    the telescope's retraction."""
+    plain = {"hold": (0.0, 1.0)}
     tested, f = _flight(TESTED, seed)
     reference, _ = _flight(plain, seed)
     assert not f.noisy[0] and not f.calibrating()[0]

@@ -77,9 +77,9 @@ lasts, then the braking.
   period are the sensors' noise alone. The filter compares their mean square with the datasheet's
   variance: below ``NOISE_TEST`` (a noise under about 3 % of the datasheet's std) the readings
   are taken as exact for the episode, and the crane is filtered as by a filter built without
-  ``sensor_noise`` and ``calibration``, its readings as they are (no fusion, no averaging at rest, the
-  observer's gain 1, the margin as given); otherwise as told. So one filter pays for the noise only
-  where the sensors have it.
+  ``sensor_noise``, ``calibration`` and ``retract``, its readings as they are (no fusion, no averaging
+  at rest, the observer's gain 1, the margin as given, no retraction among the recoveries); otherwise
+  as told. So one filter pays for the noise only where the sensors have it.
 * ``"privileged"``: the episode's true crane (load, c_L, c_T, the state): a reference, not a controller.
 
 :class:`SafetyFilter` is the filter on n cranes; :class:`SafetyFilterWrapper` puts it around a single
@@ -843,7 +843,8 @@ class SafetyFilter:
         """The commands (n, 4) tried in turn for refused ``proposed`` ones (n, 4) of cranes whose drives
         run at ``rates`` (n, 4) [rad/s, m/s], before the back-up: with ``bring_in``
         the proposed command with the boom raising at its rate limit, then the current rates held
-        with the boom raising (and, with ``retract``, with the telescope retracting instead); then the
+        with the boom raising (and, with ``retract``, with the telescope retracting instead; with
+        ``noise_test`` for the cranes whose readings are noisy, the others held); then the
         current rates held (the rates as commands: the joystick law's inverse); then, for each of the
         ``graded`` fractions g, g times the current rates (with the boom raising first, with
         ``bring_in``)."""
@@ -855,7 +856,10 @@ class SafetyFilter:
             for base in (proposed, hold):
                 out.append(_boom_up(base))
         if self.bring_in and self.retract:
-            out.append(_retracting(hold))
+            # noise_test: the retraction belongs to the noise-aware settings, tried for the noisy cranes
+            # only; the others are offered the held rates here, which certify as they do next
+            out.append(_retracting(hold) if self.noisy.all() or not self.noise_test
+                       else np.where(self.noisy[:, None], _retracting(hold), hold))
         out.append(hold)
         for g in self.graded:
             slower = limits.command_for(g * fraction)

@@ -2,14 +2,15 @@
 # Baselines3 Zoo format; train.py --config agents/hyperparams/tested/ppo.yml, or python -m
 # rl_zoo3.train ... -conf this file): residual/ppo.yml with the base law lmi-pass
 # (agents.baselines.PassingIndicator) and the filter that tests its sensors at rest (noise_test): the
-# noise-aware estimator, built for noise of std 0.05 on the stability readings, where the readings at
-# rest show that noise, and the held back-ups and the telescope's retraction everywhere.
+# noise-aware estimator and the telescope's retraction among the recoveries, built for noise of std
+# 0.05 on the stability readings, where the readings at rest show that noise, and the held back-ups
+# everywhere.
 TruckCrane/SlewSafe-v0:
   # A closed-loop rate policy on the step-level task: every 0.1 s the command is lmi-pass's on the
   # present observation plus half of the learner's action (clipped to the commands' range), and the
   # deployable safety filter (crane_env/envs/safety_filter.py; docs/environments.md, "The safety
   # filter") certifies it on the compiled model of the crane the controller estimates, else commands
-  # a certified recovery (the boom raised, the telescope retracted, the rates held or slowed) or the
+  # a certified recovery (the boom raised, under noise the telescope retracted, the rates held or slowed) or the
   # back-up, in training as in use. The back-ups brake at the acceleration limits and at a half and a
   # quarter of them, and may hold the rates reached for 1 or 2 s before they brake.
   env_kwargs: {safety_filter: {variant: deployable, margin: 0.02, backups: [1.0, 0.5, 0.25], graded: [0.75, 0.5, 0.25],
