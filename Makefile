@@ -243,7 +243,7 @@ slew-safe-tested-eval: venv
 	    --seed 1000 --env-kwargs $(TESTED_FILTER) --out $(SLEW_SAFE_TESTED)/shifted_filter
 	$(PY) tools/slew_safe_tables.py $(SLEW_SAFE_TESTED) --filter-label "self-testing filter" \
 	    --made-by "make slew-safe-tested" --free-oracle $(SLEW_SAFE_SOFT)/eval/evaluation.json \
-	    --compare $(SLEW_SAFE_RESIDUAL)="residual, held back-ups"
+	    --compare $(SLEW_SAFE_RESIDUAL)="on lmi-keep, held back-ups"
 
 # SlewSafe with the load swinging on its rope (load_sway; docs/training.md, "The load on its rope"): the
 # manoeuvre-level SAC recipe and the two closed-loop rate recipes retrained with it (one seed each: the
