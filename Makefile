@@ -73,6 +73,10 @@ FILTER := "safety_filter:$(FILTER_SPEC)"
 # default is 1,000 every 100 k): with the filter certifying every command, an evaluation of 1,000
 # episodes would cost as much as a third of the training; the Lagrangian runs keep the same schedule
 FILTERED_SCHEDULE := --eval-episodes 200 --eval-freq 125000
+# a step-level PPO recipe trained for every seed of SEEDS on the filtered schedule:
+# $(call ppo_seeds,CONFIG,OUT,MORE) writes OUT_s0, OUT_s1, ...; MORE: further train.py arguments
+ppo_seeds = for s in $(SEEDS); do $(PY) train.py --env TruckCrane/SlewSafe-v0 --algo ppo --seed $$s \
+    --config $(1) $(3) $(FILTERED_SCHEDULE) --out $(2)_s$$s || exit 1; done
 LEARNED = $(foreach s,$(SEEDS),--policy $(SLEW_SAFE)/sac_s$(s) --policy $(SLEW_SAFE)/ppo_filtered_s$(s) \
     --policy $(SLEW_SAFE)/ppo_lagrangian_s$(s))
 RATE = $(foreach s,$(SEEDS),--policy $(SLEW_SAFE)/ppo_filtered_s$(s) --policy $(SLEW_SAFE)/ppo_lagrangian_s$(s))
@@ -82,12 +86,8 @@ slew-safe: slew-safe-train
 slew-safe-train: venv
 	for s in $(SEEDS); do $(PY) train.py --env TruckCrane/SlewSafeManoeuvre-v0 --algo sac --seed $$s \
 	    --out $(SLEW_SAFE)/sac_s$$s || exit 1; done
-	for s in $(SEEDS); do $(PY) train.py --env TruckCrane/SlewSafe-v0 --algo ppo --seed $$s \
-	    --config agents/hyperparams/filtered/ppo.yml $(FILTERED_SCHEDULE) --out $(SLEW_SAFE)/ppo_filtered_s$$s \
-	    || exit 1; done
-	for s in $(SEEDS); do $(PY) train.py --env TruckCrane/SlewSafe-v0 --algo ppo --seed $$s \
-	    --config agents/hyperparams/lagrangian/ppo.yml $(FILTERED_SCHEDULE) --out $(SLEW_SAFE)/ppo_lagrangian_s$$s \
-	    || exit 1; done
+	$(call ppo_seeds,agents/hyperparams/filtered/ppo.yml,$(SLEW_SAFE)/ppo_filtered)
+	$(call ppo_seeds,agents/hyperparams/lagrangian/ppo.yml,$(SLEW_SAFE)/ppo_lagrangian)
 
 # the evaluations of the trained runs (independent of each other: make -j2 slew-safe-eval), then the tables
 slew-safe-eval: slew-safe-eval-plain slew-safe-eval-filter slew-safe-shifted slew-safe-shifted-filter
@@ -124,9 +124,7 @@ slew-safe-soft: slew-safe-soft-train
 	$(MAKE) slew-safe-soft-eval
 
 slew-safe-soft-train: venv
-	for s in $(SEEDS); do $(PY) train.py --env TruckCrane/SlewSafe-v0 --algo ppo --seed $$s \
-	    --config agents/hyperparams/soft/ppo.yml $(FILTERED_SCHEDULE) --out $(SLEW_SAFE_SOFT)/ppo_soft_s$$s \
-	    || exit 1; done
+	$(call ppo_seeds,agents/hyperparams/soft/ppo.yml,$(SLEW_SAFE_SOFT)/ppo_soft)
 
 slew-safe-soft-eval: venv
 	$(PY) evaluate.py --env TruckCrane/SlewSafe-v0 $(SOFT_RATE) --policy lmi --policy lmi+filter --policy oracle-free \
@@ -173,9 +171,7 @@ slew-safe-hold: slew-safe-hold-train
 	$(MAKE) slew-safe-hold-eval
 
 slew-safe-hold-train: venv
-	for s in $(SEEDS); do $(PY) train.py --env TruckCrane/SlewSafe-v0 --algo ppo --seed $$s \
-	    --config agents/hyperparams/hold/ppo.yml $(FILTERED_SCHEDULE) --out $(SLEW_SAFE_HOLD)/ppo_hold_s$$s \
-	    || exit 1; done
+	$(call ppo_seeds,agents/hyperparams/hold/ppo.yml,$(SLEW_SAFE_HOLD)/ppo_hold)
 
 slew-safe-hold-eval: venv
 	$(PY) evaluate.py --env TruckCrane/SlewSafe-v0 $(HOLD_RATE) --policy lmi-keep --policy lmi --episodes 100 \
@@ -199,9 +195,7 @@ slew-safe-residual: slew-safe-residual-train
 	$(MAKE) slew-safe-residual-eval
 
 slew-safe-residual-train: venv
-	for s in $(SEEDS); do $(PY) train.py --env TruckCrane/SlewSafe-v0 --algo ppo --seed $$s \
-	    --config agents/hyperparams/residual/ppo.yml $(FILTERED_SCHEDULE) \
-	    --out $(SLEW_SAFE_RESIDUAL)/ppo_residual_s$$s || exit 1; done
+	$(call ppo_seeds,agents/hyperparams/residual/ppo.yml,$(SLEW_SAFE_RESIDUAL)/ppo_residual)
 
 slew-safe-residual-eval: venv
 	$(PY) evaluate.py --env TruckCrane/SlewSafe-v0 $(RESIDUAL_RATE) --policy lmi-keep --episodes 100 --seed 1000 \
@@ -230,9 +224,7 @@ slew-safe-tested: slew-safe-tested-train
 	$(MAKE) slew-safe-tested-eval
 
 slew-safe-tested-train: venv
-	for s in $(SEEDS); do $(PY) train.py --env TruckCrane/SlewSafe-v0 --algo ppo --seed $$s \
-	    --config agents/hyperparams/tested/ppo.yml $(FILTERED_SCHEDULE) \
-	    --out $(SLEW_SAFE_TESTED)/ppo_tested_s$$s || exit 1; done
+	$(call ppo_seeds,agents/hyperparams/tested/ppo.yml,$(SLEW_SAFE_TESTED)/ppo_tested)
 
 slew-safe-tested-eval: venv
 	$(PY) evaluate.py --env TruckCrane/SlewSafe-v0 $(TESTED_RATE) --policy lmi-pass --episodes 100 --seed 1000 \
@@ -282,9 +274,7 @@ slew-safe-robust: slew-safe-robust-train
 	$(MAKE) slew-safe-robust-eval
 
 slew-safe-robust-train: venv
-	for s in $(SEEDS); do $(PY) train.py --env TruckCrane/SlewSafe-v0 --algo ppo --seed $$s \
-	    --config agents/hyperparams/soft/ppo.yml --env-kwargs $(ROBUST_FILTER) $(FILTERED_SCHEDULE) \
-	    --out $(SLEW_SAFE_ROBUST)/ppo_robust_s$$s || exit 1; done
+	$(call ppo_seeds,agents/hyperparams/soft/ppo.yml,$(SLEW_SAFE_ROBUST)/ppo_robust,--env-kwargs $(ROBUST_FILTER))
 
 slew-safe-robust-eval: venv
 	$(PY) evaluate.py --env TruckCrane/SlewSafe-v0 $(ROBUST_RATE) --policy lmi --policy lmi+filter --policy oracle-free \
