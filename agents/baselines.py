@@ -451,10 +451,8 @@ class PassingIndicator(KeepBoomIndicator):
 
     name = "lmi-pass"
 
-    def __init__(self, env, u_target: float = 0.7, u_stop: float = 1.2, min_slew: float = 0.02,
-                 band: float = 10.0, beta: float = 0.6, release: float = 0.6):
-        super().__init__(env, u_target=u_target, u_stop=u_stop, min_slew=min_slew, band=band, beta=beta,
-                         release=release)
+    def __init__(self, env, u_stop: float = 1.2, **kwargs):
+        super().__init__(env, u_stop=u_stop, **kwargs)
 
 
 @lru_cache(maxsize=1024)

@@ -855,9 +855,10 @@ class SafetyFilter:
         if self.bring_in:
             for base in (proposed, hold):
                 out.append(_boom_up(base))
-        if self.bring_in and self.retract:
+        if self.bring_in and self.retract and (not self.noise_test or self.noisy.any()):
             # noise_test: the retraction belongs to the noise-aware settings, tried for the noisy cranes
-            # only; the others are offered the held rates here, which certify as they do next
+            # only (none noisy: not tried); in a mixed batch the others are offered the held rates here,
+            # which certify as they do next
             out.append(_retracting(hold) if self.noisy.all() or not self.noise_test
                        else np.where(self.noisy[:, None], _retracting(hold), hold))
         out.append(hold)
