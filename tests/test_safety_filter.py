@@ -86,16 +86,18 @@ def test_the_deployable_filter_estimates_ground_and_bearing_from_the_readings_at
 
 def test_the_bearing_estimate_holds_for_bearings_softer_than_training():
     """A quarter of the bearing rigidity (the shifted-conditions table's): the static tilt grows
-    faster than 1 / c_L, the fixed point's iterate leaves the rest states, and the estimate is found
-    by bisection instead of falling back to the nominal bearing (which was 20 times too stiff)."""
+    faster than 1 / c_L, so the fixed point closes in slowly or its iterate leaves the rest states
+    (then bisection); either way the estimate is the true c_L to the float32 readings' rounding. Seeds
+    1003-1005 and 1008 have c_L below 3e6 N m/rad; 1042 and 1071 are where a fixed number of three
+    iterates left c_L 3-5 % off and the filter let a support lift."""
     env = gym.make(ID, bearing_rigidity_range=(2e6, 1.25e7))
     f = SafetyFilter(env.unwrapped.setup, 1, "deployable")
     errors = []
-    for seed in range(1000, 1010):  # 1003-1005 and 1008 have c_L below 3e6 N m/rad
+    for seed in (*range(1000, 1010), 1042, 1071):
         obs, info = env.reset(seed=seed)
         f.start(obs[None], np.zeros(1, np.int64))
         errors.append(abs(f.c_L[0] / info["bearing_rigidity"] - 1.0))
-    assert max(errors) < 0.02
+    assert max(errors) < 1e-4
 
 
 def test_info_reports_the_estimates_errors_and_a_yielding_pad_is_followed():

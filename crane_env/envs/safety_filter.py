@@ -384,11 +384,14 @@ def _tilt_excess(P, u, q, c_L, xi4):
 
 
 @njit(cache=True)
-def bearing_rigidity_at_rest(P, u, xi4, c_L0, iterations, lo=1e5, hi=1e11):
+def bearing_rigidity_at_rest(P, u, xi4, c_L0, iterations=100, rtol=1e-9, lo=1e5, hi=1e11):
     """The bearing rigidity c_L [N m/rad] whose static equilibrium at operating values u tilts the
     bearing by the measured ``xi4`` [rad] (P: the crane with its load and ground; its c_L entry is
-    overwritten): the fixed point c_L <- c_L xi4_model(c_L) / xi4 from ``c_L0`` (the bearing's moment
-    hardly depends on c_L), ``iterations`` times. Where an iterate has no rest state (a soft bearing,
+    overwritten): the fixed point c_L <- c_L xi4_model(c_L) / xi4 from ``c_L0``, until an iterate moves
+    c_L by less than ``rtol`` of itself (at most ``iterations`` times). The bearing's moment hardly
+    depends on c_L for a stiff bearing, where one iterate nearly suffices; under a soft one the boom's
+    moment grows with the tilt and the iterates close in slowly (three leave c_L 5 % off at a quarter
+    of the nominal rigidity, ten none). Where an iterate has no rest state (a soft bearing,
     whose moment grows with its tilt: the fixed point overshoots into c_L that cannot hold the boom),
     bisection on log c_L in [``lo``, ``hi``] (the model's tilt falls as c_L rises) to 1e-6.
     ``c_L0`` where the tilt is too small to tell."""
@@ -402,8 +405,11 @@ def bearing_rigidity_at_rest(P, u, xi4, c_L0, iterations, lo=1e5, hi=1e11):
         if not static_state(P, u, q) or q[N_SUPPORTS] == 0.0 or q[N_SUPPORTS] * xi4 <= 0.0:
             ok = False
             break
-        c_L = c_L * q[N_SUPPORTS] / xi4
-        c_L = min(max(c_L, lo), hi)
+        c_next = min(max(c_L * q[N_SUPPORTS] / xi4, lo), hi)
+        converged = abs(c_next - c_L) <= rtol * c_L
+        c_L = c_next
+        if converged:
+            break
     if ok:
         return c_L
     a = math.log(lo)
@@ -660,7 +666,7 @@ class SafetyFilter:
             k = self.c_T[i] * self._c_sup / (self.c_T[i] + self._c_sup)
             P[j, eq.P_K : eq.P_K + N_SUPPORTS] = k
             P[j, eq.P_FRAC : eq.P_FRAC + N_SUPPORTS] = self._c_sup / (self.c_T[i] + self._c_sup)
-            self.c_L[i] = bearing_rigidity_at_rest(P[j].copy(), u[j], float(d["xi4"][j]), p.bearing_rigidity, 3)
+            self.c_L[i] = bearing_rigidity_at_rest(P[j].copy(), u[j], float(d["xi4"][j]), p.bearing_rigidity)
             P[j, eq.P_CL] = self.c_L[i]
             # the bearing damping of this c_L (b_L = 2 zeta_L sqrt(c_L J)): from the nominal's by the root
             P[j, eq.P_BL] *= math.sqrt(self.c_L[i] / p.bearing_rigidity)
@@ -772,7 +778,7 @@ class SafetyFilter:
         for i in np.flatnonzero(counting & (self._readings == self.calibration)):
             P = self.model.P[i]
             tilt = float(self._tilt[i] / self.calibration)
-            c_L = bearing_rigidity_at_rest(P.copy(), u[i], tilt, float(self.c_L[i]), 3)
+            c_L = bearing_rigidity_at_rest(P.copy(), u[i], tilt, float(self.c_L[i]))
             P[eq.P_BL] *= math.sqrt(c_L / self.c_L[i])
             P[eq.P_CL] = self.c_L[i] = c_L
 
