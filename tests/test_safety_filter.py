@@ -509,8 +509,9 @@ def _flight(filter_kwargs, seed, env_kwargs=(), periods=120):
 def test_a_filter_that_tests_its_sensors_flies_exact_readings_as_one_built_without_noise(seed):
     """With exact readings the rates read at rest are zero: the noise test passes and the crane is
     filtered, bit for bit, as by the same filter without sensor_noise, calibration, observer gain and
-    the telescope's retraction."""
-    plain = {"hold": (0.0, 1.0)}
+    the telescope's retraction, whose ground estimate is each period's reading (estimate_time one
+    period)."""
+    plain = {"hold": (0.0, 1.0), "estimate_time": gym.make(ID).unwrapped.config.dt}
     tested, f = _flight(TESTED, seed)
     reference, _ = _flight(plain, seed)
     assert not f.noisy[0] and not f.calibrating()[0]
@@ -528,6 +529,23 @@ def test_a_filter_that_tests_its_sensors_flies_noisy_readings_as_one_told_of_the
     assert f.noisy[0]
     assert tested[8, -1] == 9  # held at rest for its ten readings
     np.testing.assert_array_equal(tested, reference)
+
+
+def test_a_filter_that_finds_its_readings_exact_follows_a_sinking_pad_at_once():
+    """Readings found exact are taken as they are, the ground's too: F_i = c_T,i z_i at every instant,
+    so a pad yielding to 0.3 of c_T in half a second is known at each period (the averaging filter of
+    ``test_info_reports_the_estimates_errors_and_a_yielding_pad_is_followed`` is over 0.5 off)."""
+    yielding = {"fraction": (0.3, 0.3), "onset": (2.0, 2.0), "duration": (0.5, 0.5)}
+    env = SafetyFilterWrapper(gym.make(ID, soil_yield=yielding), "deployable", margin=0.02, **TESTED)
+    env.reset(seed=3)
+    errors, ground = [], []
+    for _ in range(60):
+        *_, info = env.step(np.zeros(4, np.float32))
+        errors.append(info["filter_ground_error"])
+        ground.append(env.filter.c_T[0].min())
+    assert not env.filter.noisy[0]
+    assert max(errors) < 1e-3
+    assert ground[-1] < 0.31 * ground[0]  # the pad's estimate fell with it
 
 
 def test_the_noise_test_finds_the_datasheet_noise_and_lets_a_small_fraction_of_it_pass():

@@ -78,8 +78,10 @@ lasts, then the braking.
   variance: below ``NOISE_TEST`` (a noise under about 3 % of the datasheet's std) the readings
   are taken as exact for the episode, and the crane is filtered as by a filter built without
   ``sensor_noise``, ``calibration`` and ``retract``, its readings as they are (no fusion, no averaging
-  at rest, the observer's gain 1, the margin as given, no retraction among the recoveries); otherwise
-  as told. So one filter pays for the noise only where the sensors have it.
+  at rest, the observer's gain 1, the margin as given, no retraction among the recoveries), the ground
+  estimate each period's own ratio ``F_i / (xi_i + beta xi_i')`` (exact at every instant for a
+  massless spring, so a sinking pad is known at once instead of over ``estimate_time``); otherwise as
+  told. So one filter pays for the noise only where the sensors have it.
 * ``"privileged"``: the episode's true crane (load, c_L, c_T, the state): a reference, not a controller.
 
 :class:`SafetyFilter` is the filter on n cranes; :class:`SafetyFilterWrapper` puts it around a single
@@ -714,7 +716,11 @@ class SafetyFilter:
         noisy = self.noisy
         if not noisy.all():
             c_T, ok = self._ground_reading(d, self.model.P[:, eq.P_TAU])
-            exact = np.where(ok, (1.0 - a) * self.c_T + a * c_T, self.c_T)
+            # readings found exact (noise_test) are taken as they are: F_i = c_T,i z_i holds at every
+            # instant, so this period's ratio is the pad's stiffness now, and averaging it only lags a
+            # pad that sinks
+            b = 1.0 if self.noise_test else a
+            exact = np.where(ok, (1.0 - b) * self.c_T + b * c_T, self.c_T)
         if noisy.any():
             # under noise a ratio of running means: the ground is a massless spring, F_i = c_T,i z_i at
             # every instant, and the readings' noise enters both means linearly, so it averages out
