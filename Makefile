@@ -233,6 +233,7 @@ slew-safe-tested-eval: venv
 	    --seed 1000 --env-kwargs $(TESTED_FILTER) --out $(SLEW_SAFE_TESTED)/eval_filter
 	$(PY) tools/ood_table.py --conditions slew-safe $(TESTED_RATE) --policy lmi-pass --policy lmi-keep --episodes 100 \
 	    --seed 1000 --env-kwargs $(TESTED_FILTER) --out $(SLEW_SAFE_TESTED)/shifted_filter
+	$(PY) tools/yield_bound.py --episodes 100 --seed 1000 --out $(SLEW_SAFE_TESTED)/yield_bound
 	$(PY) tools/slew_safe_tables.py $(SLEW_SAFE_TESTED) --filter-label "self-testing filter" \
 	    --made-by "make slew-safe-tested" --free-oracle $(SLEW_SAFE_SOFT)/eval/evaluation.json \
 	    --compare $(SLEW_SAFE_RESIDUAL)="on lmi-keep, held back-ups"
