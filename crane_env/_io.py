@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import argparse
 import os
+import shlex
 import sys
 import tempfile
 from collections.abc import Callable
@@ -129,6 +130,12 @@ def check_report_folder(out: Path, files, index: str, marker: str, what: str = "
         return None
 
     check_out_dir(out, flag, refuse)
+
+
+def command_line(prog: str, argv=None) -> str:
+    """The command as it was given, for a report: ``prog`` and its arguments (``argv``, or
+    ``sys.argv[1:]`` when None), each quoted for a shell."""
+    return " ".join([prog] + [shlex.quote(a) for a in (sys.argv[1:] if argv is None else list(argv))])
 
 
 def run_main(prog: str, body: Callable[[], object], interrupted: str | Callable[[], str] = "interrupted") -> int:

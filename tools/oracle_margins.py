@@ -27,7 +27,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import shlex
 import sys
 import time
 from pathlib import Path
@@ -44,6 +43,7 @@ from crane_env._io import (  # noqa: E402
     atomic_save,
     atomic_write_text,
     check_report_folder,
+    command_line,
     run_main,
 )
 
@@ -180,7 +180,7 @@ def _run(args, argv) -> None:
             bar.total = total
             bar.update(done - bar.n)
         doc = measure(args.episodes, args.seed, args.margins, args.effort, progress=tick)
-    command = " ".join([PROG] + [shlex.quote(a) for a in (sys.argv[1:] if argv is None else list(argv))])
+    command = command_line(PROG, argv)
     write(args.out, doc, command)
     if not args.quiet:
         print(table(doc), file=sys.stderr)

@@ -32,7 +32,6 @@ import itertools
 import json
 import math
 import platform
-import shlex
 import sys
 import time
 from pathlib import Path
@@ -43,7 +42,7 @@ ROOT = Path(__file__).resolve().parents[1]
 if str(ROOT) not in sys.path:
     sys.path.insert(0, str(ROOT))
 
-from crane_env._io import atomic_write_text, check_report_folder, run_main  # noqa: E402
+from crane_env._io import atomic_write_text, check_report_folder, command_line, run_main  # noqa: E402
 
 PROG = "tools/range_audit.py"
 FILES = ("audit.json", "audit.md")
@@ -381,7 +380,7 @@ def _run(args, argv) -> None:
         doc = measure(progress=tick)
     doc["host"] = f"{platform.node()} ({platform.processor() or platform.machine()})"
     doc["date"] = datetime.datetime.now().astimezone().isoformat(timespec="minutes")
-    command = " ".join([PROG] + [shlex.quote(a) for a in (sys.argv[1:] if argv is None else list(argv))])
+    command = command_line(PROG, argv)
     args.out.mkdir(parents=True, exist_ok=True)
     atomic_write_text(args.out / "audit.json", json.dumps({**doc, "command": command}, indent=1, default=float))
     atomic_write_text(args.out / "audit.md", report(doc, command))

@@ -26,7 +26,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import shlex
 import sys
 import time
 from dataclasses import replace
@@ -44,6 +43,7 @@ from crane_env._io import (  # noqa: E402
     UserError,
     atomic_write_text,
     check_report_folder,
+    command_line,
     run_main,
 )
 
@@ -174,10 +174,9 @@ def write(out: Path, doc: dict, command: str) -> None:
 
     out.mkdir(parents=True, exist_ok=True)
     date = datetime.now(timezone.utc).strftime("%Y-%m-%dT%H:%M:%SZ")
-    atomic_write_text(out / "yield_bound.json",
-                      json.dumps({**doc, "command": command, "host": host(), "date": date, "versions": versions()},
-                                 indent=1))
     h = host()
+    record = {**doc, "command": command, "host": h, "date": date, "versions": versions()}
+    atomic_write_text(out / "yield_bound.json", json.dumps(record, indent=1))
     lost = ", ".join(map(str, doc["lost"])) or "none"
     text = [MARKER, f"# The yielding soil: what {doc['episodes']} SlewSafe episodes leave possible (seeds "
             f"{doc['seed']}-{doc['seed'] + doc['episodes'] - 1})", "",
@@ -196,7 +195,7 @@ def _run(args, argv) -> None:
     check_report_folder(args.out, FILES, "yield_bound.md", MARKER, what="yield-bound report")
     with tqdm(total=args.episodes, desc="episodes", unit="episode", file=sys.stderr, disable=args.quiet) as bar:
         doc = measure(args.episodes, args.seed, progress=lambda done, total: bar.update(done - bar.n))
-    command = " ".join([PROG] + [shlex.quote(a) for a in (sys.argv[1:] if argv is None else list(argv))])
+    command = command_line(PROG, argv)
     write(args.out, doc, command)
     if not args.quiet:
         print(table(doc), file=sys.stderr)

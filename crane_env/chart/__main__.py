@@ -12,13 +12,12 @@ from __future__ import annotations
 
 import argparse
 import math
-import shlex
 import sys
 import time
 from collections.abc import Iterable
 from pathlib import Path
 
-from .._io import ArgumentParser, UserError, check_report_folder, run_main
+from .._io import ArgumentParser, UserError, check_report_folder, command_line, run_main
 from ..physics.params import CraneParams
 from ..physics.rating import SECTORS
 
@@ -180,7 +179,7 @@ def _run(args, argv) -> None:
                 bar.update(done - bar.n)
             d = dynamic_rating(inputs.params, inputs.bearing_rigidity, inputs.sectors, inputs.theta2, inputs.eta1,
                                inputs.ground_stiffness, inputs.rope_length, inputs.tolerance, progress=tick2)
-    command = " ".join([PROG] + [shlex.quote(a) for a in (sys.argv[1:] if argv is None else list(argv))])
+    command = command_line(PROG, argv)
     files = write_report(args.out, chart, d, command, time.time() - t0)
     if d is None:
         for name in (DYNAMIC_CSV, DYNAMIC_PNG):  # a previous report's dynamic part would be stale
