@@ -557,6 +557,36 @@ def test_sb3_vec_env_adapter_trains_ppo():
     assert not infos[i]["TimeLimit.truncated"] and "episode" in infos[i]
 
 
+def test_sb3_infos_are_each_cranes_own_the_ended_episodes_last_the_others_this_steps():
+    import gymnasium as gym
+    from gymnasium.vector import AutoresetMode
+
+    from crane_env.envs import make_sb3_vec_env
+
+    options = {k: np.full(4, v) for k, v in TIP_OPTIONS.items()}
+    venv = make_sb3_vec_env("TruckCrane/Slew-v0", n_envs=4, monitor=False)
+    raw = gym.make_vec("TruckCrane/Slew-v0", num_envs=4, vectorization_mode="vector_entry_point",
+                       autoreset_mode=AutoresetMode.SAME_STEP)
+    venv.venv.reset(seed=0, options=options)
+    raw.reset(seed=0, options=options)
+    actions = np.stack([TIP_ACTION, TIP_ACTION, np.zeros(4, np.float32), np.zeros(4, np.float32)])
+    for _ in range(400):  # the first two cranes tip, the others stand still
+        obs, _, dones, infos = venv.step(actions)
+        raw_obs, _, term, trunc, info = raw.step(actions)
+        np.testing.assert_array_equal(obs, raw_obs)
+        if dones.any():
+            break
+    assert dones[:2].all() and not dones[2:].any()
+    for i in range(4):
+        source = info["final_info"] if dones[i] else info
+        assert set(infos[i]) - {"terminal_observation", "TimeLimit.truncated"} == set(venv.venv.sb3_info_keys)
+        for k in venv.venv.sb3_info_keys:
+            np.testing.assert_array_equal(np.asarray(infos[i][k]), np.asarray(source[k][i]), err_msg=k)
+        assert ("terminal_observation" in infos[i]) == bool(dones[i])
+    assert infos[0]["stability"] == "unstable" and infos[2]["stability"] == "stable"
+    np.testing.assert_array_equal(infos[0]["terminal_observation"], info["final_obs"][0])
+
+
 def test_env_class_rejects_bad_arguments():
     with pytest.raises(ValueError, match="task"):
         TruckCraneEnv(task="dance")

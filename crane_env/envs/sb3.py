@@ -50,17 +50,23 @@ class SB3VecEnv(VecEnv):
     def step_wait(self):
         obs, rewards, term, trunc, info = self.venv.step(self._actions)
         dones = term | trunc
-        src = info.get("final_info", info) if dones.any() else info
+        ended = bool(dones.any())
+        src = info.get("final_info", info) if ended else info
         keys = self._info_keys or tuple(k for k in src if not k.startswith("_"))
-        infos: list[dict[str, Any]] = []
-        final_obs = info.get("final_obs")
-        for i in range(self.num_envs):
-            d = info if not dones[i] else src
-            item = {k: d[k][i] for k in keys}
-            if dones[i]:
-                item["terminal_observation"] = final_obs[i]
-                item["TimeLimit.truncated"] = bool(trunc[i] and not term[i])
-            infos.append(item)
+        # one column per entry (a crane that ended reads its episode's last info), split into the
+        # per-crane dicts at once: an entry of one number per crane as Python scalars, a row as its view
+        columns = []
+        for k in keys:
+            now = info[k] if k in info else src[k]
+            col = np.asarray(_ended_rows(now, src[k], dones) if ended else now)
+            columns.append(col.tolist() if col.ndim == 1 else list(col))
+        infos: list[dict[str, Any]] = ([dict(zip(keys, row, strict=True)) for row in zip(*columns, strict=True)]
+                                       if columns else [{} for _ in range(self.num_envs)])
+        if ended:
+            final_obs = info.get("final_obs")
+            for i in np.flatnonzero(dones):
+                infos[i]["terminal_observation"] = final_obs[i]
+                infos[i]["TimeLimit.truncated"] = bool(trunc[i] and not term[i])
         return obs, rewards.astype(np.float32), dones, infos
 
     def close(self) -> None:
@@ -82,6 +88,12 @@ class SB3VecEnv(VecEnv):
     def get_images(self):
         frames = self.venv.render()
         return list(frames) if frames is not None else [None] * self.num_envs
+
+
+def _ended_rows(now: np.ndarray, last: np.ndarray, dones: np.ndarray) -> np.ndarray:
+    """An info entry of every crane: ``last`` (the ended episode's) where ``dones``, else ``now``."""
+    now, last = np.asarray(now), np.asarray(last)
+    return np.where(dones.reshape((-1,) + (1,) * (now.ndim - 1)), last, now)
 
 
 def make_sb3_vec_env(env_id: str = "TruckCrane/Slew-v0", n_envs: int = 64, seed: int | None = None,
