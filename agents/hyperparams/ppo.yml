@@ -77,13 +77,18 @@ TruckCrane/SlewSafe-v0:
   callback:
     - agents.lagrangian.LagrangianCallback
   # Exploration by gSDE (smooth along the trajectory: white noise jerks the slew and tips cranes).
+  # At scale: 256 cranes in the compiled batch, rollouts of 32 periods (8,192 steps per multiplier
+  # update), three epochs of minibatches of 4,096 and SB3's default network (64 x 64), so that on 2
+  # cores the update costs no more than the rollouts (benchmarks/bench_train.py --env
+  # TruckCrane/SlewSafe-v0 measures the loop: the README's speed table). From a fresh policy this
+  # config learns no slew (docs/training.md, "The default step-level config").
   n_timesteps: 2000000
   policy: MlpPolicy
-  n_envs: 64
+  n_envs: 256
   normalize: "dict(norm_obs=True, norm_reward=True, clip_obs=10.0)"
-  n_steps: 128
-  batch_size: 2048
-  n_epochs: 5
+  n_steps: 32
+  batch_size: 4096
+  n_epochs: 3
   gamma: 0.99
   gae_lambda: 0.95
   ent_coef: 0.0
@@ -92,4 +97,4 @@ TruckCrane/SlewSafe-v0:
   max_grad_norm: 0.5
   use_sde: true
   sde_sample_freq: -1
-  policy_kwargs: "dict(net_arch=dict(pi=[128, 128], vf=[128, 128]), log_std_init=-2.0, activation_fn=nn.Tanh)"
+  policy_kwargs: "dict(net_arch=dict(pi=[64, 64], vf=[64, 64]), log_std_init=-2.0, activation_fn=nn.Tanh)"
