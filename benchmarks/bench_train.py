@@ -1,12 +1,17 @@
 """End-to-end training throughput of a PPO config (default: the default one, ``agents/hyperparams/ppo.yml``).
 
     python benchmarks/bench_train.py --json
-    python benchmarks/bench_train.py --env TruckCrane/SlewSafe-v0 --config agents/hyperparams/filtered/ppo.yml --json
+    python benchmarks/bench_train.py --env TruckCrane/SlewSafe-v0 --json
+    python benchmarks/bench_train.py --env TruckCrane/SlewSafe-v0 --config agents/hyperparams/tested/ppo.yml --json
 
-The second is SlewSafe's closed-loop rate recipe with the safety filter in the loop (its environment
-arguments included), recorded as the benchmark ``bench_train_ppo_filtered`` (``bench_train_<algo>``
-for a ``--config`` file ``<algo>.yml``, ``bench_train_<algo>_<folder>`` for one in a folder of variants
-such as ``agents/hyperparams/filtered/``).
+The second is SlewSafe's default step-level config (``ppo.yml``'s ``TruckCrane/SlewSafe-v0`` entry:
+PPO-Lagrangian on 256 cranes, no filter), recorded as the benchmark ``bench_train_slewsafe``
+(``bench_train_<id>`` for the default config of another id than ``TruckCrane/Slew-v0``); the third
+SlewSafe's closed-loop rate recipe inside the self-testing safety filter (its environment arguments
+included; a fresh residual learner's near-zero corrections leave the cranes to its base law,
+``lmi-pass``, so the cranes are driven as in training), recorded as ``bench_train_ppo_tested``
+(``bench_train_<algo>`` for a ``--config`` file ``<algo>.yml``, ``bench_train_<algo>_<folder>`` for one
+in a folder of variants such as ``agents/hyperparams/tested/``).
 
 The model is built exactly as ``train.py`` builds it (``agents.runs.build_config``,
 ``make_vec_env``, ``wrap_normalize``, ``algo_kwargs``, ``policy_kwargs``: the config's 64 batched
@@ -50,12 +55,14 @@ import _results
 
 #: the shipped RL Zoo files, one per algorithm (folders beside them hold variants)
 HYPERPARAMS_DIR = Path(__file__).resolve().parents[1] / "agents" / "hyperparams"
+#: the id whose default config is the plain ``bench_train``
+DEFAULT_ENV = "TruckCrane/Slew-v0"
 
 
 def parse_args(argv=None):
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--json", action="store_true", help="print one JSON object on stdout")
-    p.add_argument("--env", default="TruckCrane/Slew-v0")
+    p.add_argument("--env", default=DEFAULT_ENV)
     p.add_argument("--rollouts", type=int, default=2, help="timed rollouts and updates per round (default %(default)s)")
     p.add_argument("--repeats", type=int, default=3, help="rounds of crane and anchor (default %(default)s)")
     p.add_argument("--threads", type=int, default=2, help="torch CPU threads, as train.py (default %(default)s)")
@@ -74,19 +81,23 @@ def parse_args(argv=None):
     if a.config is not None and not Path(a.config).is_file():
         p.error(f"--config {a.config}: no such file")
     if a.out == str(_results.default_path("bench_train")):  # --out without a path: this config's file
-        a.out = str(_results.default_path(benchmark_name(a.config, a.warm_start)))
+        a.out = str(_results.default_path(benchmark_name(a.config, a.warm_start, a.env)))
     _results.check_out(p, a.out)
     return a
 
 
-def benchmark_name(config: str | None, warm_start: str | None = None) -> str:
-    """``bench_train`` for the default config, ``bench_train_<algo>`` for a ``--config`` file
-    ``<algo>.yml`` in ``agents/hyperparams/``, ``bench_train_<algo>_<folder>`` for one in a folder
+def benchmark_name(config: str | None, warm_start: str | None = None, env_id: str = DEFAULT_ENV) -> str:
+    """``bench_train`` for the default config, ``bench_train_<env>`` for the default config of another
+    id (``TruckCrane/SlewSafe-v0``: ``bench_train_slewsafe``), ``bench_train_<algo>`` for a ``--config``
+    file ``<algo>.yml`` in ``agents/hyperparams/``, ``bench_train_<algo>_<folder>`` for one in a folder
     of variants (``agents/hyperparams/filtered/ppo.yml``: ``bench_train_ppo_filtered``); ``_warm``
     after it with ``--warm-start``."""
     warm = "_warm" if warm_start is not None else ""
     if config is None:
-        return "bench_train" + warm
+        if env_id == DEFAULT_ENV:
+            return "bench_train" + warm
+        slug = env_id.rsplit("/", 1)[-1].rsplit("-v", 1)[0].lower()
+        return f"bench_train_{slug}{warm}"
     path = Path(config)
     if path.resolve().parent == HYPERPARAMS_DIR.resolve():
         return f"bench_train_{path.stem}{warm}"
@@ -223,8 +234,9 @@ def _what(out: dict) -> str:
         name = source.relative_to(HYPERPARAMS_DIR.resolve()).as_posix()
     except ValueError:
         name = source.name
-    if name == "ppo.yml" and out.get("env_id", "TruckCrane/Slew-v0") == "TruckCrane/Slew-v0":
-        return "default config"
+    if name == "ppo.yml":
+        env_id = out.get("env_id", DEFAULT_ENV)
+        return "default config" if env_id == DEFAULT_ENV else f"default config of `{env_id}`"
     return f"`{name}` on `{out.get('env_id')}`"
 
 
@@ -254,7 +266,7 @@ def to_record(out: dict) -> tuple[dict, dict, dict]:
 
 def main(argv=None) -> int:
     args = parse_args(argv)
-    run = _results.Run(benchmark_name(args.config, args.warm_start), sys.argv[1:] if argv is None else argv,
+    run = _results.Run(benchmark_name(args.config, args.warm_start, args.env), sys.argv[1:] if argv is None else argv,
                        script="bench_train")
     out = measure(args.env, args.rollouts, args.threads, args.seed, args.repeats, args.config, args.warm_start)
     if args.out is not None:

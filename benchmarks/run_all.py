@@ -24,8 +24,8 @@ from pathlib import Path
 import _results
 
 HERE = Path(__file__).resolve().parent
-_FILTERED = ["--env", "TruckCrane/SlewSafe-v0", "--config",
-             str(HERE.parent / "agents" / "hyperparams" / "filtered" / "ppo.yml")]
+_SLEW_SAFE = ["--env", "TruckCrane/SlewSafe-v0"]
+_TESTED = [*_SLEW_SAFE, "--config", str(HERE.parent / "agents" / "hyperparams" / "tested" / "ppo.yml")]
 #: benchmark -> (arguments of its first run, arguments of the others)
 PLAN = {
     # the accuracy against solve_ivp is deterministic: measured in the first run only
@@ -35,11 +35,12 @@ PLAN = {
     # the human window's pace too where there is a display or an Xvfb to start
     "bench_render": (["--xvfb", "--repeats", "3"], ["--xvfb", "--repeats", "3"]),
     "bench_chart": (["--repeats", "3"], ["--repeats", "3"]),
-    # SlewSafe's closed-loop rate recipe, the safety filter in the loop
-    "bench_train_ppo_filtered": (_FILTERED, _FILTERED),
+    # SlewSafe's default step-level config, and its closed-loop rate recipe inside the safety filter
+    "bench_train_slewsafe": (_SLEW_SAFE, _SLEW_SAFE),
+    "bench_train_ppo_tested": (_TESTED, _TESTED),
 }
 #: benchmark -> its script, where they differ (one script, several configs)
-SCRIPTS = {"bench_train_ppo_filtered": "bench_train"}
+SCRIPTS = {"bench_train_slewsafe": "bench_train", "bench_train_ppo_tested": "bench_train"}
 
 
 def plan(runs: int, only: list[str], results: Path) -> list[tuple[int, str, list[str]]]:

@@ -41,12 +41,15 @@ README_ROWS = (
     ("bench_env", "vec_env_steps_per_s", "vec_ratio_to_cartpole"),
     ("bench_train", "env_steps_per_s", "ratio_to_anchor"),
     ("bench_train", "env_share", None),
-    ("bench_train_ppo_filtered", "env_steps_per_s", "ratio_to_anchor"),
-    ("bench_train_ppo_filtered", "env_share", None),
+    ("bench_train_slewsafe", "env_steps_per_s", "ratio_to_anchor"),
+    ("bench_train_slewsafe", "env_share", None),
+    ("bench_train_ppo_tested", "env_steps_per_s", "ratio_to_anchor"),
+    ("bench_train_ppo_tested", "env_share", None),
     ("bench_render", "rgb_array_s_per_frame", "rgb_array_ratio_to_anchor"),
     ("bench_chart", "chart_tipping_only_s", "chart_tipping_only_ratio_to_pendulum"),
 )
-BENCHMARKS = ("bench_model", "bench_env", "bench_train", "bench_render", "bench_chart", "bench_train_ppo_filtered")
+BENCHMARKS = ("bench_model", "bench_env", "bench_train", "bench_render", "bench_chart", "bench_train_slewsafe",
+              "bench_train_ppo_tested")
 KINDS = ("figures", "anchors", "ratios")
 
 

@@ -88,10 +88,14 @@ EXPECTED_TABLE = """\
 | batched steps per second | 297,000 | 0.028 | CartPole batched steps per second: 10.6 M |
 | `bench_train.py` `env_steps_per_s` | not measured (`python benchmarks/bench_train.py --out`) | | |
 | `bench_train.py` `env_share` | not measured (`python benchmarks/bench_train.py --out`) | | |
-| `bench_train_ppo_filtered` `env_steps_per_s` | not measured (`python benchmarks/bench_train.py --env \
-TruckCrane/SlewSafe-v0 --config agents/hyperparams/filtered/ppo.yml --out`) | | |
-| `bench_train_ppo_filtered` `env_share` | not measured (`python benchmarks/bench_train.py --env \
-TruckCrane/SlewSafe-v0 --config agents/hyperparams/filtered/ppo.yml --out`) | | |
+| `bench_train_slewsafe` `env_steps_per_s` | not measured (`python benchmarks/bench_train.py --env \
+TruckCrane/SlewSafe-v0 --out`) | | |
+| `bench_train_slewsafe` `env_share` | not measured (`python benchmarks/bench_train.py --env \
+TruckCrane/SlewSafe-v0 --out`) | | |
+| `bench_train_ppo_tested` `env_steps_per_s` | not measured (`python benchmarks/bench_train.py --env \
+TruckCrane/SlewSafe-v0 --config agents/hyperparams/tested/ppo.yml --out`) | | |
+| `bench_train_ppo_tested` `env_share` | not measured (`python benchmarks/bench_train.py --env \
+TruckCrane/SlewSafe-v0 --config agents/hyperparams/tested/ppo.yml --out`) | | |
 | `bench_render.py` `rgb_array_s_per_frame` | not measured (`python benchmarks/bench_render.py --out`) | | |
 | `bench_chart.py` `chart_tipping_only_s` | not measured (`python benchmarks/bench_chart.py --out`) | | |"""
 
@@ -192,6 +196,13 @@ def test_a_config_variant_of_bench_train_is_its_own_benchmark_and_names_the_scri
     import bench_train
 
     assert bench_train.benchmark_name(None) == "bench_train"
+    # the default config of another id is a benchmark of its own, not a record among Slew-v0's
+    assert bench_train.benchmark_name(None, None, "TruckCrane/SlewSafe-v0") == "bench_train_slewsafe"
+    assert bench_train.benchmark_name(None, "runs/x", "TruckCrane/SlewSafe-v0") == "bench_train_slewsafe_warm"
+    assert bench_train.parse_args(["--env", "TruckCrane/SlewSafe-v0", "--out"]).out.endswith(
+        "bench_train_slewsafe.json")
+    assert bench_train._what({"config": str(ROOT / "agents" / "hyperparams" / "ppo.yml"),
+                              "env_id": "TruckCrane/SlewSafe-v0"}) == "default config of `TruckCrane/SlewSafe-v0`"
     assert bench_train.benchmark_name("agents/hyperparams/sac.yml") == "bench_train_sac"
     assert bench_train.benchmark_name("agents/hyperparams/filtered/ppo.yml") == "bench_train_ppo_filtered"
     warm = bench_train.benchmark_name("agents/hyperparams/filtered/ppo.yml", "runs/x")
