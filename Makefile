@@ -12,8 +12,8 @@ TORCH  := torch==2.13.0
 	slew-safe-eval-filter slew-safe-shifted slew-safe-shifted-filter slew-safe-soft slew-safe-soft-train \
 	slew-safe-soft-eval slew-safe-robust slew-safe-robust-train slew-safe-robust-eval slew-safe-soft-hold-eval \
 	slew-safe-hold slew-safe-hold-train slew-safe-hold-eval slew-safe-residual slew-safe-residual-train \
-	slew-safe-residual-eval slew-safe-tested slew-safe-tested-train slew-safe-tested-eval slew-safe-sway \
-	slew-safe-sway-eval sway clean
+	slew-safe-residual-eval slew-safe-tested slew-safe-tested-train slew-safe-tested-eval slew-safe-default \
+	slew-safe-default-train slew-safe-default-eval slew-safe-sway slew-safe-sway-eval sway clean
 
 venv: $(STAMP)
 
@@ -237,6 +237,30 @@ slew-safe-tested-eval: venv
 	$(PY) tools/slew_safe_tables.py $(SLEW_SAFE_TESTED) --filter-label "self-testing filter" \
 	    --made-by "make slew-safe-tested" --free-oracle $(SLEW_SAFE_SOFT)/eval/evaluation.json \
 	    --compare $(SLEW_SAFE_RESIDUAL)="on lmi-keep, held back-ups"
+
+# SlewSafe's default step-level config (docs/training.md, "The default step-level config"): ppo.yml's
+# TruckCrane/SlewSafe-v0 entry, PPO-Lagrangian from scratch on 256 cranes with no filter, trained with
+# train.py's defaults for every seed of SEEDS, evaluated on the 100 test episodes beside lmi, bring-in and
+# the family oracle, alone and inside the self-testing filter (beside lmi-pass), then under the shifted
+# conditions without the filter; tools/slew_safe_tables.py writes the tables (results/slew_safe_default/tables.md)
+SLEW_SAFE_DEFAULT := results/slew_safe_default
+DEFAULT_RATE = $(foreach s,$(SEEDS),--policy $(SLEW_SAFE_DEFAULT)/ppo_default_s$(s))
+slew-safe-default: slew-safe-default-train
+	$(MAKE) slew-safe-default-eval
+
+slew-safe-default-train: venv
+	for s in $(SEEDS); do $(PY) train.py --env TruckCrane/SlewSafe-v0 --algo ppo --seed $$s \
+	    --out $(SLEW_SAFE_DEFAULT)/ppo_default_s$$s || exit 1; done
+
+slew-safe-default-eval: venv
+	$(PY) evaluate.py --env TruckCrane/SlewSafe-v0 $(DEFAULT_RATE) --policy lmi --policy bring-in --policy oracle \
+	    --episodes 100 --seed 1000 --out $(SLEW_SAFE_DEFAULT)/eval
+	$(PY) evaluate.py --env TruckCrane/SlewSafe-v0 $(DEFAULT_RATE) --policy lmi-pass --episodes 100 --seed 1000 \
+	    --env-kwargs $(TESTED_FILTER) --out $(SLEW_SAFE_DEFAULT)/eval_filter
+	$(PY) tools/ood_table.py --conditions slew-safe $(DEFAULT_RATE) --policy lmi --episodes 100 --seed 1000 \
+	    --out $(SLEW_SAFE_DEFAULT)/shifted
+	$(PY) tools/slew_safe_tables.py $(SLEW_SAFE_DEFAULT) --filter-label "self-testing filter" \
+	    --made-by "make slew-safe-default"
 
 # SlewSafe with the load swinging on its rope (load_sway; docs/training.md, "The load on its rope"): the
 # manoeuvre-level SAC recipe and the two closed-loop rate recipes retrained with it (one seed each: the

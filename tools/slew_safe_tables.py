@@ -48,7 +48,9 @@ LEARNERS = {"sac": "learned manoeuvre choice (SAC, manoeuvre level)",
             "ppo_residual": "learned rate policy (PPO, step level, a correction to lmi-keep, held back-ups in "
                             "training)",
             "ppo_tested": "learned rate policy (PPO, step level, a correction to lmi-pass, self-testing filter in "
-                          "training)"}
+                          "training)",
+            "ppo_default": "learned rate policy (PPO-Lagrangian from scratch, the default step-level config, no "
+                           "filter in training)"}
 
 
 def _fmt(v, kind: str) -> str:
