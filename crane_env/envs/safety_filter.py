@@ -4,7 +4,7 @@ command is certified on the compiled model, or replaced by the braking back-up.
 The filter is Wabersich & Zeilinger's model predictive safety certification with the back-up a crane
 has: **brake every drive to rest at its acceleration limit, then hold** (the zero command of the
 joystick law). Every control period, for every crane, the filter simulates on the compiled model (the
-environments' own step, :func:`certify`) "the proposed command for one period, then the back-up until
+environments' own step, :func:`certify_one`) "the proposed command for one period, then the back-up until
 the crane is in the terminal set", and certifies the command when no support lifts over it and the
 smallest support force keeps ``margin`` of its share W/4, at every period's end and at the least
 compression of each period's substeps. **The terminal set** is the crane at rest whose free
@@ -284,95 +284,112 @@ def backup_commands(S, cfg, DECEL, OUT):
         backup_command(S[i], cfg, DECEL[i], OUT[i])
 
 
+@njit(cache=True)
+def certify_one(s0, a, decel, hold, cfg, cap, chart, horizon, settle, margin, obs_size):
+    """(certified, the smallest share of W/4 over the periods flown, the periods flown (fewer where it
+    failed)) for the crane of row ``s0`` (layout ``core.S_*``, left unchanged): command ``a`` (4,) for
+    one period, then the back-up (the rates reached held for ``hold`` periods, then every drive braking
+    towards rest at ``decel`` of its acceleration limit, :func:`backup_command`; 1: the zero command)
+    until every drive has stopped and ``settle`` periods more, then on until the crane is in the
+    terminal set: its free oscillation about the rest state cannot bring a support force below
+    ``margin`` of W/4 (:func:`rest_share`); at most ``horizon`` periods in all. Certified: the terminal
+    set reached, no support lifted at any substep end, no divergence, and the smallest support force
+    at least ``margin`` of W/4 at every period's end (and the support's spring force at its least
+    compression over the period's substeps)."""
+    s = s0.copy()
+    command = np.zeros(C.N_DRIVES)
+    held = np.zeros(C.N_DRIVES)
+    obs = np.empty(obs_size, np.float32)
+    quarter = 0.25 * s[C.S_EP + C.EP_WEIGHT]
+    sway = cfg[C.C_SWAY] > 0.5
+    n_modes = SW.N_Q if sway else N_Q
+    qs = np.empty(n_modes)
+    Phi = np.empty((n_modes, n_modes))
+    PhiTM = np.empty((n_modes, n_modes))
+    omega2 = np.empty(n_modes)
+    amp = np.empty(n_modes)
+    g0, g1 = -1, -1  # the swing pair of the seven modes (load_sway)
+    modes = False
+    ok = True
+    rested = False
+    share = np.inf
+    still = 0
+    k = 0
+    while k < horizon + hold:
+        if k == 0:
+            command[:] = a
+        elif k <= hold:
+            if k == 1:  # the rates the command reached, held (the joystick law's inverse)
+                for j in range(C.N_DRIVES):
+                    held[j] = C.rate_fraction_to_command(s[C.S_UD + j] / cfg[C.C_VMAX + j], cfg[C.C_DEADBAND])
+            command[:] = held
+        else:
+            backup_command(s, cfg, decel, command)
+        C.crane_step_row(s, command, cfg, cap, chart, obs)
+        k += 1
+        if s[C.S_OUT + C.O_CLASS] >= 1.0 or s[C.S_OUT + C.O_DIVERGED] > 0.5:
+            ok = False
+            break
+        low = np.inf
+        for j in range(N_SUPPORTS):
+            # the force at the period's end, and the spring's at the least compression of its substeps
+            spring = s[C.S_P + eq.P_K + j] * s[C.S_DIAG + D_MIN_XI + j] / s[C.S_P + eq.P_FRAC + j]
+            low = min(low, s[C.S_DIAG + D_FORCE + j], spring)
+        share = min(share, low / quarter)
+        if share < margin:
+            ok = False
+            break
+        if k <= hold:
+            continue  # still holding: the terminal set is looked for once the braking has begun
+        moving = False
+        for j in range(C.N_DRIVES):
+            if abs(s[C.S_UD + j]) > STOPPED:
+                moving = True
+        still = 0 if moving else still + 1
+        if still > settle:
+            if not modes:  # the drives are at rest from here on: one rest state and its modes
+                modes = True
+                if sway:
+                    found = SW.rest_modes(s[C.S_P : C.S_DIAG], cfg[C.C_ZETA_SWING], s[C.S_U : C.S_UD],
+                                          s[C.S_X : C.S_X + N_Q], qs, Phi, omega2, PhiTM)
+                else:
+                    found = rest_modes(s[C.S_P : C.S_DIAG], s[C.S_U : C.S_UD], s[C.S_X : C.S_X + N_Q], qs, Phi,
+                                       omega2, PhiTM)
+                if not found:
+                    ok = False
+                    break
+                if sway:
+                    g0, g1 = _swing_pair(Phi, PhiTM)
+            if rest_share(s, qs, PhiTM, omega2, Phi, amp, g0, g1) >= margin:
+                rested = True
+                break
+            if sway and swing_left_share(s, qs, omega2, Phi, amp, g0, g1, cfg[C.C_ZETA_SWING],
+                                         (horizon + hold - k) * cfg[C.C_DT]) < margin:
+                ok = False  # the swing left alone keeps the crane out of the set until the horizon
+                break
+    return ok and rested, share, k
+
+
 @njit(cache=True, parallel=True)
-def certify(S, A, DECEL, HOLD, cfg, cap, chart, horizon, settle, MARGIN, obs_size, OK, SHARE, PERIODS):
-    """For every crane i (a row of ``S``, layout ``core.S_*``, left unchanged): command ``A[i]`` for one
-    period, then the back-up (the rates reached held for ``HOLD[i]`` periods, then every drive braking
-    towards rest at ``DECEL[i]`` of its acceleration limit, :func:`backup_command`; 1: the zero
-    command) until every
-    drive has stopped and ``settle`` periods more, then on until the crane is in the terminal set: its
-    free oscillation about the rest state cannot bring a support force below ``MARGIN[i]`` of W/4
-    (:func:`rest_share`); at most ``horizon`` periods in all. ``OK[i]``: the terminal set reached, no
-    support lifted at any substep end, no divergence, and the smallest support force at least
-    ``MARGIN[i]`` of W/4 at every period's end (and the support's spring force at its least compression
-    over the period's substeps); ``SHARE[i]`` that smallest share (over the periods flown),
-    ``PERIODS[i]`` the periods flown (fewer where it failed)."""
+def certify_first(S, CANDIDATES, TRIES, DECELS, HOLDS, cfg, cap, chart, horizon, settle, MARGIN, obs_size, FIRST,
+                  BACKUP):
+    """For every crane i (a row of ``S``), the first of its commands ``CANDIDATES[i, :TRIES[i]]`` that
+    :func:`certify_one` certifies on one of the back-ups (``DECELS[b]``, ``HOLDS[b]``, tried in turn for each
+    command): ``FIRST[i]`` its index (-1: none), ``BACKUP[i]`` the back-up's. One call for every crane's
+    whole sequence of tries, so that the cranes refused longest share the cores with the others."""
     for i in prange(S.shape[0]):
-        s = S[i].copy()
-        margin = MARGIN[i]
-        command = np.zeros(C.N_DRIVES)
-        held = np.zeros(C.N_DRIVES)
-        obs = np.empty(obs_size, np.float32)
-        quarter = 0.25 * s[C.S_EP + C.EP_WEIGHT]
-        sway = cfg[C.C_SWAY] > 0.5
-        n_modes = SW.N_Q if sway else N_Q
-        qs = np.empty(n_modes)
-        Phi = np.empty((n_modes, n_modes))
-        PhiTM = np.empty((n_modes, n_modes))
-        omega2 = np.empty(n_modes)
-        amp = np.empty(n_modes)
-        g0, g1 = -1, -1  # the swing pair of the seven modes (load_sway)
-        modes = False
-        ok = True
-        rested = False
-        share = np.inf
-        still = 0
-        k = 0
-        while k < horizon + HOLD[i]:
-            if k == 0:
-                command[:] = A[i]
-            elif k <= HOLD[i]:
-                if k == 1:  # the rates the command reached, held (the joystick law's inverse)
-                    for j in range(C.N_DRIVES):
-                        held[j] = C.rate_fraction_to_command(s[C.S_UD + j] / cfg[C.C_VMAX + j], cfg[C.C_DEADBAND])
-                command[:] = held
-            else:
-                backup_command(s, cfg, DECEL[i], command)
-            C.crane_step_row(s, command, cfg, cap, chart, obs)
-            k += 1
-            if s[C.S_OUT + C.O_CLASS] >= 1.0 or s[C.S_OUT + C.O_DIVERGED] > 0.5:
-                ok = False
-                break
-            low = np.inf
-            for j in range(N_SUPPORTS):
-                # the force at the period's end, and the spring's at the least compression of its substeps
-                spring = s[C.S_P + eq.P_K + j] * s[C.S_DIAG + D_MIN_XI + j] / s[C.S_P + eq.P_FRAC + j]
-                low = min(low, s[C.S_DIAG + D_FORCE + j], spring)
-            share = min(share, low / quarter)
-            if share < margin:
-                ok = False
-                break
-            if k <= HOLD[i]:
-                continue  # still holding: the terminal set is looked for once the braking has begun
-            moving = False
-            for j in range(C.N_DRIVES):
-                if abs(s[C.S_UD + j]) > STOPPED:
-                    moving = True
-            still = 0 if moving else still + 1
-            if still > settle:
-                if not modes:  # the drives are at rest from here on: one rest state and its modes
-                    modes = True
-                    if sway:
-                        found = SW.rest_modes(s[C.S_P : C.S_DIAG], cfg[C.C_ZETA_SWING], s[C.S_U : C.S_UD],
-                                              s[C.S_X : C.S_X + N_Q], qs, Phi, omega2, PhiTM)
-                    else:
-                        found = rest_modes(s[C.S_P : C.S_DIAG], s[C.S_U : C.S_UD], s[C.S_X : C.S_X + N_Q], qs, Phi,
-                                           omega2, PhiTM)
-                    if not found:
-                        ok = False
-                        break
-                    if sway:
-                        g0, g1 = _swing_pair(Phi, PhiTM)
-                if rest_share(s, qs, PhiTM, omega2, Phi, amp, g0, g1) >= margin:
-                    rested = True
+        FIRST[i] = -1
+        BACKUP[i] = -1
+        for c in range(TRIES[i]):
+            for b in range(DECELS.shape[0]):
+                ok, _, _ = certify_one(S[i], CANDIDATES[i, c], DECELS[b], HOLDS[b], cfg, cap, chart, horizon,
+                                       settle, MARGIN[i], obs_size)
+                if ok:
+                    FIRST[i] = c
+                    BACKUP[i] = b
                     break
-                if sway and swing_left_share(s, qs, omega2, Phi, amp, g0, g1, cfg[C.C_ZETA_SWING],
-                                             (horizon + HOLD[i] - k) * cfg[C.C_DT]) < margin:
-                    ok = False  # the swing left alone keeps the crane out of the set until the horizon
-                    break
-        OK[i] = ok and rested
-        SHARE[i] = share
-        PERIODS[i] = k
+            if FIRST[i] >= 0:
+                break
 
 
 @njit(cache=True)
@@ -584,9 +601,9 @@ class SafetyFilter:
         self.c_L = np.full(self.n, p.bearing_rigidity)  # estimates [N m/rad]
         self.load = np.zeros(self.n)
         self.interventions = np.zeros(self.n, np.int64)  # in the current episode
-        self._ok = np.zeros(self.n, np.bool_)
-        self._share = np.zeros(self.n)
-        self._periods = np.zeros(self.n, np.int64)
+        # the back-ups in the order they are tried: each holding time, each deceleration
+        self._decels = np.array([d for _ in self.hold for d in self.backups], np.float64)
+        self._holds = np.array([h for h in self.hold for _ in self.backups], np.int64)
 
     # --- the deployable variant's model ------------------------------------------------------------
     def _measured(self, obs: np.ndarray, rows: np.ndarray | None = None):
@@ -824,32 +841,18 @@ class SafetyFilter:
         return x, sigma
 
     # --- the filter ---------------------------------------------------------------------------------
-    def _certify(self, S: np.ndarray, A: np.ndarray, margins: np.ndarray):
-        """((k,) certified, (k,) the deceleration and (k,) the holding periods of the back-up that
-        certified it) for k cranes' rows ``S``, commands ``A`` and margins (all the filter's cranes, or a
-        subset's rows: ``S[rows]``, ``A[rows]``, ``margins[rows]``): the back-ups in turn (each holding
-        time of ``hold``, each deceleration of ``backups``), each for the cranes the ones before it did
-        not certify."""
+    def _certify_first(self, S: np.ndarray, candidates: np.ndarray, tries: np.ndarray):
+        """((n,) the index of the first of each crane's ``candidates`` (n, k, 4) among its first
+        ``tries`` (n,) that a back-up certifies, -1 for none; (n,) that back-up's deceleration; (n,) its
+        holding periods): for each candidate in turn the back-ups in turn (each holding time of ``hold``,
+        each deceleration of ``backups``), every crane's sequence in one compiled call
+        (:func:`certify_first`)."""
         setup = self.setup
-        k = S.shape[0]
-        ok = np.zeros(k, np.bool_)
-        decel = np.full(k, self.backups[0])
-        hold = np.zeros(k, np.int64)
-        todo = np.arange(k)
-        for h in self.hold:
-            for d in self.backups:
-                certify(S[todo] if todo.size < k else S, A[todo] if todo.size < k else A, np.full(todo.size, d),
-                        np.full(todo.size, h, np.int64), setup.cfg, setup.cap, setup.chart_array, self.horizon,
-                        self.settle, margins[todo] if todo.size < k else margins,
-                        setup.observation_size, self._ok, self._share, self._periods)
-                good = self._ok[: todo.size]
-                ok[todo[good]] = True
-                decel[todo[good]] = d
-                hold[todo[good]] = h
-                todo = todo[~good]
-                if todo.size == 0:
-                    return ok, decel, hold
-        return ok, decel, hold
+        first = np.empty(self.n, np.int64)
+        which = np.empty(self.n, np.int64)
+        certify_first(S, candidates, tries, self._decels, self._holds, setup.cfg, setup.cap, setup.chart_array,
+                      self.horizon, self.settle, self.margins, setup.observation_size, first, which)
+        return first, self._decels[which], self._holds[which]
 
     def recoveries(self, proposed: np.ndarray, rates: np.ndarray) -> list[np.ndarray]:
         """The commands (n, 4) tried in turn for refused ``proposed`` ones (n, 4) of cranes whose drives
@@ -894,16 +897,19 @@ class SafetyFilter:
         else:
             self._update_model(obs)
             S = self.model.S
-        ok, decel, hold = self._certify(S, a, self.margins)
-        if self.calibration > 1:
-            ok &= ~self.calibrating()
+        # the proposed command, then the recoveries in turn, each on every back-up in turn; a crane held at
+        # rest to calibrate tries none (it is commanded the back-up)
+        calibrating = self.calibrating()
+        candidates = np.stack([a, *self.recoveries(a, S[:, C.S_UD : C.S_UD + C.N_DRIVES])], axis=1).astype(np.float64)
+        tries = np.where(calibrating, 0, candidates.shape[1]).astype(np.int64)
+        first, decel, hold = self._certify_first(S, candidates, tries)
+        ok = first == 0
         applied = a.copy()
         backup = np.where(ok, decel, self.backup)
         holding = np.where(ok, hold, np.maximum(self.holding - 1, 0))
         if not ok.all():
-            # the recoveries in turn, each certified for the cranes still refused; else the back-up
-            # certified last (its next period: the rest of that certified trajectory, the rates held
-            # while its holding time lasts, then the braking)
+            # a certified recovery; else the back-up certified last (its next period: the rest of that
+            # certified trajectory, the rates held while its holding time lasts, then the braking)
             todo = np.flatnonzero(~ok)
             fallback = np.empty((todo.size, C.N_DRIVES))
             backup_commands(S[todo], self.setup.cfg, self.backup[todo], fallback)
@@ -911,18 +917,13 @@ class SafetyFilter:
             held = self.holding[todo] > 0
             fallback[held] = limits.command_for(S[todo[held], C.S_UD : C.S_UD + C.N_DRIVES] / limits.rates)
             applied[todo] = fallback
-            rest = self.calibrating()[todo]
+            rest = calibrating[todo]
             backup[todo[rest]] = self.backups[0]
             holding[todo[rest]] = 0
-            todo = todo[~rest]  # held at rest: the back-up's command
-            for candidate in self.recoveries(a, S[:, C.S_UD : C.S_UD + C.N_DRIVES]):
-                if todo.size == 0:
-                    break
-                good, d, h = self._certify(S[todo], candidate[todo], self.margins[todo])
-                applied[todo[good]] = candidate[todo[good]]
-                backup[todo[good]] = d[good]
-                holding[todo[good]] = h[good]
-                todo = todo[~good]
+            good = todo[first[todo] > 0]
+            applied[good] = candidates[good, first[good]]
+            backup[good] = decel[good]
+            holding[good] = hold[good]
         intervened = ~ok
         if active is not None:
             applied = np.where(active[:, None], applied, a)
