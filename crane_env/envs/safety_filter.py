@@ -286,16 +286,15 @@ def backup_commands(S, cfg, DECEL, OUT):
 
 @njit(cache=True)
 def certify_one(s0, a, decel, hold, cfg, cap, chart, horizon, settle, margin, obs_size):
-    """(certified, the smallest share of W/4 over the periods flown, the periods flown (fewer where it
-    failed)) for the crane of row ``s0`` (layout ``core.S_*``, left unchanged): command ``a`` (4,) for
-    one period, then the back-up (the rates reached held for ``hold`` periods, then every drive braking
-    towards rest at ``decel`` of its acceleration limit, :func:`backup_command`; 1: the zero command)
-    until every drive has stopped and ``settle`` periods more, then on until the crane is in the
-    terminal set: its free oscillation about the rest state cannot bring a support force below
-    ``margin`` of W/4 (:func:`rest_share`); at most ``horizon`` periods in all. Certified: the terminal
-    set reached, no support lifted at any substep end, no divergence, and the smallest support force
-    at least ``margin`` of W/4 at every period's end (and the support's spring force at its least
-    compression over the period's substeps)."""
+    """Whether the command is certified for the crane of row ``s0`` (layout ``core.S_*``, left
+    unchanged): command ``a`` (4,) for one period, then the back-up (the rates reached held for
+    ``hold`` periods, then every drive braking towards rest at ``decel`` of its acceleration limit,
+    :func:`backup_command`; 1: the zero command) until every drive has stopped and ``settle`` periods
+    more, then on until the crane is in the terminal set: its free oscillation about the rest state
+    cannot bring a support force below ``margin`` of W/4 (:func:`rest_share`); at most ``horizon``
+    periods in all. Certified: the terminal set reached, no support lifted at any substep end, no
+    divergence, and the smallest support force at least ``margin`` of W/4 at every period's end (and
+    the support's spring force at its least compression over the period's substeps)."""
     s = s0.copy()
     command = np.zeros(C.N_DRIVES)
     held = np.zeros(C.N_DRIVES)
@@ -367,7 +366,7 @@ def certify_one(s0, a, decel, hold, cfg, cap, chart, horizon, settle, margin, ob
                                          (horizon + hold - k) * cfg[C.C_DT]) < margin:
                 ok = False  # the swing left alone keeps the crane out of the set until the horizon
                 break
-    return ok and rested, share, k
+    return ok and rested
 
 
 @njit(cache=True, parallel=True)
@@ -382,9 +381,8 @@ def certify_first(S, CANDIDATES, TRIES, DECELS, HOLDS, cfg, cap, chart, horizon,
         BACKUP[i] = -1
         for c in range(TRIES[i]):
             for b in range(DECELS.shape[0]):
-                ok, _, _ = certify_one(S[i], CANDIDATES[i, c], DECELS[b], HOLDS[b], cfg, cap, chart, horizon,
-                                       settle, MARGIN[i], obs_size)
-                if ok:
+                if certify_one(S[i], CANDIDATES[i, c], DECELS[b], HOLDS[b], cfg, cap, chart, horizon, settle,
+                               MARGIN[i], obs_size):
                     FIRST[i] = c
                     BACKUP[i] = b
                     break
